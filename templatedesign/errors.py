@@ -7,7 +7,13 @@ code 2, without a traceback.
 
 from __future__ import annotations
 
-__all__ = ["UserInputError", "ConfigError", "DataFormatError", "ModelError", "NonSeparableTermError"]
+__all__ = [
+    "UserInputError",
+    "ConfigError",
+    "DataFormatError",
+    "ModelError",
+    "NonSeparableTermError",
+]
 
 
 class UserInputError(ValueError):

@@ -1,0 +1,1 @@
+"""templatedesign: template-based optimal design of underactuated robots."""

@@ -1,0 +1,317 @@
+"""Automatic lumped-parameter-linear factorisation B u_act = H(q, q', q'') f(p).
+
+The paper (Sec. II-B) derives the lumped vector f(p) by hand. Here it is derived from the model:
+
+1. take the model's effort rows (Euler–Lagrange equations with the reflected actuator and the
+   truncated transmission series, :attr:`Model.effort`);
+2. non-dimensionalise time, dq = q' / delta and ddq = q'' / delta^2 (eqs. 8-9), with delta the
+   model's time-scale parameter;
+3. expand every row into a sum of terms and split each term into a design factor (parameters and
+   runtime constants only) times a kinematic factor (q, q', q'' only); a term that cannot be split
+   raises :class:`~templatedesign.errors.NonSeparableTermError` naming it;
+4. collect the distinct design factors (numeric coefficients moved to the kinematic side) into f,
+   drop columns of f that are numerically linearly dependent on others (folding their kinematic
+   columns into the remaining ones), and compile H and f to CasADi functions.
+
+The same factorisation is applied to the actuator velocity (eq. 16) and to the model's outputs
+(e.g. lift), so that every quantity the design problem needs is linear in a lumped vector.
+
+Compiled functions are cached on disk under ``$TEMPLATEDESIGN_CACHE`` (default
+``~/.cache/templatedesign``), keyed by :attr:`Model.content_hash`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+
+from .errors import NonSeparableTermError
+from .model import Model
+from .symbolic import to_casadi, to_casadi_matrix
+
+__all__ = ["LumpedForm", "compiled_functions", "factorise", "lumped_form", "cache_dir"]
+
+_GROUPS = ("effort", "velocity", "outputs")
+_memory: dict[str, dict[str, ca.Function]] = {}
+
+
+@dataclass(frozen=True)
+class Factorisation:
+    """Result of :func:`factorise`: rows = H f with H kinematic and f design-only."""
+
+    H: list[list[sp.Expr]]
+    f: list[sp.Expr]
+
+
+@dataclass(frozen=True)
+class LumpedForm:
+    """Compiled lumped-parameter-linear form of a model.
+
+    Attributes
+    ----------
+    functions : dict of casadi.Function
+        ``H_effort(q, qp, qpp) -> (n, nf)``, ``f_effort(p, c) -> (nf,)``; likewise ``H_velocity``,
+        ``f_velocity`` (one row per actuated coordinate, actuator velocity times delta [mm]) and
+        ``H_outputs``, ``f_outputs`` (one row per output); plus the direct ``effort(q, dq, ddq, p,
+        c)``, forward dynamics ``ddq(q, dq, u, p, c)`` and ``outputs(q, dq, p, c)`` in physical time.
+    f_names : dict of list of str
+        Printed design factors of each group's lumped vector.
+    """
+
+    functions: dict[str, ca.Function]
+    f_names: dict[str, list[str]]
+
+    def __getitem__(self, key: str) -> ca.Function:
+        return self.functions[key]
+
+
+def cache_dir() -> Path:
+    """Directory of the on-disk derivation cache."""
+    env = os.environ.get("TEMPLATEDESIGN_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "templatedesign"
+
+
+def factorise(
+    rows: list[sp.Expr],
+    kinematic: list[sp.Symbol],
+    design: list[sp.Symbol],
+    row_names: list[str] | None = None,
+) -> Factorisation:
+    """Split ``rows`` into H(kinematic) @ f(design) with a minimal set of design factors.
+
+    Parameters
+    ----------
+    rows : list of sympy.Expr
+        Expressions in the kinematic and design symbols.
+    kinematic, design : list of sympy.Symbol
+        The two disjoint groups of symbols.
+    row_names : list of str, optional
+        Names used in error messages.
+
+    Returns
+    -------
+    Factorisation
+
+    Raises
+    ------
+    NonSeparableTermError
+        When a term mixes design and kinematic symbols inside one function.
+    """
+    kin, des = set(kinematic), set(design)
+    row_names = row_names or [f"row {i}" for i in range(len(rows))]
+    columns: dict[sp.Expr, list[sp.Expr]] = {}
+    for r, row in enumerate(rows):
+        expanded = sp.expand(row, power_base=False, power_exp=False, log=False, trig=False)
+        for term in sp.Add.make_args(expanded):
+            if term == 0:
+                continue
+            d, k = term.as_independent(*kinematic, as_Add=False)
+            if k.free_symbols & des:
+                mixed = sorted(str(s) for s in k.free_symbols & des)
+                raise NonSeparableTermError(
+                    f"the term {term} in the {row_names[r]} equation is not a product of a "
+                    f"design factor and a kinematic factor: design symbol(s) {mixed} appear "
+                    f"inside a function of the motion ({k})",
+                    where=row_names[r],
+                    fix="rewrite the model so that every term is (function of parameters) x "
+                    "(function of q, dq): expand sums inside trigonometric functions, take "
+                    "parameters out of nonlinear functions of the state, or make the offending "
+                    "quantity a fixed constant",
+                )
+            coeff, dfac = d.as_coeff_Mul()
+            col = columns.setdefault(dfac, [sp.Integer(0)] * len(rows))
+            col[r] += coeff * k
+    keys = [key for key, col in columns.items() if any(sp.expand(c) != 0 for c in col)]
+    keys.sort(key=sp.default_sort_key)
+    H_cols = [columns[key] for key in keys]
+    keys, H_cols = _drop_dependent(keys, H_cols, design)
+    H = [[H_cols[j][i] for j in range(len(keys))] for i in range(len(rows))]
+    return Factorisation(H=H, f=keys)
+
+
+def _drop_dependent(keys, H_cols, design, tol: float = 1e-10):
+    """Remove design factors that are linear combinations of others, folding their H columns."""
+    if len(keys) <= 1:
+        return keys, H_cols
+    rng = np.random.default_rng(12345)
+    samples = rng.uniform(0.3, 3.0, size=(3 * len(keys) + 5, len(design)))
+    fn = sp.lambdify(design, keys, modules="numpy")
+    F = np.array([np.broadcast_to(np.asarray(fn(*s), float), (len(keys),)) for s in samples])
+    F = F / np.maximum(np.abs(F).max(axis=0), 1e-300)
+    kept: list[int] = []
+    folded: dict[int, np.ndarray] = {}
+    for j in range(len(keys)):
+        if kept:
+            coef, *_ = np.linalg.lstsq(F[:, kept], F[:, j], rcond=None)
+            resid = np.linalg.norm(F[:, kept] @ coef - F[:, j])
+            if resid <= tol * max(1.0, np.linalg.norm(F[:, j])):
+                folded[j] = coef
+                continue
+        kept.append(j)
+    if not folded:
+        return keys, H_cols
+    scale = np.maximum(np.abs(np.array([fn(*s) for s in samples], dtype=float)).max(axis=0), 1e-300)
+    new_cols = [list(H_cols[j]) for j in kept]
+    for j, coef in folded.items():
+        for a, kj in enumerate(kept):
+            c = sp.Float(coef[a] * scale[j] / scale[kj])
+            new_cols[a] = [x + c * y for x, y in zip(new_cols[a], H_cols[j], strict=True)]
+    return [keys[j] for j in kept], new_cols
+
+
+def _nondimensional(model: Model):
+    """Symbols of q, q', q'' and the substitution dq -> q'/delta, ddq -> q''/delta^2."""
+    q = model.q_symbols
+    qp = [sp.Symbol(f"{c.name}_p", real=True) for c in model.coordinates]
+    qpp = [sp.Symbol(f"{c.name}_pp", real=True) for c in model.coordinates]
+    if model.time_scale is None:
+        delta = sp.Integer(1)
+    else:
+        delta = model.parameter(model.time_scale).symbol
+    sub = {dq: a / delta for dq, a in zip(model.dq_symbols, qp, strict=True)}
+    sub.update({dd: a / delta**2 for dd, a in zip(model.ddq_symbols, qpp, strict=True)})
+    return q, qp, qpp, sub
+
+
+def _derive(model: Model) -> tuple[dict[str, ca.Function], dict[str, list[str]]]:
+    q, qp, qpp, sub = _nondimensional(model)
+    design = model.p_symbols + model.c_symbols
+    names = [c.name for c in model.coordinates]
+    groups = {
+        "effort": ([e.xreplace(sub) for e in model.effort], names),
+        "velocity": (
+            [
+                (v.xreplace(sub) * model.parameter(model.time_scale).symbol)
+                if model.time_scale
+                else v.xreplace(sub)
+                for v in model.actuator_velocity.values()
+            ],
+            [f"actuator velocity of {names[i]}" for i in model.actuator_velocity],
+        ),
+        "outputs": (
+            [e.xreplace(sub) for e in model.output_exprs.values()],
+            [f"output {k}" for k in model.output_exprs],
+        ),
+    }
+    sx_q = ca.SX.sym("q", model.n)
+    sx_qp = ca.SX.sym("qp", model.n)
+    sx_qpp = ca.SX.sym("qpp", model.n)
+    sx_p = ca.SX.sym("p", len(model.p_symbols))
+    sx_c = ca.SX.sym("c", len(model.c_symbols))
+    kin_map = {s: sx_q[i] for i, s in enumerate(q)}
+    kin_map.update({s: sx_qp[i] for i, s in enumerate(qp)})
+    kin_map.update({s: sx_qpp[i] for i, s in enumerate(qpp)})
+    des_map = {s: sx_p[i] for i, s in enumerate(model.p_symbols)}
+    des_map.update({s: sx_c[i] for i, s in enumerate(model.c_symbols)})
+    fns: dict[str, ca.Function] = {}
+    f_names: dict[str, list[str]] = {}
+    for g, (rows, row_names) in groups.items():
+        fac = factorise(rows, q + qp + qpp, design, row_names)
+        H = to_casadi_matrix(fac.H, kin_map) if rows and fac.f else ca.SX.zeros(len(rows), 0)
+        f = ca.vertcat(*[to_casadi(e, des_map) for e in fac.f]) if fac.f else ca.SX.zeros(0, 1)
+        fns[f"H_{g}"] = ca.Function(f"H_{g}", [sx_q, sx_qp, sx_qpp], [H], ["q", "qp", "qpp"], ["H"])
+        fns[f"f_{g}"] = ca.Function(f"f_{g}", [sx_p, sx_c], [f], ["p", "c"], ["f"])
+        f_names[g] = [str(e) for e in fac.f]
+    fns.update(_direct_functions(model, sx_p, sx_c, des_map))
+    return fns, f_names
+
+
+def _direct_functions(model: Model, sx_p, sx_c, des_map) -> dict[str, ca.Function]:
+    """CasADi versions of the direct (physical-time) effort, forward dynamics and outputs."""
+    n = model.n
+    q, dq, ddq = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n)
+    u = ca.SX.sym("u", len(model.actuated_indices))
+    m = dict(des_map)
+    m.update({s: q[i] for i, s in enumerate(model.q_symbols)})
+    m.update({s: dq[i] for i, s in enumerate(model.dq_symbols)})
+    m.update({s: ddq[i] for i, s in enumerate(model.ddq_symbols)})
+    memo: dict = {}
+    effort = ca.vertcat(*[to_casadi(e, m, memo) for e in model.effort])
+    A = ca.jacobian(effort, ddq)
+    b = ca.substitute(effort, ddq, ca.SX.zeros(n))
+    Bu = ca.SX.zeros(n)
+    for j, i in enumerate(model.actuated_indices):
+        Bu[i] = u[j]
+    acc = ca.solve(A, Bu - b)
+    outs = [to_casadi(e, m, memo) for e in model.output_exprs.values()]
+    out = ca.vertcat(*outs) if outs else ca.SX.zeros(0, 1)
+    return {
+        "effort": ca.Function("effort", [q, dq, ddq, sx_p, sx_c], [effort]),
+        "ddq": ca.Function("ddq", [q, dq, u, sx_p, sx_c], [acc]),
+        "outputs": ca.Function("outputs", [q, dq, sx_p, sx_c], [out]),
+    }
+
+
+def _load(path: Path) -> tuple[dict[str, ca.Function], dict[str, list[str]]] | None:
+    meta_file = path / "meta.json"
+    if not meta_file.exists():
+        return None
+    try:
+        meta = json.loads(meta_file.read_text())
+        fns = {name: ca.Function.load(str(path / f"{name}.casadi")) for name in meta["functions"]}
+        return fns, meta["f_names"]
+    except Exception:  # a damaged cache entry is rebuilt, never trusted
+        return None
+
+
+def _store(path: Path, fns: dict[str, ca.Function], f_names: dict[str, list[str]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=".tmp-"))
+    for name, fn in fns.items():
+        fn.save(str(tmp / f"{name}.casadi"))
+    (tmp / "meta.json").write_text(json.dumps({"functions": list(fns), "f_names": f_names}))
+    try:
+        tmp.rename(path)
+    except OSError:  # another process stored it first
+        for f in tmp.iterdir():
+            f.unlink()
+        tmp.rmdir()
+
+
+def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
+    """Derive (or load from cache) the compiled lumped form of ``model``.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    use_cache : bool
+        Read and write the on-disk cache (in-process memoisation is always on).
+
+    Returns
+    -------
+    LumpedForm
+    """
+    key = model.content_hash
+    if key in _memory:
+        fns, names = _memory[key]
+        return LumpedForm(fns, names)
+    path = cache_dir() / f"templatedesign-{key[:32]}"
+    loaded = _load(path) if use_cache else None
+    if loaded is None:
+        loaded = _derive(model)
+        if use_cache:
+            try:
+                _store(path, *loaded)
+            except OSError:
+                pass
+    _memory[key] = loaded
+    return LumpedForm(*loaded)
+
+
+def compiled_functions(model: Model) -> dict[str, ca.Function]:
+    """The compiled CasADi functions of ``model`` (see :class:`LumpedForm`)."""
+    return lumped_form(model).functions
+
+
+def clear_memory_cache() -> None:
+    """Forget the in-process memo (the on-disk cache is untouched)."""
+    _memory.clear()

@@ -1,0 +1,645 @@
+"""Solving the design problem: IPOPT via CasADi, results, verification by simulation.
+
+:class:`DesignProblem` compiles the NLP once for a model and a :class:`~.problem.Structure` and
+solves it for any :class:`DesignSpec` (template, weights, constraint data, bounds, runtime
+constants) without rebuilding. :func:`optimize_design` is the one-call entry point.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError, UserInputError
+from .feasibility import check_linear_feasibility
+from .metrics import cycle_metrics, verification_keys
+from .model import Model
+from .problem import DesignNLP, Structure, Weights
+from .simulate import PeriodicDrive, periodic_steady_state
+from .template import Template
+
+__all__ = [
+    "DesignProblem",
+    "DesignResult",
+    "DesignSpec",
+    "InfeasibleDesignError",
+    "Verification",
+    "optimize_design",
+    "VERIFY_TOLERANCE",
+]
+
+VERIFY_TOLERANCE = 0.05
+_HIDDEN_CONSTRAINTS = {"underactuation", "peak_force"}
+
+
+class InfeasibleDesignError(UserInputError):
+    """The linear constraints and bounds admit no design."""
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """Everything one solve needs besides the compiled structure.
+
+    Parameters
+    ----------
+    template : Template
+        Target cycle (knots must equal the structure's).
+    weights : Weights
+        Objective weights.
+    data : mapping
+        Constraint data by name (``min_lift_mg``, ``tau2_max_ratio``, ``density_min``,
+        ``density_max``, ``ar_min``, ``ar_max``, ``frequency_min_hz``, ``frequency_max_hz``).
+    bounds : mapping
+        Parameter name -> (lower, upper) overriding the model's bounds [unit].
+    fixed : mapping
+        Parameter name -> value held fixed [unit].
+    constants : mapping
+        Runtime constant name -> value (e.g. ``k_phi``).
+    initial : mapping
+        Parameter name -> starting value (default: the model's initial design).
+    """
+
+    template: Template
+    weights: Weights = field(default_factory=Weights)
+    data: Mapping[str, float] = field(default_factory=dict)
+    bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    constants: Mapping[str, float] = field(default_factory=dict)
+    initial: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Simulation of the optimal actuator force against the optimiser's prediction.
+
+    Attributes
+    ----------
+    ok : bool
+        The simulation converged to a periodic orbit and every relative error is within
+        ``tolerance``.
+    relative_errors : dict
+        |simulated - predicted| / |predicted| per compared metric.
+    predicted, simulated : dict
+        The compared metrics.
+    """
+
+    ok: bool
+    converged: bool
+    tolerance: float
+    relative_errors: dict[str, float]
+    predicted: dict[str, float]
+    simulated: dict[str, float]
+    residual: float
+    message: str
+    simulated_metrics: dict[str, float] = field(default_factory=dict)
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "ok": self.ok,
+            "converged": self.converged,
+            "tolerance": self.tolerance,
+            "relative_errors": self.relative_errors,
+            "predicted": self.predicted,
+            "simulated": self.simulated,
+            "periodicity_residual": self.residual,
+            "message": self.message,
+        }
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """Outcome of a design optimisation.
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT converged (to tolerance or acceptable level).
+    status : str
+        IPOPT's return status.
+    message : str
+        What happened and, on failure, what to try.
+    params : dict
+        Optimal design, name -> value [unit].
+    metrics : dict
+        Predicted cycle metrics of the optimal design (see :func:`~.metrics.cycle_metrics`).
+    initial_params, initial_metrics : dict
+        The reference design and its metrics on the same template.
+    active_constraints : list of str
+        Names of active constraints and bounds (``bound:<name>_min|max``).
+    constraints : dict
+        Per named constraint: ``active``, ``slack`` (distance to the nearest bound) and
+        ``multiplier``; ``actuator_displacement`` also has ``exact_mm``, ``series_mm``,
+        ``limit_mm`` and ``form``.
+    solver : dict
+        ``iterations``, ``time_s``, ``objective``, ``hessian``, ``starts`` and multi-start info.
+    verification : Verification or None
+    trajectory : dict of ndarray
+        Predicted cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``v`` [mm/ms], ``outputs``.
+    initial_trajectory : dict of ndarray
+        The same for the reference design.
+    """
+
+    success: bool
+    status: str
+    message: str
+    params: dict[str, float]
+    metrics: dict[str, float]
+    initial_params: dict[str, float]
+    initial_metrics: dict[str, float]
+    active_constraints: list[str]
+    constraints: dict[str, dict[str, Any]]
+    solver: dict[str, Any]
+    verification: Verification | None
+    trajectory: dict[str, Any] = field(repr=False)
+    initial_trajectory: dict[str, Any] = field(repr=False)
+    x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> bool:
+        """Solved and, if verified, verified."""
+        return self.success and (self.verification is None or self.verification.ok)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The DESIGN §5 JSON document."""
+        return {
+            "status": self.status,
+            "success": self.success,
+            "message": self.message,
+            "params": self.params,
+            "metrics": self.metrics,
+            "initial_params": self.initial_params,
+            "initial_metrics": self.initial_metrics,
+            "active_constraints": self.active_constraints,
+            "constraints": self.constraints,
+            "solver": self.solver,
+            "verification": None if self.verification is None else self.verification.to_dict(),
+        }
+
+
+class DesignProblem:
+    """A compiled design problem, solved many times with different specifications.
+
+    Parameters
+    ----------
+    model : Model
+        The robot model.
+    structure : Structure
+        Structural options (knots, Hessian, formulations).
+    """
+
+    def __init__(self, model: Model, structure: Structure | None = None) -> None:
+        t0 = time.perf_counter()
+        self.model = model
+        self.structure = structure or Structure()
+        self.nlp = DesignNLP(model, self.structure)
+        self.build_time_s = time.perf_counter() - t0
+        self._last: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ inputs
+    def _data(self, spec: DesignSpec) -> dict[str, float]:
+        data = dict(self.model.metadata.get("constraints", {}))
+        data.update(spec.data)
+        return data
+
+    def _bounds(self, spec: DesignSpec, data: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        m = self.model
+        lo = np.array([p.lower for p in m.parameters])
+        hi = np.array([p.upper for p in m.parameters])
+        for name, (a, b) in spec.bounds.items():
+            j = self._index(name, "bounds")
+            lo[j], hi[j] = float(a), float(b)
+        j = m.param_names.index(m.time_scale)
+        N = self.structure.knots
+        if data.get("frequency_max_hz"):
+            lo[j] = max(lo[j], 1000.0 / (N * float(data["frequency_max_hz"])))
+        if data.get("frequency_min_hz"):
+            hi[j] = min(hi[j], 1000.0 / (N * float(data["frequency_min_hz"])))
+        for name, v in spec.fixed.items():
+            j = self._index(name, "fixed")
+            lo[j] = hi[j] = float(v)
+        return lo, hi
+
+    def _index(self, name: str, where: str) -> int:
+        if name not in self.model.param_names:
+            raise ConfigError(
+                f"unknown design parameter {name!r}",
+                where=f"{where}.{name}",
+                fix=f"use one of {list(self.model.param_names)}",
+            )
+        return self.model.param_names.index(name)
+
+    def _initial(self, spec: DesignSpec) -> np.ndarray:
+        p0 = self.model.param_vector({})
+        for name, v in spec.initial.items():
+            p0[self._index(name, "initial")] = float(v)
+        return p0
+
+    def theta(self, spec: DesignSpec) -> np.ndarray:
+        """Solver parameters for ``spec`` (calibrates the linear min-lift constraint)."""
+        m, nlp = self.model, self.nlp
+        if spec.template.knots != self.structure.knots:
+            spec = replace(spec, template=spec.template.resampled(self.structure.knots))
+        data = self._data(spec)
+        consts = m.constant_vector(spec.constants)
+        unknown = set(spec.constants) - set(m.runtime_constant_names)
+        if unknown:
+            raise ConfigError(
+                f"unknown runtime constant(s) {sorted(unknown)}",
+                fix=f"use one of {list(m.runtime_constant_names)}",
+            )
+        th = nlp.theta(spec.template.q, constants=consts, weights=spec.weights, data=data)
+        if "min_lift_alpha" in nlp.data_names and "lift" in m.output_exprs:
+            th[nlp.theta_slices["data"]][nlp.data_names.index("min_lift_alpha")] = self._alpha(
+                spec, th, data
+            )
+        return th
+
+    def _alpha(self, spec: DesignSpec, th: np.ndarray, data: Mapping[str, float]) -> float:
+        """alpha of A_w >= alpha delta: lift ~ (A_w / delta)^2 at fixed kinematics and AR."""
+        from .models.flapping import MG_PER_MN
+
+        m = self.model
+        p0 = self._initial(spec)
+        x0 = self.nlp.x_from(p0)
+        outs = np.array(self.nlp.evaluate(x0, th)[4])
+        lift0 = float(np.mean(outs[list(m.output_exprs).index("lift")])) * MG_PER_MN
+        want = float(data.get("min_lift_mg", 0.0))
+        if want <= 0 or lift0 <= 0:
+            return 0.0
+        P0 = dict(zip(m.param_names, p0, strict=True))
+        return P0["Aw"] / P0[m.time_scale] * math.sqrt(want / lift0)
+
+    # ------------------------------------------------------------------ solve
+    def solve(
+        self,
+        spec: DesignSpec,
+        *,
+        starts: int = 1,
+        verify: bool = True,
+        warm: bool = False,
+        seed: int = 0,
+        evaluate_initial: bool = True,
+    ) -> DesignResult:
+        """Solve for the optimal design of ``spec``.
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            Template, weights, constraint data, bounds.
+        starts : int
+            Number of starts (the initial design, then random designs in the bounds).
+        verify : bool
+            Simulate the optimal actuator force and compare with the prediction.
+        warm : bool
+            Start from the previous solution of this problem (sweeps).
+        seed : int
+            Seed of the multi-start sampler.
+        evaluate_initial : bool
+            Also evaluate the reference design on the template (for tables).
+
+        Returns
+        -------
+        DesignResult
+
+        Raises
+        ------
+        InfeasibleDesignError
+            If the linear constraints and bounds admit no design.
+        """
+        if starts < 1:
+            raise ConfigError(f"starts = {starts}: need at least 1", where="--starts")
+        if spec.template.knots != self.structure.knots:
+            spec = replace(spec, template=spec.template.resampled(self.structure.knots))
+        nlp = self.nlp
+        data = self._data(spec)
+        th = self.theta(spec)
+        lo, hi = self._bounds(spec, data)
+        bad = [self.model.param_names[j] for j in np.flatnonzero(lo > hi)]
+        if bad:
+            raise ConfigError(
+                f"lower bound above upper bound for {bad}",
+                where="bounds",
+                fix="correct the bounds (the frequency limits also bound the time scale)",
+            )
+        check_linear_feasibility(nlp, th, lo, hi)
+        lbx, ubx = nlp.bounds(lo, hi)
+        p0 = np.clip(self._initial(spec), lo, hi)
+        rng = np.random.default_rng(seed)
+        x_starts = []
+        if warm and self._last is not None:
+            x_starts.append(self._last)
+        x_starts.append(self._start(p0, th))
+        for _ in range(starts - 1):
+            x_starts.append(self._start(self._random_design(rng, lo, hi), th))
+        runs = []
+        t0 = time.perf_counter()
+        for xs in x_starts[: max(starts, 1) + (1 if warm and self._last is not None else 0)]:
+            runs.append(self._ipopt(xs, th, lbx, ubx))
+            if warm and runs[-1]["success"] and starts == 1:
+                break
+        wall = time.perf_counter() - t0
+        ok_runs = [r for r in runs if r["success"]]
+        best = min(ok_runs or runs, key=lambda r: r["objective"])
+        if best["success"]:
+            self._last = best["x"]
+        result = self._result(spec, th, best, runs, wall, lbx, ubx, data, evaluate_initial)
+        if verify:
+            result = replace(result, verification=verify_design(self.model, result))
+            if not result.verification.ok:
+                warnings.warn(
+                    "VERIFICATION FAILED: " + result.verification.message,
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+        if not result.success:
+            warnings.warn(result.message, RuntimeWarning, stacklevel=2)
+        return result
+
+    def _random_design(self, rng, lo, hi) -> np.ndarray:
+        lo_f = np.where(np.isfinite(lo), lo, -1e3)
+        hi_f = np.where(np.isfinite(hi), hi, 1e3)
+        pos = lo_f > 0
+        out = rng.uniform(lo_f, hi_f)
+        out[pos] = np.exp(rng.uniform(np.log(lo_f[pos]), np.log(hi_f[pos])))
+        return out
+
+    def _start(self, p: np.ndarray, th: np.ndarray) -> np.ndarray:
+        x = self.nlp.x_from(p)
+        if self.nlp.n_s:
+            U = np.array(self.nlp.evaluate(x, th)[2])
+            x[-self.nlp.n_s :] = np.abs(U / self.nlp.u_ref[:, None]).max(axis=1) * 1.01
+        return x
+
+    def _ipopt(self, x0, th, lbx, ubx, relax_design: bool = False) -> dict[str, Any]:
+        nlp = self.nlp
+        lbg, ubg = nlp.lbg, nlp.ubg
+        if relax_design:  # evaluate a fixed design: keep only the dynamics and the perturbation
+            keep = np.array([n in ("underactuation", "peak_force", "dy_step") for n in nlp.g_names])
+            lbg = np.where(keep, lbg, -np.inf)
+            ubg = np.where(keep, ubg, np.inf)
+        t0 = time.perf_counter()
+        sol = nlp.solver(x0=x0, p=th, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        dt = time.perf_counter() - t0
+        stats = nlp.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+        return {
+            "x": np.array(sol["x"]).ravel(),
+            "lam_g": np.array(sol["lam_g"]).ravel(),
+            "lam_x": np.array(sol["lam_x"]).ravel(),
+            "objective": float(sol["f"]),
+            "status": status,
+            "success": success,
+            "iterations": int(stats.get("iter_count", -1)),
+            "time_s": dt,
+        }
+
+    # ------------------------------------------------------------------ result
+    def _trajectory(self, x: np.ndarray, th: np.ndarray) -> tuple[dict, np.ndarray, float]:
+        m, N = self.model, self.structure.knots
+        p, Q, U, V, outs, J, G = (np.array(v) for v in self.nlp.evaluate(x, th))
+        p = p.ravel()
+        delta = p[m.param_names.index(m.time_scale)]
+        Qp = (np.roll(Q, -1, axis=0) - np.roll(Q, 1, axis=0)) / 2
+        traj = {
+            "t": np.arange(N) * delta,
+            "q": Q,
+            "dq": Qp / delta,
+            "u": U.T,
+            "v": V.T,
+            "outputs": {name: outs[i] for i, name in enumerate(m.output_exprs)},
+            "period": N * delta,
+        }
+        return traj, G.ravel(), float(J.ravel()[0])
+
+    def _metrics(self, params: dict[str, float], traj: dict) -> dict[str, float]:
+        return cycle_metrics(
+            self.model,
+            params,
+            q=traj["q"],
+            dq=traj["dq"],
+            u=traj["u"],
+            outputs=traj["outputs"],
+            period=traj["period"],
+        )
+
+    def _result(self, spec, th, best, runs, wall, lbx, ubx, data, evaluate_initial):
+        m, nlp = self.model, self.nlp
+        traj, G, J = self._trajectory(best["x"], th)
+        params = dict(zip(m.param_names, (best["x"][: nlp.n_p] * nlp.p_scale).tolist(), strict=True))
+        consts = th[nlp.theta_slices["constants"]]
+        constants = {k: float(v) for k, v in zip(m.runtime_constant_names, consts, strict=True)}
+        design = dict(params)
+        params.update(constants)
+        metrics = self._metrics(params, traj)
+        constraints, active = self._active(best, G, lbx, ubx, metrics)
+        p0 = self._initial(spec)
+        init_params = dict(zip(m.param_names, p0.tolist(), strict=True))
+        init_traj: dict[str, Any] = {}
+        init_metrics: dict[str, float] = {}
+        if evaluate_initial:
+            x_init = self._start(p0, th)
+            lbf, ubf = lbx.copy(), ubx.copy()
+            lbf[: nlp.n_p] = ubf[: nlp.n_p] = x_init[: nlp.n_p]
+            r0 = self._ipopt(x_init, th, lbf, ubf, relax_design=True)
+            init_traj, _, _ = self._trajectory(r0["x"], th)
+            ip = dict(init_params)
+            ip.update({k: params[k] for k in m.runtime_constant_names})
+            init_metrics = self._metrics(ip, init_traj)
+            init_metrics["feasible_template_fit"] = float(r0["success"])
+        ok = [r for r in runs if r["success"]]
+        solver = {
+            "iterations": best["iterations"],
+            "time_s": best["time_s"],
+            "wall_time_s": wall,
+            "objective": J,
+            "hessian": self.structure.hessian,
+            "return_status": best["status"],
+            "starts": len(runs),
+            "succeeded_starts": len(ok),
+            "build_time_s": self.build_time_s,
+            "peak_formulation": self.structure.peak,
+            "displacement_constraint": self.structure.displacement,
+            "lift_constraint": self.structure.lift,
+            "knots": self.structure.knots,
+            "constants": constants,
+        }
+        if len(runs) > 1 and ok:
+            objs = np.array([r["objective"] for r in ok])
+            solver["start_objectives"] = objs.tolist()
+            solver["agreeing_starts"] = int(np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min()))))
+        if best["success"]:
+            msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
+        else:
+            msg = (
+                f"IPOPT did not converge: {best['status']}. Try --starts 5 (multi-start), relax "
+                "the constraints (min lift, tau2 limit), or --hessian limited-memory"
+            )
+        return DesignResult(
+            success=best["success"],
+            status=best["status"],
+            message=msg,
+            params=design,
+            metrics=metrics,
+            initial_params=init_params,
+            initial_metrics=init_metrics,
+            active_constraints=active,
+            constraints=constraints,
+            solver=solver,
+            verification=None,
+            trajectory=traj,
+            initial_trajectory=init_traj,
+            x=best["x"],
+        )
+
+    def _active(self, best, G, lbx, ubx, metrics) -> tuple[dict, list[str]]:
+        m, nlp = self.model, self.nlp
+        lam = best["lam_g"]
+        out: dict[str, dict[str, Any]] = {}
+        for name in dict.fromkeys(nlp.g_names):
+            if name in _HIDDEN_CONSTRAINTS:
+                continue
+            rows = [i for i, n in enumerate(nlp.g_names) if n == name]
+            slack = min(
+                min(abs(G[i] - nlp.lbg[i]) if np.isfinite(nlp.lbg[i]) else np.inf,
+                    abs(nlp.ubg[i] - G[i]) if np.isfinite(nlp.ubg[i]) else np.inf)
+                for i in rows
+            )
+            mult = float(np.max(np.abs(lam[rows])))
+            scale = 1.0 + max(abs(G[i]) for i in rows)
+            out[name] = {
+                "active": bool(slack <= 1e-6 * scale or (mult > 1e-6 and slack <= 1e-4 * scale)),
+                "slack": float(slack),
+                "multiplier": mult,
+            }
+        x = best["x"][: nlp.n_p]
+        lamx = best["lam_x"][: nlp.n_p]
+        for j, name in enumerate(m.param_names):
+            if lbx[j] == ubx[j]:
+                continue
+            for side, b in (("min", lbx[j]), ("max", ubx[j])):
+                if np.isfinite(b) and abs(x[j] - b) <= 1e-6 * (1 + abs(b)):
+                    out[f"bound:{name}_{side}"] = {
+                        "active": True, "slack": float(abs(x[j] - b)), "multiplier": float(abs(lamx[j]))
+                    }
+        if "actuator_displacement" in out:
+            lim = min(m.actuator_of(i).max_displacement for i in m.actuated_indices)
+            out["actuator_displacement"].update(
+                exact_mm=metrics["peak_actuator_displacement_mm"],
+                series_mm=metrics["peak_actuator_displacement_series_mm"],
+                limit_mm=lim,
+                form=self.structure.displacement,
+            )
+        active = [k for k, v in out.items() if v["active"]]
+        return out, active
+
+
+def verify_design(model: Model, result: DesignResult, *, tolerance: float = VERIFY_TOLERANCE) -> Verification:
+    """Drive the full model with the optimal force and compare its steady state with the prediction.
+
+    Parameters
+    ----------
+    model : Model
+    result : DesignResult
+    tolerance : float
+        Largest acceptable relative error.
+
+    Returns
+    -------
+    Verification
+    """
+    traj = result.trajectory
+    drive = PeriodicDrive.from_samples(traj["u"], traj["period"])
+    x0 = np.concatenate([traj["q"][0], traj["dq"][0]])
+    try:
+        ss = periodic_steady_state(model, _with_constants(model, result), drive, x0=x0)
+    except Exception as exc:  # a simulation failure is a failed verification, not a crash
+        return Verification(False, False, tolerance, {}, {}, {}, float("nan"), f"simulation failed: {exc}")
+    sim = cycle_metrics(
+        model, _with_constants(model, result), q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs,
+        period=ss.period,
+    )
+    keys = verification_keys(model)
+    pred = {k: result.metrics[k] for k in keys}
+    simv = {k: sim[k] for k in keys}
+    errs = {k: abs(simv[k] - pred[k]) / max(abs(pred[k]), 1e-12) for k in keys}
+    ok = ss.converged and all(np.isfinite(v) and v <= tolerance for v in errs.values())
+    worst = max(errs, key=errs.get) if errs else ""
+    if not ss.converged:
+        msg = f"the simulation found no periodic steady state (residual {ss.residual:.2e})"
+    elif ok:
+        msg = f"simulation agrees with the prediction (largest error {errs[worst]:.2%} in {worst})"
+    else:
+        msg = (
+            f"simulation disagrees with the prediction: {worst} off by {errs[worst]:.1%} "
+            f"(predicted {pred[worst]:.4g}, simulated {simv[worst]:.4g}); the design is not "
+            "trustworthy. Try a larger dy weight, a smaller dy step bound or more knots"
+        )
+    traj_sim = {"t": ss.t, "q": ss.q, "dq": ss.dq, "u": ss.u, "outputs": ss.outputs}
+    return Verification(ok, ss.converged, tolerance, errs, pred, simv, ss.residual, msg, sim, traj_sim)
+
+
+def _with_constants(model: Model, result: DesignResult) -> dict[str, float]:
+    params = dict(result.params)
+    params.update(result.solver.get("constants", {}))
+    return params
+
+
+def optimize_design(
+    model: Model,
+    template: Template,
+    *,
+    structure: Structure | None = None,
+    weights: Weights | None = None,
+    data: Mapping[str, float] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    fixed: Mapping[str, float] | None = None,
+    constants: Mapping[str, float] | None = None,
+    starts: int = 1,
+    verify: bool = True,
+) -> DesignResult:
+    """Find the design that realises ``template`` with the least actuator effort.
+
+    Parameters
+    ----------
+    model : Model
+        Robot model.
+    template : Template
+        Target cycle.
+    structure : Structure, optional
+        Knots, Hessian, formulations (defaults: 80 knots of the template, exact Hessian).
+    weights : Weights, optional
+        Objective weights.
+    data : mapping, optional
+        Constraint data (see :class:`DesignSpec`).
+    bounds, fixed : mapping, optional
+        Parameter bounds [unit] and fixed values.
+    constants : mapping, optional
+        Runtime constants (e.g. ``k_phi``).
+    starts : int
+        Multi-start count.
+    verify : bool
+        Verify by simulation.
+
+    Returns
+    -------
+    DesignResult
+    """
+    structure = structure or Structure(knots=template.knots)
+    spec = DesignSpec(
+        template=template,
+        weights=weights or Weights(),
+        data=dict(data or {}),
+        bounds=dict(bounds or {}),
+        fixed=dict(fixed or {}),
+        constants=dict(constants or {}),
+    )
+    return DesignProblem(model, structure).solve(spec, starts=starts, verify=verify)

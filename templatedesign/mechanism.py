@@ -44,8 +44,9 @@ behaves like the paper's ``tau1 = 1.8, tau2 = 3.6``. Its EMA deviates from that 
 5.1 % over ±0.3 mm (at the stroke end ``x = +0.3`` mm; -1.0 % at mid-stroke, +1.0 % at
 ``x = -0.3`` mm: the asymmetry). The stroke is -33.1 deg to +33.0 deg over ±0.3 mm.
 :func:`synthesize_linkage` for ``(1.8, 3.6)`` finds ``l1 = 0.50, l2 = 2.00`` (the upper bound: a
-longer coupler is more symmetric), ``l3 = 0.55`` mm with a maximum EMA error of 2.1 %. The numbers
-are reproduced by ``docs/mechanism.md`` and the tests.
+longer coupler is more symmetric), ``l3 = 0.55`` mm with a maximum EMA error of 2.1 %; with the
+coupler limited to 0.8 mm it finds ``(0.499, 0.800, 0.554)`` mm, the paper's design (EMA error
+3.5 %). See ``docs/mechanism.md``; the tests check these numbers.
 """
 
 from __future__ import annotations
@@ -118,6 +119,8 @@ class Linkage:
         return (self.l1, self.l2, self.l3)
 
 
+LinksLike = Linkage | tuple[float, float, float]
+
 #: The paper's link lengths (Sec. IV-B.1), read as (offset, coupler, crank) in this model.
 PAPER_LINKAGE = Linkage(0.5, 0.8, 0.55)
 
@@ -128,16 +131,12 @@ class LinkagePose:
 
     Attributes
     ----------
-    x_mm : ndarray, shape (n,)
-        Actuator displacements [mm].
+    x_mm, phi : ndarray, shape (n,)
+        Actuator displacements [mm] and stroke angles tau(x) [rad].
     wing_axis : ndarray, shape (2,)
         Wing axis O [mm] (the origin).
-    crank_tip : ndarray, shape (n, 2)
-        Crank tip C [mm].
-    actuator_tip : ndarray, shape (n, 2)
-        Actuator tip P [mm].
-    phi : ndarray, shape (n,)
-        Stroke angle tau(x) [rad].
+    crank_tip, actuator_tip : ndarray, shape (n, 2)
+        Crank tip C and actuator tip P [mm].
     """
 
     x_mm: FloatArray
@@ -153,14 +152,10 @@ class TaylorCoefficients:
 
     Attributes
     ----------
-    tau1 : float
-        Linear coefficient [rad/mm].
-    tau2 : float
-        Cubic coefficient in the paper's convention (eq. 4) [rad/mm^3].
-    c2 : float
-        Quadratic (even, asymmetry) coefficient [rad/mm^2].
-    c4 : float
-        Quartic (even, asymmetry) coefficient [rad/mm^4].
+    tau1, tau2 : float
+        Linear [rad/mm] and cubic [rad/mm^3] coefficients in the paper's convention (eq. 4).
+    c2, c4 : float
+        Even (asymmetry) coefficients [rad/mm^2], [rad/mm^4].
     """
 
     tau1: float
@@ -175,12 +170,8 @@ class CubicFit:
 
     Attributes
     ----------
-    tau1 : float
-        Linear coefficient [rad/mm].
-    tau2 : float
-        Cubic coefficient (paper's convention) [rad/mm^3].
-    c2 : float
-        Quadratic coefficient of tau [rad/mm^2] (asymmetry).
+    tau1, tau2, c2 : float
+        Coefficients of ``tau = tau1 x + c2 x^2 + tau2 x^3/3`` [rad/mm], [rad/mm^3], [rad/mm^2].
     qact_max_mm : float
         Half-width of the fitted stroke [mm].
     """
@@ -214,18 +205,13 @@ class LinkageResult:
     x_mm, dtau_dx, dtau_dx_target, dtau_dx_linear : ndarray
         Stroke grid [mm] and the slopes [rad/mm] of the linkage, the target cubic and the linear
         transmission ``tau1`` on it.
-    success : bool
-        Whether the requirement was met (synthesis: EMA error within tolerance).
-    status : str
-        ``"converged"``, ``"tolerance_not_met"`` or ``"analysed"``.
-    message : str
-        What happened and, on failure, what to try.
+    success, status, message : bool, str, str
+        Whether the requirement was met (synthesis: EMA error within tolerance); ``"converged"``,
+        ``"tolerance_not_met"`` or ``"analysed"``; what happened and, on failure, what to try.
     method : str
         ``"synthesis"`` or ``"analysis"``.
-    n_starts : int
-        Number of optimiser starts (0 for an analysis).
-    nfev : int
-        Total residual evaluations.
+    n_starts, nfev : int
+        Optimiser starts (0 for an analysis) and total residual evaluations.
     """
 
     links: Linkage
@@ -266,7 +252,7 @@ class LinkageResult:
         }
 
 
-def _lengths(links: Linkage | tuple[float, float, float]) -> tuple[float, float, float]:
+def _lengths(links: LinksLike) -> tuple[float, float, float]:
     if isinstance(links, Linkage):
         return links.as_tuple()
     l1, l2, l3 = (float(v) for v in links)
@@ -291,7 +277,7 @@ def _check_assembles(cos_gamma: FloatArray, links: tuple[float, float, float]) -
         )
 
 
-def linkage_tau(links: Linkage | tuple[float, float, float], x: ArrayLike) -> FloatArray:
+def linkage_tau(links: LinksLike, x: ArrayLike) -> FloatArray:
     """Stroke angle tau(x) of the linkage (exact loop closure, vectorised).
 
     Parameters
@@ -318,7 +304,7 @@ def linkage_tau(links: Linkage | tuple[float, float, float], x: ArrayLike) -> Fl
     return np.arctan2(s, l1) - np.arccos(cos_gamma)
 
 
-def linkage_dtau_dx(links: Linkage | tuple[float, float, float], x: ArrayLike) -> FloatArray:
+def linkage_dtau_dx(links: LinksLike, x: ArrayLike) -> FloatArray:
     """Instantaneous transmission ratio dtau/dx of the linkage (closed form).
 
     Parameters
@@ -342,7 +328,7 @@ def linkage_dtau_dx(links: Linkage | tuple[float, float, float], x: ArrayLike) -
     return l1 / d2 + (d2 - l3**2 + l2**2) / (2.0 * l3 * d2) * (s / d) / sin_gamma
 
 
-def linkage_ema(links: Linkage | tuple[float, float, float], x: ArrayLike) -> FloatArray:
+def linkage_ema(links: LinksLike, x: ArrayLike) -> FloatArray:
     """Effective mechanical advantage 1 / (dtau/dx) [mm/rad] along the stroke.
 
     Parameters
@@ -360,7 +346,7 @@ def linkage_ema(links: Linkage | tuple[float, float, float], x: ArrayLike) -> Fl
     return 1.0 / linkage_dtau_dx(links, x)
 
 
-def linkage_pose(links: Linkage | tuple[float, float, float], x: ArrayLike) -> LinkagePose:
+def linkage_pose(links: LinksLike, x: ArrayLike) -> LinkagePose:
     """Joint positions at actuator displacements ``x``.
 
     Parameters
@@ -397,7 +383,7 @@ def _min_transmission_angle_deg(links: tuple[float, float, float], x: FloatArray
     return float(np.min(mu))
 
 
-def taylor_coefficients(links: Linkage | tuple[float, float, float]) -> TaylorCoefficients:
+def taylor_coefficients(links: LinksLike) -> TaylorCoefficients:
     """Taylor coefficients of tau(x) at x = 0, in closed form.
 
     The loop closure gives the actuator position as a function of the stroke angle,
@@ -439,9 +425,7 @@ def _stroke_grid(qact_max_mm: float, n_grid: int) -> FloatArray:
     return np.linspace(-qact_max_mm, qact_max_mm, n_grid)
 
 
-def fit_cubic(
-    links: Linkage | tuple[float, float, float], *, qact_max_mm: float = 0.3, n_grid: int = 61
-) -> CubicFit:
+def fit_cubic(links: LinksLike, *, qact_max_mm: float = 0.3, n_grid: int = 61) -> CubicFit:
     """Least-squares cubic of the linkage's slope over the stroke.
 
     Fits ``dtau/dx ~ tau1 + 2 c2 x + tau2 x^2`` on a uniform grid over ``|x| <= qact_max_mm``.
@@ -469,47 +453,24 @@ def fit_cubic(
 
 
 def _build_result(
-    links: Linkage,
-    tau1: float,
-    tau2: float,
-    qact_max_mm: float,
-    n_grid: int,
-    *,
-    success: bool,
-    status: str,
-    message: str,
-    method: str,
-    n_starts: int = 0,
-    nfev: int = 0,
+    links: Linkage, tau1: float, tau2: float, qact_max_mm: float, n_grid: int, **meta: Any
 ) -> LinkageResult:
     x = _stroke_grid(qact_max_mm, n_grid)
     slope = linkage_dtau_dx(links, x)
     target = tau1 + tau2 * x**2
-    err = float(np.max(np.abs(target / slope - 1.0)))
     return LinkageResult(
-        links=links,
-        target_tau1=float(tau1),
-        target_tau2=float(tau2),
-        qact_max_mm=float(qact_max_mm),
-        taylor=taylor_coefficients(links),
+        links=links, target_tau1=float(tau1), target_tau2=float(tau2),
+        qact_max_mm=float(qact_max_mm), taylor=taylor_coefficients(links),
         fit=fit_cubic(links, qact_max_mm=qact_max_mm, n_grid=n_grid),
-        max_rel_ema_error=err,
+        max_rel_ema_error=float(np.max(np.abs(target / slope - 1.0))),
         min_transmission_angle_deg=_min_transmission_angle_deg(links.as_tuple(), x),
-        x_mm=x,
-        dtau_dx=slope,
-        dtau_dx_target=target,
-        dtau_dx_linear=np.full_like(x, float(tau1)),
-        success=success,
-        status=status,
-        message=message,
-        method=method,
-        n_starts=n_starts,
-        nfev=nfev,
-    )
+        x_mm=x, dtau_dx=slope, dtau_dx_target=target, dtau_dx_linear=np.full_like(x, tau1),
+        **meta,
+    )  # fmt: skip
 
 
 def analyse_linkage(
-    links: Linkage | tuple[float, float, float],
+    links: LinksLike,
     *,
     tau1: float | None = None,
     tau2: float | None = None,
@@ -550,17 +511,11 @@ def analyse_linkage(
         tau1, tau2 = fit.tau1, fit.tau2
     assert tau1 is not None and tau2 is not None
     what = "its own least-squares cubic" if own else f"tau1={tau1:g}, tau2={tau2:g}"
+    message = f"analysed the given links against {what} over |x| <= {qact_max_mm:g} mm"
     return _build_result(
-        links,
-        tau1,
-        tau2,
-        qact_max_mm,
-        n_grid,
-        success=True,
-        status="analysed",
-        message=f"analysed the given links against {what} over |x| <= {qact_max_mm:g} mm",
+        links, tau1, tau2, qact_max_mm, n_grid, success=True, status="analysed", message=message,
         method="analysis",
-    )
+    )  # fmt: skip
 
 
 def _residuals(p: FloatArray, x: FloatArray, target: FloatArray) -> FloatArray:
@@ -597,18 +552,14 @@ def synthesize_linkage(
 
     Parameters
     ----------
-    tau1 : float
-        Target linear coefficient [rad/mm], > 0.
-    tau2 : float
-        Target cubic coefficient [rad/mm^3] (paper convention ``tau2 x^3 / 3``).
+    tau1, tau2 : float
+        Target coefficients [rad/mm] (> 0), [rad/mm^3] (paper convention ``tau2 x^3 / 3``).
     qact_max_mm : float, optional
         Stroke half-width [mm].
     bounds_mm : tuple of float, optional
         Manufacturable range ``(min, max)`` of every link length [mm].
-    n_starts : int, optional
-        Number of optimiser starts.
-    seed : int, optional
-        Seed of the random starts.
+    n_starts, seed : int, optional
+        Number of optimiser starts; seed of the random ones.
     n_grid : int, optional
         Number of grid points on the stroke.
     ema_tolerance : float, optional

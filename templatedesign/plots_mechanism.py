@@ -236,7 +236,12 @@ def plot_transmission_measurement(
     left += axes[0].plot(m.x_mm, m.angle_rad, ".", color="0.6", ms=3, label="frames")
     left.append(
         axes[0].errorbar(
-            m.bin_x_mm, m.bin_mean_rad, yerr=m.bin_std_rad, fmt="o", color="tab:blue", ms=4,
+            m.bin_x_mm,
+            m.bin_mean_rad,
+            yerr=m.bin_std_rad,
+            fmt="o",
+            color="tab:blue",
+            ms=4,
             label="binned (mean ± std)",
         )  # fmt: skip
     )

@@ -287,6 +287,7 @@ class DesignProblem:
         warm: bool = False,
         seed: int = 0,
         evaluate_initial: bool = True,
+        verify_tolerance: float = VERIFY_TOLERANCE,
     ) -> DesignResult:
         """Solve for the optimal design of ``spec``.
 
@@ -304,6 +305,8 @@ class DesignProblem:
             Seed of the multi-start sampler.
         evaluate_initial : bool
             Also evaluate the reference design on the template (for tables).
+        verify_tolerance : float
+            Largest relative error of a verified design.
 
         Returns
         -------
@@ -352,7 +355,10 @@ class DesignProblem:
             self._last = best["x"]
         result = self._result(spec, th, best, runs, wall, lbx, ubx, data, evaluate_initial)
         if verify:
-            result = replace(result, verification=verify_design(self.model, result))
+            result = replace(
+                result,
+                verification=verify_design(self.model, result, tolerance=verify_tolerance),
+            )
             if not result.verification.ok:
                 warnings.warn(
                     "VERIFICATION FAILED: " + result.verification.message,
@@ -434,7 +440,8 @@ class DesignProblem:
     def _result(self, spec, th, best, runs, wall, lbx, ubx, data, evaluate_initial):
         m, nlp = self.model, self.nlp
         traj, G, J = self._trajectory(best["x"], th)
-        params = dict(zip(m.param_names, (best["x"][: nlp.n_p] * nlp.p_scale).tolist(), strict=True))
+        xp = np.clip(best["x"][: nlp.n_p], lbx[: nlp.n_p], ubx[: nlp.n_p])  # IPOPT relaxes bounds
+        params = dict(zip(m.param_names, (xp * nlp.p_scale).tolist(), strict=True))
         consts = th[nlp.theta_slices["constants"]]
         constants = {k: float(v) for k, v in zip(m.runtime_constant_names, consts, strict=True)}
         design = dict(params)

@@ -23,7 +23,12 @@ from templatedesign.mechanism import (
 )
 
 X = np.linspace(-0.3, 0.3, 61)
-SOME_LINKS = [PAPER_LINKAGE, Linkage(0.7, 1.2, 0.6), Linkage(0.55, 2.0, 0.55), Linkage(1.5, 0.9, 1.0)]
+SOME_LINKS = [
+    PAPER_LINKAGE,
+    Linkage(0.7, 1.2, 0.6),
+    Linkage(0.55, 2.0, 0.55),
+    Linkage(1.5, 0.9, 1.0),
+]
 
 
 @pytest.mark.parametrize("links", SOME_LINKS)
@@ -53,12 +58,14 @@ def test_taylor_coefficients_two_ways(links):
     # way 1: polynomial fit of the exact tau on a small interval
     xs = np.linspace(-0.02, 0.02, 81)
     p = np.polynomial.polynomial.polyfit(xs, linkage_tau(links, xs), 7)
-    np.testing.assert_allclose([p[1], p[2], 3 * p[3], p[4]], [t.tau1, t.c2, t.tau2, t.c4], rtol=2e-3)
-    # way 2: finite differences of the closed-form slope at 0 (dtau = tau1 + 2 c2 x + tau2 x^2 ...)
+    np.testing.assert_allclose(
+        [p[1], p[2], 3 * p[3], p[4]], [t.tau1, t.c2, t.tau2, t.c4], rtol=2e-3, atol=1e-6
+    )
+    # way 2: differences of the closed-form slope at 0, dtau = tau1 + 2 c2 x + tau2 x^2 + 4 c4 x^3
     h = 1e-3
     s_m, s_0, s_p = linkage_dtau_dx(links, [-h, 0.0, h])
     np.testing.assert_allclose(s_0, t.tau1, rtol=1e-12)
-    np.testing.assert_allclose((s_p - s_m) / (2 * h), 2 * t.c2, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose((s_p - s_m) / (2 * h) - 4 * t.c4 * h**2, 2 * t.c2, atol=1e-8)
     np.testing.assert_allclose((s_p - 2 * s_0 + s_m) / h**2, 2 * t.tau2, rtol=1e-4)
 
 
@@ -69,7 +76,10 @@ def test_symmetric_linkage_is_the_pure_crank_to_third_order():
     assert t.tau1 == pytest.approx(1 / r, rel=1e-14)
     assert t.tau2 == pytest.approx(1 / (2 * r**3), rel=1e-14)
     assert t.c2 == 0.0
-    np.testing.assert_allclose(linkage_tau(Linkage(r, 50.0, r), X), np.arcsin(X / r), atol=1e-5)
+    assert t.c4 != 0.0  # never exactly odd: the coupler's tilt enters at fourth order
+    np.testing.assert_allclose(
+        linkage_tau(Linkage(r, 5000.0, r), X), np.arcsin(X / r), atol=5e-6
+    )  # O(1/l2)
 
 
 def test_paper_links_documented_numbers():
@@ -95,8 +105,14 @@ def test_synthesis_meets_paper_target():
     assert r.fit.tau1 == pytest.approx(1.8, rel=0.02)
     assert r.fit.tau2 == pytest.approx(3.6, rel=0.05)
     # it does at least as well as the paper's links
-    assert r.max_rel_ema_error < analyse_linkage(PAPER_LINKAGE, tau1=1.8, tau2=3.6).max_rel_ema_error
+    assert (
+        r.max_rel_ema_error < analyse_linkage(PAPER_LINKAGE, tau1=1.8, tau2=3.6).max_rel_ema_error
+    )
     print(f"\nsynthesised {r.links} EMA err {r.max_rel_ema_error:.4f}")
+    # with the coupler limited to 0.8 mm the optimum is the paper's design
+    short = synthesize_linkage(1.8, 3.6, bounds_mm=(0.2, 0.8))
+    np.testing.assert_allclose(short.links.as_tuple(), PAPER_LINKAGE.as_tuple(), atol=0.006)
+    assert short.max_rel_ema_error <= 0.05
 
 
 @pytest.mark.parametrize("links", [Linkage(0.7, 1.2, 0.6), Linkage(0.45, 1.0, 0.5)])
@@ -110,7 +126,13 @@ def test_resynthesis_from_own_coefficients(links):
     # ... and both are close to the same cubic: the kinematics match
     slope_err = np.max(np.abs(r.dtau_dx / own.dtau_dx - 1))
     assert slope_err <= 2 * own.max_rel_ema_error + 1e-3
-    np.testing.assert_allclose(linkage_tau(r.links, X), linkage_tau(links, X), atol=0.01)
+    tau_own = linkage_tau(links, X)
+    tol = (2 * own.max_rel_ema_error + 1e-3) * np.max(np.abs(tau_own))
+    np.testing.assert_allclose(linkage_tau(r.links, X), tau_own, atol=tol)
+    print(
+        f"\n{links} -> {r.links}: own EMA err {own.max_rel_ema_error:.4f}, "
+        f"slope err {slope_err:.4f}"
+    )
 
 
 def test_bad_inputs():
@@ -121,7 +143,7 @@ def test_bad_inputs():
     with pytest.raises(ValueError, match="assemble"):
         linkage_tau(Linkage(0.2, 1.0, 0.2), [0.3])
     with pytest.raises(ValueError, match="assembles"):
-        synthesize_linkage(8.0, 0.0)
+        synthesize_linkage(4.0, 0.0, bounds_mm=(0.2, 0.25))
     with pytest.raises(ValueError, match="positive"):
         synthesize_linkage(-1.0, 0.0)
     with pytest.raises(ValueError, match="both"):

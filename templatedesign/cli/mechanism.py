@@ -72,7 +72,8 @@ def _human(d: dict[str, Any]) -> str:
     links, t, f, tgt = d["links_mm"], d["taylor"], d["fit"], d["target"]
     lines = [
         f"{d['method']}: {d['message']}",
-        f"  links [mm]        l1 = {links['l1']:.4f}  l2 = {links['l2']:.4f}  l3 = {links['l3']:.4f}",
+        f"  links [mm]        l1 = {links['l1']:.4f}  l2 = {links['l2']:.4f}  "
+        f"l3 = {links['l3']:.4f}",
         f"  target            tau1 = {tgt['tau1']:.4g} rad/mm  tau2 = {tgt['tau2']:.4g} rad/mm^3",
         f"  Taylor at x = 0   tau1 = {t['tau1']:.4f}  tau2 = {t['tau2']:.4f}  "
         f"c2 = {t['c2']:+.4f}  c4 = {t['c4']:+.4f}",

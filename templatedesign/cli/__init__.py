@@ -1,0 +1,52 @@
+"""Command-line interface: ``templatedesign optimize|simulate|mechanism|kinematics ...``.
+
+Exit codes: 0 success, 1 the solve or its verification failed (the result is still printed),
+2 bad input (the message says what, where and what to do). ``--json`` prints one JSON document on
+stdout; human text and progress go to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+
+from ..errors import UserInputError
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered."""
+    from . import mechanism, optimize, simulate
+
+    parser = argparse.ArgumentParser(
+        prog="templatedesign",
+        description="Template-based optimal design of underactuated robots.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for module in (optimize, simulate, mechanism):
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``templatedesign`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            code = int(args.func(args) or 0)
+    except UserInputError as exc:
+        print(f"templatedesign {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""``templatedesign optimize``: the optimal design of a preset or config, verified by simulation."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..solve import DesignProblem
+from .common import add_config_options, config_from_args, print_json
+
+__all__ = ["register", "run", "result_table"]
+
+_METRIC_ROWS = [
+    ("frequency_hz", "frequency [Hz]"),
+    ("mean_lift_mg", "mean lift [mg]"),
+    ("peak_actuator_force_mN", "peak actuator force [mN]"),
+    ("peak_actuator_displacement_mm", "peak actuator displacement [mm]"),
+    ("mean_mech_power_mW", "mean mech. power [mW]"),
+    ("specific_lift", "specific lift [mg/mN]"),
+    ("aspect_ratio", "aspect ratio [-]"),
+    ("wing_length_mm", "wing length L_w [mm]"),
+    ("stroke_amplitude_deg", "stroke amplitude [deg]"),
+    ("hinge_amplitude_deg", "hinge amplitude [deg]"),
+]
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``optimize`` subcommand."""
+    p = subparsers.add_parser(
+        "optimize",
+        help="optimal design for a template, verified by simulation",
+        description="Find the design that realises the template with the least actuator effort "
+        "under the constraints, verify it by simulation, print original vs optimised.",
+    )
+    add_config_options(p)
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.add_argument("--out", default="templatedesign-out", metavar="DIR", help="figure folder")
+    p.add_argument("--no-plots", action="store_true", help="do not write figures")
+    p.add_argument("--hessian", choices=["exact", "limited-memory"], help="Hessian of IPOPT")
+    p.add_argument("--starts", type=int, help="multi-start count")
+    p.set_defaults(func=run)
+    return p
+
+
+def result_table(model, result, requested: dict[str, float] | None = None) -> str:
+    """Original vs optimised design and metrics as aligned text (Table I style)."""
+    rows = [("parameter", "original", "optimised")]
+    for p in model.parameters:
+        unit = f" [{p.unit}]" if p.unit else ""
+        rows.append((f"{p.name}{unit}", _fmt(result.initial_params.get(p.name)),
+                     _fmt(result.params[p.name])))
+    rows.append(("", "", ""))
+    keys = [k for k, _ in _METRIC_ROWS if k in result.metrics]
+    if not keys:
+        keys = sorted(k for k in result.metrics if not k.startswith("mean_") or True)
+        labels = {k: k for k in keys}
+    else:
+        labels = dict(_METRIC_ROWS)
+    for k in keys:
+        rows.append((labels[k], _fmt(result.initial_metrics.get(k)), _fmt(result.metrics[k])))
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    lines = [f"{a:<{w0}}  {b:>{w1}}  {c:>12}" for a, b, c in rows]
+    lines.insert(1, "-" * (w0 + w1 + 16))
+    return "\n".join(lines)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    v = float(v)
+    if v == 0:
+        return "0"
+    if abs(v) >= 1000 or abs(v) < 0.01:
+        return f"{v:.4g}"
+    return f"{v:.4f}" if abs(v) < 10 else f"{v:.2f}"
+
+
+def run(args) -> int:
+    """Run ``optimize``."""
+    extra: dict[str, Any] = {}
+    if args.hessian:
+        extra["solver.hessian"] = args.hessian
+    if args.starts is not None:
+        extra["solver.starts"] = args.starts
+    built = config_from_args(args, extra)
+    cfg, model = built.config, built.model
+    problem = DesignProblem(model, built.structure)
+    result = problem.solve(
+        built.spec,
+        starts=cfg.solver.starts,
+        verify=cfg.verify.enabled,
+        verify_tolerance=cfg.verify.tolerance,
+    )
+    requested = dict(problem._data(built.spec))
+    figures: list[str] = []
+    if not args.no_plots:
+        figures = _figures(model, result, args.out)
+    doc = result.to_dict()
+    doc["model"] = model.name
+    doc["requested"] = {k: v for k, v in requested.items() if isinstance(v, (int, float))}
+    doc["template"] = {"source": built.spec.template.source, "knots": built.spec.template.knots}
+    doc["figures"] = figures
+    if args.json:
+        print_json(doc)
+    else:
+        _print_human(model, result, requested, figures)
+    return 0 if result.ok else 1
+
+
+def _figures(model, result, out: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plots import plot_cycle, save_figure
+
+    fig = plot_cycle(model, result)
+    paths = save_figure(fig, Path(out), "cycle")
+    plt.close(fig)
+    return [str(p) for p in paths]
+
+
+def _print_human(model, result, requested, figures) -> None:
+    import sys
+
+    print(f"templatedesign optimize: {model.name}")
+    print(result_table(model, result))
+    print()
+    if "min_lift_mg" in requested and "mean_lift_mg" in result.metrics:
+        print(f"lift requested {requested['min_lift_mg']:.1f} mg, attained "
+              f"{result.metrics['mean_lift_mg']:.1f} mg")
+    print(f"solver: {result.status}, {result.solver['iterations']} iterations, "
+          f"{result.solver['time_s'] * 1e3:.1f} ms ({result.solver['hessian']} Hessian), "
+          f"objective {result.solver['objective']:.6g}")
+    print("active constraints: " + (", ".join(result.active_constraints) or "none"))
+    disp = result.constraints.get("actuator_displacement")
+    if disp:
+        print(f"actuator displacement: exact {disp['exact_mm']:.4f} mm, series "
+              f"{disp['series_mm']:.4f} mm, limit {disp['limit_mm']:.3g} mm ({disp['form']})")
+    v = result.verification
+    if v is not None:
+        errs = ", ".join(f"{k} {e:.2%}" for k, e in v.relative_errors.items())
+        if v.ok:
+            print(f"verification: OK ({errs})")
+        else:
+            banner = "!" * 72
+            print(banner, file=sys.stderr)
+            print(f"VERIFICATION FAILED: {v.message}", file=sys.stderr)
+            print(f"errors: {errs}", file=sys.stderr)
+            print(banner, file=sys.stderr)
+    if not result.success:
+        print(f"SOLVE FAILED: {result.message}", file=sys.stderr)
+    if figures:
+        print("figures: " + ", ".join(figures))

@@ -1,0 +1,84 @@
+"""``templatedesign simulate``: periodic steady state of a design under a sinusoidal drive."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from ..errors import ConfigError
+from ..simulate import simulate
+from .common import add_config_options, config_from_args, print_json
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``simulate`` subcommand."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="steady state of a design under a sinusoidal actuator force",
+        description="Drive a design with u(t) = A sin(2 pi f t) and report its periodic steady "
+        "state: amplitudes, mean lift, power, actuator displacement.",
+    )
+    add_config_options(p)
+    p.add_argument("--frequency-hz", type=float, help="drive frequency [Hz] (preset's default)")
+    p.add_argument("--amplitude", type=float, help="force amplitude [mN] (preset's default)")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="design parameter value (repeatable), e.g. --param tau2=3.6",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    """Run ``simulate``."""
+    built = config_from_args(args)
+    model = built.model
+    params = model.initial_params()
+    params.update(built.config.initial)
+    params.update(built.spec.constants)
+    for item in args.param:
+        name, _, text = item.partition("=")
+        name = name.strip()
+        if name not in model.param_names:
+            raise ConfigError(
+                f"unknown design parameter {name!r}", where="--param",
+                fix=f"use one of {list(model.param_names)}",
+            )
+        try:
+            value = float(text)
+        except ValueError:
+            raise ConfigError(f"{text!r} is not a number", where=f"--param {name}") from None
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} = {value} is not finite", where="--param")
+        params[name] = value
+    meta = model.metadata
+    f = args.frequency_hz or meta.get("drive_frequency_hz") or meta.get("frequency_hz")
+    a = args.amplitude or meta.get("force_amplitude") or 1.0
+    for label, v in (("--frequency-hz", f), ("--amplitude", a)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"must be a positive number (got {v})", where=label)
+    ss, metrics = simulate(model, params, frequency_hz=f, amplitude=a)
+    doc = {
+        "model": model.name,
+        "drive": {"frequency_hz": f, "amplitude_mN": a},
+        "params": {k: params[k] for k in model.param_names},
+        "converged": ss.converged,
+        "periodicity_residual": ss.residual,
+        "metrics": metrics,
+    }
+    if args.json:
+        print_json(doc)
+    else:
+        print(f"templatedesign simulate: {model.name}, {f:g} Hz, {a:g} mN")
+        for k, v in metrics.items():
+            print(f"  {k:40s} {v:12.5g}")
+        print(f"  periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "
+              f"(residual {ss.residual:.1e})")
+    return 0 if ss.converged else 1

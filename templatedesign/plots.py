@@ -1,0 +1,89 @@
+"""Figures of design results. Plot functions take results and never compute physics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_cycle", "save_figure"]
+
+
+def save_figure(fig, out_dir: str | Path, name: str) -> list[Path]:
+    """Save ``fig`` as PNG and SVG in ``out_dir``; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{name}.png", out / f"{name}.svg"]
+    for p in paths:
+        fig.savefig(p, dpi=150, bbox_inches="tight")
+    return paths
+
+
+def _series(model, traj: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The plotted quantities of one cycle, from stored trajectory arrays."""
+    t = np.asarray(traj["t"])
+    period = traj.get("period", t[-1] + (t[1] - t[0]))
+    out = {"phase": t / period}
+    q = np.asarray(traj["q"])
+    for j, name in enumerate(model.coordinate_names):
+        unit = model.coordinates[j].unit
+        out[name] = np.degrees(q[:, j]) if unit == "rad" else q[:, j]
+    out["u"] = np.asarray(traj["u"])[:, 0]
+    if "v" in traj:
+        out["power"] = np.asarray(traj["u"])[:, 0] * np.asarray(traj["v"])[:, 0]
+    for name, v in traj.get("outputs", {}).items():
+        out[name] = np.asarray(v)
+    return out
+
+
+def plot_cycle(model, result, *, axes=None):
+    """One cycle of the original and the optimised design: coordinates, force, outputs, power.
+
+    Parameters
+    ----------
+    model : Model
+        The model (for coordinate names and units).
+    result : DesignResult
+        A solved design (uses its predicted trajectories and, if present, the verification run).
+    axes : sequence of matplotlib Axes, optional
+        Axes to draw on (one per panel); created when omitted.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    opt = _series(model, result.trajectory)
+    init = _series(model, result.initial_trajectory) if result.initial_trajectory else None
+    sim = None
+    if result.verification is not None and result.verification.trajectory:
+        vt = dict(result.verification.trajectory)
+        vt["period"] = result.trajectory["period"]
+        sim = _series(model, vt)
+    panels = [*model.coordinate_names, "u", *[k for k in opt if k in model.output_exprs], "power"]
+    panels = [p for p in panels if p in opt]
+    if axes is None:
+        fig, axes = plt.subplots(len(panels), 1, figsize=(6.5, 2.0 * len(panels)), sharex=True)
+    else:
+        fig = axes[0].figure
+    labels = {"u": "actuator force [mN]", "power": "actuator power [mW]", "lift": "lift [mN]",
+              "drag": "drag [mN]"}
+    for ax, key in zip(np.atleast_1d(axes), panels, strict=False):
+        if init is not None and key in init:
+            ax.plot(init["phase"], init[key], "--", color="0.5", label="original")
+        ax.plot(opt["phase"], opt[key], "-", color="C0", label="optimised (prediction)")
+        if sim is not None and key in sim:
+            ax.plot(sim["phase"], sim[key], ":", color="C3", label="optimised (simulation)")
+        if key in model.coordinate_names:
+            j = model.coordinate_names.index(key)
+            unit = "deg" if model.coordinates[j].unit == "rad" else model.coordinates[j].unit
+            ax.set_ylabel(f"{key} [{unit}]")
+        else:
+            ax.set_ylabel(labels.get(key, key))
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7, loc="upper right")
+    np.atleast_1d(axes)[-1].set_xlabel("phase of the cycle [-]")
+    fig.tight_layout()
+    return fig

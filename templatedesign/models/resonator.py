@@ -30,8 +30,10 @@ a convex function of tau1^2 with its minimum where the derivative in tau1^2 vani
     \hat u^{*2} = 2 X^2 \left(|K_a| \sqrt{K^2 + b^2 w^2} + K K_a\right).
 
 This is impedance matching: the transmission makes the reflected actuator impedance |K_a|/tau1^2
-equal to the load's |K + i b w|. If the spring is free too, the optimum puts the load at
-resonance, k* = m w^2 (K = 0), and tau1*^2 = |K_a| / (b w).
+equal to the load's |K + i b w|. If instead the spring is free and tau1 fixed, the derivative in
+K, 2 tau1^2 K + 2 K_a, vanishes at K = -K_a / tau1^2: the spring tunes the whole system (load plus
+reflected actuator) to resonance, k* = m w^2 - K_a / tau1^2, and only damping is left to drive,
+u* = X tau1 b w.
 
 On the discrete template (N knots per cycle, h = 2 pi / N) the difference operators of
 :mod:`templatedesign.template` see a slightly different frequency: the central first difference
@@ -123,6 +125,7 @@ def resonator_optimum(
     amplitude: float,
     omega: float,
     knots: int | None = None,
+    tau1_fixed: float | None = None,
 ) -> dict[str, float]:
     """Closed-form optimal linear transmission of the resonator (see the module docstring).
 
@@ -136,12 +139,14 @@ def resonator_optimum(
         Template angular frequency [rad/ms].
     knots : int, optional
         If given, use the frequencies the discrete difference operators see on N knots.
+    tau1_fixed : float, optional
+        Transmission ratio for the free-spring optimum (default: the optimal tau1).
 
     Returns
     -------
     dict
-        ``tau1`` (optimal), ``peak_force`` [mN] at the optimum, ``k_resonant`` = m w^2 [mN/mm],
-        ``tau1_resonant`` (optimum when k is free as well).
+        ``tau1`` (optimal), ``peak_force`` [mN] at the optimum, ``k_resonant`` [mN/mm] (optimal
+        spring for ``tau1_fixed``) and ``peak_force_resonant`` [mN] (its force).
     """
     w1 = w2 = omega
     if knots:
@@ -153,9 +158,10 @@ def resonator_optimum(
     Z = math.sqrt(K**2 + (b * w1) ** 2)
     tau1 = math.sqrt(abs(Ka) / Z)
     peak = amplitude * math.sqrt(max(2 * (abs(Ka) * Z + K * Ka), 0.0))
+    t_fix = tau1 if tau1_fixed is None else float(tau1_fixed)
     return {
         "tau1": tau1,
         "peak_force": peak,
-        "k_resonant": m * w2**2,
-        "tau1_resonant": math.sqrt(abs(Ka) / (b * w1)),
+        "k_resonant": m * w2**2 - Ka / t_fix**2,
+        "peak_force_resonant": amplitude * t_fix * b * w1,
     }

@@ -1,0 +1,44 @@
+import os
+import tempfile
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("TEMPLATEDESIGN_CACHE", tempfile.mkdtemp(prefix="templatedesign-cache-"))
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def sdab():
+    from templatedesign.models import flapping_wing
+
+    return flapping_wing("sdab")
+
+
+@pytest.fixture(scope="session")
+def sdab_template(sdab):
+    from templatedesign.template import simulated_template
+
+    return simulated_template(
+        sdab,
+        sdab.initial_params(),
+        frequency_hz=160.0,
+        force_amplitude=75.0,
+        knots=80,
+        peak_to_peak={"phi": np.radians(90), "psi": np.radians(140)},
+    )
+
+
+@pytest.fixture(scope="session")
+def sdab_problem(sdab):
+    from templatedesign.problem import Structure
+    from templatedesign.solve import DesignProblem
+
+    return DesignProblem(sdab, Structure())
+
+
+@pytest.fixture(scope="session")
+def sdab_result(sdab_problem, sdab_template):
+    from templatedesign.solve import DesignSpec
+
+    return sdab_problem.solve(DesignSpec(template=sdab_template))

@@ -1,0 +1,99 @@
+"""The SDAB design problem: solve, verification, nonlinearity limit, Hessian options."""
+
+import numpy as np
+import pytest
+
+from templatedesign.problem import Structure
+from templatedesign.solve import DesignProblem, DesignSpec
+
+PAPER_CONSTRAINTS = {
+    "wing_density_min",
+    "wing_density_max",
+    "min_lift",
+    "transmission_nonlinearity",
+    "actuator_displacement",
+}
+
+
+def test_default_solve_succeeds_and_verifies(sdab_result):
+    r = sdab_result
+    assert r.success, r.message
+    assert r.verification.ok, r.verification.message
+    assert all(e <= 0.05 for e in r.verification.relative_errors.values())
+    assert 50 <= r.metrics["frequency_hz"] <= 300
+    assert PAPER_CONSTRAINTS & set(r.active_constraints)
+    # requested lift is met (exact lift constraint) and the displacement limit holds exactly
+    assert r.metrics["mean_lift_mg"] >= 180.0 * (1 - 1e-6)
+    assert r.metrics["peak_actuator_displacement_mm"] <= 0.3 * (1 + 1e-6)
+    # the constraint data of the paper hold at the optimum
+    p = r.params
+    assert 0.009 * p["Aw"] * (1 - 1e-6) <= p["mw"] <= 0.02 * p["Aw"] * (1 + 1e-6)
+    assert 4 * (1 - 1e-6) <= p["Aw"] / p["cbar2"] <= 6 * (1 + 1e-6)
+    assert 0 <= p["tau2"] <= 2 * p["tau1"] + 1e-9
+
+
+def test_optimum_beats_the_original_design(sdab_result):
+    r = sdab_result
+    assert r.initial_metrics["peak_actuator_force_mN"] > r.metrics["peak_actuator_force_mN"]
+
+
+def test_linear_transmission_is_no_better(sdab_problem, sdab_template, sdab_result):
+    lin = sdab_problem.solve(
+        DesignSpec(template=sdab_template, data={"tau2_max_ratio": 0.0}), evaluate_initial=False
+    )
+    assert lin.success
+    assert abs(lin.params["tau2"]) <= 1e-9
+    assert lin.metrics["specific_lift"] <= sdab_result.metrics["specific_lift"] * (1 + 1e-6)
+    assert lin.solver["objective"] >= sdab_result.solver["objective"] * (1 - 1e-7)
+
+
+def test_exact_and_limited_memory_hessians_agree(sdab, sdab_template, sdab_result):
+    lbfgs = DesignProblem(sdab, Structure(hessian="limited-memory")).solve(
+        DesignSpec(template=sdab_template), verify=False, evaluate_initial=False
+    )
+    assert lbfgs.success
+    np.testing.assert_allclose(
+        lbfgs.solver["objective"], sdab_result.solver["objective"], rtol=1e-6
+    )
+    for name in sdab.param_names:
+        np.testing.assert_allclose(
+            lbfgs.params[name], sdab_result.params[name], rtol=2e-3, atol=1e-6
+        )
+
+
+def test_multistart_keeps_the_best(sdab_problem, sdab_template, sdab_result):
+    r = sdab_problem.solve(
+        DesignSpec(template=sdab_template), starts=3, verify=False, evaluate_initial=False
+    )
+    assert r.solver["starts"] == 3
+    assert r.solver["objective"] <= sdab_result.solver["objective"] * (1 + 1e-7)
+
+
+def test_sweep_quantities_change_without_rebuild(sdab_problem, sdab_template):
+    solver = sdab_problem.nlp.solver
+    lifts = []
+    for lift in (160.0, 200.0):
+        r = sdab_problem.solve(
+            DesignSpec(template=sdab_template, data={"min_lift_mg": lift}, constants={"k_phi": 40.0}),
+            verify=False,
+            evaluate_initial=False,
+            warm=True,
+        )
+        assert r.success
+        lifts.append(r.metrics["mean_lift_mg"])
+    assert sdab_problem.nlp.solver is solver
+    assert lifts[0] == pytest.approx(160.0, rel=1e-5) or lifts[0] > 160.0
+    assert lifts[1] == pytest.approx(200.0, rel=1e-5)
+
+
+def test_epigraph_and_logsumexp_peaks_are_close(sdab, sdab_template, sdab_result):
+    lse = DesignProblem(sdab, Structure(peak="logsumexp")).solve(
+        DesignSpec(template=sdab_template), verify=False, evaluate_initial=False
+    )
+    assert lse.success
+    # log-sum-exp over-estimates the max by at most log(2N)/beta u_ref
+    np.testing.assert_allclose(
+        lse.metrics["peak_actuator_force_mN"],
+        sdab_result.metrics["peak_actuator_force_mN"],
+        rtol=0.05,
+    )

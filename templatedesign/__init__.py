@@ -1,1 +1,64 @@
-"""templatedesign: template-based optimal design of underactuated robots."""
+"""templatedesign: template-based optimal design of underactuated robots.
+
+The public surface: write a model with :class:`ModelBuilder` (or take one from
+:mod:`templatedesign.models`), give a :class:`Template`, and call :func:`optimize_design` (or build a
+:class:`DesignProblem` once and solve it many times).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .errors import ConfigError, DataFormatError, ModelError, NonSeparableTermError, UserInputError
+from .lumped import LumpedForm, lumped_form
+from .model import Actuator, Constant, Coordinate, CubicTransmission, Model, ModelBuilder, Parameter
+from .problem import Structure, Weights
+from .simulate import PeriodicDrive, SteadyState, periodic_steady_state, simulate
+from .solve import (
+    DesignProblem,
+    DesignResult,
+    DesignSpec,
+    InfeasibleDesignError,
+    Verification,
+    optimize_design,
+    verify_design,
+)
+from .template import Template, measured_template, simulated_template, sinusoid_template
+
+try:
+    __version__ = version("templatedesign")
+except PackageNotFoundError:  # pragma: no cover
+    __version__ = "0+unknown"
+
+__all__ = [
+    "Actuator",
+    "ConfigError",
+    "Constant",
+    "Coordinate",
+    "CubicTransmission",
+    "DataFormatError",
+    "DesignProblem",
+    "DesignResult",
+    "DesignSpec",
+    "InfeasibleDesignError",
+    "LumpedForm",
+    "Model",
+    "ModelBuilder",
+    "ModelError",
+    "NonSeparableTermError",
+    "Parameter",
+    "PeriodicDrive",
+    "SteadyState",
+    "Structure",
+    "Template",
+    "UserInputError",
+    "Verification",
+    "Weights",
+    "__version__",
+    "lumped_form",
+    "measured_template",
+    "optimize_design",
+    "periodic_steady_state",
+    "simulate",
+    "simulated_template",
+    "sinusoid_template",
+    "verify_design",
+]

@@ -183,7 +183,9 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
         return tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(
-            f"malformed TOML: {exc}", where=str(p), fix="fix the syntax at the line and column shown"
+            f"malformed TOML: {exc}",
+            where=str(p),
+            fix="fix the syntax at the line and column shown",
         ) from None
     except UnicodeDecodeError:
         raise ConfigError("not a UTF-8 text file", where=str(p)) from None
@@ -255,9 +257,14 @@ def build(cfg: Config, *, source: str = "config") -> Built:
         except Exception as exc:  # ModelError for unknown overrides
             raise ConfigError(str(exc), where=f"{source}: model") from None
     for name, v in cfg.model.items():
-        if name in ("k_phi", "m_act", "k_act", "qact_max", "force_amplitude", "m", "k", "b") and v <= 0:
+        if (
+            name in ("k_phi", "m_act", "k_act", "qact_max", "force_amplitude", "m", "k", "b")
+            and v <= 0
+        ):
             raise ConfigError(
-                f"must be positive (got {v})", where=f"{source}: model.{name}", fix="give a value > 0"
+                f"must be positive (got {v})",
+                where=f"{source}: model.{name}",
+                fix="give a value > 0",
             )
     structure = Structure(
         knots=t.knots,
@@ -307,14 +314,17 @@ def _template(cfg: Config, model, source: str):
         amps = t.amplitudes
         if amps is None:
             if meta.get("kind") == "flapping_wing":
-                pp = [t.stroke_pp_deg or meta["template"]["stroke_pp_deg"],
-                      t.hinge_pp_deg or meta["template"]["hinge_pp_deg"]]
+                pp = [
+                    t.stroke_pp_deg or meta["template"]["stroke_pp_deg"],
+                    t.hinge_pp_deg or meta["template"]["hinge_pp_deg"],
+                ]
                 amps = [math.radians(v) / 2 for v in pp]
             else:
                 amps = [1.0] * model.n
         if len(amps) != model.n:
             raise ConfigError(
-                f"{len(amps)} amplitudes for {model.n} coordinates", where=f"{source}: template.amplitudes"
+                f"{len(amps)} amplitudes for {model.n} coordinates",
+                where=f"{source}: template.amplitudes",
             )
         phases = [math.radians(x) for x in (t.phases_deg or [0.0] * model.n)]
         if meta.get("kind") == "flapping_wing" and t.phases_deg is None:
@@ -322,7 +332,9 @@ def _template(cfg: Config, model, source: str):
         return sinusoid_template(model.coordinate_names, amps, phases, knots=t.knots)
     if t.kind == "measured":
         if not t.file:
-            raise ConfigError("template.kind = 'measured' needs template.file", where=f"{source}: template")
+            raise ConfigError(
+                "template.kind = 'measured' needs template.file", where=f"{source}: template"
+            )
         from .template_io import load_template_file
 
         return load_template_file(t.file, model, knots=t.knots, frequency_hz=t.frequency_hz)

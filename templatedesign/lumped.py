@@ -32,7 +32,6 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-
 from .errors import NonSeparableTermError
 from .model import Model
 from .symbolic import to_casadi, to_casadi_matrix
@@ -105,7 +104,7 @@ def factorise(
     NonSeparableTermError
         When a term mixes design and kinematic symbols inside one function.
     """
-    kin, des = set(kinematic), set(design)
+    des = set(design)
     row_names = row_names or [f"row {i}" for i in range(len(rows))]
     columns: dict[sp.Expr, list[sp.Expr]] = {}
     for r, row in enumerate(rows):

@@ -16,7 +16,9 @@ from .transmission import actuator_displacement, actuator_displacement_series, a
 __all__ = ["cycle_metrics", "verification_keys", "transmission_values"]
 
 
-def transmission_values(model: Model, params: Mapping[str, float], index: int) -> tuple[float, float]:
+def transmission_values(
+    model: Model, params: Mapping[str, float], index: int
+) -> tuple[float, float]:
     """(tau1, tau2) of the actuator of coordinate ``index`` for a design."""
     tr = model.actuator_of(index).transmission
     out = []

@@ -542,7 +542,7 @@ class Model:
         for i, s in self.transmission_series.items():
             act = self.actuator_of(i)
             m_act, k_act = self.actuator_value(act.mass), self.actuator_value(act.stiffness)
-            qa, ddqa = self.coordinates[i].q, self.coordinates[i].ddq
+            ddqa = self.coordinates[i].ddq
             rows[i] = s["Dtau"] * rows[i] + m_act * s["Dtau_inv"] * ddqa + k_act * s["tau_inv"]
         return rows
 

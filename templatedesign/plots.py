@@ -68,8 +68,12 @@ def plot_cycle(model, result, *, axes=None):
         fig, axes = plt.subplots(len(panels), 1, figsize=(6.5, 2.0 * len(panels)), sharex=True)
     else:
         fig = axes[0].figure
-    labels = {"u": "actuator force [mN]", "power": "actuator power [mW]", "lift": "lift [mN]",
-              "drag": "drag [mN]"}
+    labels = {
+        "u": "actuator force [mN]",
+        "power": "actuator power [mW]",
+        "lift": "lift [mN]",
+        "drag": "drag [mN]",
+    }
     for ax, key in zip(np.atleast_1d(axes), panels, strict=False):
         if init is not None and key in init:
             ax.plot(init["phase"], init[key], "--", color="0.5", label="original")

@@ -17,8 +17,8 @@ import casadi as ca
 import numpy as np
 
 from .lumped import compiled_functions
-from .model import Model
 from .metrics import cycle_metrics
+from .model import Model
 
 __all__ = ["PeriodicDrive", "SteadyState", "periodic_steady_state", "simulate"]
 

@@ -31,11 +31,30 @@ __all__ = [
     "InfeasibleDesignError",
     "Verification",
     "optimize_design",
+    "verify_design",
+    "versions",
     "VERIFY_TOLERANCE",
 ]
 
 VERIFY_TOLERANCE = 0.05
 _HIDDEN_CONSTRAINTS = {"underactuation", "peak_force"}
+
+
+def versions() -> dict[str, str]:
+    """Library, CasADi, IPOPT (as bundled with CasADi) and NumPy versions of this run."""
+    import platform
+
+    import casadi
+
+    from . import __version__
+
+    return {
+        "templatedesign": __version__,
+        "casadi": casadi.__version__,
+        "ipopt": f"bundled with casadi {casadi.__version__} (linear solver mumps)",
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
 
 
 class InfeasibleDesignError(UserInputError):
@@ -263,7 +282,12 @@ class DesignProblem:
         return th
 
     def _alpha(self, spec: DesignSpec, th: np.ndarray, data: Mapping[str, float]) -> float:
-        """alpha of A_w >= alpha delta: lift ~ (A_w / delta)^2 at fixed kinematics and AR."""
+        """alpha of A_w >= alpha delta.
+
+        At fixed kinematics the quasi-steady lift grows as (A_w / delta)^2 AR, so
+        alpha = (A_w0 / delta0) sqrt(min_lift / lift0 * AR0 / AR_min): calibrated at the initial
+        design and made conservative for the smallest admissible aspect ratio (as the authors did).
+        """
         from .models.flapping import MG_PER_MN
 
         m = self.model
@@ -275,7 +299,9 @@ class DesignProblem:
         if want <= 0 or lift0 <= 0:
             return 0.0
         P0 = dict(zip(m.param_names, p0, strict=True))
-        return P0["Aw"] / P0[m.time_scale] * math.sqrt(want / lift0)
+        ar0 = P0["Aw"] / P0["cbar2"]
+        ar_min = float(data.get("ar_min", 0.0)) or ar0
+        return P0["Aw"] / P0[m.time_scale] * math.sqrt(want / lift0 * max(ar0 / ar_min, 1.0))
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -478,11 +504,15 @@ class DesignProblem:
             "lift_constraint": self.structure.lift,
             "knots": self.structure.knots,
             "constants": constants,
+            "ipopt_options": {k: v for k, v in self.nlp.ipopt_options.items()},
+            "versions": versions(),
         }
         if len(runs) > 1 and ok:
             objs = np.array([r["objective"] for r in ok])
             solver["start_objectives"] = objs.tolist()
-            solver["agreeing_starts"] = int(np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min()))))
+            solver["agreeing_starts"] = int(
+                np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min())))
+            )
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
         else:
@@ -516,8 +546,10 @@ class DesignProblem:
                 continue
             rows = [i for i, n in enumerate(nlp.g_names) if n == name]
             slack = min(
-                min(abs(G[i] - nlp.lbg[i]) if np.isfinite(nlp.lbg[i]) else np.inf,
-                    abs(nlp.ubg[i] - G[i]) if np.isfinite(nlp.ubg[i]) else np.inf)
+                min(
+                    abs(G[i] - nlp.lbg[i]) if np.isfinite(nlp.lbg[i]) else np.inf,
+                    abs(nlp.ubg[i] - G[i]) if np.isfinite(nlp.ubg[i]) else np.inf,
+                )
                 for i in rows
             )
             mult = float(np.max(np.abs(lam[rows])))
@@ -535,7 +567,9 @@ class DesignProblem:
             for side, b in (("min", lbx[j]), ("max", ubx[j])):
                 if np.isfinite(b) and abs(x[j] - b) <= 1e-6 * (1 + abs(b)):
                     out[f"bound:{name}_{side}"] = {
-                        "active": True, "slack": float(abs(x[j] - b)), "multiplier": float(abs(lamx[j]))
+                        "active": True,
+                        "slack": float(abs(x[j] - b)),
+                        "multiplier": float(abs(lamx[j])),
                     }
         if "actuator_displacement" in out:
             lim = min(m.actuator_of(i).max_displacement for i in m.actuated_indices)
@@ -549,7 +583,9 @@ class DesignProblem:
         return out, active
 
 
-def verify_design(model: Model, result: DesignResult, *, tolerance: float = VERIFY_TOLERANCE) -> Verification:
+def verify_design(
+    model: Model, result: DesignResult, *, tolerance: float = VERIFY_TOLERANCE
+) -> Verification:
     """Drive the full model with the optimal force and compare its steady state with the prediction.
 
     Parameters
@@ -569,9 +605,16 @@ def verify_design(model: Model, result: DesignResult, *, tolerance: float = VERI
     try:
         ss = periodic_steady_state(model, _with_constants(model, result), drive, x0=x0)
     except Exception as exc:  # a simulation failure is a failed verification, not a crash
-        return Verification(False, False, tolerance, {}, {}, {}, float("nan"), f"simulation failed: {exc}")
+        return Verification(
+            False, False, tolerance, {}, {}, {}, float("nan"), f"simulation failed: {exc}"
+        )
     sim = cycle_metrics(
-        model, _with_constants(model, result), q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs,
+        model,
+        _with_constants(model, result),
+        q=ss.q,
+        dq=ss.dq,
+        u=ss.u,
+        outputs=ss.outputs,
         period=ss.period,
     )
     keys = verification_keys(model)
@@ -591,7 +634,9 @@ def verify_design(model: Model, result: DesignResult, *, tolerance: float = VERI
             "trustworthy. Try a larger dy weight, a smaller dy step bound or more knots"
         )
     traj_sim = {"t": ss.t, "q": ss.q, "dq": ss.dq, "u": ss.u, "outputs": ss.outputs}
-    return Verification(ok, ss.converged, tolerance, errs, pred, simv, ss.residual, msg, sim, traj_sim)
+    return Verification(
+        ok, ss.converged, tolerance, errs, pred, simv, ss.residual, msg, sim, traj_sim
+    )
 
 
 def _with_constants(model: Model, result: DesignResult) -> dict[str, float]:

@@ -21,9 +21,16 @@ def test_optimize_json_contract(capsys, tmp_path):
     for key in ("status", "params", "metrics", "active_constraints", "solver", "verification"):
         assert key in doc
     for key in (
-        "frequency_hz", "mean_lift_mg", "peak_actuator_force_mN", "peak_actuator_displacement_mm",
-        "mean_mech_power_mW", "specific_lift", "aspect_ratio", "wing_length_mm",
-        "stroke_amplitude_deg", "hinge_amplitude_deg",
+        "frequency_hz",
+        "mean_lift_mg",
+        "peak_actuator_force_mN",
+        "peak_actuator_displacement_mm",
+        "mean_mech_power_mW",
+        "specific_lift",
+        "aspect_ratio",
+        "wing_length_mm",
+        "stroke_amplitude_deg",
+        "hinge_amplitude_deg",
     ):
         assert key in doc["metrics"]
     assert list(doc["params"]) == ["cbar2", "tau1", "mw", "w_hinge", "tau2", "Aw", "delta"]
@@ -120,7 +127,9 @@ def test_unknown_parameter(capsys, tmp_path):
     assert "wing" in err
 
 
-@pytest.mark.parametrize("argv", [["simulate", "--param", "tau2=abc"], ["simulate", "--param", "zz=1"]])
+@pytest.mark.parametrize(
+    "argv", [["simulate", "--param", "tau2=abc"], ["simulate", "--param", "zz=1"]]
+)
 def test_simulate_bad_param(capsys, argv):
     code, _, err = _run(capsys, argv)
     assert code == 2 and "--param" in err

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from helpers import random_designs
 
 from templatedesign import transmission as tr
 from templatedesign.models import flapping_wing, resonator
-
-from helpers import random_designs
 
 
 @pytest.mark.parametrize("make", [lambda: flapping_wing("sdab"), resonator])
@@ -30,11 +29,16 @@ def test_series_expansions_against_exact_inverse():
         x = tr.actuator_displacement(qa, tau1, tau2)
         np.testing.assert_allclose(tr.tau(x, tau1, tau2), qa, rtol=1e-13)
         # series of eq. (11) (corrected, DESIGN §2.2) are first order in tau2
-        assert abs(tr.actuator_displacement_series(qa, tau1, tau2) - x) < 3 * tau2**2 * qa**5 / tau1**7
+        assert (
+            abs(tr.actuator_displacement_series(qa, tau1, tau2) - x) < 3 * tau2**2 * qa**5 / tau1**7
+        )
         dtau_exact = tr.tau_slope(x, tau1, tau2)
         dtau_series = tau1 + tau2 * qa**2 / tau1**2
         assert abs(dtau_series - dtau_exact) < 2 * tau2**2 * qa**4 / tau1**5
-        assert abs((1 / tau1 - tau2 * qa**2 / tau1**4) - 1 / dtau_exact) < 3 * tau2**2 * qa**4 / tau1**7
+        assert (
+            abs((1 / tau1 - tau2 * qa**2 / tau1**4) - 1 / dtau_exact)
+            < 3 * tau2**2 * qa**4 / tau1**7
+        )
 
 
 def test_paper_linearised_displacement_is_exact_cubic_limit():
@@ -44,7 +48,9 @@ def test_paper_linearised_displacement_is_exact_cubic_limit():
         tau2_line = 3 * (tau10 - tau1) / xm**2  # eq. (25), the boundary
         if tau2_line < 0:
             continue
-        np.testing.assert_allclose(tr.actuator_displacement(qa_max, tau1, tau2_line), xm, rtol=1e-12)
+        np.testing.assert_allclose(
+            tr.actuator_displacement(qa_max, tau1, tau2_line), xm, rtol=1e-12
+        )
 
 
 def test_linear_resonator_steady_state_matches_frequency_response():

@@ -3,16 +3,17 @@
 import numpy as np
 import pytest
 import sympy as sp
+from helpers import random_designs
 
 from templatedesign.errors import NonSeparableTermError
 from templatedesign.lumped import factorise, lumped_form
 from templatedesign.model import Actuator, ModelBuilder
 from templatedesign.models import flapping_wing, resonator
 
-from helpers import random_designs
 
-
-@pytest.mark.parametrize("make", [lambda: flapping_wing("sdab"), resonator, lambda: flapping_wing("bigbee")])
+@pytest.mark.parametrize(
+    "make", [lambda: flapping_wing("sdab"), resonator, lambda: flapping_wing("bigbee")]
+)
 def test_factorised_matches_direct_effort(make):
     model = make()
     L = lumped_form(model)
@@ -39,9 +40,17 @@ def test_lumped_vector_has_independent_columns(make):
     L = lumped_form(model)
     rng = np.random.default_rng(2)
     rows = [
-        np.array(L["f_effort"](model.param_vector(d), model.constant_vector(
-            {c: v * rng.uniform(0.5, 2) for c, v in zip(model.runtime_constant_names, model.constant_vector())}
-        ))).ravel()
+        np.array(
+            L["f_effort"](
+                model.param_vector(d),
+                model.constant_vector(
+                    {
+                        c: v * rng.uniform(0.5, 2)
+                        for c, v in zip(model.runtime_constant_names, model.constant_vector())
+                    }
+                ),
+            )
+        ).ravel()
         for d in random_designs(model, rng, 200)
     ]
     F = np.array(rows)
@@ -107,5 +116,7 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
     lmod.clear_memory_cache()
     second = lumped_form(model)
     args = ([0.3], [0.1], [-0.2])
-    np.testing.assert_allclose(np.array(first["H_effort"](*args)), np.array(second["H_effort"](*args)))
+    np.testing.assert_allclose(
+        np.array(first["H_effort"](*args)), np.array(second["H_effort"](*args))
+    )
     assert first.f_names == second.f_names

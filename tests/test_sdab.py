@@ -74,7 +74,9 @@ def test_sweep_quantities_change_without_rebuild(sdab_problem, sdab_template):
     lifts = []
     for lift in (160.0, 200.0):
         r = sdab_problem.solve(
-            DesignSpec(template=sdab_template, data={"min_lift_mg": lift}, constants={"k_phi": 40.0}),
+            DesignSpec(
+                template=sdab_template, data={"min_lift_mg": lift}, constants={"k_phi": 40.0}
+            ),
             verify=False,
             evaluate_initial=False,
             warm=True,

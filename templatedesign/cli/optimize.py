@@ -48,8 +48,13 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
     rows = [("parameter", "original", "optimised")]
     for p in model.parameters:
         unit = f" [{p.unit}]" if p.unit else ""
-        rows.append((f"{p.name}{unit}", _fmt(result.initial_params.get(p.name)),
-                     _fmt(result.params[p.name])))
+        rows.append(
+            (
+                f"{p.name}{unit}",
+                _fmt(result.initial_params.get(p.name)),
+                _fmt(result.params[p.name]),
+            )
+        )
     rows.append(("", "", ""))
     keys = [k for k, _ in _METRIC_ROWS if k in result.metrics]
     if not keys:
@@ -130,16 +135,22 @@ def _print_human(model, result, requested, figures) -> None:
     print(result_table(model, result))
     print()
     if "min_lift_mg" in requested and "mean_lift_mg" in result.metrics:
-        print(f"lift requested {requested['min_lift_mg']:.1f} mg, attained "
-              f"{result.metrics['mean_lift_mg']:.1f} mg")
-    print(f"solver: {result.status}, {result.solver['iterations']} iterations, "
-          f"{result.solver['time_s'] * 1e3:.1f} ms ({result.solver['hessian']} Hessian), "
-          f"objective {result.solver['objective']:.6g}")
+        print(
+            f"lift requested {requested['min_lift_mg']:.1f} mg, attained "
+            f"{result.metrics['mean_lift_mg']:.1f} mg"
+        )
+    print(
+        f"solver: {result.status}, {result.solver['iterations']} iterations, "
+        f"{result.solver['time_s'] * 1e3:.1f} ms ({result.solver['hessian']} Hessian), "
+        f"objective {result.solver['objective']:.6g}"
+    )
     print("active constraints: " + (", ".join(result.active_constraints) or "none"))
     disp = result.constraints.get("actuator_displacement")
     if disp:
-        print(f"actuator displacement: exact {disp['exact_mm']:.4f} mm, series "
-              f"{disp['series_mm']:.4f} mm, limit {disp['limit_mm']:.3g} mm ({disp['form']})")
+        print(
+            f"actuator displacement: exact {disp['exact_mm']:.4f} mm, series "
+            f"{disp['series_mm']:.4f} mm, limit {disp['limit_mm']:.3g} mm ({disp['form']})"
+        )
     v = result.verification
     if v is not None:
         errs = ", ".join(f"{k} {e:.2%}" for k, e in v.relative_errors.items())

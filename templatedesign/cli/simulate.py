@@ -48,7 +48,8 @@ def run(args) -> int:
         name = name.strip()
         if name not in model.param_names:
             raise ConfigError(
-                f"unknown design parameter {name!r}", where="--param",
+                f"unknown design parameter {name!r}",
+                where="--param",
                 fix=f"use one of {list(model.param_names)}",
             )
         try:
@@ -79,6 +80,8 @@ def run(args) -> int:
         print(f"templatedesign simulate: {model.name}, {f:g} Hz, {a:g} mN")
         for k, v in metrics.items():
             print(f"  {k:40s} {v:12.5g}")
-        print(f"  periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "
-              f"(residual {ss.residual:.1e})")
+        print(
+            f"  periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "
+            f"(residual {ss.residual:.1e})"
+        )
     return 0 if ss.converged else 1

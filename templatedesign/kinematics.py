@@ -318,8 +318,13 @@ def _consistent(o: FloatArray, d: float) -> bool:
 
 
 def _assign(xy, spar, rest, distances):
-    """Membrane points among ``rest`` taking ``distances`` in order; centre fit quality."""
-    c, rms, _ = _centre(xy, spar)
+    """Membrane points among ``rest`` taking ``distances`` in order, and a rigidity score.
+
+    The score [mm] is the RMS departure from a rigid wing seen from above: spar lines off the
+    centre, spar points changing their distance from it, membrane points changing their
+    position along the spar (only their offset across it, ``d sin psi``, may change).
+    """
+    c, _, ok = _centre(xy, spar)
     u = _spar_direction(xy, spar, c)
     chosen: list[int] = []
     used: list[float] = []
@@ -329,10 +334,18 @@ def _assign(xy, spar, rest, distances):
         if _consistent(_offset(xy, k, c, u), distances[len(used)]):
             chosen.append(k)
             used.append(distances[len(used)])
-    return chosen, used, rms
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    dev = [np.sum((xy[:, i] - c) * n, axis=1) for i in spar]
+    dev += [np.linalg.norm(xy[:, i] - c, axis=1) for i in spar]
+    dev += [np.sum((xy[:, k] - c) * u, axis=1) for k in chosen]
+    dev = [d[ok & np.isfinite(d)] for d in dev]
+    dev[2:] = [d - d.mean() for d in dev[2:]]
+    score = float(np.sqrt(np.mean(np.concatenate(dev) ** 2)))
+    return chosen, used, score
 
 
 def _resolve_roles(track, spar, membrane, distances, report):
+    """Spar and membrane points: given, the data README's order, or the most rigid reading."""
     n = track.n_points
     if spar is not None:
         spar = (int(spar[0]), int(spar[1]))
@@ -344,35 +357,31 @@ def _resolve_roles(track, spar, membrane, distances, report):
         return spar, membrane, tuple(distances[: len(membrane)])
     names = track.point_names
     default = tuple(range(2, n))[: len(distances)]
-    try:
-        chosen, used, _ = _assign(track.xy, (0, 1), default, distances)
-    except ValueError:
-        chosen = []
-    if len(chosen) == len(default):
-        return (0, 1), default, tuple(distances[: len(default)])
-    best = None
+    readings = {}
     for pair in itertools.combinations(range(n), 2):
         rest = tuple(k for k in range(n) if k not in pair)
         try:
-            chosen, used, rms = _assign(track.xy, pair, rest, distances)
+            chosen, used, score = _assign(track.xy, pair, rest, distances)
         except ValueError:
             continue
-        scale = np.nanmean(np.linalg.norm(track.xy[:, pair[1]] - track.xy[:, pair[0]], axis=1))
-        score = (len(chosen), -rms / scale)
-        if chosen and (best is None or score > best[0]):
-            best = (score, pair, tuple(chosen), tuple(used))
-    if best is None:
+        if chosen:
+            readings[pair] = ((-len(chosen), score), tuple(chosen), tuple(used))
+    readme = readings.get((0, 1))
+    if readme is not None and readme[1] == default:
+        rivals = [r for p, r in readings.items() if p != (0, 1) and r[0][0] <= readme[0][0]]
+        if not rivals or readme[0][1] <= 2.0 * min(r[0][1] for r in rivals):
+            return (0, 1), default, readme[2]
+    if not readings:
         report.append(
             f"the points cannot be read as spar + membrane points with distances {distances} mm: "
             f"used the first two ({names[0]}, {names[1]}) as the spar anyway; check the hinge"
         )
         return (0, 1), default, tuple(distances[: len(default)])
-    _, pair, chosen_t, used_t = best
+    pair, (_, chosen_t, used_t) = min(readings.items(), key=lambda item: item[1][0])
     dropped = [names[k] for k in range(n) if k not in pair and k not in chosen_t]
     report.append(
-        f"the first two points ({names[0]}, {names[1]}) do not behave as the spar (a membrane "
-        f"offset exceeds its distance or never reverses); using {names[pair[0]]}, "
-        f"{names[pair[1]]} as the spar and "
+        f"the first two points ({names[0]}, {names[1]}) do not behave as the spar of a rigid "
+        f"wing; using {names[pair[0]]}, {names[pair[1]]} as the spar and "
         + ", ".join(f"{names[k]} (d = {d:g} mm)" for k, d in zip(chosen_t, used_t))
         + " as membrane points"
         + (f"; ignored {', '.join(dropped)}" if dropped else "")

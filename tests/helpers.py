@@ -10,6 +10,8 @@ def random_designs(model, rng, count):
         d = {}
         for p in model.parameters:
             lo, hi = p.lower, p.upper
+            if lo == hi:  # a parameter fixed by default still varies across designs
+                lo, hi = 0.5 * lo, 2.0 * hi
             if lo > 0:
                 d[p.name] = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
             else:

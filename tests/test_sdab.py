@@ -99,3 +99,12 @@ def test_epigraph_and_logsumexp_peaks_are_close(sdab, sdab_template, sdab_result
         sdab_result.metrics["peak_actuator_force_mN"],
         rtol=0.05,
     )
+
+
+def test_bigbee_solves_and_verifies():
+    from templatedesign.config import build, validate
+
+    built = build(validate({"preset": "bigbee"}))
+    r = DesignProblem(built.model, built.structure).solve(built.spec, evaluate_initial=False)
+    assert r.success and r.verification.ok, r.verification.message
+    assert r.metrics["mean_lift_mg"] >= 250.0 * (1 - 1e-6)

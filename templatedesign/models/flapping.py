@@ -79,15 +79,16 @@ PRESETS: dict[str, dict[str, Any]] = {
             "cbar2": (179.0 / 25.5) ** 2,
             "tau1": 3.28,
             "mw": 179.0 * 0.0145,  # mid-range areal density 0.0145 mg/mm^2
-            "w_hinge": 5.0,
+            "w_hinge": 10.0,  # hinge resonance above the stroke's (positive lift), docs/models.md
             "tau2": 0.0,
             "Aw": 179.0,
-            "delta": 1000.0 / (110.0 * 80),  # ~110 Hz
+            "delta": 1000.0 / (80.0 * 80),  # 80 Hz, near the measured BigBee resonance
         },
-        "constants": {"k_phi": 30.0, "m_act": 15.0, "k_act": 400.0},
+        # actuator: 4x the SDAB stiffness, mass for a ~1 kHz actuator resonance (docs/models.md)
+        "constants": {"k_phi": 30.0, "m_act": 24.0, "k_act": 960.0},
         "qact_max": 0.3,
-        "force_amplitude": 150.0,
-        "drive_frequency_hz": 110.0,
+        "force_amplitude": 250.0,
+        "drive_frequency_hz": 80.0,
         "template": {"stroke_pp_deg": 90.0, "hinge_pp_deg": 140.0, "knots": 80},
         "constraints": {
             "density_min": 0.009,
@@ -99,7 +100,7 @@ PRESETS: dict[str, dict[str, Any]] = {
             "frequency_max_hz": 300.0,
             "min_lift_mg": 250.0,
         },
-        "sources": "Table I geometry and tau1; actuator values: see docs/models.md",
+        "sources": "Table I geometry and tau1; actuator and hinge: docs/models.md",
     },
 }
 

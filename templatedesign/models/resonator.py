@@ -92,7 +92,8 @@ def resonator(
     bld.parameter("tau2", initial=0.0, lower=0.0, upper=10.0, unit="1/mm^2", scale=1.0)
     ks = bld.parameter("k", initial=k, lower=1e-3, upper=1e5, unit="mN/mm", scale=k)
     d0 = 1000.0 / (frequency_hz * knots)
-    bld.parameter("delta", initial=d0, lower=d0 / 20, upper=d0 * 20, unit="ms", scale=d0)
+    # the task fixes the cycle frequency by default; widen with bounds.delta to let it vary
+    bld.parameter("delta", initial=d0, lower=d0, upper=d0, unit="ms", scale=d0)
     ms = bld.constant("m", m, unit="mg")
     bs = bld.constant("b", b, unit="mN ms/mm")
     bld.constant("m_act", m_act, unit="mg")

@@ -157,7 +157,7 @@ def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
         return Config.model_validate(dict(raw))
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = [x for x in err.get("loc", ()) if not isinstance(x, int) or True]
+        loc = list(err.get("loc", ()))
         msg = err.get("msg", "invalid value")
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"
@@ -238,10 +238,9 @@ class Built:
 
 def build(cfg: Config, *, source: str = "config") -> Built:
     """Build the model, solver structure and design specification of a config."""
-    from .models import PRESETS, flapping_wing, resonator
+    from .models import flapping_wing, resonator
     from .problem import Structure, Weights
     from .solve import DesignSpec
-    from .template import sinusoid_template
 
     t = cfg.template
     if cfg.preset == "resonator":
@@ -301,7 +300,6 @@ def build(cfg: Config, *, source: str = "config") -> Built:
         constants=constants,
         initial=dict(cfg.initial),
     )
-    _ = PRESETS, sinusoid_template
     return Built(cfg, model, structure, spec)
 
 

@@ -11,8 +11,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linprog
 
-from .errors import UserInputError
-
 __all__ = ["check_linear_feasibility", "conflicting_constraints"]
 
 
@@ -81,6 +79,3 @@ def check_linear_feasibility(nlp, th, lo, hi) -> None:
         fix="relax one of them (e.g. lower constraints.min_lift_mg, widen the bounds or the "
         "frequency range, raise constraints.tau2_max_ratio)",
     )
-
-
-_ = UserInputError

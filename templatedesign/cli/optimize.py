@@ -57,11 +57,10 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
         )
     rows.append(("", "", ""))
     keys = [k for k, _ in _METRIC_ROWS if k in result.metrics]
-    if not keys:
-        keys = sorted(k for k in result.metrics if not k.startswith("mean_") or True)
+    labels = dict(_METRIC_ROWS)
+    if not keys:  # a model without the wing metrics: show the generic ones
+        keys = sorted(result.metrics)
         labels = {k: k for k in keys}
-    else:
-        labels = dict(_METRIC_ROWS)
     for k in keys:
         rows.append((labels[k], _fmt(result.initial_metrics.get(k)), _fmt(result.metrics[k])))
     w0 = max(len(r[0]) for r in rows)

@@ -21,11 +21,13 @@ Method (top view of the wing; image coordinates [mm]):
    (about 0.01 mm, i.e. half a degree of hinge). The derivatives come from the series.
 
 **Point roles.** By default the first two points are the spar and the others the membrane points,
-with ``spar_distances_mm`` in the same order (the data README's convention). If that reading is
-physically impossible, the other pairs of points are tried as the spar, and the choice is reported.
-The reading is impossible when a membrane point's offset exceeds its distance in more than 10 % of
-the frames, or never changes sign (a hinge that does not reverse). Pass ``spar_points`` and
-``membrane_points`` to choose the roles yourself.
+with ``spar_distances_mm`` in the same order (the data README's convention). Every pair of points
+is tried as the spar; a membrane point qualifies if its offset stays within its distance (in 90 %
+of the frames) and changes sign (the hinge reverses). Each reading is scored by its RMS departure
+from a rigid wing seen from above (spar lines off the centre, spar points changing their distance
+from it, membrane points moving along the spar). The default reading is kept unless it has fewer
+membrane points or scores more than twice worse than another; a change is reported. Pass
+``spar_points`` and ``membrane_points`` to choose the roles yourself.
 
 **Lift and power** (paper Fig. 6, :func:`predict_lift_power`): quasi-steady blade-element lift from
 the measured ``phi, dphi/dt, psi`` and the wing geometry (DESIGN.md §3), and the resonance power
@@ -155,26 +157,19 @@ class WingKinematics:
     phi_fourier, psi_fourier : ndarray, shape (2 H + 1,)
         Coefficients ``[a0, a1, b1, ..., aH, bH]`` of ``a0 + sum(a_h cos h w t + b_h sin h w t)``
         [rad] (``phi``'s ``a0`` is zero: the stroke is centred on its mean).
-    frequency_hz : float
-        Drive frequency [Hz].
-    n_harmonics : int
-        Number of harmonics H.
+    frequency_hz, n_harmonics : float, int
+        Drive frequency [Hz]; number of harmonics H.
     stroke_pp_deg, hinge_pp_deg : float
         Peak-to-peak stroke and hinge of the series [deg].
-    centre_mm : ndarray, shape (2,)
-        Centre of rotation in image coordinates [mm].
-    centre_rms_mm : float
-        RMS distance of the frames' spar lines from the centre [mm].
-    point_names : tuple of str
-        Names of the tracked points.
-    spar_points, membrane_points : tuple of int
-        Indices of the points used as spar and membrane points.
+    centre_mm, centre_rms_mm : ndarray, float
+        Centre of rotation in image coordinates [mm]; RMS distance of the spar lines from it [mm].
+    point_names, spar_points, membrane_points : tuple
+        Names of the tracked points; indices of those used as spar and membrane points.
     spar_distances_mm : tuple of float
         Distance from the spar of each membrane point used [mm].
-    fit_rms_deg : tuple of float
-        RMS residual of the Fourier fits of phi and psi [deg].
-    n_clipped : int
-        Frames where the least-squares ``sin(psi)`` fell outside [-1, 1] and was clipped.
+    fit_rms_deg, n_clipped : tuple of float, int
+        RMS residual of the Fourier fits of phi and psi [deg]; frames where the least-squares
+        ``sin(psi)`` fell outside [-1, 1] and was clipped.
     report : tuple of str
         What was assumed, skipped, clipped or chosen.
     """

@@ -113,9 +113,10 @@ WING_PRESETS: dict[str, WingPreset] = {
         "tau1 = 1.8 rad/mm, tau2 = 3.6 rad/mm^3; actuator force amplitude about 75 mN (as SDAB)",
     ),
     "bigbee": WingPreset(
-        "bigbee", 179.0, 25.5, 3.28, 0.0, None, None,
+        "bigbee", 179.0, 25.5, 3.28, 0.0, 250.0, None,
         "BigBee (paper Table I): L_w = 25.5 mm, A_w = 179 mm^2, tau1 = 3.28 rad/mm; the paper "
-        "gives no actuator force amplitude and no membrane-point distances",
+        "gives no actuator force amplitude: 250 mN is the assumption of the project's BigBee "
+        "model (docs/models.md); no membrane-point distances are known",
     ),
 }  # fmt: skip
 

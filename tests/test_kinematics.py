@@ -208,7 +208,7 @@ def test_cli_json_and_outputs(capsys, tmp_path):
     knots = np.loadtxt(tmp_path / "kinematics_knots.csv", delimiter=",", skiprows=1)
     assert knots.shape == (80, 5)
     assert _cli(f, "--frequency-hz", "155", "--preset", "bigbee", "--spar-distances-mm", "6,5") == 0
-    assert "n/a" in capsys.readouterr().out  # no BigBee actuator force amplitude
+    assert "(bigbee)" in capsys.readouterr().out
 
 
 def test_cli_bad_input(tmp_path):

@@ -1,0 +1,71 @@
+"""``templatedesign reproduce {fig2,fig3,fig4c,fig4d,fig5,fig6,table1,pareto,all} --out DIR``."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from .common import print_json, stderr_console
+
+__all__ = ["register", "run"]
+
+
+def register(sub) -> None:
+    """Add the ``reproduce`` subcommand."""
+    from ..reproduce import FIGURES
+
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's figures and tables",
+        description=(
+            "Compute and draw one of the paper's figures or tables: PNG and SVG figure, CSV data "
+            "and summary numbers in --out. --quick uses a small grid."
+        ),
+    )
+    p.add_argument("figure", choices=[*FIGURES, "all"], help="figure or table to reproduce")
+    p.add_argument("--out", default="templatedesign-reproduce", metavar="DIR", help="output folder")
+    p.add_argument("--quick", action="store_true", help="small grid (for a quick look or CI)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the subcommand; returns the exit code."""
+    from ..errors import ConfigError
+    from ..reproduce import FIGURES, reproduce
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: need at least 1", where="--workers")
+    names = list(FIGURES) if args.figure == "all" else [args.figure]
+    console = stderr_console()
+    summaries = {}
+    for name in names:
+        t0 = time.perf_counter()
+        out_dir = Path(args.out) / name if args.figure == "all" else Path(args.out)
+        res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
+        wall = time.perf_counter() - t0
+        summaries[name] = dict(res.summary)
+        console.print(f"[bold]{name}[/bold] ({wall:.1f} s): {len(res.files)} files in {out_dir}")
+        for key, value in res.summary.items():
+            console.print(f"  {key}: {_short(value)}")
+        for note in res.notes:
+            console.print(f"  [dim]{note}[/dim]")
+    if args.json:
+        if args.figure == "all":
+            print_json({"figure": "all", "summary": summaries})
+        else:
+            print_json({"figure": names[0], "summary": summaries[names[0]]})
+    sys.stdout.flush()
+    return 0
+
+
+def _short(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, (list, tuple)) and len(value) > 8:
+        return f"[{len(value)} values]"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    return str(value)

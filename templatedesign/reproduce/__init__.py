@@ -1,0 +1,48 @@
+"""The paper's figures and tables, one small module each.
+
+Every module offers ``run(out_dir, *, quick=False, workers=None) -> FigureOutput``: it computes
+the data (optimisations, sweeps, simulations), writes the figure as PNG and SVG and the data as
+CSV into ``out_dir``, and returns the summary numbers. ``quick`` uses a small grid.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from .base import FigureOutput, write_table
+
+__all__ = ["FIGURES", "FigureOutput", "reproduce", "write_table"]
+
+#: Figure name -> module (imported on demand).
+FIGURES = {
+    "fig2": "fig2",
+    "fig3": "fig3",
+    "fig4c": "fig4c",
+    "fig4d": "fig4d",
+    "fig5": "fig5",
+    "fig6": "fig6",
+    "table1": "table1",
+    "pareto": "pareto",
+}
+
+
+def reproduce(name: str, out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOutput:
+    """Reproduce one figure or table by name (see :data:`FIGURES`).
+
+    Parameters
+    ----------
+    name : str
+        Figure name.
+    out_dir : str or Path
+        Output folder (created).
+    quick : bool
+        Small grid (seconds to a minute) instead of the paper's scale.
+    workers : int, optional
+        Worker processes for sweeps (default: all cores).
+
+    Returns
+    -------
+    FigureOutput
+    """
+    module = importlib.import_module(f".{FIGURES[name]}", __name__)
+    return module.run(out_dir, quick=quick, workers=workers)

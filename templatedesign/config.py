@@ -236,25 +236,34 @@ class Built:
     spec: Any
 
 
-def build(cfg: Config, *, source: str = "config") -> Built:
-    """Build the model, solver structure and design specification of a config."""
-    from .models import flapping_wing, resonator
+def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> Built:
+    """Build the model, solver structure and design specification of a config.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config.
+    source : str
+        Where the config came from (for messages).
+    cache : dict, optional
+        Memo of models and templates shared by calls (a sweep worker passes one dict for all its
+        cases, so a model is derived and a template simulated once).
+
+    Returns
+    -------
+    Built
+
+    Notes
+    -----
+    Runtime constants (``k_phi`` of the flapping wing) given under ``[model]`` go to the
+    specification only: the model, its compiled solver and the template (the target behaviour,
+    from the preset's original design) do not depend on them.
+    """
     from .problem import Structure, Weights
     from .solve import DesignSpec
 
+    cache = {} if cache is None else cache
     t = cfg.template
-    if cfg.preset == "resonator":
-        try:
-            model = resonator(**cfg.model, knots=t.knots)
-        except TypeError as exc:
-            raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
-    else:
-        try:
-            model = flapping_wing(cfg.preset, **cfg.model)
-        except ConfigError:
-            raise
-        except Exception as exc:  # ModelError for unknown overrides
-            raise ConfigError(str(exc), where=f"{source}: model") from None
     for name, v in cfg.model.items():
         if (
             name in ("k_phi", "m_act", "k_act", "qact_max", "force_amplitude", "m", "k", "b")
@@ -265,6 +274,8 @@ def build(cfg: Config, *, source: str = "config") -> Built:
                 where=f"{source}: model.{name}",
                 fix="give a value > 0",
             )
+    model = _model(cfg, source, cache)
+    runtime = set(model.runtime_constant_names)
     structure = Structure(
         knots=t.knots,
         hessian=cfg.solver.hessian,
@@ -276,7 +287,10 @@ def build(cfg: Config, *, source: str = "config") -> Built:
         dy_max=cfg.solver.dy_max,
         ipopt=tuple(sorted(cfg.solver.ipopt.items())),
     )
-    template = _template(cfg, model, source)
+    key = ("template", model.content_hash, t.model_dump_json())
+    if key not in cache:
+        cache[key] = _template(cfg, model, source)
+    template = cache[key]
     w = cfg.weights
     pulls = {k: (v.target, v.weight) for k, v in w.pull.items()}
     if w.frequency_target_hz is not None and w.frequency_weight > 0:
@@ -290,7 +304,7 @@ def build(cfg: Config, *, source: str = "config") -> Built:
             )
     weights = Weights(power=w.power, force=w.force, rms=w.rms, peak=w.peak, dy=w.dy, pulls=pulls)
     data = {k: v for k, v in cfg.constraints.model_dump().items() if v is not None}
-    constants = {k: v for k, v in cfg.model.items() if k in model.runtime_constant_names}
+    constants = {k: v for k, v in cfg.model.items() if k in runtime}
     spec = DesignSpec(
         template=template,
         weights=weights,
@@ -301,6 +315,38 @@ def build(cfg: Config, *, source: str = "config") -> Built:
         initial=dict(cfg.initial),
     )
     return Built(cfg, model, structure, spec)
+
+
+def _model(cfg: Config, source: str, cache: dict):
+    """The model of a config (runtime constants left at their defaults), memoised in ``cache``."""
+    from .models import flapping_wing, resonator
+
+    runtime = cache.get(("runtime", cfg.preset))
+    if runtime is None:
+        base = (
+            resonator(knots=cfg.template.knots)
+            if cfg.preset == "resonator"
+            else flapping_wing(cfg.preset)
+        )
+        runtime = cache[("runtime", cfg.preset)] = frozenset(base.runtime_constant_names)
+    overrides = {k: v for k, v in cfg.model.items() if k not in runtime}
+    key = ("model", cfg.preset, cfg.template.knots, tuple(sorted(overrides.items())))
+    if key in cache:
+        return cache[key]
+    if cfg.preset == "resonator":
+        try:
+            model = resonator(**overrides, knots=cfg.template.knots)
+        except TypeError as exc:
+            raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
+    else:
+        try:
+            model = flapping_wing(cfg.preset, **overrides)
+        except ConfigError:
+            raise
+        except Exception as exc:  # ModelError for unknown overrides
+            raise ConfigError(str(exc), where=f"{source}: model") from None
+    cache[key] = model
+    return model
 
 
 def _template(cfg: Config, model, source: str):

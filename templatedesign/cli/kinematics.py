@@ -9,6 +9,8 @@ from typing import Any
 
 from templatedesign.errors import ConfigError, DataFormatError
 
+from .common import jsonable, print_json
+
 __all__ = ["register", "run"]
 
 HELP = "stroke and hinge angle, predicted lift and power from tracked wing markers"
@@ -182,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         doc["files"] = _write_outputs(k, doc, Path(args.out))
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print_json(doc)
         return 0
     power = doc["predicted_power_mW"]
     print(f"{doc['file']} at {doc['frequency_hz']:g} Hz ({doc['preset']}):")
@@ -219,5 +221,5 @@ def _write_outputs(k: Any, doc: dict[str, Any], out: Path) -> list[str]:
     np.savetxt(csv, table, delimiter=",", header="t_ms,phi_rad,psi_rad,dphi_rad_per_ms,"
                "dpsi_rad_per_ms", comments="", fmt="%.8g")  # fmt: skip
     js = out / "kinematics.json"
-    js.write_text(json.dumps(doc, indent=2) + "\n")
+    js.write_text(json.dumps(jsonable(doc), indent=2) + "\n")
     return [str(png), str(csv), str(js)]

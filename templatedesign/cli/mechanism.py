@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import warnings
 from pathlib import Path
 from typing import Any
 
 from templatedesign.errors import ConfigError, ModelError
+
+from .common import jsonable, print_json, stderr_console
 
 __all__ = ["register", "run"]
 
@@ -152,13 +153,15 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(
                 str(exc), where="--tau1/--tau2/--qact-max", fix="choose a realisable target"
             ) from None
-    for w in captured:
-        print(f"warning: {w.message}", file=sys.stderr)
+    if captured:
+        console = stderr_console()
+        for w in captured:
+            console.print(f"warning: {w.message}", markup=False, highlight=False)
     doc = result.to_dict()
     if args.out is not None:
         doc["files"] = _write_outputs(result, doc, Path(args.out))
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print_json(doc)
     else:
         print(_human(doc))
         for name in doc.get("files", []):
@@ -180,5 +183,5 @@ def _write_outputs(result: Any, doc: dict[str, Any], out: Path) -> list[str]:
     png = out / "mechanism.png"
     fig.savefig(png, dpi=150)
     js = out / "mechanism.json"
-    js.write_text(json.dumps(doc, indent=2) + "\n")
+    js.write_text(json.dumps(jsonable(doc), indent=2) + "\n")
     return [str(png), str(js)]

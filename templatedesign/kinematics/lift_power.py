@@ -1,0 +1,143 @@
+"""Model-predicted lift and power from measured kinematics (paper Fig. 6 method)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["LiftPowerEstimate", "predict_lift_power"]
+
+
+@dataclass(frozen=True)
+class LiftPowerEstimate:
+    """Model-predicted lift and power from measured kinematics (paper Fig. 6).
+
+    Attributes
+    ----------
+    predicted_lift_mN, predicted_lift_mg : float
+        Cycle-mean quasi-steady lift [mN] and the same in mg (x 1000/9.81).
+    stroke_amplitude_rad : float
+        Half the peak-to-peak stroke [rad].
+    actuator_amplitude_mm : float
+        Actuator amplitude ``tau^-1(stroke amplitude)`` [mm].
+    predicted_power_mW : float or None
+        Eq. (28): ``u_act q_act f`` [mW]; None without an actuator force amplitude.
+    peak_power_sinusoid_mW : float or None
+        Peak force times the peak velocity ``2 pi f q_act`` of a sinusoidal actuator motion [mW].
+    assumptions : tuple of str
+        What the estimates assume.
+    """
+
+    predicted_lift_mN: float
+    predicted_lift_mg: float
+    stroke_amplitude_rad: float
+    actuator_amplitude_mm: float
+    predicted_power_mW: float | None
+    peak_power_sinusoid_mW: float | None
+    assumptions: tuple[str, ...]
+
+
+def _inverse_cubic(q: float, tau1: float, tau2: float) -> float:
+    """x >= 0 with tau1 x + tau2 x^3 / 3 = q >= 0."""
+    if tau2 == 0:
+        return q / tau1
+    roots = np.roots([tau2 / 3.0, 0.0, tau1, -q])
+    real = roots[np.abs(roots.imag) < 1e-9].real
+    real = real[real >= 0]
+    if real.size == 0:
+        raise ValueError(f"no actuator displacement realises {q:g} rad with tau2 = {tau2:g}")
+    return float(real.min())
+
+
+def predict_lift_power(
+    phi: ArrayLike,
+    dphi_dt: ArrayLike,
+    psi: ArrayLike,
+    *,
+    frequency_hz: float,
+    wing_area_mm2: float,
+    wing_length_mm: float,
+    tau1: float,
+    tau2: float = 0.0,
+    actuator_force_amplitude_mN: float | None = None,
+    air_density_mg_mm3: float = 1.225e-3,
+    r2: float = 0.551,
+    cl_max: float = 1.8,
+) -> LiftPowerEstimate:
+    """Quasi-steady lift and resonance power from one cycle of kinematics.
+
+    Lift (DESIGN.md 3, blade element, quasi-steady, no wind), averaged over the samples:
+    ``F_z = (1/2) rho dphi^2 A_w L_w^2 r2^2 C_L(alpha) sign(-dphi)`` with ``alpha = pi/2 - psi``
+    and ``C_L = cl_max sin(2 alpha)``. The ``sign(-dphi)`` makes the lift positive when the
+    membrane trails the spar.
+
+    Power, eq. (28), at resonance: ``P = u_act q_act f``, with ``u_act`` the actuator force
+    amplitude and ``q_act = tau^-1(phi_amp)`` the actuator amplitude that produces the measured
+    stroke amplitude ``phi_amp`` through the transmission (exact inverse of the cubic). As in
+    the paper, ``q_act f`` stands for the peak actuator velocity. The factor ``2 pi`` of a
+    sinusoidal motion is dropped, which does not change comparisons between designs; it is kept
+    in ``peak_power_sinusoid_mW``. The estimate assumes resonance (force in phase with velocity)
+    and that the force amplitude is the one given.
+
+    Parameters
+    ----------
+    phi, dphi_dt, psi : array_like
+        Stroke [rad], stroke rate [rad/ms] and hinge [rad], evenly sampled over one period.
+    frequency_hz : float
+        Flapping frequency [Hz].
+    wing_area_mm2, wing_length_mm : float
+        Wing area A_w [mm^2] and length L_w [mm].
+    tau1, tau2 : float
+        Transmission coefficients [rad/mm], [rad/mm^3].
+    actuator_force_amplitude_mN : float, optional
+        Actuator force amplitude [mN]; without it no power is estimated.
+    air_density_mg_mm3 : float, optional
+        Air density [mg/mm^3].
+    r2 : float, optional
+        Dimensionless second moment of wing area.
+    cl_max : float, optional
+        Lift coefficient amplitude.
+
+    Returns
+    -------
+    LiftPowerEstimate
+        Lift [mN, mg], amplitudes, power [mW] and the assumptions.
+    """
+    phi, dphi, psi = (np.asarray(a, dtype=float) for a in (phi, dphi_dt, psi))
+    if not (phi.shape == dphi.shape == psi.shape and phi.ndim == 1 and phi.size >= 3):
+        raise ValueError("phi, dphi_dt and psi must be 1-D arrays of the same length >= 3")
+    if not (frequency_hz > 0 and wing_area_mm2 > 0 and wing_length_mm > 0 and tau1 > 0):
+        raise ValueError("frequency, wing area, wing length and tau1 must be positive")
+    k = 0.5 * air_density_mg_mm3 * wing_area_mm2 * wing_length_mm**2 * r2**2
+    alpha = np.pi / 2 - psi
+    lift_mN = float(np.mean(k * dphi**2 * cl_max * np.sin(2 * alpha) * np.sign(-dphi)))
+    amp = 0.5 * float(np.ptp(phi))
+    q_act = _inverse_cubic(amp, tau1, tau2)
+    f_khz = frequency_hz / 1000.0
+    power = (
+        None if actuator_force_amplitude_mN is None else actuator_force_amplitude_mN * q_act * f_khz
+    )
+    assumptions = [
+        f"quasi-steady blade element: rho = {air_density_mg_mm3:g} mg/mm^3, r2 = {r2:g}, "
+        f"C_L = {cl_max:g} sin 2 alpha, A_w = {wing_area_mm2:g} mm^2, L_w = {wing_length_mm:g} mm",
+        f"actuator amplitude tau^-1({amp:.4g} rad) = {q_act:.4g} mm with tau1 = {tau1:g}, "
+        f"tau2 = {tau2:g}",
+    ]
+    if power is None:
+        assumptions.append("no actuator force amplitude: no power estimate")
+    else:
+        assumptions.append(
+            f"eq. (28) at resonance: P = u_act q_act f with u_act = "
+            f"{actuator_force_amplitude_mN:g} mN, f = {frequency_hz:g} Hz"
+        )
+    return LiftPowerEstimate(
+        predicted_lift_mN=lift_mN,
+        predicted_lift_mg=lift_mN * 1000.0 / 9.81,
+        stroke_amplitude_rad=amp,
+        actuator_amplitude_mm=q_act,
+        predicted_power_mW=power,
+        peak_power_sinusoid_mW=None if power is None else 2 * np.pi * power,
+        assumptions=tuple(assumptions),
+    )

@@ -34,7 +34,15 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationErro
 
 from .errors import ConfigError
 
-__all__ = ["Config", "load_config", "apply_overrides", "build", "Built", "PRESET_NAMES"]
+__all__ = [
+    "Config",
+    "load_config",
+    "apply_overrides",
+    "set_dotted",
+    "build",
+    "Built",
+    "PRESET_NAMES",
+]
 
 PRESET_NAMES = ("sdab", "bigbee", "resonator")
 
@@ -198,6 +206,22 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def set_dotted(raw: dict[str, Any], key: str, value: Any, *, where: str = "--set") -> None:
+    """Set ``raw[a][b][c] = value`` for ``key = "a.b.c"``, creating tables on the way."""
+    parts = key.strip().split(".")
+    if not all(parts):
+        raise ConfigError(
+            f"{key!r}: empty key part", where=where, fix="write e.g. constraints.min_lift_mg"
+        )
+    node = raw
+    for part in parts[:-1]:
+        nxt = node.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            raise ConfigError(f"{key!r}: {part!r} is not a table", where=where)
+        node = nxt
+    node[parts[-1]] = value
+
+
 def apply_overrides(raw: Mapping[str, Any], sets: Sequence[str]) -> dict[str, Any]:
     """Apply ``--set dotted.key=value`` overrides (values parsed as TOML, else strings)."""
     out: dict[str, Any] = _deepcopy(raw)
@@ -209,16 +233,7 @@ def apply_overrides(raw: Mapping[str, Any], sets: Sequence[str]) -> dict[str, An
                 fix="write e.g. --set constraints.min_lift_mg=200",
             )
         key, text = item.split("=", 1)
-        parts = key.strip().split(".")
-        if not all(parts):
-            raise ConfigError(f"--set {item!r}: empty key part", where="--set")
-        node = out
-        for part in parts[:-1]:
-            nxt = node.setdefault(part, {})
-            if not isinstance(nxt, dict):
-                raise ConfigError(f"--set {item!r}: {part!r} is not a table", where="--set")
-            node = nxt
-        node[parts[-1]] = _parse_value(text.strip())
+        set_dotted(out, key, _parse_value(text.strip()), where=f"--set {item}")
     return out
 
 

@@ -18,7 +18,7 @@ __all__ = ["main", "build_parser"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    from . import kinematics, mechanism, optimize, reproduce, simulate
+    from . import kinematics, mechanism, optimize, reproduce, simulate, sweep
 
     parser = argparse.ArgumentParser(
         prog="templatedesign",
@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (optimize, simulate, mechanism, kinematics, reproduce):
+    for module in (optimize, simulate, sweep, reproduce, mechanism, kinematics):
         module.register(sub)
     return parser
 

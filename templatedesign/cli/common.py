@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import apply_overrides, build, load_config, validate
+from ..config import apply_overrides, build, load_config, set_dotted, validate
 
 __all__ = ["add_config_options", "config_from_args", "print_json", "jsonable", "stderr_console"]
 
@@ -34,11 +34,7 @@ def config_from_args(args, extra: dict[str, Any] | None = None):
     if args.preset:
         raw["preset"] = args.preset
     for key, value in (extra or {}).items():
-        node = raw
-        parts = key.split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node[parts[-1]] = value
+        set_dotted(raw, key, value)
     raw = apply_overrides(raw, args.sets)
     source = args.config or "command line"
     cfg = validate(raw, source=source)

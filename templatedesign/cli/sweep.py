@@ -1,0 +1,165 @@
+"""``templatedesign sweep SWEEP.toml --out results.parquet`` and ``sweep --summary FILE``."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from .common import print_json, stderr_console
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``sweep`` subcommand."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="many design problems (grid or cases) on local processes or Dask, to Parquet",
+        description=(
+            "Run the cases of a sweep file (a config with a [sweep] table: grid and/or cases over "
+            "dotted config keys) and append one row per case to a Parquet file as results arrive. "
+            "Re-running the same command skips the cases already in the file. "
+            "With --summary FILE, print the table and best designs of a results file."
+        ),
+    )
+    p.add_argument("sweep_file", nargs="?", metavar="SWEEP.toml", help="sweep file")
+    p.add_argument("--out", default="sweep.parquet", metavar="FILE.parquet", help="results file")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address")
+    where.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster")
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an entry of the base config (repeatable)",
+    )
+    p.add_argument(
+        "--retry",
+        action="append",
+        default=[],
+        metavar="STATUS",
+        help="run recorded cases with this status again (e.g. --retry error)",
+    )
+    p.add_argument("--summary", metavar="FILE.parquet", help="summarise a results file and exit")
+    p.add_argument("--top", type=int, default=5, help="best designs shown (default 5)")
+    p.add_argument("--sort", default="objective", help="column or metric of the best designs")
+    p.add_argument("--csv", metavar="FILE.csv", help="also write the results as CSV")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    """Run the subcommand; returns the exit code."""
+    from ..errors import ConfigError
+    from ..sweep import load_sweep_file, read_results, run_sweep
+
+    console = stderr_console()
+    if args.summary:
+        df = read_results(args.summary)
+        _report(df, args, console, extra={"path": args.summary})
+        return 0
+    if not args.sweep_file:
+        raise ConfigError(
+            "no sweep file given", where="command line", fix="give SWEEP.toml or --summary FILE"
+        )
+    if args.top < 0:
+        raise ConfigError(f"--top {args.top}: need 0 or more", where="--top")
+    sf = load_sweep_file(args.sweep_file, args.sets)
+    console.print(
+        f"{len(sf.cases)} cases over {', '.join(sf.keys) or 'the base config'} -> {args.out}"
+    )
+    try:
+        res = run_sweep(
+            cases=sf.cases,
+            out=args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            dask_local=args.dask_local,
+            warm=sf.warm,
+            chunk=sf.chunk,
+            retry=args.retry,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        console.print(f"interrupted: the finished cases are in {args.out}; rerun to complete")
+        raise
+    # Only this sweep's cases (the file may hold others from an earlier sweep).
+    ids = {c.case_id for c in sf.cases}
+    df = res.table[res.table["case_id"].isin(ids)]
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+    console.print(
+        f"ran {res.ran}, skipped {res.skipped} already done, {res.failed} without a verified design;"
+        f" {res.wall_s:.1f} s on {res.workers} worker(s) ({res.designs_per_s:.2f} designs/s)"
+    )
+    _report(
+        df,
+        args,
+        console,
+        extra={
+            "path": args.out,
+            "ran": res.ran,
+            "skipped": res.skipped,
+            "wall_s": res.wall_s,
+            "workers": res.workers,
+            "designs_per_s": res.designs_per_s if res.ran else None,
+        },
+    )
+    return 0
+
+
+def _report(df, args, console, extra: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    from ..sweep import best_designs, summarise
+
+    summary = summarise(df)
+    best = best_designs(df, args.top, by=args.sort)
+    if args.json:
+        print_json({**extra, **summary, "best": best.to_dict(orient="records")})
+        return
+    table = Table(title=f"sweep results ({summary['cases']} cases)")
+    table.add_column("status")
+    table.add_column("cases", justify="right")
+    for status, n in summary["by_status"].items():
+        table.add_row(status, str(n))
+    console.print(table)
+    console.print(
+        f"solver success {summary['succeeded']}, verified {summary['verified']}, "
+        f"median solve {summary['median_solve_s']:.3f} s, "
+        f"median verification {summary['median_verify_s']:.3f} s"
+    )
+    if len(best):
+        shown = best.drop(columns=["case_id"]).dropna(axis=1, how="all")
+        t = Table(title=f"best designs by {args.sort}")
+        for c in shown.columns:
+            t.add_column(
+                _SHORT.get(c, c.removeprefix("metric.").removeprefix("input.")), justify="right"
+            )
+        for _, row in shown.iterrows():
+            t.add_row(*(_fmt(v) for v in row))
+        console.print(t)
+    failed = df[~df["ok"].fillna(False).astype(bool)] if "ok" in df else df.head(0)
+    for _, row in failed.head(5).iterrows():
+        console.print(f"[red]case {row['case_index']} {row['status']}[/red]: {row['message']}")
+
+
+_SHORT = {
+    "objective": "objective",
+    "metric.frequency_hz": "f [Hz]",
+    "metric.mean_lift_mg": "lift [mg]",
+    "metric.peak_actuator_force_mN": "F_peak [mN]",
+    "metric.mean_mech_power_mW": "P [mW]",
+    "metric.specific_lift": "lift/F",
+}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)

@@ -1,0 +1,209 @@
+"""Sweep files and the cases they expand into.
+
+A sweep file is an ``optimize`` config (``preset``, ``[constraints]``, ``[weights]``, ...) plus a
+``[sweep]`` table::
+
+    preset = "sdab"
+    [sweep]
+    grid = { "constraints.min_lift_mg" = [180, 250], "model.k_phi" = [20, 30] }
+    cases = [ { "weights.power" = 1.0 }, { "weights.power" = 0.1 } ]
+    warm = true        # warm-start each case from the previous one in its chunk
+    chunk = 8          # cases per task (default: from the number of cases and workers)
+
+``grid`` is the Cartesian product over dotted config keys (the last key varies fastest);
+``cases`` is an explicit list. Given both, every explicit case is combined with every grid point.
+Each case is the base config with its entries set, validated before anything runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..config import _deepcopy, load_config, set_dotted, validate
+from ..errors import ConfigError
+
+__all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
+
+_SWEEP_KEYS = {"grid", "cases", "warm", "chunk"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One case of a sweep.
+
+    Attributes
+    ----------
+    case_id : str
+        Stable identity: a hash of the case's full config (16 hex digits).
+    index : int
+        Position in the sweep's order.
+    inputs : mapping
+        The swept entries (dotted key -> value).
+    raw : mapping
+        The case's whole config (base with the inputs set).
+    """
+
+    case_id: str
+    index: int
+    inputs: Mapping[str, Any]
+    raw: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class SweepFile:
+    """A parsed sweep file: base config, the cases and the sweep options."""
+
+    base: Mapping[str, Any]
+    cases: list[Case]
+    warm: bool = True
+    chunk: int | None = None
+    source: str = "sweep"
+    keys: list[str] = field(default_factory=list)
+
+
+def case_id(raw: Mapping[str, Any]) -> str:
+    """Stable hash of a case's config (independent of key order)."""
+    text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables -> dotted keys (TOML writes ``{a.b = 1}`` as nested tables)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def expand_cases(
+    base: Mapping[str, Any],
+    *,
+    grid: Mapping[str, Sequence[Any]] | None = None,
+    cases: Sequence[Mapping[str, Any]] | None = None,
+    source: str = "sweep",
+) -> list[Case]:
+    """The cases of a grid and/or an explicit list over ``base``, each validated.
+
+    Parameters
+    ----------
+    base : mapping
+        Base config (as for ``optimize``), without a ``sweep`` table.
+    grid : mapping, optional
+        Dotted config key -> list of values (Cartesian product, last key fastest).
+    cases : sequence of mapping, optional
+        Explicit cases: dotted config key -> value.
+    source : str
+        Where the sweep came from (for messages).
+
+    Returns
+    -------
+    list of Case
+
+    Raises
+    ------
+    ConfigError
+        A grid entry is not a non-empty list, or a case's config is invalid (the message names the
+        case and the key).
+    """
+    grid = _flatten(grid or {})
+    for key, values in grid.items():
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
+            raise ConfigError(
+                f"grid entry {key!r} must be a non-empty list of values (got {values!r})",
+                where=f"{source}: sweep.grid.{key}",
+                fix='write e.g. "constraints.min_lift_mg" = [180, 250]',
+            )
+    explicit = [_flatten(c) for c in (cases or [{}])]
+    if not isinstance(cases or [], Sequence):
+        raise ConfigError("sweep.cases must be a list of tables", where=f"{source}: sweep.cases")
+    points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] or [{}]
+    out: list[Case] = []
+    seen: dict[str, int] = {}
+    for extra in explicit:
+        for point in points:
+            inputs = {**extra, **point}
+            raw = _deepcopy(base)
+            raw.pop("sweep", None)
+            where = f"{source}: sweep case {len(out)} ({_describe(inputs)})"
+            for key, value in inputs.items():
+                set_dotted(raw, key, value, where=where)
+            validate(raw, source=where)
+            cid = case_id(raw)
+            if cid in seen:
+                continue  # the same config twice is one case
+            seen[cid] = len(out)
+            out.append(Case(cid, len(out), inputs, raw))
+    return out
+
+
+def _describe(inputs: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in inputs.items()) or "base"
+
+
+def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
+    """Read a sweep file (TOML) and expand its cases.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file.
+    sets : sequence of str
+        ``dotted.key=value`` overrides of the base config.
+
+    Returns
+    -------
+    SweepFile
+    """
+    from ..config import apply_overrides
+
+    raw = load_config(path)
+    source = str(path)
+    sweep = raw.pop("sweep", None)
+    unknown = set(sweep) - _SWEEP_KEYS if isinstance(sweep, Mapping) else set()
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) {sorted(unknown)} in [sweep]",
+            where=f"{source}: sweep",
+            fix=f"use {sorted(_SWEEP_KEYS)}",
+        )
+    if not isinstance(sweep, Mapping) or not ({"grid", "cases"} & set(sweep)):
+        raise ConfigError(
+            "no [sweep] table with a grid or cases",
+            where=source,
+            fix='add e.g. [sweep] grid = { "constraints.min_lift_mg" = [180, 250] }',
+        )
+    base = apply_overrides(raw, sets)
+    validate(base, source=source)
+    chunk = sweep.get("chunk")
+    if chunk is not None and (not isinstance(chunk, int) or chunk < 1):
+        raise ConfigError(
+            f"chunk = {chunk!r}: need a positive integer", where=f"{source}: sweep.chunk"
+        )
+    warm = sweep.get("warm", True)
+    if not isinstance(warm, bool):
+        raise ConfigError(f"warm = {warm!r}: need true or false", where=f"{source}: sweep.warm")
+    cases = sweep.get("cases")
+    if cases is not None and (
+        not isinstance(cases, list) or not all(isinstance(c, Mapping) for c in cases)
+    ):
+        raise ConfigError(
+            "cases must be a list of tables",
+            where=f"{source}: sweep.cases",
+            fix='write e.g. cases = [ { "weights.power" = 1.0 } ]',
+        )
+    grid = sweep.get("grid")
+    if grid is not None and not isinstance(grid, Mapping):
+        raise ConfigError("grid must be a table", where=f"{source}: sweep.grid")
+    expanded = expand_cases(base, grid=grid, cases=cases, source=source)
+    keys = list(dict.fromkeys(k for c in expanded for k in c.inputs))
+    return SweepFile(base, expanded, warm=warm, chunk=chunk, source=source, keys=keys)

@@ -1,0 +1,164 @@
+"""Running sweep cases in a worker: one compiled solver per (model, structure), re-used.
+
+A worker (a local process or a Dask worker) keeps, per thread, the models, templates and compiled
+:class:`~templatedesign.solve.DesignProblem` objects it has built; every case that shares a model
+and solver structure re-solves the same compiled solver with new parameters and bounds, warm-started
+from the previous case of its chunk.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import socket
+import threading
+import time
+import traceback
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Any
+
+from ..config import build, validate
+from ..errors import UserInputError
+
+__all__ = ["run_chunk", "run_case", "result_row", "failure_row"]
+
+_STATE = threading.local()
+
+
+def _state() -> dict[str, Any]:
+    if not hasattr(_STATE, "cache"):
+        _STATE.cache = {}
+        _STATE.problems = {}
+    return _STATE.__dict__
+
+
+def _base_row(case: Mapping[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {"case_id": case["case_id"], "case_index": int(case["index"])}
+    for key, value in case["inputs"].items():
+        row[f"input.{key}"] = value
+    return row
+
+
+def failure_row(case: Mapping[str, Any], status: str, message: str, **extra: Any) -> dict[str, Any]:
+    """The row of a case that produced no design (infeasible, invalid, exception)."""
+    from ..solve import versions
+
+    row = _base_row(case)
+    row.update(status=status, success=False, ok=False, message=message)
+    row.update(extra)
+    row.update({f"version.{k}": v for k, v in versions().items()})
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    row["finished_at"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    return row
+
+
+def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) -> dict[str, Any]:
+    """Flatten a :class:`~templatedesign.solve.DesignResult` into one table row."""
+    from ..solve import versions
+
+    row = _base_row(case)
+    v = result.verification
+    row.update(
+        status=result.status,
+        success=bool(result.success),
+        ok=bool(result.ok),
+        message=result.message if v is None or v.ok else v.message,
+        objective=float(result.solver.get("objective", float("nan"))),
+        iterations=int(result.solver.get("iterations", -1)),
+        active_constraints=",".join(result.active_constraints),
+    )
+    row.update({f"param.{k}": float(x) for k, x in result.params.items()})
+    row.update({f"metric.{k}": float(x) for k, x in result.metrics.items()})
+    if v is not None:
+        row["verify.ok"] = bool(v.ok)
+        row["verify.converged"] = bool(v.converged)
+        row.update({f"verify.{k}_error": float(e) for k, e in v.relative_errors.items()})
+        row["verify.message"] = v.message
+    row.update({f"time.{k}": float(t) for k, t in timings.items()})
+    row.update({f"version.{k}": x for k, x in versions().items()})
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    row["finished_at"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    return row
+
+
+def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
+    """Solve (and verify, unless the case's config disables it) one case; never raises.
+
+    Parameters
+    ----------
+    case : mapping
+        ``case_id``, ``index``, ``inputs`` and ``raw`` (the case's config) of a
+        :class:`~templatedesign.sweep.Case`.
+    warm : bool
+        Warm-start from this worker's previous solution of the same solver.
+
+    Returns
+    -------
+    dict
+        The case's table row.
+    """
+    from ..solve import DesignProblem, InfeasibleDesignError, verify_design
+
+    st = _state()
+    t0 = time.perf_counter()
+    try:
+        cfg = validate(case["raw"], source=f"sweep case {case['index']}")
+        built = build(cfg, source=f"sweep case {case['index']}", cache=st["cache"])
+        key = (built.model.content_hash, built.structure)
+        problem = st["problems"].get(key)
+        if problem is None:
+            problem = st["problems"][key] = DesignProblem(built.model, built.structure)
+            warm = False
+        t_build = time.perf_counter() - t0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = problem.solve(
+                built.spec,
+                starts=cfg.solver.starts,
+                verify=False,
+                warm=warm,
+                evaluate_initial=False,
+            )
+            t1 = time.perf_counter()
+            t_verify = 0.0
+            if cfg.verify.enabled and result.success:
+                result = replace(
+                    result,
+                    verification=verify_design(built.model, result, tolerance=cfg.verify.tolerance),
+                )
+                t_verify = time.perf_counter() - t1
+        timings = {
+            "build_s": t_build,
+            "solve_s": float(result.solver.get("time_s", t1 - t0 - t_build)),
+            "verify_s": t_verify,
+            "total_s": time.perf_counter() - t0,
+        }
+        return result_row(case, result, timings)
+    except InfeasibleDesignError as exc:
+        return failure_row(
+            case, "infeasible", str(exc), **{"time.total_s": time.perf_counter() - t0}
+        )
+    except UserInputError as exc:
+        return failure_row(case, "invalid", str(exc), **{"time.total_s": time.perf_counter() - t0})
+    except Exception as exc:  # a failing case is recorded, the sweep goes on
+        return failure_row(
+            case,
+            "error",
+            f"{type(exc).__name__}: {exc}",
+            traceback=traceback.format_exc(limit=8),
+            **{"time.total_s": time.perf_counter() - t0},
+        )
+
+
+def run_chunk(cases: Sequence[Mapping[str, Any]], warm: bool = True) -> list[dict[str, Any]]:
+    """Run consecutive cases; each one after the first is warm-started from its predecessor.
+
+    The first case of a chunk starts cold, so a case's result does not depend on which worker ran
+    the chunk or on what that worker ran before.
+    """
+    rows = []
+    for i, case in enumerate(cases):
+        rows.append(run_case(case, warm=warm and i > 0 and rows[-1].get("success", False)))
+    return rows

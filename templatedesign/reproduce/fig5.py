@@ -1,0 +1,262 @@
+"""Fig. 5: voltage-normalised stroke against drive frequency, measured and simulated.
+
+Measured: every stroke-vs-frequency table (``Angle / Voltage`` [deg/V] against ``Frequency``,
+one curve per voltage). The measured resonance of a curve is the frequency of its largest
+normalised stroke (a grid point of the table, no interpolation).
+
+Model: for the datasets whose design is known (:mod:`templatedesign.reproduce.measured`), the
+flapping-wing model of the matching variant driven open-loop by a sinusoidal force
+``F = k V`` with ``k`` the assumed force per volt (preset force amplitude at 180 V), over a
+frequency grid, at a few voltages; the periodic steady state's peak-to-peak stroke divided by
+``V``. The sweep goes up in frequency, each steady state starting from the previous one. The
+model's resonance is the grid frequency of its largest normalised stroke.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from templatedesign.data import load_stroke_frequency
+
+from .base import FigureOutput, write_table
+from .measured import (
+    REFERENCE_VOLTAGE_V,
+    VARIANTS,
+    dataset_info,
+    force_per_volt,
+    robobee_data_dir,
+    stroke_frequency_files,
+)
+
+__all__ = ["run", "measured_table", "model_sweep"]
+
+_GRIDS = {  # platform: (f_min, f_max) [Hz]
+    "sdab": (80.0, 280.0),
+    "bigbee": (20.0, 180.0),
+}
+
+
+def measured_table(paths: list[Path]) -> pd.DataFrame:
+    """One row per measured point: dataset, voltage, frequency, stroke and normalised stroke."""
+    rows = []
+    for path in paths:
+        t = load_stroke_frequency(path)
+        for v, f, s in zip(t.voltage_V, t.frequency_hz, t.stroke_pp_deg, strict=True):
+            rows.append((t.name, float(v), float(f), float(s), float(s / v)))
+    cols = ["dataset", "voltage_V", "frequency_hz", "stroke_pp_deg", "stroke_deg_per_V"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def _peaks(df: pd.DataFrame, value: str) -> dict[float, tuple[float, float]]:
+    """Voltage -> (frequency of the largest ``value``, that value)."""
+    out = {}
+    for v, g in df.groupby("voltage_V"):
+        i = int(np.argmax(g[value].to_numpy()))
+        out[float(v)] = (float(g["frequency_hz"].iloc[i]), float(g[value].iloc[i]))
+    return out
+
+
+def model_sweep(variant: str, voltages, frequencies) -> pd.DataFrame:
+    """Simulated normalised stroke of a model variant over frequencies, at each voltage.
+
+    Parameters
+    ----------
+    variant : str
+        Key of :data:`templatedesign.reproduce.measured.VARIANTS`.
+    voltages, frequencies : sequence of float
+        Drive voltages [V] and frequencies [Hz] (swept upwards).
+
+    Returns
+    -------
+    DataFrame
+        One row per (voltage, frequency): force [mN], stroke and hinge peak-to-peak [deg],
+        normalised stroke [deg/V], whether the steady state converged.
+    """
+    from templatedesign.models import flapping_wing
+    from templatedesign.simulate import PeriodicDrive, periodic_steady_state
+
+    var = VARIANTS[variant]
+    model = flapping_wing(var.preset)
+    params = var.params()
+    k = force_per_volt(var.preset)
+    rows = []
+    for v in voltages:
+        x0 = None
+        for f in sorted(frequencies):
+            ss = periodic_steady_state(model, params, PeriodicDrive.sinusoid(k * v, f), x0=x0)
+            ok = bool(ss.converged and np.all(np.isfinite(ss.q)))
+            x0 = np.concatenate([ss.q[0], ss.dq[0]]) if ok else None
+            stroke = float(np.degrees(2 * ss.amplitude(0))) if ok else float("nan")
+            hinge = float(np.degrees(2 * ss.amplitude(1))) if ok else float("nan")
+            rows.append((variant, float(v), float(f), k * v, stroke, hinge, stroke / v, ok))
+    cols = ["variant", "voltage_V", "frequency_hz", "force_mN", "stroke_pp_deg", "hinge_pp_deg"]
+    return pd.DataFrame(rows, columns=[*cols, "stroke_deg_per_V", "converged"])
+
+
+def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None) -> FigureOutput:
+    """Reproduce Fig. 5 (``workers`` is not used: the sweeps take seconds).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder.
+    quick : bool
+        Coarser frequency grid and one model voltage (180 V).
+    workers : int, optional
+        Unused.
+    data_dir : str or Path, optional
+        Folder of measured data (default: see :func:`~.measured.robobee_data_dir`).
+
+    Returns
+    -------
+    FigureOutput
+    """
+    out = Path(out_dir)
+    folder = robobee_data_dir(data_dir)
+    paths = stroke_frequency_files(folder)
+    if not paths:
+        raise FileNotFoundError(f"no stroke-vs-frequency tables in {folder}")
+    meas = measured_table(paths)
+    infos = {p.stem: dataset_info(p.stem) for p in paths}
+    voltages = (REFERENCE_VOLTAGE_V,) if quick else (120.0, 150.0, 180.0, 200.0)
+    step = 20.0 if quick else 5.0
+    used = sorted({i.variant for i in infos.values() if i.variant})
+    sims = []
+    for name in used:
+        lo, hi = _GRIDS[VARIANTS[name].preset]
+        sims.append(model_sweep(name, voltages, np.arange(lo, hi + 0.5 * step, step)))
+    model = pd.concat(sims, ignore_index=True) if sims else pd.DataFrame()
+
+    datasets, models = {}, {}
+    for name in used:
+        g = model[(model["variant"] == name) & model["converged"]]
+        by_v = {
+            v: {"resonance_hz": f, "peak_deg_per_V": s}
+            for v, (f, s) in _peaks(g, "stroke_deg_per_V").items()
+        }
+        models[name] = {
+            "description": VARIANTS[name].description,
+            "force_per_volt_mN_per_V": force_per_volt(VARIANTS[name].preset),
+            "by_voltage": by_v,
+            "n_simulations": int((model["variant"] == name).sum()),
+            "n_converged": int(len(g)),
+        }
+    for name, info in infos.items():
+        peaks = _peaks(meas[meas["dataset"] == name], "stroke_deg_per_V")
+        best_v = max(peaks, key=lambda v: peaks[v][1])
+        d = {
+            "platform": info.platform,
+            "transmission": info.transmission,
+            "wing": info.wing,
+            "model": info.variant,
+            "voltages_V": sorted(peaks),
+            "measured_by_voltage": {
+                v: {"resonance_hz": f, "peak_deg_per_V": s} for v, (f, s) in peaks.items()
+            },
+            "best_voltage_V": best_v,
+            "measured_resonance_hz": peaks[best_v][0],
+            "measured_peak_deg_per_V": peaks[best_v][1],
+        }
+        if info.variant and models[info.variant]["by_voltage"]:
+            mv = models[info.variant]["by_voltage"]
+            v_m = min(mv, key=lambda v: abs(v - best_v))
+            d.update(
+                model_voltage_V=v_m,
+                model_resonance_hz=mv[v_m]["resonance_hz"],
+                model_peak_deg_per_V=mv[v_m]["peak_deg_per_V"],
+                measured_over_model_peak=peaks[best_v][1] / mv[v_m]["peak_deg_per_V"],
+            )
+        datasets[name] = d
+
+    files = [write_table(meas, out, "fig5_measured")]
+    if len(model):
+        files.append(write_table(model, out, "fig5_model"))
+    files += _figure(meas, model, infos, out)
+    matched = {n: d for n, d in datasets.items() if "model_resonance_hz" in d}
+    summary = {
+        "data_dir": str(folder),
+        "n_datasets": len(datasets),
+        "n_with_model": len(matched),
+        "reference_voltage_V": REFERENCE_VOLTAGE_V,
+        "force_per_volt_mN_per_V": {p: force_per_volt(p) for p in ("sdab", "bigbee")},
+        "model_voltages_V": list(voltages),
+        "frequency_step_hz": step,
+        "datasets": datasets,
+        "models": models,
+    }
+    return FigureOutput("fig5", summary, files, _notes(matched))
+
+
+def _notes(matched: dict) -> list[str]:
+    notes = [
+        "Assumption: actuator force amplitude proportional to voltage, the preset's force at "
+        "180 V (SDAB 75 mN -> 0.417 mN/V, BigBee 250 mN -> 1.39 mN/V); the model's normalised "
+        "stroke is its peak-to-peak stroke divided by that voltage. The model has no actuator "
+        "electromechanics and a fixed stroke stiffness k_phi.",
+        "Measured resonance = table frequency of the largest Angle/Voltage (grid of 5-20 Hz); "
+        "model resonance = simulation grid frequency of the largest normalised stroke.",
+    ]
+    for name, d in matched.items():
+        notes.append(
+            f"{name} ({d['transmission']}, {d['wing']}): measured {d['measured_peak_deg_per_V']:.3f}"
+            f" deg/V at {d['measured_resonance_hz']:g} Hz ({d['best_voltage_V']:g} V); model "
+            f"{d['model_peak_deg_per_V']:.3f} deg/V at {d['model_resonance_hz']:g} Hz "
+            f"({d['model_voltage_V']:g} V)"
+        )
+    notes.append(
+        "Paper Fig. 5: the modified SDAB resonates at a higher normalised stroke than the original "
+        "for both wings, at lower voltages for the high-AR wing; smaller BigBee wings resonate at "
+        "higher frequencies. Compare the measured and model columns above; nothing is fitted."
+    )
+    return notes
+
+
+def _figure(meas: pd.DataFrame, model: pd.DataFrame, infos: dict, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from templatedesign.plots import save_figure
+
+    order = sorted(infos, key=lambda n: (infos[n].platform != "SDAB", infos[n].variant is None, n))
+    ncols = min(5, len(order))
+    nrows = -(-len(order) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 2.7 * nrows), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+
+    def colour(v: float):
+        return cmap(np.clip((v - 110.0) / 100.0, 0.0, 1.0))
+
+    for ax, name in zip(axes.ravel(), order, strict=False):
+        info = infos[name]
+        g = meas[meas["dataset"] == name]
+        for v, gv in g.groupby("voltage_V"):
+            gv = gv.sort_values("frequency_hz")
+            ax.plot(gv["frequency_hz"], gv["stroke_deg_per_V"], "o-", ms=3, lw=1.2,
+                    color=colour(v), label=f"{v:g} V")  # fmt: skip
+        if info.variant and len(model):
+            gm = model[(model["variant"] == info.variant) & model["converged"]]
+            for v, gv in gm.groupby("voltage_V"):
+                ax.plot(gv["frequency_hz"], gv["stroke_deg_per_V"], "--", lw=1.2, color=colour(v),
+                        label=f"model {v:g} V")  # fmt: skip
+        ax.set_title(f"{name}\n{info.transmission}, {info.wing}", fontsize=7)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=5, loc="best")
+    for ax in axes.ravel()[len(order) :]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("stroke / voltage [deg/V]", fontsize=7)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("frequency [Hz]", fontsize=7)
+    fig.suptitle(
+        "Voltage-normalised stroke: measured (solid) and model (dashed, force = k V)", fontsize=9
+    )
+    fig.tight_layout()
+    paths = save_figure(fig, out, "fig5")
+    plt.close(fig)
+    return paths

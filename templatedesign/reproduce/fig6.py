@@ -1,0 +1,291 @@
+"""Fig. 6: model-predicted lift against power, from measured motion and for optimised designs.
+
+The paper's method (Sec. IV-C.3 and its footnote 12), :func:`templatedesign.kinematics.predict_lift_power`:
+quasi-steady lift from the stroke ``phi(t)``, its rate and the hinge ``psi(t)`` with the wing
+geometry (A_w, L_w), and the resonance power estimate of eq. (28), ``P = u_act q_act f`` with
+``q_act`` the actuator amplitude that gives the measured stroke through the transmission.
+
+Points:
+
+- **tracked kinematics** (one cycle of markers): the Fourier-smoothed ``phi, psi`` of
+  :func:`templatedesign.kinematics.load_wing_kinematics`;
+- **stroke-vs-frequency rows with a measured pitch** (the paper's Fig. 6 points): ideal
+  kinematics with the measured amplitudes, ``phi = (S/2) sin wt`` and ``psi = -P cos wt``
+  (pitch at its extreme at mid-stroke, "zero pitch phase"), with ``S`` the peak-to-peak stroke
+  and ``P`` the mean of the two pitch columns read as pitch amplitudes (the data README);
+- **designs**: the presets' initial designs simulated open-loop at their drive, and the designs
+  ``optimize`` finds for the presets, evaluated by the same method on their own cycle.
+
+The actuator force amplitude of a measured point is ``k V`` (the force per volt of
+:mod:`templatedesign.reproduce.measured`); a design's is its peak actuator force, and its
+"voltage" is that force divided by ``k``. Voltage-normalised lift is lift / V^2 [ug/V^2].
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from templatedesign.data import load_stroke_frequency
+from templatedesign.kinematics import WING_PRESETS, load_wing_kinematics, predict_lift_power
+
+from .base import FigureOutput, write_table
+from .measured import (
+    VARIANTS,
+    dataset_info,
+    force_per_volt,
+    kinematics_files,
+    robobee_data_dir,
+    stroke_frequency_files,
+)
+
+__all__ = ["run", "ideal_kinematics"]
+
+_N = 400
+
+
+def ideal_kinematics(stroke_pp_deg: float, pitch_deg: float, frequency_hz: float):
+    """``phi, dphi/dt, psi`` [rad, rad/ms, rad] of the ideal sinusoidal cycle (N = 400 samples)."""
+    w = 2 * np.pi * frequency_hz / 1000.0
+    th = 2 * np.pi * np.arange(_N) / _N
+    a = np.radians(stroke_pp_deg) / 2
+    return a * np.sin(th), a * w * np.cos(th), -np.radians(pitch_deg) * np.cos(th)
+
+
+def _row(source, name, variant, voltage, frequency, stroke, hinge, est, **extra):
+    return {
+        "source": source, "name": name, "variant": variant, "voltage_V": voltage,
+        "frequency_hz": frequency, "stroke_pp_deg": stroke, "hinge_pp_deg": hinge,
+        "lift_mg": est.predicted_lift_mg, "power_mW": est.predicted_power_mW,
+        "actuator_amplitude_mm": est.actuator_amplitude_mm,
+        "lift_per_V2_ug": 1000.0 * est.predicted_lift_mg / voltage**2, **extra,
+    }  # fmt: skip
+
+
+def _estimate(phi, dphi, psi, f, variant, force):
+    var = VARIANTS[variant]
+    p = var.params()
+    return predict_lift_power(
+        phi, dphi, psi, frequency_hz=f, wing_area_mm2=var.wing_area_mm2,
+        wing_length_mm=var.wing_length_mm, tau1=p["tau1"], tau2=p["tau2"],
+        actuator_force_amplitude_mN=force,
+    )  # fmt: skip
+
+
+def _measured_rows(folder: Path) -> tuple[list[dict], list[str]]:
+    rows, skipped = [], []
+    for path, f, v in kinematics_files(folder):
+        variant = "sdab-nonlinear" if path.stem.startswith("mod") else "sdab"
+        preset = WING_PRESETS[variant]
+        k = load_wing_kinematics(path, frequency_hz=f, spar_distances_mm=preset.spar_distances_mm)
+        kn = k.resample(_N)
+        est = _estimate(kn.q[:, 0], kn.dq_dt[:, 0], kn.q[:, 1], f, variant,
+                        force_per_volt("sdab") * v)  # fmt: skip
+        rows.append(_row("tracked", path.stem, variant, v, f, k.stroke_pp_deg, k.hinge_pp_deg, est))
+    for path in stroke_frequency_files(folder):
+        info = dataset_info(path.stem)
+        t = load_stroke_frequency(path)
+        have = np.isfinite(t.pitch1_deg) | np.isfinite(t.pitch2_deg)
+        if not have.any():
+            continue
+        if info.variant is None:
+            skipped.append(path.stem)
+            continue
+        kf = force_per_volt(VARIANTS[info.variant].preset)
+        for i in np.flatnonzero(have):
+            pitch = float(np.nanmean([t.pitch1_deg[i], t.pitch2_deg[i]]))
+            v, f, s = float(t.voltage_V[i]), float(t.frequency_hz[i]), float(t.stroke_pp_deg[i])
+            est = _estimate(*ideal_kinematics(s, pitch, f), f, info.variant, kf * v)
+            rows.append(_row("table", path.stem, info.variant, v, f, s, 2 * pitch, est,
+                             line=int(t.lines[i])))  # fmt: skip
+    return rows, skipped
+
+
+def _design_rows(notes: list[str]) -> list[dict]:
+    from templatedesign.config import build, load_config, validate
+    from templatedesign.models import PRESETS, flapping_wing
+    from templatedesign.simulate import simulate
+    from templatedesign.solve import DesignProblem
+
+    rows = []
+    for preset in ("sdab", "bigbee"):
+        kf = force_per_volt(preset)
+        model = flapping_wing(preset)
+        spec = PRESETS[preset]
+        p0 = model.initial_params()
+        ss, _ = simulate(model, p0, frequency_hz=spec["drive_frequency_hz"],
+                         amplitude=spec["force_amplitude"])  # fmt: skip
+        rows.append(_design_row("initial design, open loop", preset, p0, ss.q, ss.dq, ss.u,
+                                ss.period, kf, model_lift=float(np.mean(ss.outputs["lift"]))))  # fmt: skip
+        try:
+            raw = load_config(None)
+            raw["preset"] = preset
+            built = build(validate(raw, source=f"preset {preset}"), source=f"preset {preset}")
+            res = DesignProblem(built.model, built.structure).solve(built.spec, verify=True)
+        except Exception as exc:  # the optimised point is optional; say why it is missing
+            notes.append(f"optimised {preset} design not evaluated: {exc}")
+            continue
+        tr = res.trajectory
+        rows.append(_design_row(
+            "optimised design", preset, res.params, np.asarray(tr["q"]), np.asarray(tr["dq"]),
+            np.asarray(tr["u"]), float(tr["period"]), kf,
+            model_lift=float(res.metrics["mean_lift"]),
+            model_power_mW=float(res.metrics["mean_mech_power_mW"]),
+            success=bool(res.success),
+            verified=None if res.verification is None else bool(res.verification.ok),
+        ))  # fmt: skip
+    return rows
+
+
+def _design_row(kind, preset, params, q, dq, u, period, kf, **extra):
+    from templatedesign.models import MG_PER_MN
+
+    f = 1000.0 / period
+    force = float(np.max(np.abs(u)))
+    lw = params["Aw"] / np.sqrt(params["cbar2"])
+    est = predict_lift_power(
+        q[:, 0], dq[:, 0], q[:, 1], frequency_hz=f, wing_area_mm2=params["Aw"], wing_length_mm=lw,
+        tau1=params["tau1"], tau2=params["tau2"], actuator_force_amplitude_mN=force,
+    )  # fmt: skip
+    extra["model_lift_mg"] = extra.pop("model_lift") * MG_PER_MN
+    return _row(
+        kind, f"{preset} {kind}", preset, force / kf, f,
+        float(np.degrees(np.ptp(q[:, 0]))), float(np.degrees(np.ptp(q[:, 1]))), est,
+        force_mN=force, **extra,
+    )  # fmt: skip
+
+
+def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None) -> FigureOutput:
+    """Reproduce Fig. 6 (``quick`` and ``workers`` change nothing: it takes seconds).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder.
+    quick, workers
+        Accepted for the common interface.
+    data_dir : str or Path, optional
+        Folder of measured data (default: see :func:`~.measured.robobee_data_dir`).
+
+    Returns
+    -------
+    FigureOutput
+    """
+    out = Path(out_dir)
+    folder = robobee_data_dir(data_dir)
+    notes: list[str] = []
+    rows, skipped = _measured_rows(folder)
+    rows += _design_rows(notes)
+    df = pd.DataFrame(rows)
+    files = [write_table(df, out, "fig6_points")]
+    files += _figure(df, out)
+    per_file = {}
+    for (source, name), g in df.groupby(["source", "name"], sort=False):
+        best = g.loc[g["lift_mg"].idxmax()]
+        per_file[name] = {
+            "source": source,
+            "model": g["variant"].iloc[0],
+            "n_points": int(len(g)),
+            "voltages_V": sorted({float(v) for v in g["voltage_V"]}),
+            "lift_mg": [float(v) for v in g["lift_mg"]],
+            "power_mW": [float(v) for v in g["power_mW"]],
+            "max_lift_mg": float(best["lift_mg"]),
+            "power_at_max_lift_mW": float(best["power_mW"]),
+            "voltage_at_max_lift_V": float(best["voltage_V"]),
+            "mean_lift_per_V2_ug": float(g["lift_per_V2_ug"].mean()),
+        }
+        for key in ("model_lift_mg", "model_power_mW"):
+            if key in g and g[key].notna().any():
+                per_file[name][key] = float(g[key].dropna().iloc[0])
+    summary = {"data_dir": str(folder), "n_points": int(len(df)), "files": per_file}
+    summary["comparisons"] = _comparisons(per_file)
+    if skipped:
+        notes.append(f"pitch measured but wing unknown, not plotted: {', '.join(skipped)}")
+    notes += _notes(per_file, summary["comparisons"])
+    return FigureOutput("fig6", summary, files, notes)
+
+
+def _ratio(per_file, a, b, key):
+    if a in per_file and b in per_file and per_file[b][key]:
+        return per_file[a][key] / per_file[b][key]
+    return None
+
+
+def _comparisons(per_file: dict) -> dict:
+    pairs = {
+        "sdab_wing_1a1": ("mod1_a1_redo", "halfbee1_a1"),
+        "bigbee_orig_vs_second_actuator": ("bbx_bborig", "bigbee_orig"),
+    }
+    out = {}
+    for label, (a, b) in pairs.items():
+        lift = _ratio(per_file, a, b, "max_lift_mg")
+        if lift is None:
+            continue
+        out[label] = {
+            "pair": [a, b],
+            "max_lift_ratio": lift,
+            "power_at_max_lift_ratio": _ratio(per_file, a, b, "power_at_max_lift_mW"),
+            "mean_lift_per_V2_ratio": _ratio(per_file, a, b, "mean_lift_per_V2_ug"),
+        }
+    return out
+
+
+def _notes(per_file: dict, comparisons: dict) -> list[str]:
+    notes = [
+        "Assumptions: force amplitude k V (SDAB 0.417 mN/V, BigBee 1.39 mN/V, preset force at "
+        "180 V); the table's pitch columns are pitch amplitudes (data README) with ideal "
+        "zero-phase timing; wing geometry per model variant (Table I); quasi-steady lift "
+        "C_L = 1.8 sin 2 alpha, r2 = 0.551.",
+        "Eq. (28) P = u_act q_act f is the mean power of an in-phase sinusoid divided by pi "
+        "(mean = pi u_act q_act f): compare the designs' model_power_mW with power_mW x pi.",
+        "Paper (footnote 12): its model under-predicts the 135 mg measured per SDAB wing by "
+        "about 30 % (about 95 mg).",
+    ]
+    c = comparisons.get("sdab_wing_1a1")
+    if c:
+        notes.append(
+            f"modified / original SDAB (wing 1A1): max lift x{c['max_lift_ratio']:.2f}, power at "
+            f"max lift x{c['power_at_max_lift_ratio']:.2f}, mean lift/V^2 "
+            f"x{c['mean_lift_per_V2_ratio']:.2f}; paper: about 30-35 % higher lift and "
+            "voltage-normalised lift; at 190 V lift +22 %, power +50 %."
+        )
+    tracked = [(n, d) for n, d in per_file.items() if d["source"] == "tracked"]
+    for n, d in tracked:
+        notes.append(
+            f"{n}: {d['max_lift_mg']:.1f} mg, {d['power_at_max_lift_mW']:.2f} mW from the tracked "
+            "cycle (Fourier series)"
+        )
+    return notes
+
+
+def _figure(df: pd.DataFrame, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from templatedesign.plots import save_figure
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8), squeeze=False)
+    markers = {"tracked": "*", "table": "o", "initial design, open loop": "s",
+               "optimised design": "D"}  # fmt: skip
+    for r, platform in enumerate(("sdab", "bigbee")):
+        sub = df[df["variant"].map(lambda v: VARIANTS[v].preset) == platform]
+        for i, ((source, name), g) in enumerate(sub.groupby(["source", "name"], sort=False)):
+            style = dict(marker=markers.get(source, "o"), ls="none", color=f"C{i % 10}",
+                         ms=9 if source != "table" else 5, label=name)  # fmt: skip
+            axes[r, 0].plot(g["power_mW"], g["lift_mg"], **style)
+            axes[r, 1].plot(g["power_mW"], g["lift_per_V2_ug"], **style)
+        axes[r, 0].set_ylabel(f"{platform.upper()}: predicted lift [mg]")
+        axes[r, 1].set_ylabel("lift / V^2 [ug/V^2]")
+        axes[r, 0].legend(fontsize=6)
+    for ax in axes.ravel():
+        ax.set_xlabel("predicted power, eq. (28) [mW]")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Model-predicted lift vs. power from measured motion (paper Fig. 6 method)")
+    fig.tight_layout()
+    paths = save_figure(fig, out, "fig6")
+    plt.close(fig)
+    return paths

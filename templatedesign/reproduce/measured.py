@@ -1,0 +1,208 @@
+"""The measured RoboBee data used by Figs. 5 and 6: where it is, what each file is, which model fits.
+
+**Where.** ``data_dir`` argument, else the ``TEMPLATEDESIGN_ROBOBEE_DATA`` environment variable,
+else ``../shared/data/robobee`` next to the checkout, else the test data copies (``tests/data``).
+A folder may hold ``normstroke/`` and ``kinematics/`` subfolders (the shared layout) or the files
+directly (the test data layout: tables are recognised by their ``Voltage`` column, tracked
+kinematics by a ``<f>hz_<V>v`` file name).
+
+**What.** The pairing of datasets follows the paper's Fig. 5 (top: modified vs. original SDAB for
+the regular and the high-AR wing; bottom: BigBee wings) and the authors' public plotting script
+(repository avikde/robobee3d, ``flapopt/w2d_olexp.jl``), which plots ``halfbee1_a1`` (dashed)
+against ``mod1_a1_redo`` as "Wing 1A1" and ``halfbee1_4b1`` against ``mod4_b_h*`` as "Wing 4B1":
+``halfbee1`` is the original SDAB (linear transmission), ``mod1``/``mod4`` the modified one.
+
+**Which model.** :data:`VARIANTS` are the flapping-wing presets with the Table I changes. The
+high-AR wing keeps the SDAB area with L_w = 18.4 mm (Table I); its mass and hinge are the SDAB
+preset's (the thicker spar is not modelled). The BigBee wings other than the original have no
+known geometry per file, so they get no model.
+
+**Voltage.** The model is driven by a force, the vehicle by a voltage. We assume the actuator
+force amplitude is proportional to the voltage, with the preset's force amplitude at 180 V:
+75 mN / 180 V = 0.417 mN/V for the SDAB actuator (the factor the authors' public code uses for
+its lift/power estimate) and, by analogy, the BigBee preset's 250 mN at 180 V = 1.39 mN/V (the
+BigBee actuator force is itself an assumption, docs/models.md).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from templatedesign.models import PRESETS
+
+__all__ = [
+    "REFERENCE_VOLTAGE_V",
+    "DatasetInfo",
+    "ModelVariant",
+    "VARIANTS",
+    "dataset_info",
+    "robobee_data_dir",
+    "stroke_frequency_files",
+    "kinematics_files",
+    "force_per_volt",
+]
+
+#: Voltage at which the actuator delivers the preset's force amplitude (assumption, see above).
+REFERENCE_VOLTAGE_V = 180.0
+
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class ModelVariant:
+    """A flapping-wing preset with changed design values.
+
+    Attributes
+    ----------
+    name, preset : str
+        Variant name; flapping-wing preset it starts from.
+    overrides : dict
+        Design values replaced (``tau1``, ``tau2``, ``cbar2``, ``Aw``).
+    description : str
+        What it stands for.
+    """
+
+    name: str
+    preset: str
+    overrides: dict[str, float] = field(default_factory=dict)
+    description: str = ""
+
+    @property
+    def wing_area_mm2(self) -> float:
+        """A_w [mm^2]."""
+        return float(self.params()["Aw"])
+
+    @property
+    def wing_length_mm(self) -> float:
+        """L_w = A_w / cbar [mm]."""
+        p = self.params()
+        return float(p["Aw"] / p["cbar2"] ** 0.5)
+
+    def params(self) -> dict[str, float]:
+        """Initial design of the preset with the overrides."""
+        return {**PRESETS[self.preset]["initial"], **self.overrides}
+
+
+_HIGH_AR = {"Aw": 54.4, "cbar2": (54.4 / 18.4) ** 2}
+VARIANTS: dict[str, ModelVariant] = {
+    "sdab": ModelVariant("sdab", "sdab", {}, "SDAB preset: SDAB wing, linear transmission"),
+    "sdab-nonlinear": ModelVariant(
+        "sdab-nonlinear", "sdab", {"tau1": 1.8, "tau2": 3.6},
+        "modified SDAB (Table I): SDAB wing, tau1 = 1.8 rad/mm, tau2 = 3.6 rad/mm^3",
+    ),
+    "sdab-highar": ModelVariant(
+        "sdab-highar", "sdab", dict(_HIGH_AR),
+        "SDAB, high-AR wing (Table I: A_w = 54.4 mm^2, L_w = 18.4 mm; mass, hinge as SDAB)",
+    ),
+    "sdab-nonlinear-highar": ModelVariant(
+        "sdab-nonlinear-highar", "sdab", {"tau1": 1.8, "tau2": 3.6, **_HIGH_AR},
+        "modified SDAB, high-AR wing (Table I; mass, hinge as SDAB)",
+    ),
+    "bigbee": ModelVariant("bigbee", "bigbee", {}, "BigBee preset: original wing (Table I)"),
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    """What a stroke-vs-frequency file is.
+
+    Attributes
+    ----------
+    name : str
+        File stem.
+    platform : str
+        ``"SDAB"`` or ``"BigBee"``.
+    transmission, wing : str
+        Short descriptions.
+    variant : str or None
+        Key of :data:`VARIANTS` for the model overlay; None if the wing is not known.
+    """
+
+    name: str
+    platform: str
+    transmission: str
+    wing: str
+    variant: str | None
+
+
+def dataset_info(name: str) -> DatasetInfo:
+    """Classify a stroke-vs-frequency file by its stem (see the module doc)."""
+    if name.startswith("halfbee1_a1"):
+        return DatasetInfo(name, "SDAB", "original (linear)", "1A1 (SDAB wing)", "sdab")
+    if name.startswith("halfbee1_4b"):
+        return DatasetInfo(name, "SDAB", "original (linear)", "4B1 (high AR)", "sdab-highar")
+    if name.startswith("mod1"):
+        return DatasetInfo(name, "SDAB", "modified (cubic)", "1A1 (SDAB wing)", "sdab-nonlinear")
+    if name.startswith("mod4"):
+        hinge = name.rsplit("_", 1)[-1]
+        return DatasetInfo(
+            name, "SDAB", "modified (cubic)", f"4B (high AR), hinge {hinge}",
+            "sdab-nonlinear-highar",
+        )  # fmt: skip
+    if name.startswith(("bigbee_orig", "bbx_bborig")):
+        actuator = "second actuator" if name.startswith("bbx") else "original"
+        return DatasetInfo(name, "BigBee", actuator, "original BigBee wing", "bigbee")
+    if name.startswith(("bigbee", "bbx")):
+        actuator = "second actuator" if name.startswith("bbx") else "original"
+        wing = name.split("_", 1)[-1]
+        return DatasetInfo(name, "BigBee", actuator, f"new wing {wing} (geometry unknown)", None)
+    return DatasetInfo(name, "unknown", "unknown", "unknown", None)
+
+
+def force_per_volt(preset: str) -> float:
+    """Assumed actuator force amplitude per volt [mN/V] (preset force at 180 V)."""
+    return float(PRESETS[preset]["force_amplitude"]) / REFERENCE_VOLTAGE_V
+
+
+def robobee_data_dir(data_dir: str | Path | None = None) -> Path:
+    """The folder of measured data (see the module doc).
+
+    Raises
+    ------
+    FileNotFoundError
+        If none of the candidate folders exists.
+    """
+    candidates = [Path(data_dir)] if data_dir is not None else []
+    if data_dir is None:
+        env = os.environ.get("TEMPLATEDESIGN_ROBOBEE_DATA")
+        if env:
+            candidates.append(Path(env))
+        candidates += [_ROOT.parent / "shared" / "data" / "robobee", _ROOT / "tests" / "data"]
+    for c in candidates:
+        if c.is_dir():
+            return c
+    raise FileNotFoundError(
+        "no measured data folder: pass data_dir or set TEMPLATEDESIGN_ROBOBEE_DATA "
+        f"(tried {', '.join(str(c) for c in candidates)})"
+    )
+
+
+def _first_line(path: Path) -> str:
+    with path.open(encoding="utf-8-sig") as fh:
+        return fh.readline().strip().lower()
+
+
+def stroke_frequency_files(folder: Path) -> list[Path]:
+    """Stroke-vs-frequency tables in ``folder`` (``normstroke/`` or the folder itself)."""
+    sub = folder / "normstroke"
+    if sub.is_dir():
+        return sorted(sub.glob("*.csv"))
+    return sorted(p for p in folder.glob("*.csv") if _first_line(p).startswith("voltage"))
+
+
+_KIN_NAME = re.compile(r"(\d+(?:\.\d+)?)hz_(\d+(?:\.\d+)?)v", re.IGNORECASE)
+
+
+def kinematics_files(folder: Path) -> list[tuple[Path, float, float]]:
+    """Tracked kinematics files with the drive frequency [Hz] and voltage [V] of their names."""
+    sub = folder / "kinematics"
+    files = sorted((sub if sub.is_dir() else folder).glob("*.csv"))
+    out = []
+    for p in files:
+        m = _KIN_NAME.search(p.stem)
+        if m:
+            out.append((p, float(m.group(1)), float(m.group(2))))
+    return out

@@ -234,7 +234,23 @@ class ModelBuilder:
         self._metadata: dict[str, Any] = {}
 
     def coordinate(self, name: str, *, unit: str = "rad", actuated: bool = False) -> Coordinate:
-        """Declare a generalised coordinate; returns it (use ``.q``, ``.dq`` in expressions)."""
+        """Declare a generalised coordinate; returns it (use ``.q``, ``.dq`` in expressions).
+
+        Parameters
+        ----------
+        name : str
+            Identifier, e.g. ``"shoulder"``; the velocity and acceleration symbols are
+            ``d<name>`` and ``dd<name>``.
+        unit : str
+            Unit of the coordinate (``"rad"``, ``"mm"``).
+        actuated : bool
+            True when an actuator drives it through a transmission (attach one with
+            :meth:`actuator`); false for a passive coordinate.
+
+        Returns
+        -------
+        Coordinate
+        """
         self._check_new(name)
         c = Coordinate(name, unit, actuated)
         self._coords.append(c)
@@ -251,7 +267,29 @@ class ModelBuilder:
         scale: float | None = None,
         description: str = "",
     ) -> sp.Symbol:
-        """Declare a design parameter [unit] with default bounds; returns its symbol."""
+        """Declare a design parameter [unit] with default bounds; returns its symbol.
+
+        Parameters
+        ----------
+        name : str
+            Identifier used in configs, results, bounds and ``fixed``.
+        initial : float
+            Initial (reference) design value [unit]; the solver starts here.
+        lower, upper : float
+            Default bounds [unit] (a solve can override them).
+        unit : str
+            Physical unit, for reports.
+        scale : float, optional
+            Nominal magnitude; the solver sees ``value / scale``. Default: ``|initial|``, or
+            ``max(|upper|, 1)`` when the initial value is 0.
+        description : str
+            One line for tables and docs.
+
+        Returns
+        -------
+        sympy.Symbol
+            Positive when ``lower >= 0``, real otherwise.
+        """
         self._check_new(name)
         if not lower <= upper:
             raise ModelError(
@@ -272,26 +310,71 @@ class ModelBuilder:
         runtime: bool = False,
         description: str = "",
     ) -> sp.Symbol:
-        """Declare a named constant [unit]; returns its symbol."""
+        """Declare a named constant [unit]; returns its symbol.
+
+        Parameters
+        ----------
+        name : str
+            Identifier.
+        value : float
+            Value [unit].
+        unit : str
+            Physical unit.
+        runtime : bool
+            Keep it symbolic in the compiled functions so that a solve can change it without
+            rebuilding (``DesignSpec(constants=...)``); otherwise its value is baked in.
+        description : str
+            One line for docs.
+
+        Returns
+        -------
+        sympy.Symbol
+        """
         self._check_new(name)
         c = Constant(name, float(value), unit, runtime, description)
         self._consts.append(c)
         return c.symbol
 
     def kinetic_energy(self, T: sp.Expr) -> None:
-        """Set the kinetic energy [mg mm^2/ms^2 = mN mm] in terms of ``q``, ``dq``, parameters."""
+        """Set the kinetic energy [mg mm^2/ms^2 = mN mm] in terms of ``q``, ``dq``, parameters.
+
+        Parameters
+        ----------
+        T : sympy.Expr
+            Kinetic energy of the output side [mN mm] (the reflected actuator mass is added for
+            you), in the coordinates' ``q`` and ``dq`` symbols, parameters and constants.
+        """
         self._T = sp.sympify(T)
 
     def potential_energy(self, V: sp.Expr) -> None:
-        """Set the potential energy [mN mm] (the reflected actuator stiffness is added for you)."""
+        """Set the potential energy [mN mm] (the reflected actuator stiffness is added for you).
+
+        Parameters
+        ----------
+        V : sympy.Expr
+            Potential energy [mN mm] (springs, gravity) in ``q``, parameters and constants.
+        """
         self._V = sp.sympify(V)
 
     def dissipation(self, R: sp.Expr) -> None:
-        """Set the Rayleigh dissipation function; its ``dq``-gradient is the damping force."""
+        """Set the Rayleigh dissipation function; its ``dq``-gradient is the damping force.
+
+        Parameters
+        ----------
+        R : sympy.Expr
+            Rayleigh function [mW], e.g. ``b * x.dq**2 / 2`` for a viscous damper b.
+        """
         self._R = sp.sympify(R)
 
     def generalised_force(self, Q: Sequence[sp.Expr]) -> None:
-        """Add generalised external forces, one entry per coordinate (in declaration order)."""
+        """Add generalised external forces, one entry per coordinate (in declaration order).
+
+        Parameters
+        ----------
+        Q : sequence of sympy.Expr
+            Generalised force per coordinate [mN for mm coordinates, mN mm for rad], in ``q``,
+            ``dq``, parameters and constants; repeated calls add up.
+        """
         Q = [sp.sympify(x) for x in Q]
         if self._Q:
             self._Q = [a + b for a, b in zip(self._Q, Q, strict=True)]
@@ -299,23 +382,65 @@ class ModelBuilder:
             self._Q = Q
 
     def point_force(self, point: Sequence[sp.Expr], force: Sequence[sp.Expr]) -> None:
-        """Add a force [mN] applied at a point [mm]; its generalised force is J^T F, J = dp/dq."""
+        """Add a force [mN] applied at a point [mm]; its generalised force is J^T F, J = dp/dq.
+
+        Parameters
+        ----------
+        point : sequence of sympy.Expr
+            Position of the point of application [mm] as a function of ``q`` (and parameters).
+        force : sequence of sympy.Expr
+            Force vector [mN] in the same frame, as a function of ``q``, ``dq`` and parameters.
+        """
         self._point_forces.append((sp.Matrix(list(point)), sp.Matrix(list(force))))
 
     def actuator(self, coordinate: str, actuator: Actuator) -> None:
-        """Attach an actuator (through its transmission) to an actuated coordinate."""
+        """Attach an actuator (through its transmission) to an actuated coordinate.
+
+        Parameters
+        ----------
+        coordinate : str
+            Name of a coordinate declared with ``actuated=True``.
+        actuator : Actuator
+            Actuator mass, stiffness, displacement limit, force scale and transmission.
+        """
         self._actuators[coordinate] = actuator
 
     def time_scale(self, parameter: str) -> None:
-        """Name the design parameter that is the time per template knot, delta [ms]."""
+        """Name the design parameter that is the time per template knot, delta [ms].
+
+        Parameters
+        ----------
+        parameter : str
+            A declared design parameter [ms]; the cycle frequency is 1 / (N delta) for a
+            template of N knots.
+        """
         self._time_scale = parameter
 
     def output(self, name: str, expr: sp.Expr, *, unit: str = "") -> None:
-        """Declare a named output (e.g. lift [mN]) as a function of ``q``, ``dq`` and parameters."""
+        """Declare a named output (e.g. lift [mN]) as a function of ``q``, ``dq`` and parameters.
+
+        Its cycle mean is reported as ``mean_<name>`` and compared in the verification.
+
+        Parameters
+        ----------
+        name : str
+            Output name.
+        expr : sympy.Expr
+            Expression in ``q``, ``dq``, parameters and constants (no accelerations).
+        unit : str
+            Physical unit, for reports.
+        """
         self._outputs[name] = (sp.sympify(expr), unit)
 
     def metadata(self, **items: Any) -> None:
-        """Attach free-form metadata (preset name, constraint data, sources)."""
+        """Attach free-form metadata (preset name, constraint data, sources).
+
+        Parameters
+        ----------
+        **items : Any
+            Stored in :attr:`Model.metadata`; ``constraints`` (a dict) gives default constraint
+            data for every solve of the model.
+        """
         self._metadata.update(items)
 
     def build(self) -> Model:
@@ -351,6 +476,31 @@ class Model:
 
     Positions ``q``, velocities ``dq`` [unit/ms] and accelerations ``ddq`` [unit/ms^2] are in
     physical time; parameters are addressed by name.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    coordinates : tuple of Coordinate
+        Generalised coordinates, in order.
+    parameters : tuple of Parameter
+        Design parameters, in order.
+    constants : tuple of Constant
+        Named constants.
+    kinetic, potential, dissipation : sympy.Expr
+        Kinetic energy [mN mm], potential energy [mN mm] and Rayleigh function [mW].
+    generalised_forces : tuple of sympy.Expr
+        Generalised external force per coordinate (empty for none).
+    point_forces : tuple of (sympy.Matrix, sympy.Matrix)
+        (point [mm], force [mN]) pairs.
+    actuators : dict
+        Actuated coordinate name -> :class:`Actuator`.
+    time_scale : str or None
+        Name of the time-per-knot parameter delta [ms].
+    outputs : dict
+        Output name -> (expression, unit).
+    metadata : dict
+        Free-form metadata.
     """
 
     def __init__(
@@ -442,7 +592,13 @@ class Model:
         return [c.symbol for c in self.constants if c.runtime]
 
     def parameter(self, name: str) -> Parameter:
-        """The :class:`Parameter` called ``name``."""
+        """The :class:`Parameter` called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Parameter name.
+        """
         for p in self.parameters:
             if p.name == name:
                 return p
@@ -457,23 +613,47 @@ class Model:
         return {p.name: p.initial for p in self.parameters}
 
     def param_vector(self, params: Mapping[str, float]) -> np.ndarray:
-        """Design values in :attr:`param_names` order (missing names take their initial value)."""
+        """Design values in :attr:`param_names` order (missing names take their initial value).
+
+        Parameters
+        ----------
+        params : mapping
+            Parameter (or runtime constant) name -> value [unit].
+        """
         unknown = set(params) - set(self.param_names) - set(self.runtime_constant_names)
         if unknown:
             raise KeyError(f"unknown parameter(s) {sorted(unknown)}; known: {self.param_names}")
         return np.array([float(params.get(p.name, p.initial)) for p in self.parameters])
 
     def constant_vector(self, values: Mapping[str, float] | None = None) -> np.ndarray:
-        """Runtime constant values in order (overrides from ``values``, else the defaults)."""
+        """Runtime constant values in order (overrides from ``values``, else the defaults).
+
+        Parameters
+        ----------
+        values : mapping, optional
+            Runtime constant name -> value [unit].
+        """
         values = values or {}
         return np.array([float(values.get(c.name, c.value)) for c in self.constants if c.runtime])
 
     def actuator_of(self, index: int) -> Actuator:
-        """The actuator driving coordinate ``index``."""
+        """The actuator driving coordinate ``index``.
+
+        Parameters
+        ----------
+        index : int
+            Index of an actuated coordinate.
+        """
         return self.actuators[self.coordinates[index].name]
 
     def actuator_value(self, value: str | float) -> sp.Expr:
-        """A number, or the symbol / value of the named parameter or constant."""
+        """A number, or the symbol / value of the named parameter or constant.
+
+        Parameters
+        ----------
+        value : str or float
+            A number, or the name of a design parameter or constant.
+        """
         if isinstance(value, str):
             for p in self.parameters:
                 if p.name == value:
@@ -490,7 +670,13 @@ class Model:
         return {c.symbol: sp.Float(c.value) for c in self.constants if not c.runtime}
 
     def bake(self, expr: sp.Expr) -> sp.Expr:
-        """Substitute the values of the non-runtime constants into ``expr``."""
+        """Substitute the values of the non-runtime constants into ``expr``.
+
+        Parameters
+        ----------
+        expr : sympy.Expr
+            Expression in the model's symbols.
+        """
         return sp.sympify(expr).xreplace(self._baked)
 
     @cached_property
@@ -599,7 +785,17 @@ class Model:
         return np.stack([np.broadcast_to(np.asarray(r, float), shape) for r in rows], axis=-1)
 
     def output(self, name: str, q, dq, params: Mapping[str, float]) -> np.ndarray:
-        """Evaluate the declared output ``name`` (e.g. ``"lift"`` [mN]) at states (..., n)."""
+        """Evaluate the declared output ``name`` (e.g. ``"lift"`` [mN]) at states (..., n).
+
+        Parameters
+        ----------
+        name : str
+            Output name.
+        q, dq : array_like, shape (..., n)
+            Positions [unit] and velocities [unit/ms].
+        params : mapping
+            Design parameter (and runtime constant) name -> value.
+        """
         args, shape = self._args(q, dq, np.zeros_like(np.asarray(q, float)), params)
         return np.broadcast_to(np.asarray(self._lambdas["outputs"][name](*args), float), shape)
 

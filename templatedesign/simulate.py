@@ -43,7 +43,17 @@ class PeriodicDrive:
 
     @classmethod
     def sinusoid(cls, amplitude: float, frequency_hz: float, phase: float = 0.0) -> PeriodicDrive:
-        """u(t) = amplitude sin(2 pi f t + phase) [mN], one actuator."""
+        """u(t) = amplitude sin(2 pi f t + phase) [mN], one actuator.
+
+        Parameters
+        ----------
+        amplitude : float
+            Force amplitude [mN].
+        frequency_hz : float
+            Frequency [Hz].
+        phase : float
+            Phase [rad].
+        """
         c = np.zeros((2, 1))
         s = np.zeros((2, 1))
         c[1, 0] = amplitude * np.sin(phase)
@@ -86,7 +96,18 @@ class PeriodicDrive:
         return np.cos(arg) @ self.cos + np.sin(arg) @ self.sin
 
     def padded(self, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
-        """Coefficients padded with zeros to ``harmonics``."""
+        """Coefficients padded with zeros to ``harmonics``.
+
+        Parameters
+        ----------
+        harmonics : int
+            Highest harmonic of the padded coefficients (at least :attr:`harmonics`).
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            ``cos`` and ``sin`` coefficients, shape (harmonics + 1, n_actuated) [mN].
+        """
         c = np.zeros((harmonics + 1, self.cos.shape[1]))
         s = np.zeros_like(c)
         c[: self.cos.shape[0]] = self.cos
@@ -108,10 +129,18 @@ class SteadyState:
         Actuator force [mN].
     outputs : dict of ndarray
         The model's outputs (e.g. ``lift`` [mN]) along the cycle.
+    period : float
+        Period T [ms].
     converged : bool
         Whether the periodicity residual met the tolerance.
     residual : float
         max |x(T) - x(0)| of the final orbit.
+    iterations : int
+        Shooting (Newton) iterations used.
+    steps : int
+        Fixed RK4 steps per period.
+    info : dict
+        Free-form diagnostics.
     """
 
     t: np.ndarray
@@ -127,7 +156,13 @@ class SteadyState:
     info: dict = field(default_factory=dict)
 
     def amplitude(self, j: int) -> float:
-        """Half the peak-to-peak excursion of coordinate ``j`` [unit]."""
+        """Half the peak-to-peak excursion of coordinate ``j`` [unit].
+
+        Parameters
+        ----------
+        j : int
+            Coordinate index.
+        """
         return float((self.q[:, j].max() - self.q[:, j].min()) / 2)
 
 

@@ -102,10 +102,22 @@ class Verification:
     ok : bool
         The simulation converged to a periodic orbit and every relative error is within
         ``tolerance``.
+    converged : bool
+        The shooting method found a periodic orbit.
+    tolerance : float
+        Largest acceptable relative error.
     relative_errors : dict
         |simulated - predicted| / |predicted| per compared metric.
     predicted, simulated : dict
         The compared metrics.
+    residual : float
+        Periodicity residual max |x(T) - x(0)| of the simulated orbit.
+    message : str
+        What the comparison found and, on failure, what to try.
+    simulated_metrics : dict
+        All cycle metrics of the simulated steady state (same names as ``DesignResult.metrics``).
+    trajectory : dict of ndarray
+        The simulated cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``outputs``.
     """
 
     ok: bool
@@ -164,6 +176,9 @@ class DesignResult:
         Predicted cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``v`` [mm/ms], ``outputs``.
     initial_trajectory : dict of ndarray
         The same for the reference design.
+    x : ndarray
+        The solver's (scaled) decision vector at the solution: design / scale, perturbation
+        Delta / 0.1, peak-force slacks.
     """
 
     success: bool
@@ -262,7 +277,18 @@ class DesignProblem:
         return p0
 
     def theta(self, spec: DesignSpec) -> np.ndarray:
-        """Solver parameters for ``spec`` (calibrates the linear min-lift constraint)."""
+        """Solver parameters for ``spec`` (calibrates the linear min-lift constraint).
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            Template, weights, constraint data and runtime constants of a solve.
+
+        Returns
+        -------
+        numpy.ndarray
+            The parameter vector of the compiled solver (layout: ``nlp.theta_slices``).
+        """
         m, nlp = self.model, self.nlp
         if spec.template.knots != self.structure.knots:
             spec = replace(spec, template=spec.template.resampled(self.structure.knots))

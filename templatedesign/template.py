@@ -80,6 +80,8 @@ class Template:
         How the template was made (for reports).
     delta : float or None
         Physical time per knot of the source motion [ms], when it has one.
+    info : mapping
+        Free-form numbers about the source (for reports).
     """
 
     q: np.ndarray
@@ -121,7 +123,17 @@ class Template:
         return self.q.max(axis=0) - self.q.min(axis=0)
 
     def scaled(self, peak_to_peak: Mapping[str, float]) -> Template:
-        """Scale named coordinates about their cycle mean to the given peak-to-peak values."""
+        """Scale named coordinates about their cycle mean to the given peak-to-peak values.
+
+        Parameters
+        ----------
+        peak_to_peak : mapping
+            Coordinate name -> peak-to-peak value [unit].
+
+        Returns
+        -------
+        Template
+        """
         q = self.q.copy()
         for name, pp in peak_to_peak.items():
             if name not in self.coordinate_names:
@@ -135,7 +147,17 @@ class Template:
         return replace(self, q=q, source=f"{self.source}, scaled")
 
     def resampled(self, knots: int) -> Template:
-        """The same cycle at a different number of knots (Fourier resampling)."""
+        """The same cycle at a different number of knots (Fourier resampling).
+
+        Parameters
+        ----------
+        knots : int
+            Number of knots of the new template.
+
+        Returns
+        -------
+        Template
+        """
         d = None if self.delta is None else self.delta * self.knots / knots
         return replace(self, q=periodic_resample(self.q, knots), delta=d)
 

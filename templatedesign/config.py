@@ -76,6 +76,7 @@ class ConstraintsConfig(_Strict):
 
     min_lift_mg: float | None = Field(None, ge=0)
     tau2_max_ratio: float | None = Field(None, ge=0)
+    tau2_min_ratio: float | None = Field(None, ge=0)
     density_min: float | None = Field(None, ge=0)
     density_max: PositiveFloat | None = None
     ar_min: float | None = Field(None, ge=0)
@@ -86,6 +87,7 @@ class ConstraintsConfig(_Strict):
     @model_validator(mode="after")
     def _ordered(self) -> ConstraintsConfig:
         for lo, hi in (
+            ("tau2_min_ratio", "tau2_max_ratio"),
             ("density_min", "density_max"),
             ("ar_min", "ar_max"),
             ("frequency_min_hz", "frequency_max_hz"),

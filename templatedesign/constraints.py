@@ -13,8 +13,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
-
 from .model import Model
 
 __all__ = ["Constraint", "ConstraintContext", "constraint_set", "DATA_DEFAULTS"]
@@ -120,14 +118,23 @@ def _displacement(i: int) -> Constraint:
     )
 
 
-def _nonlinearity(i: int) -> Constraint:
-    def build(ctx: ConstraintContext):
+def _nonlinearity(i: int) -> list[Constraint]:
+    def upper(ctx: ConstraintContext):
         t1, t2 = _tau(ctx, i)
-        return ca.vertcat(ctx.data["tau2_max_ratio"] * t1 - t2), 0.0, INF
+        return ctx.data["tau2_max_ratio"] * t1 - t2, 0.0, INF
 
-    return Constraint(
-        "transmission_nonlinearity", build, description="tau2 <= tau2_max_ratio * tau1"
-    )
+    def lower(ctx: ConstraintContext):
+        t1, t2 = _tau(ctx, i)
+        return t2 - ctx.data["tau2_min_ratio"] * t1, 0.0, INF
+
+    return [
+        Constraint("transmission_nonlinearity", upper, description="tau2 <= tau2_max_ratio * tau1"),
+        Constraint(
+            "transmission_nonlinearity_min",
+            lower,
+            description="tau2 >= tau2_min_ratio * tau1 (with the default ratio 0: the bound tau2 >= 0)",
+        ),
+    ]
 
 
 def _wing_constraints() -> list[Constraint]:
@@ -172,7 +179,7 @@ def constraint_set(model: Model, *, lift_mode: str = "linear") -> list[Constrain
         out.append(_displacement(i))
         tr = model.actuator_of(i).transmission
         if isinstance(tr.tau2, str) and tr.tau2 in model.param_names:
-            out.append(_nonlinearity(i))
+            out.extend(_nonlinearity(i))
     if model.metadata.get("kind") == "flapping_wing":
         wing = _wing_constraints()
         if lift_mode == "off":

@@ -500,6 +500,9 @@ class DesignProblem:
         params.update(constants)
         metrics = self._metrics(params, traj)
         constraints, active = self._active(best, G, lbx, ubx, metrics)
+        if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
+            constraints.pop("transmission_nonlinearity_min", None)
+            active = [a for a in active if a != "transmission_nonlinearity_min"]
         p0 = self._initial(spec)
         init_params = dict(zip(m.param_names, p0.tolist(), strict=True))
         init_traj: dict[str, Any] = {}

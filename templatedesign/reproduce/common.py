@@ -1,0 +1,149 @@
+"""Pieces shared by the figure modules: base configs, sweeps into the output folder, derived
+quantities of the paper's plots (actuator "mass", swept arc, stiffness ratio)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..config import build, validate
+
+__all__ = [
+    "SDAB_180",
+    "solve_config",
+    "sweep_table",
+    "add_scaling_columns",
+    "power_fit",
+    "weights_for_ratio",
+]
+
+#: The SDAB problem of Fig. 2 and Fig. 4: 180 mg requested, the paper's default weights.
+SDAB_180: dict[str, Any] = {"preset": "sdab", "constraints": {"min_lift_mg": 180.0}}
+
+
+def weights_for_ratio(ratio: float) -> dict[str, float]:
+    """Objective weights trading power against peak force: power/peak = ``ratio``, sum 1."""
+    return {"power": ratio / (1.0 + ratio), "peak": 1.0 / (1.0 + ratio)}
+
+
+def solve_config(
+    raw: Mapping[str, Any],
+    *,
+    problems: dict | None = None,
+    cache: dict | None = None,
+    verify: bool = True,
+    initial: Mapping[str, float] | None = None,
+):
+    """Build and solve one config in this process, re-using compiled problems from ``problems``.
+
+    Returns ``(built, result)``.
+    """
+    from ..solve import DesignProblem
+
+    problems = {} if problems is None else problems
+    cfg = validate(dict(raw), source="reproduce")
+    built = build(cfg, source="reproduce", cache=cache)
+    key = (built.model.content_hash, built.structure)
+    if key not in problems:
+        problems[key] = DesignProblem(built.model, built.structure)
+    spec = built.spec if initial is None else replace(built.spec, initial=dict(initial))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = problems[key].solve(spec, verify=verify, evaluate_initial=False)
+    return built, result
+
+
+def sweep_table(
+    name: str,
+    out_dir: str | Path,
+    base: Mapping[str, Any],
+    grid: Mapping[str, Sequence[Any]],
+    *,
+    workers: int | None,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Run (or resume) a sweep whose results live in ``out_dir/name.parquet``; return its rows."""
+    from ..sweep import expand_cases, run_sweep
+
+    cases = expand_cases(base, grid=grid, source=name)
+    res = run_sweep(
+        cases=cases,
+        out=Path(out_dir) / f"{name}.parquet",
+        workers=workers,
+        progress=progress,
+    )
+    ids = {c.case_id for c in cases}
+    return res.table[res.table["case_id"].isin(ids)].reset_index(drop=True)
+
+
+def add_scaling_columns(
+    df: pd.DataFrame,
+    *,
+    force_ref_mN: float,
+    qact_max_mm: float,
+    k_act: float,
+    k_phi: float | None = None,
+) -> pd.DataFrame:
+    """Columns of the paper's scaling analysis (IV-A.2, eq. 27-29).
+
+    ``m_act``: peak actuator force x peak actuator displacement relative to the reference
+    actuator (``force_ref_mN`` x ``qact_max_mm``; proportional to the piezo volume);
+    ``arc_mm``: swept arc l = L_w x stroke amplitude [mm]; ``lift_per_mact``: F_L / m_act [mg];
+    ``nonlinearity``: attained tau2 / tau1; ``k_tilde``: k_phi / (k_phi + k_act / tau1^2) (29).
+    """
+    out = df.copy()
+    F = out["metric.peak_actuator_force_mN"]
+    x = out["metric.peak_actuator_displacement_mm"]
+    out["m_act"] = F * x / (force_ref_mN * qact_max_mm)
+    out["arc_mm"] = out["metric.wing_length_mm"] * np.radians(out["metric.stroke_amplitude_deg"])
+    out["lift_per_mact"] = out["metric.mean_lift_mg"] / out["m_act"]
+    out["nonlinearity"] = out["param.tau2"] / out["param.tau1"]
+    kp = out["input.model.k_phi"] if "input.model.k_phi" in out else k_phi
+    out["k_tilde"] = kp / (kp + k_act / out["param.tau1"] ** 2)
+    return out
+
+
+def power_fit(y: np.ndarray, x: np.ndarray, groups: np.ndarray | None = None) -> dict[str, Any]:
+    """Least-squares exponent b of y ~ c_g x^b (one intercept per group), with a 95 % interval.
+
+    Returns ``exponent``, ``ci`` ([low, high], Student t), ``stderr``, ``n``, ``r2``.
+    """
+    from scipy import stats
+
+    y, x = np.log(np.asarray(y, float)), np.log(np.asarray(x, float))
+    g = np.zeros(len(x), int) if groups is None else pd.factorize(np.asarray(groups))[0]
+    ok = np.isfinite(y) & np.isfinite(x)
+    y, x, g = y[ok], x[ok], g[ok]
+    levels = np.unique(g)
+    A = np.column_stack([x] + [(g == k).astype(float) for k in levels])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ coef
+    dof = len(y) - A.shape[1]
+    if dof <= 0:
+        return {
+            "exponent": float(coef[0]),
+            "ci": [math.nan, math.nan],
+            "stderr": math.nan,
+            "n": int(len(y)),
+            "r2": math.nan,
+        }
+    s2 = float(resid @ resid) / dof
+    cov = s2 * np.linalg.pinv(A.T @ A)
+    se = math.sqrt(cov[0, 0])
+    t = float(stats.t.ppf(0.975, dof))
+    ss_tot = float(((y - y.mean()) ** 2).sum())
+    return {
+        "exponent": float(coef[0]),
+        "ci": [float(coef[0] - t * se), float(coef[0] + t * se)],
+        "stderr": se,
+        "n": int(len(y)),
+        "r2": 1.0 - float(resid @ resid) / ss_tot if ss_tot > 0 else math.nan,
+    }

@@ -104,7 +104,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
     out_dir : str or Path
         Output folder.
     quick : bool
-        Coarser frequency grid and one model voltage (180 V).
+        20 Hz frequency grid and one model voltage (180 V) instead of 10 Hz and 120-200 V.
     workers : int, optional
         Unused.
     data_dir : str or Path, optional
@@ -122,7 +122,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
     meas = measured_table(paths)
     infos = {p.stem: dataset_info(p.stem) for p in paths}
     voltages = (REFERENCE_VOLTAGE_V,) if quick else (120.0, 150.0, 180.0, 200.0)
-    step = 20.0 if quick else 5.0
+    step = 20.0 if quick else 10.0
     used = sorted({i.variant for i in infos.values() if i.variant})
     sims = []
     for name in used:

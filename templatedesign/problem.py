@@ -334,6 +334,7 @@ class DesignNLP:
         for k, v in st.ipopt:
             opts[k if k.startswith("ipopt.") else f"ipopt.{k}"] = v
         self.ipopt_options = {k: v for k, v in opts.items() if k.startswith("ipopt.")}
+        self.nlp_sx, self.solver_options = nlp, opts
         self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
         # evaluation of everything a result needs, at a solution
         self.evaluate = ca.Function(

@@ -26,7 +26,9 @@ def register(sub) -> None:
     p.add_argument("figure", choices=[*FIGURES, "all"], help="figure or table to reproduce")
     p.add_argument("--out", default="templatedesign-reproduce", metavar="DIR", help="output folder")
     p.add_argument("--quick", action="store_true", help="small grid (for a quick look or CI)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: all cores)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.set_defaults(func=run)
 

@@ -26,7 +26,9 @@ FIGURES = {
 }
 
 
-def reproduce(name: str, out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOutput:
+def reproduce(
+    name: str, out_dir, *, quick: bool = False, workers: int | None = None
+) -> FigureOutput:
     """Reproduce one figure or table by name (see :data:`FIGURES`).
 
     Parameters

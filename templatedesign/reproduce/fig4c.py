@@ -1,0 +1,151 @@
+"""Fig. 4C: specific lift of optimal designs against transmission nonlinearity and stiffness ratio.
+
+Optimal SDAB designs over requested lift (180-400 mg) x tau2/tau1 limit x stroke stiffness k_phi
+x minimum wing density (1600 designs at full scale). Each point is an optimal, verified design;
+horizontal axis: attained tau2 / tau1; vertical axis: k~_phi = k_phi / (k_phi + k_act / tau1^2)
+(paper eq. 29); colour: specific lift (mean lift / peak actuator force [mg/mN]). The benefit of
+the nonlinearity is the specific lift of the best design over the tau2 limits against the design
+with tau2 = 0, at the same lift, k_phi and density.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..plots import save_figure
+from .base import FigureOutput, write_table
+from .common import add_scaling_columns, sweep_table
+
+__all__ = ["run", "grid"]
+
+_GROUP = ["input.constraints.min_lift_mg", "input.model.k_phi", "input.constraints.density_min"]
+
+
+def grid(quick: bool) -> dict[str, list[float]]:
+    """Requested lift [mg] x tau2/tau1 limit x k_phi [mN mm/rad] x minimum density [mg/mm^2]."""
+    if quick:
+        return {
+            "constraints.min_lift_mg": [180.0, 300.0],
+            "constraints.tau2_max_ratio": [0.0, 1.0, 2.0],
+            "model.k_phi": [20.0, 45.0, 70.0],
+            "constraints.density_min": [0.01],
+        }
+    return {
+        "constraints.min_lift_mg": [float(v) for v in np.linspace(180, 400, 8)],
+        "constraints.tau2_max_ratio": [float(v) for v in np.linspace(0, 3, 10)],
+        "model.k_phi": [float(v) for v in np.linspace(20, 70, 10)],
+        "constraints.density_min": [0.01, 0.013],
+    }
+
+
+def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOutput:
+    """Compute, plot and summarise Fig. 4C (see the module docstring)."""
+    import time
+
+    from ..models.flapping import PRESETS
+
+    out_dir = Path(out_dir)
+    t0 = time.perf_counter()
+    df = sweep_table("fig4c", out_dir, {"preset": "sdab"}, grid(quick), workers=workers)
+    wall = time.perf_counter() - t0
+    sd = PRESETS["sdab"]
+    df = add_scaling_columns(
+        df,
+        force_ref_mN=sd["force_amplitude"],
+        qact_max_mm=sd["qact_max"],
+        k_act=sd["constants"]["k_act"],
+    )
+    ok = df[df["ok"].astype(bool)]
+    gains = _gains(ok)
+    files = [write_table(df, out_dir, "fig4c"), write_table(gains, out_dir, "fig4c_gains")]
+    files += save_figure(_plot(ok, gains), out_dir, "fig4c")
+    terciles = {}
+    if len(gains) >= 3:
+        cuts = pd.qcut(gains["k_tilde_linear"], 3, labels=["low", "mid", "high"], duplicates="drop")
+        for label, g in gains.groupby(cuts, observed=True):
+            terciles[str(label)] = float(g["gain"].median())
+    summary = {
+        "designs": int(len(df)),
+        "succeeded": int(df["success"].astype(bool).sum()),
+        "verified": int(len(ok)),
+        "failed": int(len(df) - len(ok)),
+        "wall_s": wall,
+        "specific_lift_range": [
+            float(ok["metric.specific_lift"].min()),
+            float(ok["metric.specific_lift"].max()),
+        ]
+        if len(ok)
+        else [],
+        "nonlinear_designs": int((ok["nonlinearity"] > 1e-3).sum()),
+        "max_nonlinear_gain": float(gains["gain"].max()) if len(gains) else None,
+        "median_gain_by_k_tilde": terciles,
+    }
+    notes = [
+        "paper: >1500 designs on a 2-D submanifold; large benefit of the nonlinearity at high "
+        f"k~_phi, modest at low; here the median gain by k~ tercile is {terciles}",
+    ]
+    return FigureOutput("fig4c", summary, files, notes)
+
+
+def _gains(ok: pd.DataFrame) -> pd.DataFrame:
+    """Best specific lift over the tau2 limits against tau2 = 0, per (lift, k_phi, density)."""
+    rows = []
+    for key, g in ok.groupby(_GROUP):
+        lin = g[g["input.constraints.tau2_max_ratio"] == 0.0]
+        if lin.empty:
+            continue
+        best = g.loc[g["metric.specific_lift"].idxmax()]
+        rows.append(
+            {
+                **dict(zip(_GROUP, key, strict=True)),
+                "specific_lift_linear": float(lin["metric.specific_lift"].iloc[0]),
+                "specific_lift_best": float(best["metric.specific_lift"]),
+                "best_nonlinearity": float(best["nonlinearity"]),
+                "k_tilde_linear": float(lin["k_tilde"].iloc[0]),
+                "gain": float(
+                    best["metric.specific_lift"] / lin["metric.specific_lift"].iloc[0] - 1
+                ),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _plot(ok: pd.DataFrame, gains: pd.DataFrame):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), constrained_layout=True)
+    x, y, c = ok["nonlinearity"], ok["k_tilde"], ok["metric.specific_lift"]
+    sc = axes[0].scatter(x, y, c=c, cmap="viridis", s=10)
+    fig.colorbar(sc, ax=axes[0], label="specific lift [mg/mN]")
+    axes[0].set_xlabel(r"attained $\tau_2/\tau_1$")
+    axes[0].set_ylabel(r"$\tilde k_\phi$ (29)")
+    axes[0].set_title("optimal designs")
+    if len(ok) >= 6 and x.nunique() > 1 and y.nunique() > 2:
+        try:
+            cs = axes[1].tricontourf(x, y, c, levels=12, cmap="viridis")
+            fig.colorbar(cs, ax=axes[1], label="specific lift [mg/mN]")
+        except (ValueError, RuntimeError):
+            axes[1].text(
+                0.5, 0.5, "too few distinct points", ha="center", transform=axes[1].transAxes
+            )
+    axes[1].set_xlabel(r"attained $\tau_2/\tau_1$")
+    axes[1].set_ylabel(r"$\tilde k_\phi$")
+    axes[1].set_title("contours")
+    if len(gains):
+        sc3 = axes[2].scatter(
+            gains["k_tilde_linear"],
+            100 * gains["gain"],
+            c=gains["input.constraints.min_lift_mg"],
+            cmap="plasma",
+            s=14,
+        )
+        fig.colorbar(sc3, ax=axes[2], label="requested lift [mg]")
+    axes[2].axhline(0, color="k", lw=0.8)
+    axes[2].set_xlabel(r"$\tilde k_\phi$ of the linear design")
+    axes[2].set_ylabel("specific lift gain of the nonlinearity [%]")
+    axes[2].set_title("benefit of the nonlinearity")
+    fig.suptitle("Fig. 4C: specific lift, transmission nonlinearity and stiffness ratio")
+    return fig

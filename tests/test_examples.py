@@ -12,6 +12,7 @@ import importlib.util
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -153,3 +154,35 @@ def test_arm_elbow_phase_and_damping_balance():
 def test_arm_vertical_plane_verifies():
     doc = _run("arm2link.py", "--vertical")
     assert doc["success"] and doc["verification"]["ok"], doc["verification"]["message"]
+
+
+# ---------------------------------------------------------------------------- the guide
+
+
+def _guide_blocks() -> list[str]:
+    text = (ROOT / "docs" / "guide.md").read_text()
+    return [m.group(1) for m in re.finditer(r"```python\n(.*?)```", text, re.DOTALL)]
+
+
+def test_guide_runs(tmp_path, monkeypatch, capsys):
+    """Every Python block of docs/guide.md runs, in order, in one namespace; its arm verifies."""
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {"__name__": "guide"}
+    blocks = _guide_blocks()
+    assert len(blocks) >= 10
+    for i, block in enumerate(blocks):
+        try:
+            exec(compile(block, f"docs/guide.md, python block {i + 1}", "exec"), ns)
+        except Exception as exc:  # name the block that failed
+            raise AssertionError(f"python block {i + 1} of docs/guide.md failed: {exc}") from exc
+    out = capsys.readouterr().out
+    assert "not a product of a design factor and a kinematic factor" in out  # section 13
+    result = ns["result"]
+    assert result.ok and result.verification.ok
+    assert (tmp_path / "arm-out" / "cycle.png").exists()
+    assert ns["table"]["success"].all()
+    # the guide's model is the example's model, physics and design parameters alike
+    arm = _load("arm2link.py").arm_model()
+    assert ns["model"].content_hash == arm.content_hash
+    assert ns["model"].parameters == arm.parameters
+    assert ns["model"].constants == arm.constants

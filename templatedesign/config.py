@@ -83,6 +83,7 @@ class ConstraintsConfig(_Strict):
     ar_max: PositiveFloat | None = None
     frequency_min_hz: PositiveFloat | None = None
     frequency_max_hz: PositiveFloat | None = None
+    max_force_mN: PositiveFloat | None = None
 
     @model_validator(mode="after")
     def _ordered(self) -> ConstraintsConfig:
@@ -291,6 +292,12 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
                 where=f"{source}: model.{name}",
                 fix="give a value > 0",
             )
+    if cfg.constraints.max_force_mN is not None and cfg.solver.peak != "epigraph":
+        raise ConfigError(
+            "constraints.max_force_mN needs the epigraph peak form",
+            where=f"{source}: solver.peak",
+            fix='set solver.peak = "epigraph" (the default) or drop max_force_mN',
+        )
     model = _model(cfg, source, cache)
     runtime = set(model.runtime_constant_names)
     structure = Structure(

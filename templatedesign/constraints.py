@@ -27,6 +27,7 @@ DATA_DEFAULTS: dict[str, float] = {
     "density_max": INF,
     "ar_min": 0.0,
     "ar_max": INF,
+    "max_force_mN": 1e12,  # peak actuator force limit [mN] (epigraph peak form); none by default
 }
 
 

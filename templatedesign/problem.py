@@ -281,6 +281,8 @@ class DesignNLP:
         if st.peak == "epigraph":
             add(s - Un, 0.0, np.inf, "peak_force")
             add(s + Un, 0.0, np.inf, "peak_force")
+            # actuator force limit (data ``max_force_mN``; the default is no limit)
+            add(s - data["max_force_mN"] * ca.DM(1.0 / u_ref), -np.inf, 0.0, "max_force")
         if self.perturbed:
             step = ca.mtimes(ca.DM(_circulant(N, {0: -1.0, 1: 1.0})), dy)
             add(step, -st.dy_step_max, st.dy_step_max, "dy_step")

@@ -51,9 +51,9 @@ def run(args) -> int:
         summaries[name] = dict(res.summary)
         console.print(f"[bold]{name}[/bold] ({wall:.1f} s): {len(res.files)} files in {out_dir}")
         for key, value in res.summary.items():
-            console.print(f"  {key}: {_short(value)}")
+            console.print(f"  {key}: {_short(value)}", markup=False)
         for note in res.notes:
-            console.print(f"  [dim]{note}[/dim]")
+            console.print(f"  {note}", style="dim", markup=False)
     if args.json:
         if args.figure == "all":
             print_json({"figure": "all", "summary": summaries})

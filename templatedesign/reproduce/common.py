@@ -39,6 +39,8 @@ def solve_config(
     cache: dict | None = None,
     verify: bool = True,
     initial: Mapping[str, float] | None = None,
+    evaluate_initial: bool = False,
+    warm: bool = False,
 ):
     """Build and solve one config in this process, re-using compiled problems from ``problems``.
 
@@ -57,7 +59,9 @@ def solve_config(
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        result = problems[key].solve(spec, verify=verify, evaluate_initial=False)
+        result = problems[key].solve(
+            spec, verify=verify, evaluate_initial=evaluate_initial, warm=warm
+        )
     return built, result
 
 

@@ -62,6 +62,8 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     nl = df[df.transmission == "nonlinear"].set_index("weight_ratio")
     gains = nl["metric.specific_lift"] / lin["metric.specific_lift"] - 1.0
     power = nl["metric.mean_mech_power_mW"] / lin["metric.mean_mech_power_mW"] - 1.0
+    # The nonlinear problem contains the linear optimum, so its objective can only be lower.
+    objective_gain = lin["objective"] / nl["objective"] - 1.0
     files = [write_table(df, out_dir, "fig4d")]
     files += save_figure(_plot(lin, nl, gains), out_dir, "fig4d")
     summary = {
@@ -71,6 +73,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         "max_gain": float(gains.max()),
         "min_gain": float(gains.min()),
         "power_change": [float(p) for p in power],
+        "objective_gains": [float(g) for g in objective_gain],
         "tau2_over_tau1": [float(v) for v in nl["param.tau2"] / nl["param.tau1"]],
         "all_succeeded": bool(df["success"].all()),
         "all_verified": bool(df["verified"].all()),
@@ -78,6 +81,8 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     notes = [
         "paper: specific lift always greater with tau2 > 0, gains over 10 % in some cases; "
         f"here {summary['min_gain']:+.1%} to {summary['max_gain']:+.1%}",
+        "objective gains (linear / nonlinear - 1) are >= 0 up to solver tolerance by construction; "
+        "where the weights favour power, this model trades specific lift for less power",
     ]
     return FigureOutput("fig4d", summary, files, notes)
 

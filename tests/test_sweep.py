@@ -36,7 +36,11 @@ def test_grid_is_the_cartesian_product_last_key_fastest():
         {"constraints.min_lift_mg": 190.0, "model.k_phi": 35.0},
     ]
     assert [c.index for c in cases] == [0, 1, 2, 3]
-    assert cases[3].raw == {"preset": "sdab", "constraints": {"min_lift_mg": 190.0}, "model": {"k_phi": 35.0}}
+    assert cases[3].raw == {
+        "preset": "sdab",
+        "constraints": {"min_lift_mg": 190.0},
+        "model": {"k_phi": 35.0},
+    }
     assert len({c.case_id for c in cases}) == 4
 
 
@@ -87,8 +91,14 @@ def test_sweep_file_errors_name_the_file(tmp_path):
 
 
 def _row(i, **kw):
-    return {"case_id": f"id{i}", "case_index": i, "status": "Solve_Succeeded", "success": True,
-            "ok": True, **kw}
+    return {
+        "case_id": f"id{i}",
+        "case_index": i,
+        "status": "Solve_Succeeded",
+        "success": True,
+        "ok": True,
+        **kw,
+    }
 
 
 def test_store_resumes_and_retries(tmp_path):
@@ -130,13 +140,17 @@ def _compare(a: pd.DataFrame, b: pd.DataFrame):
     assert list(a["case_id"]) == list(b["case_id"])
     assert list(a["status"]) == list(b["status"])
     cols = [c for c in a.columns if c.startswith(("param.", "metric.")) or c == "objective"]
-    np.testing.assert_allclose(a[cols].to_numpy(float), b[cols].to_numpy(float), rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(
+        a[cols].to_numpy(float), b[cols].to_numpy(float), rtol=1e-5, atol=1e-8
+    )
 
 
 @pytest.fixture(scope="module")
 def local_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep") / "local.parquet"
-    return run_sweep(BASE, grid={"model.k_phi": [25.0, 35.0]}, explicit=_FAILING, out=out, workers=2, chunk=2)
+    return run_sweep(
+        BASE, grid={"model.k_phi": [25.0, 35.0]}, explicit=_FAILING, out=out, workers=2, chunk=2
+    )
 
 
 def test_failing_cases_are_recorded_and_the_sweep_goes_on(local_sweep):
@@ -165,7 +179,9 @@ def test_failing_cases_are_recorded_and_the_sweep_goes_on(local_sweep):
 def test_in_process_and_dask_local_cluster_give_the_same_table(local_sweep, tmp_path):
     pytest.importorskip("distributed")
     cases = local_sweep.table
-    serial = run_sweep(BASE, grid={"model.k_phi": [25.0, 35.0]}, explicit=_FAILING, workers=1, chunk=2)
+    serial = run_sweep(
+        BASE, grid={"model.k_phi": [25.0, 35.0]}, explicit=_FAILING, workers=1, chunk=2
+    )
     _compare(cases, serial.table)
     dask = run_sweep(
         BASE,
@@ -182,7 +198,9 @@ def test_in_process_and_dask_local_cluster_give_the_same_table(local_sweep, tmp_
 def _sweep_file(tmp_path, n):
     lifts = ", ".join(str(160.0 + 5 * i) for i in range(n))
     f = tmp_path / "kill.toml"
-    f.write_text(f'preset = "sdab"\n[sweep]\ngrid = {{ "constraints.min_lift_mg" = [{lifts}] }}\nchunk = 1\n')
+    f.write_text(
+        f'preset = "sdab"\n[sweep]\ngrid = {{ "constraints.min_lift_mg" = [{lifts}] }}\nchunk = 1\n'
+    )
     return f
 
 

@@ -1,0 +1,141 @@
+"""The paper's figures and tables at --quick scale: files, summaries, and checks that can fail."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from templatedesign.reproduce import reproduce
+
+
+def _files_ok(res, name):
+    suffixes = {p.suffix for p in res.files}
+    assert {".csv"} <= suffixes
+    if name != "table1":
+        assert {".png", ".svg"} <= suffixes
+    for p in res.files:
+        assert p.exists() and p.stat().st_size > 0
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("reproduce")
+
+
+def test_fig4d_nonlinear_problem_is_never_worse_in_its_objective(out):
+    res = reproduce("fig4d", out / "fig4d", quick=True, workers=1)
+    _files_ok(res, "fig4d")
+    s = res.summary
+    assert s["all_succeeded"] and s["all_verified"]
+    assert len(s["gains"]) == len(s["weights"]) == len(s["objective_gains"])
+    # The linear design is feasible for the nonlinear problem: no objective may be worse.
+    assert min(s["objective_gains"]) >= -1e-6
+    # With the weight on peak force, the lift being fixed, specific lift cannot drop either.
+    assert s["gains"][0] >= -0.005
+    assert s["max_gain"] == max(s["gains"]) and s["min_gain"] == min(s["gains"])
+    df = pd.read_csv(out / "fig4d" / "fig4d.csv")
+    lin = df[df.transmission == "linear"]
+    assert np.allclose(lin["param.tau2"], 0.0, atol=1e-8)
+    nl = df[df.transmission == "nonlinear"]
+    assert np.all(nl["param.tau2"] <= 2 * nl["param.tau1"] + 1e-6)
+
+
+def test_fig3_exponent_and_interval(out):
+    res = reproduce("fig3", out / "fig3", quick=True, workers=2)
+    _files_ok(res, "fig3")
+    s = res.summary
+    assert s["designs"] == 9 and s["verified"] >= 8
+    lo, hi = s["exponent_ci"]
+    assert lo < s["mact_vs_arc_exponent"] < hi
+    assert s["exponent_predicted"] == -1.0
+    assert s["mact_at_fixed_lift_exponent"] == pytest.approx(-s["mact_vs_arc_exponent"])
+    # Second way: demean log(lift/m_act) and log(arc) within each requested lift, then one slope.
+    df = pd.read_csv(out / "fig3" / "fig3.csv")
+    df = df[df["ok"]]
+    g = df.groupby("input.constraints.min_lift_mg")
+    y = np.log(df["lift_per_mact"]) - g["lift_per_mact"].transform(lambda v: np.log(v).mean())
+    x = np.log(df["arc_mm"]) - g["arc_mm"].transform(lambda v: np.log(v).mean())
+    assert float((x * y).sum() / (x * x).sum()) == pytest.approx(
+        s["mact_vs_arc_exponent"], rel=1e-8
+    )
+    # m_act from its definition: peak force x peak displacement / (75 mN x 0.3 mm).
+    m = df["metric.peak_actuator_force_mN"] * df["metric.peak_actuator_displacement_mm"] / 22.5
+    assert np.allclose(df["m_act"], m)
+    # More lift costs more power (eq. 28).
+    assert s["lift_vs_power_exponent"] > 0
+
+
+def test_fig4c_designs_and_stiffness_ratio(out):
+    res = reproduce("fig4c", out / "fig4c", quick=True, workers=2)
+    _files_ok(res, "fig4c")
+    s = res.summary
+    assert s["designs"] == 18 and s["succeeded"] >= 17
+    df = pd.read_csv(out / "fig4c" / "fig4c.csv")
+    ok = df[df["ok"]]
+    k = ok["input.model.k_phi"]
+    assert np.allclose(ok["k_tilde"], k / (k + 240.0 / ok["param.tau1"] ** 2))
+    assert np.all(
+        ok["param.tau2"] <= ok["input.constraints.tau2_max_ratio"] * ok["param.tau1"] + 1e-6
+    )
+    assert np.all(ok["metric.mean_lift_mg"] >= ok["input.constraints.min_lift_mg"] * (1 - 1e-6))
+    # Stiffer strokes resonate higher: at equal lift, frequency rises with k_phi for linear designs.
+    lin = ok[ok["input.constraints.tau2_max_ratio"] == 0.0]
+    for _, grp in lin.groupby("input.constraints.min_lift_mg"):
+        f = grp.sort_values("input.model.k_phi")["metric.frequency_hz"].to_numpy()
+        assert np.all(np.diff(f) > 0)
+
+
+def test_fig2_optimum_is_lowest_feasible_point_of_its_slices(out):
+    res = reproduce("fig2", out / "fig2", quick=True)
+    _files_ok(res, "fig2")
+    s = res.summary
+    assert {"actuator_displacement", "min_lift"} <= set(s["active_constraints"])
+    assert s["linearised_displacement_is_conservative"]
+    assert s["evaluated"] >= 0.8 * s["grid_points"]
+    df = pd.read_csv(out / "fig2" / "fig2.csv")
+    margins = [
+        c for c in df.columns if c.startswith("margin.") and "exact" not in c and "series" not in c
+    ]
+    feasible = df[(df[margins].fillna(-1) >= -1e-7).all(axis=1)]
+    assert len(feasible) > 5
+    assert feasible["objective"].min() >= s["objective"] * (1 - 1e-4)
+
+
+def test_table1_original_columns_are_the_papers(out):
+    res = reproduce("table1", out / "table1", quick=True)
+    _files_ok(res, "table1")
+    sd, bb = res.summary["sdab"], res.summary["bigbee"]
+    assert sd["original"]["L_w_mm"] == pytest.approx(17.0, rel=1e-3)
+    assert sd["original"]["A_w_mm2"] == pytest.approx(54.4)
+    assert sd["original"]["tau1"] == pytest.approx(2.666, rel=1e-3)
+    assert bb["original"]["L_w_mm"] == pytest.approx(25.5, rel=1e-3)
+    assert bb["original"]["A_w_mm2"] == pytest.approx(179.0)
+    assert sd["lift_mg"][1] == pytest.approx(180.0, rel=5e-3)
+    assert bb["lift_mg"][1] == pytest.approx(250.0, rel=5e-3)
+    assert sd["verified"] and bb["verified"]
+    md = (out / "table1" / "table1.md").read_text()
+    assert md.count("\n") == 6 and "| sdab | optimised |" in md
+
+
+def test_pareto_front_is_monotone_and_dominates_the_original(out):
+    res = reproduce("pareto", out / "pareto", quick=True)
+    _files_ok(res, "pareto")
+    s = res.summary
+    lift, power = np.array(s["front_lift_mg"]), np.array(s["front_power_mW"])
+    assert len(lift) >= 3
+    assert np.all(np.diff(lift) > 0) and np.all(np.diff(power) > 0)
+    o = s["original"]
+    assert o["power_mW"] >= np.interp(o["lift_mg"], lift, power) * (1 - 1e-6)
+    df = pd.read_csv(out / "pareto" / "pareto.csv")
+    ok = df[df["success"]]
+    assert np.all(ok["metric.peak_actuator_force_mN"] <= s["max_force_mN"] * (1 + 1e-6))
+
+
+def test_reproduce_cli_json(tmp_path, capsys):
+    from templatedesign.cli import main
+
+    assert main(["reproduce", "table1", "--quick", "--json", "--out", str(tmp_path)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["figure"] == "table1" and set(doc["summary"]) == {"sdab", "bigbee"}
+    assert main(["reproduce", "fig4d", "--workers", "0", "--out", str(tmp_path)]) == 2

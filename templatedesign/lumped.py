@@ -18,12 +18,20 @@ The same factorisation is applied to the actuator velocity (eq. 16) and to the m
 
 Compiled functions are cached on disk under ``$TEMPLATEDESIGN_CACHE`` (default
 ``~/.cache/templatedesign``), keyed by :attr:`Model.content_hash`.
+
+:func:`compiled_external` turns CasADi functions into C (CasADi code generation), compiles them with
+the system C compiler into a shared library cached on disk (keyed by the generated source, the
+compiler flags and the CasADi version) and loads them back; where no compiler is available (or
+``TEMPLATEDESIGN_COMPILE=0``) it returns ``None`` and callers keep the interpreted functions.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
+import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +44,14 @@ from .errors import NonSeparableTermError
 from .model import Model
 from .symbolic import to_casadi, to_casadi_matrix
 
-__all__ = ["LumpedForm", "compiled_functions", "factorise", "lumped_form", "cache_dir"]
+__all__ = [
+    "LumpedForm",
+    "compiled_external",
+    "compiled_functions",
+    "factorise",
+    "lumped_form",
+    "cache_dir",
+]
 
 _GROUPS = ("effort", "velocity", "outputs")
 _memory: dict[str, dict[str, ca.Function]] = {}
@@ -314,3 +329,105 @@ def compiled_functions(model: Model) -> dict[str, ca.Function]:
 def clear_memory_cache() -> None:
     """Forget the in-process memo (the on-disk cache is untouched)."""
     _memory.clear()
+
+
+# ------------------------------------------------------------------ C code generation
+_COMPILE_FLAGS = ("-O2", "-fPIC", "-shared")
+_externals: dict[str, dict[str, ca.Function]] = {}
+_compile_failed: set[str] = set()
+
+
+def c_compiler() -> str | None:
+    """Path of the C compiler used for generated code (``$TEMPLATEDESIGN_CC``, else gcc or cc);
+    ``None`` when there is none or compilation is disabled with ``TEMPLATEDESIGN_COMPILE=0``."""
+    if os.environ.get("TEMPLATEDESIGN_COMPILE", "1").strip().lower() in ("0", "no", "false", "off"):
+        return None
+    want = os.environ.get("TEMPLATEDESIGN_CC")
+    if want:
+        return shutil.which(want)
+    return shutil.which("gcc") or shutil.which("cc")
+
+
+def compiled_external(
+    name: str,
+    functions: list[ca.Function],
+    *,
+    key: str | None = None,
+    source: str | None = None,
+    flags: tuple[str, ...] = _COMPILE_FLAGS,
+    timeout_s: float = 300.0,
+) -> dict[str, ca.Function] | None:
+    """Compile ``functions`` to one shared library (cached on disk) and load them.
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the library's file name.
+    functions : list of casadi.Function
+        Functions to compile (their names become the loaded functions' names).
+    key : str, optional
+        Cache key; by default the hash of the generated C source (so any change of the functions
+        makes a new library). Give one when generating the source is itself expensive.
+    source : str, optional
+        Ready C source of ``functions`` (else generated here).
+    flags : tuple of str
+        Compiler flags.
+    timeout_s : float
+        Longest compilation allowed [s].
+
+    Returns
+    -------
+    dict or None
+        Function name -> compiled function with the same inputs and outputs; ``None`` when no
+        compiler is available or compilation failed (silently: the caller keeps the originals).
+    """
+    cc = c_compiler()
+    if cc is None:
+        return None
+    if source is None and key is None:
+        source = _c_source(functions)
+    if key is None:
+        key = hashlib.sha256(
+            "\n".join([source or "", " ".join(flags), ca.__version__, cc]).encode()
+        ).hexdigest()
+    else:
+        key = hashlib.sha256("\n".join([key, " ".join(flags), ca.__version__, cc]).encode()).hexdigest()
+    tag = f"{name}-{key[:20]}"
+    if tag in _externals:
+        return _externals[tag]
+    if tag in _compile_failed:
+        return None
+    lib = cache_dir() / "compiled" / f"{tag}.so"
+    try:
+        if not lib.exists():
+            if source is None:
+                source = _c_source(functions)
+            _compile(cc, source, lib, flags, timeout_s)
+        loaded = {f.name(): ca.external(f.name(), str(lib)) for f in functions}
+    except Exception:  # no usable compiler or library: keep the interpreted functions
+        _compile_failed.add(tag)
+        return None
+    _externals[tag] = loaded
+    return loaded
+
+
+def _c_source(functions: list[ca.Function]) -> str:
+    cg = ca.CodeGenerator("generated.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    return cg.dump()
+
+
+def _compile(cc: str, source: str, lib: Path, flags: tuple[str, ...], timeout_s: float) -> None:
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
+        src = Path(tmp) / "generated.c"
+        src.write_text(source)
+        out = Path(tmp) / lib.name
+        subprocess.run(
+            [cc, *flags, str(src), "-o", str(out), "-lm"],
+            check=True,
+            capture_output=True,
+            timeout=timeout_s,
+        )
+        os.replace(out, lib)  # atomic: a concurrent process sees no half-written library

@@ -22,9 +22,6 @@ from .model import Model
 
 __all__ = ["PeriodicDrive", "SteadyState", "periodic_steady_state", "simulate"]
 
-_HARMONIC_BUCKETS = (1, 8, 24, 48, 96)
-
-
 @dataclass(frozen=True)
 class PeriodicDrive:
     """Periodic actuator force u_j(t) = sum_k a_kj cos(k w t) + b_kj sin(k w t), w = 2 pi / T.
@@ -169,51 +166,73 @@ class SteadyState:
 _MAPS: dict = {}
 
 
-def _period_map(model: Model, steps: int, harmonics: int):
-    key = (model.content_hash, steps, harmonics)
+def _period_map(model: Model, steps: int):
+    key = (model.content_hash, steps)
     if key not in _MAPS:
-        _MAPS[key] = _build_period_map(model, steps, harmonics)
+        _MAPS[key] = _build_period_map(model, steps)
     return _MAPS[key]
 
 
-def _build_period_map(model: Model, steps: int, harmonics: int):
+def _step_functions(model: Model) -> dict[str, ca.Function]:
+    """RK4 step (and step with state sensitivities) of the state (q, dq), forces given per stage.
+
+    ``U`` holds the actuator force at the three RK4 stage times t, t + h/2 and t + h (columns), so
+    no trigonometric series is evaluated inside the integration loop.
+    """
+    key = (model.content_hash, "rk4")
+    if key in _MAPS:
+        return _MAPS[key]
     fns = compiled_functions(model)
     n, na = model.n, len(model.actuated_indices)
-    x = ca.SX.sym("x", 2 * n + 1)
+    x = ca.SX.sym("x", 2 * n)
+    U = ca.SX.sym("U", na, 3)
     p = ca.SX.sym("p", len(model.param_names))
     c = ca.SX.sym("c", len(model.runtime_constant_names))
-    A = ca.SX.sym("A", harmonics + 1, na)
-    B = ca.SX.sym("B", harmonics + 1, na)
-    w = ca.SX.sym("w")
     h = ca.SX.sym("h")
 
-    def rhs(xx):
-        t = xx[2 * n]
-        k = ca.DM(np.arange(harmonics + 1)).T
-        u = ca.mtimes(ca.cos(w * t * k), A) + ca.mtimes(ca.sin(w * t * k), B)
-        acc = fns["ddq"](xx[:n], xx[n : 2 * n], u.T, p, c)
-        return ca.vertcat(xx[n : 2 * n], acc, 1)
+    def rhs(xx, u):
+        return ca.vertcat(xx[n:], fns["ddq"](xx[:n], xx[n:], u, p, c))
 
-    k1 = rhs(x)
-    k2 = rhs(x + h / 2 * k1)
-    k3 = rhs(x + h / 2 * k2)
-    k4 = rhs(x + h * k3)
-    step = ca.Function("rk4", [x, p, c, A, B, w, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    acc = step.mapaccum("period", steps)
-    X0 = ca.MX.sym("x0", 2 * n + 1)
-    args = [ca.MX.sym(nm, s.sparsity()) for nm, s in zip("pcABwh", (p, c, A, B, w, h))]
-    Xs = acc(X0, *args)
-    xT = Xs[:, -1]
-    traj = ca.Function("traj", [X0, *args], [ca.horzcat(X0, Xs[:, :-1])])
-    jac = ca.Function("period_jacobian", [X0, *args], [xT, ca.jacobian(xT, X0)])
-    lin = ca.Function("linearised_rhs", [x, p, c, A, B, w], [ca.jacobian(rhs(x), x)])
-    return traj, jac, lin
+    k1 = rhs(x, U[:, 0])
+    k2 = rhs(x + h / 2 * k1, U[:, 1])
+    k3 = rhs(x + h / 2 * k2, U[:, 1])
+    k4 = rhs(x + h * k3, U[:, 2])
+    xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    S = ca.SX.sym("S", 2 * n, 2 * n)
+    z = ca.vertcat(x, ca.vec(S))
+    zn = ca.vertcat(xn, ca.vec(ca.mtimes(ca.jacobian(xn, x), S)))
+    ua = ca.SX.sym("u", na)
+    out = {
+        "rk4": ca.Function("rk4", [x, U, p, c, h], [xn]),
+        "rk4_sens": ca.Function("rk4_sens", [z, U, p, c, h], [zn]),
+        "linearised_rhs": ca.Function("linearised_rhs", [x, ua, p, c], [ca.jacobian(rhs(x, ua), x)]),
+    }
+    out.update(_compiled_steps(model, out))
+    _MAPS[key] = out
+    return out
 
 
-def _choose_steps(lin, x_guesses, args, period: float, min_steps: int) -> int:
+def _compiled_steps(model: Model, fns: dict[str, ca.Function]) -> dict[str, ca.Function]:
+    """The step functions compiled to C where a compiler is available (else unchanged)."""
+    from .lumped import compiled_external
+
+    ext = compiled_external(f"rk4-{model.content_hash[:24]}", [fns["rk4"], fns["rk4_sens"]])
+    return ext or {}
+
+
+def _build_period_map(model: Model, steps: int):
+    """Period maps over ``steps`` RK4 steps: states along the period, and final state with the
+    period map's Jacobian (forward sensitivities, packed with the state)."""
+    fns = _step_functions(model)
+    traj = fns["rk4"].mapaccum("period", steps)
+    sens = fns["rk4_sens"].mapaccum("period_sens", steps)
+    return traj, sens, fns["linearised_rhs"]
+
+
+def _choose_steps(lin, x_guesses, u0, p, c, period: float, min_steps: int) -> int:
     lam = 0.0
     for xg in x_guesses:
-        J = np.array(lin(xg, *args[:-1]))
+        J = np.array(lin(xg, u0, p, c))
         lam = max(lam, float(np.abs(np.linalg.eigvals(J)).max()))
     needed = period * lam / 0.8  # h |lambda| <= 0.8: stable and accurate for RK4
     steps = min_steps
@@ -235,6 +254,10 @@ def periodic_steady_state(
 ) -> SteadyState:
     """Find the periodic steady state of ``model`` driven by ``drive``.
 
+    Plain periods are simulated while the periodicity residual is above 1e-3 (at most
+    ``transient_periods``), then Newton's method on the period map takes over; its Jacobian is
+    re-used while the residual falls at least fivefold per step (chord steps cost one plain period).
+
     Parameters
     ----------
     model : Model
@@ -248,7 +271,7 @@ def periodic_steady_state(
     min_steps : int
         Minimum RK4 steps per period (doubled until the step resolves the fastest mode).
     transient_periods : int
-        Periods simulated before the Newton iterations.
+        Most periods simulated before the Newton iterations.
     newton_iterations : int
         Maximum shooting iterations.
     tol : float
@@ -259,45 +282,55 @@ def periodic_steady_state(
     SteadyState
     """
     n = model.n
-    H = next((b for b in _HARMONIC_BUCKETS if b >= drive.harmonics), drive.harmonics)
-    A, B = drive.padded(H)
+    nx = 2 * n
     p = model.param_vector({k: v for k, v in params.items() if k in model.param_names})
     c = model.constant_vector(params)
-    w = 2 * np.pi / drive.period
-    x = np.zeros(2 * n + 1) if x0 is None else np.concatenate([np.asarray(x0, float), [0.0]])
-    _, _, lin = _period_map(model, min_steps, H)
-    args = [p, c, A, B, w]
-    steps = _choose_steps(lin, [x, np.zeros(2 * n + 1)], [*args, 0.0], drive.period, min_steps)
-    traj, jac, _ = _period_map(model, steps, H)
-    args = [p, c, A, B, w, drive.period / steps]
-    resid = np.inf
-    it = 0
+    x = np.zeros(nx) if x0 is None else np.asarray(x0, float).copy()
+    lin = _step_functions(model)["linearised_rhs"]
+    u0 = drive(np.zeros(1))[0]
+    steps = _choose_steps(lin, [x, np.zeros(nx)], u0, p, c, drive.period, min_steps)
+    traj, sens, _ = _period_map(model, steps)
+    h = drive.period / steps
+    uh = drive(np.arange(2 * steps + 1) * (h / 2))  # forces at the half steps
+    U = np.empty((uh.shape[1], 3 * steps))
+    U[:, 0::3] = uh[0:-1:2].T
+    U[:, 1::3] = uh[1::2].T
+    U[:, 2::3] = uh[2::2].T
+    eye = np.eye(nx)
+
+    def period(xs):
+        X = np.array(traj(xs, U, p, c, h))
+        return X, X[:, -1] - xs
+
+    X, r = period(x)
+    resid = float(np.abs(r).max())
     for _ in range(transient_periods):
-        xT, _J = jac(x, *args)
-        xT = np.array(xT).ravel()
-        resid = float(np.abs(xT[: 2 * n] - x[: 2 * n]).max())
-        x = np.concatenate([xT[: 2 * n], [0.0]])
-        if resid < 1e-3:
+        if not resid >= 1e-3:
             break
-    for it in range(1, newton_iterations + 1):  # noqa: B007
-        xT, J = jac(x, *args)
-        xT = np.array(xT).ravel()
-        r = xT[: 2 * n] - x[: 2 * n]
+        x = X[:, -1].copy()
+        X, r = period(x)
         resid = float(np.abs(r).max())
-        if not np.isfinite(resid):
+    M = None
+    it = 0
+    last = np.inf
+    for it in range(1, newton_iterations + 1):  # noqa: B007
+        if not np.isfinite(resid) or resid <= tol:
             break
-        if resid <= tol:
-            break
-        M = np.array(J)[: 2 * n, : 2 * n] - np.eye(2 * n)
+        if M is None or resid > 0.2 * last:
+            z = np.array(sens(np.concatenate([x, eye.ravel(order="F")]), U, p, c, h))[:, -1]
+            M = z[nx:].reshape(nx, nx, order="F") - eye
+        last = resid
         try:
             dx = np.linalg.solve(M, -r)
         except np.linalg.LinAlgError:
             dx = r
-        x = np.concatenate([x[: 2 * n] + dx, [0.0]])
-    X = np.array(traj(x, *args))
-    t = np.arange(steps) * drive.period / steps
-    q, dq = X[:n].T, X[n : 2 * n].T
-    u = drive(t)
+        x = x + dx
+        X, r = period(x)
+        resid = float(np.abs(r).max())
+    t = np.arange(steps) * h
+    Xp = np.concatenate([x[:, None], X[:, :-1]], axis=1)
+    q, dq = Xp[:n].T, Xp[n:nx].T
+    u = uh[0:-1:2]
     out_fn = compiled_functions(model)["outputs"]
     names = list(model.output_exprs)
     outputs: dict[str, np.ndarray] = {}

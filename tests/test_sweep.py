@@ -1,7 +1,6 @@
 """Sweeps: case expansion, the results file, local vs Dask, failures, kill and resume."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

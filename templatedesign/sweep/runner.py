@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import signal
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
@@ -217,7 +218,32 @@ def _progress(enabled: bool, total: int):
         TimeRemainingColumn(),
     )
     t0 = time.perf_counter()
-    with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
+    console = Console(stderr=True)
+    if not console.is_terminal:  # a log, not a terminal: a plain line every 10 % or 15 s
+        done = [0, 0, 0.0]
+
+        def log(n: int, bad: int) -> None:
+            done[0] += n
+            done[1] += bad
+            now = time.perf_counter() - t0
+            if (
+                done[0] == total
+                or done[0] * 10 // total > (done[0] - n) * 10 // total
+                or now - done[2] > 15
+            ):
+                done[2] = now
+                rate = done[0] / max(now, 1e-9)
+                eta = (total - done[0]) / rate if rate > 0 else float("nan")
+                print(
+                    f"sweep {done[0]}/{total} ({done[1]} failed) {rate:.1f} designs/s, "
+                    f"elapsed {now:.0f} s, ETA {eta:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
+
+        yield log
+        return
+    with Progress(*columns, console=console, transient=False) as bar:
         task = bar.add_task("sweep", total=total, rate="-", failed=0)
         done = [0, 0]
 

@@ -281,8 +281,11 @@ class DesignNLP:
         if st.peak == "epigraph":
             add(s - Un, 0.0, np.inf, "peak_force")
             add(s + Un, 0.0, np.inf, "peak_force")
-            # actuator force limit (data ``max_force_mN``; the default is no limit)
-            add(s - data["max_force_mN"] * ca.DM(1.0 / u_ref), -np.inf, 0.0, "max_force")
+            # actuator force limit (data ``max_force_mN``; the default 1e12 is no limit), as
+            # s u_ref / max_force - 1 <= 0 so that the row stays O(1) for any limit (written as
+            # s - max_force / u_ref <= 0 the default limit gives a row of -1e10, and IPOPT needs
+            # three times the iterations)
+            add(s * ca.DM(u_ref) / data["max_force_mN"] - 1.0, -np.inf, 0.0, "max_force")
         if self.perturbed:
             step = ca.mtimes(ca.DM(_circulant(N, {0: -1.0, 1: 1.0})), dy)
             add(step, -st.dy_step_max, st.dy_step_max, "dy_step")

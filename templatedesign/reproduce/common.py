@@ -72,12 +72,17 @@ def sweep_table(
     grid: Mapping[str, Sequence[Any]],
     *,
     workers: int | None,
+    cases: Sequence[Mapping[str, Any]] | None = None,
     progress: bool = True,
 ) -> pd.DataFrame:
-    """Run (or resume) a sweep whose results live in ``out_dir/name.parquet``; return its rows."""
+    """Run (or resume) a sweep whose results live in ``out_dir/name.parquet``; return its rows.
+
+    ``cases`` (explicit entries, each combined with every grid point) may set several keys
+    together.
+    """
     from ..sweep import expand_cases, run_sweep
 
-    cases = expand_cases(base, grid=grid, source=name)
+    cases = expand_cases(base, grid=grid, cases=cases, source=name)
     res = run_sweep(
         cases=cases,
         out=Path(out_dir) / f"{name}.parquet",

@@ -1,11 +1,17 @@
 """Fig. 4C: specific lift of optimal designs against transmission nonlinearity and stiffness ratio.
 
-Optimal SDAB designs over requested lift (180-400 mg) x tau2/tau1 limit x stroke stiffness k_phi
-x minimum wing density (1600 designs at full scale). Each point is an optimal, verified design;
-horizontal axis: attained tau2 / tau1; vertical axis: k~_phi = k_phi / (k_phi + k_act / tau1^2)
-(paper eq. 29); colour: specific lift (mean lift / peak actuator force [mg/mN]). The benefit of
-the nonlinearity is the specific lift of the best design over the tau2 limits against the design
-with tau2 = 0, at the same lift, k_phi and density.
+Optimal SDAB designs over requested lift (180-400 mg) x transmission nonlinearity tau2/tau1 x
+stroke stiffness k_phi x minimum wing density (1600 designs at full scale). Each point is an
+optimal, verified design; horizontal axis: its tau2 / tau1; vertical axis:
+k~_phi = k_phi / (k_phi + k_act / tau1^2) (paper eq. 29); colour: specific lift (mean lift / peak
+actuator force [mg/mN]).
+
+The nonlinearity is prescribed (tau2 = r tau1 exactly: ``tau2_min_ratio = tau2_max_ratio = r``)
+rather than only limited: with the paper's objective weights and an upper limit alone, this model
+picks tau2 = 0 at every point of the grid, which would put every design on one vertical line.
+The optimum under a limit r_max is, up to local optima, the best of the prescribed designs with
+r <= r_max in the objective; the benefit shown is the best specific lift over r against r = 0 at
+the same lift, k_phi and density. k_phi spans 20-160 mN mm/rad, k~_phi about 0.35-0.8.
 """
 
 from __future__ import annotations
@@ -25,20 +31,29 @@ _GROUP = ["input.constraints.min_lift_mg", "input.model.k_phi", "input.constrain
 
 
 def grid(quick: bool) -> dict[str, list[float]]:
-    """Requested lift [mg] x tau2/tau1 limit x k_phi [mN mm/rad] x minimum density [mg/mm^2]."""
+    """Requested lift [mg] x k_phi [mN mm/rad] x minimum density [mg/mm^2] (x :func:`ratios`)."""
     if quick:
         return {
             "constraints.min_lift_mg": [180.0, 300.0],
-            "constraints.tau2_max_ratio": [0.0, 1.0, 2.0],
-            "model.k_phi": [20.0, 45.0, 70.0],
+            "model.k_phi": [20.0, 90.0, 160.0],
             "constraints.density_min": [0.01],
         }
     return {
         "constraints.min_lift_mg": [float(v) for v in np.linspace(180, 400, 8)],
-        "constraints.tau2_max_ratio": [float(v) for v in np.linspace(0, 3, 10)],
-        "model.k_phi": [float(v) for v in np.linspace(20, 70, 10)],
+        "model.k_phi": [float(v) for v in np.linspace(20, 160, 10)],
         "constraints.density_min": [0.01, 0.013],
     }
+
+
+def ratios(quick: bool) -> list[float]:
+    """Prescribed tau2 / tau1."""
+    return [0.0, 1.5, 3.0] if quick else [float(v) for v in np.linspace(0, 3, 10)]
+
+
+def _cases(quick: bool) -> list[dict[str, float]]:
+    return [
+        {"constraints.tau2_min_ratio": r, "constraints.tau2_max_ratio": r} for r in ratios(quick)
+    ]
 
 
 def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOutput:
@@ -49,7 +64,9 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
 
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    df = sweep_table("fig4c", out_dir, {"preset": "sdab"}, grid(quick), workers=workers)
+    df = sweep_table(
+        "fig4c", out_dir, {"preset": "sdab"}, grid(quick), cases=_cases(quick), workers=workers
+    )
     wall = time.perf_counter() - t0
     sd = PRESETS["sdab"]
     df = add_scaling_columns(
@@ -81,13 +98,34 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         else [],
         "nonlinear_designs": int((ok["nonlinearity"] > 1e-3).sum()),
         "max_nonlinear_gain": float(gains["gain"].max()) if len(gains) else None,
+        "surface_r2": _surface_r2(ok),
         "median_gain_by_k_tilde": terciles,
     }
     notes = [
         "paper: >1500 designs on a 2-D submanifold; large benefit of the nonlinearity at high "
         f"k~_phi, modest at low; here the median gain by k~ tercile is {terciles}",
+        "tau2/tau1 is prescribed per design (see the module docstring)",
     ]
     return FigureOutput("fig4c", summary, files, notes)
+
+
+def _surface_r2(ok: pd.DataFrame) -> float | None:
+    """R^2 of specific lift as a quadratic in (tau2/tau1, k~_phi) over all lifts and densities.
+
+    Close to 1: the designs lie on a 2-D surface in (nonlinearity, k~, specific lift), the
+    paper's first observation about Fig. 4C.
+    """
+    if len(ok) < 10:
+        return None
+    x, y, z = (
+        ok["nonlinearity"].to_numpy(),
+        ok["k_tilde"].to_numpy(),
+        ok["metric.specific_lift"].to_numpy(),
+    )
+    A = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    coef, *_ = np.linalg.lstsq(A, z, rcond=None)
+    ss = float(((z - z.mean()) ** 2).sum())
+    return 1.0 - float(((z - A @ coef) ** 2).sum()) / ss if ss > 0 else None
 
 
 def _gains(ok: pd.DataFrame) -> pd.DataFrame:

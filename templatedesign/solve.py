@@ -236,6 +236,9 @@ class DesignProblem:
         self.nlp = DesignNLP(model, self.structure)
         self.build_time_s = time.perf_counter() - t0
         self._last: np.ndarray | None = None
+        # multipliers of recent solutions (by identity of their x), for warm starts
+        self._duals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._warm = None  # IPOPT started from a solution and its multipliers (built on demand)
 
     # ------------------------------------------------------------------ inputs
     def _data(self, spec: DesignSpec) -> dict[str, float]:
@@ -443,22 +446,51 @@ class DesignProblem:
             keep = np.array([n in ("underactuation", "peak_force", "dy_step") for n in nlp.g_names])
             lbg = np.where(keep, lbg, -np.inf)
             ubg = np.where(keep, ubg, np.inf)
+        duals = None if relax_design else self._duals.get(id(x0))
+        solver = nlp.solver
+        args = {"x0": x0, "p": th, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        if duals is not None and duals[0] is x0:  # a previous solution: start from its multipliers
+            solver = self._warm_solver()
+            args.update(lam_g0=duals[1], lam_x0=duals[2])
         t0 = time.perf_counter()
-        sol = nlp.solver(x0=x0, p=th, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = solver(**args)
         dt = time.perf_counter() - t0
-        stats = nlp.solver.stats()
+        stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))
         success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+        x = np.array(sol["x"]).ravel()
+        lam_g = np.array(sol["lam_g"]).ravel()
+        lam_x = np.array(sol["lam_x"]).ravel()
+        if success and not relax_design:
+            if len(self._duals) >= 8:
+                self._duals.pop(next(iter(self._duals)))
+            self._duals[id(x)] = (x, lam_g, lam_x)
         return {
-            "x": np.array(sol["x"]).ravel(),
-            "lam_g": np.array(sol["lam_g"]).ravel(),
-            "lam_x": np.array(sol["lam_x"]).ravel(),
+            "x": x,
+            "lam_g": lam_g,
+            "lam_x": lam_x,
             "objective": float(sol["f"]),
             "status": status,
             "success": success,
             "iterations": int(stats.get("iter_count", -1)),
             "time_s": dt,
         }
+
+    def _warm_solver(self):
+        """IPOPT with ``warm_start_init_point``, sharing the derivative functions of the cold one."""
+        if self._warm is None:
+            import casadi as ca
+
+            nlp = self.nlp
+            opts = dict(nlp.solver_options)
+            opts["ipopt.warm_start_init_point"] = "yes"
+            for opt, name in (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l")):
+                try:
+                    opts[opt] = nlp.solver.get_function(name)
+                except RuntimeError:  # e.g. no Hessian function with a limited-memory Hessian
+                    pass
+            self._warm = ca.nlpsol("design_warm", "ipopt", nlp.nlp_sx, opts)
+        return self._warm
 
     # ------------------------------------------------------------------ result
     def _trajectory(self, x: np.ndarray, th: np.ndarray) -> tuple[dict, np.ndarray, float]:

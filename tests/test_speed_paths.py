@@ -95,3 +95,22 @@ def test_compiled_library_is_cached_on_disk_by_content(monkeypatch, tmp_path):
     g = ca.Function("quad", [x], [3 * x**2 + 2])  # other content: other library
     assert float(lumped.compiled_external("t", [g])["quad"](2.0)) == 14.0
     assert len(list((tmp_path / "compiled").glob("t-*.so"))) == 2
+
+
+def test_warm_start_from_multipliers_gives_the_cold_solution(sdab, sdab_template):
+    from dataclasses import replace
+
+    from templatedesign.problem import Structure
+    from templatedesign.solve import DesignProblem, DesignSpec
+
+    problem = DesignProblem(sdab, Structure())
+    spec = DesignSpec(template=sdab_template)
+    cold = problem.solve(spec, verify=False, evaluate_initial=False)
+    near = replace(spec, data={"min_lift_mg": 175.0}, constants={"k_phi": 31.0})
+    problem.solve(near, verify=False, evaluate_initial=False)
+    warm = problem.solve(spec, verify=False, evaluate_initial=False, warm=True)
+    assert problem._warm is not None  # the multiplier warm start was used
+    assert cold.success and warm.success
+    np.testing.assert_allclose(warm.solver["objective"], cold.solver["objective"], rtol=1e-7)
+    for name in sdab.param_names:
+        np.testing.assert_allclose(warm.params[name], cold.params[name], rtol=1e-5, atol=1e-8)

@@ -167,8 +167,9 @@ def test_failing_cases_are_recorded_and_the_sweep_goes_on(local_sweep):
     invalid = df[df["status"] == "invalid"]
     assert len(invalid) == 2 and invalid["message"].str.contains("does-not-exist.csv").all()
     assert by_input and summarise(df)["verified"] == 2
-    # Each worker compiled its solver once: later cases on a worker report no build time.
-    assert (ok["time.build_s"] < 0.5).any() or len(set(ok["worker"])) == 2
+    # Each worker compiled its solver once and re-used it for its later cases.
+    solved = df[df["solver_compiled"].notna()]
+    assert solved.groupby("worker")["solver_compiled"].sum().max() == 1
     # Versions are recorded on every row.
     assert df["version.casadi"].notna().all() and df["version.templatedesign"].notna().all()
     best = best_designs(df, 1)
@@ -192,6 +193,18 @@ def test_in_process_and_dask_local_cluster_give_the_same_table(local_sweep, tmp_
     )
     _compare(cases, dask.table)
     _compare(cases, read_results(tmp_path / "dask.parquet"))
+    # An existing cluster, reached by its scheduler address.
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0") as cluster:
+        remote = run_sweep(
+            BASE,
+            grid={"model.k_phi": [25.0, 35.0]},
+            explicit=_FAILING,
+            scheduler=cluster.scheduler_address,
+            chunk=2,
+        )
+    _compare(cases, remote.table)
 
 
 def _sweep_file(tmp_path, n):

@@ -108,7 +108,8 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
         built = build(cfg, source=f"sweep case {case['index']}", cache=st["cache"])
         key = (built.model.content_hash, built.structure)
         problem = st["problems"].get(key)
-        if problem is None:
+        compiled = problem is None
+        if compiled:
             problem = st["problems"][key] = DesignProblem(built.model, built.structure)
             warm = False
         t_build = time.perf_counter() - t0
@@ -135,7 +136,9 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
             "verify_s": t_verify,
             "total_s": time.perf_counter() - t0,
         }
-        return result_row(case, result, timings)
+        row = result_row(case, result, timings)
+        row["solver_compiled"] = compiled  # False: this worker's solver was re-used
+        return row
     except InfeasibleDesignError as exc:
         return failure_row(
             case, "infeasible", str(exc), **{"time.total_s": time.perf_counter() - t0}

@@ -83,7 +83,12 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     if len(gains) >= 3:
         cuts = pd.qcut(gains["k_tilde_linear"], 3, labels=["low", "mid", "high"], duplicates="drop")
         for label, g in gains.groupby(cuts, observed=True):
-            terciles[str(label)] = float(g["gain"].median())
+            terciles[str(label)] = {
+                "k_tilde": [float(g["k_tilde_linear"].min()), float(g["k_tilde_linear"].max())],
+                "median": float(g["gain"].median()),
+                "max": float(g["gain"].max()),
+                "share_over_1pct": float((g["gain"] > 0.01).mean()),
+            }
     summary = {
         "designs": int(len(df)),
         "succeeded": int(df["success"].astype(bool).sum()),
@@ -99,11 +104,12 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         "nonlinear_designs": int((ok["nonlinearity"] > 1e-3).sum()),
         "max_nonlinear_gain": float(gains["gain"].max()) if len(gains) else None,
         "surface_r2": _surface_r2(ok),
-        "median_gain_by_k_tilde": terciles,
+        "gain_by_k_tilde": terciles,
     }
     notes = [
         "paper: >1500 designs on a 2-D submanifold; large benefit of the nonlinearity at high "
-        f"k~_phi, modest at low; here the median gain by k~ tercile is {terciles}",
+        "k~_phi, modest at low; here, by k~ tercile (low, mid, high), the largest gains are "
+        + ", ".join(f"{v['max']:.1%}" for v in terciles.values()),
         "tau2/tau1 is prescribed per design (see the module docstring)",
     ]
     return FigureOutput("fig4c", summary, files, notes)
@@ -156,22 +162,36 @@ def _plot(ok: pd.DataFrame, gains: pd.DataFrame):
 
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), constrained_layout=True)
     x, y, c = ok["nonlinearity"], ok["k_tilde"], ok["metric.specific_lift"]
-    sc = axes[0].scatter(x, y, c=c, cmap="viridis", s=10)
+    order = np.argsort(c.to_numpy())  # best designs drawn last, on top
+    sc = axes[0].scatter(
+        x.to_numpy()[order], y.to_numpy()[order], c=c.to_numpy()[order], cmap="viridis", s=10
+    )
     fig.colorbar(sc, ax=axes[0], label="specific lift [mg/mN]")
     axes[0].set_xlabel(r"attained $\tau_2/\tau_1$")
     axes[0].set_ylabel(r"$\tilde k_\phi$ (29)")
-    axes[0].set_title("optimal designs")
-    if len(ok) >= 6 and x.nunique() > 1 and y.nunique() > 2:
+    axes[0].set_title("optimal designs (all lifts and densities)")
+    # Contours on one (lift, density) layer: layers overlap in (tau2/tau1, k~).
+    layer = ok
+    if len(ok):
+        lift0 = ok["input.constraints.min_lift_mg"].min()
+        dens0 = ok["input.constraints.density_min"].min()
+        layer = ok[
+            (ok["input.constraints.min_lift_mg"] == lift0)
+            & (ok["input.constraints.density_min"] == dens0)
+        ]
+        axes[1].set_title(f"contours at {lift0:g} mg, density >= {dens0:g} mg/mm$^2$")
+    lx, ly, lc = layer["nonlinearity"], layer["k_tilde"], layer["metric.specific_lift"]
+    if len(layer) >= 6 and lx.nunique() > 1 and ly.nunique() > 2:
         try:
-            cs = axes[1].tricontourf(x, y, c, levels=12, cmap="viridis")
+            cs = axes[1].tricontourf(lx, ly, lc, levels=12, cmap="viridis")
             fig.colorbar(cs, ax=axes[1], label="specific lift [mg/mN]")
+            axes[1].plot(lx, ly, ".", color="k", ms=2)
         except (ValueError, RuntimeError):
             axes[1].text(
                 0.5, 0.5, "too few distinct points", ha="center", transform=axes[1].transAxes
             )
     axes[1].set_xlabel(r"attained $\tau_2/\tau_1$")
     axes[1].set_ylabel(r"$\tilde k_\phi$")
-    axes[1].set_title("contours")
     if len(gains):
         sc3 = axes[2].scatter(
             gains["k_tilde_linear"],

@@ -387,7 +387,6 @@ class DesignProblem:
                 where="bounds",
                 fix="correct the bounds (the frequency limits also bound the time scale)",
             )
-        check_linear_feasibility(nlp, th, lo, hi)
         lbx, ubx = nlp.bounds(lo, hi)
         p0 = np.clip(self._initial(spec), lo, hi)
         rng = np.random.default_rng(seed)
@@ -405,6 +404,10 @@ class DesignProblem:
                 break
         wall = time.perf_counter() - t0
         ok_runs = [r for r in runs if r["success"]]
+        if not ok_runs:
+            # Only now, so that a successful solve never pays for it: if the linear constraints
+            # and bounds admit no design at all, say which ones conflict.
+            check_linear_feasibility(nlp, th, lo, hi)
         best = min(ok_runs or runs, key=lambda r: r["objective"])
         if best["success"]:
             self._last = best["x"]
@@ -484,7 +487,11 @@ class DesignProblem:
             nlp = self.nlp
             opts = dict(nlp.solver_options)
             opts["ipopt.warm_start_init_point"] = "yes"
-            for opt, name in (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l")):
+            for opt, name in (
+                ("grad_f", "nlp_grad_f"),
+                ("jac_g", "nlp_jac_g"),
+                ("hess_lag", "nlp_hess_l"),
+            ):
                 try:
                     opts[opt] = nlp.solver.get_function(name)
                 except RuntimeError:  # e.g. no Hessian function with a limited-memory Hessian

@@ -21,6 +21,7 @@ from .solve import (
     optimize_design,
     verify_design,
 )
+from .sweep import SweepResult, read_results, run_sweep
 from .template import Template, measured_template, simulated_template, sinusoid_template
 
 try:
@@ -48,6 +49,7 @@ __all__ = [
     "PeriodicDrive",
     "SteadyState",
     "Structure",
+    "SweepResult",
     "Template",
     "UserInputError",
     "Verification",
@@ -57,6 +59,8 @@ __all__ = [
     "measured_template",
     "optimize_design",
     "periodic_steady_state",
+    "read_results",
+    "run_sweep",
     "simulate",
     "simulated_template",
     "sinusoid_template",

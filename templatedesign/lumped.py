@@ -391,7 +391,9 @@ def compiled_external(
             "\n".join([source or "", " ".join(flags), ca.__version__, cc]).encode()
         ).hexdigest()
     else:
-        key = hashlib.sha256("\n".join([key, " ".join(flags), ca.__version__, cc]).encode()).hexdigest()
+        key = hashlib.sha256(
+            "\n".join([key, " ".join(flags), ca.__version__, cc]).encode()
+        ).hexdigest()
     tag = f"{name}-{key[:20]}"
     if tag in _externals:
         return _externals[tag]

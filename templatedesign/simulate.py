@@ -22,6 +22,7 @@ from .model import Model
 
 __all__ = ["PeriodicDrive", "SteadyState", "periodic_steady_state", "simulate"]
 
+
 @dataclass(frozen=True)
 class PeriodicDrive:
     """Periodic actuator force u_j(t) = sum_k a_kj cos(k w t) + b_kj sin(k w t), w = 2 pi / T.
@@ -205,7 +206,9 @@ def _step_functions(model: Model) -> dict[str, ca.Function]:
     out = {
         "rk4": ca.Function("rk4", [x, U, p, c, h], [xn]),
         "rk4_sens": ca.Function("rk4_sens", [z, U, p, c, h], [zn]),
-        "linearised_rhs": ca.Function("linearised_rhs", [x, ua, p, c], [ca.jacobian(rhs(x, ua), x)]),
+        "linearised_rhs": ca.Function(
+            "linearised_rhs", [x, ua, p, c], [ca.jacobian(rhs(x, ua), x)]
+        ),
     }
     out.update(_compiled_steps(model, out))
     _MAPS[key] = out

@@ -16,6 +16,7 @@ from templatedesign.sweep import (
     best_designs,
     case_id,
     expand_cases,
+    journal_path,
     load_sweep_file,
     read_results,
     run_sweep,
@@ -115,6 +116,26 @@ def test_store_resumes_and_retries(tmp_path):
     retry = ResultStore(path, retry=["error"])
     assert retry.done == {"id0", "id2"}
     assert not list(tmp_path.glob(".*tmp"))  # no temporary file left behind
+    assert not journal_path(path).exists()  # emptied by the final flush
+
+
+def test_journalled_rows_survive_a_crash_before_the_flush(tmp_path):
+    path = tmp_path / "r.parquet"
+    store = ResultStore(path, flush_interval_s=3600.0)
+    store.add([_row(0, x=0.0)])
+    store.flush()
+    store.add([_row(1, x=1.0), _row(2, x=2.0)])  # journalled, not yet in the Parquet file
+    store._journal.close()  # the process dies here: no flush, no close
+    with open(journal_path(path), "a") as fh:
+        fh.write('{"case_id": "id3", "case_ind')  # a line cut off by a kill
+    assert len(pd.read_parquet(path)) == 1
+    df = read_results(path)  # a crash now loses nothing: the journal holds rows 1 and 2
+    assert list(df["case_id"]) == ["id0", "id1", "id2"]
+    again = ResultStore(path)
+    assert again.done == {"id0", "id1", "id2"}
+    again.close()  # merges the journal into the Parquet file
+    assert list(pd.read_parquet(path)["case_id"]) == ["id0", "id1", "id2"]
+    assert not journal_path(path).exists()
 
 
 def test_results_file_errors(tmp_path):
@@ -208,7 +229,7 @@ def test_in_process_and_dask_local_cluster_give_the_same_table(local_sweep, tmp_
 
 
 def _sweep_file(tmp_path, n):
-    lifts = ", ".join(str(160.0 + 5 * i) for i in range(n))
+    lifts = ", ".join(str(160.0 + 2 * i) for i in range(n))
     f = tmp_path / "kill.toml"
     f.write_text(
         f'preset = "sdab"\n[sweep]\ngrid = {{ "constraints.min_lift_mg" = [{lifts}] }}\nchunk = 1\n'
@@ -222,7 +243,7 @@ def _cli(*args):
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
 def test_killed_sweep_resumes_without_duplicates_or_losses(tmp_path, sig):
-    n = 12
+    n = 60
     f = _sweep_file(tmp_path, n)
     out = tmp_path / "r.parquet"
     cmd = _cli("sweep", str(f), "--out", str(out), "--workers", "1", "--no-progress")
@@ -239,7 +260,8 @@ def test_killed_sweep_resumes_without_duplicates_or_losses(tmp_path, sig):
     proc.wait(timeout=60)
     if sig != signal.SIGKILL:
         assert proc.returncode in (130, -sig, 128 + sig)
-    partial = read_results(out)  # readable, whole rows only
+    partial = read_results(out)  # readable, whole rows only (Parquet file and journal)
+    pd.read_parquet(out) if out.exists() else None  # the Parquet file itself is always whole
     assert 2 <= len(partial) < n
     assert partial["case_id"].is_unique and partial["status"].notna().all()
     done = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)

@@ -9,7 +9,7 @@ the file; an interrupted sweep leaves a complete, readable file.
 from .cases import Case, SweepFile, case_id, expand_cases, load_sweep_file
 from .executors import DaskExecutor, Executor, LocalExecutor
 from .runner import SweepInterrupted, SweepResult, run_sweep
-from .store import ResultStore, read_results
+from .store import ResultStore, journal_path, read_results
 from .summary import best_designs, summarise
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "best_designs",
     "case_id",
     "expand_cases",
+    "journal_path",
     "load_sweep_file",
     "read_results",
     "run_sweep",

@@ -23,7 +23,9 @@ Example::
 
 from __future__ import annotations
 
+import hashlib
 import math
+import sys
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -136,9 +138,18 @@ class VerifyConfig(_Strict):
 
 
 class Config(_Strict):
-    """A whole design run."""
+    """A whole design run.
+
+    ``model_factory`` (``"package.module:function"`` or ``"path/to/file.py:function"``) names a
+    function returning your own :class:`~templatedesign.model.Model`; it is called with the
+    ``[model]`` entries as keyword arguments (and ``knots`` if it takes one), and ``preset`` is
+    then ignored. Such a model takes a sinusoidal template (``template.amplitudes``, one per
+    coordinate [unit], and ``template.phases_deg``) or a measured one (``template.kind =
+    "measured"``).
+    """
 
     preset: Literal["sdab", "bigbee", "resonator"] = "sdab"
+    model_factory: str | None = None
     model: dict[str, float] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)
     constraints: ConstraintsConfig = Field(default_factory=ConstraintsConfig)
@@ -341,23 +352,88 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     return Built(cfg, model, structure, spec)
 
 
+def _load_factory(spec: str, source: str):
+    """The function named by ``model_factory`` (``module:function`` or ``file.py:function``)."""
+    import importlib
+    import importlib.util
+
+    where = f"{source}: model_factory"
+    fix = 'write "package.module:function" or "path/to/file.py:function"'
+    if ":" not in spec:
+        raise ConfigError(f"{spec!r} has no ':function' part", where=where, fix=fix)
+    target, name = spec.rsplit(":", 1)
+    try:
+        if target.endswith(".py"):
+            path = Path(target).expanduser().resolve()
+            if not path.is_file():
+                raise ConfigError(f"model file not found: {path}", where=where, fix=fix)
+            mod_name = "templatedesign_user_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
+            module = sys.modules.get(mod_name)
+            if module is None:
+                loader_spec = importlib.util.spec_from_file_location(mod_name, path)
+                module = importlib.util.module_from_spec(loader_spec)
+                sys.modules[mod_name] = module
+                loader_spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(target)
+    except ConfigError:
+        raise
+    except Exception as exc:
+        raise ConfigError(
+            f"cannot import {target!r} ({type(exc).__name__}: {exc})", where=where, fix=fix
+        ) from None
+    fn = getattr(module, name, None)
+    if not callable(fn):
+        raise ConfigError(f"{target!r} has no function {name!r}", where=where, fix=fix)
+    return fn
+
+
+def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float]):
+    import inspect
+
+    from .model import Model
+
+    fn = _load_factory(cfg.model_factory, source)
+    kwargs = dict(overrides)
+    try:
+        if "knots" in inspect.signature(fn).parameters and "knots" not in kwargs:
+            kwargs["knots"] = cfg.template.knots
+    except (TypeError, ValueError):
+        pass
+    try:
+        model = fn(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
+    if not isinstance(model, Model):
+        raise ConfigError(
+            f"{cfg.model_factory} returned {type(model).__name__}, not a Model",
+            where=f"{source}: model_factory",
+            fix="return builder.build() of a ModelBuilder",
+        )
+    return model
+
+
 def _model(cfg: Config, source: str, cache: dict):
     """The model of a config (runtime constants left at their defaults), memoised in ``cache``."""
     from .models import flapping_wing, resonator
 
-    runtime = cache.get(("runtime", cfg.preset))
+    kind = cfg.model_factory or cfg.preset
+    runtime = cache.get(("runtime", kind))
     if runtime is None:
-        base = (
-            resonator(knots=cfg.template.knots)
-            if cfg.preset == "resonator"
-            else flapping_wing(cfg.preset)
-        )
-        runtime = cache[("runtime", cfg.preset)] = frozenset(base.runtime_constant_names)
+        if cfg.model_factory:
+            base = _call_factory(cfg, source, {})
+        elif cfg.preset == "resonator":
+            base = resonator(knots=cfg.template.knots)
+        else:
+            base = flapping_wing(cfg.preset)
+        runtime = cache[("runtime", kind)] = frozenset(base.runtime_constant_names)
     overrides = {k: v for k, v in cfg.model.items() if k not in runtime}
-    key = ("model", cfg.preset, cfg.template.knots, tuple(sorted(overrides.items())))
+    key = ("model", kind, cfg.template.knots, tuple(sorted(overrides.items())))
     if key in cache:
         return cache[key]
-    if cfg.preset == "resonator":
+    if cfg.model_factory:
+        model = _call_factory(cfg, source, overrides)
+    elif cfg.preset == "resonator":
         try:
             model = resonator(**overrides, knots=cfg.template.knots)
         except TypeError as exc:
@@ -378,7 +454,14 @@ def _template(cfg: Config, model, source: str):
 
     t = cfg.template
     meta = model.metadata
-    if t.kind == "sinusoid" or cfg.preset == "resonator":
+    if t.kind != "measured" and cfg.model_factory and t.amplitudes is None:
+        raise ConfigError(
+            "a model from model_factory needs template.amplitudes (one per coordinate)",
+            where=f"{source}: template",
+            fix=f"give template.amplitudes = [...] for {list(model.coordinate_names)}",
+        )
+    own = bool(cfg.model_factory) and t.kind != "measured"
+    if t.kind == "sinusoid" or (cfg.preset == "resonator" and not cfg.model_factory) or own:
         amps = t.amplitudes
         if amps is None:
             if meta.get("kind") == "flapping_wing":

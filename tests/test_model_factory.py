@@ -1,0 +1,113 @@
+"""Your own model in configs, optimize and sweeps: ``model_factory = "file.py:function"``."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from templatedesign.config import build, validate
+from templatedesign.errors import ConfigError
+from templatedesign.solve import DesignProblem
+
+ARM = str(Path(__file__).resolve().parents[1] / "examples" / "arm2link.py")
+BASE = {
+    "model_factory": f"{ARM}:arm_model",
+    "template": {"amplitudes": [0.5, 0.6], "phases_deg": [0.0, -60.0]},
+    "constraints": {"frequency_min_hz": 20.0, "frequency_max_hz": 30.0},
+    "weights": {"power": 1.0, "peak": 1.0, "dy": 1000.0},
+}
+
+
+def _load_example():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("arm2link_example", ARM)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_config_with_a_model_file_solves_like_the_python_api():
+    built = build(validate(BASE))
+    assert built.model.name == "arm2link"
+    res = DesignProblem(built.model, built.structure).solve(built.spec)
+    assert res.success and res.verification.ok
+    arm = _load_example()  # the same problem written directly in Python
+    direct = arm.design(arm.arm_model(), arm.swing_template())
+    for name, value in direct.params.items():
+        assert res.params[name] == pytest.approx(value, rel=1e-6, abs=1e-8)
+
+
+def test_sweep_of_a_model_file_on_worker_processes(tmp_path):
+    from templatedesign.sweep import run_sweep
+
+    res = run_sweep(
+        BASE,
+        grid={"constraints.frequency_min_hz": [20.0, 26.0]},
+        out=tmp_path / "arm.parquet",
+        workers=2,
+        chunk=1,
+    )
+    df = res.table
+    assert list(df["status"]) == ["Solve_Succeeded"] * 2 and df["ok"].all()
+    # The optimum sits at the lowest allowed frequency (resonance of the lightest design).
+    np.testing.assert_allclose(df["metric.frequency_hz"], [20.0, 26.0], rtol=1e-5)
+    assert df["param.k2"].iloc[1] > df["param.k2"].iloc[0]  # a faster swing needs a stiffer elbow
+
+
+def test_module_function_form_gives_the_preset_design():
+    raw = {
+        "model_factory": "templatedesign.models.resonator:resonator",
+        "template": {"amplitudes": [1.0]},
+    }
+    own = build(validate(raw))
+    preset = build(validate({"preset": "resonator"}))
+    assert own.model.content_hash == preset.model.content_hash  # knots passed through
+    a = DesignProblem(own.model, own.structure).solve(own.spec, verify=False)
+    b = DesignProblem(preset.model, preset.structure).solve(preset.spec, verify=False)
+    assert a.success and b.success
+    for name in a.params:
+        assert a.params[name] == pytest.approx(b.params[name], rel=1e-8)
+
+
+@pytest.mark.parametrize(
+    ("factory", "expect"),
+    [
+        ("no_colon_here", "no ':function' part"),
+        ("/nonexistent/model.py:make", "model file not found"),
+        (f"{ARM}:no_such_function", "has no function"),
+        ("templatedesign.nonexistent_module:f", "cannot import"),
+        ("templatedesign.models.resonator:resonator_optimum", "bad model key"),
+        ("math:pi", "has no function"),
+        ("builtins:dict", "not a Model"),
+    ],
+)
+def test_bad_factory_is_reported(factory, expect):
+    raw = {**BASE, "model_factory": factory}
+    with pytest.raises(ConfigError) as err:
+        build(validate(raw))
+    assert expect in str(err.value)
+
+
+def test_own_model_needs_template_amplitudes():
+    raw = {k: v for k, v in BASE.items() if k != "template"}
+    with pytest.raises(ConfigError, match="template.amplitudes"):
+        build(validate(raw))
+
+
+def test_the_guides_sweep_file_runs(tmp_path, monkeypatch):
+    import re
+    import tomllib
+
+    from templatedesign.sweep import expand_cases, run_sweep
+
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
+    block = next(b for b in re.findall(r"```toml\n(.*?)```", guide, re.S) if "model_factory" in b)
+    raw = tomllib.loads(block)
+    monkeypatch.chdir(
+        Path(__file__).resolve().parents[1]
+    )  # the guide runs from the repository root
+    sweep = raw.pop("sweep")
+    grid = {k: v[:2] for k, v in sweep["grid"].items()}  # two of its cases
+    res = run_sweep(cases=expand_cases(raw, grid=grid), workers=1)
+    assert res.table["ok"].all() and len(res.table) == 2

@@ -111,3 +111,21 @@ def test_the_guides_sweep_file_runs(tmp_path, monkeypatch):
     grid = {k: v[:2] for k, v in sweep["grid"].items()}  # two of its cases
     res = run_sweep(cases=expand_cases(raw, grid=grid), workers=1)
     assert res.table["ok"].all() and len(res.table) == 2
+
+
+def test_simulate_command_asks_for_a_frequency_for_own_models(tmp_path, capsys):
+    from templatedesign.cli import main
+
+    cfg = tmp_path / "arm.toml"
+    cfg.write_text(
+        f'model_factory = "{ARM}:arm_model"\n[template]\namplitudes = [0.5, 0.6]\n',
+        encoding="utf-8",
+    )
+    assert main(["simulate", "--config", str(cfg)]) == 2
+    assert "--frequency-hz" in capsys.readouterr().err
+    assert (
+        main(
+            ["simulate", "--config", str(cfg), "--frequency-hz", "25", "--amplitude", "5", "--json"]
+        )
+        == 0
+    )

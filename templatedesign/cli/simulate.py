@@ -62,6 +62,12 @@ def run(args) -> int:
     meta = model.metadata
     f = args.frequency_hz or meta.get("drive_frequency_hz") or meta.get("frequency_hz")
     a = args.amplitude or meta.get("force_amplitude") or 1.0
+    if f is None:
+        raise ConfigError(
+            f"model {model.name!r} has no default drive frequency",
+            where="--frequency-hz",
+            fix="give --frequency-hz F (and --amplitude A [mN])",
+        )
     for label, v in (("--frequency-hz", f), ("--amplitude", a)):
         if not (math.isfinite(v) and v > 0):
             raise ConfigError(f"must be a positive number (got {v})", where=label)

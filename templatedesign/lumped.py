@@ -98,6 +98,7 @@ def factorise(
     kinematic: list[sp.Symbol],
     design: list[sp.Symbol],
     row_names: list[str] | None = None,
+    time_scale: sp.Symbol | None = None,
 ) -> Factorisation:
     """Split ``rows`` into H(kinematic) @ f(design) with a minimal set of design factors.
 
@@ -109,6 +110,8 @@ def factorise(
         The two disjoint groups of symbols.
     row_names : list of str, optional
         Names used in error messages.
+    time_scale : sympy.Symbol, optional
+        The time-scale parameter (for a precise message when it is the mixed symbol).
 
     Returns
     -------
@@ -130,15 +133,27 @@ def factorise(
             d, k = term.as_independent(*kinematic, as_Add=False)
             if k.free_symbols & des:
                 mixed = sorted(str(s) for s in k.free_symbols & des)
+                fix = (
+                    "rewrite the model so that every term is (function of parameters) x "
+                    "(function of q, dq): expand sums inside trigonometric functions, take "
+                    "parameters out of nonlinear functions of the state, or make the offending "
+                    "quantity a fixed constant"
+                )
+                if time_scale is not None and mixed == [str(time_scale)]:
+                    fix = (
+                        f"{time_scale} is the time scale: it enters through the velocities "
+                        f"(dq = q'/{time_scale}), so a velocity-dependent force must be "
+                        "homogeneous in the velocities: powers and products of velocities, "
+                        "|v| v and sign(v) are fine (v may be any combination of velocities), a "
+                        "smooth saturation such as tanh(v / v0) or a velocity inside sin() is not; "
+                        "replace it by a homogeneous law, or make the time scale a fixed constant"
+                    )
                 raise NonSeparableTermError(
                     f"the term {term} in the {row_names[r]} equation is not a product of a "
                     f"design factor and a kinematic factor: design symbol(s) {mixed} appear "
                     f"inside a function of the motion ({k})",
                     where=row_names[r],
-                    fix="rewrite the model so that every term is (function of parameters) x "
-                    "(function of q, dq): expand sums inside trigonometric functions, take "
-                    "parameters out of nonlinear functions of the state, or make the offending "
-                    "quantity a fixed constant",
+                    fix=fix,
                 )
             coeff, dfac = d.as_coeff_Mul()
             col = columns.setdefault(dfac, [sp.Integer(0)] * len(rows))
@@ -195,23 +210,50 @@ def _nondimensional(model: Model):
     return q, qp, qpp, sub
 
 
+def _time_scale_out(expr: sp.Expr, delta) -> sp.Expr:
+    """Take the time scale out of ``Abs`` and ``sign``: |x / delta^k| = |x| / delta^k (delta > 0).
+
+    After dq -> q'/delta a velocity-dependent force such as |v| v, with v a sum of velocities
+    (e.g. the normal velocity of a point on a moving link), has delta inside the absolute value;
+    since the time scale is positive, it can be taken out and the term becomes separable.
+    """
+    if not isinstance(delta, sp.Symbol):
+        return expr
+
+    def pull(node):
+        num, den = sp.fraction(sp.together(node.args[0]))
+        c, rest = den.as_coeff_Mul()
+        if rest.free_symbols - {delta} or c == 0:
+            return node
+        if isinstance(node, sp.Abs):
+            return sp.Abs(num) / (abs(c) * rest)
+        return sp.sign(c) * sp.sign(num)
+
+    return expr.replace(
+        lambda e: isinstance(e, (sp.Abs, sp.sign)) and delta in e.free_symbols, pull
+    )
+
+
 def _derive(model: Model) -> tuple[dict[str, ca.Function], dict[str, list[str]]]:
     q, qp, qpp, sub = _nondimensional(model)
+    delta = model.parameter(model.time_scale).symbol if model.time_scale else None
     design = model.p_symbols + model.c_symbols
     names = [c.name for c in model.coordinates]
+
+    def nd(e):  # non-dimensional time, time scale out of |.| and sign(.)
+        return _time_scale_out(e.xreplace(sub), delta)
+
     groups = {
-        "effort": ([e.xreplace(sub) for e in model.effort], names),
+        "effort": ([nd(e) for e in model.effort], names),
         "velocity": (
             [
-                (v.xreplace(sub) * model.parameter(model.time_scale).symbol)
-                if model.time_scale
-                else v.xreplace(sub)
+                (nd(v) * model.parameter(model.time_scale).symbol) if model.time_scale else nd(v)
                 for v in model.actuator_velocity.values()
             ],
             [f"actuator velocity of {names[i]}" for i in model.actuator_velocity],
         ),
         "outputs": (
-            [e.xreplace(sub) for e in model.output_exprs.values()],
+            [nd(e) for e in model.output_exprs.values()],
             [f"output {k}" for k in model.output_exprs],
         ),
     }
@@ -228,7 +270,7 @@ def _derive(model: Model) -> tuple[dict[str, ca.Function], dict[str, list[str]]]
     fns: dict[str, ca.Function] = {}
     f_names: dict[str, list[str]] = {}
     for g, (rows, row_names) in groups.items():
-        fac = factorise(rows, q + qp + qpp, design, row_names)
+        fac = factorise(rows, q + qp + qpp, design, row_names, time_scale=delta)
         H = to_casadi_matrix(fac.H, kin_map) if rows and fac.f else ca.SX.zeros(len(rows), 0)
         f = ca.vertcat(*[to_casadi(e, des_map) for e in fac.f]) if fac.f else ca.SX.zeros(0, 1)
         fns[f"H_{g}"] = ca.Function(f"H_{g}", [sx_q, sx_qp, sx_qpp], [H], ["q", "qp", "qpp"], ["H"])

@@ -37,6 +37,9 @@ __all__ = [
 ]
 
 VERIFY_TOLERANCE = 0.05
+#: A passive coordinate departing from the template by more than this share of its amplitude is
+#: noted in the result's message.
+TEMPLATE_DEVIATION_NOTE = 0.25
 _HIDDEN_CONSTRAINTS = {"underactuation", "peak_force"}
 
 
@@ -242,6 +245,14 @@ class DesignProblem:
 
     # ------------------------------------------------------------------ inputs
     def _data(self, spec: DesignSpec) -> dict[str, float]:
+        known = set(self.nlp.data_names) | {"frequency_min_hz", "frequency_max_hz"}
+        unknown = sorted(set(spec.data) - known)
+        if unknown:
+            raise ConfigError(
+                f"unknown constraint data {unknown}",
+                where="data",
+                fix=f"use {sorted(known - {'min_lift_alpha'})}",
+            )
         data = dict(self.model.metadata.get("constraints", {}))
         data.update(spec.data)
         return data
@@ -261,6 +272,12 @@ class DesignProblem:
             hi[j] = min(hi[j], 1000.0 / (N * float(data["frequency_min_hz"])))
         for name, v in spec.fixed.items():
             j = self._index(name, "fixed")
+            if not lo[j] <= float(v) <= hi[j]:
+                raise ConfigError(
+                    f"{name} = {v} is outside its bounds [{lo[j]:.6g}, {hi[j]:.6g}]",
+                    where=f"fixed.{name}",
+                    fix="give a value inside the bounds, or widen the bounds too",
+                )
             lo[j] = hi[j] = float(v)
         return lo, hi
 
@@ -303,12 +320,27 @@ class DesignProblem:
                 f"unknown runtime constant(s) {sorted(unknown)}",
                 fix=f"use one of {list(m.runtime_constant_names)}",
             )
-        th = nlp.theta(spec.template.q, constants=consts, weights=spec.weights, data=data)
+        th = nlp.theta(
+            self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
+        )
         if "min_lift_alpha" in nlp.data_names and "lift" in m.output_exprs:
             th[nlp.theta_slices["data"]][nlp.data_names.index("min_lift_alpha")] = self._alpha(
                 spec, th, data
             )
         return th
+
+    def _template_q(self, template: Template) -> np.ndarray:
+        """The template's samples in the model's coordinate order (matched by name)."""
+        names, want = tuple(template.coordinate_names), tuple(self.model.coordinate_names)
+        if names == want:
+            return template.q
+        if sorted(names) != sorted(want):
+            raise ConfigError(
+                f"the template's coordinates {list(names)} are not the model's {list(want)}",
+                where="template",
+                fix="name the template's columns after the model's coordinates",
+            )
+        return template.q[:, [names.index(n) for n in want]]
 
     def _alpha(self, spec: DesignSpec, th: np.ndarray, data: Mapping[str, float]) -> float:
         """alpha of A_w >= alpha delta.
@@ -587,12 +619,38 @@ class DesignProblem:
             solver["agreeing_starts"] = int(
                 np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min())))
             )
+        Y = self._template_q(spec.template)
+        deviation = {}
+        for j in nlp.perturbed:
+            amp = float(np.ptp(Y[:, j])) / 2
+            deviation[m.coordinate_names[j]] = float(
+                np.abs(np.asarray(traj["q"])[:, j] - Y[:, j]).max() / max(amp, 1e-12)
+            )
+        solver["template_deviation"] = deviation
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
+            far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
+            if far:
+                name, dev = max(far.items(), key=lambda kv: kv[1])
+                msg += (
+                    f"; note: {name} departs from the template by {dev:.0%} of its amplitude "
+                    "(raise the dy weight to hold the design closer to the template)"
+                )
         else:
+            hints = [a for a in active if not a.startswith("bound:")][:4]
             msg = (
-                f"IPOPT did not converge: {best['status']}. Try --starts 5 (multi-start), relax "
-                "the constraints (min lift, tau2 limit), or --hessian limited-memory"
+                f"IPOPT did not converge: {best['status']}. Try more starts (starts=5, --starts 5)"
+                + (
+                    f", relaxing the constraints active at the last iterate ({', '.join(hints)})"
+                    if hints
+                    else ""
+                )
+                + (
+                    ", a larger knot-to-knot perturbation bound (solver.dy_step_max)"
+                    if "dy_step" in active
+                    else ""
+                )
+                + ", or the limited-memory Hessian"
             )
         return DesignResult(
             success=best["success"],

@@ -120,3 +120,62 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
         np.array(first["H_effort"](*args)), np.array(second["H_effort"](*args))
     )
     assert first.f_names == second.f_names
+
+
+def _two_joint_drag_model():
+    """Actuated base and passive fin; quadratic drag |v_n| v_n at a point of the fin, where v_n
+    is a sum of both joints' velocities (the time scale lands inside |.| after dq -> q'/delta)."""
+    b = ModelBuilder("drag")
+    a = b.coordinate("a", unit="rad", actuated=True)
+    f = b.coordinate("f", unit="rad")
+    m = b.parameter("m", initial=1.0, lower=0.1, upper=10)
+    k = b.parameter("k", initial=5.0, lower=0.1, upper=50)
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1, scale=1)
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1)
+    L1, r = 2.0, 1.0
+    # fin point: on the base link's end, offset r along the fin
+    px = L1 * sp.cos(a.q) + r * sp.cos(a.q + f.q)
+    py = L1 * sp.sin(a.q) + r * sp.sin(a.q + f.q)
+    vx, vy = (
+        sp.diff(px, a.q) * a.dq + sp.diff(px, f.q) * f.dq,
+        sp.diff(py, a.q) * a.dq + sp.diff(py, f.q) * f.dq,
+    )
+    nx, ny = -sp.sin(a.q + f.q), sp.cos(a.q + f.q)
+    vn = sp.simplify(vx * nx + vy * ny)  # = L1 cos(f) da + r (da + df)
+    b.kinetic_energy(m * (vx**2 + vy**2) / 2 + a.dq**2 / 2)
+    b.potential_energy(k * f.q**2 / 2)
+    cd = 0.3
+    b.point_force([px, py, 0], [-cd * sp.Abs(vn) * vn * nx, -cd * sp.Abs(vn) * vn * ny, 0])
+    b.actuator("a", Actuator(max_displacement=1.0))
+    b.time_scale("delta")
+    return b.build()
+
+
+def test_drag_with_a_sum_of_velocities_inside_abs_is_separable():
+    model = _two_joint_drag_model()
+    L = lumped_form(model, use_cache=False)
+    rng = np.random.default_rng(3)
+    for d in random_designs(model, rng, 30):
+        q, dq, ddq = rng.uniform(-1, 1, 2), rng.normal(0, 3, 2), rng.normal(0, 30, 2)
+        direct = model.actuator_effort(q, dq, ddq, d)
+        delta = d["delta"]
+        H = np.array(L["H_effort"](q, dq * delta, ddq * delta**2))
+        fv = np.array(L["f_effort"](model.param_vector(d), model.constant_vector())).ravel()
+        np.testing.assert_allclose(H @ fv, direct, rtol=1e-9, atol=1e-12)
+
+
+def test_time_scale_inside_a_saturation_gets_a_precise_message():
+    b = ModelBuilder("sat")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    b.parameter("m", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1, scale=1)
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1)
+    b.kinetic_energy(x.dq**2 / 2)
+    b.generalised_force([-sp.tanh(x.dq / 2)])  # smooth friction: not homogeneous in dq
+    b.actuator("x", Actuator(max_displacement=1.0))
+    b.time_scale("delta")
+    with pytest.raises(NonSeparableTermError) as err:
+        lumped_form(b.build(), use_cache=False)
+    assert "delta is the time scale" in str(err.value) and "homogeneous" in str(err.value)

@@ -59,7 +59,7 @@ TASK = {"frequency_min_hz": 20.0, "frequency_max_hz": 30.0}
 WEIGHTS = Weights(power=1.0, peak=1.0, dy=1000.0)
 
 
-def arm_model(*, vertical: bool = False) -> Model:
+def arm_model(*, vertical: bool = False, b1: float = 2.0, b2: float = 20.0) -> Model:
     """Build the two-link arm.
 
     Parameters
@@ -67,6 +67,8 @@ def arm_model(*, vertical: bool = False) -> Model:
     vertical : bool
         Hang the arm in a vertical plane (gravity along -y, angles from the hanging position)
         instead of moving it in a horizontal plane.
+    b1, b2 : float
+        Shoulder and elbow damping [mN mm ms/rad].
 
     Returns
     -------
@@ -138,8 +140,8 @@ def arm_model(*, vertical: bool = False) -> Model:
     m_total = b.constant("m_total", 40.0, unit="mg", description="mass of both links")
     l1 = b.constant("l1", 8.0, unit="mm", description="length of link 1 (uniform rod)")
     rg2 = b.constant("rg2", 2.0, unit="mm", description="radius of gyration of link 2")
-    b1 = b.constant("b1", 2.0, unit="mN mm ms/rad", description="shoulder joint damping")
-    b2 = b.constant("b2", 20.0, unit="mN mm ms/rad", description="elbow damping")
+    b1 = b.constant("b1", float(b1), unit="mN mm ms/rad", description="shoulder joint damping")
+    b2 = b.constant("b2", float(b2), unit="mN mm ms/rad", description="elbow damping")
     g = b.constant("g", GRAVITY_MM_PER_MS2 if vertical else 0.0, unit="mm/ms^2")
     b.constant("m_act", 6.0, unit="mg", description="actuator effective mass")
     b.constant("k_act", 240.0, unit="mN/mm", description="actuator stiffness")

@@ -139,6 +139,10 @@ class SteadyState:
         Fixed RK4 steps per period.
     info : dict
         Free-form diagnostics.
+    floquet_multiplier : float
+        Largest modulus of the eigenvalues of the period map's Jacobian (the monodromy matrix) at
+        the orbit: below 1 the orbit attracts nearby motions (the robot settles on it), above 1
+        it repels them; NaN when not computed.
     """
 
     t: np.ndarray
@@ -152,6 +156,12 @@ class SteadyState:
     iterations: int
     steps: int
     info: dict = field(default_factory=dict)
+    floquet_multiplier: float = float("nan")
+
+    @property
+    def stable(self) -> bool:
+        """The orbit attracts nearby motions (largest Floquet multiplier below 1 - 1e-3)."""
+        return bool(self.floquet_multiplier < 1.0 - 1e-3)
 
     def amplitude(self, j: int) -> float:
         """Half the peak-to-peak excursion of coordinate ``j`` [unit].
@@ -330,6 +340,13 @@ def periodic_steady_state(
         x = x + dx
         X, r = period(x)
         resid = float(np.abs(r).max())
+    floquet = float("nan")
+    if np.isfinite(resid):
+        # Stability of the orbit: eigenvalues of the monodromy matrix at the final state.
+        z = np.array(sens(np.concatenate([x, eye.ravel(order="F")]), U, p, c, h))[:, -1]
+        monodromy = z[nx:].reshape(nx, nx, order="F")
+        if np.all(np.isfinite(monodromy)):
+            floquet = float(np.abs(np.linalg.eigvals(monodromy)).max())
     t = np.arange(steps) * h
     Xp = np.concatenate([x[:, None], X[:, :-1]], axis=1)
     q, dq = Xp[:n].T, Xp[n:nx].T
@@ -351,6 +368,7 @@ def periodic_steady_state(
         residual=resid,
         iterations=it,
         steps=steps,
+        floquet_multiplier=floquet,
     )
 
 

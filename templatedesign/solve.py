@@ -40,6 +40,9 @@ VERIFY_TOLERANCE = 0.05
 #: A passive coordinate departing from the template by more than this share of its amplitude is
 #: noted in the result's message.
 TEMPLATE_DEVIATION_NOTE = 0.25
+#: An orbit counts as attracting when its largest Floquet multiplier is below this (1 minus a
+#: margin for the integrator's own numerical damping, so an undamped orbit is not passed).
+ATTRACTING = 1.0 - 1e-3
 _HIDDEN_CONSTRAINTS = {"underactuation", "peak_force"}
 
 
@@ -103,8 +106,8 @@ class Verification:
     Attributes
     ----------
     ok : bool
-        The simulation converged to a periodic orbit and every relative error is within
-        ``tolerance``.
+        The simulation converged to a periodic orbit that attracts nearby motions and every
+        relative error is within ``tolerance``.
     converged : bool
         The shooting method found a periodic orbit.
     tolerance : float
@@ -121,6 +124,8 @@ class Verification:
         All cycle metrics of the simulated steady state (same names as ``DesignResult.metrics``).
     trajectory : dict of ndarray
         The simulated cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``outputs``.
+    floquet_multiplier : float
+        Largest modulus of the orbit's Floquet multipliers (below 1: the orbit is attracting).
     """
 
     ok: bool
@@ -133,12 +138,14 @@ class Verification:
     message: str
     simulated_metrics: dict[str, float] = field(default_factory=dict)
     trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    floquet_multiplier: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {
             "ok": self.ok,
             "converged": self.converged,
+            "floquet_multiplier": self.floquet_multiplier,
             "tolerance": self.tolerance,
             "relative_errors": self.relative_errors,
             "predicted": self.predicted,
@@ -753,21 +760,42 @@ def verify_design(
     pred = {k: result.metrics[k] for k in keys}
     simv = {k: sim[k] for k in keys}
     errs = {k: abs(simv[k] - pred[k]) / max(abs(pred[k]), 1e-12) for k in keys}
-    ok = ss.converged and all(np.isfinite(v) and v <= tolerance for v in errs.values())
+    agree = all(np.isfinite(v) and v <= tolerance for v in errs.values())
+    stable = not np.isfinite(ss.floquet_multiplier) or ss.floquet_multiplier < ATTRACTING
+    ok = ss.converged and agree and stable
     worst = max(errs, key=errs.get) if errs else ""
     if not ss.converged:
         msg = f"the simulation found no periodic steady state (residual {ss.residual:.2e})"
-    elif ok:
-        msg = f"simulation agrees with the prediction (largest error {errs[worst]:.2%} in {worst})"
-    else:
+    elif not agree:
         msg = (
             f"simulation disagrees with the prediction: {worst} off by {errs[worst]:.1%} "
             f"(predicted {pred[worst]:.4g}, simulated {simv[worst]:.4g}); the design is not "
             "trustworthy. Try a larger dy weight, a smaller dy step bound or more knots"
         )
+    elif not stable:
+        msg = (
+            "the simulated periodic orbit matches the prediction but does not attract nearby "
+            f"motions (largest Floquet multiplier {ss.floquet_multiplier:.4f} >= 1): the robot "
+            "would not settle on it. Add damping to the passive joints or change the template"
+        )
+    else:
+        msg = (
+            f"simulation agrees with the prediction (largest error {errs[worst]:.2%} in {worst}; "
+            f"orbit attracting, Floquet multiplier {ss.floquet_multiplier:.3f})"
+        )
     traj_sim = {"t": ss.t, "q": ss.q, "dq": ss.dq, "u": ss.u, "outputs": ss.outputs}
     return Verification(
-        ok, ss.converged, tolerance, errs, pred, simv, ss.residual, msg, sim, traj_sim
+        ok,
+        ss.converged,
+        tolerance,
+        errs,
+        pred,
+        simv,
+        ss.residual,
+        msg,
+        sim,
+        traj_sim,
+        ss.floquet_multiplier,
     )
 
 

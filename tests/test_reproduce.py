@@ -139,3 +139,53 @@ def test_reproduce_cli_json(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["figure"] == "table1" and set(doc["summary"]) == {"sdab", "bigbee"}
     assert main(["reproduce", "fig4d", "--workers", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_packaged_measured_data_is_the_shared_data(tmp_path):
+    from pathlib import Path
+
+    from templatedesign.reproduce.measured import PACKAGED, robobee_data_dir
+
+    tests_data = Path(__file__).parent / "data"
+    copies = [p for p in tests_data.glob("*.csv")]
+    assert copies
+    for p in copies:  # the test copies and the packaged copy are the same measurements
+        match = list(PACKAGED.glob(f"*/{p.name}"))
+        assert len(match) == 1 and match[0].read_bytes() == p.read_bytes()
+    assert robobee_data_dir(PACKAGED) == PACKAGED
+    assert (PACKAGED / "normstroke").is_dir() and (PACKAGED / "kinematics").is_dir()
+
+
+def test_reproduce_all_records_a_failing_figure_and_goes_on(tmp_path, monkeypatch, capsys):
+    import templatedesign.reproduce as rep
+    from templatedesign.cli import main
+
+    monkeypatch.setattr(rep, "FIGURES", {"fig5": "fig5", "table1": "table1"})
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    code = main(
+        [
+            "reproduce",
+            "all",
+            "--quick",
+            "--json",
+            "--out",
+            str(tmp_path / "o"),
+            "--data-dir",
+            str(empty),
+        ]
+    )
+    assert code == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert "error" in doc["summary"]["fig5"]
+    assert set(doc["summary"]["table1"]) == {"sdab", "bigbee"}
+    assert (
+        main(
+            ["reproduce", "fig5", "--quick", "--out", str(tmp_path / "o"), "--data-dir", str(empty)]
+        )
+        == 2
+    )
+    assert (
+        main(["reproduce", "fig5", "--out", str(tmp_path), "--data-dir", str(tmp_path / "nope")])
+        == 2
+    )

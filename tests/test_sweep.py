@@ -295,3 +295,54 @@ def test_sweep_cli_bad_input_exits_2(tmp_path, capsys):
     assert "min_lift_mgg" in err and "unknown key" in err
     assert main(["sweep", "--summary", str(tmp_path / "nothing.parquet")]) == 2
     assert main(["sweep"]) == 2
+
+
+def _children(pid: int) -> set[int]:
+    from pathlib import Path
+
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc to find the worker processes")
+def test_workers_exit_when_the_sweep_is_killed(tmp_path):
+    from pathlib import Path
+
+    f = _sweep_file(tmp_path, 40)
+    out = tmp_path / "r.parquet"
+    cmd = _cli("sweep", str(f), "--out", str(out), "--workers", "2", "--no-progress")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if journal_path(out).exists() or out.exists():
+            break
+        time.sleep(0.05)
+    workers = _children(proc.pid)
+    assert proc.poll() is None and workers
+    proc.kill()
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.1)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists() and "zombie" not in _state(w)]
+    assert not alive, f"worker processes outlived the killed sweep: {alive}"
+
+
+def _state(pid: int) -> str:
+    from pathlib import Path
+
+    try:
+        return (
+            "zombie"
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+            else "alive"
+        )
+    except OSError:
+        return "gone"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -29,6 +30,11 @@ def register(sub) -> None:
     p.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: all cores)"
     )
+    p.add_argument(
+        "--data-dir",
+        metavar="DIR",
+        help="measured RoboBee data for fig5/fig6 (default: the copy shipped with the package)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.set_defaults(func=run)
 
@@ -40,13 +46,29 @@ def run(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: need at least 1", where="--workers")
+    if args.data_dir is not None:
+        if not Path(args.data_dir).is_dir():
+            raise ConfigError(f"not a folder: {args.data_dir}", where="--data-dir")
+        os.environ["TEMPLATEDESIGN_ROBOBEE_DATA"] = str(Path(args.data_dir).resolve())
     names = list(FIGURES) if args.figure == "all" else [args.figure]
     console = stderr_console()
     summaries = {}
+    failed = []
     for name in names:
         t0 = time.perf_counter()
         out_dir = Path(args.out) / name if args.figure == "all" else Path(args.out)
-        res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
+        if args.figure != "all":
+            res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
+        else:  # one figure failing does not stop the others
+            try:
+                res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
+            except KeyboardInterrupt:
+                raise
+            except Exception as exc:
+                failed.append(name)
+                summaries[name] = {"error": f"{type(exc).__name__}: {exc}"}
+                console.print(f"[bold red]{name} failed[/bold red]: {exc}", highlight=False)
+                continue
         wall = time.perf_counter() - t0
         summaries[name] = dict(res.summary)
         console.print(f"[bold]{name}[/bold] ({wall:.1f} s): {len(res.files)} files in {out_dir}")
@@ -60,6 +82,9 @@ def run(args) -> int:
         else:
             print_json({"figure": names[0], "summary": summaries[names[0]]})
     sys.stdout.flush()
+    if failed:
+        console.print(f"failed: {', '.join(failed)} (the others are in {args.out})")
+        return 1
     return 0
 
 

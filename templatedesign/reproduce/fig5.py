@@ -21,6 +21,7 @@ import pandas as pd
 
 from templatedesign.data import load_stroke_frequency
 
+from ..errors import DataFormatError
 from .base import FigureOutput, write_table
 from .measured import (
     REFERENCE_VOLTAGE_V,
@@ -118,7 +119,11 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
     folder = robobee_data_dir(data_dir)
     paths = stroke_frequency_files(folder)
     if not paths:
-        raise FileNotFoundError(f"no stroke-vs-frequency tables in {folder}")
+        raise DataFormatError(
+            "no stroke-vs-frequency tables",
+            where=str(folder),
+            fix="give a folder with normstroke/*.csv (Voltage, Frequency, Angle columns)",
+        )
     meas = measured_table(paths)
     infos = {p.stem: dataset_info(p.stem) for p in paths}
     voltages = (REFERENCE_VOLTAGE_V,) if quick else (120.0, 150.0, 180.0, 200.0)

@@ -1,7 +1,8 @@
 """The measured RoboBee data used by Figs. 5 and 6: where it is, what each file is, which model fits.
 
 **Where.** ``data_dir`` argument, else the ``TEMPLATEDESIGN_ROBOBEE_DATA`` environment variable,
-else ``../shared/data/robobee`` next to the checkout, else the test data copies (``tests/data``).
+else ``../shared/data/robobee`` next to the checkout, else the copy shipped with the package
+(``templatedesign/datasets/robobee``).
 A folder may hold ``normstroke/`` and ``kinematics/`` subfolders (the shared layout) or the files
 directly (the test data layout: tables are recognised by their ``Voltage`` column, tracked
 kinematics by a ``<f>hz_<V>v`` file name).
@@ -31,6 +32,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from templatedesign.errors import DataFormatError
 from templatedesign.models import PRESETS
 
 __all__ = [
@@ -157,12 +159,16 @@ def force_per_volt(preset: str) -> float:
     return float(PRESETS[preset]["force_amplitude"]) / REFERENCE_VOLTAGE_V
 
 
+#: The copy of the measured data shipped with the package.
+PACKAGED = Path(__file__).resolve().parents[1] / "datasets" / "robobee"
+
+
 def robobee_data_dir(data_dir: str | Path | None = None) -> Path:
     """The folder of measured data (see the module doc).
 
     Raises
     ------
-    FileNotFoundError
+    DataFormatError
         If none of the candidate folders exists.
     """
     candidates = [Path(data_dir)] if data_dir is not None else []
@@ -170,13 +176,15 @@ def robobee_data_dir(data_dir: str | Path | None = None) -> Path:
         env = os.environ.get("TEMPLATEDESIGN_ROBOBEE_DATA")
         if env:
             candidates.append(Path(env))
-        candidates += [_ROOT.parent / "shared" / "data" / "robobee", _ROOT / "tests" / "data"]
+        candidates += [_ROOT.parent / "shared" / "data" / "robobee", PACKAGED]
     for c in candidates:
         if c.is_dir():
             return c
-    raise FileNotFoundError(
-        "no measured data folder: pass data_dir or set TEMPLATEDESIGN_ROBOBEE_DATA "
-        f"(tried {', '.join(str(c) for c in candidates)})"
+    raise DataFormatError(
+        f"no measured data folder (tried {', '.join(str(c) for c in candidates)})",
+        where="data folder",
+        fix="give --data-dir DIR or set TEMPLATEDESIGN_ROBOBEE_DATA to a folder with "
+        "normstroke/, kinematics/ (the layout of the packaged copy)",
     )
 
 

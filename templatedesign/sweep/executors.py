@@ -65,9 +65,24 @@ def _rows(future, chunk: Chunk) -> list[dict[str, Any]]:
         return [failure_row(case, "error", msg) for case in chunk]
 
 
-def _ignore_sigint() -> None:
-    # The parent decides what an interrupt means: it stops, flushes and shuts the pool down.
+def _worker_init(parent: int) -> None:
+    """Initialiser of a local worker process.
+
+    The parent decides what an interrupt means (it stops, flushes and shuts the pool down), so the
+    worker ignores SIGINT; and a worker whose parent has died (e.g. SIGKILL) exits instead of
+    lingering.
+    """
+    import threading
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 class LocalExecutor(Executor):
@@ -104,7 +119,8 @@ class LocalExecutor(Executor):
         self._pool = ProcessPoolExecutor(
             max_workers=min(self.workers, max(len(chunks), 1)),
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_ignore_sigint,
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
         )
         futures = {self._pool.submit(run_chunk, chunk, warm): chunk for chunk in chunks}
         pending = set(futures)

@@ -226,3 +226,13 @@ def test_cli_bad_input(tmp_path):
     with pytest.raises(DataFormatError) as info:
         _cli(str(bad), "--frequency-hz", "155")
     assert info.value.where.endswith("bad.csv:4:7")
+
+
+def test_a_file_that_is_not_one_cycle_is_refused(tmp_path):
+    path, _ = synthetic_csv(tmp_path, blanks=False)
+    lines = path.read_text().splitlines()
+    quarter = tmp_path / "quarter.csv"
+    quarter.write_text("\n".join(lines[: 2 + 16]) + "\n")  # header rows + a quarter of the cycle
+    with pytest.raises(DataFormatError, match="do not describe one flapping cycle") as err:
+        load_wing_kinematics(quarter, frequency_hz=F_HZ)
+    assert "quarter.csv" in str(err.value)

@@ -217,6 +217,17 @@ def wing_kinematics_from_markers(
             where=track.path,
             fix="use fewer harmonics or a file with more frames per cycle",
         )
+    ok = np.flatnonzero(np.isfinite(theta_spar))
+    rng_spar = float(np.ptp(theta_spar[ok]))
+    gap = abs(float(theta_spar[ok[-1]] - theta_spar[ok[0]]))
+    if rng_spar > 0 and gap > 0.5 * rng_spar:
+        raise DataFormatError(
+            f"the markers do not describe one flapping cycle: the stroke angle ends "
+            f"{np.degrees(gap):.1f} deg from where it starts ({gap / rng_spar:.0%} of its range)",
+            where=track.path,
+            fix="give a file covering exactly one period of the flapping motion (transmission "
+            "poke files are read by templatedesign.transmission_data)",
+        )
     span = float(track.t[-1] - track.t[0])
     theta = 2 * np.pi * (track.t - track.t[0]) / span
     period = 1000.0 / frequency_hz

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from templatedesign.cli.common import jsonable
+from templatedesign.errors import DataFormatError
 from templatedesign.reproduce.measured import (
     dataset_info,
     force_per_volt,
@@ -57,7 +58,7 @@ def test_data_files_found():
     (kin,) = kinematics_files(DATA)
     assert kin[0].stem == "mod1_static_155hz_180v" and kin[1:] == (155.0, 180.0)
     assert robobee_data_dir(DATA) == DATA
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(DataFormatError, match="no measured data folder"):
         robobee_data_dir(DATA / "missing")
 
 

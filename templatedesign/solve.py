@@ -74,7 +74,8 @@ class DesignSpec:
     Parameters
     ----------
     template : Template
-        Target cycle (knots must equal the structure's).
+        Target cycle; its columns are matched to the model's coordinates by name, and a template
+        with another number of knots is resampled periodically to the structure's.
     weights : Weights
         Objective weights.
     data : mapping
@@ -87,7 +88,8 @@ class DesignSpec:
     constants : mapping
         Runtime constant name -> value (e.g. ``k_phi``).
     initial : mapping
-        Parameter name -> starting value (default: the model's initial design).
+        Parameter name -> starting value (default: the model's initial design); a value outside
+        the bounds is moved onto the nearest bound.
     """
 
     template: Template

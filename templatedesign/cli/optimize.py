@@ -154,7 +154,10 @@ def _print_human(model, result, requested, figures) -> None:
     if v is not None:
         errs = ", ".join(f"{k} {e:.2%}" for k, e in v.relative_errors.items())
         if v.ok:
-            print(f"verification: OK ({errs})")
+            print(
+                f"verification: OK ({errs}; orbit attracting, "
+                f"largest Floquet multiplier {v.floquet_multiplier:.3f})"
+            )
         else:
             banner = "!" * 72
             print(banner, file=sys.stderr)

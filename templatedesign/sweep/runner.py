@@ -159,7 +159,9 @@ def run_sweep(
     t0 = time.perf_counter()
     ran = failed = 0
     own = executor is None
-    if executor is None:
+    if executor is None and not todo:  # nothing to run: no workers to start
+        executor = LocalExecutor(1)
+    elif executor is None:
         if scheduler is not None or dask_local is not None:
             executor = DaskExecutor(address=scheduler, local_workers=dask_local)
         else:

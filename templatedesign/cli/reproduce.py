@@ -57,18 +57,15 @@ def run(args) -> int:
     for name in names:
         t0 = time.perf_counter()
         out_dir = Path(args.out) / name if args.figure == "all" else Path(args.out)
-        if args.figure != "all":
+        try:
             res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
-        else:  # one figure failing does not stop the others
-            try:
-                res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
-            except KeyboardInterrupt:
+        except Exception as exc:
+            if args.figure != "all":
                 raise
-            except Exception as exc:
-                failed.append(name)
-                summaries[name] = {"error": f"{type(exc).__name__}: {exc}"}
-                console.print(f"[bold red]{name} failed[/bold red]: {exc}", highlight=False)
-                continue
+            failed.append(name)  # one figure failing does not stop the others
+            summaries[name] = {"error": f"{type(exc).__name__}: {exc}"}
+            console.print(f"[bold red]{name} failed[/bold red]: {exc}", highlight=False)
+            continue
         wall = time.perf_counter() - t0
         summaries[name] = dict(res.summary)
         console.print(f"[bold]{name}[/bold] ({wall:.1f} s): {len(res.files)} files in {out_dir}")

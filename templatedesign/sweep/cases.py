@@ -17,6 +17,7 @@ Each case is the base config with its entries set, validated before anything run
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import itertools
 import json
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import _deepcopy, load_config, set_dotted, validate
+from ..config import load_config, set_dotted, validate
 from ..errors import ConfigError
 
 __all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
@@ -132,7 +133,7 @@ def expand_cases(
     for extra in explicit:
         for point in points:
             inputs = {**extra, **point}
-            raw = _deepcopy(base)
+            raw = copy.deepcopy(dict(base))
             raw.pop("sweep", None)
             where = f"{source}: sweep case {len(out)} ({_describe(inputs)})"
             for key, value in inputs.items():

@@ -101,16 +101,11 @@ class LocalExecutor(Executor):
         self._pool = None
 
     def map_chunks(self, chunks, warm, stop=lambda: False):
-        from .worker import run_case, run_chunk
+        from .worker import run_chunk
 
-        if self.workers == 1:
+        if self.workers == 1:  # in this process: stop between cases, not only between chunks
             for chunk in chunks:
-                rows: list[dict[str, Any]] = []
-                for i, case in enumerate(chunk):
-                    if stop():  # between cases: the case in progress finishes normally
-                        break
-                    rows.append(run_case(case, warm=warm and i > 0 and rows[-1]["success"]))
-                yield rows
+                yield run_chunk(chunk, warm, stop)
                 if stop():
                     return
             return
@@ -187,7 +182,7 @@ class DaskExecutor(Executor):
             if not done:
                 time.sleep(0.05)
                 continue
-            pending = [f for f in pending if not f.done() or f not in done]
+            pending = [f for f in pending if f not in done]
             for fut in done:
                 yield _rows(fut, futures[fut])
         for fut in pending:

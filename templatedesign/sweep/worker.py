@@ -15,7 +15,7 @@ import threading
 import time
 import traceback
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -155,13 +155,20 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
         )
 
 
-def run_chunk(cases: Sequence[Mapping[str, Any]], warm: bool = True) -> list[dict[str, Any]]:
+def run_chunk(
+    cases: Sequence[Mapping[str, Any]],
+    warm: bool = True,
+    stop: Callable[[], bool] | None = None,
+) -> list[dict[str, Any]]:
     """Run consecutive cases; each one after the first is warm-started from its predecessor.
 
     The first case of a chunk starts cold, so a case's result does not depend on which worker ran
-    the chunk or on what that worker ran before.
+    the chunk or on what that worker ran before. ``stop`` (polled between cases) ends the chunk
+    early; the case in progress always finishes.
     """
-    rows = []
+    rows: list[dict[str, Any]] = []
     for i, case in enumerate(cases):
+        if stop is not None and stop():
+            break
         rows.append(run_case(case, warm=warm and i > 0 and rows[-1].get("success", False)))
     return rows

@@ -30,7 +30,8 @@ import numpy as np
 
 from .constraints import DATA_DEFAULTS, ConstraintContext, constraint_set
 from .errors import ConfigError
-from .lumped import lumped_form
+from .knotwise import KnotSeparable
+from .lumped import compiled_external, lumped_form
 from .model import Model
 
 __all__ = ["Structure", "Weights", "DesignNLP", "WEIGHT_NAMES"]
@@ -124,13 +125,6 @@ class Structure:
             raise ConfigError(f"knots = {self.knots}: need at least 8", where="template.knots")
 
 
-def _circulant(n: int, offsets: Mapping[int, float]) -> np.ndarray:
-    D = np.zeros((n, n))
-    for off, val in offsets.items():
-        D += val * np.roll(np.eye(n), off, axis=1)
-    return D
-
-
 class DesignNLP:
     """The compiled design problem of a model for one :class:`Structure`.
 
@@ -192,137 +186,35 @@ class DesignNLP:
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
         self._layout()
+        knot, glob, aux, lin = self._knot_functions()
         m, st, N = self.model, self.structure, self.structure.knots
-        L = self.lumped
+        n_pert = len(self.perturbed)
+        s0 = self.n_p + self.n_dy
+        t0 = self.theta_slices["template"].start
+        knot_index, knot_theta = [], []
+        for k in range(N):
+            dy_idx = [self.n_p + j * N + (k + r) % N for j in range(n_pert) for r in (-1, 0, 1)]
+            knot_index.append(list(range(self.n_p)) + list(range(s0, s0 + self.n_s)) + dy_idx)
+            knot_theta.append(
+                [t0 + ((k + r) % N) * m.n + j for j in range(m.n) for r in (-1, 0, 1)]
+            )
+        glob_index = list(range(self.n_p)) + list(range(s0, s0 + self.n_s))
+        self.knotwise = KnotSeparable(
+            knot,
+            glob,
+            np.array(knot_index),
+            np.array(glob_index),
+            np.array(knot_theta),
+            self.n_x,
+            self.n_theta,
+        )
+
         x = ca.SX.sym("x", self.n_x)
         th = ca.SX.sym("theta", self.n_theta)
-        ts = self.theta_slices
-        p = x[: self.n_p] * self.p_scale
-        dy = ca.reshape(x[self.n_p : self.n_p + self.n_dy], N, len(self.perturbed)) * self.dy_scale
-        s = x[self.n_p + self.n_dy :]
-        Y = ca.reshape(th[ts["template"]], m.n, N).T  # row-major (N, n)
-        c = th[ts["constants"]]
-        w = dict(zip(WEIGHT_NAMES, ca.vertsplit(th[ts["weights"]]), strict=True))
-        data = dict(zip(self.data_names, ca.vertsplit(th[ts["data"]]), strict=True))
-        P = {name: p[i] for i, name in enumerate(m.param_names)}
-        delta = P[m.time_scale]
-
-        cols = []
-        for j in range(m.n):
-            col = Y[:, j]
-            if j in self.perturbed:
-                col = col + dy[:, self.perturbed.index(j)]
-            cols.append(col)
-        Q = ca.horzcat(*cols)
-        D1 = _circulant(N, {1: 0.5, -1: -0.5})  # (Q_{k+1} - Q_{k-1}) / 2
-        D2 = _circulant(N, {-1: 1.0, 0: -2.0, 1: 1.0})
-        D1, D2 = ca.DM(D1), ca.DM(D2)
-        Qp, Qpp = ca.mtimes(D1, Q), ca.mtimes(D2, Q)
-
-        def lumped_rows(group: str):
-            f = L[f"f_{group}"](p, c)
-            sq, sqp, sqpp = ca.SX.sym("q", m.n), ca.SX.sym("qp", m.n), ca.SX.sym("qpp", m.n)
-            sf = ca.SX.sym("f", f.numel())
-            row = ca.Function(
-                "row", [sq, sqp, sqpp, sf], [ca.mtimes(L[f"H_{group}"](sq, sqp, sqpp), sf)]
-            )
-            return row.map(N)(Q.T, Qp.T, Qpp.T, f)  # (rows, N)
-
-        E = lumped_rows("effort")
-        act, pas = list(m.actuated_indices), list(m.passive_indices)
-        U = ca.vertcat(*[E[i, :] for i in act])  # (na, N) actuator force [mN]
-        V = lumped_rows("velocity") / delta  # (na, N) actuator velocity [mm/ms]
-        outs = lumped_rows("outputs") if m.output_exprs else ca.SX.zeros(0, N)
-        mean_outputs = {name: ca.sum2(outs[i, :]) / N for i, name in enumerate(m.output_exprs)}
-
-        u_ref = np.array([m.actuator_of(i).force_scale for i in act])[:, None]
-        x_ref = np.array([m.actuator_of(i).max_displacement for i in act])
-        x_ref = np.where(np.isfinite(x_ref), x_ref, 1.0)[:, None]
-        d0 = m.parameter(m.time_scale).initial
-        P_ref = float(np.sum(u_ref * x_ref) * 2 * np.pi / (N * d0))
-        self.u_ref, self.P_ref = u_ref.ravel(), P_ref
-        eps_u, eps_p = 1e-3, 1e-3 * P_ref
-        Un = U / u_ref
-        power = U * V
-        ramp = (power + ca.sqrt(power**2 + eps_p**2)) / 2
-        absu = ca.sqrt(Un**2 + eps_u**2)
-        J = w["power"] * ca.sum1(ca.sum2(ramp)) / N / P_ref
-        J += w["force"] * ca.sum1(ca.sum2(absu)) / N
-        J += w["rms"] * ca.sum1(ca.sum2(Un**2)) / N
-        if st.peak == "epigraph":
-            J += w["peak"] * ca.sum1(s)
-        else:
-            beta = st.lse_sharpness
-            big = ca.horzcat(Un, -Un)
-            lse = ca.log(ca.sum2(ca.exp(beta * big))) / beta
-            J += w["peak"] * ca.sum1(lse)
-        J += w["dy"] * ca.sumsqr(dy) / N
-        tgt = th[ts["pull_target"]]
-        pw = th[ts["pull_weight"]]
-        J += ca.sum1(pw * (p / tgt - 1) ** 2)
-
-        g, lbg, ubg, names = [], [], [], []
-
-        def add(expr, lb, ub, name):
-            expr = ca.vec(expr)
-            g.append(expr)
-            lbg.extend([lb] * expr.numel())
-            ubg.extend([ub] * expr.numel())
-            names.extend([name] * expr.numel())
-
-        if pas:
-            add(
-                ca.vertcat(*[E[i, :] for i in pas])
-                / np.array([self._passive_scale(i) for i in pas])[:, None],
-                0.0,
-                0.0,
-                "underactuation",
-            )
-        if st.peak == "epigraph":
-            add(s - Un, 0.0, np.inf, "peak_force")
-            add(s + Un, 0.0, np.inf, "peak_force")
-            # actuator force limit (data ``max_force_mN``; the default 1e12 is no limit), as
-            # s u_ref / max_force - 1 <= 0 so that the row stays O(1) for any limit (written as
-            # s - max_force / u_ref <= 0 the default limit gives a row of -1e10, and IPOPT needs
-            # three times the iterations)
-            add(s * ca.DM(u_ref) / data["max_force_mN"] - 1.0, -np.inf, 0.0, "max_force")
-        if self.perturbed:
-            step = ca.mtimes(ca.DM(_circulant(N, {0: -1.0, 1: 1.0})), dy)
-            add(step, -st.dy_step_max, st.dy_step_max, "dy_step")
-        qa = {i: Q[:, i] for i in act}
-        qa_max = {i: ca.mmax(ca.fabs(Y[:, i])) for i in act}
-        ctx = ConstraintContext(
-            model=m,
-            P=P,
-            data=data,
-            qa=qa,
-            qa_max_template=qa_max,
-            mean_outputs=mean_outputs,
-            displacement_mode=st.displacement,
-            lift_mode=st.lift,
-        )
-        lin_exprs, lin_lb, lin_ub, lin_names = [], [], [], []
-        for con in self.constraints:
-            expr, lb, ub = con.build(ctx)
-            add(expr, lb, ub, con.name)
-            series = con.name == "actuator_displacement" and st.displacement == "series"
-            if con.linear and not series:
-                lin_exprs.append(ca.vec(expr))
-                n_rows = lin_exprs[-1].numel()
-                lin_lb += [lb] * n_rows
-                lin_ub += [ub] * n_rows
-                lin_names += [con.name] * n_rows
-        G_lin = ca.vertcat(*lin_exprs) if lin_exprs else ca.SX.zeros(0, 1)
-        self.linear_rows = ca.Function(
-            "linear_rows", [x, th], [G_lin, ca.jacobian(G_lin, x[: self.n_p])]
-        )
-        self.linear_names = lin_names
-        self.linear_lb = np.array(lin_lb, dtype=float)
-        self.linear_ub = np.array(lin_ub, dtype=float)
-        G = ca.vertcat(*g)
-        self.g_names = names
-        self.lbg = np.array(lbg, dtype=float)
-        self.ubg = np.array(ubg, dtype=float)
+        J, G = self.knotwise.expressions(x, th)
+        Xk, Tk, xg = self.knotwise.gather(x, th)
+        q, U, V, outs = aux.map(N)(Xk, Tk, th)
+        self.linear_rows = ca.Function("linear_rows", [x, th], list(lin(x[: self.n_p], th)))
 
         nlp = {"x": x, "p": th, "f": J, "g": G}
         opts: dict[str, Any] = {
@@ -339,16 +231,189 @@ class DesignNLP:
         for k, v in st.ipopt:
             opts[k if k.startswith("ipopt.") else f"ipopt.{k}"] = v
         self.ipopt_options = {k: v for k, v in opts.items() if k.startswith("ipopt.")}
-        self.nlp_sx, self.solver_options = nlp, opts
-        self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
+        # derivatives derived per knot and assembled (knotwise.py): nlpsol derives nothing;
+        # compiled to C where a compiler is available (once per model and structure, cached on
+        # disk), else evaluated by CasADi's virtual machine
+        self.derivatives = self.knotwise.functions(hessian=st.hessian == "exact")
+        compiled = compiled_external(f"nlp-{m.name}", list(self.derivatives.values()))
+        self.compiled = compiled is not None
+        if compiled is not None:
+            self.derivatives = {k: compiled[f.name()] for k, f in self.derivatives.items()}
+        self.nlp_sx, self.solver_options = nlp, {**opts, **self.derivatives}
+        self.solver = ca.nlpsol("design", "ipopt", nlp, self.solver_options)
         # evaluation of everything a result needs, at a solution
+        p = x[: self.n_p] * self.p_scale
         self.evaluate = ca.Function(
             "evaluate",
             [x, th],
-            [p, Q, U, V, outs, J, G],
+            [p, q.T, U, V, outs, J, G],
             ["x", "theta"],
             ["p", "Q", "U", "V", "outputs", "J", "g"],
         )
+
+    def _knot_functions(self):
+        """The NLP written for one knot and for the global part (see :mod:`.knotwise`).
+
+        Knot k sees the design, the peak slacks and the perturbation at knots k-1, k, k+1 (its
+        central differences) and the template there; it contributes its objective terms, its rows
+        (underactuation, peak force, perturbation step, per-knot named constraints) and the
+        quantities summed over the cycle (mean outputs; the log-sum-exp peak). The global part
+        has the peak and pull terms, the force limit and the named constraints of the design and
+        the cycle means. Returns (knot, glob, aux, linear) functions.
+        """
+        m, st, N = self.model, self.structure, self.structure.knots
+        L = self.lumped
+        n_pert = len(self.perturbed)
+        th = ca.SX.sym("theta", self.n_theta)
+        ts = self.theta_slices
+        pz, s = ca.SX.sym("p", self.n_p), ca.SX.sym("s", self.n_s)
+        z = ca.SX.sym("dy", 3, n_pert)  # perturbation at knots k-1, k, k+1 (scaled)
+        Y3 = ca.SX.sym("y", 3, m.n)  # template at knots k-1, k, k+1
+        p = pz * self.p_scale
+        c = th[ts["constants"]]
+        w = dict(zip(WEIGHT_NAMES, ca.vertsplit(th[ts["weights"]]), strict=True))
+        data = dict(zip(self.data_names, ca.vertsplit(th[ts["data"]]), strict=True))
+        P = {name: p[i] for i, name in enumerate(m.param_names)}
+        delta = P[m.time_scale]
+
+        dy3 = z * self.dy_scale
+        cols = []
+        for j in range(m.n):
+            col = Y3[:, j]
+            if j in self.perturbed:
+                col = col + dy3[:, self.perturbed.index(j)]
+            cols.append(col)
+        Q3 = ca.horzcat(*cols)
+        q = Q3[1, :].T
+        qp = (Q3[2, :] - Q3[0, :]).T / 2  # periodic central differences
+        qpp = (Q3[2, :] - 2 * Q3[1, :] + Q3[0, :]).T
+
+        def rows(group: str):
+            return ca.mtimes(L[f"H_{group}"](q, qp, qpp), L[f"f_{group}"](p, c))
+
+        E = rows("effort")
+        act, pas = list(m.actuated_indices), list(m.passive_indices)
+        U = E[act]  # actuator force [mN]
+        V = rows("velocity") / delta  # actuator velocity [mm/ms]
+        outs = rows("outputs") if m.output_exprs else ca.SX.zeros(0, 1)
+
+        u_ref = np.array([m.actuator_of(i).force_scale for i in act])
+        x_ref = np.array([m.actuator_of(i).max_displacement for i in act])
+        x_ref = np.where(np.isfinite(x_ref), x_ref, 1.0)
+        d0 = m.parameter(m.time_scale).initial
+        P_ref = float(np.sum(u_ref * x_ref) * 2 * np.pi / (N * d0))
+        self.u_ref, self.P_ref = u_ref, P_ref
+        eps_u, eps_p = 1e-3, 1e-3 * P_ref
+        Un = U / u_ref
+        power = U * V
+        ramp = (power + ca.sqrt(power**2 + eps_p**2)) / 2
+        absu = ca.sqrt(Un**2 + eps_u**2)
+        f_k = w["power"] * ca.sum1(ramp) / N / P_ref
+        f_k += w["force"] * ca.sum1(absu) / N
+        f_k += w["rms"] * ca.sum1(Un**2) / N
+        f_k += w["dy"] * ca.sumsqr(dy3[1, :]) / N
+
+        # sums over the cycle: mean outputs, then (log-sum-exp peak) sum of exp(+-beta u)
+        sums = [outs / N]
+        if st.peak == "logsumexp":
+            beta = st.lse_sharpness
+            sums.append(ca.exp(beta * Un) + ca.exp(-beta * Un))
+        m_k = ca.vertcat(*sums)
+        Msym = ca.SX.sym("M", m_k.numel())
+        n_out = len(m.output_exprs)
+        mean_outputs = {name: Msym[i] for i, name in enumerate(m.output_exprs)}
+
+        f_G = ca.sum1(th[ts["pull_weight"]] * (p / th[ts["pull_target"]] - 1) ** 2)
+        if st.peak == "epigraph":
+            f_G += w["peak"] * ca.sum1(s)
+        else:
+            f_G += w["peak"] * ca.sum1(ca.log(Msym[n_out:])) / st.lse_sharpness
+
+        knot_rows: list = []
+        glob_rows: list = []
+        knot_bounds: list = []
+        glob_bounds: list = []
+
+        def add(target, bounds, expr, lb, ub, name):
+            expr = ca.vec(expr)
+            target.append(expr)
+            bounds.extend([(lb, ub, name)] * expr.numel())
+
+        if pas:
+            scale = np.array([self._passive_scale(i) for i in pas])
+            add(knot_rows, knot_bounds, E[pas] / scale, 0.0, 0.0, "underactuation")
+        if st.peak == "epigraph":
+            add(knot_rows, knot_bounds, s - Un, 0.0, np.inf, "peak_force")
+            add(knot_rows, knot_bounds, s + Un, 0.0, np.inf, "peak_force")
+            # actuator force limit (data ``max_force_mN``; the default 1e12 is no limit), as
+            # s u_ref / max_force - 1 <= 0 so that the row stays O(1) for any limit (written as
+            # s - max_force / u_ref <= 0 the default limit gives a row of -1e10, and IPOPT needs
+            # three times the iterations)
+            add(
+                glob_rows,
+                glob_bounds,
+                s * u_ref / data["max_force_mN"] - 1.0,
+                -np.inf,
+                0.0,
+                "max_force",
+            )
+        if self.perturbed:
+            add(
+                knot_rows,
+                knot_bounds,
+                dy3[2, :] - dy3[1, :],
+                -st.dy_step_max,
+                st.dy_step_max,
+                "dy_step",
+            )
+        Y = ca.reshape(th[ts["template"]], m.n, N).T
+        ctx = ConstraintContext(
+            model=m,
+            P=P,
+            data=data,
+            qa={i: q[i] for i in act},
+            qa_max_template={i: ca.mmax(ca.fabs(Y[:, i])) for i in act},
+            mean_outputs=mean_outputs,
+            displacement_mode=st.displacement,
+            lift_mode=st.lift,
+        )
+        local = ca.vertcat(ca.vec(z), ca.vec(Y3))
+        lin_exprs, self.linear_names, lin_lb, lin_ub = [], [], [], []
+        for con in self.constraints:
+            expr, lb, ub = con.build(ctx)
+            expr = ca.vec(ca.SX(expr))
+            per_knot = ca.depends_on(expr, local)
+            if per_knot and ca.depends_on(expr, Msym):
+                raise ConfigError(
+                    f"constraint {con.name!r} mixes per-knot quantities and cycle means",
+                    fix="write it as per-knot rows or as a function of the cycle means",
+                )
+            if per_knot:
+                add(knot_rows, knot_bounds, expr, lb, ub, con.name)
+                continue
+            add(glob_rows, glob_bounds, expr, lb, ub, con.name)
+            if con.linear:
+                lin_exprs.append(expr)
+                self.linear_names += [con.name] * expr.numel()
+                lin_lb += [lb] * expr.numel()
+                lin_ub += [ub] * expr.numel()
+        bounds = knot_bounds * N + glob_bounds
+        self.g_names = [b[2] for b in bounds]
+        self.lbg = np.array([b[0] for b in bounds], dtype=float)
+        self.ubg = np.array([b[1] for b in bounds], dtype=float)
+        self.linear_lb = np.array(lin_lb, dtype=float)
+        self.linear_ub = np.array(lin_ub, dtype=float)
+
+        xk = ca.vertcat(pz, s, ca.vec(z))
+        tk = ca.vec(Y3)
+        g_k = ca.vertcat(*knot_rows) if knot_rows else ca.SX.zeros(0, 1)
+        g_G = ca.vertcat(*glob_rows) if glob_rows else ca.SX.zeros(0, 1)
+        knot = ca.Function("knot", [xk, tk, th], [f_k, g_k, m_k])
+        glob = ca.Function("glob", [ca.vertcat(pz, s), Msym, th], [f_G, g_G])
+        aux = ca.Function("knot_aux", [xk, tk, th], [Q3[1, :].T, U, V, outs])
+        G_lin = ca.vertcat(*lin_exprs) if lin_exprs else ca.SX.zeros(0, 1)
+        linear = ca.Function("linear", [pz, th], [G_lin, ca.jacobian(G_lin, pz)])
+        return knot, glob, aux, linear
 
     def _passive_scale(self, i: int) -> float:
         """Nominal generalised force of a passive row, so the equality rows are O(1)."""

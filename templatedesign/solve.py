@@ -526,7 +526,7 @@ class DesignProblem:
             import casadi as ca
 
             nlp = self.nlp
-            opts = dict(nlp.solver_options)
+            opts = dict(nlp.solver_options)  # includes the derivative functions (grad, jac, hess)
             opts["ipopt.warm_start_init_point"] = "yes"
             # Start close to the previous solution's central path: a small barrier parameter and
             # small pushes off the bounds (6 iterations instead of 7-8 for a neighbouring design,
@@ -534,15 +534,6 @@ class DesignProblem:
             opts.setdefault("ipopt.mu_init", 1e-4)
             opts.setdefault("ipopt.warm_start_bound_push", 1e-5)
             opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-5)
-            for opt, name in (
-                ("grad_f", "nlp_grad_f"),
-                ("jac_g", "nlp_jac_g"),
-                ("hess_lag", "nlp_hess_l"),
-            ):
-                try:
-                    opts[opt] = nlp.solver.get_function(name)
-                except RuntimeError:  # e.g. no Hessian function with a limited-memory Hessian
-                    pass
             self._warm = ca.nlpsol("design_warm", "ipopt", nlp.nlp_sx, opts)
         return self._warm
 

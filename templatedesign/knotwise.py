@@ -183,6 +183,13 @@ class KnotSeparable:
 
     # ------------------------------------------------------------------ evaluation graphs
     def gather(self, x, th):
+        """Per-knot variables (d x N), per-knot data (e x N) and the global variables.
+
+        Parameters
+        ----------
+        x, th : casadi.SX or casadi.MX
+            Decision and parameter vectors.
+        """
         N, d = self.N, self.d
         Xk = ca.reshape(x[self.I.ravel().tolist()], d, N)
         Tk = ca.reshape(th[self.T.ravel().tolist()], self.T.shape[1], N)
@@ -194,7 +201,13 @@ class KnotSeparable:
         return ca.sum2(self.k_m.map(self.N)(Xk, Tk, th))
 
     def expressions(self, x, th) -> tuple[Any, Any]:
-        """Objective and constraints as expressions of ``x`` and ``th`` (SX or MX)."""
+        """Objective and constraints as expressions of ``x`` and ``th``.
+
+        Parameters
+        ----------
+        x, th : casadi.SX or casadi.MX
+            Decision and parameter vectors.
+        """
         Xk, Tk, xg = self.gather(x, th)
         fk, gk, mk = self.knot.map(self.N)(Xk, Tk, th)
         M = ca.sum2(mk) if self.nm else type(x).zeros(0, 1)
@@ -202,7 +215,13 @@ class KnotSeparable:
         return ca.sum2(fk) + fG, ca.vertcat(ca.vec(gk), gG)
 
     def functions(self, hessian: bool = True) -> dict[str, ca.Function]:
-        """``grad_f``, ``jac_g`` and (with ``hessian``) ``hess_lag`` for ``nlpsol``'s options."""
+        """``grad_f``, ``jac_g`` and (with ``hessian``) ``hess_lag`` for ``nlpsol``'s options.
+
+        Parameters
+        ----------
+        hessian : bool
+            Also build the Hessian of the Lagrangian (not needed with a limited-memory Hessian).
+        """
         N = self.N
         x, th = ca.MX.sym("x", self.n_x), ca.MX.sym("p", self.n_theta)
         Xk, Tk, xg = self.gather(x, th)

@@ -15,6 +15,11 @@ Objective: w_power mean ramp(P_k)/P_ref + w_force mean |u_k|/u_ref + w_rms mean 
 + w_peak s/u_ref + w_dy sum Delta^2 / N + sum_i w_i (p_i / target_i - 1)^2, with smooth ramp and
 absolute value. The peak term can use log-sum-exp instead (the paper's choice).
 
+The NLP is written once for one knot and once for its global part (design, slacks, cycle means);
+its gradient, constraint Jacobian and Hessian of the Lagrangian are derived for one knot and
+assembled by constant sparse maps (:mod:`templatedesign.knotwise`), then compiled to C where a
+compiler is available, so building a solver derives nothing of size N.
+
 Everything a sweep varies (template, constraint data, weights, pull targets, runtime constants
 such as k_phi, bounds) is a solver parameter or a bound, so one compiled solver serves a sweep.
 """
@@ -399,6 +404,9 @@ class DesignNLP:
                 lin_ub += [ub] * expr.numel()
         bounds = knot_bounds * N + glob_bounds
         self.g_names = [b[2] for b in bounds]
+        names = np.array(self.g_names, dtype=object)
+        #: row indices of each named group of constraints, in order of first appearance
+        self.g_rows = {n: np.flatnonzero(names == n) for n in dict.fromkeys(self.g_names)}
         self.lbg = np.array([b[0] for b in bounds], dtype=float)
         self.ubg = np.array([b[1] for b in bounds], dtype=float)
         self.linear_lb = np.array(lin_lb, dtype=float)

@@ -332,7 +332,8 @@ class DesignProblem:
         th = nlp.theta(
             self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
         )
-        if "min_lift_alpha" in nlp.data_names and "lift" in m.output_exprs:
+        linear_lift = self.structure.lift == "linear"  # alpha is used by that form only
+        if linear_lift and "min_lift_alpha" in nlp.data_names and "lift" in m.output_exprs:
             th[nlp.theta_slices["data"]][nlp.data_names.index("min_lift_alpha")] = self._alpha(
                 spec, th, data
             )
@@ -433,14 +434,15 @@ class DesignProblem:
         rng = np.random.default_rng(seed)
         x_starts = []
         if warm and self._last is not None:
-            x_starts.append(self._last)
-        x_starts.append(self._start(p0, th))
+            x_starts.append(lambda: self._last)
+        x_starts.append(lambda: self._start(p0, th))
         for _ in range(starts - 1):
-            x_starts.append(self._start(self._random_design(rng, lo, hi), th))
+            p_random = self._random_design(rng, lo, hi)
+            x_starts.append(lambda p_random=p_random: self._start(p_random, th))
         runs = []
         t0 = time.perf_counter()
-        for xs in x_starts[: max(starts, 1) + (1 if warm and self._last is not None else 0)]:
-            runs.append(self._ipopt(xs, th, lbx, ubx))
+        for start in x_starts:  # built when needed: a warm solve that succeeds needs no other
+            runs.append(self._ipopt(start(), th, lbx, ubx))
             if warm and runs[-1]["success"] and starts == 1:
                 break
         wall = time.perf_counter() - t0
@@ -673,19 +675,17 @@ class DesignProblem:
         m, nlp = self.model, self.nlp
         lam = best["lam_g"]
         out: dict[str, dict[str, Any]] = {}
-        for name in dict.fromkeys(nlp.g_names):
+        with np.errstate(invalid="ignore"):
+            gap = np.minimum(
+                np.where(np.isfinite(nlp.lbg), np.abs(G - nlp.lbg), np.inf),
+                np.where(np.isfinite(nlp.ubg), np.abs(nlp.ubg - G), np.inf),
+            )
+        for name, rows in nlp.g_rows.items():
             if name in _HIDDEN_CONSTRAINTS:
                 continue
-            rows = [i for i, n in enumerate(nlp.g_names) if n == name]
-            slack = min(
-                min(
-                    abs(G[i] - nlp.lbg[i]) if np.isfinite(nlp.lbg[i]) else np.inf,
-                    abs(nlp.ubg[i] - G[i]) if np.isfinite(nlp.ubg[i]) else np.inf,
-                )
-                for i in rows
-            )
+            slack = float(gap[rows].min())
             mult = float(np.max(np.abs(lam[rows])))
-            scale = 1.0 + max(abs(G[i]) for i in rows)
+            scale = 1.0 + float(np.abs(G[rows]).max())
             out[name] = {
                 "active": bool(slack <= 1e-6 * scale or (mult > 1e-6 and slack <= 1e-4 * scale)),
                 "slack": float(slack),

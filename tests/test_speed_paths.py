@@ -114,3 +114,26 @@ def test_warm_start_from_multipliers_gives_the_cold_solution(sdab, sdab_template
     np.testing.assert_allclose(warm.solver["objective"], cold.solver["objective"], rtol=1e-7)
     for name in sdab.param_names:
         np.testing.assert_allclose(warm.params[name], cold.params[name], rtol=1e-5, atol=1e-8)
+
+
+@needs_cc
+def test_design_solve_is_the_same_with_interpreted_derivatives(monkeypatch, sdab, sdab_template):
+    """The NLP's derivative functions compiled to C and run by CasADi's VM give one design."""
+    from templatedesign.problem import Structure
+    from templatedesign.solve import DesignProblem, DesignSpec
+
+    spec = DesignSpec(template=sdab_template)
+    fast = DesignProblem(sdab, Structure())
+    assert fast.nlp.compiled
+    assert fast.nlp.derivatives["hess_lag"].class_name() == "External"
+    monkeypatch.setenv("TEMPLATEDESIGN_COMPILE", "0")
+    plain = DesignProblem(sdab, Structure())
+    assert not plain.nlp.compiled
+    assert plain.nlp.derivatives["hess_lag"].class_name() == "MXFunction"
+    a = fast.solve(spec, verify=False, evaluate_initial=False)
+    b = plain.solve(spec, verify=False, evaluate_initial=False)
+    assert a.success and b.success
+    assert a.solver["iterations"] == b.solver["iterations"]
+    np.testing.assert_allclose(a.solver["objective"], b.solver["objective"], rtol=1e-10)
+    for name in sdab.param_names:
+        np.testing.assert_allclose(a.params[name], b.params[name], rtol=1e-8, atol=1e-10)

@@ -88,8 +88,8 @@ def _margins(nlp, g: np.ndarray) -> dict[str, float]:
     """Smallest distance to its bounds of each named constraint (positive: satisfied)."""
     out: dict[str, float] = {}
     for name in _LABELS:
-        rows = [i for i, n in enumerate(nlp.g_names) if n == name]
-        if not rows:
+        rows = nlp.g_rows.get(name, ())
+        if not len(rows):
             continue
         m = np.inf
         for i in rows:

@@ -21,8 +21,19 @@ from .solve import (
     optimize_design,
     verify_design,
 )
-from .sweep import SweepResult, read_results, run_sweep
 from .template import Template, measured_template, simulated_template, sinusoid_template
+
+_LAZY = {"SweepResult": "sweep", "read_results": "sweep", "run_sweep": "sweep"}
+
+
+def __getattr__(name: str):
+    """Sweep entry points, imported on first use (they bring pandas and pyarrow)."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 try:
     __version__ = version("templatedesign")

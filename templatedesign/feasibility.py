@@ -9,7 +9,6 @@ irreducible set of conflicting constraints, which the error names.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linprog
 
 __all__ = ["check_linear_feasibility", "conflicting_constraints"]
 
@@ -26,6 +25,8 @@ class _Rows:
         self.xhi = hi / nlp.p_scale
 
     def feasible(self, drop: set[str]) -> bool:
+        from scipy.optimize import linprog  # only after a failed solve: keep imports light
+
         rows_ub, rhs = [], []
         for i, name in enumerate(self.names):
             if name in drop:

@@ -5,9 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
+if TYPE_CHECKING:  # pandas is imported by the figures that write tables, not at start-up
+    import pandas as pd
 
 __all__ = ["FigureOutput", "write_table", "Reproducer"]
 

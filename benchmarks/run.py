@@ -21,7 +21,9 @@ Keys of the JSON document:
     The same from the default start (the reference design), as the baselines below start.
 ``build_cold_s``, ``build_cached_s``
     Model derivation + solver construction in a fresh interpreter, with an empty and with a
-    populated on-disk cache (imports excluded; ``import_s`` reports them).
+    populated on-disk cache (imports excluded; ``import_s`` reports them). The cold build
+    includes compiling the NLP's derivative functions to C (once per model and structure);
+    ``compiled_nlp`` says whether the cached build loaded them.
 ``vs_limited_memory``, ``objective_gap_limited_memory``
     Median time of IPOPT with a limited-memory Hessian (the authors' setting, same code path
     otherwise) over ours, and its relative objective gap (positive: ours is lower).

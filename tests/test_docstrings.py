@@ -150,3 +150,19 @@ def test_api_reference_generator_covers_the_public_api():
     text = mod.render()
     for name, _obj in _targets():
         assert f"`{name}`" in text, name
+
+
+def test_api_reference_is_current():
+    """docs/api.md is generated from these docstrings; a stale copy fails (regenerate it with
+    ``python docs/build_api.py``)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, str(root / "docs" / "build_api.py"), "--check"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr

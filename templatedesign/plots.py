@@ -20,6 +20,14 @@ def save_figure(fig, out_dir: str | Path, name: str) -> list[Path]:
     return paths
 
 
+def _force_keys(model) -> list[str]:
+    """Key suffix of each actuator's panels: none for one actuator, ``:coordinate`` for more."""
+    act = list(model.actuated_indices)
+    if len(act) == 1:
+        return [""]
+    return [f":{model.coordinate_names[i]}" for i in act]
+
+
 def _series(model, traj: dict[str, Any]) -> dict[str, np.ndarray]:
     """The plotted quantities of one cycle, from stored trajectory arrays."""
     t = np.asarray(traj["t"])
@@ -29,9 +37,12 @@ def _series(model, traj: dict[str, Any]) -> dict[str, np.ndarray]:
     for j, name in enumerate(model.coordinate_names):
         unit = model.coordinates[j].unit
         out[name] = np.degrees(q[:, j]) if unit == "rad" else q[:, j]
-    out["u"] = np.asarray(traj["u"])[:, 0]
-    if "v" in traj:
-        out["power"] = np.asarray(traj["u"])[:, 0] * np.asarray(traj["v"])[:, 0]
+    u = np.asarray(traj["u"]).reshape(len(t), -1)
+    v = np.asarray(traj["v"]).reshape(len(t), -1) if "v" in traj else None
+    for a, key in enumerate(_force_keys(model)):  # one force (and power) per actuator
+        out[f"u{key}"] = u[:, a]
+        if v is not None:
+            out[f"power{key}"] = u[:, a] * v[:, a]
     for name, v in traj.get("outputs", {}).items():
         out[name] = np.asarray(v)
     return out
@@ -62,8 +73,10 @@ def plot_cycle(model, result, *, axes=None):
         vt = dict(result.verification.trajectory)
         vt["period"] = result.trajectory["period"]
         sim = _series(model, vt)
-    panels = [*model.coordinate_names, "u", *[k for k in opt if k in model.output_exprs], "power"]
-    panels = [p for p in panels if p in opt]
+    forces = [f"u{k}" for k in _force_keys(model)]
+    powers = [f"power{k}" for k in _force_keys(model)]
+    outputs = [k for k in opt if k in model.output_exprs]
+    panels = [p for p in [*model.coordinate_names, *forces, *outputs, *powers] if p in opt]
     if axes is None:
         fig, axes = plt.subplots(len(panels), 1, figsize=(6.5, 2.0 * len(panels)), sharex=True)
     else:
@@ -84,6 +97,9 @@ def plot_cycle(model, result, *, axes=None):
             j = model.coordinate_names.index(key)
             unit = "deg" if model.coordinates[j].unit == "rad" else model.coordinates[j].unit
             ax.set_ylabel(f"{key} [{unit}]")
+        elif ":" in key:  # several actuators: name the actuated coordinate
+            kind, coord = key.split(":", 1)
+            ax.set_ylabel(labels[kind].replace(" [", f", {coord} ["))
         else:
             ax.set_ylabel(labels.get(key, key))
         ax.grid(alpha=0.3)

@@ -59,3 +59,76 @@ def test_free_spring_tunes_the_system_to_resonance():
     np.testing.assert_allclose(
         r.metrics["peak_actuator_force_mN"], opt["peak_force_resonant"], rtol=2e-3
     )
+
+
+def _two_resonators():
+    """Two uncoupled resonators, each driven by its own actuator and transmission."""
+    from templatedesign.model import Actuator, CubicTransmission, ModelBuilder
+
+    d0 = 1000.0 / (F_HZ * N)
+    bld = ModelBuilder("two_resonators")
+    xs = [bld.coordinate(n, unit="mm", actuated=True) for n in ("x1", "x2")]
+    for n in ("a", "b"):
+        bld.parameter(f"tau1{n}", initial=1.0, lower=0.02, upper=50.0, unit="-", scale=1.0)
+        bld.parameter(f"tau2{n}", initial=0.0, lower=0.0, upper=10.0, unit="1/mm^2", scale=1.0)
+    bld.parameter("delta", initial=d0, lower=d0, upper=d0, unit="ms", scale=d0)
+    bld.constant("m_act", MA, unit="mg")
+    bld.constant("k_act", KA, unit="mN/mm")
+    bld.kinetic_energy(sum(m * x.dq**2 / 2 for m, x in zip(TWO_M, xs, strict=True)))
+    bld.potential_energy(sum(k * x.q**2 / 2 for k, x in zip(TWO_K, xs, strict=True)))
+    bld.dissipation(sum(b * x.dq**2 / 2 for b, x in zip(TWO_B, xs, strict=True)))
+    for x, n in zip(("x1", "x2"), ("a", "b"), strict=True):
+        bld.actuator(
+            x,
+            Actuator(
+                mass="m_act",
+                stiffness="k_act",
+                max_displacement=100.0,
+                force_scale=KA,
+                transmission=CubicTransmission(f"tau1{n}", f"tau2{n}"),
+            ),
+        )
+    bld.time_scale("delta")
+    return bld.build()
+
+
+TWO_M, TWO_B, TWO_K, TWO_X = (10.0, 4.0), (2.0, 1.0), (100.0, 60.0), (1.0, 0.5)
+
+
+def test_two_actuators_each_match_their_closed_form():
+    """Uncoupled loads: each actuator's optimal transmission is its own resonator's."""
+    model = _two_resonators()
+    tpl = sinusoid_template(["x1", "x2"], list(TWO_X), knots=N)
+    r = optimize_design(
+        model,
+        tpl,
+        structure=Structure(knots=N),
+        weights=Weights(power=0, peak=0, rms=1, dy=0),
+        fixed={"tau2a": 0.0, "tau2b": 0.0},
+    )
+    assert r.success and r.verification.ok
+    w = 2 * np.pi * F_HZ / 1000
+    for j, n in enumerate("ab"):
+        opt = resonator_optimum(
+            m=TWO_M[j],
+            b=TWO_B[j],
+            k=TWO_K[j],
+            m_act=MA,
+            k_act=KA,
+            amplitude=TWO_X[j],
+            omega=w,
+            knots=N,
+        )
+        np.testing.assert_allclose(r.params[f"tau1{n}"], opt["tau1"], rtol=1e-6)
+
+    from templatedesign.plots import plot_cycle
+
+    labels = [ax.get_ylabel() for ax in plot_cycle(model, r).axes]
+    assert labels == [
+        "x1 [mm]",
+        "x2 [mm]",
+        "actuator force, x1 [mN]",
+        "actuator force, x2 [mN]",
+        "actuator power, x1 [mW]",
+        "actuator power, x2 [mW]",
+    ]

@@ -72,7 +72,10 @@ class KnotSeparable:
     Parameters
     ----------
     knot : casadi.Function
-        ``(xk[d], tk[e], theta) -> (f_k[1], g_k[r], m_k[nm])``, SX.
+        ``(xk[d], tk[e], theta, phi) -> (f_k[1], g_k[r], m_k[nm], ...)``, SX, where ``phi`` are
+        quantities shared by all knots, ``phi = shared(xg, theta)`` (without ``shared``, ``knot``
+        has the first three inputs only). Outputs after the third are per-knot results that
+        :meth:`expressions` returns along with f and g.
     glob : casadi.Function
         ``(xg[dg], M[nm], theta) -> (f_G[1], g_G[rG])``, SX.
     knot_index : ndarray of int, shape (N, d)
@@ -83,6 +86,10 @@ class KnotSeparable:
         Parameter-vector index of each knot datum.
     n_x, n_theta : int
         Sizes of the decision and parameter vectors.
+    shared : casadi.Function, optional
+        ``(xg, theta) -> phi``: what every knot needs of the global variables (the lumped vectors
+        f(p) of the design problem). The whole-cycle expressions compute it once; the per-knot
+        derivatives are taken of the composition ``knot(xk, tk, theta, shared(xg(xk), theta))``.
     """
 
     def __init__(
@@ -94,10 +101,22 @@ class KnotSeparable:
         knot_theta: np.ndarray,
         n_x: int,
         n_theta: int,
+        shared: ca.Function | None = None,
     ) -> None:
-        self.knot, self.glob = knot, glob
+        self.glob, self.shared, self.knot_shared = glob, shared, knot
         self.I = np.asarray(knot_index, dtype=np.int64)
         self.Ig = np.asarray(glob_index, dtype=np.int64)
+        xk = ca.SX.sym("xk", self.I.shape[1])
+        tk, th = ca.SX.sym("tk", knot.size1_in(1)), ca.SX.sym("theta", n_theta)
+        if shared is not None:  # the knot as a function of its own variables only
+            local = {int(j): a for a, j in enumerate(self.I[0])}
+            if not all(int(j) in local for j in self.Ig):
+                raise ValueError("with shared quantities every knot must see the global variables")
+            xg = xk[[local[int(j)] for j in self.Ig]]
+            outs = knot(xk, tk, th, shared(xg, th))
+        else:
+            outs = knot(xk, tk, th)
+        self.knot = ca.Function("knot", [xk, tk, th], outs[:3])  # extra outputs: expressions()
         self.T = np.asarray(knot_theta, dtype=np.int64)
         self.N, self.d = self.I.shape
         self.n_x, self.n_theta = n_x, n_theta
@@ -207,12 +226,21 @@ class KnotSeparable:
         ----------
         x, th : casadi.SX or casadi.MX
             Decision and parameter vectors.
+
+        Returns
+        -------
+        f, g, extra
+            Objective, constraints, and the knot function's outputs after the third (one column
+            per knot), computed along with them.
         """
         Xk, Tk, xg = self.gather(x, th)
-        fk, gk, mk = self.knot.map(self.N)(Xk, Tk, th)
+        if self.shared is None:
+            fk, gk, mk, *extra = self.knot_shared.map(self.N)(Xk, Tk, th)
+        else:  # shared quantities once, not at every knot
+            fk, gk, mk, *extra = self.knot_shared.map(self.N)(Xk, Tk, th, self.shared(xg, th))
         M = ca.sum2(mk) if self.nm else type(x).zeros(0, 1)
         fG, gG = self.glob(xg, M, th)
-        return ca.sum2(fk) + fG, ca.vertcat(ca.vec(gk), gG)
+        return ca.sum2(fk) + fG, ca.vertcat(ca.vec(gk), gG), extra
 
     def functions(self, hessian: bool = True) -> dict[str, ca.Function]:
         """``grad_f``, ``jac_g`` and (with ``hessian``) ``hess_lag`` for ``nlpsol``'s options.

@@ -191,7 +191,7 @@ class DesignNLP:
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
         self._layout()
-        knot, glob, aux, lin = self._knot_functions()
+        knot, glob, shared, lin = self._knot_functions()
         m, st, N = self.model, self.structure, self.structure.knots
         n_pert = len(self.perturbed)
         s0 = self.n_p + self.n_dy
@@ -212,13 +212,12 @@ class DesignNLP:
             np.array(knot_theta),
             self.n_x,
             self.n_theta,
+            shared=shared,
         )
 
         x = ca.SX.sym("x", self.n_x)
         th = ca.SX.sym("theta", self.n_theta)
-        J, G = self.knotwise.expressions(x, th)
-        Xk, Tk, xg = self.knotwise.gather(x, th)
-        q, U, V, outs = aux.map(N)(Xk, Tk, th)
+        J, G, (q, U, V, outs) = self.knotwise.expressions(x, th)
         self.linear_rows = ca.Function("linear_rows", [x, th], list(lin(x[: self.n_p], th)))
 
         nlp = {"x": x, "p": th, "f": J, "g": G}
@@ -264,7 +263,7 @@ class DesignNLP:
         (underactuation, peak force, perturbation step, per-knot named constraints) and the
         quantities summed over the cycle (mean outputs; the log-sum-exp peak). The global part
         has the peak and pull terms, the force limit and the named constraints of the design and
-        the cycle means. Returns (knot, glob, aux, linear) functions.
+        the cycle means. Returns (knot, glob, shared, linear) functions.
         """
         m, st, N = self.model, self.structure, self.structure.knots
         L = self.lumped
@@ -293,8 +292,15 @@ class DesignNLP:
         qp = (Q3[2, :] - Q3[0, :]).T / 2  # periodic central differences
         qpp = (Q3[2, :] - 2 * Q3[1, :] + Q3[0, :]).T
 
+        # The lumped vectors f(p) are the same at every knot: the knot function takes them as
+        # an input (``shared``), so that the whole-cycle expressions compute them once; the
+        # per-knot derivatives see the composition (knot of design).
+        groups = ["effort", "velocity"] + (["outputs"] if m.output_exprs else [])
+        f_sym = {g: ca.SX.sym(f"f_{g}", L[f"f_{g}"].size1_out(0)) for g in groups}
+        phi = ca.vertcat(*f_sym.values())
+
         def rows(group: str):
-            return ca.mtimes(L[f"H_{group}"](q, qp, qpp), L[f"f_{group}"](p, c))
+            return ca.mtimes(L[f"H_{group}"](q, qp, qpp), f_sym[group])
 
         E = rows("effort")
         act, pas = list(m.actuated_indices), list(m.passive_indices)
@@ -416,12 +422,14 @@ class DesignNLP:
         tk = ca.vec(Y3)
         g_k = ca.vertcat(*knot_rows) if knot_rows else ca.SX.zeros(0, 1)
         g_G = ca.vertcat(*glob_rows) if glob_rows else ca.SX.zeros(0, 1)
-        knot = ca.Function("knot", [xk, tk, th], [f_k, g_k, m_k])
-        glob = ca.Function("glob", [ca.vertcat(pz, s), Msym, th], [f_G, g_G])
-        aux = ca.Function("knot_aux", [xk, tk, th], [Q3[1, :].T, U, V, outs])
+        xg = ca.vertcat(pz, s)
+        shared = ca.Function("shared", [xg, th], [ca.vertcat(*[L[f"f_{g}"](p, c) for g in groups])])
+        # the last four outputs (coordinates, force, velocity, outputs) are for results only
+        knot = ca.Function("knot", [xk, tk, th, phi], [f_k, g_k, m_k, Q3[1, :].T, U, V, outs])
+        glob = ca.Function("glob", [xg, Msym, th], [f_G, g_G])
         G_lin = ca.vertcat(*lin_exprs) if lin_exprs else ca.SX.zeros(0, 1)
         linear = ca.Function("linear", [pz, th], [G_lin, ca.jacobian(G_lin, pz)])
-        return knot, glob, aux, linear
+        return knot, glob, shared, linear
 
     def _passive_scale(self, i: int) -> float:
         """Nominal generalised force of a passive row, so the equality rows are O(1)."""

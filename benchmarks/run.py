@@ -33,7 +33,9 @@ Keys of the JSON document:
     trust-constr, exact Hessians).
 ``sweep_designs_per_s``
     Throughput of a 200-design sweep (min lift x k_phi) on 2 worker processes, each design
-    verified by simulation, worker start-up and solver construction included.
+    verified by simulation, worker start-up and solver construction included (with the on-disk
+    cache of compiled functions as the solve benchmarks above leave it, i.e. as on any run after
+    a model's first).
 ``simulate_cycle_s``
     Median time of one verification (periodic steady state + metrics) of the SDAB design.
 """

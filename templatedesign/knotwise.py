@@ -106,13 +106,20 @@ class KnotSeparable:
         self.glob, self.shared, self.knot_shared = glob, shared, knot
         self.I = np.asarray(knot_index, dtype=np.int64)
         self.Ig = np.asarray(glob_index, dtype=np.int64)
+        # a variable seen twice by one knot would make an off-diagonal local Hessian entry land
+        # on a global diagonal entry (counted once, not twice): refuse (N >= 3 for k-1, k, k+1)
+        if any(len(set(row.tolist())) < len(row) for row in self.I):
+            raise ValueError("a knot sees one decision variable twice (too few knots?)")
         xk = ca.SX.sym("xk", self.I.shape[1])
         tk, th = ca.SX.sym("tk", knot.size1_in(1)), ca.SX.sym("theta", n_theta)
         if shared is not None:  # the knot as a function of its own variables only
             local = {int(j): a for a, j in enumerate(self.I[0])}
             if not all(int(j) in local for j in self.Ig):
                 raise ValueError("with shared quantities every knot must see the global variables")
-            xg = xk[[local[int(j)] for j in self.Ig]]
+            pos = [local[int(j)] for j in self.Ig]
+            if not np.array_equal(self.I[:, pos], np.tile(self.Ig, (len(self.I), 1))):
+                raise ValueError("the global variables must sit at the same place in every knot")
+            xg = xk[pos]
             outs = knot(xk, tk, th, shared(xg, th))
         else:
             outs = knot(xk, tk, th)

@@ -110,3 +110,20 @@ def test_knot_rows_and_names_line_up():
 def test_limited_memory_builds_no_hessian():
     nlp = DesignNLP(flapping_wing("sdab"), Structure(knots=16, hessian="limited-memory"))
     assert set(nlp.derivatives) == {"grad_f", "jac_g"}
+
+
+def test_knot_seeing_a_variable_twice_is_refused():
+    """With N = 2 the neighbours k-1 and k+1 coincide: the Hessian map would count wrong."""
+    from templatedesign.knotwise import KnotSeparable
+
+    xk, tk, th = ca.SX.sym("xk", 2), ca.SX.sym("tk", 0), ca.SX.sym("th", 0)
+    knot = ca.Function("k", [xk, tk, th], [xk[0] * xk[1], ca.SX.zeros(0, 1), ca.SX.zeros(0, 1)])
+    xg, M = ca.SX.sym("xg", 0), ca.SX.sym("M", 0)
+    glob = ca.Function("g", [xg, M, th], [ca.SX(0), ca.SX.zeros(0, 1)])
+    ok = KnotSeparable(
+        knot, glob, np.array([[0, 1], [1, 2], [2, 0]]), np.zeros(0), np.zeros((3, 0)), 3, 0
+    )
+    H = np.array(ca.densify(ok.functions()["hess_lag"](np.ones(3), [], 1.0, [])))
+    np.testing.assert_allclose(H, np.triu(np.array([[0, 1, 1], [1, 0, 1], [1, 1, 0]])))
+    with pytest.raises(ValueError, match="twice"):
+        KnotSeparable(knot, glob, np.array([[0, 0]]), np.zeros(0), np.zeros((1, 0)), 1, 0)

@@ -46,7 +46,13 @@ __all__ = [
     "PRESET_NAMES",
 ]
 
-PRESET_NAMES = ("sdab", "bigbee", "resonator")
+#: Presets: named model factories (``module:function``), resolved like ``model_factory``.
+PRESETS: dict[str, str] = {
+    "sdab": "templatedesign.models.flapping:sdab",
+    "bigbee": "templatedesign.models.flapping:bigbee",
+    "resonator": "templatedesign.models.resonator:resonator",
+}
+PRESET_NAMES = tuple(PRESETS)
 
 
 class _Strict(BaseModel):
@@ -71,49 +77,42 @@ class WeightsConfig(_Strict):
     frequency_target_hz: PositiveFloat | None = None
     frequency_weight: float = Field(0.0, ge=0)
     pull: dict[str, Pull] = Field(default_factory=dict)
+    outputs: dict[str, float] = Field(default_factory=dict)
 
 
-class ConstraintsConfig(_Strict):
-    """Constraint data; unset values take the preset's."""
+class OutputConfig(_Strict):
+    """Bounds on one model output over the cycle, in the output's own unit."""
 
-    min_lift_mg: float | None = Field(None, ge=0)
-    tau2_max_ratio: float | None = Field(None, ge=0)
-    tau2_min_ratio: float | None = Field(None, ge=0)
-    density_min: float | None = Field(None, ge=0)
-    density_max: PositiveFloat | None = None
-    ar_min: float | None = Field(None, ge=0)
-    ar_max: PositiveFloat | None = None
-    frequency_min_hz: PositiveFloat | None = None
-    frequency_max_hz: PositiveFloat | None = None
-    max_force_mN: PositiveFloat | None = None
+    min_mean: float | None = None
+    max_mean: float | None = None
+    max_peak: PositiveFloat | None = None
 
     @model_validator(mode="after")
-    def _ordered(self) -> ConstraintsConfig:
-        for lo, hi in (
-            ("tau2_min_ratio", "tau2_max_ratio"),
-            ("density_min", "density_max"),
-            ("ar_min", "ar_max"),
-            ("frequency_min_hz", "frequency_max_hz"),
+    def _ordered(self) -> OutputConfig:
+        if (
+            self.min_mean is not None
+            and self.max_mean is not None
+            and self.min_mean > self.max_mean
         ):
-            a, b = getattr(self, lo), getattr(self, hi)
-            if a is not None and b is not None and a > b:
-                raise ValueError(f"{lo} = {a} is above {hi} = {b}")
+            raise ValueError(f"min_mean = {self.min_mean} is above max_mean = {self.max_mean}")
         return self
 
 
 class TemplateConfig(_Strict):
-    """The template: the preset's open-loop recipe, a sinusoid, or a measured cycle."""
+    """The template: the model family's recipe, a sinusoid, or a measured cycle.
+
+    Keys other than these are the family's (the flapping wing's ``stroke_pp_deg``,
+    ``hinge_pp_deg``, ``drive_frequency_hz``, ``force_amplitude_mN``); they are collected in
+    ``family`` and checked against what the model's family understands.
+    """
 
     kind: Literal["simulated", "sinusoid", "measured"] = "simulated"
     knots: int = Field(80, ge=8, le=2000)
-    stroke_pp_deg: PositiveFloat | None = None
-    hinge_pp_deg: PositiveFloat | None = None
-    drive_frequency_hz: PositiveFloat | None = None
-    force_amplitude_mN: PositiveFloat | None = None
     amplitudes: list[float] | None = None
     phases_deg: list[float] | None = None
     file: str | None = None
     frequency_hz: PositiveFloat | None = None
+    family: dict[str, PositiveFloat] = Field(default_factory=dict)
 
 
 class SolverConfig(_Strict):
@@ -122,8 +121,10 @@ class SolverConfig(_Strict):
     hessian: Literal["exact", "limited-memory"] = "exact"
     peak: Literal["epigraph", "logsumexp"] = "epigraph"
     displacement: Literal["linearized", "series"] = "linearized"
-    lift: Literal["exact", "linear", "off"] = "exact"
     perturb: Literal["passive", "all"] = "passive"
+    #: the model family's structural options (the flapping wing's ``lift``); any other
+    #: string-valued key of ``[solver]`` is collected here and checked against the family
+    options: dict[str, str] = Field(default_factory=dict)
     dy_step_max: PositiveFloat = 0.05
     dy_max: PositiveFloat = 1.5
     starts: int = Field(1, ge=1, le=1000)
@@ -135,6 +136,7 @@ class VerifyConfig(_Strict):
 
     enabled: bool = True
     tolerance: PositiveFloat = 0.05
+    phase_tolerance_deg: PositiveFloat = 3.0
 
 
 class Config(_Strict):
@@ -148,11 +150,12 @@ class Config(_Strict):
     "measured"``).
     """
 
-    preset: Literal["sdab", "bigbee", "resonator"] = "sdab"
+    preset: Literal[PRESET_NAMES] = "sdab"  # type: ignore[valid-type]
     model_factory: str | None = None
     model: dict[str, float] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)
-    constraints: ConstraintsConfig = Field(default_factory=ConstraintsConfig)
+    constraints: dict[str, float] = Field(default_factory=dict)
+    outputs: dict[str, OutputConfig] = Field(default_factory=dict)
     weights: WeightsConfig = Field(default_factory=WeightsConfig)
     bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
     fixed: dict[str, float] = Field(default_factory=dict)
@@ -173,10 +176,36 @@ def _where(source: str, loc: Sequence[Any]) -> str:
     return f"{source}: {key}" if key else source
 
 
+_TEMPLATE_KEYS = set(TemplateConfig.model_fields) - {"family"}
+_SOLVER_KEYS = set(SolverConfig.model_fields) - {"options"}
+
+
+def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Move keys of ``[template]`` and string keys of ``[solver]`` the core does not know into
+    their ``family`` / ``options`` tables (checked against the model's family in :func:`build`)."""
+    raw = dict(raw)
+    t = raw.get("template")
+    if isinstance(t, Mapping) and set(t) - _TEMPLATE_KEYS - {"family"}:
+        t = dict(t)
+        fam = dict(t.get("family", {}))
+        for k in set(t) - _TEMPLATE_KEYS - {"family"}:
+            fam[k] = t.pop(k)
+        t["family"] = fam
+        raw["template"] = t
+    so = raw.get("solver")
+    if isinstance(so, Mapping):
+        extra = {k: v for k, v in so.items() if k not in _SOLVER_KEYS and k != "options"}
+        if extra and all(isinstance(v, str) for v in extra.values()):
+            so = {k: v for k, v in so.items() if k not in extra}
+            so["options"] = {**dict(so.get("options", {})), **extra}
+            raw["solver"] = so
+    return raw
+
+
 def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
     """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`."""
     try:
-        return Config.model_validate(dict(raw))
+        return Config.model_validate(_family_keys(raw))
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = list(err.get("loc", ()))
@@ -288,40 +317,44 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     specification only: the model, its compiled solver and the template (the target behaviour,
     from the preset's original design) do not depend on them.
     """
+    from .family import OutputBounds
     from .problem import Structure, Weights
     from .solve import DesignSpec
 
     cache = {} if cache is None else cache
     t = cfg.template
-    for name, v in cfg.model.items():
-        if (
-            name in ("k_phi", "m_act", "k_act", "qact_max", "force_amplitude", "m", "k", "b")
-            and v <= 0
-        ):
-            raise ConfigError(
-                f"must be positive (got {v})",
-                where=f"{source}: model.{name}",
-                fix="give a value > 0",
-            )
-    if cfg.constraints.max_force_mN is not None and cfg.solver.peak != "epigraph":
+    if cfg.constraints.get("max_force_mN") is not None and cfg.solver.peak != "epigraph":
         raise ConfigError(
             "constraints.max_force_mN needs the epigraph peak form",
             where=f"{source}: solver.peak",
             fix='set solver.peak = "epigraph" (the default) or drop max_force_mN',
         )
     model = _model(cfg, source, cache)
-    runtime = set(model.runtime_constant_names)
+    runtime = {c.name: c for c in model.constants if c.runtime}
+    for name, v in cfg.model.items():
+        if name in runtime:
+            _as_config_error(
+                lambda c=runtime[name], v=v, n=name: c.check(v, f"{source}: model.{n}")
+            )
     structure = Structure(
         knots=t.knots,
         hessian=cfg.solver.hessian,
         peak=cfg.solver.peak,
         displacement=cfg.solver.displacement,
         perturb=cfg.solver.perturb,
-        lift=cfg.solver.lift,
+        options=tuple(cfg.solver.options.items()),
         dy_step_max=cfg.solver.dy_step_max,
         dy_max=cfg.solver.dy_max,
         ipopt=tuple(sorted(cfg.solver.ipopt.items())),
     )
+    fam = model.family
+    bad = sorted(set(t.family) - set(fam.template_keys))
+    if bad:
+        raise ConfigError(
+            f"unknown template key(s) {bad} for model {model.name!r}",
+            where=f"{source}: template",
+            fix=f"this model's template takes {sorted(_TEMPLATE_KEYS | set(fam.template_keys))}",
+        )
     key = ("template", model.content_hash, t.model_dump_json())
     if key not in cache:
         cache[key] = _template(cfg, model, source)
@@ -337,19 +370,45 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
                 where=source,
                 fix=f"use one of {list(model.param_names)}",
             )
-    weights = Weights(power=w.power, force=w.force, rms=w.rms, peak=w.peak, dy=w.dy, pulls=pulls)
-    data = {k: v for k, v in cfg.constraints.model_dump().items() if v is not None}
+    for name in list(cfg.outputs) + list(w.outputs):
+        if name not in model.output_exprs:
+            raise ConfigError(
+                f"model {model.name!r} has no output {name!r}",
+                where=f"{source}: outputs.{name}",
+                fix=f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
+            )
+    weights = Weights(
+        power=w.power,
+        force=w.force,
+        rms=w.rms,
+        peak=w.peak,
+        dy=w.dy,
+        pulls=pulls,
+        outputs=dict(w.outputs),
+    )
+    outputs = {k: OutputBounds(**v.model_dump()) for k, v in cfg.outputs.items()}
     constants = {k: v for k, v in cfg.model.items() if k in runtime}
     spec = DesignSpec(
         template=template,
         weights=weights,
-        data=data,
+        data=dict(cfg.constraints),
         bounds=dict(cfg.bounds),
         fixed=dict(cfg.fixed),
         constants=constants,
         initial=dict(cfg.initial),
+        outputs=outputs,
     )
     return Built(cfg, model, structure, spec)
+
+
+def _as_config_error(fn):
+    """Run ``fn``, turning a :class:`~.errors.ModelError` into a :class:`ConfigError`."""
+    from .errors import ModelError
+
+    try:
+        return fn()
+    except ModelError as exc:
+        raise ConfigError(exc.what, where=exc.where, fix=exc.fix) from None
 
 
 def _load_factory(spec: str, source: str):
@@ -388,12 +447,13 @@ def _load_factory(spec: str, source: str):
     return fn
 
 
-def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float]):
+def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory: str):
     import inspect
 
+    from .errors import UserInputError
     from .model import Model
 
-    fn = _load_factory(cfg.model_factory, source)
+    fn = _load_factory(factory, source)
     kwargs = dict(overrides)
     try:
         if "knots" in inspect.signature(fn).parameters and "knots" not in kwargs:
@@ -404,9 +464,12 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float]):
         model = fn(**kwargs)
     except TypeError as exc:
         raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
+    except UserInputError as exc:
+        where = exc.where if exc.where and exc.where.startswith("model") else "model"
+        raise ConfigError(exc.what, where=f"{source}: {where}", fix=exc.fix) from None
     if not isinstance(model, Model):
         raise ConfigError(
-            f"{cfg.model_factory} returned {type(model).__name__}, not a Model",
+            f"{factory} returned {type(model).__name__}, not a Model",
             where=f"{source}: model_factory",
             fix="return builder.build() of a ModelBuilder",
         )
@@ -414,73 +477,28 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float]):
 
 
 def _model(cfg: Config, source: str, cache: dict):
-    """The model of a config (runtime constants left at their defaults), memoised in ``cache``."""
-    from .models import flapping_wing, resonator
+    """The model of a config (runtime constants left at their defaults), memoised in ``cache``.
 
-    kind = cfg.model_factory or cfg.preset
-    runtime = cache.get(("runtime", kind))
+    A preset is a named model factory (:data:`PRESETS`), built exactly like ``model_factory``.
+    """
+    factory = cfg.model_factory or PRESETS[cfg.preset]
+    runtime = cache.get(("runtime", factory))
     if runtime is None:
-        if cfg.model_factory:
-            base = _call_factory(cfg, source, {})
-        elif cfg.preset == "resonator":
-            base = resonator(knots=cfg.template.knots)
-        else:
-            base = flapping_wing(cfg.preset)
-        runtime = cache[("runtime", kind)] = frozenset(base.runtime_constant_names)
+        base = _call_factory(cfg, source, {}, factory)
+        runtime = cache[("runtime", factory)] = frozenset(base.runtime_constant_names)
     overrides = {k: v for k, v in cfg.model.items() if k not in runtime}
-    key = ("model", kind, cfg.template.knots, tuple(sorted(overrides.items())))
-    if key in cache:
-        return cache[key]
-    if cfg.model_factory:
-        model = _call_factory(cfg, source, overrides)
-    elif cfg.preset == "resonator":
-        try:
-            model = resonator(**overrides, knots=cfg.template.knots)
-        except TypeError as exc:
-            raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
-    else:
-        try:
-            model = flapping_wing(cfg.preset, **overrides)
-        except ConfigError:
-            raise
-        except Exception as exc:  # ModelError for unknown overrides
-            raise ConfigError(str(exc), where=f"{source}: model") from None
-    cache[key] = model
-    return model
+    key = ("model", factory, cfg.template.knots, tuple(sorted(overrides.items())))
+    if key not in cache:
+        cache[key] = _call_factory(cfg, source, overrides, factory)
+    return cache[key]
 
 
 def _template(cfg: Config, model, source: str):
-    from .template import simulated_template, sinusoid_template
+    """The template of a config: measured, a sinusoid, or the model family's recipe."""
+    from .template import sinusoid_template
 
     t = cfg.template
-    meta = model.metadata
-    if t.kind != "measured" and cfg.model_factory and t.amplitudes is None:
-        raise ConfigError(
-            "a model from model_factory needs template.amplitudes (one per coordinate)",
-            where=f"{source}: template",
-            fix=f"give template.amplitudes = [...] for {list(model.coordinate_names)}",
-        )
-    own = bool(cfg.model_factory) and t.kind != "measured"
-    if t.kind == "sinusoid" or (cfg.preset == "resonator" and not cfg.model_factory) or own:
-        amps = t.amplitudes
-        if amps is None:
-            if meta.get("kind") == "flapping_wing":
-                pp = [
-                    t.stroke_pp_deg or meta["template"]["stroke_pp_deg"],
-                    t.hinge_pp_deg or meta["template"]["hinge_pp_deg"],
-                ]
-                amps = [math.radians(v) / 2 for v in pp]
-            else:
-                amps = [1.0] * model.n
-        if len(amps) != model.n:
-            raise ConfigError(
-                f"{len(amps)} amplitudes for {model.n} coordinates",
-                where=f"{source}: template.amplitudes",
-            )
-        phases = [math.radians(x) for x in (t.phases_deg or [0.0] * model.n)]
-        if meta.get("kind") == "flapping_wing" and t.phases_deg is None:
-            phases = [0.0, math.pi / 2]  # hinge leads the stroke by a quarter cycle
-        return sinusoid_template(model.coordinate_names, amps, phases, knots=t.knots)
+    fam = model.family
     if t.kind == "measured":
         if not t.file:
             raise ConfigError(
@@ -489,16 +507,32 @@ def _template(cfg: Config, model, source: str):
         from .template_io import load_template_file
 
         return load_template_file(t.file, model, knots=t.knots, frequency_hz=t.frequency_hz)
-    rec = meta["template"]
-    pp = {
-        "phi": math.radians(t.stroke_pp_deg or rec["stroke_pp_deg"]),
-        "psi": math.radians(t.hinge_pp_deg or rec["hinge_pp_deg"]),
-    }
-    return simulated_template(
-        model,
-        model.initial_params(),
-        frequency_hz=t.drive_frequency_hz or meta["drive_frequency_hz"],
-        force_amplitude=t.force_amplitude_mN or meta["force_amplitude"],
-        knots=t.knots,
-        peak_to_peak=pp,
-    )
+    if t.kind != "sinusoid":
+        recipe = fam.template(model, dict(t.family), knots=t.knots)
+        if recipe is not None:
+            return recipe
+    defaults = fam.sinusoid_defaults(model, dict(t.family))
+    amps = t.amplitudes
+    if amps is None:
+        if defaults is None:
+            raise ConfigError(
+                f"model {model.name!r} has no template recipe: it needs template.amplitudes "
+                "(one per coordinate)",
+                where=f"{source}: template",
+                fix=f"give template.amplitudes = [...] for {list(model.coordinate_names)}",
+            )
+        amps = defaults[0]
+    if t.phases_deg is not None:
+        phases = [math.radians(x) for x in t.phases_deg]
+    elif defaults is not None:
+        phases = defaults[1]
+    else:
+        phases = [0.0] * model.n
+    for name, vals in (("amplitudes", amps), ("phases_deg", phases)):
+        if len(vals) != model.n:
+            raise ConfigError(
+                f"{len(vals)} {name} for {model.n} coordinates {list(model.coordinate_names)}",
+                where=f"{source}: template.{name}",
+                fix="give one value per coordinate, in the model's order",
+            )
+    return sinusoid_template(model.coordinate_names, amps, phases, knots=t.knots)

@@ -3,30 +3,37 @@
 Each constraint builds CasADi expressions ``lb <= g <= ub`` from a :class:`ConstraintContext`
 (physical design parameters, the problem's data parameters, template quantities). Constraints
 marked ``linear`` are linear in the design parameters; they form the polytope checked with an LP
-before the solver runs. Constraint data (limits, ratios) are CasADi parameters of the compiled
-solver, so a sweep changes them without rebuilding.
+before a failed solve is reported. Constraint data (limits, ratios) are CasADi parameters of the
+compiled solver, so a sweep changes them without rebuilding.
+
+Three sources, none of which knows what a model is for:
+
+- the transmission of every actuated coordinate (the core's :class:`~.declarations.Actuator`):
+  actuator displacement, and the nonlinearity limits when tau2 is a design parameter;
+- the constraints the model declares (:meth:`~templatedesign.builder.ModelBuilder.constraint`);
+- the constraints its family adds for a structural option (:meth:`.ModelFamily.constraints`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .model import Model
+import sympy as sp
 
-__all__ = ["Constraint", "ConstraintContext", "constraint_set", "DATA_DEFAULTS"]
+from .model import Model
+from .symbolic import to_casadi
+from .transmission import series_expressions
+
+__all__ = ["Constraint", "ConstraintContext", "constraint_set", "CORE_DATA", "is_linear_in"]
 
 INF = float("inf")
 
-DATA_DEFAULTS: dict[str, float] = {
+#: Constraint data of the core (the transmission and the actuator force), with defaults.
+CORE_DATA: dict[str, float] = {
     "tau2_max_ratio": 2.0,
     "tau2_min_ratio": 0.0,
-    "min_lift_mg": 0.0,
-    "density_min": 0.0,
-    "density_max": INF,
-    "ar_min": 0.0,
-    "ar_max": INF,
     "max_force_mN": 1e12,  # peak actuator force limit [mN] (epigraph peak form); none by default
 }
 
@@ -40,8 +47,10 @@ class ConstraintContext:
     model : Model
     P : dict of casadi.SX
         Design parameters in physical units, by name.
+    C : dict of casadi.SX
+        Runtime constants, by name.
     data : dict of casadi.SX
-        Constraint data parameters, by name (see :data:`DATA_DEFAULTS`).
+        Constraint data parameters, by name.
     qa : dict of casadi.SX
         Actuated coordinate trajectory (N,) per actuated index (perturbed if it is perturbed).
     qa_max_template : dict of casadi.SX
@@ -50,8 +59,8 @@ class ConstraintContext:
         Cycle mean of each model output (physical units).
     displacement_mode : str
         ``"linearized"`` (paper eq. 25) or ``"series"`` (per knot, truncated series).
-    lift_mode : str
-        ``"linear"`` (A_w >= alpha delta), ``"exact"`` (mean lift >= requested) or ``"off"``.
+    options : mapping
+        The family's structural options.
     """
 
     model: Model
@@ -60,9 +69,9 @@ class ConstraintContext:
     qa: dict[int, Any]
     qa_max_template: dict[int, Any]
     mean_outputs: dict[str, Any]
+    C: dict[str, Any] = field(default_factory=dict)
     displacement_mode: str = "linearized"
-    lift_mode: str = "linear"
-    extra: dict[str, Any] = field(default_factory=dict)
+    options: Mapping[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -88,17 +97,15 @@ class Constraint:
 
 
 def _tau(ctx: ConstraintContext, i: int):
+    """(tau1, tau2) of the actuator of coordinate ``i``: design parameters, constants or numbers."""
     tr = ctx.model.actuator_of(i).transmission
     out = []
     for v in (tr.tau1, tr.tau2):
-        out.append(ctx.P[v] if isinstance(v, str) and v in ctx.P else _num(ctx.model, v))
+        if isinstance(v, str):
+            out.append(ctx.P.get(v, ctx.C.get(v, ctx.model.constant_values().get(v))))
+        else:
+            out.append(float(v))
     return out
-
-
-def _num(model: Model, v) -> float:
-    if isinstance(v, str):
-        return model.constant_values()[v]
-    return float(v)
 
 
 def _displacement(i: int) -> Constraint:
@@ -106,9 +113,7 @@ def _displacement(i: int) -> Constraint:
         t1, t2 = _tau(ctx, i)
         xm = ctx.model.actuator_of(i).max_displacement
         if ctx.displacement_mode == "series":
-            qa = ctx.qa[i]
-            x = qa / t1 - t2 * qa**3 / (3 * t1**4)
-            return x, -xm, xm
+            return series_expressions(ctx.qa[i], t1, t2)["tau_inv"], -xm, xm
         # paper eq. (25): linearisation at (tau1_0, 0) of the series inverse at max |q_a|;
         # for an odd cubic it coincides with tau(x_max) >= max|q_a| (exact for tau2 >= 0)
         tau10 = ctx.qa_max_template[i] / xm
@@ -138,42 +143,38 @@ def _nonlinearity(i: int) -> list[Constraint]:
     ]
 
 
-def _wing_constraints() -> list[Constraint]:
-    def density_min(ctx):
-        return ctx.P["mw"] - ctx.data["density_min"] * ctx.P["Aw"], 0.0, INF
-
-    def density_max(ctx):
-        return ctx.data["density_max"] * ctx.P["Aw"] - ctx.P["mw"], 0.0, INF
-
-    def ar_min(ctx):
-        return ctx.P["Aw"] - ctx.data["ar_min"] * ctx.P["cbar2"], 0.0, INF
-
-    def ar_max(ctx):
-        return ctx.data["ar_max"] * ctx.P["cbar2"] - ctx.P["Aw"], 0.0, INF
-
-    def min_lift(ctx):
-        if ctx.lift_mode == "exact":
-            from .models.flapping import MG_PER_MN
-
-            return ctx.mean_outputs["lift"] * MG_PER_MN - ctx.data["min_lift_mg"], 0.0, INF
-        # A_w >= alpha delta (paper III-A.3.e), alpha calibrated per solve from the template
-        return ctx.P["Aw"] - ctx.data["min_lift_alpha"] * ctx.P["delta"], 0.0, INF
-
-    return [
-        Constraint("wing_density_min", density_min, description="m_w >= rho_min A_w"),
-        Constraint("wing_density_max", density_max, description="m_w <= rho_max A_w"),
-        Constraint("aspect_ratio_min", ar_min, description="A_w >= AR_min cbar^2"),
-        Constraint("aspect_ratio_max", ar_max, description="A_w <= AR_max cbar^2"),
-        Constraint("min_lift", min_lift, description="lift >= min_lift_mg (A_w >= alpha delta)"),
-    ]
+def is_linear_in(expr: sp.Expr, symbols) -> bool:
+    """True when ``expr`` is a polynomial of degree <= 1 in ``symbols``."""
+    try:
+        return sp.Poly(sp.expand(expr), *symbols).total_degree() <= 1
+    except sp.PolynomialError:
+        return False
 
 
-def constraint_set(model: Model, *, lift_mode: str = "linear") -> list[Constraint]:
+def _declared(model: Model, con) -> Constraint:
+    """A model-declared constraint as a :class:`Constraint`."""
+    expr = model.bake(con.expr)
+
+    def build(ctx: ConstraintContext):
+        symbols = {model.parameter(n).symbol: v for n, v in ctx.P.items()}
+        symbols.update({c.symbol: ctx.C[c.name] for c in model.constants if c.runtime})
+        symbols.update({d.symbol: ctx.data[d.name] for d in model.constraint_data})
+        return to_casadi(expr, symbols), con.lower, con.upper
+
+    return Constraint(
+        con.name,
+        build,
+        linear=is_linear_in(expr, model.p_symbols),
+        description=con.description or f"{con.lower} <= {con.expr} <= {con.upper}",
+    )
+
+
+def constraint_set(model: Model, *, options: Mapping[str, str] | None = None) -> list[Constraint]:
     """The named constraints that apply to ``model``.
 
     Every model gets the actuator displacement and transmission nonlinearity constraints of each
-    actuated coordinate whose tau2 is a design parameter; the flapping wing adds wing density,
-    aspect ratio and minimum lift (paper III-A.3 (a)-(e)).
+    actuated coordinate whose tau2 is a design parameter, then the constraints it declares, then
+    those its family adds for ``options``.
     """
     out: list[Constraint] = []
     for i in model.actuated_indices:
@@ -181,16 +182,16 @@ def constraint_set(model: Model, *, lift_mode: str = "linear") -> list[Constrain
         tr = model.actuator_of(i).transmission
         if isinstance(tr.tau2, str) and tr.tau2 in model.param_names:
             out.extend(_nonlinearity(i))
-    if model.metadata.get("kind") == "flapping_wing":
-        wing = _wing_constraints()
-        if lift_mode == "off":
-            wing = [c for c in wing if c.name != "min_lift"]
-        elif lift_mode == "exact":
-            wing = [
-                Constraint(c.name, c.build, linear=False, description=c.description)
-                if c.name == "min_lift"
-                else c
-                for c in wing
-            ]
-        out.extend(wing)
+    out.extend(_declared(model, c) for c in model.design_constraints)
+    out.extend(model.family.constraints(model, dict(options or {})))
+    names = [c.name for c in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        from .errors import ModelError
+
+        raise ModelError(
+            f"model {model.name!r}: constraint name(s) {dup} used twice",
+            fix="give each declared constraint its own name (the transmission's are "
+            "actuator_displacement and transmission_nonlinearity[_min])",
+        )
     return out

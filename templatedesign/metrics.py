@@ -10,6 +10,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .fourier import FourierSeries
 from .model import Model
 from .transmission import actuator_displacement, actuator_displacement_series, actuator_velocity
 
@@ -67,9 +68,10 @@ def cycle_metrics(
         ``frequency_hz``, ``peak_actuator_force_mN``, ``peak_actuator_displacement_mm`` (exact
         inverse of the cubic), ``peak_actuator_displacement_series_mm`` (the model's truncated
         series), ``mean_mech_power_mW`` (mean positive actuator power), ``net_mech_power_mW``,
-        ``amplitude_<coordinate>`` [unit], ``mean_<output>``; for the flapping wing also the
-        DESIGN §5 names (``mean_lift_mg``, ``specific_lift``, ``aspect_ratio``,
-        ``wing_length_mm``, ``stroke_amplitude_deg``, ``hinge_amplitude_deg``).
+        ``amplitude_<coordinate>`` [unit], ``phase_<coordinate>_deg`` (phase of the fundamental,
+        :class:`~.fourier.FourierSeries`), ``mean_<output>``, ``peak_<output>`` (max |value|),
+        and what the model's family derives (:meth:`.ModelFamily.metrics`; for the flapping
+        wing the DESIGN §5 names ``mean_lift_mg``, ``specific_lift``, ...).
     """
     q = np.asarray(q, float)
     out: dict[str, float] = {"frequency_hz": 1000.0 / period}
@@ -87,19 +89,14 @@ def cycle_metrics(
     out["net_mech_power_mW"] = float(np.mean(power))
     for j, name in enumerate(model.coordinate_names):
         out[f"amplitude_{name}"] = float((q[:, j].max() - q[:, j].min()) / 2)
+        out[f"phase_{name}_deg"] = FourierSeries.from_samples(q[:, j], harmonics=1).phase_deg(1)
     for name, v in outputs.items():
         out[f"mean_{name}"] = float(np.mean(v))
-    if model.metadata.get("kind") == "flapping_wing":
-        from .models.flapping import wing_metrics
-
-        out.update(wing_metrics(params, out))
+        out[f"peak_{name}"] = float(np.max(np.abs(v)))
+    out.update(model.family.metrics(model, params, out))
     return out
 
 
 def verification_keys(model: Model) -> tuple[str, ...]:
-    """Metrics compared between prediction and simulation."""
-    if model.metadata.get("kind") == "flapping_wing":
-        return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
-    keys = [f"amplitude_{c}" for c in model.coordinate_names]
-    keys += [f"mean_{o}" for o in model.output_exprs]
-    return tuple(keys)
+    """Metrics compared between prediction and simulation (the family's choice)."""
+    return model.family.verification_keys(model)

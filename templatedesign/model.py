@@ -25,450 +25,41 @@ physical time.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
+from .declarations import (
+    Actuator,
+    Constant,
+    ConstraintData,
+    Coordinate,
+    CubicTransmission,
+    DesignConstraint,
+    Output,
+    Parameter,
+)
 from .errors import ModelError
+from .family import GENERIC, ModelFamily
+from .transmission import series_expressions
 
 __all__ = [
     "Actuator",
     "Constant",
+    "ConstraintData",
     "Coordinate",
     "CubicTransmission",
+    "DesignConstraint",
     "Model",
     "ModelBuilder",
+    "Output",
     "Parameter",
 ]
 
-MODEL_FORMAT_VERSION = "1"
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """A design parameter: a decision variable of the design problem.
-
-    Parameters
-    ----------
-    name : str
-        Identifier used in configs, results and tables.
-    initial : float
-        Initial (reference) design value [unit].
-    lower, upper : float
-        Default bounds [unit].
-    unit : str
-        Physical unit, for reports.
-    scale : float
-        Nominal magnitude; the solver sees ``value / scale``.
-    description : str
-        One line for tables and docs.
-    """
-
-    name: str
-    initial: float
-    lower: float
-    upper: float
-    unit: str = ""
-    scale: float = 1.0
-    description: str = ""
-
-    @property
-    def symbol(self) -> sp.Symbol:
-        """The SymPy symbol of this parameter (positive unless its lower bound is below zero)."""
-        return _param_symbol(self.name, self.lower >= 0)
-
-
-@dataclass(frozen=True)
-class Constant:
-    """A named model constant.
-
-    Parameters
-    ----------
-    name : str
-        Identifier (overridable by name when the model is built).
-    value : float
-        Value [unit].
-    unit : str
-        Physical unit.
-    runtime : bool
-        If true the constant stays symbolic in the compiled functions and can be changed per
-        solve without rebuilding (a CasADi parameter; use it for quantities a sweep varies).
-        If false its value is baked into the derivation.
-    description : str
-        One line for docs.
-    """
-
-    name: str
-    value: float
-    unit: str = ""
-    runtime: bool = False
-    description: str = ""
-
-    @property
-    def symbol(self) -> sp.Symbol:
-        """The SymPy symbol of this constant."""
-        return sp.Symbol(self.name, real=True)
-
-
-@dataclass(frozen=True)
-class Coordinate:
-    """A generalised coordinate with its physical-time velocity and acceleration symbols.
-
-    Parameters
-    ----------
-    name : str
-        Identifier, e.g. ``"phi"``.
-    unit : str
-        Unit of the coordinate (``"rad"``, ``"mm"``).
-    actuated : bool
-        True when an actuator drives it through a transmission.
-    """
-
-    name: str
-    unit: str = "rad"
-    actuated: bool = False
-
-    @property
-    def q(self) -> sp.Symbol:
-        """Position symbol [unit]."""
-        return sp.Symbol(self.name, real=True)
-
-    @property
-    def dq(self) -> sp.Symbol:
-        """Velocity symbol d q / dt [unit/ms]."""
-        return sp.Symbol(f"d{self.name}", real=True)
-
-    @property
-    def ddq(self) -> sp.Symbol:
-        """Acceleration symbol d^2 q / dt^2 [unit/ms^2]."""
-        return sp.Symbol(f"dd{self.name}", real=True)
-
-
-@dataclass(frozen=True)
-class CubicTransmission:
-    """Odd cubic transmission q_a = tau1 q_act + tau2 q_act^3 / 3 (paper eq. 4).
-
-    Parameters
-    ----------
-    tau1 : str or float
-        Name of the design parameter (or a fixed value) of the linear coefficient [rad/mm].
-    tau2 : str or float
-        Name of the design parameter (or a fixed value) of the cubic coefficient [rad/mm^3];
-        ``0`` gives a linear transmission of ratio 1/tau1.
-    """
-
-    tau1: str | float = "tau1"
-    tau2: str | float = "tau2"
-
-
-@dataclass(frozen=True)
-class Actuator:
-    """Actuator behind a transmission, reflected to the output (paper eqs. 5-7).
-
-    Parameters
-    ----------
-    mass : str or float
-        Effective actuator mass m_act [mg], or the name of a constant.
-    stiffness : str or float
-        Actuator stiffness k_act [mN/mm], or the name of a constant.
-    max_displacement : float
-        Displacement limit qact_max [mm].
-    force_scale : float
-        Nominal force [mN]: the objective is expressed in multiples of it.
-    transmission : CubicTransmission
-        The transmission between the actuator and its coordinate.
-    """
-
-    mass: str | float = 0.0
-    stiffness: str | float = 0.0
-    max_displacement: float = float("inf")
-    force_scale: float = 1.0
-    transmission: CubicTransmission = field(default_factory=CubicTransmission)
-
-
-def _param_symbol(name: str, positive: bool) -> sp.Symbol:
-    return sp.Symbol(name, positive=True) if positive else sp.Symbol(name, real=True)
-
-
-class ModelBuilder:
-    """Declare a model step by step, then :meth:`build` it.
-
-    Parameters
-    ----------
-    name : str
-        Model name (reports, cache key).
-
-    Examples
-    --------
-    >>> import sympy as sp
-    >>> b = ModelBuilder("oscillator")
-    >>> x = b.coordinate("x", unit="mm", actuated=True)
-    >>> k = b.parameter("k", initial=1.0, lower=0.1, upper=10.0, unit="mN/mm")
-    >>> tau1 = b.parameter("tau1", initial=1.0, lower=0.1, upper=10.0, unit="1")
-    >>> tau2 = b.parameter("tau2", initial=0.0, lower=0.0, upper=1.0, scale=0.1)
-    >>> delta = b.parameter("delta", initial=0.01, lower=1e-3, upper=1.0, unit="ms")
-    >>> b.kinetic_energy(sp.Rational(1, 2) * 2.0 * x.dq**2)
-    >>> b.potential_energy(k * x.q**2 / 2)
-    >>> b.actuator("x", Actuator(max_displacement=1.0, force_scale=1.0))
-    >>> b.time_scale("delta")
-    >>> model = b.build()
-    """
-
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self._coords: list[Coordinate] = []
-        self._params: list[Parameter] = []
-        self._consts: list[Constant] = []
-        self._T: sp.Expr = sp.Integer(0)
-        self._V: sp.Expr = sp.Integer(0)
-        self._R: sp.Expr = sp.Integer(0)
-        self._Q: list[sp.Expr] = []
-        self._point_forces: list[tuple[sp.Matrix, sp.Matrix]] = []
-        self._actuators: dict[str, Actuator] = {}
-        self._time_scale: str | None = None
-        self._outputs: dict[str, tuple[sp.Expr, str]] = {}
-        self._metadata: dict[str, Any] = {}
-
-    def coordinate(self, name: str, *, unit: str = "rad", actuated: bool = False) -> Coordinate:
-        """Declare a generalised coordinate; returns it (use ``.q``, ``.dq`` in expressions).
-
-        Parameters
-        ----------
-        name : str
-            Identifier, e.g. ``"shoulder"``; the velocity and acceleration symbols are
-            ``d<name>`` and ``dd<name>``.
-        unit : str
-            Unit of the coordinate (``"rad"``, ``"mm"``).
-        actuated : bool
-            True when an actuator drives it through a transmission (attach one with
-            :meth:`actuator`); false for a passive coordinate.
-
-        Returns
-        -------
-        Coordinate
-        """
-        self._check_new(name)
-        c = Coordinate(name, unit, actuated)
-        self._coords.append(c)
-        return c
-
-    def parameter(
-        self,
-        name: str,
-        *,
-        initial: float,
-        lower: float,
-        upper: float,
-        unit: str = "",
-        scale: float | None = None,
-        description: str = "",
-    ) -> sp.Symbol:
-        """Declare a design parameter [unit] with default bounds; returns its symbol.
-
-        Parameters
-        ----------
-        name : str
-            Identifier used in configs, results, bounds and ``fixed``.
-        initial : float
-            Initial (reference) design value [unit]; the solver starts here.
-        lower, upper : float
-            Default bounds [unit] (a solve can override them).
-        unit : str
-            Physical unit, for reports.
-        scale : float, optional
-            Nominal magnitude; the solver sees ``value / scale``. Default: ``|initial|``, or
-            ``max(|upper|, 1)`` when the initial value is 0.
-        description : str
-            One line for tables and docs.
-
-        Returns
-        -------
-        sympy.Symbol
-            Positive when ``lower >= 0``, real otherwise.
-        """
-        self._check_new(name)
-        if not lower <= upper:
-            raise ModelError(
-                f"parameter {name!r}: lower bound {lower} is above upper bound {upper}",
-                fix="swap or correct the bounds",
-            )
-        s = scale if scale is not None else (abs(initial) if initial != 0 else max(abs(upper), 1.0))
-        p = Parameter(name, float(initial), float(lower), float(upper), unit, float(s), description)
-        self._params.append(p)
-        return p.symbol
-
-    def constant(
-        self,
-        name: str,
-        value: float,
-        *,
-        unit: str = "",
-        runtime: bool = False,
-        description: str = "",
-    ) -> sp.Symbol:
-        """Declare a named constant [unit]; returns its symbol.
-
-        Parameters
-        ----------
-        name : str
-            Identifier.
-        value : float
-            Value [unit].
-        unit : str
-            Physical unit.
-        runtime : bool
-            Keep it symbolic in the compiled functions so that a solve can change it without
-            rebuilding (``DesignSpec(constants=...)``); otherwise its value is baked in.
-        description : str
-            One line for docs.
-
-        Returns
-        -------
-        sympy.Symbol
-        """
-        self._check_new(name)
-        c = Constant(name, float(value), unit, runtime, description)
-        self._consts.append(c)
-        return c.symbol
-
-    def kinetic_energy(self, T: sp.Expr) -> None:
-        """Set the kinetic energy [mg mm^2/ms^2 = mN mm] in terms of ``q``, ``dq``, parameters.
-
-        Parameters
-        ----------
-        T : sympy.Expr
-            Kinetic energy of the output side [mN mm] (the reflected actuator mass is added for
-            you), in the coordinates' ``q`` and ``dq`` symbols, parameters and constants.
-        """
-        self._T = sp.sympify(T)
-
-    def potential_energy(self, V: sp.Expr) -> None:
-        """Set the potential energy [mN mm] (the reflected actuator stiffness is added for you).
-
-        Parameters
-        ----------
-        V : sympy.Expr
-            Potential energy [mN mm] (springs, gravity) in ``q``, parameters and constants.
-        """
-        self._V = sp.sympify(V)
-
-    def dissipation(self, R: sp.Expr) -> None:
-        """Set the Rayleigh dissipation function; its ``dq``-gradient is the damping force.
-
-        Parameters
-        ----------
-        R : sympy.Expr
-            Rayleigh function [mW], e.g. ``b * x.dq**2 / 2`` for a viscous damper b.
-        """
-        self._R = sp.sympify(R)
-
-    def generalised_force(self, Q: Sequence[sp.Expr]) -> None:
-        """Add generalised external forces, one entry per coordinate (in declaration order).
-
-        Parameters
-        ----------
-        Q : sequence of sympy.Expr
-            Generalised force per coordinate [mN for mm coordinates, mN mm for rad], in ``q``,
-            ``dq``, parameters and constants; repeated calls add up.
-        """
-        Q = [sp.sympify(x) for x in Q]
-        if self._Q:
-            self._Q = [a + b for a, b in zip(self._Q, Q, strict=True)]
-        else:
-            self._Q = Q
-
-    def point_force(self, point: Sequence[sp.Expr], force: Sequence[sp.Expr]) -> None:
-        """Add a force [mN] applied at a point [mm]; its generalised force is J^T F, J = dp/dq.
-
-        Parameters
-        ----------
-        point : sequence of sympy.Expr
-            Position of the point of application [mm] as a function of ``q`` (and parameters).
-        force : sequence of sympy.Expr
-            Force vector [mN] in the same frame, as a function of ``q``, ``dq`` and parameters.
-        """
-        self._point_forces.append((sp.Matrix(list(point)), sp.Matrix(list(force))))
-
-    def actuator(self, coordinate: str, actuator: Actuator) -> None:
-        """Attach an actuator (through its transmission) to an actuated coordinate.
-
-        Parameters
-        ----------
-        coordinate : str
-            Name of a coordinate declared with ``actuated=True``.
-        actuator : Actuator
-            Actuator mass, stiffness, displacement limit, force scale and transmission.
-        """
-        self._actuators[coordinate] = actuator
-
-    def time_scale(self, parameter: str) -> None:
-        """Name the design parameter that is the time per template knot, delta [ms].
-
-        Parameters
-        ----------
-        parameter : str
-            A declared design parameter [ms]; the cycle frequency is 1 / (N delta) for a
-            template of N knots.
-        """
-        self._time_scale = parameter
-
-    def output(self, name: str, expr: sp.Expr, *, unit: str = "") -> None:
-        """Declare a named output (e.g. lift [mN]) as a function of ``q``, ``dq`` and parameters.
-
-        Its cycle mean is reported as ``mean_<name>`` and compared in the verification.
-
-        Parameters
-        ----------
-        name : str
-            Output name.
-        expr : sympy.Expr
-            Expression in ``q``, ``dq``, parameters and constants (no accelerations).
-        unit : str
-            Physical unit, for reports.
-        """
-        self._outputs[name] = (sp.sympify(expr), unit)
-
-    def metadata(self, **items: Any) -> None:
-        """Attach free-form metadata (preset name, constraint data, sources).
-
-        Parameters
-        ----------
-        **items : Any
-            Stored in :attr:`Model.metadata`; ``constraints`` (a dict) gives default constraint
-            data for every solve of the model.
-        """
-        self._metadata.update(items)
-
-    def build(self) -> Model:
-        """Validate the declarations and return the immutable :class:`Model`."""
-        return Model(
-            name=self.name,
-            coordinates=tuple(self._coords),
-            parameters=tuple(self._params),
-            constants=tuple(self._consts),
-            kinetic=self._T,
-            potential=self._V,
-            dissipation=self._R,
-            generalised_forces=tuple(self._Q),
-            point_forces=tuple(self._point_forces),
-            actuators=dict(self._actuators),
-            time_scale=self._time_scale,
-            outputs=dict(self._outputs),
-            metadata=dict(self._metadata),
-        )
-
-    def _check_new(self, name: str) -> None:
-        taken = {c.name for c in self._coords} | {p.name for p in self._params}
-        taken |= {c.name for c in self._consts}
-        taken |= {f"d{c.name}" for c in self._coords} | {f"dd{c.name}" for c in self._coords}
-        if name in taken:
-            raise ModelError(f"the name {name!r} is declared twice", fix="use a distinct name")
-        if not name.isidentifier():
-            raise ModelError(f"{name!r} is not a valid identifier", fix="use letters, digits, _")
+MODEL_FORMAT_VERSION = "2"
 
 
 class Model:
@@ -498,9 +89,15 @@ class Model:
     time_scale : str or None
         Name of the time-per-knot parameter delta [ms].
     outputs : dict
-        Output name -> (expression, unit).
+        Output name -> :class:`Output`.
     metadata : dict
         Free-form metadata.
+    constraint_data : tuple of ConstraintData
+        Named data used by the design constraints.
+    design_constraints : tuple of DesignConstraint
+        Model-declared algebraic constraints on the design.
+    family : ModelFamily
+        The model family (its constraints, metrics, template recipe; :mod:`.family`).
     """
 
     def __init__(
@@ -517,8 +114,11 @@ class Model:
         point_forces: tuple[tuple[sp.Matrix, sp.Matrix], ...],
         actuators: dict[str, Actuator],
         time_scale: str | None,
-        outputs: dict[str, tuple[sp.Expr, str]],
+        outputs: dict[str, Output],
         metadata: dict[str, Any],
+        constraint_data: tuple[ConstraintData, ...] = (),
+        design_constraints: tuple[DesignConstraint, ...] = (),
+        family: ModelFamily = GENERIC,
     ) -> None:
         self.name = name
         self.coordinates = coordinates
@@ -533,6 +133,9 @@ class Model:
         self.time_scale = time_scale
         self.outputs = outputs
         self.metadata = metadata
+        self.constraint_data = constraint_data
+        self.design_constraints = design_constraints
+        self.family = family
         self._validate()
 
     # ------------------------------------------------------------------ names and symbols
@@ -686,14 +289,7 @@ class Model:
         for i in self.actuated_indices:
             tr = self.actuator_of(i).transmission
             t1, t2 = self.actuator_value(tr.tau1), self.actuator_value(tr.tau2)
-            qa = self.coordinates[i].q
-            out[i] = {
-                "Dtau": t1 + t2 * qa**2 / t1**2,
-                "Dtau_inv": 1 / t1 - t2 * qa**2 / t1**4,
-                "tau_inv": qa / t1 - t2 * qa**3 / (3 * t1**4),
-                "tau1": t1,
-                "tau2": t2,
-            }
+            out[i] = {**series_expressions(self.coordinates[i].q, t1, t2), "tau1": t1, "tau2": t2}
         return out
 
     @cached_property
@@ -742,7 +338,16 @@ class Model:
     @cached_property
     def output_exprs(self) -> dict[str, sp.Expr]:
         """The declared outputs with constants baked in."""
-        return {k: self.bake(e) for k, (e, _u) in self.outputs.items()}
+        return {k: self.bake(o.expr) for k, o in self.outputs.items()}
+
+    def output_unit(self, name: str) -> str:
+        """Unit of output ``name``."""
+        return self.outputs[name].unit
+
+    @property
+    def data_defaults(self) -> dict[str, float]:
+        """Default values of the model-declared constraint data."""
+        return {d.name: d.default for d in self.constraint_data}
 
     # ------------------------------------------------------------------ numerical evaluation
     @cached_property
@@ -841,7 +446,11 @@ class Model:
             repr([(sp.srepr(a), sp.srepr(b)) for a, b in self.point_forces]),
             repr(sorted((k, repr(v)) for k, v in self.actuators.items())),
             repr(self.time_scale),
-            repr(sorted((k, sp.srepr(e)) for k, (e, _u) in self.outputs.items())),
+            repr(sorted((k, sp.srepr(o.expr), o.unit, o.scale) for k, o in self.outputs.items())),
+            repr([(d.name, d.default, d.lower, d.upper) for d in self.constraint_data]),
+            repr([(c.name, sp.srepr(c.expr), c.lower, c.upper) for c in self.design_constraints]),
+            self.family.fingerprint(),
+            repr(sorted((k, repr(v)) for k, v in self.metadata.items())),
         ]
         for part in parts:
             h.update(part.encode())
@@ -888,7 +497,7 @@ class Model:
         allowed |= {c.symbol for c in self.constants}
         exprs = [self.kinetic, self.potential, self.dissipation, *self.generalised_forces]
         exprs += [e for pair in self.point_forces for m in pair for e in m]
-        exprs += [e for e, _u in self.outputs.values()]
+        exprs += [o.expr for o in self.outputs.values()]
         for e in exprs:
             stray = sp.sympify(e).free_symbols - allowed
             if stray:
@@ -897,3 +506,25 @@ class Model:
                     fix="declare them with builder.parameter(...) or builder.constant(...), and use "
                     "coordinate.q / coordinate.dq for the state",
                 )
+        design_syms = set(self.p_symbols) | {c.symbol for c in self.constants}
+        design_syms |= {d.symbol for d in self.constraint_data}
+        for con in self.design_constraints:
+            stray = sp.sympify(con.expr).free_symbols - design_syms
+            if stray:
+                state = stray & set(self.q_symbols + self.dq_symbols + self.ddq_symbols)
+                raise ModelError(
+                    f"model {self.name!r}: constraint {con.name!r} uses "
+                    + (
+                        f"the state {sorted(map(str, state))}"
+                        if state
+                        else f"unknown symbol(s) {sorted(map(str, stray))}"
+                    ),
+                    fix="a design constraint is algebraic in parameters, constants and constraint "
+                    "data; bound an output over the cycle with [outputs.NAME] instead"
+                    if state
+                    else "declare them with builder.parameter, builder.constant or "
+                    "builder.constraint_data",
+                )
+
+
+from .builder import ModelBuilder  # noqa: E402  (the builder returns Models; re-exported here)

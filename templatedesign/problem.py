@@ -9,11 +9,13 @@ perturbed velocities and accelerations follow from perturbed positions)::
     0            = [H(Q_k, Q'_k, Q''_k) f(p)]_passive           underactuation (eq. 18, right)
     -s <= u_k <= s                                              peak force (epigraph form)
     |Delta_{k+1} - Delta_k| <= dy_step_max                      no spiky perturbations
-    named constraints (displacement, nonlinearity, wing density, aspect ratio, min lift)
+    named constraints (transmission, model-declared, the family's)
+    output bounds: min_mean <= mean(y) <= max_mean, |y_k| <= max_peak   (rows / the output's scale)
 
 Objective: w_power mean ramp(P_k)/P_ref + w_force mean |u_k|/u_ref + w_rms mean (u_k/u_ref)^2
-+ w_peak s/u_ref + w_dy sum Delta^2 / N + sum_i w_i (p_i / target_i - 1)^2, with smooth ramp and
-absolute value. The peak term can use log-sum-exp instead (the paper's choice).
++ w_peak s/u_ref + w_dy sum Delta^2 / N + sum_i w_i (p_i / target_i - 1)^2
++ sum_o w_o mean(y_o) / scale_o, with smooth ramp and absolute value. The peak term can use
+log-sum-exp instead (the paper's choice).
 
 The NLP is written once for one knot and once for its global part (design, slacks, cycle means);
 its gradient, constraint Jacobian and Hessian of the Lagrangian are derived for one knot and
@@ -34,13 +36,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .constraints import DATA_DEFAULTS, ConstraintContext, constraint_set
+from .constraints import CORE_DATA, ConstraintContext, constraint_set
 from .errors import ConfigError
 from .knotwise import KnotSeparable
 from .lumped import compiled_external, lumped_form
 from .model import Model
 
-__all__ = ["Structure", "Weights", "DesignNLP", "WEIGHT_NAMES"]
+__all__ = ["Structure", "Weights", "DesignNLP", "WEIGHT_NAMES", "OUTPUT_ROW_KINDS"]
+
+#: Kinds of output rows: the cycle mean (one row) and the peak (one row per knot).
+OUTPUT_ROW_KINDS = ("mean", "peak")
 
 WEIGHT_NAMES = ("power", "force", "rms", "peak", "dy")
 
@@ -63,6 +68,8 @@ class Weights:
         Sum of squared perturbations [rad^2] / N.
     pulls : mapping
         Parameter name -> (target [unit], weight): adds weight (p / target - 1)^2.
+    outputs : mapping
+        Output name -> weight w: adds w mean(output) / scale (negative w maximises).
     """
 
     power: float = 1.0
@@ -71,6 +78,7 @@ class Weights:
     peak: float = 1.0
     dy: float = 10.0
     pulls: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    outputs: Mapping[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -89,9 +97,13 @@ class Structure:
         Actuator displacement constraint: paper eq. (25), or per knot with the series inverse.
     perturb : {"passive", "all"}
         Coordinates perturbed by Delta.
-    lift : {"exact", "linear", "off"}
-        Minimum-lift constraint form (flapping wing): ``"exact"`` bounds the predicted mean lift
-        (smooth, nonlinear); ``"linear"`` is the paper's A_w >= alpha delta (approximate).
+    outputs : tuple of (str, str)
+        Output rows the NLP has: (output name, ``"mean"`` or ``"peak"``). Their bounds are given
+        per solve; :class:`~templatedesign.solve.DesignProblem` adds the rows a solve's output
+        bounds need.
+    options : tuple of (str, str)
+        The model family's structural options (e.g. the wing's ``("lift", "linear")``); see
+        :attr:`templatedesign.family.ModelFamily.options`.
     dy_step_max : float
         Bound on |Delta_{k+1} - Delta_k| [unit per knot].
     dy_max : float
@@ -107,7 +119,8 @@ class Structure:
     peak: str = "epigraph"
     displacement: str = "linearized"
     perturb: str = "passive"
-    lift: str = "exact"
+    outputs: tuple[tuple[str, str], ...] = ()
+    options: tuple[tuple[str, str], ...] = ()
     dy_step_max: float = 0.05
     dy_max: float = 1.5
     lse_sharpness: float = 20.0
@@ -119,7 +132,6 @@ class Structure:
             "peak": ("epigraph", "logsumexp"),
             "displacement": ("linearized", "series"),
             "perturb": ("passive", "all"),
-            "lift": ("linear", "exact", "off"),
         }
         for key, allowed in choices.items():
             if getattr(self, key) not in allowed:
@@ -129,6 +141,21 @@ class Structure:
                 )
         if self.knots < 8:
             raise ConfigError(f"knots = {self.knots}: need at least 8", where="template.knots")
+        for name, kind in self.outputs:
+            if kind not in OUTPUT_ROW_KINDS:
+                raise ConfigError(
+                    f"output row kind {kind!r} of {name!r} is not one of {list(OUTPUT_ROW_KINDS)}",
+                    where="structure.outputs",
+                )
+        # canonical order, so that equal structures compare (and hash) equal
+        object.__setattr__(self, "outputs", tuple(sorted(set(map(tuple, self.outputs)))))
+        object.__setattr__(self, "options", tuple(sorted(dict(self.options).items())))
+
+    def with_outputs(self, rows) -> Structure:
+        """This structure with the output rows ``rows`` added."""
+        from dataclasses import replace
+
+        return replace(self, outputs=tuple(set(self.outputs) | set(rows)))
 
 
 class DesignNLP:
@@ -145,8 +172,8 @@ class DesignNLP:
     -----
     The parameter vector of the compiled solver is laid out by :attr:`theta_slices`:
     ``template`` (N x n, row-major), ``constants`` (runtime constants), ``weights``
-    (:data:`WEIGHT_NAMES`), ``pull_target``, ``pull_weight`` (per design parameter) and ``data``
-    (constraint data, :attr:`data_names`).
+    (:data:`WEIGHT_NAMES`), ``pull_target``, ``pull_weight`` (per design parameter), ``data``
+    (constraint data, :attr:`data_names`), ``output_scale`` and ``output_weight`` (per output).
     """
 
     def __init__(self, model: Model, structure: Structure = Structure()) -> None:
@@ -157,9 +184,21 @@ class DesignNLP:
             )
         self.model = model
         self.structure = structure
+        self.options = family_options(model, structure)
+        unknown = [n for n, _k in structure.outputs if n not in model.output_exprs]
+        if unknown:
+            raise ConfigError(
+                f"model {model.name!r} has no output(s) {sorted(unknown)}",
+                where="outputs",
+                fix=f"use one of {list(model.output_exprs)}",
+            )
         self.lumped = lumped_form(model)
-        self.constraints = constraint_set(model, lift_mode=structure.lift)
-        self.data_names = tuple(DATA_DEFAULTS) + ("min_lift_alpha",)
+        self.constraints = constraint_set(model, options=self.options)
+        self.data_names = tuple(
+            dict.fromkeys(
+                [*CORE_DATA, *model.data_defaults, *model.family.data_names(self.options)]
+            )
+        )
         self._build()
 
     # ------------------------------------------------------------------ layout
@@ -172,6 +211,8 @@ class DesignNLP:
             ("pull_target", len(m.param_names)),
             ("pull_weight", len(m.param_names)),
             ("data", len(self.data_names)),
+            ("output_scale", len(m.output_exprs)),
+            ("output_weight", len(m.output_exprs)),
         ]
         self.theta_slices: dict[str, slice] = {}
         start = 0
@@ -337,6 +378,9 @@ class DesignNLP:
         mean_outputs = {name: Msym[i] for i, name in enumerate(m.output_exprs)}
 
         f_G = ca.sum1(th[ts["pull_weight"]] * (p / th[ts["pull_target"]] - 1) ** 2)
+        if n_out:
+            o_scale, o_weight = th[ts["output_scale"]], th[ts["output_weight"]]
+            f_G += ca.sum1(o_weight * Msym[:n_out] / o_scale)
         if st.peak == "epigraph":
             f_G += w["peak"] * ca.sum1(s)
         else:
@@ -383,12 +427,13 @@ class DesignNLP:
         ctx = ConstraintContext(
             model=m,
             P=P,
+            C=dict(zip(m.runtime_constant_names, ca.vertsplit(c), strict=True)),
             data=data,
             qa={i: q[i] for i in act},
             qa_max_template={i: ca.mmax(ca.fabs(Y[:, i])) for i in act},
             mean_outputs=mean_outputs,
             displacement_mode=st.displacement,
-            lift_mode=st.lift,
+            options=self.options,
         )
         local = ca.vertcat(ca.vec(z), ca.vec(Y3))
         lin_exprs, self.linear_names, lin_lb, lin_ub = [], [], [], []
@@ -410,6 +455,16 @@ class DesignNLP:
                 self.linear_names += [con.name] * expr.numel()
                 lin_lb += [lb] * expr.numel()
                 lin_ub += [ub] * expr.numel()
+        out_names = list(m.output_exprs)
+        for name, kind in st.outputs:  # output bounds: rows divided by the output's scale
+            j = out_names.index(name)
+            row = output_row_name(name, kind)
+            if kind == "mean":
+                add(glob_rows, glob_bounds, Msym[j] / o_scale[j], -np.inf, np.inf, row)
+            else:
+                add(knot_rows, knot_bounds, outs[j] / o_scale[j], -np.inf, np.inf, row)
+        #: output row group name -> (output name, kind)
+        self.output_rows = {output_row_name(n, k): (n, k) for n, k in st.outputs}
         bounds = knot_bounds * N + glob_bounds
         self.g_names = [b[2] for b in bounds]
         names = np.array(self.g_names, dtype=object)
@@ -449,6 +504,7 @@ class DesignNLP:
         constants: Sequence[float],
         weights: Weights,
         data: Mapping[str, float],
+        output_scale: Sequence[float] | None = None,
     ) -> np.ndarray:
         """Assemble the solver parameter vector."""
         m = self.model
@@ -473,8 +529,48 @@ class DesignNLP:
             tgt[j], pw[j] = float(target), float(weight)
         th[ts["pull_target"]] = tgt
         th[ts["pull_weight"]] = pw
-        th[ts["data"]] = [float(data.get(k, DATA_DEFAULTS.get(k, 0.0))) for k in self.data_names]
+        defaults = {**CORE_DATA, **m.data_defaults}
+        th[ts["data"]] = [float(data.get(k, defaults.get(k, 0.0))) for k in self.data_names]
+        names = list(m.output_exprs)
+        th[ts["output_scale"]] = np.ones(len(names)) if output_scale is None else output_scale
+        ow = np.zeros(len(names))
+        for name, w in weights.outputs.items():
+            if name not in names:
+                raise ConfigError(
+                    f"weight on unknown output {name!r}",
+                    where=f"weights.outputs.{name}",
+                    fix=f"use one of {names}",
+                )
+            ow[names.index(name)] = float(w)
+        th[ts["output_weight"]] = ow
         return th
+
+    def row_bounds(
+        self, outputs: Mapping[str, Any], output_scale: Sequence[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds (lbg, ubg) with the output bounds of a solve filled in.
+
+        Parameters
+        ----------
+        outputs : mapping
+            Output name -> :class:`~templatedesign.family.OutputBounds` [unit of the output].
+        output_scale : sequence of float
+            Scale of each output [unit].
+        """
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        names = list(self.model.output_exprs)
+        for row, (name, kind) in self.output_rows.items():
+            b = outputs.get(name)
+            sc = float(output_scale[names.index(name)])
+            rows = self.g_rows[row]
+            if kind == "mean":
+                lo = -np.inf if b is None or b.min_mean is None else b.min_mean / sc
+                hi = np.inf if b is None or b.max_mean is None else b.max_mean / sc
+            else:
+                hi = np.inf if b is None or b.max_peak is None else b.max_peak / sc
+                lo = -hi
+            lbg[rows], ubg[rows] = lo, hi
+        return lbg, ubg
 
     def x_from(self, params: np.ndarray, dy: np.ndarray | None = None, s: np.ndarray | None = None):
         """Pack a physical design (and optional perturbation, slack) into a decision vector."""
@@ -499,3 +595,27 @@ class DesignNLP:
         ubx[self.n_p : self.n_p + self.n_dy] = st.dy_max / self.dy_scale
         lbx[self.n_p + self.n_dy :] = 0.0
         return lbx, ubx
+
+
+def output_row_name(name: str, kind: str) -> str:
+    """Name of the row group of an output bound: ``output:NAME:mean`` or ``output:NAME:max_peak``."""
+    return f"output:{name}:{'mean' if kind == 'mean' else 'max_peak'}"
+
+
+def family_options(model: Model, structure: Structure) -> dict[str, str]:
+    """The family's structural options: its defaults updated with ``structure.options``."""
+    fam = model.family
+    opts = {k: v[0] for k, v in fam.options.items()}
+    for k, v in structure.options:
+        if k not in fam.options:
+            raise ConfigError(
+                f"option {k!r} does not apply to model {model.name!r} (family {fam.name!r})",
+                where=f"solver.{k}",
+                fix=f"the family offers {sorted(fam.options) or 'no options'}",
+            )
+        if v not in fam.options[k]:
+            raise ConfigError(
+                f"{k} = {v!r} is not one of {list(fam.options[k])}", where=f"solver.{k}"
+            )
+        opts[k] = v
+    return opts

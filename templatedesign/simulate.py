@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .fourier import FourierSeries
 from .lumped import compiled_functions
 from .metrics import cycle_metrics
 from .model import Model
@@ -69,17 +70,8 @@ class PeriodicDrive:
         period : float
             Period T [ms].
         """
-        u = np.asarray(u, dtype=float)
-        u = u[:, None] if u.ndim == 1 else u
-        n = u.shape[0]
-        spec = np.fft.rfft(u, axis=0) / n
-        c = 2 * spec.real
-        s = -2 * spec.imag
-        c[0] /= 2
-        if n % 2 == 0:
-            c[-1] /= 2
-            s[-1] = 0.0
-        return cls(float(period), c, s)
+        fs = FourierSeries.from_samples(u, float(period))
+        return cls(fs.period, fs.cos, fs.sin)
 
     @property
     def harmonics(self) -> int:
@@ -88,10 +80,7 @@ class PeriodicDrive:
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         """Force at times ``t`` [ms], shape (len(t), n_actuated) [mN]."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        k = np.arange(self.cos.shape[0])
-        arg = 2 * np.pi / self.period * np.outer(t, k)
-        return np.cos(arg) @ self.cos + np.sin(arg) @ self.sin
+        return FourierSeries(self.cos, self.sin, self.period)(t)
 
     def padded(self, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
         """Coefficients padded with zeros to ``harmonics``.

@@ -17,10 +17,12 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError, UserInputError
+from .family import OutputBounds
 from .feasibility import check_linear_feasibility
+from .fourier import FourierSeries, phase_difference_deg
 from .metrics import cycle_metrics, verification_keys
 from .model import Model
-from .problem import DesignNLP, Structure, Weights
+from .problem import DesignNLP, Structure, Weights, family_options
 from .simulate import PeriodicDrive, periodic_steady_state
 from .template import Template
 
@@ -37,6 +39,11 @@ __all__ = [
 ]
 
 VERIFY_TOLERANCE = 0.05
+#: Largest phase error of a coordinate's fundamental in a verified design [deg].
+PHASE_TOLERANCE_DEG = 3.0
+#: Constraint data that bound the time scale instead of building rows, and the dimensionless
+#: transmission nonlinearity limit folded into ``tau2_max_ratio``.
+EXTRA_DATA = ("frequency_min_hz", "frequency_max_hz", "tau2_max_epsilon")
 #: A passive coordinate departing from the template by more than this share of its amplitude is
 #: noted in the result's message.
 TEMPLATE_DEVIATION_NOTE = 0.25
@@ -90,6 +97,9 @@ class DesignSpec:
     initial : mapping
         Parameter name -> starting value (default: the model's initial design); a value outside
         the bounds is moved onto the nearest bound.
+    outputs : mapping
+        Output name -> :class:`~templatedesign.family.OutputBounds` (``min_mean``, ``max_mean``,
+        ``max_peak`` in the output's unit), exact rows of the NLP.
     """
 
     template: Template
@@ -99,6 +109,30 @@ class DesignSpec:
     fixed: Mapping[str, float] = field(default_factory=dict)
     constants: Mapping[str, float] = field(default_factory=dict)
     initial: Mapping[str, float] = field(default_factory=dict)
+    outputs: Mapping[str, OutputBounds] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, b in self.outputs.items():
+            if not isinstance(b, OutputBounds):
+                raise ConfigError(
+                    f"outputs[{name!r}] is a {type(b).__name__}, not OutputBounds",
+                    where=f"outputs.{name}",
+                    fix="write DesignSpec(outputs={'thrust': OutputBounds(min_mean=20.0)})",
+                )
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A specification made ready for one solve."""
+
+    spec: DesignSpec
+    nlp: DesignNLP
+    data: dict[str, float]
+    outputs: dict[str, OutputBounds]
+    theta: np.ndarray | None
+    lbg: np.ndarray | None
+    ubg: np.ndarray | None
+    output_scale: np.ndarray | None
 
 
 @dataclass(frozen=True)
@@ -128,6 +162,13 @@ class Verification:
         The simulated cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``outputs``.
     floquet_multiplier : float
         Largest modulus of the orbit's Floquet multipliers (below 1: the orbit is attracting).
+    phase_errors_deg : dict
+        Per coordinate: phase of the simulated fundamental minus the predicted one [deg].
+    phases_deg : dict
+        Per coordinate: phase of the fundamental of the ``template``, the ``predicted`` and the
+        ``simulated`` motion [deg] (sine convention, A sin(2 pi t / T + phase)).
+    phase_tolerance_deg : float
+        Largest acceptable phase error [deg].
     """
 
     ok: bool
@@ -141,6 +182,9 @@ class Verification:
     simulated_metrics: dict[str, float] = field(default_factory=dict)
     trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     floquet_multiplier: float = float("nan")
+    phase_errors_deg: dict[str, float] = field(default_factory=dict)
+    phases_deg: dict[str, dict[str, float]] = field(default_factory=dict)
+    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -150,6 +194,9 @@ class Verification:
             "floquet_multiplier": self.floquet_multiplier,
             "tolerance": self.tolerance,
             "relative_errors": self.relative_errors,
+            "phase_errors_deg": self.phase_errors_deg,
+            "phase_tolerance_deg": self.phase_tolerance_deg,
+            "phases_deg": self.phases_deg,
             "predicted": self.predicted,
             "simulated": self.simulated,
             "periodicity_residual": self.residual,
@@ -246,25 +293,181 @@ class DesignProblem:
         self.model = model
         self.structure = structure or Structure()
         self.nlp = DesignNLP(model, self.structure)
+        #: compiled NLPs by structure (a solve that bounds another output adds its rows)
+        self._nlps: dict[Structure, DesignNLP] = {self.structure: self.nlp}
         self.build_time_s = time.perf_counter() - t0
         self._last: np.ndarray | None = None
         # multipliers of recent solutions (by identity of their x), for warm starts
-        self._duals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._warm = None  # IPOPT started from a solution and its multipliers (built on demand)
+        self._duals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, DesignNLP]] = {}
+        self._warm: dict[int, Any] = {}  # IPOPT warm-start solvers by NLP (built on demand)
 
     # ------------------------------------------------------------------ inputs
+    def known_data(self) -> set[str]:
+        """Constraint data names a solve of this problem accepts."""
+        opts = family_options(self.model, self.structure)
+        known = set(self.nlp.data_names) | set(self.model.family.data_names(opts))
+        return (known | set(EXTRA_DATA)) - {"min_lift_alpha"}
+
     def _data(self, spec: DesignSpec) -> dict[str, float]:
-        known = set(self.nlp.data_names) | {"frequency_min_hz", "frequency_max_hz"}
+        known = self.known_data()
         unknown = sorted(set(spec.data) - known)
         if unknown:
             raise ConfigError(
-                f"unknown constraint data {unknown}",
-                where="data",
-                fix=f"use {sorted(known - {'min_lift_alpha'})}",
+                f"unknown constraint data {unknown} for model {self.model.name!r}",
+                where="constraints",
+                fix=f"use {sorted(known)}",
             )
         data = dict(self.model.metadata.get("constraints", {}))
         data.update(spec.data)
+        ranges = {d.name: d for d in self.model.constraint_data}
+        for k, v in spec.data.items():
+            d = ranges.get(k)
+            if not math.isfinite(float(v)) or (d is not None and not d.lower <= v <= d.upper):
+                span = "a finite number" if d is None else f"in [{d.lower:g}, {d.upper:g}]"
+                raise ConfigError(
+                    f"{k} = {v} is not admissible", where=f"constraints.{k}", fix=f"give {span}"
+                )
+        for lo_key in [k for k in data if k.endswith("_min")]:
+            hi_key = lo_key[:-4] + "_max"
+            if hi_key in data and data[lo_key] > data[hi_key]:
+                raise ConfigError(
+                    f"{lo_key} = {data[lo_key]} is above {hi_key} = {data[hi_key]}",
+                    where="constraints",
+                    fix="swap or correct the limits",
+                )
         return data
+
+    def _tau2_ratio(self, data: dict[str, float], spec: DesignSpec) -> None:
+        """Fold the dimensionless limit tau2_max_epsilon into tau2_max_ratio; warn on stiff ones.
+
+        epsilon = tau2 qact_max^2 / tau1 is the relative rise of the transmission ratio
+        D tau = tau1 + tau2 x^2 at full actuator stroke.
+        """
+        m = self.model
+        xmax = [
+            m.actuator_of(i).max_displacement
+            for i in m.actuated_indices
+            if isinstance(m.actuator_of(i).transmission.tau2, str)
+            and m.actuator_of(i).transmission.tau2 in m.param_names
+        ]
+        xmax = [x for x in xmax if math.isfinite(x)]
+        eps = data.pop("tau2_max_epsilon", None)
+        if eps is not None:
+            if eps < 0:
+                raise ConfigError(
+                    f"tau2_max_epsilon = {eps} is negative", where="constraints.tau2_max_epsilon"
+                )
+            if xmax:
+                limit = eps / max(xmax) ** 2
+                data["tau2_max_ratio"] = min(data.get("tau2_max_ratio", limit), limit)
+        if "tau2_max_ratio" in spec.data and xmax:
+            implied = float(spec.data["tau2_max_ratio"]) * max(xmax) ** 2
+            if implied > 1.0:
+                warnings.warn(
+                    f"tau2_max_ratio = {spec.data['tau2_max_ratio']} [1/mm^2] lets the "
+                    f"transmission ratio rise by {implied:.0%} at full actuator stroke "
+                    f"({max(xmax):g} mm): a strongly stiffening transmission, outside the range "
+                    "where the truncated series of the model holds; consider "
+                    "constraints.tau2_max_epsilon (dimensionless, e.g. 0.5)",
+                    UserWarning,
+                    stacklevel=3,
+                )
+
+    def requested(self, spec: DesignSpec) -> dict[str, Any]:
+        """The constraint data and output bounds a solve of ``spec`` uses (for reports).
+
+        Returns
+        -------
+        dict
+            Constraint data by name, and ``outputs`` (name -> bounds) when any are set.
+        """
+        prep = self._prepare(spec, with_theta=False)
+        out: dict[str, Any] = {k: v for k, v in prep.data.items() if k != "min_lift_alpha"}
+        if prep.outputs:
+            out["outputs"] = {
+                n: {k: v for k, v in vars(b).items() if v is not None}
+                for n, b in prep.outputs.items()
+            }
+        return out
+
+    def _nlp_for(self, outputs: Mapping[str, OutputBounds]) -> DesignNLP:
+        """The NLP with rows for ``outputs`` (built once per set of output rows)."""
+        rows = {(n, k) for n, b in outputs.items() for k in b.rows}
+        st = self.structure
+        if not rows <= set(st.outputs):
+            st = st.with_outputs(rows)
+        if st not in self._nlps:
+            t0 = time.perf_counter()
+            self._nlps[st] = DesignNLP(self.model, st)
+            self.build_time_s += time.perf_counter() - t0
+        return self._nlps[st]
+
+    def _prepare(self, spec: DesignSpec, *, with_theta: bool = True) -> _Prepared:
+        """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``."""
+        m = self.model
+        if spec.template.knots != self.structure.knots:
+            spec = replace(spec, template=spec.template.resampled(self.structure.knots))
+        data = self._data(spec)
+        self._tau2_ratio(data, spec)
+        opts = family_options(m, self.structure)
+        for name in spec.outputs:
+            if name not in m.output_exprs:
+                raise ConfigError(
+                    f"model {m.name!r} has no output {name!r}",
+                    where=f"outputs.{name}",
+                    fix=f"use one of {list(m.output_exprs) or 'none: declare one with builder.output'}",
+                )
+        data, outputs = m.family.translate(m, data, dict(spec.outputs), opts)
+        nlp = self._nlp_for(outputs)
+        if not with_theta:
+            return _Prepared(spec, nlp, data, outputs, None, None, None, None)
+        unknown = set(spec.constants) - set(m.runtime_constant_names)
+        if unknown:
+            raise ConfigError(
+                f"unknown runtime constant(s) {sorted(unknown)}",
+                fix=f"use one of {list(m.runtime_constant_names)}",
+            )
+        consts = m.constant_vector(spec.constants)
+        th = nlp.theta(
+            self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
+        )
+        p0 = self._initial(spec)
+        memo: dict[str, np.ndarray] = {}
+
+        def initial_means() -> dict[str, float]:
+            if "outs" not in memo:
+                memo["outs"] = np.array(nlp.evaluate(nlp.x_from(p0), th)[4])
+            return dict(zip(m.output_exprs, memo["outs"].mean(axis=1), strict=True))
+
+        initial = dict(zip(m.param_names, p0, strict=True))
+        extra = m.family.prepare(
+            m, data, initial=initial, initial_output_means=initial_means, options=opts
+        )
+        if extra:
+            data = {**data, **extra}
+            ds = nlp.theta_slices["data"]
+            th[ds] = [float(data.get(k, th[ds][i])) for i, k in enumerate(nlp.data_names)]
+        # output scales: objective (declared, else the mean magnitude at the initial design) and
+        # rows (at least the bound's magnitude, so that a row is O(1) at its bound)
+        names = list(m.output_exprs)
+        weighted = {k for k, w in spec.weights.outputs.items() if w}
+        obj_scale = np.ones(len(names))
+        row_scale = np.ones(len(names))
+        for j, name in enumerate(names):
+            if name not in weighted and name not in outputs:
+                continue
+            sc = m.outputs[name].scale
+            if sc is None:
+                means = initial_means()
+                sc = abs(means[name]) or float(np.abs(memo["outs"][j]).max()) or 1.0
+            obj_scale[j] = sc
+            b = outputs.get(name)
+            vals = [] if b is None else [abs(v) for v in vars(b).values() if v is not None]
+            row_scale[j] = max([sc, *vals])
+        th[nlp.theta_slices["output_scale"]] = row_scale
+        th[nlp.theta_slices["output_weight"]] /= obj_scale
+        lbg, ubg = nlp.row_bounds(outputs, row_scale)
+        return _Prepared(spec, nlp, data, outputs, th, lbg, ubg, obj_scale)
 
     def _bounds(self, spec: DesignSpec, data: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
@@ -306,7 +509,7 @@ class DesignProblem:
         return p0
 
     def theta(self, spec: DesignSpec) -> np.ndarray:
-        """Solver parameters for ``spec`` (calibrates the linear min-lift constraint).
+        """Solver parameters for ``spec`` (with the family's per-solve data, e.g. calibrations).
 
         Parameters
         ----------
@@ -316,28 +519,10 @@ class DesignProblem:
         Returns
         -------
         numpy.ndarray
-            The parameter vector of the compiled solver (layout: ``nlp.theta_slices``).
+            The parameter vector of the compiled solver (layout: ``nlp.theta_slices`` of the NLP
+            the spec's output bounds select).
         """
-        m, nlp = self.model, self.nlp
-        if spec.template.knots != self.structure.knots:
-            spec = replace(spec, template=spec.template.resampled(self.structure.knots))
-        data = self._data(spec)
-        consts = m.constant_vector(spec.constants)
-        unknown = set(spec.constants) - set(m.runtime_constant_names)
-        if unknown:
-            raise ConfigError(
-                f"unknown runtime constant(s) {sorted(unknown)}",
-                fix=f"use one of {list(m.runtime_constant_names)}",
-            )
-        th = nlp.theta(
-            self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
-        )
-        linear_lift = self.structure.lift == "linear"  # alpha is used by that form only
-        if linear_lift and "min_lift_alpha" in nlp.data_names and "lift" in m.output_exprs:
-            th[nlp.theta_slices["data"]][nlp.data_names.index("min_lift_alpha")] = self._alpha(
-                spec, th, data
-            )
-        return th
+        return self._prepare(spec).theta
 
     def _template_q(self, template: Template) -> np.ndarray:
         """The template's samples in the model's coordinate order (matched by name)."""
@@ -352,28 +537,6 @@ class DesignProblem:
             )
         return template.q[:, [names.index(n) for n in want]]
 
-    def _alpha(self, spec: DesignSpec, th: np.ndarray, data: Mapping[str, float]) -> float:
-        """alpha of A_w >= alpha delta.
-
-        At fixed kinematics the quasi-steady lift grows as (A_w / delta)^2 AR, so
-        alpha = (A_w0 / delta0) sqrt(min_lift / lift0 * AR0 / AR_min): calibrated at the initial
-        design and made conservative for the smallest admissible aspect ratio (as the authors did).
-        """
-        from .models.flapping import MG_PER_MN
-
-        m = self.model
-        p0 = self._initial(spec)
-        x0 = self.nlp.x_from(p0)
-        outs = np.array(self.nlp.evaluate(x0, th)[4])
-        lift0 = float(np.mean(outs[list(m.output_exprs).index("lift")])) * MG_PER_MN
-        want = float(data.get("min_lift_mg", 0.0))
-        if want <= 0 or lift0 <= 0:
-            return 0.0
-        P0 = dict(zip(m.param_names, p0, strict=True))
-        ar0 = P0["Aw"] / P0["cbar2"]
-        ar_min = float(data.get("ar_min", 0.0)) or ar0
-        return P0["Aw"] / P0[m.time_scale] * math.sqrt(want / lift0 * max(ar0 / ar_min, 1.0))
-
     # ------------------------------------------------------------------ solve
     def solve(
         self,
@@ -385,6 +548,7 @@ class DesignProblem:
         seed: int = 0,
         evaluate_initial: bool = True,
         verify_tolerance: float = VERIFY_TOLERANCE,
+        phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
     ) -> DesignResult:
         """Solve for the optimal design of ``spec``.
 
@@ -404,6 +568,8 @@ class DesignProblem:
             Also evaluate the reference design on the template (for tables).
         verify_tolerance : float
             Largest relative error of a verified design.
+        phase_tolerance_deg : float
+            Largest phase error of a coordinate's fundamental in a verified design [deg].
 
         Returns
         -------
@@ -416,11 +582,9 @@ class DesignProblem:
         """
         if starts < 1:
             raise ConfigError(f"starts = {starts}: need at least 1", where="--starts")
-        if spec.template.knots != self.structure.knots:
-            spec = replace(spec, template=spec.template.resampled(self.structure.knots))
-        nlp = self.nlp
-        data = self._data(spec)
-        th = self.theta(spec)
+        prep = self._prepare(spec)
+        spec, data, th = prep.spec, prep.data, prep.theta
+        nlp = self.nlp = prep.nlp
         lo, hi = self._bounds(spec, data)
         bad = [self.model.param_names[j] for j in np.flatnonzero(lo > hi)]
         if bad:
@@ -442,7 +606,7 @@ class DesignProblem:
         runs = []
         t0 = time.perf_counter()
         for start in x_starts:  # built when needed: a warm solve that succeeds needs no other
-            runs.append(self._ipopt(start(), th, lbx, ubx))
+            runs.append(self._ipopt(start(), th, lbx, ubx, prep.lbg, prep.ubg))
             if warm and runs[-1]["success"] and starts == 1:
                 break
         wall = time.perf_counter() - t0
@@ -454,11 +618,16 @@ class DesignProblem:
         best = min(ok_runs or runs, key=lambda r: r["objective"])
         if best["success"]:
             self._last = best["x"]
-        result = self._result(spec, th, best, runs, wall, lbx, ubx, data, evaluate_initial)
+        result = self._result(prep, best, runs, wall, lbx, ubx, evaluate_initial)
         if verify:
             result = replace(
                 result,
-                verification=verify_design(self.model, result, tolerance=verify_tolerance),
+                verification=verify_design(
+                    self.model,
+                    result,
+                    tolerance=verify_tolerance,
+                    phase_tolerance_deg=phase_tolerance_deg,
+                ),
             )
             if not result.verification.ok:
                 warnings.warn(
@@ -485,9 +654,8 @@ class DesignProblem:
             x[-self.nlp.n_s :] = np.abs(U / self.nlp.u_ref[:, None]).max(axis=1) * 1.01
         return x
 
-    def _ipopt(self, x0, th, lbx, ubx, relax_design: bool = False) -> dict[str, Any]:
+    def _ipopt(self, x0, th, lbx, ubx, lbg, ubg, relax_design: bool = False) -> dict[str, Any]:
         nlp = self.nlp
-        lbg, ubg = nlp.lbg, nlp.ubg
         if relax_design:  # evaluate a fixed design: keep only the dynamics and the perturbation
             keep = np.array([n in ("underactuation", "peak_force", "dy_step") for n in nlp.g_names])
             lbg = np.where(keep, lbg, -np.inf)
@@ -495,7 +663,7 @@ class DesignProblem:
         duals = None if relax_design else self._duals.get(id(x0))
         solver = nlp.solver
         args = {"x0": x0, "p": th, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
-        if duals is not None and duals[0] is x0:  # a previous solution: start from its multipliers
+        if duals is not None and duals[0] is x0 and duals[3] is nlp:  # start from its multipliers
             solver = self._warm_solver()
             args.update(lam_g0=duals[1], lam_x0=duals[2])
         t0 = time.perf_counter()
@@ -510,7 +678,7 @@ class DesignProblem:
         if success and not relax_design:
             if len(self._duals) >= 8:
                 self._duals.pop(next(iter(self._duals)))
-            self._duals[id(x)] = (x, lam_g, lam_x)
+            self._duals[id(x)] = (x, lam_g, lam_x, nlp)
         return {
             "x": x,
             "lam_g": lam_g,
@@ -524,10 +692,10 @@ class DesignProblem:
 
     def _warm_solver(self):
         """IPOPT with ``warm_start_init_point``, sharing the derivative functions of the cold one."""
-        if self._warm is None:
+        nlp = self.nlp
+        if id(nlp) not in self._warm:
             import casadi as ca
 
-            nlp = self.nlp
             opts = dict(nlp.solver_options)  # includes the derivative functions (grad, jac, hess)
             opts["ipopt.warm_start_init_point"] = "yes"
             # Start close to the previous solution's central path: a small barrier parameter and
@@ -536,8 +704,8 @@ class DesignProblem:
             opts.setdefault("ipopt.mu_init", 1e-4)
             opts.setdefault("ipopt.warm_start_bound_push", 1e-5)
             opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-5)
-            self._warm = ca.nlpsol("design_warm", "ipopt", nlp.nlp_sx, opts)
-        return self._warm
+            self._warm[id(nlp)] = ca.nlpsol("design_warm", "ipopt", nlp.nlp_sx, opts)
+        return self._warm[id(nlp)]
 
     # ------------------------------------------------------------------ result
     def _trajectory(self, x: np.ndarray, th: np.ndarray) -> tuple[dict, np.ndarray, float]:
@@ -568,9 +736,11 @@ class DesignProblem:
             period=traj["period"],
         )
 
-    def _result(self, spec, th, best, runs, wall, lbx, ubx, data, evaluate_initial):
+    def _result(self, prep, best, runs, wall, lbx, ubx, evaluate_initial):
         m, nlp = self.model, self.nlp
+        spec, th, data = prep.spec, prep.theta, prep.data
         traj, G, J = self._trajectory(best["x"], th)
+        traj["template"] = self._template_q(spec.template)
         xp = np.clip(best["x"][: nlp.n_p], lbx[: nlp.n_p], ubx[: nlp.n_p])  # IPOPT relaxes bounds
         params = dict(zip(m.param_names, (xp * nlp.p_scale).tolist(), strict=True))
         consts = th[nlp.theta_slices["constants"]]
@@ -578,7 +748,7 @@ class DesignProblem:
         design = dict(params)
         params.update(constants)
         metrics = self._metrics(params, traj)
-        constraints, active = self._active(best, G, lbx, ubx, metrics)
+        constraints, active = self._active(best, G, lbx, ubx, metrics, prep)
         if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
             constraints.pop("transmission_nonlinearity_min", None)
             active = [a for a in active if a != "transmission_nonlinearity_min"]
@@ -590,7 +760,7 @@ class DesignProblem:
             x_init = self._start(p0, th)
             lbf, ubf = lbx.copy(), ubx.copy()
             lbf[: nlp.n_p] = ubf[: nlp.n_p] = x_init[: nlp.n_p]
-            r0 = self._ipopt(x_init, th, lbf, ubf, relax_design=True)
+            r0 = self._ipopt(x_init, th, lbf, ubf, prep.lbg, prep.ubg, relax_design=True)
             init_traj, _, _ = self._trajectory(r0["x"], th)
             ip = dict(init_params)
             ip.update({k: params[k] for k in m.runtime_constant_names})
@@ -609,7 +779,8 @@ class DesignProblem:
             "build_time_s": self.build_time_s,
             "peak_formulation": self.structure.peak,
             "displacement_constraint": self.structure.displacement,
-            "lift_constraint": self.structure.lift,
+            "options": family_options(m, self.structure),
+            "output_scales": dict(zip(m.output_exprs, th_output_scale(nlp, th).tolist(), strict=True)),
             "knots": self.structure.knots,
             "constants": constants,
             "ipopt_options": {k: v for k, v in self.nlp.ipopt_options.items()},
@@ -634,10 +805,21 @@ class DesignProblem:
             far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
             if far:
                 name, dev = max(far.items(), key=lambda kv: kv[1])
-                msg += (
-                    f"; note: {name} departs from the template by {dev:.0%} of its amplitude "
-                    "(raise the dy weight to hold the design closer to the template)"
-                )
+                held = [a for a in active if a != "dy_step"]
+                msg += f"; note: {name} departs from the template by {dev:.0%} of its amplitude"
+                if "dy_step" in active:
+                    msg += " (the knot-to-knot perturbation bound solver.dy_step_max is active)"
+                if held:
+                    msg += (
+                        f": the design is held at {', '.join(held[:6])}; relax these to let "
+                        f"{name} follow the template (a larger dy weight only trades effort for "
+                        "closeness within them)"
+                    )
+                else:
+                    msg += (
+                        "; no design bound or constraint is active, so raise the dy weight to "
+                        "hold the design closer to the template"
+                    )
         else:
             hints = [a for a in active if not a.startswith("bound:")][:4]
             msg = (
@@ -671,26 +853,61 @@ class DesignProblem:
             x=best["x"],
         )
 
-    def _active(self, best, G, lbx, ubx, metrics) -> tuple[dict, list[str]]:
+    def _active(self, best, G, lbx, ubx, metrics, prep) -> tuple[dict, list[str]]:
         m, nlp = self.model, self.nlp
         lam = best["lam_g"]
+        lbg, ubg = prep.lbg, prep.ubg
         out: dict[str, dict[str, Any]] = {}
         with np.errstate(invalid="ignore"):
-            gap = np.minimum(
-                np.where(np.isfinite(nlp.lbg), np.abs(G - nlp.lbg), np.inf),
-                np.where(np.isfinite(nlp.ubg), np.abs(nlp.ubg - G), np.inf),
-            )
+            gap_lo = np.where(np.isfinite(lbg), np.abs(G - lbg), np.inf)
+            gap_hi = np.where(np.isfinite(ubg), np.abs(ubg - G), np.inf)
+        gap = np.minimum(gap_lo, gap_hi)
+        names = list(m.output_exprs)
         for name, rows in nlp.g_rows.items():
             if name in _HIDDEN_CONSTRAINTS:
                 continue
             slack = float(gap[rows].min())
+            if not np.isfinite(slack):  # an output row without bounds in this solve
+                continue
             mult = float(np.max(np.abs(lam[rows])))
             scale = 1.0 + float(np.abs(G[rows]).max())
-            out[name] = {
+            entry = {
                 "active": bool(slack <= 1e-6 * scale or (mult > 1e-6 and slack <= 1e-4 * scale)),
                 "slack": float(slack),
                 "multiplier": mult,
             }
+            if name in nlp.output_rows:  # reported by side, in the output's unit
+                oname, kind = nlp.output_rows[name]
+                sc = float(th_output_scale(nlp, prep.theta)[names.index(oname)])
+                unit = m.output_unit(oname)
+                if kind == "mean":
+                    value = metrics[f"mean_{oname}"]
+                    b = prep.outputs[oname]
+                    for side, bound, g in (
+                        ("min_mean", b.min_mean, gap_lo),
+                        ("max_mean", b.max_mean, gap_hi),
+                    ):
+                        if bound is None:
+                            continue
+                        sl = float(g[rows].min())
+                        out[f"output:{oname}:{side}"] = {
+                            "active": bool(
+                                sl <= 1e-6 * scale or (mult > 1e-6 and sl <= 1e-4 * scale)
+                            ),
+                            "slack": sl * sc,
+                            "multiplier": mult,
+                            "value": value,
+                            "bound": bound,
+                            "unit": unit,
+                        }
+                    continue
+                entry.update(
+                    slack=slack * sc,
+                    value=metrics[f"peak_{oname}"],
+                    bound=prep.outputs[oname].max_peak,
+                    unit=unit,
+                )
+            out[name] = entry
         x = best["x"][: nlp.n_p]
         lamx = best["lam_x"][: nlp.n_p]
         for j, name in enumerate(m.param_names):
@@ -715,8 +932,17 @@ class DesignProblem:
         return out, active
 
 
+def th_output_scale(nlp: DesignNLP, th: np.ndarray) -> np.ndarray:
+    """The output row scales in a solver parameter vector."""
+    return th[nlp.theta_slices["output_scale"]]
+
+
 def verify_design(
-    model: Model, result: DesignResult, *, tolerance: float = VERIFY_TOLERANCE
+    model: Model,
+    result: DesignResult,
+    *,
+    tolerance: float = VERIFY_TOLERANCE,
+    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
 ) -> Verification:
     """Drive the full model with the optimal force and compare its steady state with the prediction.
 
@@ -726,6 +952,8 @@ def verify_design(
     result : DesignResult
     tolerance : float
         Largest acceptable relative error.
+    phase_tolerance_deg : float
+        Largest acceptable phase error of a coordinate's fundamental [deg].
 
     Returns
     -------
@@ -734,28 +962,33 @@ def verify_design(
     traj = result.trajectory
     drive = PeriodicDrive.from_samples(traj["u"], traj["period"])
     x0 = np.concatenate([traj["q"][0], traj["dq"][0]])
+    params = _with_constants(model, result)
     try:
-        ss = periodic_steady_state(model, _with_constants(model, result), drive, x0=x0)
+        ss = periodic_steady_state(model, params, drive, x0=x0)
     except Exception as exc:  # a simulation failure is a failed verification, not a crash
         return Verification(
-            False, False, tolerance, {}, {}, {}, float("nan"), f"simulation failed: {exc}"
+            False,
+            False,
+            tolerance,
+            {},
+            {},
+            {},
+            float("nan"),
+            f"simulation failed: {exc}",
+            phase_tolerance_deg=phase_tolerance_deg,
         )
     sim = cycle_metrics(
-        model,
-        _with_constants(model, result),
-        q=ss.q,
-        dq=ss.dq,
-        u=ss.u,
-        outputs=ss.outputs,
-        period=ss.period,
+        model, params, q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs, period=ss.period
     )
     keys = verification_keys(model)
     pred = {k: result.metrics[k] for k in keys}
     simv = {k: sim[k] for k in keys}
     errs = {k: abs(simv[k] - pred[k]) / max(abs(pred[k]), 1e-12) for k in keys}
+    phases, phase_errs = _phases(model, result, sim)
     agree = all(np.isfinite(v) and v <= tolerance for v in errs.values())
+    in_phase = all(abs(v) <= phase_tolerance_deg for v in phase_errs.values())
     stable = not np.isfinite(ss.floquet_multiplier) or ss.floquet_multiplier < ATTRACTING
-    ok = ss.converged and agree and stable
+    ok = ss.converged and agree and in_phase and stable
     worst = max(errs, key=errs.get) if errs else ""
     if not ss.converged:
         msg = f"the simulation found no periodic steady state (residual {ss.residual:.2e})"
@@ -765,6 +998,13 @@ def verify_design(
             f"(predicted {pred[worst]:.4g}, simulated {simv[worst]:.4g}); the design is not "
             "trustworthy. Try a larger dy weight, a smaller dy step bound or more knots"
         )
+    elif not in_phase:
+        c = max(phase_errs, key=lambda k: abs(phase_errs[k]))
+        msg = (
+            f"simulation is out of phase with the prediction: {c} by {phase_errs[c]:+.1f} deg "
+            f"(tolerance {phase_tolerance_deg:g} deg); the design is not trustworthy. Try more "
+            "knots or a smaller dy step bound"
+        )
     elif not stable:
         msg = (
             "the simulated periodic orbit matches the prediction but does not attract nearby "
@@ -772,9 +1012,11 @@ def verify_design(
             "would not settle on it. Add damping to the passive joints or change the template"
         )
     else:
+        big = max((abs(v) for v in phase_errs.values()), default=0.0)
         msg = (
             f"simulation agrees with the prediction (largest error {errs[worst]:.2%} in {worst}; "
-            f"orbit attracting, Floquet multiplier {ss.floquet_multiplier:.3f})"
+            f"phases within {big:.2f} deg; orbit attracting, Floquet multiplier "
+            f"{ss.floquet_multiplier:.3f})"
         )
     traj_sim = {"t": ss.t, "q": ss.q, "dq": ss.dq, "u": ss.u, "outputs": ss.outputs}
     return Verification(
@@ -789,7 +1031,33 @@ def verify_design(
         sim,
         traj_sim,
         ss.floquet_multiplier,
+        phase_errs,
+        phases,
+        phase_tolerance_deg,
     )
+
+
+def _phases(model: Model, result: DesignResult, sim: Mapping[str, float]):
+    """Phases of each coordinate's fundamental (template, prediction, simulation) and errors.
+
+    A coordinate whose predicted motion has (almost) no fundamental has no phase to compare.
+    """
+    phases: dict[str, dict[str, float]] = {}
+    errs: dict[str, float] = {}
+    Y = result.trajectory.get("template")
+    q = np.asarray(result.trajectory["q"])
+    for j, c in enumerate(model.coordinate_names):
+        entry = {
+            "predicted": result.metrics[f"phase_{c}_deg"],
+            "simulated": sim[f"phase_{c}_deg"],
+        }
+        if Y is not None:
+            entry["template"] = FourierSeries.from_samples(np.asarray(Y)[:, j]).phase_deg(1)
+        phases[c] = entry
+        fund = float(FourierSeries.from_samples(q[:, j]).amplitude(1)[0])
+        if fund > 1e-6 * max(float(np.abs(q[:, j]).max()), 1e-300):
+            errs[c] = phase_difference_deg(entry["simulated"], entry["predicted"])
+    return phases, errs
 
 
 def _with_constants(model: Model, result: DesignResult) -> dict[str, float]:

@@ -16,12 +16,34 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "series_expressions",
     "tau",
     "tau_slope",
     "actuator_displacement",
     "actuator_displacement_series",
     "actuator_velocity",
 ]
+
+
+def series_expressions(qa, tau1, tau2) -> dict:
+    """The truncated series of the model in output coordinates (paper eq. 11, to the order kept).
+
+    Works on numbers, arrays and symbolic expressions alike (SymPy, CasADi)::
+
+        Dtau        = tau1 + tau2 qa^2 / tau1^2
+        (Dtau)^-1   = 1/tau1 - tau2 qa^2 / tau1^4
+        tau^-1(qa)  = qa/tau1 - tau2 qa^3 / (3 tau1^4)
+
+    Returns
+    -------
+    dict
+        ``Dtau``, ``Dtau_inv``, ``tau_inv``.
+    """
+    return {
+        "Dtau": tau1 + tau2 * qa**2 / tau1**2,
+        "Dtau_inv": 1 / tau1 - tau2 * qa**2 / tau1**4,
+        "tau_inv": qa / tau1 - tau2 * qa**3 / (3 * tau1**4),
+    }
 
 
 def tau(x, tau1: float, tau2: float):
@@ -69,11 +91,10 @@ def actuator_displacement(qa, tau1: float, tau2: float, *, iterations: int = 60)
 
 def actuator_displacement_series(qa, tau1: float, tau2: float) -> np.ndarray:
     """Truncated-series inverse q_a/tau1 - tau2 q_a^3 / (3 tau1^4) [mm] (paper eq. 11)."""
-    qa = np.asarray(qa, dtype=float)
-    return qa / tau1 - tau2 * qa**3 / (3 * tau1**4)
+    return series_expressions(np.asarray(qa, dtype=float), tau1, tau2)["tau_inv"]
 
 
 def actuator_velocity(qa, dqa, tau1: float, tau2: float) -> np.ndarray:
     """Actuator velocity (D tau)^-1 dq_a [mm/ms] with the model's series (D tau)^-1."""
-    qa = np.asarray(qa, dtype=float)
-    return (1 / tau1 - tau2 * qa**2 / tau1**4) * np.asarray(dqa, dtype=float)
+    Dinv = series_expressions(np.asarray(qa, dtype=float), tau1, tau2)["Dtau_inv"]
+    return Dinv * np.asarray(dqa, dtype=float)

@@ -23,11 +23,9 @@ import sympy as sp
 from ..errors import ModelError
 from ..model import Actuator, CubicTransmission, Model, ModelBuilder
 from .aero import AeroModel, SinusoidalCoefficients
+from .flapping_family import MG_PER_MN, FlappingWingFamily
 
 __all__ = ["flapping_wing", "PRESETS", "MG_PER_MN"]
-
-MG_PER_MN = 1000.0 / 9.81
-"""Weight in mg of a force of 1 mN (g = 9.81 m/s^2)."""
 
 _COMMON: dict[str, float] = {
     "r1": 0.49,  # spanwise centre of pressure / L_w (DESIGN §3)
@@ -157,6 +155,13 @@ def flapping_wing(
                 f"unknown flapping-wing override {key!r}",
                 fix=f"use one of {sorted([*consts, *initial, 'qact_max', 'force_amplitude'])}",
             )
+    for key, value in (("qact_max", qact_max), ("force_amplitude", force_amp)):
+        if not value > 0 or value == float("inf"):
+            raise ModelError(
+                f"{key} = {value} must be a positive number",
+                where=f"model.{key}",
+                fix="give a value > 0",
+            )
     aero = aero or SinusoidalCoefficients()
     return _build(preset, spec, consts, initial, qact_max, force_amp, aero)
 
@@ -187,7 +192,7 @@ def _build(
         )
     units = {"k_phi": "mN mm/rad", "m_act": "mg", "k_act": "mN/mm", "rho_air": "mg/mm^3"}
     C = {
-        k: b.constant(k, v, unit=units.get(k, ""), runtime=(k == "k_phi"))
+        k: b.constant(k, v, unit=units.get(k, ""), runtime=(k == "k_phi"), positive=True)
         for k, v in consts.items()
     }
     cbar = sp.sqrt(P["cbar2"])
@@ -237,6 +242,34 @@ def _build(
         ),
     )
     b.time_scale("delta")
+    # the wing's own design constraints (paper III-A.3 (b), (c)): areal density and aspect ratio,
+    # with limits that solves and sweeps may change (constraints.density_min etc.)
+    lim = spec["constraints"]
+    rho_min = b.constraint_data(
+        "density_min",
+        lim["density_min"],
+        unit="mg/mm^2",
+        lower=0.0,
+        description="min areal density",
+    )
+    rho_max = b.constraint_data(
+        "density_max",
+        lim["density_max"],
+        unit="mg/mm^2",
+        lower=0.0,
+        description="max areal density",
+    )
+    ar_min = b.constraint_data("ar_min", lim["ar_min"], lower=0.0, description="min aspect ratio")
+    ar_max = b.constraint_data("ar_max", lim["ar_max"], lower=0.0, description="max aspect ratio")
+    b.constraint("wing_density_min", P["mw"] - rho_min * P["Aw"], lower=0.0,
+                 description="m_w >= rho_min A_w")  # fmt: skip
+    b.constraint("wing_density_max", rho_max * P["Aw"] - P["mw"], lower=0.0,
+                 description="m_w <= rho_max A_w")  # fmt: skip
+    b.constraint("aspect_ratio_min", P["Aw"] - ar_min * P["cbar2"], lower=0.0,
+                 description="A_w >= AR_min cbar^2")  # fmt: skip
+    b.constraint("aspect_ratio_max", ar_max * P["cbar2"] - P["Aw"], lower=0.0,
+                 description="A_w <= AR_max cbar^2")  # fmt: skip
+    b.family(FlappingWingFamily())
     b.metadata(
         preset=preset,
         description=spec["description"],
@@ -245,27 +278,15 @@ def _build(
         template=dict(spec["template"]),
         constraints=dict(spec["constraints"]),
         sources=spec["sources"],
-        kind="flapping_wing",
     )
     return b.build()
 
 
-def wing_metrics(params: Mapping[str, float], base: Mapping[str, float]) -> dict[str, float]:
-    """Flapping-wing metrics (DESIGN §5 names) from a design and the generic cycle metrics.
+def sdab(**overrides: float) -> Model:
+    """The SDAB preset (:func:`flapping_wing` with ``preset="sdab"``)."""
+    return flapping_wing("sdab", **overrides)
 
-    ``specific_lift`` is the force-specific mean lift of the paper's Fig. 4C, mean lift [mg] per
-    peak actuator force [mN].
-    """
-    import math
 
-    cbar = math.sqrt(params["cbar2"])
-    lift_mg = base.get("mean_lift", float("nan")) * MG_PER_MN
-    peak = base["peak_actuator_force_mN"]
-    return {
-        "mean_lift_mg": lift_mg,
-        "specific_lift": lift_mg / peak if peak > 0 else float("nan"),
-        "aspect_ratio": params["Aw"] / params["cbar2"],
-        "wing_length_mm": params["Aw"] / cbar,
-        "stroke_amplitude_deg": math.degrees(base["amplitude_phi"]),
-        "hinge_amplitude_deg": math.degrees(base["amplitude_psi"]),
-    }
+def bigbee(**overrides: float) -> Model:
+    """The BigBee preset (:func:`flapping_wing` with ``preset="bigbee"``)."""
+    return flapping_wing("bigbee", **overrides)

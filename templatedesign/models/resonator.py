@@ -94,10 +94,10 @@ def resonator(
     d0 = 1000.0 / (frequency_hz * knots)
     # the task fixes the cycle frequency by default; widen with bounds.delta to let it vary
     bld.parameter("delta", initial=d0, lower=d0, upper=d0, unit="ms", scale=d0)
-    ms = bld.constant("m", m, unit="mg")
-    bs = bld.constant("b", b, unit="mN ms/mm")
-    bld.constant("m_act", m_act, unit="mg")
-    bld.constant("k_act", k_act, unit="mN/mm")
+    ms = bld.constant("m", m, unit="mg", positive=True, description="output mass")
+    bs = bld.constant("b", b, unit="mN ms/mm", lower=0.0, description="output damping")
+    bld.constant("m_act", m_act, unit="mg", lower=0.0, description="actuator mass")
+    bld.constant("k_act", k_act, unit="mN/mm", lower=0.0, description="actuator stiffness")
     bld.kinetic_energy(ms * x.dq**2 / 2)
     bld.potential_energy(ks * x.q**2 / 2)
     bld.dissipation(bs * x.dq**2 / 2)
@@ -112,7 +112,7 @@ def resonator(
         ),
     )
     bld.time_scale("delta")
-    bld.metadata(kind="resonator", frequency_hz=frequency_hz)
+    bld.metadata(frequency_hz=frequency_hz, template={"amplitudes": [1.0]})
     return bld.build()
 
 

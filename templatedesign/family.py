@@ -1,0 +1,228 @@
+"""What a family of models adds to the general core: the one extension point.
+
+The core (problem, solver, constraints, metrics, config, simulation) knows coordinates, design
+parameters, constants, outputs, actuators and the constraints a model declares with
+:meth:`~templatedesign.model.ModelBuilder.constraint`. Anything a family of robots adds on top —
+friendlier names for its constraint data (the wing's ``min_lift_mg``), alternative constraint forms
+chosen by a structural option (the paper's linear lift form), derived metrics (aspect ratio, wing
+length), the quantities its verification compares, a default template recipe, a drawing of its
+geometry — is a method of a :class:`ModelFamily` attached with
+:meth:`~templatedesign.model.ModelBuilder.family`. Every method has a default that is right for a
+model without a family, so a family overrides only what it adds.
+
+Example
+-------
+A family that spells a floor on the mean of an output ``thrust`` in grams::
+
+    class Fish(ModelFamily):
+        name = "fish"
+
+        def data_names(self, options):
+            return ("min_thrust_g",)
+
+        def translate(self, model, data, outputs, options):
+            data = dict(data)
+            g = data.pop("min_thrust_g", None)
+            if g is not None:
+                outputs = {**outputs, "thrust": OutputBounds(min_mean=g * 9.81)}
+            return data, outputs
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .constraints import Constraint
+    from .model import Model
+    from .template import Template
+
+__all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS"]
+
+OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak")
+
+
+@dataclass(frozen=True)
+class OutputBounds:
+    """Bounds on a model output over the cycle, in the output's own unit.
+
+    Parameters
+    ----------
+    min_mean, max_mean : float, optional
+        Lower and upper bound on the cycle mean [unit of the output].
+    max_peak : float, optional
+        Upper bound on max |value| over the cycle [unit of the output].
+    """
+
+    min_mean: float | None = None
+    max_mean: float | None = None
+    max_peak: float | None = None
+
+    def __post_init__(self) -> None:
+        import math
+
+        from .errors import ConfigError
+
+        for k in OUTPUT_BOUND_KINDS:
+            v = getattr(self, k)
+            if v is not None and not math.isfinite(float(v)):
+                raise ConfigError(f"{k} = {v} is not a finite number", where=f"outputs.{k}")
+        if self.max_peak is not None and self.max_peak <= 0:
+            raise ConfigError(
+                f"max_peak = {self.max_peak} must be positive (it bounds max |value|)",
+                where="outputs.max_peak",
+            )
+        if self.min_mean is not None and self.max_mean is not None:
+            if self.min_mean > self.max_mean:
+                raise ConfigError(
+                    f"min_mean = {self.min_mean} is above max_mean = {self.max_mean}",
+                    where="outputs",
+                    fix="swap or correct the bounds",
+                )
+
+    @property
+    def rows(self) -> tuple[str, ...]:
+        """Row kinds these bounds need: ``"mean"`` and/or ``"peak"``."""
+        out = []
+        if self.min_mean is not None or self.max_mean is not None:
+            out.append("mean")
+        if self.max_peak is not None:
+            out.append("peak")
+        return tuple(out)
+
+    def merged(self, other: OutputBounds) -> OutputBounds:
+        """These bounds with the values set in ``other`` taking precedence."""
+        vals = {k: getattr(self, k) for k in OUTPUT_BOUND_KINDS}
+        vals.update(
+            {k: getattr(other, k) for k in OUTPUT_BOUND_KINDS if getattr(other, k) is not None}
+        )
+        return OutputBounds(**vals)
+
+
+class ModelFamily:
+    """Base class of model families; the defaults describe a model without a family.
+
+    Subclasses set :attr:`name` and override the methods that apply. A family must be stateless
+    apart from what :meth:`fingerprint` reports: the fingerprint is part of the model's content
+    hash, the key of every cache of derived and compiled functions.
+    """
+
+    #: Family name (recorded in results; part of the model's content hash).
+    name: str = "generic"
+    #: Structural options the family offers: name -> allowed values, the first the default.
+    #: They change which rows the NLP has (a new option value builds a new solver).
+    options: Mapping[str, tuple[str, ...]] = {}
+    #: Template keys (``[template]`` of a config) the family's recipe understands.
+    template_keys: tuple[str, ...] = ()
+
+    def fingerprint(self) -> str:
+        """Everything about this family that changes what the core builds (for the hash)."""
+        return f"{type(self).__module__}.{type(self).__qualname__}:{self.name}"
+
+    def data_names(self, options: Mapping[str, str]) -> tuple[str, ...]:
+        """Names of the constraint data this family understands (for the given options)."""
+        return ()
+
+    def translate(
+        self,
+        model: Model,
+        data: Mapping[str, float],
+        outputs: Mapping[str, OutputBounds],
+        options: Mapping[str, str],
+    ) -> tuple[dict[str, float], dict[str, OutputBounds]]:
+        """Turn the family's spelling of constraint data into core quantities.
+
+        Returns the data left for the NLP and the output bounds (e.g. the wing turns
+        ``min_lift_mg`` into a ``min_mean`` on its ``lift`` output).
+        """
+        return dict(data), dict(outputs)
+
+    def constraints(self, model: Model, options: Mapping[str, str]) -> list[Constraint]:
+        """Extra named constraints for the given options (see :class:`~.constraints.Constraint`)."""
+        return []
+
+    def prepare(
+        self,
+        model: Model,
+        data: Mapping[str, float],
+        *,
+        initial: Mapping[str, float],
+        initial_output_means: Callable[[], Mapping[str, float]],
+        options: Mapping[str, str],
+    ) -> dict[str, float]:
+        """Constraint data computed per solve (e.g. a calibration at the initial design).
+
+        Parameters
+        ----------
+        data : mapping
+            The constraint data of the solve.
+        initial : mapping
+            The initial design, name -> value.
+        initial_output_means : callable
+            Returns the cycle means of the outputs at the initial design on the template.
+        options : mapping
+            The structural options.
+
+        Returns
+        -------
+        dict
+            Data values to set (names from :meth:`data_names`).
+        """
+        return {}
+
+    def metrics(self, model: Model, params: Mapping[str, float], base: Mapping[str, float]) -> dict:
+        """Derived metrics from the design and the generic cycle metrics ``base``."""
+        return {}
+
+    def metric_rows(self, model: Model) -> list[tuple[str, str]]:
+        """(metric key, label with unit) rows for tables, in order; default: generic ones."""
+        rows = [
+            ("frequency_hz", "frequency [Hz]"),
+            ("peak_actuator_force_mN", "peak actuator force [mN]"),
+            ("peak_actuator_displacement_mm", "peak actuator displacement [mm]"),
+            ("mean_mech_power_mW", "mean mech. power [mW]"),
+        ]
+        for c in model.coordinates:
+            rows.append((f"amplitude_{c.name}", f"{c.name} amplitude [{c.unit}]"))
+        return rows
+
+    def verification_keys(self, model: Model) -> tuple[str, ...]:
+        """Metrics compared between prediction and simulation."""
+        keys = [f"amplitude_{c}" for c in model.coordinate_names]
+        keys += [f"mean_{o}" for o in model.output_exprs]
+        return tuple(keys)
+
+    def template(self, model: Model, settings: Mapping[str, Any], *, knots: int) -> Template | None:
+        """The family's default template (``None``: the core's sinusoid of unit amplitudes).
+
+        Parameters
+        ----------
+        settings : mapping
+            The ``[template]`` entries that were set (keys in :attr:`template_keys` and the
+            core's ``drive_frequency_hz``, ``force_amplitude_mN``).
+        knots : int
+            Template knots.
+        """
+        return None
+
+    def sinusoid_defaults(
+        self, model: Model, settings: Mapping[str, Any]
+    ) -> tuple[list[float], list[float]] | None:
+        """Default (amplitudes [unit], phases [rad]) of a sinusoidal template, or ``None``.
+
+        The default reads ``model.metadata["template"]["amplitudes"]`` (and ``phases_deg``) when
+        the model gives them.
+        """
+        import math
+
+        rec = model.metadata.get("template", {})
+        if "amplitudes" not in rec:
+            return None
+        amps = [float(a) for a in rec["amplitudes"]]
+        phases = [math.radians(p) for p in rec.get("phases_deg", [0.0] * len(amps))]
+        return amps, phases
+
+
+GENERIC = ModelFamily()

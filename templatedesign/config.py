@@ -42,6 +42,7 @@ __all__ = [
     "apply_overrides",
     "set_dotted",
     "build",
+    "check",
     "Built",
     "PRESET_NAMES",
 ]
@@ -294,32 +295,15 @@ class Built:
     spec: Any
 
 
-def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> Built:
-    """Build the model, solver structure and design specification of a config.
+def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
+    """The checks of a config that need its model; returns (model, structure).
 
-    Parameters
-    ----------
-    cfg : Config
-        A validated config.
-    source : str
-        Where the config came from (for messages).
-    cache : dict, optional
-        Memo of models and templates shared by calls (a sweep worker passes one dict for all its
-        cases, so a model is derived and a template simulated once).
-
-    Returns
-    -------
-    Built
-
-    Notes
-    -----
-    Runtime constants (``k_phi`` of the flapping wing) given under ``[model]`` go to the
-    specification only: the model, its compiled solver and the template (the target behaviour,
-    from the preset's original design) do not depend on them.
+    Constraint data keys and values, output names, the family's template keys and solver options,
+    runtime constants: each wrong entry is a :class:`ConfigError` naming the key. A sweep runs it
+    on every case before any case starts.
     """
-    from .family import OutputBounds
-    from .problem import Structure, Weights
-    from .solve import DesignSpec
+    from .problem import Structure
+    from .solve import check_data
 
     cache = {} if cache is None else cache
     t = cfg.template
@@ -347,6 +331,9 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         dy_max=cfg.solver.dy_max,
         ipopt=tuple(sorted(cfg.solver.ipopt.items())),
     )
+    _as_config_error(
+        lambda: check_data(model, structure, cfg.constraints, where=f"{source}: constraints")
+    )
     fam = model.family
     bad = sorted(set(t.family) - set(fam.template_keys))
     if bad:
@@ -355,6 +342,46 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
             where=f"{source}: template",
             fix=f"this model's template takes {sorted(_TEMPLATE_KEYS | set(fam.template_keys))}",
         )
+    for name in list(cfg.outputs) + list(cfg.weights.outputs):
+        if name not in model.output_exprs:
+            raise ConfigError(
+                f"model {model.name!r} has no output {name!r}",
+                where=f"{source}: outputs.{name}",
+                fix=f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
+            )
+    return model, structure
+
+
+def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> Built:
+    """Build the model, solver structure and design specification of a config.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config.
+    source : str
+        Where the config came from (for messages).
+    cache : dict, optional
+        Memo of models and templates shared by calls (a sweep worker passes one dict for all its
+        cases, so a model is derived and a template simulated once).
+
+    Returns
+    -------
+    Built
+
+    Notes
+    -----
+    Runtime constants (``k_phi`` of the flapping wing) given under ``[model]`` go to the
+    specification only: the model, its compiled solver and the template (the target behaviour,
+    from the preset's original design) do not depend on them.
+    """
+    from .family import OutputBounds
+    from .problem import Weights
+    from .solve import DesignSpec
+
+    cache = {} if cache is None else cache
+    t = cfg.template
+    model, structure = check(cfg, source=source, cache=cache)
     key = ("template", model.content_hash, t.model_dump_json())
     if key not in cache:
         cache[key] = _template(cfg, model, source)
@@ -370,13 +397,6 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
                 where=source,
                 fix=f"use one of {list(model.param_names)}",
             )
-    for name in list(cfg.outputs) + list(w.outputs):
-        if name not in model.output_exprs:
-            raise ConfigError(
-                f"model {model.name!r} has no output {name!r}",
-                where=f"{source}: outputs.{name}",
-                fix=f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
-            )
     weights = Weights(
         power=w.power,
         force=w.force,
@@ -387,7 +407,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         outputs=dict(w.outputs),
     )
     outputs = {k: OutputBounds(**v.model_dump()) for k, v in cfg.outputs.items()}
-    constants = {k: v for k, v in cfg.model.items() if k in runtime}
+    constants = {k: v for k, v in cfg.model.items() if k in model.runtime_constant_names}
     spec = DesignSpec(
         template=template,
         weights=weights,

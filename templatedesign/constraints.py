@@ -22,20 +22,31 @@ from typing import Any
 
 import sympy as sp
 
+from .declarations import ConstraintData
 from .model import Model
 from .symbolic import to_casadi
 from .transmission import series_expressions
 
-__all__ = ["Constraint", "ConstraintContext", "constraint_set", "CORE_DATA", "is_linear_in"]
+__all__ = [
+    "Constraint",
+    "ConstraintContext",
+    "constraint_set",
+    "CORE_DATA",
+    "CORE_DATA_DECL",
+    "is_linear_in",
+]
 
 INF = float("inf")
 
-#: Constraint data of the core (the transmission and the actuator force), with defaults.
-CORE_DATA: dict[str, float] = {
-    "tau2_max_ratio": 2.0,
-    "tau2_min_ratio": 0.0,
-    "max_force_mN": 1e12,  # peak actuator force limit [mN] (epigraph peak form); none by default
-}
+#: Constraint data of the core (the transmission and the actuator force).
+CORE_DATA_DECL: tuple[ConstraintData, ...] = (
+    ConstraintData("tau2_max_ratio", 2.0, "1/mm^2", lower=0.0, description="tau2 <= ratio tau1"),
+    ConstraintData("tau2_min_ratio", 0.0, "1/mm^2", lower=0.0, description="tau2 >= ratio tau1"),
+    # peak actuator force limit (epigraph peak form); none by default
+    ConstraintData("max_force_mN", 1e12, "mN", positive=True, description="peak actuator force"),
+)
+#: Their defaults.
+CORE_DATA: dict[str, float] = {d.name: d.default for d in CORE_DATA_DECL}
 
 
 @dataclass
@@ -182,10 +193,13 @@ def constraint_set(model: Model, *, options: Mapping[str, str] | None = None) ->
         tr = model.actuator_of(i).transmission
         if isinstance(tr.tau2, str) and tr.tau2 in model.param_names:
             out.extend(_nonlinearity(i))
-    out.extend(_declared(model, c) for c in model.design_constraints)
-    out.extend(model.family.constraints(model, dict(options or {})))
-    names = [c.name for c in out]
-    dup = sorted({n for n in names if names.count(n) > 1})
+    # the transmission rows of several actuators share their names (one group each); a declared
+    # or family constraint needs a name of its own
+    taken = {c.name for c in out}
+    own = [_declared(model, c) for c in model.design_constraints]
+    own += model.family.constraints(model, dict(options or {}))
+    names = [c.name for c in own]
+    dup = sorted({n for n in names if names.count(n) > 1 or n in taken})
     if dup:
         from .errors import ModelError
 
@@ -194,4 +208,5 @@ def constraint_set(model: Model, *, options: Mapping[str, str] | None = None) ->
             fix="give each declared constraint its own name (the transmission's are "
             "actuator_displacement and transmission_nonlinearity[_min])",
         )
+    out.extend(own)
     return out

@@ -23,6 +23,37 @@ __all__ = [
 ]
 
 
+class _Ranged:
+    """Admissible values: ``lower <= value <= upper`` and, if ``positive``, ``value > 0``."""
+
+    name: str
+    unit: str
+    lower: float
+    upper: float
+    positive: bool
+    description: str
+    kind = "value"
+
+    def check(self, value: float, where: str | None = None) -> None:
+        """Raise :class:`~templatedesign.errors.ModelError` when ``value`` is not admissible."""
+        from .errors import ModelError
+
+        v = float(value)
+        bad = not math.isfinite(v) or not self.lower <= v <= self.upper
+        bad = bad or (self.positive and v <= 0)
+        if bad:
+            span = f"[{self.lower:g}, {self.upper:g}]"
+            need = "a positive number" if self.positive else "a finite number"
+            if math.isfinite(self.lower) or math.isfinite(self.upper):
+                need += f" in {span}"
+            unit = f" [{self.unit}]" if self.unit else ""
+            raise ModelError(
+                f"{self.kind} {self.name} = {value}{unit} is not admissible",
+                where=where or f"model.{self.name}",
+                fix=f"give {need}" + (f" ({self.description})" if self.description else ""),
+            )
+
+
 @dataclass(frozen=True)
 class Parameter:
     """A design parameter: a decision variable of the design problem.
@@ -58,7 +89,7 @@ class Parameter:
 
 
 @dataclass(frozen=True)
-class Constant:
+class Constant(_Ranged):
     """A named model constant.
 
     Parameters
@@ -89,25 +120,6 @@ class Constant:
     lower: float = -math.inf
     upper: float = math.inf
     positive: bool = False
-
-    def check(self, value: float, where: str | None = None) -> None:
-        """Raise :class:`~templatedesign.errors.ModelError` when ``value`` is not admissible."""
-        from .errors import ModelError
-
-        v = float(value)
-        bad = not math.isfinite(v) or not self.lower <= v <= self.upper
-        bad = bad or (self.positive and v <= 0)
-        if bad:
-            span = f"[{self.lower:g}, {self.upper:g}]"
-            need = "a positive number" if self.positive else "a finite number"
-            if math.isfinite(self.lower) or math.isfinite(self.upper):
-                need += f" in {span}"
-            unit = f" [{self.unit}]" if self.unit else ""
-            raise ModelError(
-                f"constant {self.name} = {value}{unit} is not physical",
-                where=where or f"model.{self.name}",
-                fix=f"give {need}" + (f" ({self.description})" if self.description else ""),
-            )
 
     @property
     def symbol(self) -> sp.Symbol:
@@ -219,7 +231,7 @@ class Output:
 
 
 @dataclass(frozen=True)
-class ConstraintData:
+class ConstraintData(_Ranged):
     """A named number that constraints use and solves may change without rebuilding.
 
     Parameters
@@ -234,6 +246,8 @@ class ConstraintData:
         Admissible range of values (a value outside is a configuration error).
     description : str
         One line for docs and messages.
+    positive : bool
+        The value must be strictly positive.
     """
 
     name: str
@@ -242,6 +256,8 @@ class ConstraintData:
     lower: float = -math.inf
     upper: float = math.inf
     description: str = ""
+    positive: bool = False
+    kind = "constraint data"
 
     @property
     def symbol(self) -> sp.Symbol:

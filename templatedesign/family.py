@@ -17,8 +17,8 @@ A family that spells a floor on the mean of an output ``thrust`` in grams::
     class Fish(ModelFamily):
         name = "fish"
 
-        def data_names(self, options):
-            return ("min_thrust_g",)
+        def data(self, options):
+            return (ConstraintData("min_thrust_g", 0.0, "g", lower=0.0),)
 
         def translate(self, model, data, outputs, options):
             data = dict(data)
@@ -33,6 +33,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
+
+from .declarations import ConstraintData
 
 if TYPE_CHECKING:  # pragma: no cover
     from .constraints import Constraint
@@ -121,8 +123,8 @@ class ModelFamily:
         """Everything about this family that changes what the core builds (for the hash)."""
         return f"{type(self).__module__}.{type(self).__qualname__}:{self.name}"
 
-    def data_names(self, options: Mapping[str, str]) -> tuple[str, ...]:
-        """Names of the constraint data this family understands (for the given options)."""
+    def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
+        """The constraint data this family understands (for the given options)."""
         return ()
 
     def translate(

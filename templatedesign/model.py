@@ -341,7 +341,13 @@ class Model:
         return {k: self.bake(o.expr) for k, o in self.outputs.items()}
 
     def output_unit(self, name: str) -> str:
-        """Unit of output ``name``."""
+        """Unit of output ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Output name.
+        """
         return self.outputs[name].unit
 
     @property

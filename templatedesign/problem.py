@@ -36,7 +36,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .constraints import CORE_DATA, ConstraintContext, constraint_set
+from .constraints import CORE_DATA, CORE_DATA_DECL, ConstraintContext, constraint_set
 from .errors import ConfigError
 from .knotwise import KnotSeparable
 from .lumped import compiled_external, lumped_form
@@ -152,7 +152,13 @@ class Structure:
         object.__setattr__(self, "options", tuple(sorted(dict(self.options).items())))
 
     def with_outputs(self, rows) -> Structure:
-        """This structure with the output rows ``rows`` added."""
+        """This structure with the output rows ``rows`` added.
+
+        Parameters
+        ----------
+        rows : iterable of (str, str)
+            (output name, ``"mean"`` or ``"peak"``) pairs.
+        """
         from dataclasses import replace
 
         return replace(self, outputs=tuple(set(self.outputs) | set(rows)))
@@ -194,11 +200,7 @@ class DesignNLP:
             )
         self.lumped = lumped_form(model)
         self.constraints = constraint_set(model, options=self.options)
-        self.data_names = tuple(
-            dict.fromkeys(
-                [*CORE_DATA, *model.data_defaults, *model.family.data_names(self.options)]
-            )
-        )
+        self.data_names = data_names(model, self.options)
         self._build()
 
     # ------------------------------------------------------------------ layout
@@ -595,6 +597,16 @@ class DesignNLP:
         ubx[self.n_p : self.n_p + self.n_dy] = st.dy_max / self.dy_scale
         lbx[self.n_p + self.n_dy :] = 0.0
         return lbx, ubx
+
+
+def data_declarations(model: Model, options: Mapping[str, str]) -> list:
+    """Every :class:`~.declarations.ConstraintData` of a model: the core's, its own, its family's."""
+    return [*CORE_DATA_DECL, *model.constraint_data, *model.family.data(options)]
+
+
+def data_names(model: Model, options: Mapping[str, str]) -> tuple[str, ...]:
+    """Constraint data in the NLP's parameter vector: the core's, the model's, the family's."""
+    return tuple(dict.fromkeys(d.name for d in data_declarations(model, options)))
 
 
 def output_row_name(name: str, kind: str) -> str:

@@ -16,13 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from .declarations import ConstraintData
 from .errors import ConfigError, UserInputError
 from .family import OutputBounds
 from .feasibility import check_linear_feasibility
 from .fourier import FourierSeries, phase_difference_deg
 from .metrics import cycle_metrics, verification_keys
 from .model import Model
-from .problem import DesignNLP, Structure, Weights, family_options
+from .problem import DesignNLP, Structure, Weights, data_declarations, family_options
 from .simulate import PeriodicDrive, periodic_steady_state
 from .template import Template
 
@@ -31,6 +32,7 @@ __all__ = [
     "DesignResult",
     "DesignSpec",
     "InfeasibleDesignError",
+    "PreparedSolve",
     "Verification",
     "optimize_design",
     "verify_design",
@@ -43,7 +45,13 @@ VERIFY_TOLERANCE = 0.05
 PHASE_TOLERANCE_DEG = 3.0
 #: Constraint data that bound the time scale instead of building rows, and the dimensionless
 #: transmission nonlinearity limit folded into ``tau2_max_ratio``.
-EXTRA_DATA = ("frequency_min_hz", "frequency_max_hz", "tau2_max_epsilon")
+EXTRA_DATA = (
+    ConstraintData("frequency_min_hz", 0.0, "Hz", positive=True, description="min cycle frequency"),
+    ConstraintData("frequency_max_hz", 0.0, "Hz", positive=True, description="max cycle frequency"),
+    ConstraintData(
+        "tau2_max_epsilon", 0.0, lower=0.0, description="tau2 qact_max^2 / tau1, dimensionless"
+    ),
+)
 #: A passive coordinate departing from the template by more than this share of its amplitude is
 #: noted in the result's message.
 TEMPLATE_DEVIATION_NOTE = 0.25
@@ -122,8 +130,26 @@ class DesignSpec:
 
 
 @dataclass(frozen=True)
-class _Prepared:
-    """A specification made ready for one solve."""
+class PreparedSolve:
+    """A specification made ready for one solve (:meth:`DesignProblem.prepare`).
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The specification, resampled to the structure's knots.
+    nlp : DesignNLP
+        The compiled NLP with the rows the output bounds need.
+    data : dict
+        Constraint data of the solve.
+    outputs : dict
+        Output bounds (the family's spellings translated).
+    theta : ndarray
+        Solver parameters.
+    lbg, ubg : ndarray
+        Constraint bounds of the solve.
+    output_scale : ndarray
+        Objective scale of each output [unit].
+    """
 
     spec: DesignSpec
     nlp: DesignNLP
@@ -304,29 +330,12 @@ class DesignProblem:
     # ------------------------------------------------------------------ inputs
     def known_data(self) -> set[str]:
         """Constraint data names a solve of this problem accepts."""
-        opts = family_options(self.model, self.structure)
-        known = set(self.nlp.data_names) | set(self.model.family.data_names(opts))
-        return (known | set(EXTRA_DATA)) - {"min_lift_alpha"}
+        return known_data(self.model, self.structure)
 
     def _data(self, spec: DesignSpec) -> dict[str, float]:
-        known = self.known_data()
-        unknown = sorted(set(spec.data) - known)
-        if unknown:
-            raise ConfigError(
-                f"unknown constraint data {unknown} for model {self.model.name!r}",
-                where="constraints",
-                fix=f"use {sorted(known)}",
-            )
+        check_data(self.model, self.structure, spec.data)
         data = dict(self.model.metadata.get("constraints", {}))
         data.update(spec.data)
-        ranges = {d.name: d for d in self.model.constraint_data}
-        for k, v in spec.data.items():
-            d = ranges.get(k)
-            if not math.isfinite(float(v)) or (d is not None and not d.lower <= v <= d.upper):
-                span = "a finite number" if d is None else f"in [{d.lower:g}, {d.upper:g}]"
-                raise ConfigError(
-                    f"{k} = {v} is not admissible", where=f"constraints.{k}", fix=f"give {span}"
-                )
         for lo_key in [k for k in data if k.endswith("_min")]:
             hi_key = lo_key[:-4] + "_max"
             if hi_key in data and data[lo_key] > data[hi_key]:
@@ -376,12 +385,17 @@ class DesignProblem:
     def requested(self, spec: DesignSpec) -> dict[str, Any]:
         """The constraint data and output bounds a solve of ``spec`` uses (for reports).
 
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification of a solve.
+
         Returns
         -------
         dict
             Constraint data by name, and ``outputs`` (name -> bounds) when any are set.
         """
-        prep = self._prepare(spec, with_theta=False)
+        prep = self.prepare(spec, with_theta=False)
         out: dict[str, Any] = {k: v for k, v in prep.data.items() if k != "min_lift_alpha"}
         if prep.outputs:
             out["outputs"] = {
@@ -402,8 +416,21 @@ class DesignProblem:
             self.build_time_s += time.perf_counter() - t0
         return self._nlps[st]
 
-    def _prepare(self, spec: DesignSpec, *, with_theta: bool = True) -> _Prepared:
-        """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``."""
+    def prepare(self, spec: DesignSpec, *, with_theta: bool = True) -> PreparedSolve:
+        """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``.
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification of a solve.
+        with_theta : bool
+            Also compute the solver parameters and constraint bounds (else only the data,
+            output bounds and NLP).
+
+        Returns
+        -------
+        PreparedSolve
+        """
         m = self.model
         if spec.template.knots != self.structure.knots:
             spec = replace(spec, template=spec.template.resampled(self.structure.knots))
@@ -420,7 +447,7 @@ class DesignProblem:
         data, outputs = m.family.translate(m, data, dict(spec.outputs), opts)
         nlp = self._nlp_for(outputs)
         if not with_theta:
-            return _Prepared(spec, nlp, data, outputs, None, None, None, None)
+            return PreparedSolve(spec, nlp, data, outputs, None, None, None, None)
         unknown = set(spec.constants) - set(m.runtime_constant_names)
         if unknown:
             raise ConfigError(
@@ -467,7 +494,7 @@ class DesignProblem:
         th[nlp.theta_slices["output_scale"]] = row_scale
         th[nlp.theta_slices["output_weight"]] /= obj_scale
         lbg, ubg = nlp.row_bounds(outputs, row_scale)
-        return _Prepared(spec, nlp, data, outputs, th, lbg, ubg, obj_scale)
+        return PreparedSolve(spec, nlp, data, outputs, th, lbg, ubg, obj_scale)
 
     def _bounds(self, spec: DesignSpec, data: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
@@ -522,7 +549,7 @@ class DesignProblem:
             The parameter vector of the compiled solver (layout: ``nlp.theta_slices`` of the NLP
             the spec's output bounds select).
         """
-        return self._prepare(spec).theta
+        return self.prepare(spec).theta
 
     def _template_q(self, template: Template) -> np.ndarray:
         """The template's samples in the model's coordinate order (matched by name)."""
@@ -582,7 +609,7 @@ class DesignProblem:
         """
         if starts < 1:
             raise ConfigError(f"starts = {starts}: need at least 1", where="--starts")
-        prep = self._prepare(spec)
+        prep = self.prepare(spec)
         spec, data, th = prep.spec, prep.data, prep.theta
         nlp = self.nlp = prep.nlp
         lo, hi = self._bounds(spec, data)
@@ -780,7 +807,9 @@ class DesignProblem:
             "peak_formulation": self.structure.peak,
             "displacement_constraint": self.structure.displacement,
             "options": family_options(m, self.structure),
-            "output_scales": dict(zip(m.output_exprs, th_output_scale(nlp, th).tolist(), strict=True)),
+            "output_scales": dict(
+                zip(m.output_exprs, th_output_scale(nlp, th).tolist(), strict=True)
+            ),
             "knots": self.structure.knots,
             "constants": constants,
             "ipopt_options": {k: v for k, v in self.nlp.ipopt_options.items()},
@@ -930,6 +959,30 @@ class DesignProblem:
             )
         active = [k for k, v in out.items() if v["active"]]
         return out, active
+
+
+def known_data(model: Model, structure: Structure) -> dict[str, ConstraintData]:
+    """Constraint data a solve accepts, by name (``min_lift_alpha`` is computed, not given)."""
+    decl = [*data_declarations(model, family_options(model, structure)), *EXTRA_DATA]
+    return {d.name: d for d in decl if d.name != "min_lift_alpha"}
+
+
+def check_data(
+    model: Model, structure: Structure, data: Mapping[str, float], *, where: str = "constraints"
+) -> None:
+    """Raise :class:`ConfigError` for an unknown or inadmissible constraint data entry."""
+    known = known_data(model, structure)
+    for k, v in data.items():
+        if k not in known:
+            raise ConfigError(
+                f"unknown key (constraint data) for model {model.name!r}",
+                where=f"{where}.{k}",
+                fix=f"use one of {sorted(known)}",
+            )
+        try:
+            known[k].check(v, where=f"{where}.{k}")
+        except UserInputError as exc:
+            raise ConfigError(exc.what, where=exc.where, fix=exc.fix) from None
 
 
 def th_output_scale(nlp: DesignNLP, th: np.ndarray) -> np.ndarray:

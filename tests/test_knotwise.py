@@ -39,7 +39,10 @@ def _point(nlp: DesignNLP, seed: int):
     th = nlp.theta(
         Y,
         constants=[m.constant_values()[k] for k in m.runtime_constant_names],
-        weights=Weights(rms=0.3, force=0.2, pulls={"mw": (0.6, 0.5)}),
+        weights=Weights(
+            rms=0.3, force=0.2, pulls={"mw": (0.6, 0.5)}, outputs={"lift": -0.4, "drag": 0.3}
+        ),
+        output_scale=[1.7, 0.9],
         data={
             "min_lift_mg": 150.0,
             "min_lift_alpha": 500.0,
@@ -71,7 +74,11 @@ STRUCTURES = {
     # log-sum-exp peak: the objective is a nonlinear function of sums over the knots
     "logsumexp": Structure(knots=24, peak="logsumexp"),
     # per-knot named constraint (series displacement), both coordinates perturbed, linear lift
-    "series_all": Structure(knots=24, displacement="series", perturb="all", lift="linear"),
+    "series_all": Structure(
+        knots=24, displacement="series", perturb="all", options=(("lift", "linear"),)
+    ),
+    # output bounds: a cycle-mean row (lift) and per-knot peak rows (drag), weighted outputs
+    "outputs": Structure(knots=24, outputs=(("lift", "mean"), ("drag", "peak"), ("drag", "mean"))),
 }
 
 

@@ -90,7 +90,7 @@ def test_fig2_optimum_is_lowest_feasible_point_of_its_slices(out):
     res = reproduce("fig2", out / "fig2", quick=True)
     _files_ok(res, "fig2")
     s = res.summary
-    assert {"actuator_displacement", "min_lift"} <= set(s["active_constraints"])
+    assert {"actuator_displacement", "output:lift:min_mean"} <= set(s["active_constraints"])
     assert s["linearised_displacement_is_conservative"]
     assert s["evaluated"] >= 0.8 * s["grid_points"]
     df = pd.read_csv(out / "fig2" / "fig2.csv")

@@ -11,7 +11,7 @@ from templatedesign.template import Template
 
 def test_unknown_constraint_data_is_an_error(sdab_problem, sdab_template):
     spec = DesignSpec(template=sdab_template, data={"frequency_min": 100.0})
-    with pytest.raises(ConfigError, match="unknown constraint data.*frequency_min"):
+    with pytest.raises(ConfigError, match="frequency_min.*unknown key"):
         sdab_problem.solve(spec, verify=False)
 
 

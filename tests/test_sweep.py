@@ -65,7 +65,7 @@ def test_case_id_does_not_depend_on_key_order():
     ("grid", "expect"),
     [
         ({"constraints.min_lift": [180]}, "unknown key"),
-        ({"constraints.min_lift_mg": [-5]}, "greater than or equal"),
+        ({"constraints.min_lift_mg": [-5]}, "not admissible"),
         ({"constraints.min_lift_mg": 180}, "non-empty list"),
         ({"constraints.min_lift_mg": []}, "non-empty list"),
     ],

@@ -22,6 +22,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from ..constraints import Constraint, ConstraintContext
+from ..declarations import ConstraintData
 from ..family import ModelFamily, OutputBounds
 
 __all__ = ["FlappingWingFamily", "MG_PER_MN"]
@@ -42,10 +43,11 @@ class FlappingWingFamily(ModelFamily):
     options = {"lift": ("exact", "linear", "off")}
     template_keys = ("stroke_pp_deg", "hinge_pp_deg")
 
-    def data_names(self, options: Mapping[str, str]) -> tuple[str, ...]:
+    def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
+        floor = ConstraintData("min_lift_mg", 0.0, "mg", lower=0.0, description="mean lift floor")
         if options.get("lift") == "linear":
-            return ("min_lift_mg", "min_lift_alpha")
-        return ("min_lift_mg",)
+            return (floor, ConstraintData("min_lift_alpha", 0.0, "mm^2/ms", lower=0.0))
+        return (floor,)
 
     def translate(self, model, data, outputs, options):
         data, outputs = dict(data), dict(outputs)

@@ -35,7 +35,8 @@ _LABELS = {
     "wing_density_max": "max density",
     "aspect_ratio_min": "min AR",
     "aspect_ratio_max": "max AR",
-    "min_lift": "min lift",
+    "min_lift": "min lift",  # the paper's linear form (solver.lift = "linear")
+    "output:lift:mean": "min lift",  # the exact form: a bound on the mean of the lift output
 }
 
 
@@ -43,9 +44,11 @@ class _Slicer:
     """Re-optimise the trajectory variables of a fixed design; evaluate every constraint."""
 
     def __init__(self, problem, spec):
-        nlp = problem.nlp
+        prep = problem.prepare(spec)
+        nlp = prep.nlp
         self.nlp, self.problem = nlp, problem
-        self.theta = problem.theta(spec)
+        self.theta = prep.theta
+        self.lbg_all, self.ubg_all = prep.lbg, prep.ubg
         n_p = nlp.n_p
         n_i = nlp.n_x - n_p
         pp, xi, th = ca.SX.sym("p", n_p), ca.SX.sym("xi", n_i), ca.SX.sym("th", nlp.n_theta)
@@ -62,7 +65,7 @@ class _Slicer:
         self.g_all = ca.Function("g_all", [pp, xi, th], [J, g, Q])
         lbx, ubx = nlp.bounds(np.full(n_p, -np.inf), np.full(n_p, np.inf))
         self.lbx, self.ubx = lbx[n_p:], ubx[n_p:]
-        self.lbg, self.ubg = nlp.lbg[rows], nlp.ubg[rows]
+        self.lbg, self.ubg = prep.lbg[rows], prep.ubg[rows]
         self.x0 = np.concatenate([np.zeros(nlp.n_dy), np.ones(nlp.n_s)])
 
     def at(self, params: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
@@ -84,19 +87,20 @@ class _Slicer:
         return float(J), np.asarray(g).ravel(), np.asarray(Q)
 
 
-def _margins(nlp, g: np.ndarray) -> dict[str, float]:
+def _margins(slicer, g: np.ndarray) -> dict[str, float]:
     """Smallest distance to its bounds of each named constraint (positive: satisfied)."""
     out: dict[str, float] = {}
+    lbg, ubg = slicer.lbg_all, slicer.ubg_all
     for name in _LABELS:
-        rows = nlp.g_rows.get(name, ())
+        rows = slicer.nlp.g_rows.get(name, ())
         if not len(rows):
             continue
         m = np.inf
         for i in rows:
-            if np.isfinite(nlp.lbg[i]):
-                m = min(m, g[i] - nlp.lbg[i])
-            if np.isfinite(nlp.ubg[i]):
-                m = min(m, nlp.ubg[i] - g[i])
+            if np.isfinite(lbg[i]):
+                m = min(m, g[i] - lbg[i])
+            if np.isfinite(ubg[i]):
+                m = min(m, ubg[i] - g[i])
         out[name] = float(m)
     return out
 
@@ -135,7 +139,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
                 if got is not None:
                     J, g, Q = got
                     row["objective"] = J
-                    row.update({f"margin.{k}": v for k, v in _margins(slicer.nlp, g).items()})
+                    row.update({f"margin.{k}": v for k, v in _margins(slicer, g).items()})
                     qa = Q[:, model.actuated_indices[0]]
                     t1, t2 = p[names.index("tau1")], p[names.index("tau2")]
                     row["margin.displacement_exact"] = qmax - float(

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import load_config, set_dotted, validate
+from ..config import check, load_config, set_dotted, validate
 from ..errors import ConfigError
 
 __all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
@@ -130,6 +130,7 @@ def expand_cases(
     points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] or [{}]
     out: list[Case] = []
     seen: dict[str, int] = {}
+    models: dict = {}  # models built for the checks, shared by the cases
     for extra in explicit:
         for point in points:
             inputs = {**extra, **point}
@@ -138,7 +139,7 @@ def expand_cases(
             where = f"{source}: sweep case {len(out)} ({_describe(inputs)})"
             for key, value in inputs.items():
                 set_dotted(raw, key, value, where=where)
-            validate(raw, source=where)
+            check(validate(raw, source=where), source=where, cache=models)
             cid = case_id(raw)
             if cid in seen:
                 continue  # the same config twice is one case

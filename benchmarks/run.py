@@ -134,7 +134,7 @@ def bench_build(repeats: int) -> dict:
 class ScipyNLP:
     """The design NLP as scipy callables (CasADi gradients, Jacobians and Hessians)."""
 
-    def __init__(self, nlp, th, lbx, ubx):
+    def __init__(self, nlp, th, lbx, ubx, lbg, ubg):
         import casadi as ca
 
         d = nlp.nlp_sx
@@ -148,7 +148,6 @@ class ScipyNLP:
         self._hg = ca.Function("hg", [x, p, lam_g], [ca.hessian(ca.dot(lam_g, g), x)[0]])
         del lam_f
         self.th = th
-        lbg, ubg = nlp.lbg, nlp.ubg
         self.eq = np.flatnonzero(lbg == ubg)
         self.lo = np.flatnonzero((lbg != ubg) & np.isfinite(lbg))
         self.up = np.flatnonzero((lbg != ubg) & np.isfinite(ubg))
@@ -249,12 +248,8 @@ def _setup():
 
 def _default_start(problem, spec):
     """Decision vector, theta and bounds of the default start (what solve() uses, cold)."""
-    data = problem._data(spec)
-    th = problem.theta(spec)
-    lo, hi = problem._bounds(spec, data)
-    lbx, ubx = problem.nlp.bounds(lo, hi)
-    x0 = problem._start(np.clip(problem._initial(spec), lo, hi), th)
-    return x0, th, lbx, ubx
+    s = problem.default_start(spec)
+    return s["x0"], s["theta"], s["lbx"], s["ubx"], s["lbg"], s["ubg"]
 
 
 def bench_solve(repeats: int, scipy_repeats: int, trust_constr: bool) -> tuple[dict, object]:
@@ -270,8 +265,8 @@ def bench_solve(repeats: int, scipy_repeats: int, trust_constr: bool) -> tuple[d
 
     for p in (ours, lm):  # first calls (lazy loading)
         solve(p)
-    x0, th, lbx, ubx = _default_start(ours, spec)
-    sp = ScipyNLP(ours.nlp, th, lbx, ubx)
+    x0, th, lbx, ubx, lbg, ubg = _default_start(ours, spec)
+    sp = ScipyNLP(ours.nlp, th, lbx, ubx, lbg, ubg)
 
     t_ours, t_lm, t_slsqp, t_ipopt = [], [], [], []
     r_ours = r_lm = slsqp = None

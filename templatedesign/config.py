@@ -287,12 +287,86 @@ def _deepcopy(d: Mapping[str, Any]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Built:
-    """What a validated config turns into."""
+    """What a validated config turns into, and the one way to solve and verify it.
+
+    Attributes
+    ----------
+    config : Config
+    model : Model
+    structure : Structure
+    spec : DesignSpec
+    """
 
     config: Config
     model: Any
     structure: Any
     spec: Any
+
+    def problem(self, problems: dict | None = None):
+        """The compiled problem of this config, taken from (and stored in) ``problems``.
+
+        Parameters
+        ----------
+        problems : dict, optional
+            Compiled problems by (model content hash, structure), shared by the configs of a
+            sweep worker or a figure.
+        """
+        from .solve import DesignProblem
+
+        problems = {} if problems is None else problems
+        key = (self.model.content_hash, self.structure)
+        if key not in problems:
+            problems[key] = DesignProblem(self.model, self.structure)
+        return problems[key]
+
+    def solve(self, problem=None, *, verify: bool | None = None, **options: Any):
+        """Solve with the config's settings (``solver.starts``, ``verify.*``).
+
+        Parameters
+        ----------
+        problem : DesignProblem, optional
+            A compiled problem of this model and structure (default: compiled here).
+        verify : bool, optional
+            Verify by simulation (default: ``verify.enabled`` of the config).
+        **options : Any
+            ``warm``, ``seed``, ``evaluate_initial``, or ``initial`` (parameter name -> start
+            value, replacing the config's).
+
+        Returns
+        -------
+        DesignResult
+        """
+        from dataclasses import replace
+
+        problem = problem or self.problem()
+        cfg = self.config
+        spec = self.spec
+        if "initial" in options:
+            spec = replace(spec, initial=dict(options.pop("initial")))
+        return problem.solve(
+            spec,
+            starts=cfg.solver.starts,
+            verify=cfg.verify.enabled if verify is None else verify,
+            verify_tolerance=cfg.verify.tolerance,
+            phase_tolerance_deg=cfg.verify.phase_tolerance_deg,
+            **options,
+        )
+
+    def verify(self, result):
+        """Verify ``result`` by simulation with the config's tolerances.
+
+        Parameters
+        ----------
+        result : DesignResult
+        """
+        from .solve import verify_design
+
+        return verify_design(
+            self.model,
+            result,
+            tolerance=self.config.verify.tolerance,
+            phase_tolerance_deg=self.config.verify.phase_tolerance_deg,
+        )
 
 
 def check(cfg: Config, *, source: str = "config", cache: dict | None = None):

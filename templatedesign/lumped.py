@@ -155,7 +155,9 @@ def factorise(
                     where=row_names[r],
                     fix=fix,
                 )
-            coeff, dfac = d.as_coeff_Mul()
+            # every factor free of design symbols (numbers, pi, sqrt(2), ...) goes to H, so that
+            # pi m and m are one design factor
+            coeff, dfac = d.as_independent(*design, as_Add=False)
             col = columns.setdefault(dfac, [sp.Integer(0)] * len(rows))
             col[r] += coeff * k
     keys = [key for key, col in columns.items() if any(sp.expand(c) != 0 for c in col)]
@@ -176,24 +178,25 @@ def _drop_dependent(keys, H_cols, design, tol: float = 1e-10):
     F = np.array([np.broadcast_to(np.asarray(fn(*s), float), (len(keys),)) for s in samples])
     F = F / np.maximum(np.abs(F).max(axis=0), 1e-300)
     kept: list[int] = []
-    folded: dict[int, np.ndarray] = {}
+    # factor j = sum of coef[a] * factor basis[a], over the factors kept when j was met
+    folded: dict[int, tuple[np.ndarray, list[int]]] = {}
     for j in range(len(keys)):
         if kept:
             coef, *_ = np.linalg.lstsq(F[:, kept], F[:, j], rcond=None)
             resid = np.linalg.norm(F[:, kept] @ coef - F[:, j])
             if resid <= tol * max(1.0, np.linalg.norm(F[:, j])):
-                folded[j] = coef
+                folded[j] = (coef, list(kept))
                 continue
         kept.append(j)
     if not folded:
         return keys, H_cols
     scale = np.maximum(np.abs(np.array([fn(*s) for s in samples], dtype=float)).max(axis=0), 1e-300)
-    new_cols = [list(H_cols[j]) for j in kept]
-    for j, coef in folded.items():
-        for a, kj in enumerate(kept):
+    new_cols = {kj: list(H_cols[kj]) for kj in kept}
+    for j, (coef, basis) in folded.items():
+        for a, kj in enumerate(basis):
             c = sp.Float(coef[a] * scale[j] / scale[kj])
-            new_cols[a] = [x + c * y for x, y in zip(new_cols[a], H_cols[j], strict=True)]
-    return [keys[j] for j in kept], new_cols
+            new_cols[kj] = [x + c * y for x, y in zip(new_cols[kj], H_cols[j], strict=True)]
+    return [keys[j] for j in kept], [new_cols[kj] for kj in kept]
 
 
 def _nondimensional(model: Model):

@@ -14,7 +14,7 @@ perturbed velocities and accelerations follow from perturbed positions)::
 
 Objective: w_power mean ramp(P_k)/P_ref + w_force mean |u_k|/u_ref + w_rms mean (u_k/u_ref)^2
 + w_peak s/u_ref + w_dy sum Delta^2 / N + sum_i w_i (p_i / target_i - 1)^2
-+ sum_o w_o mean(y_o) / scale_o, with smooth ramp and absolute value. The peak term can use
++ sum_o w_o mean(y_o) / scale_o (w_o / scale_o is one solver parameter), with smooth ramp and absolute value. The peak term can use
 log-sum-exp instead (the paper's choice).
 
 The NLP is written once for one knot and once for its global part (design, slacks, cycle means);
@@ -179,7 +179,8 @@ class DesignNLP:
     The parameter vector of the compiled solver is laid out by :attr:`theta_slices`:
     ``template`` (N x n, row-major), ``constants`` (runtime constants), ``weights``
     (:data:`WEIGHT_NAMES`), ``pull_target``, ``pull_weight`` (per design parameter), ``data``
-    (constraint data, :attr:`data_names`), ``output_scale`` and ``output_weight`` (per output).
+    (constraint data, :attr:`data_names`), ``output_scale`` (per output: the divisor of its
+    bound rows) and ``output_weight`` (per output: objective weight / objective scale).
     """
 
     def __init__(self, model: Model, structure: Structure = Structure()) -> None:
@@ -382,7 +383,7 @@ class DesignNLP:
         f_G = ca.sum1(th[ts["pull_weight"]] * (p / th[ts["pull_target"]] - 1) ** 2)
         if n_out:
             o_scale, o_weight = th[ts["output_scale"]], th[ts["output_weight"]]
-            f_G += ca.sum1(o_weight * Msym[:n_out] / o_scale)
+            f_G += ca.sum1(o_weight * Msym[:n_out])  # weights come divided by their scale
         if st.peak == "epigraph":
             f_G += w["peak"] * ca.sum1(s)
         else:

@@ -475,7 +475,8 @@ class DesignProblem:
             ds = nlp.theta_slices["data"]
             th[ds] = [float(data.get(k, th[ds][i])) for i, k in enumerate(nlp.data_names)]
         # output scales: objective (declared, else the mean magnitude at the initial design) and
-        # rows (at least the bound's magnitude, so that a row is O(1) at its bound)
+        # rows (the bounds' magnitude, so that a row is O(1) at its bound: IPOPT's complementarity
+        # then leaves the solution on the bound to its tolerance, not the bound's share of it)
         names = list(m.output_exprs)
         weighted = {k for k, w in spec.weights.outputs.items() if w}
         obj_scale = np.ones(len(names))
@@ -489,8 +490,8 @@ class DesignProblem:
                 sc = abs(means[name]) or float(np.abs(memo["outs"][j]).max()) or 1.0
             obj_scale[j] = sc
             b = outputs.get(name)
-            vals = [] if b is None else [abs(v) for v in vars(b).values() if v is not None]
-            row_scale[j] = max([sc, *vals])
+            vals = [] if b is None else [abs(v) for v in vars(b).values() if v]
+            row_scale[j] = max(vals) if vals else sc
         th[nlp.theta_slices["output_scale"]] = row_scale
         th[nlp.theta_slices["output_weight"]] /= obj_scale
         lbg, ubg = nlp.row_bounds(outputs, row_scale)
@@ -666,6 +667,35 @@ class DesignProblem:
             warnings.warn(result.message, RuntimeWarning, stacklevel=2)
         return result
 
+    def default_start(self, spec: DesignSpec) -> dict[str, Any]:
+        """The cold start a solve of ``spec`` uses: what IPOPT is called with.
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification of a solve.
+
+        Returns
+        -------
+        dict
+            ``nlp`` (the NLP the spec selects), ``x0``, ``theta``, ``lbx``, ``ubx``, ``lbg``,
+            ``ubg``.
+        """
+        prep = self.prepare(spec)
+        self.nlp = prep.nlp
+        lo, hi = self._bounds(prep.spec, prep.data)
+        lbx, ubx = prep.nlp.bounds(lo, hi)
+        x0 = self._start(np.clip(self._initial(prep.spec), lo, hi), prep.theta)
+        return {
+            "nlp": prep.nlp,
+            "x0": x0,
+            "theta": prep.theta,
+            "lbx": lbx,
+            "ubx": ubx,
+            "lbg": prep.lbg,
+            "ubg": prep.ubg,
+        }
+
     def _random_design(self, rng, lo, hi) -> np.ndarray:
         lo_f = np.where(np.isfinite(lo), lo, -1e3)
         hi_f = np.where(np.isfinite(hi), hi, 1e3)
@@ -807,9 +837,8 @@ class DesignProblem:
             "peak_formulation": self.structure.peak,
             "displacement_constraint": self.structure.displacement,
             "options": family_options(m, self.structure),
-            "output_scales": dict(
-                zip(m.output_exprs, th_output_scale(nlp, th).tolist(), strict=True)
-            ),
+            # objective scale of each output (its weight divides by it) [unit]
+            "output_scales": dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
             "knots": self.structure.knots,
             "constants": constants,
             "ipopt_options": {k: v for k, v in self.nlp.ipopt_options.items()},
@@ -851,8 +880,11 @@ class DesignProblem:
                     )
         else:
             hints = [a for a in active if not a.startswith("bound:")][:4]
+            violated = self._violated(G, prep, metrics)
             msg = (
-                f"IPOPT did not converge: {best['status']}. Try more starts (starts=5, --starts 5)"
+                f"IPOPT did not converge: {best['status']}. "
+                + (f"Violated at the last iterate: {'; '.join(violated)}. " if violated else "")
+                + "Try more starts (starts=5, --starts 5)"
                 + (
                     f", relaxing the constraints active at the last iterate ({', '.join(hints)})"
                     if hints
@@ -881,6 +913,38 @@ class DesignProblem:
             initial_trajectory=init_traj,
             x=best["x"],
         )
+
+    def _violated(self, G, prep, metrics) -> list[str]:
+        """Named constraints the last iterate violates (output bounds with their values)."""
+        nlp, m = self.nlp, self.model
+        tol = 1e-6
+        with np.errstate(invalid="ignore"):
+            below = np.isfinite(prep.lbg) & (G < prep.lbg - tol * (1 + np.abs(prep.lbg)))
+            above = np.isfinite(prep.ubg) & (G > prep.ubg + tol * (1 + np.abs(prep.ubg)))
+        out = []
+        for name, rows in nlp.g_rows.items():
+            lo, hi = bool(below[rows].any()), bool(above[rows].any())
+            if not (lo or hi) or name in ("peak_force",):
+                continue
+            if name in nlp.output_rows:
+                oname, kind = nlp.output_rows[name]
+                unit = m.output_unit(oname)
+                b = prep.outputs[oname]
+                if kind == "mean":
+                    side, bound = ("min_mean", b.min_mean) if lo else ("max_mean", b.max_mean)
+                    value = metrics[f"mean_{oname}"]
+                    out.append(
+                        f"output:{oname}:{side} (mean {oname} {value:.4g} {unit}, bound "
+                        f"{bound:.4g} {unit})"
+                    )
+                else:
+                    out.append(
+                        f"output:{oname}:max_peak (peak {metrics[f'peak_{oname}']:.4g} {unit}, "
+                        f"bound {b.max_peak:.4g} {unit})"
+                    )
+                continue
+            out.append(name)
+        return out
 
     def _active(self, best, G, lbx, ubx, metrics, prep) -> tuple[dict, list[str]]:
         m, nlp = self.model, self.nlp

@@ -6,23 +6,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ..solve import DesignProblem
 from .common import add_config_options, config_from_args, print_json
 
 __all__ = ["register", "run", "result_table"]
-
-_METRIC_ROWS = [
-    ("frequency_hz", "frequency [Hz]"),
-    ("mean_lift_mg", "mean lift [mg]"),
-    ("peak_actuator_force_mN", "peak actuator force [mN]"),
-    ("peak_actuator_displacement_mm", "peak actuator displacement [mm]"),
-    ("mean_mech_power_mW", "mean mech. power [mW]"),
-    ("specific_lift", "specific lift [mg/mN]"),
-    ("aspect_ratio", "aspect ratio [-]"),
-    ("wing_length_mm", "wing length L_w [mm]"),
-    ("stroke_amplitude_deg", "stroke amplitude [deg]"),
-    ("hinge_amplitude_deg", "hinge amplitude [deg]"),
-]
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -43,6 +29,17 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def metric_rows(model) -> list[tuple[str, str]]:
+    """(metric key, label [unit]) rows of a model: its family's, then every output's mean."""
+    rows = list(model.family.metric_rows(model))
+    have = {k for k, _ in rows}
+    for name in model.output_exprs:
+        if f"mean_{name}" not in have:
+            unit = model.output_unit(name)
+            rows.append((f"mean_{name}", f"mean {name}" + (f" [{unit}]" if unit else "")))
+    return rows
+
+
 def result_table(model, result, requested: dict[str, float] | None = None) -> str:
     """Original vs optimised design and metrics as aligned text (Table I style)."""
     rows = [("parameter", "original", "optimised")]
@@ -56,11 +53,8 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
             )
         )
     rows.append(("", "", ""))
-    keys = [k for k, _ in _METRIC_ROWS if k in result.metrics]
-    labels = dict(_METRIC_ROWS)
-    if not keys:  # a model without the wing metrics: show the generic ones
-        keys = sorted(result.metrics)
-        labels = {k: k for k in keys}
+    labels = dict(metric_rows(model))
+    keys = [k for k in labels if k in result.metrics]
     for k in keys:
         rows.append((labels[k], _fmt(result.initial_metrics.get(k)), _fmt(result.metrics[k])))
     w0 = max(len(r[0]) for r in rows)
@@ -89,21 +83,20 @@ def run(args) -> int:
     if args.starts is not None:
         extra["solver.starts"] = args.starts
     built = config_from_args(args, extra)
-    cfg, model = built.config, built.model
-    problem = DesignProblem(model, built.structure)
-    result = problem.solve(
-        built.spec,
-        starts=cfg.solver.starts,
-        verify=cfg.verify.enabled,
-        verify_tolerance=cfg.verify.tolerance,
-    )
-    requested = dict(problem._data(built.spec))
+    model = built.model
+    problem = built.problem()
+    result = built.solve(problem)
+    requested = problem.requested(built.spec)
     figures: list[str] = []
     if not args.no_plots:
         figures = _figures(model, result, args.out)
     doc = result.to_dict()
     doc["model"] = model.name
-    doc["requested"] = {k: v for k, v in requested.items() if isinstance(v, (int, float))}
+    doc["requested"] = {
+        k: v for k, v in requested.items() if isinstance(v, (int, float, dict)) and k != "outputs"
+    }
+    if "outputs" in requested:
+        doc["requested"]["outputs"] = requested["outputs"]
     doc["template"] = {"source": built.spec.template.source, "knots": built.spec.template.knots}
     doc["figures"] = figures
     if args.json:
@@ -133,10 +126,12 @@ def _print_human(model, result, requested, figures) -> None:
     print(f"templatedesign optimize: {model.name}")
     print(result_table(model, result))
     print()
-    if "min_lift_mg" in requested and "mean_lift_mg" in result.metrics:
+    for name, bounds in requested.get("outputs", {}).items():
+        unit = model.output_unit(name)
+        asked = ", ".join(f"{k} {v:.4g}" for k, v in bounds.items())
         print(
-            f"lift requested {requested['min_lift_mg']:.1f} mg, attained "
-            f"{result.metrics['mean_lift_mg']:.1f} mg"
+            f"{name}: requested {asked} {unit}; attained mean {result.metrics[f'mean_{name}']:.4g}"
+            f", peak {result.metrics[f'peak_{name}']:.4g} {unit}"
         )
     print(
         f"solver: {result.status}, {result.solver['iterations']} iterations, "
@@ -150,9 +145,12 @@ def _print_human(model, result, requested, figures) -> None:
             f"actuator displacement: exact {disp['exact_mm']:.4f} mm, series "
             f"{disp['series_mm']:.4f} mm, limit {disp['limit_mm']:.3g} mm ({disp['form']})"
         )
+    if result.success and "note:" in result.message:
+        print(result.message[result.message.index("note:") :])
     v = result.verification
     if v is not None:
         errs = ", ".join(f"{k} {e:.2%}" for k, e in v.relative_errors.items())
+        errs += "".join(f", {k} phase {e:+.2f} deg" for k, e in v.phase_errors_deg.items())
         if v.ok:
             print(
                 f"verification: OK ({errs}; orbit attracting, "

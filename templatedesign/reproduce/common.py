@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -46,21 +45,20 @@ def solve_config(
 
     Returns ``(built, result)``.
     """
-    from ..solve import DesignProblem
+    import warnings
 
     problems = {} if problems is None else problems
     cfg = validate(dict(raw), source="reproduce")
     built = build(cfg, source="reproduce", cache=cache)
-    key = (built.model.content_hash, built.structure)
-    if key not in problems:
-        problems[key] = DesignProblem(built.model, built.structure)
-    spec = built.spec if initial is None else replace(built.spec, initial=dict(initial))
-    import warnings
-
+    extra = {} if initial is None else {"initial": initial}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        result = problems[key].solve(
-            spec, verify=verify, evaluate_initial=evaluate_initial, warm=warm
+        result = built.solve(
+            built.problem(problems),
+            verify=verify,
+            evaluate_initial=evaluate_initial,
+            warm=warm,
+            **extra,
         )
     return built, result
 

@@ -99,36 +99,24 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
     dict
         The case's table row.
     """
-    from ..solve import DesignProblem, InfeasibleDesignError, verify_design
+    from ..solve import InfeasibleDesignError
 
     st = _state()
     t0 = time.perf_counter()
     try:
         cfg = validate(case["raw"], source=f"sweep case {case['index']}")
         built = build(cfg, source=f"sweep case {case['index']}", cache=st["cache"])
-        key = (built.model.content_hash, built.structure)
-        problem = st["problems"].get(key)
-        compiled = problem is None
-        if compiled:
-            problem = st["problems"][key] = DesignProblem(built.model, built.structure)
-            warm = False
+        compiled = (built.model.content_hash, built.structure) not in st["problems"]
+        problem = built.problem(st["problems"])
+        warm = warm and not compiled
         t_build = time.perf_counter() - t0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = problem.solve(
-                built.spec,
-                starts=cfg.solver.starts,
-                verify=False,
-                warm=warm,
-                evaluate_initial=False,
-            )
+            result = built.solve(problem, verify=False, warm=warm, evaluate_initial=False)
             t1 = time.perf_counter()
             t_verify = 0.0
             if cfg.verify.enabled and result.success:
-                result = replace(
-                    result,
-                    verification=verify_design(built.model, result, tolerance=cfg.verify.tolerance),
-                )
+                result = replace(result, verification=built.verify(result))
                 t_verify = time.perf_counter() - t1
         timings = {
             "build_s": t_build,

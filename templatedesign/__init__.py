@@ -7,7 +7,15 @@ The public surface: write a model with :class:`ModelBuilder` (or take one from
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .errors import ConfigError, DataFormatError, ModelError, NonSeparableTermError, UserInputError
+from .errors import (
+    ConfigError,
+    DataFormatError,
+    InfeasibleDesignError,
+    ModelError,
+    NonSeparableTermError,
+    UserInputError,
+)
+from .family import ModelFamily, OutputBounds
 from .lumped import LumpedForm, lumped_form
 from .model import Actuator, Constant, Coordinate, CubicTransmission, Model, ModelBuilder, Parameter
 from .problem import Structure, Weights
@@ -16,7 +24,6 @@ from .solve import (
     DesignProblem,
     DesignResult,
     DesignSpec,
-    InfeasibleDesignError,
     Verification,
     optimize_design,
     verify_design,
@@ -55,6 +62,8 @@ __all__ = [
     "Model",
     "ModelBuilder",
     "ModelError",
+    "ModelFamily",
+    "OutputBounds",
     "NonSeparableTermError",
     "Parameter",
     "PeriodicDrive",

@@ -11,6 +11,7 @@ __all__ = [
     "UserInputError",
     "ConfigError",
     "DataFormatError",
+    "InfeasibleDesignError",
     "ModelError",
     "NonSeparableTermError",
 ]
@@ -53,3 +54,7 @@ class ModelError(UserInputError):
 
 class NonSeparableTermError(ModelError):
     """A dynamics term whose design and kinematic factors cannot be separated."""
+
+
+class InfeasibleDesignError(UserInputError):
+    """The linear constraints and bounds admit no design."""

@@ -95,7 +95,12 @@ class OutputBounds:
         return tuple(out)
 
     def merged(self, other: OutputBounds) -> OutputBounds:
-        """These bounds with the values set in ``other`` taking precedence."""
+        """These bounds with the values set in ``other`` taking precedence.
+
+        Parameters
+        ----------
+        other : OutputBounds
+        """
         vals = {k: getattr(self, k) for k in OUTPUT_BOUND_KINDS}
         vals.update(
             {k: getattr(other, k) for k in OUTPUT_BOUND_KINDS if getattr(other, k) is not None}
@@ -124,7 +129,13 @@ class ModelFamily:
         return f"{type(self).__module__}.{type(self).__qualname__}:{self.name}"
 
     def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
-        """The constraint data this family understands (for the given options)."""
+        """The constraint data this family understands.
+
+        Parameters
+        ----------
+        options : mapping
+            The structural options of the solve.
+        """
         return ()
 
     def translate(
@@ -136,13 +147,33 @@ class ModelFamily:
     ) -> tuple[dict[str, float], dict[str, OutputBounds]]:
         """Turn the family's spelling of constraint data into core quantities.
 
-        Returns the data left for the NLP and the output bounds (e.g. the wing turns
-        ``min_lift_mg`` into a ``min_mean`` on its ``lift`` output).
+        Parameters
+        ----------
+        model : Model
+        data : mapping
+            Constraint data of the solve, by name.
+        outputs : mapping
+            Output bounds given by the user, by output name.
+        options : mapping
+            The structural options.
+
+        Returns
+        -------
+        (dict, dict)
+            The data left for the NLP and the output bounds (e.g. the wing turns
+            ``min_lift_mg`` into a ``min_mean`` on its ``lift`` output).
         """
         return dict(data), dict(outputs)
 
     def constraints(self, model: Model, options: Mapping[str, str]) -> list[Constraint]:
-        """Extra named constraints for the given options (see :class:`~.constraints.Constraint`)."""
+        """Extra named constraints (see :class:`~.constraints.Constraint`).
+
+        Parameters
+        ----------
+        model : Model
+        options : mapping
+            The structural options.
+        """
         return []
 
     def prepare(
@@ -158,6 +189,7 @@ class ModelFamily:
 
         Parameters
         ----------
+        model : Model
         data : mapping
             The constraint data of the solve.
         initial : mapping
@@ -175,11 +207,25 @@ class ModelFamily:
         return {}
 
     def metrics(self, model: Model, params: Mapping[str, float], base: Mapping[str, float]) -> dict:
-        """Derived metrics from the design and the generic cycle metrics ``base``."""
+        """Derived metrics.
+
+        Parameters
+        ----------
+        model : Model
+        params : mapping
+            Design (and runtime constant) values by name.
+        base : mapping
+            The generic cycle metrics (:func:`~.metrics.cycle_metrics`).
+        """
         return {}
 
     def metric_rows(self, model: Model) -> list[tuple[str, str]]:
-        """(metric key, label with unit) rows for tables, in order; default: generic ones."""
+        """(metric key, label with unit) rows for tables, in order; default: generic ones.
+
+        Parameters
+        ----------
+        model : Model
+        """
         rows = [
             ("frequency_hz", "frequency [Hz]"),
             ("peak_actuator_force_mN", "peak actuator force [mN]"),
@@ -191,7 +237,12 @@ class ModelFamily:
         return rows
 
     def verification_keys(self, model: Model) -> tuple[str, ...]:
-        """Metrics compared between prediction and simulation."""
+        """Metrics compared between prediction and simulation.
+
+        Parameters
+        ----------
+        model : Model
+        """
         keys = [f"amplitude_{c}" for c in model.coordinate_names]
         keys += [f"mean_{o}" for o in model.output_exprs]
         return tuple(keys)
@@ -201,6 +252,7 @@ class ModelFamily:
 
         Parameters
         ----------
+        model : Model
         settings : mapping
             The ``[template]`` entries that were set (keys in :attr:`template_keys` and the
             core's ``drive_frequency_hz``, ``force_amplitude_mN``).
@@ -216,6 +268,12 @@ class ModelFamily:
 
         The default reads ``model.metadata["template"]["amplitudes"]`` (and ``phases_deg``) when
         the model gives them.
+
+        Parameters
+        ----------
+        model : Model
+        settings : mapping
+            The family's ``[template]`` entries that were set.
         """
         import math
 

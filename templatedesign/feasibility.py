@@ -1,7 +1,8 @@
 """Linear feasibility check of the design polytope before the NLP solver runs.
 
-The constraints that are linear in the design (wing density, aspect ratio, transmission
-nonlinearity, linearised displacement, linear min lift) and the parameter bounds form a polytope.
+The constraints that are linear in the design (transmission nonlinearity, linearised
+displacement, the model's linear declared constraints such as the wing's density and aspect
+ratio) and the parameter bounds form a polytope.
 An LP (HiGHS through SciPy) finds a point in it; when there is none, a deletion filter finds an
 irreducible set of conflicting constraints, which the error names.
 """
@@ -68,7 +69,7 @@ def conflicting_constraints(nlp, th, lo, hi) -> list[str] | None:
 
 def check_linear_feasibility(nlp, th, lo, hi) -> None:
     """Raise :class:`UserInputError` naming the conflicting constraints if P is empty."""
-    from .solve import InfeasibleDesignError
+    from .errors import InfeasibleDesignError
 
     conflict = conflicting_constraints(nlp, th, lo, hi)
     if conflict is None:
@@ -77,6 +78,6 @@ def check_linear_feasibility(nlp, th, lo, hi) -> None:
         "the design constraints admit no design: these conflict with each other: "
         + ", ".join(conflict),
         where="constraints",
-        fix="relax one of them (e.g. lower constraints.min_lift_mg, widen the bounds or the "
+        fix="relax one of them (the limits under [constraints], the bounds or the "
         "frequency range, raise constraints.tau2_max_ratio)",
     )

@@ -35,13 +35,16 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 import sympy as sp
 
 from .errors import NonSeparableTermError
-from .model import Model
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import Model
 from .symbolic import to_casadi, to_casadi_matrix
 
 __all__ = [

@@ -81,15 +81,19 @@ def plot_cycle(model, result, *, axes=None):
         fig, axes = plt.subplots(len(panels), 1, figsize=(6.5, 2.0 * len(panels)), sharex=True)
     else:
         fig = axes[0].figure
-    labels = {
-        "u": "actuator force [mN]",
-        "power": "actuator power [mW]",
-        "lift": "lift [mN]",
-        "drag": "drag [mN]",
-    }
+    labels = {"u": "actuator force [mN]", "power": "actuator power [mW]"}
+    for name in outputs:  # every output with its declared unit
+        unit = model.output_unit(name)
+        labels[name] = f"{name} [{unit}]" if unit else name
+    template = result.trajectory.get("template")
     for ax, key in zip(np.atleast_1d(axes), panels, strict=False):
         if init is not None and key in init:
             ax.plot(init["phase"], init[key], "--", color="0.5", label="original")
+        if template is not None and key in model.coordinate_names:
+            j = model.coordinate_names.index(key)
+            y = np.asarray(template)[:, j]
+            y = np.degrees(y) if model.coordinates[j].unit == "rad" else y
+            ax.plot(opt["phase"], y, "-", color="0.75", lw=3, alpha=0.6, label="template")
         ax.plot(opt["phase"], opt[key], "-", color="C0", label="optimised (prediction)")
         if sim is not None and key in sim:
             ax.plot(sim["phase"], sim[key], ":", color="C3", label="optimised (simulation)")

@@ -186,8 +186,26 @@ def sinusoid_template(
     -------
     Template
     """
-    amplitudes = np.asarray(amplitudes, dtype=float)
-    phases = np.zeros_like(amplitudes) if phases is None else np.asarray(phases, dtype=float)
+    from .errors import ConfigError
+
+    names = tuple(coordinate_names)
+    amplitudes = np.atleast_1d(np.asarray(amplitudes, dtype=float))
+    phases = (
+        np.zeros_like(amplitudes) if phases is None else np.atleast_1d(np.asarray(phases, float))
+    )
+    for what, vals in (("amplitudes", amplitudes), ("phases", phases)):
+        if vals.ndim != 1 or len(vals) != len(names):
+            raise ConfigError(
+                f"{len(vals)} {what} for {len(names)} coordinates {list(names)}",
+                where=f"template.{what}",
+                fix="give one value per coordinate, in the model's order",
+            )
+        if not np.all(np.isfinite(vals)):
+            raise ConfigError(
+                f"{what} {vals.tolist()} are not all finite", where=f"template.{what}"
+            )
+    if int(knots) != knots or knots < 3:
+        raise ConfigError(f"knots = {knots}: need an integer >= 3", where="template.knots")
     theta = 2 * np.pi * np.arange(knots) / knots
     q = amplitudes[None, :] * np.sin(theta[:, None] + phases[None, :])
     return Template(q, tuple(coordinate_names), source="sinusoid")

@@ -181,6 +181,10 @@ def test_guide_runs(tmp_path, monkeypatch, capsys):
     assert result.ok and result.verification.ok
     assert (tmp_path / "arm-out" / "cycle.png").exists()
     assert ns["table"]["success"].all()
+    # section 16: an output floor met exactly and reported active
+    h = ns["h"]
+    assert h.ok and "output:dissipation:min_mean" in h.active_constraints
+    assert abs(h.metrics["mean_dissipation"] - 0.1) <= 1e-6
     # the guide's model is the example's model, physics and design parameters alike
     arm = _load("arm2link.py").arm_model()
     assert ns["model"].content_hash == arm.content_hash

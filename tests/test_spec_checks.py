@@ -43,12 +43,15 @@ def test_template_deviation_is_reported_and_noted(
     assert dev["psi"] == pytest.approx(np.abs(q - y).max() / (np.ptp(y) / 2), rel=1e-9)
     # A weak hold on the template (tiny dy weight) lets the hinge drift (18 % here); with the
     # note threshold below that, the message says so.
-    import templatedesign.solve as solve_mod
+    import templatedesign.result_assembly as assembly
 
     spec = DesignSpec(template=sdab_template, weights=Weights(dy=1e-4))
     res = sdab_problem.solve(spec, verify=False)
     assert res.solver["template_deviation"]["psi"] > 1.5 * dev["psi"]
     assert "departs from the template" not in res.message
-    monkeypatch.setattr(solve_mod, "TEMPLATE_DEVIATION_NOTE", 0.1)
+    monkeypatch.setattr(assembly, "TEMPLATE_DEVIATION_NOTE", 0.1)
     res = sdab_problem.solve(spec, verify=False)
     assert "psi departs from the template by 18%" in res.message
+    # the note names what holds the design back (the active constraints and bounds)
+    held = [a for a in res.active_constraints if a != "dy_step"]
+    assert held and all(a in res.message for a in held[:6])

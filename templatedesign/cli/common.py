@@ -9,14 +9,14 @@ from typing import Any
 
 import numpy as np
 
-from ..config import apply_overrides, build, load_config, set_dotted, validate
+from ..config import PRESET_NAMES, apply_overrides, build, load_config, set_dotted, validate
 
 __all__ = ["add_config_options", "config_from_args", "print_json", "jsonable", "stderr_console"]
 
 
 def add_config_options(p) -> None:
     """--preset, --config, --set."""
-    p.add_argument("--preset", choices=["sdab", "bigbee", "resonator"], help="model preset")
+    p.add_argument("--preset", choices=list(PRESET_NAMES), help="model preset")
     p.add_argument("--config", metavar="FILE.toml", help="TOML configuration file")
     p.add_argument(
         "--set",

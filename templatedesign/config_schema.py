@@ -1,0 +1,203 @@
+"""The schema of a config file (pydantic models) and its validation with precise messages.
+
+Keys of ``[template]`` and string keys of ``[solver]`` that the core does not know belong to the
+model's family; they are collected here and checked against the family once the model is built
+(:func:`templatedesign.config.check`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
+
+from .errors import ConfigError
+
+__all__ = [
+    "Config",
+    "OutputConfig",
+    "PRESETS",
+    "PRESET_NAMES",
+    "SolverConfig",
+    "TEMPLATE_KEYS",
+    "TemplateConfig",
+    "VerifyConfig",
+    "WeightsConfig",
+    "validate",
+]
+
+PRESETS: dict[str, str] = {
+    "sdab": "templatedesign.models.flapping:sdab",
+    "bigbee": "templatedesign.models.flapping:bigbee",
+    "resonator": "templatedesign.models.resonator:resonator",
+}
+PRESET_NAMES = tuple(PRESETS)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Pull(_Strict):
+    """Quadratic pull of a parameter towards a target: weight (p / target - 1)^2."""
+
+    target: float
+    weight: float = Field(ge=0)
+
+
+class WeightsConfig(_Strict):
+    """Objective weights (dimensionless; see :class:`templatedesign.problem.Weights`)."""
+
+    power: float = Field(1.0, ge=0)
+    force: float = Field(0.0, ge=0)
+    rms: float = Field(0.0, ge=0)
+    peak: float = Field(1.0, ge=0)
+    dy: float = Field(10.0, ge=0)
+    frequency_target_hz: PositiveFloat | None = None
+    frequency_weight: float = Field(0.0, ge=0)
+    pull: dict[str, Pull] = Field(default_factory=dict)
+    outputs: dict[str, float] = Field(default_factory=dict)
+
+
+class OutputConfig(_Strict):
+    """Bounds on one model output over the cycle, in the output's own unit."""
+
+    min_mean: float | None = None
+    max_mean: float | None = None
+    max_peak: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _ordered(self) -> OutputConfig:
+        if (
+            self.min_mean is not None
+            and self.max_mean is not None
+            and self.min_mean > self.max_mean
+        ):
+            raise ValueError(f"min_mean = {self.min_mean} is above max_mean = {self.max_mean}")
+        return self
+
+
+class TemplateConfig(_Strict):
+    """The template: the model family's recipe, a sinusoid, or a measured cycle.
+
+    Keys other than these are the family's (the flapping wing's ``stroke_pp_deg``,
+    ``hinge_pp_deg``, ``drive_frequency_hz``, ``force_amplitude_mN``); they are collected in
+    ``family`` and checked against what the model's family understands.
+    """
+
+    kind: Literal["simulated", "sinusoid", "measured"] = "simulated"
+    knots: int = Field(80, ge=8, le=2000)
+    amplitudes: list[float] | None = None
+    phases_deg: list[float] | None = None
+    file: str | None = None
+    frequency_hz: PositiveFloat | None = None
+    family: dict[str, PositiveFloat] = Field(default_factory=dict)
+
+
+class SolverConfig(_Strict):
+    """Solver options (structural choices rebuild the solver)."""
+
+    hessian: Literal["exact", "limited-memory"] = "exact"
+    peak: Literal["epigraph", "logsumexp"] = "epigraph"
+    displacement: Literal["linearized", "series"] = "linearized"
+    perturb: Literal["passive", "all"] = "passive"
+    #: the model family's structural options (the flapping wing's ``lift``); any other
+    #: string-valued key of ``[solver]`` is collected here and checked against the family
+    options: dict[str, str] = Field(default_factory=dict)
+    dy_step_max: PositiveFloat = 0.05
+    dy_max: PositiveFloat = 1.5
+    starts: int = Field(1, ge=1, le=1000)
+    ipopt: dict[str, float | int | str] = Field(default_factory=dict)
+
+
+class VerifyConfig(_Strict):
+    """Verification by simulation."""
+
+    enabled: bool = True
+    tolerance: PositiveFloat = 0.05
+    phase_tolerance_deg: PositiveFloat = 3.0
+
+
+class Config(_Strict):
+    """A whole design run.
+
+    ``model_factory`` (``"package.module:function"`` or ``"path/to/file.py:function"``) names a
+    function returning your own :class:`~templatedesign.model.Model`; it is called with the
+    ``[model]`` entries as keyword arguments (and ``knots`` if it takes one), and ``preset`` is
+    then ignored. Such a model takes a sinusoidal template (``template.amplitudes``, one per
+    coordinate [unit], and ``template.phases_deg``) or a measured one (``template.kind =
+    "measured"``).
+    """
+
+    preset: Literal[PRESET_NAMES] = "sdab"  # type: ignore[valid-type]
+    model_factory: str | None = None
+    model: dict[str, float] = Field(default_factory=dict)
+    template: TemplateConfig = Field(default_factory=TemplateConfig)
+    constraints: dict[str, float] = Field(default_factory=dict)
+    outputs: dict[str, OutputConfig] = Field(default_factory=dict)
+    weights: WeightsConfig = Field(default_factory=WeightsConfig)
+    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    fixed: dict[str, float] = Field(default_factory=dict)
+    initial: dict[str, float] = Field(default_factory=dict)
+    solver: SolverConfig = Field(default_factory=SolverConfig)
+    verify: VerifyConfig = Field(default_factory=VerifyConfig)
+
+    @model_validator(mode="after")
+    def _check(self) -> Config:
+        for name, (lo, hi) in self.bounds.items():
+            if lo > hi:
+                raise ValueError(f"bounds.{name}: lower bound {lo} is above upper bound {hi}")
+        return self
+
+
+def _where(source: str, loc: Sequence[Any]) -> str:
+    key = ".".join(str(x) for x in loc)
+    return f"{source}: {key}" if key else source
+
+
+TEMPLATE_KEYS = set(TemplateConfig.model_fields) - {"family"}
+_SOLVER_KEYS = set(SolverConfig.model_fields) - {"options"}
+
+
+def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Move keys of ``[template]`` and string keys of ``[solver]`` the core does not know into
+    their ``family`` / ``options`` tables (checked against the model's family in :func:`build`)."""
+    raw = dict(raw)
+    t = raw.get("template")
+    if isinstance(t, Mapping) and set(t) - TEMPLATE_KEYS - {"family"}:
+        t = dict(t)
+        fam = dict(t.get("family", {}))
+        for k in set(t) - TEMPLATE_KEYS - {"family"}:
+            fam[k] = t.pop(k)
+        t["family"] = fam
+        raw["template"] = t
+    so = raw.get("solver")
+    if isinstance(so, Mapping):
+        extra = {k: v for k, v in so.items() if k not in _SOLVER_KEYS and k != "options"}
+        if extra and all(isinstance(v, str) for v in extra.values()):
+            so = {k: v for k, v in so.items() if k not in extra}
+            so["options"] = {**dict(so.get("options", {})), **extra}
+            raw["solver"] = so
+    return raw
+
+
+def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
+    """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`."""
+    try:
+        return Config.model_validate(_family_keys(raw))
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = list(err.get("loc", ()))
+        msg = err.get("msg", "invalid value")
+        if err.get("type") == "extra_forbidden":
+            msg = "unknown key"
+            fix = "remove it or check its spelling (see the README's configuration section)"
+        elif err.get("type") in ("finite_number",):
+            fix = "give a finite number"
+        else:
+            fix = "correct the value"
+        value = err.get("input")
+        detail = f"{msg} (got {value!r})" if err.get("type") != "extra_forbidden" else msg
+        more = f" [and {len(exc.errors()) - 1} more problem(s)]" if len(exc.errors()) > 1 else ""
+        raise ConfigError(detail + more, where=_where(source, loc), fix=fix) from None

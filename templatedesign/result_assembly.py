@@ -1,0 +1,287 @@
+"""What a solve gives back: trajectories, metrics, active and violated constraints.
+
+:class:`ResultAssembly` turns IPOPT's solution into a :class:`~.results.DesignResult`; it is a
+part of :class:`~templatedesign.solve.DesignProblem`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .metrics import cycle_metrics
+from .problem import DesignNLP, family_options
+from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, versions
+
+__all__ = ["ResultAssembly", "th_output_scale"]
+
+_HIDDEN_CONSTRAINTS = {"underactuation", "peak_force"}
+
+
+class ResultAssembly:
+    """The results half of :class:`~templatedesign.solve.DesignProblem` (a mixin)."""
+
+    def _trajectory(self, x: np.ndarray, th: np.ndarray) -> tuple[dict, np.ndarray, float]:
+        m, N = self.model, self.structure.knots
+        p, Q, U, V, outs, J, G = (np.array(v) for v in self.nlp.evaluate(x, th))
+        p = p.ravel()
+        delta = p[m.param_names.index(m.time_scale)]
+        Qp = (np.roll(Q, -1, axis=0) - np.roll(Q, 1, axis=0)) / 2
+        traj = {
+            "t": np.arange(N) * delta,
+            "q": Q,
+            "dq": Qp / delta,
+            "u": U.T,
+            "v": V.T,
+            "outputs": {name: outs[i] for i, name in enumerate(m.output_exprs)},
+            "period": N * delta,
+        }
+        return traj, G.ravel(), float(J.ravel()[0])
+
+    def _metrics(self, params: dict[str, float], traj: dict) -> dict[str, float]:
+        return cycle_metrics(
+            self.model,
+            params,
+            q=traj["q"],
+            dq=traj["dq"],
+            u=traj["u"],
+            outputs=traj["outputs"],
+            period=traj["period"],
+        )
+
+    def _result(self, prep, best, runs, wall, lbx, ubx, evaluate_initial):
+        m, nlp = self.model, self.nlp
+        spec, th, data = prep.spec, prep.theta, prep.data
+        traj, G, J = self._trajectory(best["x"], th)
+        traj["template"] = self._template_q(spec.template)
+        xp = np.clip(best["x"][: nlp.n_p], lbx[: nlp.n_p], ubx[: nlp.n_p])  # IPOPT relaxes bounds
+        params = dict(zip(m.param_names, (xp * nlp.p_scale).tolist(), strict=True))
+        consts = th[nlp.theta_slices["constants"]]
+        constants = {k: float(v) for k, v in zip(m.runtime_constant_names, consts, strict=True)}
+        design = dict(params)
+        params.update(constants)
+        metrics = self._metrics(params, traj)
+        constraints, active = self._active(best, G, lbx, ubx, metrics, prep)
+        if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
+            constraints.pop("transmission_nonlinearity_min", None)
+            active = [a for a in active if a != "transmission_nonlinearity_min"]
+        p0 = self._initial(spec)
+        init_params = dict(zip(m.param_names, p0.tolist(), strict=True))
+        init_traj: dict[str, Any] = {}
+        init_metrics: dict[str, float] = {}
+        if evaluate_initial:
+            x_init = self._start(p0, th)
+            lbf, ubf = lbx.copy(), ubx.copy()
+            lbf[: nlp.n_p] = ubf[: nlp.n_p] = x_init[: nlp.n_p]
+            r0 = self._ipopt(x_init, th, lbf, ubf, prep.lbg, prep.ubg, relax_design=True)
+            init_traj, _, _ = self._trajectory(r0["x"], th)
+            ip = dict(init_params)
+            ip.update({k: params[k] for k in m.runtime_constant_names})
+            init_metrics = self._metrics(ip, init_traj)
+            init_metrics["feasible_template_fit"] = float(r0["success"])
+        ok = [r for r in runs if r["success"]]
+        solver = {
+            "iterations": best["iterations"],
+            "time_s": best["time_s"],
+            "wall_time_s": wall,
+            "objective": J,
+            "hessian": self.structure.hessian,
+            "return_status": best["status"],
+            "starts": len(runs),
+            "succeeded_starts": len(ok),
+            "build_time_s": self.build_time_s,
+            "peak_formulation": self.structure.peak,
+            "displacement_constraint": self.structure.displacement,
+            "options": family_options(m, self.structure),
+            # objective scale of each output (its weight divides by it) [unit]
+            "output_scales": dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
+            "knots": self.structure.knots,
+            "constants": constants,
+            "ipopt_options": {k: v for k, v in self.nlp.ipopt_options.items()},
+            "versions": versions(),
+        }
+        if len(runs) > 1 and ok:
+            objs = np.array([r["objective"] for r in ok])
+            solver["start_objectives"] = objs.tolist()
+            solver["agreeing_starts"] = int(
+                np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min())))
+            )
+        Y = self._template_q(spec.template)
+        deviation = {}
+        for j in nlp.perturbed:
+            amp = float(np.ptp(Y[:, j])) / 2
+            deviation[m.coordinate_names[j]] = float(
+                np.abs(np.asarray(traj["q"])[:, j] - Y[:, j]).max() / max(amp, 1e-12)
+            )
+        solver["template_deviation"] = deviation
+        if best["success"]:
+            msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
+            far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
+            if far:
+                name, dev = max(far.items(), key=lambda kv: kv[1])
+                held = [a for a in active if a != "dy_step"]
+                msg += f"; note: {name} departs from the template by {dev:.0%} of its amplitude"
+                if "dy_step" in active:
+                    msg += " (the knot-to-knot perturbation bound solver.dy_step_max is active)"
+                if held:
+                    msg += (
+                        f": the design is held at {', '.join(held[:6])}; relax these to let "
+                        f"{name} follow the template (a larger dy weight only trades effort for "
+                        "closeness within them)"
+                    )
+                else:
+                    msg += (
+                        "; no design bound or constraint is active, so raise the dy weight to "
+                        "hold the design closer to the template"
+                    )
+        else:
+            hints = [a for a in active if not a.startswith("bound:")][:4]
+            violated = self._violated(G, prep, metrics)
+            msg = (
+                f"IPOPT did not converge: {best['status']}. "
+                + (f"Violated at the last iterate: {'; '.join(violated)}. " if violated else "")
+                + "Try more starts (starts=5, --starts 5)"
+                + (
+                    f", relaxing the constraints active at the last iterate ({', '.join(hints)})"
+                    if hints
+                    else ""
+                )
+                + (
+                    ", a larger knot-to-knot perturbation bound (solver.dy_step_max)"
+                    if "dy_step" in active
+                    else ""
+                )
+                + ", or the limited-memory Hessian"
+            )
+        return DesignResult(
+            success=best["success"],
+            status=best["status"],
+            message=msg,
+            params=design,
+            metrics=metrics,
+            initial_params=init_params,
+            initial_metrics=init_metrics,
+            active_constraints=active,
+            constraints=constraints,
+            solver=solver,
+            verification=None,
+            trajectory=traj,
+            initial_trajectory=init_traj,
+            x=best["x"],
+        )
+
+    def _violated(self, G, prep, metrics) -> list[str]:
+        """Named constraints the last iterate violates (output bounds with their values)."""
+        nlp, m = self.nlp, self.model
+        tol = 1e-6
+        with np.errstate(invalid="ignore"):
+            below = np.isfinite(prep.lbg) & (G < prep.lbg - tol * (1 + np.abs(prep.lbg)))
+            above = np.isfinite(prep.ubg) & (G > prep.ubg + tol * (1 + np.abs(prep.ubg)))
+        out = []
+        for name, rows in nlp.g_rows.items():
+            lo, hi = bool(below[rows].any()), bool(above[rows].any())
+            if not (lo or hi) or name in ("peak_force",):
+                continue
+            if name in nlp.output_rows:
+                oname, kind = nlp.output_rows[name]
+                unit = m.output_unit(oname)
+                b = prep.outputs[oname]
+                if kind == "mean":
+                    side, bound = ("min_mean", b.min_mean) if lo else ("max_mean", b.max_mean)
+                    value = metrics[f"mean_{oname}"]
+                    out.append(
+                        f"output:{oname}:{side} (mean {oname} {value:.4g} {unit}, bound "
+                        f"{bound:.4g} {unit})"
+                    )
+                else:
+                    out.append(
+                        f"output:{oname}:max_peak (peak {metrics[f'peak_{oname}']:.4g} {unit}, "
+                        f"bound {b.max_peak:.4g} {unit})"
+                    )
+                continue
+            out.append(name)
+        return out
+
+    def _active(self, best, G, lbx, ubx, metrics, prep) -> tuple[dict, list[str]]:
+        m, nlp = self.model, self.nlp
+        lam = best["lam_g"]
+        lbg, ubg = prep.lbg, prep.ubg
+        out: dict[str, dict[str, Any]] = {}
+        with np.errstate(invalid="ignore"):
+            gap_lo = np.where(np.isfinite(lbg), np.abs(G - lbg), np.inf)
+            gap_hi = np.where(np.isfinite(ubg), np.abs(ubg - G), np.inf)
+        gap = np.minimum(gap_lo, gap_hi)
+        names = list(m.output_exprs)
+        for name, rows in nlp.g_rows.items():
+            if name in _HIDDEN_CONSTRAINTS:
+                continue
+            slack = float(gap[rows].min())
+            if not np.isfinite(slack):  # an output row without bounds in this solve
+                continue
+            mult = float(np.max(np.abs(lam[rows])))
+            scale = 1.0 + float(np.abs(G[rows]).max())
+            entry = {
+                "active": bool(slack <= 1e-6 * scale or (mult > 1e-6 and slack <= 1e-4 * scale)),
+                "slack": float(slack),
+                "multiplier": mult,
+            }
+            if name in nlp.output_rows:  # reported by side, in the output's unit
+                oname, kind = nlp.output_rows[name]
+                sc = float(th_output_scale(nlp, prep.theta)[names.index(oname)])
+                unit = m.output_unit(oname)
+                if kind == "mean":
+                    value = metrics[f"mean_{oname}"]
+                    b = prep.outputs[oname]
+                    for side, bound, g in (
+                        ("min_mean", b.min_mean, gap_lo),
+                        ("max_mean", b.max_mean, gap_hi),
+                    ):
+                        if bound is None:
+                            continue
+                        sl = float(g[rows].min())
+                        out[f"output:{oname}:{side}"] = {
+                            "active": bool(
+                                sl <= 1e-6 * scale or (mult > 1e-6 and sl <= 1e-4 * scale)
+                            ),
+                            "slack": sl * sc,
+                            "multiplier": mult,
+                            "value": value,
+                            "bound": bound,
+                            "unit": unit,
+                        }
+                    continue
+                entry.update(
+                    slack=slack * sc,
+                    value=metrics[f"peak_{oname}"],
+                    bound=prep.outputs[oname].max_peak,
+                    unit=unit,
+                )
+            out[name] = entry
+        x = best["x"][: nlp.n_p]
+        lamx = best["lam_x"][: nlp.n_p]
+        for j, name in enumerate(m.param_names):
+            if lbx[j] == ubx[j]:
+                continue
+            for side, b in (("min", lbx[j]), ("max", ubx[j])):
+                if np.isfinite(b) and abs(x[j] - b) <= 1e-6 * (1 + abs(b)):
+                    out[f"bound:{name}_{side}"] = {
+                        "active": True,
+                        "slack": float(abs(x[j] - b)),
+                        "multiplier": float(abs(lamx[j])),
+                    }
+        if "actuator_displacement" in out:
+            lim = min(m.actuator_of(i).max_displacement for i in m.actuated_indices)
+            out["actuator_displacement"].update(
+                exact_mm=metrics["peak_actuator_displacement_mm"],
+                series_mm=metrics["peak_actuator_displacement_series_mm"],
+                limit_mm=lim,
+                form=self.structure.displacement,
+            )
+        active = [k for k, v in out.items() if v["active"]]
+        return out, active
+
+
+def th_output_scale(nlp: DesignNLP, th: np.ndarray) -> np.ndarray:
+    """The output row scales in a solver parameter vector."""
+    return th[nlp.theta_slices["output_scale"]]

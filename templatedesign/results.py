@@ -1,0 +1,273 @@
+"""Inputs and results of a design solve: :class:`DesignSpec`, :class:`DesignResult`, :class:`Verification`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError
+from .family import OutputBounds
+from .problem import DesignNLP, Weights
+from .template import Template
+
+__all__ = [
+    "ATTRACTING",
+    "DesignResult",
+    "DesignSpec",
+    "PHASE_TOLERANCE_DEG",
+    "PreparedSolve",
+    "TEMPLATE_DEVIATION_NOTE",
+    "VERIFY_TOLERANCE",
+    "Verification",
+    "versions",
+]
+
+VERIFY_TOLERANCE = 0.05
+#: Largest phase error of a coordinate's fundamental in a verified design [deg].
+PHASE_TOLERANCE_DEG = 3.0
+#: Constraint data that bound the time scale instead of building rows, and the dimensionless
+TEMPLATE_DEVIATION_NOTE = 0.25
+#: An orbit counts as attracting when its largest Floquet multiplier is below this (1 minus a
+#: margin for the integrator's own numerical damping, so an undamped orbit is not passed).
+ATTRACTING = 1.0 - 1e-3
+
+
+def versions() -> dict[str, str]:
+    """Library, CasADi, IPOPT (as bundled with CasADi) and NumPy versions of this run."""
+    import platform
+
+    import casadi
+
+    from . import __version__
+
+    return {
+        "templatedesign": __version__,
+        "casadi": casadi.__version__,
+        "ipopt": f"bundled with casadi {casadi.__version__} (linear solver mumps)",
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """Everything one solve needs besides the compiled structure.
+
+    Parameters
+    ----------
+    template : Template
+        Target cycle; its columns are matched to the model's coordinates by name, and a template
+        with another number of knots is resampled periodically to the structure's.
+    weights : Weights
+        Objective weights.
+    data : mapping
+        Constraint data by name (``min_lift_mg``, ``tau2_max_ratio``, ``density_min``,
+        ``density_max``, ``ar_min``, ``ar_max``, ``frequency_min_hz``, ``frequency_max_hz``).
+    bounds : mapping
+        Parameter name -> (lower, upper) overriding the model's bounds [unit].
+    fixed : mapping
+        Parameter name -> value held fixed [unit].
+    constants : mapping
+        Runtime constant name -> value (e.g. ``k_phi``).
+    initial : mapping
+        Parameter name -> starting value (default: the model's initial design); a value outside
+        the bounds is moved onto the nearest bound.
+    outputs : mapping
+        Output name -> :class:`~templatedesign.family.OutputBounds` (``min_mean``, ``max_mean``,
+        ``max_peak`` in the output's unit), exact rows of the NLP.
+    """
+
+    template: Template
+    weights: Weights = field(default_factory=Weights)
+    data: Mapping[str, float] = field(default_factory=dict)
+    bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    constants: Mapping[str, float] = field(default_factory=dict)
+    initial: Mapping[str, float] = field(default_factory=dict)
+    outputs: Mapping[str, OutputBounds] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, b in self.outputs.items():
+            if not isinstance(b, OutputBounds):
+                raise ConfigError(
+                    f"outputs[{name!r}] is a {type(b).__name__}, not OutputBounds",
+                    where=f"outputs.{name}",
+                    fix="write DesignSpec(outputs={'thrust': OutputBounds(min_mean=20.0)})",
+                )
+
+
+@dataclass(frozen=True)
+class PreparedSolve:
+    """A specification made ready for one solve (:meth:`DesignProblem.prepare`).
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The specification, resampled to the structure's knots.
+    nlp : DesignNLP
+        The compiled NLP with the rows the output bounds need.
+    data : dict
+        Constraint data of the solve.
+    outputs : dict
+        Output bounds (the family's spellings translated).
+    theta : ndarray
+        Solver parameters.
+    lbg, ubg : ndarray
+        Constraint bounds of the solve.
+    output_scale : ndarray
+        Objective scale of each output [unit].
+    """
+
+    spec: DesignSpec
+    nlp: DesignNLP
+    data: dict[str, float]
+    outputs: dict[str, OutputBounds]
+    theta: np.ndarray | None
+    lbg: np.ndarray | None
+    ubg: np.ndarray | None
+    output_scale: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Simulation of the optimal actuator force against the optimiser's prediction.
+
+    Attributes
+    ----------
+    ok : bool
+        The simulation converged to a periodic orbit that attracts nearby motions and every
+        relative error is within ``tolerance``.
+    converged : bool
+        The shooting method found a periodic orbit.
+    tolerance : float
+        Largest acceptable relative error.
+    relative_errors : dict
+        |simulated - predicted| / |predicted| per compared metric.
+    predicted, simulated : dict
+        The compared metrics.
+    residual : float
+        Periodicity residual max |x(T) - x(0)| of the simulated orbit.
+    message : str
+        What the comparison found and, on failure, what to try.
+    simulated_metrics : dict
+        All cycle metrics of the simulated steady state (same names as ``DesignResult.metrics``).
+    trajectory : dict of ndarray
+        The simulated cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``outputs``.
+    floquet_multiplier : float
+        Largest modulus of the orbit's Floquet multipliers (below 1: the orbit is attracting).
+    phase_errors_deg : dict
+        Per coordinate: phase of the simulated fundamental minus the predicted one [deg].
+    phases_deg : dict
+        Per coordinate: phase of the fundamental of the ``template``, the ``predicted`` and the
+        ``simulated`` motion [deg] (sine convention, A sin(2 pi t / T + phase)).
+    phase_tolerance_deg : float
+        Largest acceptable phase error [deg].
+    """
+
+    ok: bool
+    converged: bool
+    tolerance: float
+    relative_errors: dict[str, float]
+    predicted: dict[str, float]
+    simulated: dict[str, float]
+    residual: float
+    message: str
+    simulated_metrics: dict[str, float] = field(default_factory=dict)
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    floquet_multiplier: float = float("nan")
+    phase_errors_deg: dict[str, float] = field(default_factory=dict)
+    phases_deg: dict[str, dict[str, float]] = field(default_factory=dict)
+    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "ok": self.ok,
+            "converged": self.converged,
+            "floquet_multiplier": self.floquet_multiplier,
+            "tolerance": self.tolerance,
+            "relative_errors": self.relative_errors,
+            "phase_errors_deg": self.phase_errors_deg,
+            "phase_tolerance_deg": self.phase_tolerance_deg,
+            "phases_deg": self.phases_deg,
+            "predicted": self.predicted,
+            "simulated": self.simulated,
+            "periodicity_residual": self.residual,
+            "message": self.message,
+        }
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """Outcome of a design optimisation.
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT converged (to tolerance or acceptable level).
+    status : str
+        IPOPT's return status.
+    message : str
+        What happened and, on failure, what to try.
+    params : dict
+        Optimal design, name -> value [unit].
+    metrics : dict
+        Predicted cycle metrics of the optimal design (see :func:`~.metrics.cycle_metrics`).
+    initial_params, initial_metrics : dict
+        The reference design and its metrics on the same template.
+    active_constraints : list of str
+        Names of active constraints and bounds (``bound:<name>_min|max``).
+    constraints : dict
+        Per named constraint: ``active``, ``slack`` (distance to the nearest bound) and
+        ``multiplier``; ``actuator_displacement`` also has ``exact_mm``, ``series_mm``,
+        ``limit_mm`` and ``form``.
+    solver : dict
+        ``iterations``, ``time_s``, ``objective``, ``hessian``, ``starts`` and multi-start info.
+    verification : Verification or None
+    trajectory : dict of ndarray
+        Predicted cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``v`` [mm/ms], ``outputs``.
+    initial_trajectory : dict of ndarray
+        The same for the reference design.
+    x : ndarray
+        The solver's (scaled) decision vector at the solution: design / scale, perturbation
+        Delta / 0.1, peak-force slacks.
+    """
+
+    success: bool
+    status: str
+    message: str
+    params: dict[str, float]
+    metrics: dict[str, float]
+    initial_params: dict[str, float]
+    initial_metrics: dict[str, float]
+    active_constraints: list[str]
+    constraints: dict[str, dict[str, Any]]
+    solver: dict[str, Any]
+    verification: Verification | None
+    trajectory: dict[str, Any] = field(repr=False)
+    initial_trajectory: dict[str, Any] = field(repr=False)
+    x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> bool:
+        """Solved and, if verified, verified."""
+        return self.success and (self.verification is None or self.verification.ok)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The DESIGN §5 JSON document."""
+        return {
+            "status": self.status,
+            "success": self.success,
+            "message": self.message,
+            "params": self.params,
+            "metrics": self.metrics,
+            "initial_params": self.initial_params,
+            "initial_metrics": self.initial_metrics,
+            "active_constraints": self.active_constraints,
+            "constraints": self.constraints,
+            "solver": self.solver,
+            "verification": None if self.verification is None else self.verification.to_dict(),
+        }

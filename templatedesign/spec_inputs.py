@@ -1,0 +1,331 @@
+"""What a solve is given: constraint data, output bounds, bounds and the solver parameters.
+
+:class:`SpecInputs` turns a :class:`~.results.DesignSpec` into a :class:`~.results.PreparedSolve`
+(the NLP with the rows its output bounds need, its parameter vector and constraint bounds); it is
+a part of :class:`~templatedesign.solve.DesignProblem`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from .declarations import ConstraintData
+from .errors import ConfigError, UserInputError
+from .family import OutputBounds
+from .model import Model
+from .problem import DesignNLP, Structure, data_declarations, family_options
+from .results import DesignSpec, PreparedSolve
+from .template import Template
+
+__all__ = ["SpecInputs", "EXTRA_DATA", "check_data", "known_data"]
+
+EXTRA_DATA = (
+    ConstraintData("frequency_min_hz", 0.0, "Hz", positive=True, description="min cycle frequency"),
+    ConstraintData("frequency_max_hz", 0.0, "Hz", positive=True, description="max cycle frequency"),
+    ConstraintData(
+        "tau2_max_epsilon", 0.0, lower=0.0, description="tau2 qact_max^2 / tau1, dimensionless"
+    ),
+)
+#: Row groups of the dynamics that are not reported as constraints.
+
+
+class SpecInputs:
+    """The inputs half of :class:`~templatedesign.solve.DesignProblem` (a mixin)."""
+
+    model: Model
+    structure: Structure
+    nlp: DesignNLP
+    _nlps: dict
+    build_time_s: float
+
+    def known_data(self) -> set[str]:
+        """Constraint data names a solve of this problem accepts."""
+        return known_data(self.model, self.structure)
+
+    def _data(self, spec: DesignSpec) -> dict[str, float]:
+        check_data(self.model, self.structure, spec.data)
+        data = dict(self.model.metadata.get("constraints", {}))
+        data.update(spec.data)
+        for lo_key in [k for k in data if k.endswith("_min")]:
+            hi_key = lo_key[:-4] + "_max"
+            if hi_key in data and data[lo_key] > data[hi_key]:
+                raise ConfigError(
+                    f"{lo_key} = {data[lo_key]} is above {hi_key} = {data[hi_key]}",
+                    where="constraints",
+                    fix="swap or correct the limits",
+                )
+        return data
+
+    def _tau2_ratio(self, data: dict[str, float], spec: DesignSpec) -> None:
+        """Fold the dimensionless limit tau2_max_epsilon into tau2_max_ratio; warn on stiff ones.
+
+        epsilon = tau2 qact_max^2 / tau1 is the relative rise of the transmission ratio
+        D tau = tau1 + tau2 x^2 at full actuator stroke.
+        """
+        m = self.model
+        xmax = [
+            m.actuator_of(i).max_displacement
+            for i in m.actuated_indices
+            if isinstance(m.actuator_of(i).transmission.tau2, str)
+            and m.actuator_of(i).transmission.tau2 in m.param_names
+        ]
+        xmax = [x for x in xmax if math.isfinite(x)]
+        eps = data.pop("tau2_max_epsilon", None)
+        if eps is not None:
+            if eps < 0:
+                raise ConfigError(
+                    f"tau2_max_epsilon = {eps} is negative", where="constraints.tau2_max_epsilon"
+                )
+            if xmax:
+                limit = eps / max(xmax) ** 2
+                data["tau2_max_ratio"] = min(data.get("tau2_max_ratio", limit), limit)
+        if "tau2_max_ratio" in spec.data and xmax:
+            implied = float(spec.data["tau2_max_ratio"]) * max(xmax) ** 2
+            if implied > 1.0:
+                warnings.warn(
+                    f"tau2_max_ratio = {spec.data['tau2_max_ratio']} [1/mm^2] lets the "
+                    f"transmission ratio rise by {implied:.0%} at full actuator stroke "
+                    f"({max(xmax):g} mm): a strongly stiffening transmission, outside the range "
+                    "where the truncated series of the model holds; consider "
+                    "constraints.tau2_max_epsilon (dimensionless, e.g. 0.5)",
+                    UserWarning,
+                    stacklevel=3,
+                )
+
+    def requested(self, spec: DesignSpec) -> dict[str, Any]:
+        """The constraint data and output bounds a solve of ``spec`` uses (for reports).
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification of a solve.
+
+        Returns
+        -------
+        dict
+            Constraint data by name, and ``outputs`` (name -> bounds) when any are set.
+        """
+        prep = self.prepare(spec, with_theta=False)
+        out: dict[str, Any] = {k: v for k, v in prep.data.items() if k != "min_lift_alpha"}
+        if prep.outputs:
+            out["outputs"] = {
+                n: {k: v for k, v in vars(b).items() if v is not None}
+                for n, b in prep.outputs.items()
+            }
+        return out
+
+    def _nlp_for(self, outputs: Mapping[str, OutputBounds]) -> DesignNLP:
+        """The NLP with rows for ``outputs`` (built once per set of output rows)."""
+        rows = {(n, k) for n, b in outputs.items() for k in b.rows}
+        st = self.structure
+        if not rows <= set(st.outputs):
+            st = st.with_outputs(rows)
+        if st not in self._nlps:
+            t0 = time.perf_counter()
+            self._nlps[st] = DesignNLP(self.model, st)
+            self.build_time_s += time.perf_counter() - t0
+        return self._nlps[st]
+
+    def prepare(self, spec: DesignSpec, *, with_theta: bool = True) -> PreparedSolve:
+        """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``.
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification of a solve.
+        with_theta : bool
+            Also compute the solver parameters and constraint bounds (else only the data,
+            output bounds and NLP).
+
+        Returns
+        -------
+        PreparedSolve
+        """
+        m = self.model
+        if spec.template.knots != self.structure.knots:
+            spec = replace(spec, template=spec.template.resampled(self.structure.knots))
+        data = self._data(spec)
+        self._tau2_ratio(data, spec)
+        opts = family_options(m, self.structure)
+        for name in spec.outputs:
+            if name not in m.output_exprs:
+                raise ConfigError(
+                    f"model {m.name!r} has no output {name!r}",
+                    where=f"outputs.{name}",
+                    fix=f"use one of {list(m.output_exprs) or 'none: declare one with builder.output'}",
+                )
+        data, outputs = m.family.translate(m, data, dict(spec.outputs), opts)
+        nlp = self._nlp_for(outputs)
+        if not with_theta:
+            return PreparedSolve(spec, nlp, data, outputs, None, None, None, None)
+        unknown = set(spec.constants) - set(m.runtime_constant_names)
+        if unknown:
+            raise ConfigError(
+                f"unknown runtime constant(s) {sorted(unknown)}",
+                fix=f"use one of {list(m.runtime_constant_names)}",
+            )
+        consts = m.constant_vector(spec.constants)
+        th = nlp.theta(
+            self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
+        )
+        p0 = self._initial(spec)
+        memo: dict[str, np.ndarray] = {}
+
+        def initial_means() -> dict[str, float]:
+            if "outs" not in memo:
+                memo["outs"] = np.array(nlp.evaluate(nlp.x_from(p0), th)[4])
+            return dict(zip(m.output_exprs, memo["outs"].mean(axis=1), strict=True))
+
+        initial = dict(zip(m.param_names, p0, strict=True))
+        extra = m.family.prepare(
+            m, data, initial=initial, initial_output_means=initial_means, options=opts
+        )
+        if extra:
+            data = {**data, **extra}
+            ds = nlp.theta_slices["data"]
+            th[ds] = [float(data.get(k, th[ds][i])) for i, k in enumerate(nlp.data_names)]
+        # output scales: objective (declared, else the mean magnitude at the initial design) and
+        # rows (the bounds' magnitude, so that a row is O(1) at its bound: IPOPT's complementarity
+        # then leaves the solution on the bound to its tolerance, not the bound's share of it)
+        names = list(m.output_exprs)
+        weighted = {k for k, w in spec.weights.outputs.items() if w}
+        obj_scale = np.ones(len(names))
+        row_scale = np.ones(len(names))
+        for j, name in enumerate(names):
+            if name not in weighted and name not in outputs:
+                continue
+            sc = m.outputs[name].scale
+            if sc is None:
+                means = initial_means()
+                sc = abs(means[name]) or float(np.abs(memo["outs"][j]).max()) or 1.0
+            obj_scale[j] = sc
+            b = outputs.get(name)
+            vals = [] if b is None else [abs(v) for v in vars(b).values() if v]
+            row_scale[j] = max(vals) if vals else sc
+        th[nlp.theta_slices["output_scale"]] = row_scale
+        th[nlp.theta_slices["output_weight"]] /= obj_scale
+        lbg, ubg = nlp.row_bounds(outputs, row_scale)
+        return PreparedSolve(spec, nlp, data, outputs, th, lbg, ubg, obj_scale)
+
+    def _bounds(self, spec: DesignSpec, data: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        m = self.model
+        lo = np.array([p.lower for p in m.parameters])
+        hi = np.array([p.upper for p in m.parameters])
+        for name, pair in spec.bounds.items():
+            j = self._index(name, "bounds")
+            if isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2:
+                raise ConfigError(
+                    f"bounds of {name!r} must be a pair (lower, upper), got {pair!r}",
+                    where=f"bounds.{name}",
+                    fix="write (lower, upper); None keeps the model's bound on that side",
+                )
+            a, b = pair
+            lo[j] = lo[j] if a is None else float(a)
+            hi[j] = hi[j] if b is None else float(b)
+            if not (math.isfinite(lo[j]) or lo[j] == -math.inf) or math.isnan(hi[j]):
+                raise ConfigError(
+                    f"bounds of {name!r} are not numbers: {pair!r}", where=f"bounds.{name}"
+                )
+        j = m.param_names.index(m.time_scale)
+        N = self.structure.knots
+        if data.get("frequency_max_hz"):
+            lo[j] = max(lo[j], 1000.0 / (N * float(data["frequency_max_hz"])))
+        if data.get("frequency_min_hz"):
+            hi[j] = min(hi[j], 1000.0 / (N * float(data["frequency_min_hz"])))
+        for name, v in spec.fixed.items():
+            j = self._index(name, "fixed")
+            if not lo[j] <= float(v) <= hi[j]:
+                raise ConfigError(
+                    f"{name} = {v} is outside its bounds [{lo[j]:.6g}, {hi[j]:.6g}]",
+                    where=f"fixed.{name}",
+                    fix="give a value inside the bounds, or widen the bounds too",
+                )
+            lo[j] = hi[j] = float(v)
+        return lo, hi
+
+    def _index(self, name: str, where: str) -> int:
+        if name not in self.model.param_names:
+            raise ConfigError(
+                f"unknown design parameter {name!r}",
+                where=f"{where}.{name}",
+                fix=f"use one of {list(self.model.param_names)}",
+            )
+        return self.model.param_names.index(name)
+
+    def _initial(self, spec: DesignSpec) -> np.ndarray:
+        p0 = self.model.param_vector({})
+        for name, v in spec.initial.items():
+            p0[self._index(name, "initial")] = float(v)
+        return p0
+
+    def theta(self, spec: DesignSpec) -> np.ndarray:
+        """Solver parameters for ``spec`` (with the family's per-solve data, e.g. calibrations).
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            Template, weights, constraint data and runtime constants of a solve.
+
+        Returns
+        -------
+        numpy.ndarray
+            The parameter vector of the compiled solver (layout: ``nlp.theta_slices`` of the NLP
+            the spec's output bounds select).
+        """
+        return self.prepare(spec).theta
+
+    def _template_q(self, template: Template) -> np.ndarray:
+        """The template's samples in the model's coordinate order (matched by name)."""
+        names, want = tuple(template.coordinate_names), tuple(self.model.coordinate_names)
+        for j, c in enumerate(template.coordinate_names):
+            coord = self.model.coordinates[want.index(c)] if c in want else None
+            amp = float(np.ptp(template.q[:, j])) / 2
+            if coord is not None and coord.unit == "rad" and amp > 2 * math.pi:
+                raise ConfigError(
+                    f"the template's {c} swings {amp:.4g} rad (amplitude): more than a full turn, "
+                    "which looks like degrees given as radians",
+                    where="template",
+                    fix=f"give {c} in radians (degrees x pi / 180)",
+                )
+        if names == want:
+            return template.q
+        if sorted(names) != sorted(want):
+            raise ConfigError(
+                f"the template's coordinates {list(names)} are not the model's {list(want)}",
+                where="template",
+                fix="name the template's columns after the model's coordinates",
+            )
+        return template.q[:, [names.index(n) for n in want]]
+
+    # ------------------------------------------------------------------ solve
+
+
+def known_data(model: Model, structure: Structure) -> dict[str, ConstraintData]:
+    """Constraint data a solve accepts, by name (``min_lift_alpha`` is computed, not given)."""
+    decl = [*data_declarations(model, family_options(model, structure)), *EXTRA_DATA]
+    return {d.name: d for d in decl if d.name != "min_lift_alpha"}
+
+
+def check_data(
+    model: Model, structure: Structure, data: Mapping[str, float], *, where: str = "constraints"
+) -> None:
+    """Raise :class:`ConfigError` for an unknown or inadmissible constraint data entry."""
+    known = known_data(model, structure)
+    for k, v in data.items():
+        if k not in known:
+            raise ConfigError(
+                f"unknown key (constraint data) for model {model.name!r}",
+                where=f"{where}.{k}",
+                fix=f"use one of {sorted(known)}",
+            )
+        try:
+            known[k].check(v, where=f"{where}.{k}")
+        except UserInputError as exc:
+            raise ConfigError(exc.what, where=exc.where, fix=exc.fix) from None

@@ -1,0 +1,144 @@
+"""Verification of a design by simulation: the optimal force drives the full model."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from .fourier import FourierSeries, phase_difference_deg
+from .metrics import cycle_metrics, verification_keys
+from .model import Model
+from .results import ATTRACTING, PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, Verification
+from .simulate import PeriodicDrive, periodic_steady_state
+
+__all__ = ["verify_design"]
+
+
+def verify_design(
+    model: Model,
+    result: DesignResult,
+    *,
+    tolerance: float = VERIFY_TOLERANCE,
+    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
+) -> Verification:
+    """Drive the full model with the optimal force and compare its steady state with the prediction.
+
+    Parameters
+    ----------
+    model : Model
+    result : DesignResult
+    tolerance : float
+        Largest acceptable relative error.
+    phase_tolerance_deg : float
+        Largest acceptable phase error of a coordinate's fundamental [deg].
+
+    Returns
+    -------
+    Verification
+    """
+    traj = result.trajectory
+    drive = PeriodicDrive.from_samples(traj["u"], traj["period"])
+    x0 = np.concatenate([traj["q"][0], traj["dq"][0]])
+    params = _with_constants(model, result)
+    try:
+        ss = periodic_steady_state(model, params, drive, x0=x0)
+    except Exception as exc:  # a simulation failure is a failed verification, not a crash
+        return Verification(
+            False,
+            False,
+            tolerance,
+            {},
+            {},
+            {},
+            float("nan"),
+            f"simulation failed: {exc}",
+            phase_tolerance_deg=phase_tolerance_deg,
+        )
+    sim = cycle_metrics(
+        model, params, q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs, period=ss.period
+    )
+    keys = verification_keys(model)
+    pred = {k: result.metrics[k] for k in keys}
+    simv = {k: sim[k] for k in keys}
+    errs = {k: abs(simv[k] - pred[k]) / max(abs(pred[k]), 1e-12) for k in keys}
+    phases, phase_errs = _phases(model, result, sim)
+    agree = all(np.isfinite(v) and v <= tolerance for v in errs.values())
+    in_phase = all(abs(v) <= phase_tolerance_deg for v in phase_errs.values())
+    stable = not np.isfinite(ss.floquet_multiplier) or ss.floquet_multiplier < ATTRACTING
+    ok = ss.converged and agree and in_phase and stable
+    worst = max(errs, key=errs.get) if errs else ""
+    if not ss.converged:
+        msg = f"the simulation found no periodic steady state (residual {ss.residual:.2e})"
+    elif not agree:
+        msg = (
+            f"simulation disagrees with the prediction: {worst} off by {errs[worst]:.1%} "
+            f"(predicted {pred[worst]:.4g}, simulated {simv[worst]:.4g}); the design is not "
+            "trustworthy. Try a larger dy weight, a smaller dy step bound or more knots"
+        )
+    elif not in_phase:
+        c = max(phase_errs, key=lambda k: abs(phase_errs[k]))
+        msg = (
+            f"simulation is out of phase with the prediction: {c} by {phase_errs[c]:+.1f} deg "
+            f"(tolerance {phase_tolerance_deg:g} deg); the design is not trustworthy. Try more "
+            "knots or a smaller dy step bound"
+        )
+    elif not stable:
+        msg = (
+            "the simulated periodic orbit matches the prediction but does not attract nearby "
+            f"motions (largest Floquet multiplier {ss.floquet_multiplier:.4f} >= 1): the robot "
+            "would not settle on it. Add damping to the passive joints or change the template"
+        )
+    else:
+        big = max((abs(v) for v in phase_errs.values()), default=0.0)
+        msg = (
+            f"simulation agrees with the prediction (largest error {errs[worst]:.2%} in {worst}; "
+            f"phases within {big:.2f} deg; orbit attracting, Floquet multiplier "
+            f"{ss.floquet_multiplier:.3f})"
+        )
+    traj_sim = {"t": ss.t, "q": ss.q, "dq": ss.dq, "u": ss.u, "outputs": ss.outputs}
+    return Verification(
+        ok,
+        ss.converged,
+        tolerance,
+        errs,
+        pred,
+        simv,
+        ss.residual,
+        msg,
+        sim,
+        traj_sim,
+        ss.floquet_multiplier,
+        phase_errs,
+        phases,
+        phase_tolerance_deg,
+    )
+
+
+def _phases(model: Model, result: DesignResult, sim: Mapping[str, float]):
+    """Phases of each coordinate's fundamental (template, prediction, simulation) and errors.
+
+    A coordinate whose predicted motion has (almost) no fundamental has no phase to compare.
+    """
+    phases: dict[str, dict[str, float]] = {}
+    errs: dict[str, float] = {}
+    Y = result.trajectory.get("template")
+    q = np.asarray(result.trajectory["q"])
+    for j, c in enumerate(model.coordinate_names):
+        entry = {
+            "predicted": result.metrics[f"phase_{c}_deg"],
+            "simulated": sim[f"phase_{c}_deg"],
+        }
+        if Y is not None:
+            entry["template"] = FourierSeries.from_samples(np.asarray(Y)[:, j]).phase_deg(1)
+        phases[c] = entry
+        fund = float(FourierSeries.from_samples(q[:, j]).amplitude(1)[0])
+        if fund > 1e-6 * max(float(np.abs(q[:, j]).max()), 1e-300):
+            errs[c] = phase_difference_deg(entry["simulated"], entry["predicted"])
+    return phases, errs
+
+
+def _with_constants(model: Model, result: DesignResult) -> dict[str, float]:
+    params = dict(result.params)
+    params.update(result.solver.get("constants", {}))
+    return params

@@ -19,7 +19,8 @@ from .family import ModelFamily, OutputBounds
 from .lumped import LumpedForm, lumped_form
 from .model import Actuator, Constant, Coordinate, CubicTransmission, Model, ModelBuilder, Parameter
 from .problem import Structure, Weights
-from .simulate import PeriodicDrive, SteadyState, periodic_steady_state, simulate
+from .results import SolverStats, SolveStatus
+from .simulate import PeriodicDrive, SimulationResult, SteadyState, periodic_steady_state, simulate
 from .solve import (
     DesignProblem,
     DesignResult,
@@ -67,6 +68,9 @@ __all__ = [
     "NonSeparableTermError",
     "Parameter",
     "PeriodicDrive",
+    "SimulationResult",
+    "SolveStatus",
+    "SolverStats",
     "SteadyState",
     "Structure",
     "SweepResult",

@@ -13,6 +13,11 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
 from .errors import ConfigError
+from .problem import Structure, Weights
+from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
+
+# the config's defaults are the library's: one place for each
+_W, _S = Weights(), Structure()
 
 __all__ = [
     "Config",
@@ -49,11 +54,11 @@ class Pull(_Strict):
 class WeightsConfig(_Strict):
     """Objective weights (dimensionless; see :class:`templatedesign.problem.Weights`)."""
 
-    power: float = Field(1.0, ge=0)
-    force: float = Field(0.0, ge=0)
-    rms: float = Field(0.0, ge=0)
-    peak: float = Field(1.0, ge=0)
-    dy: float = Field(10.0, ge=0)
+    power: float = Field(_W.power, ge=0)
+    force: float = Field(_W.force, ge=0)
+    rms: float = Field(_W.rms, ge=0)
+    peak: float = Field(_W.peak, ge=0)
+    dy: float = Field(_W.dy, ge=0)
     frequency_target_hz: PositiveFloat | None = None
     frequency_weight: float = Field(0.0, ge=0)
     pull: dict[str, Pull] = Field(default_factory=dict)
@@ -87,7 +92,7 @@ class TemplateConfig(_Strict):
     """
 
     kind: Literal["simulated", "sinusoid", "measured"] = "simulated"
-    knots: int = Field(80, ge=8, le=2000)
+    knots: int = Field(_S.knots, ge=8, le=2000)
     amplitudes: list[float] | None = None
     phases_deg: list[float] | None = None
     file: str | None = None
@@ -98,15 +103,15 @@ class TemplateConfig(_Strict):
 class SolverConfig(_Strict):
     """Solver options (structural choices rebuild the solver)."""
 
-    hessian: Literal["exact", "limited-memory"] = "exact"
-    peak: Literal["epigraph", "logsumexp"] = "epigraph"
-    displacement: Literal["linearized", "series"] = "linearized"
-    perturb: Literal["passive", "all"] = "passive"
+    hessian: Literal["exact", "limited-memory"] = _S.hessian
+    peak: Literal["epigraph", "logsumexp"] = _S.peak
+    displacement: Literal["linearized", "series"] = _S.displacement
+    perturb: Literal["passive", "all"] = _S.perturb
     #: the model family's structural options (the flapping wing's ``lift``); any other
     #: string-valued key of ``[solver]`` is collected here and checked against the family
     options: dict[str, str] = Field(default_factory=dict)
-    dy_step_max: PositiveFloat = 0.05
-    dy_max: PositiveFloat = 1.5
+    dy_step_max: PositiveFloat = _S.dy_step_max
+    dy_max: PositiveFloat = _S.dy_max
     starts: int = Field(1, ge=1, le=1000)
     ipopt: dict[str, float | int | str] = Field(default_factory=dict)
 
@@ -115,8 +120,8 @@ class VerifyConfig(_Strict):
     """Verification by simulation."""
 
     enabled: bool = True
-    tolerance: PositiveFloat = 0.05
-    phase_tolerance_deg: PositiveFloat = 3.0
+    tolerance: PositiveFloat = VERIFY_TOLERANCE
+    phase_tolerance_deg: PositiveFloat = PHASE_TOLERANCE_DEG
 
 
 class Config(_Strict):

@@ -12,7 +12,8 @@ import numpy as np
 
 from .metrics import cycle_metrics
 from .problem import DesignNLP, family_options
-from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, versions
+from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, versions
+from .template import central_difference
 
 __all__ = ["ResultAssembly", "th_output_scale"]
 
@@ -27,7 +28,7 @@ class ResultAssembly:
         p, Q, U, V, outs, J, G = (np.array(v) for v in self.nlp.evaluate(x, th))
         p = p.ravel()
         delta = p[m.param_names.index(m.time_scale)]
-        Qp = (np.roll(Q, -1, axis=0) - np.roll(Q, 1, axis=0)) / 2
+        Qp = central_difference(Q)
         traj = {
             "t": np.arange(N) * delta,
             "q": Q,
@@ -81,30 +82,11 @@ class ResultAssembly:
             init_metrics = self._metrics(ip, init_traj)
             init_metrics["feasible_template_fit"] = float(r0["success"])
         ok = [r for r in runs if r["success"]]
-        solver = {
-            "iterations": best["iterations"],
-            "time_s": best["time_s"],
-            "wall_time_s": wall,
-            "objective": J,
-            "hessian": self.structure.hessian,
-            "return_status": best["status"],
-            "starts": len(runs),
-            "succeeded_starts": len(ok),
-            "build_time_s": self.build_time_s,
-            "peak_formulation": self.structure.peak,
-            "displacement_constraint": self.structure.displacement,
-            "options": family_options(m, self.structure),
-            # objective scale of each output (its weight divides by it) [unit]
-            "output_scales": dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
-            "knots": self.structure.knots,
-            "constants": constants,
-            "ipopt_options": {k: v for k, v in self.nlp.ipopt_options.items()},
-            "versions": versions(),
-        }
+        extra: dict[str, Any] = {}
         if len(runs) > 1 and ok:
             objs = np.array([r["objective"] for r in ok])
-            solver["start_objectives"] = objs.tolist()
-            solver["agreeing_starts"] = int(
+            extra["start_objectives"] = objs.tolist()
+            extra["agreeing_starts"] = int(
                 np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min())))
             )
         Y = self._template_q(spec.template)
@@ -114,7 +96,27 @@ class ResultAssembly:
             deviation[m.coordinate_names[j]] = float(
                 np.abs(np.asarray(traj["q"])[:, j] - Y[:, j]).max() / max(amp, 1e-12)
             )
-        solver["template_deviation"] = deviation
+        solver = SolverStats(
+            iterations=best["iterations"],
+            time_s=best["time_s"],
+            wall_time_s=wall,
+            objective=J,
+            hessian=self.structure.hessian,
+            return_status=best["status"],
+            starts=len(runs),
+            succeeded_starts=len(ok),
+            build_time_s=self.build_time_s,
+            peak_formulation=self.structure.peak,
+            displacement_constraint=self.structure.displacement,
+            knots=self.structure.knots,
+            options=family_options(m, self.structure),
+            output_scales=dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
+            constants=constants,
+            ipopt_options=dict(self.nlp.ipopt_options),
+            versions=versions(),
+            template_deviation=deviation,
+            extra=extra,
+        )
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
             far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}

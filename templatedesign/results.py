@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,8 @@ from .template import Template
 
 __all__ = [
     "ATTRACTING",
+    "SolveStatus",
+    "SolverStats",
     "DesignResult",
     "DesignSpec",
     "PHASE_TOLERANCE_DEG",
@@ -33,6 +36,135 @@ TEMPLATE_DEVIATION_NOTE = 0.25
 #: An orbit counts as attracting when its largest Floquet multiplier is below this (1 minus a
 #: margin for the integrator's own numerical damping, so an undamped orbit is not passed).
 ATTRACTING = 1.0 - 1e-3
+
+
+class SolveStatus(enum.Enum):
+    """How a solve ended, from IPOPT's return status; each member says what to try.
+
+    ``SolveStatus.from_ipopt(status)`` maps IPOPT's status string; ``.ok`` is True for a usable
+    design and ``.fix`` is the advice for the others.
+    """
+
+    SOLVED = "optimal design found"
+    ACCEPTABLE = "solved to IPOPT's acceptable (looser) tolerance"
+    INFEASIBLE = "the constraints admit no design the solver could find"
+    ITERATION_LIMIT = "the iteration limit was reached"
+    RESTORATION_FAILED = "the solver could not restore feasibility"
+    NUMERICAL = "numerical trouble in the solver"
+    FAILED = "the solver failed"
+
+    @classmethod
+    def from_ipopt(cls, status: str) -> SolveStatus:
+        """The member of IPOPT's return status ``status``.
+
+        Parameters
+        ----------
+        status : str
+            IPOPT's ``return_status``.
+        """
+        table = {
+            "Solve_Succeeded": cls.SOLVED,
+            "Solved_To_Acceptable_Level": cls.ACCEPTABLE,
+            "Infeasible_Problem_Detected": cls.INFEASIBLE,
+            "Maximum_Iterations_Exceeded": cls.ITERATION_LIMIT,
+            "Restoration_Failed": cls.RESTORATION_FAILED,
+            "Error_In_Step_Computation": cls.NUMERICAL,
+            "Invalid_Number_Detected": cls.NUMERICAL,
+        }
+        return table.get(status, cls.FAILED)
+
+    @property
+    def ok(self) -> bool:
+        """A usable design."""
+        return self in (SolveStatus.SOLVED, SolveStatus.ACCEPTABLE)
+
+    @property
+    def fix(self) -> str:
+        """What to try."""
+        return {
+            SolveStatus.SOLVED: "",
+            SolveStatus.ACCEPTABLE: "tighten nothing; check the verification",
+            SolveStatus.INFEASIBLE: "relax the constraints named in the message, or widen bounds",
+            SolveStatus.ITERATION_LIMIT: "more starts, or solver.ipopt.max_iter, or the "
+            "limited-memory Hessian",
+            SolveStatus.RESTORATION_FAILED: "more starts, or a start closer to a feasible design",
+            SolveStatus.NUMERICAL: "check the model for non-finite values at the bounds",
+            SolveStatus.FAILED: "more starts (--starts 5)",
+        }[self]
+
+
+@dataclass(frozen=True)
+class SolverStats(Mapping):
+    """What the solver did, typed; reads like the JSON ``solver`` object (``stats["iterations"]``).
+
+    Attributes
+    ----------
+    iterations : int
+        IPOPT iterations of the kept start.
+    time_s, wall_time_s, build_time_s : float
+        IPOPT's time for the kept start, all starts, building the problem [s].
+    objective : float
+        Objective at the solution.
+    hessian : str
+        ``"exact"`` or ``"limited-memory"``.
+    return_status : str
+        IPOPT's return status.
+    starts, succeeded_starts : int
+        Starts run and those that converged.
+    knots : int
+        Template knots.
+    peak_formulation, displacement_constraint : str
+        Structural choices.
+    options : dict
+        The family's structural options.
+    output_scales : dict
+        Objective scale of each output [unit].
+    constants : dict
+        Runtime constants of the solve.
+    ipopt_options : dict
+        IPOPT options.
+    versions : dict
+        Library versions.
+    template_deviation : dict
+        Per perturbed coordinate: largest departure from the template / its amplitude.
+    extra : dict
+        Multi-start details (``start_objectives``, ``agreeing_starts``) and other keys.
+    """
+
+    iterations: int
+    time_s: float
+    wall_time_s: float
+    objective: float
+    hessian: str
+    return_status: str
+    starts: int
+    succeeded_starts: int
+    build_time_s: float
+    peak_formulation: str
+    displacement_constraint: str
+    knots: int
+    options: dict = field(default_factory=dict)
+    output_scales: dict = field(default_factory=dict)
+    constants: dict = field(default_factory=dict)
+    ipopt_options: dict = field(default_factory=dict)
+    versions: dict = field(default_factory=dict)
+    template_deviation: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON ``solver`` object."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
+        out.update(self.extra)
+        return out
+
+    def __getitem__(self, key: str) -> Any:
+        return self.to_dict()[key]
+
+    def __iter__(self):
+        return iter(self.to_dict())
+
+    def __len__(self) -> int:
+        return len(self.to_dict())
 
 
 def versions() -> dict[str, str]:
@@ -224,8 +356,9 @@ class DesignResult:
         Per named constraint: ``active``, ``slack`` (distance to the nearest bound) and
         ``multiplier``; ``actuator_displacement`` also has ``exact_mm``, ``series_mm``,
         ``limit_mm`` and ``form``.
-    solver : dict
-        ``iterations``, ``time_s``, ``objective``, ``hessian``, ``starts`` and multi-start info.
+    solver : SolverStats
+        ``iterations``, ``time_s``, ``objective``, ``hessian``, ``starts`` and multi-start info
+        (typed; also read as a mapping, ``result.solver["iterations"]``).
     verification : Verification or None
     trajectory : dict of ndarray
         Predicted cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``v`` [mm/ms], ``outputs``.
@@ -245,11 +378,16 @@ class DesignResult:
     initial_metrics: dict[str, float]
     active_constraints: list[str]
     constraints: dict[str, dict[str, Any]]
-    solver: dict[str, Any]
+    solver: SolverStats
     verification: Verification | None
     trajectory: dict[str, Any] = field(repr=False)
     initial_trajectory: dict[str, Any] = field(repr=False)
     x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def outcome(self) -> SolveStatus:
+        """How the solve ended (:class:`SolveStatus`, with advice in ``.fix``)."""
+        return SolveStatus.from_ipopt(self.status)
 
     @property
     def ok(self) -> bool:
@@ -268,6 +406,8 @@ class DesignResult:
             "initial_metrics": self.initial_metrics,
             "active_constraints": self.active_constraints,
             "constraints": self.constraints,
-            "solver": self.solver,
+            "solver": self.solver.to_dict()
+            if isinstance(self.solver, SolverStats)
+            else self.solver,
             "verification": None if self.verification is None else self.verification.to_dict(),
         }

@@ -10,6 +10,7 @@ linearised dynamics.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -21,7 +22,7 @@ from .lumped import compiled_functions
 from .metrics import cycle_metrics
 from .model import Model
 
-__all__ = ["PeriodicDrive", "SteadyState", "periodic_steady_state", "simulate"]
+__all__ = ["PeriodicDrive", "SimulationResult", "SteadyState", "periodic_steady_state", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -368,6 +369,34 @@ def steady_state_metrics(model: Model, params: Mapping[str, float], ss: SteadySt
     )
 
 
+@dataclass(frozen=True)
+class SimulationResult:
+    """A simulated periodic steady state and its cycle metrics (what :func:`simulate` returns).
+
+    Attributes
+    ----------
+    steady_state : SteadyState
+        One period of the orbit.
+    metrics : dict
+        :func:`~templatedesign.metrics.cycle_metrics` of it.
+
+    Notes
+    -----
+    It unpacks as ``steady_state, metrics = simulate(...)``.
+    """
+
+    steady_state: SteadyState
+    metrics: dict
+
+    @property
+    def ok(self) -> bool:
+        """The shooting method found the periodic orbit."""
+        return self.steady_state.converged
+
+    def __iter__(self):
+        return iter((self.steady_state, self.metrics))
+
+
 def simulate(
     model: Model,
     params: Mapping[str, float],
@@ -375,7 +404,7 @@ def simulate(
     frequency_hz: float,
     amplitude: float,
     phase: float = 0.0,
-) -> tuple[SteadyState, dict]:
+) -> SimulationResult:
     """Steady state under a sinusoidal actuator force, and its metrics.
 
     Parameters
@@ -393,9 +422,16 @@ def simulate(
 
     Returns
     -------
-    (SteadyState, dict)
+    SimulationResult
         The cycle and :func:`steady_state_metrics` of it.
     """
+    from .errors import ConfigError
+
+    for name, v in (("frequency_hz", frequency_hz), ("amplitude", amplitude)):
+        if not (math.isfinite(float(v)) and float(v) > 0):
+            raise ConfigError(
+                f"{name} = {v}: need a positive finite number", where=f"--{name.replace('_', '-')}"
+            )
     drive = PeriodicDrive.sinusoid(amplitude, frequency_hz, phase)
     ss = periodic_steady_state(model, params, drive)
-    return ss, steady_state_metrics(model, params, ss)
+    return SimulationResult(ss, steady_state_metrics(model, params, ss))

@@ -8,6 +8,7 @@ from the docstring fails the test with the name of the function and of the param
 
 from __future__ import annotations
 
+import enum
 import inspect
 import re
 
@@ -89,6 +90,8 @@ def undocumented(name: str, obj) -> list[str]:
     missing = []
     if inspect.isclass(obj):
         if issubclass(obj, BaseException) and obj.__init__ is BaseException.__init__:
+            params = []
+        elif issubclass(obj, enum.Enum):  # members are looked up, not constructed
             params = []
         else:
             params = _params(obj)

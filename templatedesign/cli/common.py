@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -43,7 +44,7 @@ def config_from_args(args, extra: dict[str, Any] | None = None):
 
 def jsonable(obj: Any) -> Any:
     """Convert NumPy scalars/arrays and non-finite floats into JSON-ready values."""
-    if isinstance(obj, dict):
+    if isinstance(obj, Mapping):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [jsonable(v) for v in obj]

@@ -194,6 +194,8 @@ def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = list(err.get("loc", ()))
+        if loc[:2] in (["template", "family"], ["solver", "options"]):
+            loc = [loc[0], *loc[2:]]  # the family's keys are written where the user wrote them
         msg = err.get("msg", "invalid value")
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"

@@ -121,6 +121,8 @@ class Constant(_Ranged):
     upper: float = math.inf
     positive: bool = False
 
+    kind = "constant"
+
     @property
     def symbol(self) -> sp.Symbol:
         """The SymPy symbol of this constant."""

@@ -1,6 +1,7 @@
 """The command line: JSON contract, figures, bad input (exit 2 with what/where)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -133,3 +134,17 @@ def test_unknown_parameter(capsys, tmp_path):
 def test_simulate_bad_param(capsys, argv):
     code, _, err = _run(capsys, argv)
     assert code == 2 and "--param" in err
+
+
+def test_readme_configuration_block_builds():
+    """The README's annotated configuration is a valid config of the SDAB preset."""
+    import re
+    import tomllib
+
+    from templatedesign.config import build, validate
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = next(b for b in re.findall(r"```toml\n(.*?)```", text, re.S) if "[verify]" in b)
+    built = build(validate(tomllib.loads(block), source="README"))
+    assert built.spec.data["min_lift_mg"] == 180.0
+    assert "drag" in built.spec.outputs and built.structure.options == (("lift", "exact"),)

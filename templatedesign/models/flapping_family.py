@@ -41,7 +41,7 @@ class FlappingWingFamily(ModelFamily):
 
     name = "flapping_wing"
     options = {"lift": ("exact", "linear", "off")}
-    template_keys = ("stroke_pp_deg", "hinge_pp_deg")
+    template_keys = ("stroke_pp_deg", "hinge_pp_deg", "drive_frequency_hz", "force_amplitude_mN")
 
     def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
         floor = ConstraintData("min_lift_mg", 0.0, "mg", lower=0.0, description="mean lift floor")

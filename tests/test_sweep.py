@@ -195,6 +195,8 @@ def test_failing_cases_are_recorded_and_the_sweep_goes_on(local_sweep):
     assert df["version.casadi"].notna().all() and df["version.templatedesign"].notna().all()
     best = best_designs(df, 1)
     assert best["objective"].iloc[0] == ok["objective"].min()
+    # every output's cycle mean is in the summary of the best designs
+    assert {"metric.mean_lift", "metric.mean_drag"} <= set(best.columns)
 
 
 def test_in_process_and_dask_local_cluster_give_the_same_table(local_sweep, tmp_path):

@@ -80,4 +80,10 @@ def best_designs(df: pd.DataFrame, k: int = 5, *, by: str = "objective") -> pd.D
     cols += [
         f"metric.{m}" for m in KEY_METRICS if f"metric.{m}" in df.columns and f"metric.{m}" != by
     ]
+    # the cycle mean of every model output (mean_<output>), whatever the model
+    cols += [
+        c
+        for c in df.columns
+        if c.startswith("metric.mean_") and c not in cols and c != "metric.mean_mech_power_mW"
+    ]
     return good.sort_values(by, kind="stable").head(k)[cols].reset_index(drop=True)

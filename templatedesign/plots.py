@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_cycle", "save_figure"]
+__all__ = ["plot_cycle", "plot_sweep_scatter", "save_figure"]
 
 
 def save_figure(fig, out_dir: str | Path, name: str) -> list[Path]:
@@ -111,3 +111,77 @@ def plot_cycle(model, result, *, axes=None):
     np.atleast_1d(axes)[-1].set_xlabel("phase of the cycle [-]")
     fig.tight_layout()
     return fig
+
+
+#: Metrics the sweep scatter plots show against the inputs, the first one present is used.
+_SWEEP_Y = ("metric.specific_lift", "objective", "metric.mean_mech_power_mW")
+
+
+def plot_sweep_scatter(df, *, y: str | None = None, max_inputs: int = 4, axes=None):
+    """Scatter plots of a sweep: each numeric input against a metric, and lift against force.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep's results table (``input.*``, ``metric.*``, ``objective``, ``ok`` columns).
+    y : str, optional
+        Column on the vertical axes (default: ``metric.specific_lift``, else ``objective``).
+    max_inputs : int
+        Numeric inputs shown at most (one panel each).
+    axes : sequence of matplotlib Axes, optional
+        Axes to draw on (one per panel); created when omitted.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+        None when the table has nothing to plot.
+    """
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    if df is None or not len(df):
+        return None
+    y = y or next((c for c in _SWEEP_Y if c in df.columns and df[c].notna().any()), None)
+    inputs = [
+        c
+        for c in df.columns
+        if c.startswith("input.")
+        and pd.api.types.is_numeric_dtype(df[c])
+        and df[c].nunique(dropna=True) > 1
+    ][:max_inputs]
+    pairs = [(x, y) for x in inputs] if y else []
+    lift, force = "metric.mean_lift_mg", "metric.peak_actuator_force_mN"
+    if lift in df.columns and force in df.columns and df[lift].notna().any():
+        pairs.append((force, lift))
+    if not pairs:
+        return None
+    ok = df["ok"].fillna(False).astype(bool).to_numpy() if "ok" in df else np.ones(len(df), bool)
+    if axes is None:
+        cols = min(3, len(pairs))
+        rows = -(-len(pairs) // cols)
+        fig, axes = plt.subplots(
+            rows, cols, figsize=(3.4 * cols, 2.8 * rows), squeeze=False, layout="constrained"
+        )
+        for ax in axes.ravel()[len(pairs) :]:
+            ax.set_visible(False)
+    else:
+        fig = np.atleast_1d(axes)[0].figure
+    for ax, (xc, yc) in zip(np.ravel(axes), pairs, strict=False):
+        xv = pd.to_numeric(df[xc], errors="coerce").to_numpy(float)
+        yv = pd.to_numeric(df[yc], errors="coerce").to_numpy(float)
+        ax.scatter(xv[ok], yv[ok], s=14, color="C0", label="verified")
+        if (~ok).any():
+            ax.scatter(xv[~ok], yv[~ok], s=18, marker="x", color="C3", label="not verified")
+        ax.set_xlabel(_sweep_label(xc), fontsize=8)
+        ax.set_ylabel(_sweep_label(yc), fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    np.ravel(axes)[0].legend(fontsize=7)
+    return fig
+
+
+def _sweep_label(column: str) -> str:
+    from .report_html import metric_label
+
+    name = column.removeprefix("metric.").removeprefix("input.")
+    return metric_label(name) if column.startswith("metric.") else name

@@ -171,6 +171,7 @@ class ResultAssembly:
             trajectory=traj,
             initial_trajectory=init_traj,
             x=best["x"],
+            model=m,
         )
 
     def _violated(self, G, prep, metrics) -> list[str]:

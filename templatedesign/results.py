@@ -331,6 +331,16 @@ class Verification:
             "message": self.message,
         }
 
+    def __repr__(self) -> str:
+        from .display import verification_repr
+
+        return verification_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import verification_html
+
+        return verification_html(self)
+
 
 @dataclass(frozen=True)
 class DesignResult:
@@ -367,6 +377,8 @@ class DesignResult:
     x : ndarray
         The solver's (scaled) decision vector at the solution: design / scale, perturbation
         Delta / 0.1, peak-force slacks.
+    model : Model or None
+        The model that was solved (for plots, animations and notebook display).
     """
 
     success: bool
@@ -383,6 +395,7 @@ class DesignResult:
     trajectory: dict[str, Any] = field(repr=False)
     initial_trajectory: dict[str, Any] = field(repr=False)
     x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    model: Any = field(default=None, repr=False, compare=False)
 
     @property
     def outcome(self) -> SolveStatus:
@@ -411,3 +424,48 @@ class DesignResult:
             else self.solver,
             "verification": None if self.verification is None else self.verification.to_dict(),
         }
+
+    def __repr__(self) -> str:
+        from .display import design_repr
+
+        return design_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import design_html
+
+        return design_html(self)
+
+    def plot(self, ax=None):
+        """The coordinates over the cycle: original (dashed), optimised, simulated (dotted).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; created when omitted.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            (:func:`templatedesign.plots.plot_cycle` draws every panel of the cycle.)
+        """
+        from .display import plot_coordinates
+
+        return plot_coordinates(self, ax=ax)
+
+    def animate(self, frames: int = 40):
+        """The original and the optimised motion side by side, with the coordinates' traces.
+
+        Parameters
+        ----------
+        frames : int
+            Frames over one cycle.
+
+        Returns
+        -------
+        matplotlib.animation.FuncAnimation
+            In a notebook, ``IPython.display.HTML(anim.to_jshtml())`` plays it;
+            :func:`templatedesign.animate.write_gif` writes it as a GIF.
+        """
+        from .display import animate_result
+
+        return animate_result(self, frames=frames)

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from .common import add_config_options, config_from_args, print_json
+from .common import add_config_options, config_from_args, jsonable, print_json
+from .outputs import add_animate_option, add_report_option, design_outputs
 
 __all__ = ["register", "run", "result_table"]
 
@@ -25,6 +26,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="do not write figures")
     p.add_argument("--hessian", choices=["exact", "limited-memory"], help="Hessian of IPOPT")
     p.add_argument("--starts", type=int, help="multi-start count")
+    add_report_option(p)
+    add_animate_option(p)
     p.set_defaults(func=run)
     return p
 
@@ -77,15 +80,20 @@ def _fmt(v) -> str:
 
 def run(args) -> int:
     """Run ``optimize``."""
+    import time
+
+    t_start = time.perf_counter()
     extra: dict[str, Any] = {}
     if args.hessian:
         extra["solver.hessian"] = args.hessian
     if args.starts is not None:
         extra["solver.starts"] = args.starts
     built = config_from_args(args, extra)
-    model = built.model
+    cfg, model = built.config, built.model
+    t_built = time.perf_counter()
     problem = built.problem()
     result = built.solve(problem)
+    t_solved = time.perf_counter()
     requested = problem.requested(built.spec)
     figures: list[str] = []
     if not args.no_plots:
@@ -99,6 +107,14 @@ def run(args) -> int:
         doc["requested"]["outputs"] = requested["outputs"]
     doc["template"] = {"source": built.spec.template.source, "knots": built.spec.template.knots}
     doc["figures"] = figures
+    if args.report or args.animate:
+        timings = {
+            "configuration and model": t_built - t_start,
+            "problem build, solve and verification": t_solved - t_built,
+        }
+        doc = jsonable(doc)
+        files = design_outputs(args, model, result, doc, cfg, timings)
+        figures = [*figures, *files.values()]
     if args.json:
         print_json(doc)
     else:

@@ -60,6 +60,16 @@ class SweepResult:
         """Throughput of this run [1/s]."""
         return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
 
+    def __repr__(self) -> str:
+        from ..display import sweep_repr
+
+        return sweep_repr(self)
+
+    def _repr_html_(self) -> str:
+        from ..display import sweep_html
+
+        return sweep_html(self)
+
 
 def _chunks(cases: Sequence[Case], size: int) -> list[list[dict[str, Any]]]:
     plain = [asdict(c) for c in cases]

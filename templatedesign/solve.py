@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -86,6 +86,7 @@ class DesignProblem(SpecInputs, ResultAssembly):
         evaluate_initial: bool = True,
         verify_tolerance: float = VERIFY_TOLERANCE,
         phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
+        on_start: Callable[[int, int], None] | None = None,
     ) -> DesignResult:
         """Solve for the optimal design of ``spec``.
 
@@ -107,6 +108,8 @@ class DesignProblem(SpecInputs, ResultAssembly):
             Largest relative error of a verified design.
         phase_tolerance_deg : float
             Largest phase error of a coordinate's fundamental in a verified design [deg].
+        on_start : callable, optional
+            Called as ``on_start(done, total)`` after each start (progress of a multi-start).
 
         Returns
         -------
@@ -144,6 +147,8 @@ class DesignProblem(SpecInputs, ResultAssembly):
         t0 = time.perf_counter()
         for start in x_starts:  # built when needed: a warm solve that succeeds needs no other
             runs.append(self._ipopt(start(), th, lbx, ubx, prep.lbg, prep.ubg))
+            if on_start is not None:
+                on_start(len(runs), len(x_starts))
             if warm and runs[-1]["success"] and starts == 1:
                 break
         wall = time.perf_counter() - t0

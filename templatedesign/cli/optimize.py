@@ -8,6 +8,7 @@ from typing import Any
 
 from .common import add_config_options, config_from_args, jsonable, print_json
 from .outputs import add_animate_option, add_report_option, design_outputs
+from .tables import print_design_table, progress_bar
 
 __all__ = ["register", "run", "result_table"]
 
@@ -92,7 +93,9 @@ def run(args) -> int:
     cfg, model = built.config, built.model
     t_built = time.perf_counter()
     problem = built.problem()
-    result = built.solve(problem)
+    bar = cfg.solver.starts > 1 and not args.json
+    with progress_bar(cfg.solver.starts, "multi-start", enabled=bar) as advance:
+        result = built.solve(problem, on_start=lambda done, total: advance())
     t_solved = time.perf_counter()
     requested = problem.requested(built.spec)
     figures: list[str] = []
@@ -140,7 +143,8 @@ def _print_human(model, result, requested, figures) -> None:
     import sys
 
     print(f"templatedesign optimize: {model.name}")
-    print(result_table(model, result))
+    sys.stdout.flush()
+    print_design_table(model, result)
     print()
     for name, bounds in requested.get("outputs", {}).items():
         unit = model.output_unit(name)

@@ -7,7 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from .common import print_json, stderr_console
+from .common import jsonable, print_json, stderr_console
+from .outputs import add_report_option
 
 __all__ = ["register", "run"]
 
@@ -36,6 +37,7 @@ def register(sub) -> None:
         help="measured RoboBee data for fig5/fig6 (default: the copy shipped with the package)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    add_report_option(p)
     p.set_defaults(func=run)
 
 
@@ -54,7 +56,10 @@ def run(args) -> int:
     console = stderr_console()
     summaries = {}
     failed = []
-    for name in names:
+    outputs = []
+    for i, name in enumerate(names):
+        if len(names) > 1:
+            console.print(f"[{i + 1}/{len(names)}] {name}", style="bold", markup=False)
         t0 = time.perf_counter()
         out_dir = Path(args.out) / name if args.figure == "all" else Path(args.out)
         try:
@@ -67,17 +72,25 @@ def run(args) -> int:
             console.print(f"[bold red]{name} failed[/bold red]: {exc}", highlight=False)
             continue
         wall = time.perf_counter() - t0
+        outputs.append(res)
         summaries[name] = dict(res.summary)
         console.print(f"[bold]{name}[/bold] ({wall:.1f} s): {len(res.files)} files in {out_dir}")
         for key, value in res.summary.items():
             console.print(f"  {key}: {_short(value)}", markup=False)
         for note in res.notes:
             console.print(f"  {note}", style="dim", markup=False)
+    if args.figure == "all":
+        doc = {"figure": "all", "summary": summaries}
+    else:
+        doc = {"figure": names[0], "summary": summaries[names[0]]}
+    if args.report:
+        from ..report import reproduce_report, write_report
+
+        doc = jsonable(doc)
+        path = write_report(reproduce_report(doc, outputs), Path(args.out))
+        console.print(f"report: {path}", markup=False)
     if args.json:
-        if args.figure == "all":
-            print_json({"figure": "all", "summary": summaries})
-        else:
-            print_json({"figure": names[0], "summary": summaries[names[0]]})
+        print_json(doc)
     sys.stdout.flush()
     if failed:
         console.print(f"failed: {', '.join(failed)} (the others are in {args.out})")

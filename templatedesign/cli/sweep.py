@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .common import print_json, stderr_console
+from .common import jsonable, print_json, stderr_console
+from .outputs import add_report_option
 
 __all__ = ["register", "run"]
 
@@ -48,6 +49,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--sort", default="objective", help="column or metric of the best designs")
     p.add_argument("--csv", metavar="FILE.csv", help="also write the results as CSV")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_report_option(p, "beside the results file (FILE.html for FILE.parquet)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.set_defaults(func=run)
     return p
@@ -83,7 +85,7 @@ def run(args) -> int:
             warm=sf.warm,
             chunk=sf.chunk,
             retry=args.retry,
-            progress=not args.no_progress,
+            progress=not (args.no_progress or args.json),
         )
     except KeyboardInterrupt:
         console.print(f"interrupted: the finished cases are in {args.out}; rerun to complete")
@@ -120,8 +122,18 @@ def _report(df, args, console, extra: dict[str, Any]) -> None:
 
     summary = summarise(df)
     best = best_designs(df, args.top, by=args.sort)
+    doc = {**extra, **summary, "best": best.to_dict(orient="records")}
+    if getattr(args, "report", False):
+        from pathlib import Path
+
+        from ..report import sweep_report, write_report
+
+        doc["report"] = str(Path(extra["path"]).with_suffix(".html"))
+        doc = jsonable(doc)
+        write_report(sweep_report(doc, df, top_by=args.sort), doc["report"])
+        console.print(f"report: {doc['report']}")
     if args.json:
-        print_json({**extra, **summary, "best": best.to_dict(orient="records")})
+        print_json(doc)
         return
     table = Table(title=f"sweep results ({summary['cases']} cases)")
     table.add_column("status")

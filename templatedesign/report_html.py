@@ -124,7 +124,8 @@ def fmt(v: Any) -> str:
 def num_cell(v: Any, tag: str = "td") -> str:
     """A table cell showing ``v``; numeric cells keep the exact value in ``data-value``."""
     if isinstance(v, (int, float)) and not isinstance(v, bool):
-        return f'<{tag} class="num" data-value="{esc(repr(v))}">{esc(fmt(v))}</{tag}>'
+        exact = repr(int(v)) if isinstance(v, int) else repr(float(v))
+        return f'<{tag} class="num" data-value="{exact}">{esc(fmt(v))}</{tag}>'
     return f"<{tag}>{esc(fmt(v))}</{tag}>"
 
 

@@ -1,7 +1,8 @@
 """The motion of a design over its cycle: animations, frame strips and the geometry hook.
 
-A model family draws its own geometry by implementing :class:`GeometryArtist` (three abstract
-methods) and registering it with :func:`register_geometry`; :func:`draw_hook` finds the artist of
+A model family draws its own geometry with a :class:`GeometryArtist` (three abstract methods)
+that its :meth:`~templatedesign.family.ModelFamily.geometry_artist` returns (the wing's is
+:class:`~templatedesign.models.flapping_draw.WingSection`); :func:`draw_hook` finds the artist of
 a model. A model without one is drawn by :class:`CoordinateGauge` (each coordinate as a marker on
 its own scale). :func:`animate_design` shows the original and the optimised design side by side
 with the coordinates' traces and a moving cursor; :func:`frame_strip` draws a few phases of the
@@ -10,7 +11,6 @@ cycle as one static figure (for reports and print). Plots take results and never
 
 from __future__ import annotations
 
-import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -36,8 +36,6 @@ DEFAULT_FRAMES = 40
 GeometryFactory = Callable[[Any, Mapping[str, float], Mapping[str, Any]], "GeometryArtist"]
 
 _REGISTRY: dict[str, GeometryFactory] = {}
-#: Geometry artists of the built-in model families, imported when first needed.
-_BUILTIN = {"flapping_wing": "templatedesign.models.flapping_draw:WingSection"}
 
 
 class GeometryArtist(ABC):
@@ -125,7 +123,11 @@ class CoordinateGauge(GeometryArtist):
 
 
 def register_geometry(family: str, factory: GeometryFactory) -> None:
-    """Register the geometry artist of a model family.
+    """Register a geometry artist for the models of a family that does not provide one.
+
+    A family normally provides its artist itself
+    (:meth:`~templatedesign.family.ModelFamily.geometry_artist`); the registry serves families
+    one cannot change.
 
     Parameters
     ----------
@@ -139,32 +141,26 @@ def register_geometry(family: str, factory: GeometryFactory) -> None:
 
 
 def family_key(model) -> str:
-    """The key a model's geometry artist is registered under.
-
-    A model's ``family`` attribute names it when the model has one (its ``name`` attribute if
-    the family is an object); otherwise the model name up to its first ``[`` (the flapping
-    wing's models are named ``flapping_wing[<preset>]``).
-    """
+    """The name of the model's family (``generic`` for a model without one)."""
     fam = getattr(model, "family", None)
-    if fam is not None:
-        return str(getattr(fam, "name", fam))
-    return str(model.name).split("[", 1)[0]
+    if fam is None:
+        return "generic"
+    return str(getattr(fam, "name", fam))
 
 
 def draw_hook(model) -> GeometryFactory | None:
-    """The geometry artist factory of ``model``, or None when its family registered none.
+    """The geometry artist of ``model``, or None when there is none.
 
-    A family object may offer it directly as a ``geometry_artist`` attribute; otherwise the
-    registry (:func:`register_geometry`) is consulted, built-in families included.
+    The model's family gives it (:meth:`~templatedesign.family.ModelFamily.geometry_artist`);
+    otherwise the registry (:func:`register_geometry`) is consulted by :func:`family_key`.
     """
-    own = getattr(getattr(model, "family", None), "geometry_artist", None)
+    fam = getattr(model, "family", None)
+    own = getattr(fam, "geometry_artist", None)
     if callable(own):
-        return own
-    key = family_key(model)
-    if key not in _REGISTRY and key in _BUILTIN:
-        module, name = _BUILTIN[key].split(":")
-        register_geometry(key, getattr(importlib.import_module(module), name))
-    return _REGISTRY.get(key)
+        art = own(model)
+        if art is not None:
+            return art
+    return _REGISTRY.get(family_key(model))
 
 
 def _artists(model, result) -> list[tuple[str, GeometryArtist]]:

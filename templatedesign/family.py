@@ -261,6 +261,15 @@ class ModelFamily:
         """
         return None
 
+    def geometry_artist(self, model: Model) -> Callable[..., Any] | None:
+        """What draws a design of this family in animations and reports, or ``None``.
+
+        Returns a :class:`~templatedesign.animate.GeometryArtist` subclass (or any callable
+        ``(model, params, trajectory) -> GeometryArtist``); ``None`` (the default) draws each
+        coordinate on its own scale.
+        """
+        return None
+
     def sinusoid_defaults(
         self, model: Model, settings: Mapping[str, Any]
     ) -> tuple[list[float], list[float]] | None:

@@ -130,7 +130,12 @@ def num_cell(v: Any, tag: str = "td") -> str:
 
 
 def metric_label(key: str, model: Any = None) -> str:
-    """The label (with unit) of a metric name."""
+    """The label (with unit) of a metric name (the model family's label when it has one)."""
+    family = getattr(model, "family", None)
+    if family is not None and hasattr(family, "metric_rows"):
+        label = dict(family.metric_rows(model)).get(key)
+        if label:
+            return label
     if key in METRIC_LABELS:
         return METRIC_LABELS[key]
     if model is not None and key.startswith("amplitude_"):

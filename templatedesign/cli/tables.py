@@ -56,7 +56,10 @@ def design_table(model, result):
             _fmt(result.params[p.name]),
         )
     t.add_section()
-    keys = [k for k in _DESIGN_METRICS if k in result.metrics] or sorted(result.metrics)
+    family = getattr(model, "family", None)
+    rows = family.metric_rows(model) if hasattr(family, "metric_rows") else []
+    keys = [k for k, _ in rows if k in result.metrics]
+    keys = keys or [k for k in _DESIGN_METRICS if k in result.metrics] or sorted(result.metrics)
     for k in keys:
         name, _, unit = metric_label(k, model).partition(" [")
         t.add_row(

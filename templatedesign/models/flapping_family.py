@@ -135,6 +135,12 @@ class FlappingWingFamily(ModelFamily):
     def verification_keys(self, model) -> tuple[str, ...]:
         return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
 
+    def geometry_artist(self, model):
+        """The chord section at the centre of pressure, seen from the tip."""
+        from .flapping_draw import WingSection
+
+        return WingSection
+
     def _peak_to_peak(self, model, settings: Mapping[str, Any]) -> list[float]:
         rec = model.metadata["template"]
         return [

@@ -82,7 +82,7 @@ class GeometryArtist(ABC):
 
 
 class CoordinateGauge(GeometryArtist):
-    """Any model: each coordinate as a marker sliding on its own vertical scale.
+    """Any model: each coordinate as a marker sliding along its range over the cycle.
 
     Angles [rad] are shown in degrees; every other coordinate in its own unit.
     """
@@ -109,17 +109,20 @@ class CoordinateGauge(GeometryArtist):
         n = self.model.n
         for j in range(n):
             ax.plot([j, j], [self.values[:, j].min(), self.values[:, j].max()], color="0.7", lw=3)
-        (self._marks,) = ax.plot(range(n), self.values[0], "o", color="C0", ms=8)
+        self._marks = [
+            ax.plot([j], [self.values[0, j]], "o", color=f"C{j}", ms=8)[0] for j in range(n)
+        ]
         labels = []
         for c in self.model.coordinates:
             unit = "deg" if c.unit == "rad" else c.unit
             labels.append(f"{c.name} [{unit}]" if unit else c.name)
         ax.set_xticks(range(n), labels)
-        return [self._marks]
+        return list(self._marks)
 
     def update(self, k: int) -> list:
-        self._marks.set_ydata(self.values[k % self.knots])
-        return [self._marks]
+        for j, mark in enumerate(self._marks):
+            mark.set_ydata([self.values[k % self.knots, j]])
+        return list(self._marks)
 
 
 def register_geometry(family: str, factory: GeometryFactory) -> None:

@@ -442,20 +442,22 @@ def reproduce_report(
     ]
     for i, (name, summary) in enumerate(summaries.items()):
         out = by_name.get(name)
-        body = [value_table(_flat(summary), css_id=f"summary-{name}")]
+        body = []
         if out is not None:
-            for note in out.notes:
-                body.append(f"<p class='muted'>{esc(note)}</p>")
-            for j, path in enumerate(p for p in out.files if Path(p).suffix == ".svg"):
+            svgs = [p for p in out.files if Path(p).suffix == ".svg"]
+            for j, path in enumerate(svgs):
                 svg = clean_svg(Path(path).read_text(encoding="utf-8"), prefix=f"r{i}-{j}-")
                 body.append(
-                    f'<figure class="repro">{svg}<figcaption>{esc(Path(path).name)}</figcaption></figure>'
+                    f'<figure class="repro">{svg}<figcaption>{esc(Path(path).name)}'
+                    "</figcaption></figure>"
                 )
-            data = [Path(p).name for p in out.files if Path(p).suffix == ".csv"]
+            for note in out.notes:
+                body.append(f"<p class='muted'>{esc(note)}</p>")
+            data = [Path(p).name for p in out.files if Path(p).suffix in (".csv", ".md")]
             if data:
-                body.append(
-                    f"<p class='muted'>Data files beside this report: {esc(', '.join(data))}</p>"
-                )
+                body.append(f"<p class='muted'>Data beside this report: {esc(', '.join(data))}</p>")
+        body.append("<h3>Summary numbers</h3>")
+        body.append(value_table(_flat(summary), css_id=f"summary-{name}"))
         parts.append(section(str(name), "".join(body), f"figure-{name}"))
     parts.append(section("Versions", value_table(versions(), key_header="package"), "run"))
     return page("templatedesign reproduce report", "".join(parts))

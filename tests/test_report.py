@@ -313,3 +313,17 @@ def test_toml_writer_round_trips():
     assert math.isnan(nan)
     with pytest.raises(TypeError):
         dumps({"v": object()})
+
+
+@pytest.mark.slow
+def test_reproduce_report_inlines_the_figure_and_holds_the_summary(tmp_path, capsys):
+    assert main(["reproduce", "fig6", "--quick", "--out", str(tmp_path), "--json", "--report"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    text = (tmp_path / "report.html").read_text(encoding="utf-8")
+    page = _parse(text)
+    assert "svg" in page.tags and "fig6.svg" in text
+    assert not re.search(r"https?:", text)
+    shown = [v for (tid, _), cs in page.cells.items() if tid == "summary-fig6" for _, v in cs]
+    assert doc["summary"]["n_points"] in shown
+    for rec in doc["summary"]["files"].values():
+        assert rec["max_lift_mg"] in shown

@@ -332,23 +332,20 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
         f"<header><h1>Sweep report: {esc(doc.get('path', ''))}</h1>"
         f'<p class="meta">{esc(doc.get("cases"))} cases · generated {esc(_stamp())}</p></header>'
     )
-    counts = {
-        k: doc[k]
-        for k in (
-            "cases",
-            "succeeded",
-            "verified",
-            "failed",
-            "median_solve_s",
-            "median_verify_s",
-            "ran",
-            "skipped",
-            "wall_s",
-            "workers",
-            "designs_per_s",
-        )
-        if k in doc
+    labels = {
+        "cases": "cases",
+        "succeeded": "solver succeeded",
+        "verified": "verified designs",
+        "failed": "without a verified design",
+        "median_solve_s": "median solve time [s]",
+        "median_verify_s": "median verification time [s]",
+        "ran": "run now",
+        "skipped": "skipped (already in the file)",
+        "wall_s": "wall time [s]",
+        "workers": "workers",
+        "designs_per_s": "throughput [designs/s]",
     }
+    counts = {label: doc[k] for k, label in labels.items() if k in doc}
     parts = [head, section("Summary", value_table(counts, css_id="summary-table"), "summary")]
     parts.append(
         section(
@@ -363,7 +360,7 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
     if best:
         cols = [c for c in best[0] if c != "case_id"]
         rows = [(str(r.get("case_id", ""))[:10], *(r.get(c) for c in cols)) for r in best]
-        header = ["case", *(c.removeprefix("metric.").removeprefix("input.") for c in cols)]
+        header = ["case", *(_column_label(c) for c in cols)]
         parts.append(
             section(f"Best designs by {top_by}", table(header, rows, css_id="best-table"), "best")
         )
@@ -379,6 +376,12 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
             )
         )
     return page("templatedesign sweep report", "".join(parts))
+
+
+def _column_label(column: str) -> str:
+    if column.startswith("metric."):
+        return metric_label(column.removeprefix("metric."))
+    return column.removeprefix("input.")
 
 
 def _failures(df) -> str:

@@ -51,7 +51,8 @@ _CSS = """
 html { -webkit-text-size-adjust: 100%; }
 body { margin: 0 auto; max-width: 1100px; padding: 16px 20px 40px; color: var(--fg);
   font: 14px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", Arial,
-  sans-serif; overflow-wrap: anywhere; }
+  sans-serif; }
+p, h1, h2, h3, figcaption, code { overflow-wrap: anywhere; }
 h1 { font-size: 22px; margin: 8px 0 4px; }
 h2 { font-size: 17px; margin: 26px 0 8px; border-bottom: 1px solid var(--line);
   padding-bottom: 3px; }
@@ -84,6 +85,7 @@ button.copy { font: inherit; font-size: 12px; padding: 2px 10px; cursor: pointer
   h2 { break-after: avoid; }
   figure, table { break-inside: avoid; }
   .scroll { overflow: visible; }
+  th, td, td.num { white-space: normal; overflow-wrap: anywhere; }
   pre { user-select: text; }
 }
 """

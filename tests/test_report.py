@@ -109,6 +109,8 @@ def test_report_parses_and_holds_the_numbers_of_the_json_document(design_run):
         assert ver["relative_errors"][k] in values
     stability = [v for (tid, _), cs in rows.items() if tid == "stability-table" for _, v in cs]
     assert ver["floquet_multiplier"] in stability
+    phases = [v for (tid, _), cs in rows.items() if tid == "phase-table" for _, v in cs]
+    assert sorted(phases) == sorted(ver.get("phase_errors_deg", {}).values())
     body = "".join(page.text)
     for name in doc["active_constraints"]:
         assert name in page.text_by_id["constraints"]

@@ -94,14 +94,34 @@ def _measure(tmp_path, page, width, *, print_rules=False):
     return json.loads(m.group(1).replace("&quot;", '"'))
 
 
+@pytest.fixture(scope="module")
+def sweep_report(tmp_path_factory):
+    from templatedesign.sweep import run_sweep
+
+    out = tmp_path_factory.mktemp("browser-sweep") / "small.parquet"
+    run_sweep(
+        {"preset": "resonator"},
+        grid={"weights.power": [1.0, 0.5, 0.25]},
+        explicit=[{}, {"model.no_such_constant": 1.0}],
+        out=out,
+        workers=1,
+    )
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["sweep", "--summary", str(out), "--report"]) == 0
+    return out.with_suffix(".html")
+
+
 @pytest.mark.parametrize("width,print_rules", [(1280, False), (PRINT_WIDTH_PX, True)])
-def test_report_lays_out_without_overflow(report, tmp_path, width, print_rules):
-    page, _ = report
+@pytest.mark.parametrize("which", ["design", "sweep"])
+def test_report_lays_out_without_overflow(
+    report, sweep_report, tmp_path, width, print_rules, which
+):
+    page = report[0] if which == "design" else sweep_report
     m = _measure(tmp_path, page, width, print_rules=print_rules)
-    assert m["text"] > 2000
+    assert m["text"] > (2000 if which == "design" else 300)
     assert m["scrollWidth"] <= m["clientWidth"], m["wide"]
     assert not m["wide"], m["wide"]
-    assert len(m["figures"]) == 2
+    assert len(m["figures"]) == page.read_text(encoding="utf-8").count("<figure") >= 1
     for fig in m["figures"]:
         assert fig["width"] > 200 and fig["height"] > 100
         assert fig["right"] <= m["clientWidth"] + 1

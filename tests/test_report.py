@@ -251,7 +251,8 @@ def small_sweep(tmp_path_factory):
     return run_sweep(
         {"preset": "resonator"},
         grid={"weights.power": [1.0, 0.5]},
-        explicit=[{}, {"model.no_such_constant": 1.0}],  # the second case is refused
+        # a case refused at build time and one the solver finds infeasible
+        explicit=[{}, {"fixed.k": 1e9}, {"constraints.max_force_mN": 0.001}],
         out=out,
         workers=1,
     )
@@ -259,20 +260,22 @@ def small_sweep(tmp_path_factory):
 
 def test_sweep_repr_and_report(small_sweep, capsys):
     res = small_sweep
-    assert len(repr(res)) < 200 and "ran=4" in repr(res) and "failed=2" in repr(res)
+    assert len(repr(res)) < 200 and "ran=6" in repr(res) and "failed=4" in repr(res)
     assert len(res._repr_html_()) < 100_000
     assert main(["sweep", "--summary", str(res.path), "--json", "--report"]) == 0
     doc = json.loads(capsys.readouterr().out)
     text = Path(doc["report"]).read_text(encoding="utf-8")
     page = _parse(text)
     shown = {tid: [v for _, v in cs] for (tid, _), cs in page.cells.items()}
-    assert doc["cases"] == 4 and doc["by_status"]["invalid"] == 2
+    assert doc["cases"] == 6 and doc["by_status"]["invalid"] == 2
+    assert doc["by_status"]["Infeasible_Problem_Detected"] == 2
     values = [v for (tid, _), cs in page.cells.items() if tid == "status-table" for _, v in cs]
     assert sorted(values) == sorted(doc["by_status"].values())
     best = [v for (tid, _), cs in page.cells.items() if tid == "best-table" for _, v in cs]
     for rec in doc["best"]:
         assert rec["objective"] in best
-    assert "no_such_constant" in page.text_by_id["failures-table"]
+    failures = page.text_by_id["failures-table"]
+    assert "outside its bounds" in failures and "Infeasible_Problem_Detected" in failures
     assert "fig-scatter" in page.text_by_id or "fig-scatter" in text
     assert shown  # some numeric cells
     assert not re.search(r"https?:", text)

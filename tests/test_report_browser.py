@@ -102,7 +102,7 @@ def sweep_report(tmp_path_factory):
     run_sweep(
         {"preset": "resonator"},
         grid={"weights.power": [1.0, 0.5, 0.25]},
-        explicit=[{}, {"model.no_such_constant": 1.0}],
+        explicit=[{}, {"fixed.k": 1e9}, {"constraints.max_force_mN": 0.001}],
         out=out,
         workers=1,
     )

@@ -137,7 +137,7 @@ def _design_section(doc, model) -> str:
     req = doc.get("requested")
     if req:
         body.append("<h3>Constraint data of this run</h3>")
-        body.append(value_table(req, css_id="requested-table", key_header="constraint"))
+        body.append(value_table(_flat(req), css_id="requested-table", key_header="constraint"))
     return section("Design: original and optimised", "".join(body), "design")
 
 

@@ -97,6 +97,13 @@ def test_report_parses_and_holds_the_numbers_of_the_json_document(design_run):
         (o_shown, o_val), (v_shown, v_val) = page.cells[("design-table", k)]
         assert o_val == doc["initial_params"][k] and v_val == v
         assert _shown_matches(o_shown, o_val) and _shown_matches(v_shown, v_val)
+    requested = [
+        v for (tid, _), cs in page.cells.items() if tid == "requested-table" for _, v in cs
+    ]
+    for k, v in doc["requested"].items():
+        for x in v.values() if isinstance(v, dict) else [v]:
+            for y in x.values() if isinstance(x, dict) else [x]:
+                assert y in requested, k
     for k, v in doc["metrics"].items():
         (_, o_val), (shown, val) = page.cells[("metrics-table", k)]
         assert val == v and o_val == doc["initial_metrics"][k] and _shown_matches(shown, val)

@@ -264,9 +264,17 @@ class ModelFamily:
     def geometry_artist(self, model: Model) -> Callable[..., Any] | None:
         """What draws a design of this family in animations and reports, or ``None``.
 
-        Returns a :class:`~templatedesign.animate.GeometryArtist` subclass (or any callable
-        ``(model, params, trajectory) -> GeometryArtist``); ``None`` (the default) draws each
-        coordinate on its own scale.
+        Parameters
+        ----------
+        model : Model
+            The model to draw.
+
+        Returns
+        -------
+        callable or None
+            A :class:`~templatedesign.animate.GeometryArtist` subclass (or any callable
+            ``(model, params, trajectory) -> GeometryArtist``); ``None`` (the default) draws
+            each coordinate on its own scale.
         """
         return None
 

@@ -13,7 +13,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
 from .errors import ConfigError
-from .problem import Structure, Weights
+from .settings import Structure, Weights
 from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 
 # the config's defaults are the library's: one place for each

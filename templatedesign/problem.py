@@ -30,138 +30,38 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from .constraints import CORE_DATA, CORE_DATA_DECL, ConstraintContext, constraint_set
+from .constraints import CORE_DATA, ConstraintContext, constraint_set
 from .errors import ConfigError
 from .knotwise import KnotSeparable
 from .lumped import compiled_external, lumped_form
 from .model import Model
+from .settings import (
+    OUTPUT_ROW_KINDS,
+    WEIGHT_NAMES,
+    Structure,
+    Weights,
+    data_declarations,
+    data_names,
+    family_options,
+    output_row_name,
+)
 
-__all__ = ["Structure", "Weights", "DesignNLP", "WEIGHT_NAMES", "OUTPUT_ROW_KINDS"]
-
-#: Kinds of output rows: the cycle mean (one row) and the peak (one row per knot).
-OUTPUT_ROW_KINDS = ("mean", "peak")
-
-WEIGHT_NAMES = ("power", "force", "rms", "peak", "dy")
-
-
-@dataclass(frozen=True)
-class Weights:
-    """Objective weights (dimensionless; each term is normalised by a nominal value).
-
-    Parameters
-    ----------
-    power : float
-        Mean positive mechanical power / P_ref.
-    force : float
-        Mean |actuator force| / u_ref.
-    rms : float
-        Mean squared actuator force / u_ref^2.
-    peak : float
-        Peak actuator force / u_ref.
-    dy : float
-        Sum of squared perturbations [rad^2] / N.
-    pulls : mapping
-        Parameter name -> (target [unit], weight): adds weight (p / target - 1)^2.
-    outputs : mapping
-        Output name -> weight w: adds w mean(output) / scale (negative w maximises).
-    """
-
-    power: float = 1.0
-    force: float = 0.0
-    rms: float = 0.0
-    peak: float = 1.0
-    dy: float = 10.0
-    pulls: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-    outputs: Mapping[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Structure:
-    """Choices that change the NLP's structure (a new structure means a new compiled solver).
-
-    Parameters
-    ----------
-    knots : int
-        Template knots N.
-    hessian : {"exact", "limited-memory"}
-        Exact second derivatives or IPOPT's L-BFGS approximation.
-    peak : {"epigraph", "logsumexp"}
-        Peak-force formulation.
-    displacement : {"linearized", "series"}
-        Actuator displacement constraint: paper eq. (25), or per knot with the series inverse.
-    perturb : {"passive", "all"}
-        Coordinates perturbed by Delta.
-    outputs : tuple of (str, str)
-        Output rows the NLP has: (output name, ``"mean"`` or ``"peak"``). Their bounds are given
-        per solve; :class:`~templatedesign.solve.DesignProblem` adds the rows a solve's output
-        bounds need.
-    options : tuple of (str, str)
-        The model family's structural options (e.g. the wing's ``("lift", "linear")``); see
-        :attr:`templatedesign.family.ModelFamily.options`.
-    dy_step_max : float
-        Bound on |Delta_{k+1} - Delta_k| [unit per knot].
-    dy_max : float
-        Bound on |Delta_k| [unit].
-    lse_sharpness : float
-        beta of the log-sum-exp peak, in units of 1/u_ref.
-    ipopt : tuple of (str, value)
-        Extra IPOPT options.
-    """
-
-    knots: int = 80
-    hessian: str = "exact"
-    peak: str = "epigraph"
-    displacement: str = "linearized"
-    perturb: str = "passive"
-    outputs: tuple[tuple[str, str], ...] = ()
-    options: tuple[tuple[str, str], ...] = ()
-    dy_step_max: float = 0.05
-    dy_max: float = 1.5
-    lse_sharpness: float = 20.0
-    ipopt: tuple[tuple[str, Any], ...] = ()
-
-    def __post_init__(self) -> None:
-        choices = {
-            "hessian": ("exact", "limited-memory"),
-            "peak": ("epigraph", "logsumexp"),
-            "displacement": ("linearized", "series"),
-            "perturb": ("passive", "all"),
-        }
-        for key, allowed in choices.items():
-            if getattr(self, key) not in allowed:
-                raise ConfigError(
-                    f"{key} = {getattr(self, key)!r} is not one of {list(allowed)}",
-                    where=f"solver.{key}",
-                )
-        if self.knots < 8:
-            raise ConfigError(f"knots = {self.knots}: need at least 8", where="template.knots")
-        for name, kind in self.outputs:
-            if kind not in OUTPUT_ROW_KINDS:
-                raise ConfigError(
-                    f"output row kind {kind!r} of {name!r} is not one of {list(OUTPUT_ROW_KINDS)}",
-                    where="structure.outputs",
-                )
-        # canonical order, so that equal structures compare (and hash) equal
-        object.__setattr__(self, "outputs", tuple(sorted(set(map(tuple, self.outputs)))))
-        object.__setattr__(self, "options", tuple(sorted(dict(self.options).items())))
-
-    def with_outputs(self, rows) -> Structure:
-        """This structure with the output rows ``rows`` added.
-
-        Parameters
-        ----------
-        rows : iterable of (str, str)
-            (output name, ``"mean"`` or ``"peak"``) pairs.
-        """
-        from dataclasses import replace
-
-        return replace(self, outputs=tuple(set(self.outputs) | set(rows)))
+__all__ = [
+    "DesignNLP",
+    "OUTPUT_ROW_KINDS",
+    "Structure",
+    "WEIGHT_NAMES",
+    "Weights",
+    "data_declarations",
+    "data_names",
+    "family_options",
+    "output_row_name",
+]
 
 
 class DesignNLP:
@@ -183,7 +83,8 @@ class DesignNLP:
     bound rows) and ``output_weight`` (per output: objective weight / objective scale).
     """
 
-    def __init__(self, model: Model, structure: Structure = Structure()) -> None:
+    def __init__(self, model: Model, structure: Structure | None = None) -> None:
+        structure = structure or Structure()
         if model.time_scale is None:
             raise ConfigError(
                 f"model {model.name!r} has no time-scale parameter",
@@ -598,37 +499,3 @@ class DesignNLP:
         ubx[self.n_p : self.n_p + self.n_dy] = st.dy_max / self.dy_scale
         lbx[self.n_p + self.n_dy :] = 0.0
         return lbx, ubx
-
-
-def data_declarations(model: Model, options: Mapping[str, str]) -> list:
-    """Every :class:`~.declarations.ConstraintData` of a model: the core's, its own, its family's."""
-    return [*CORE_DATA_DECL, *model.constraint_data, *model.family.data(options)]
-
-
-def data_names(model: Model, options: Mapping[str, str]) -> tuple[str, ...]:
-    """Constraint data in the NLP's parameter vector: the core's, the model's, the family's."""
-    return tuple(dict.fromkeys(d.name for d in data_declarations(model, options)))
-
-
-def output_row_name(name: str, kind: str) -> str:
-    """Name of the row group of an output bound: ``output:NAME:mean`` or ``output:NAME:max_peak``."""
-    return f"output:{name}:{'mean' if kind == 'mean' else 'max_peak'}"
-
-
-def family_options(model: Model, structure: Structure) -> dict[str, str]:
-    """The family's structural options: its defaults updated with ``structure.options``."""
-    fam = model.family
-    opts = {k: v[0] for k, v in fam.options.items()}
-    for k, v in structure.options:
-        if k not in fam.options:
-            raise ConfigError(
-                f"option {k!r} does not apply to model {model.name!r} (family {fam.name!r})",
-                where=f"solver.{k}",
-                fix=f"the family offers {sorted(fam.options) or 'no options'}",
-            )
-        if v not in fam.options[k]:
-            raise ConfigError(
-                f"{k} = {v!r} is not one of {list(fam.options[k])}", where=f"solver.{k}"
-            )
-        opts[k] = v
-    return opts

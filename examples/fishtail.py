@@ -54,7 +54,9 @@ def fish_tail(*, knots: int = 80, rho: float = 1.0, c_n: float = 1.8) -> Model:
     b.parameter("tau2", initial=0.0, lower=0.0, upper=1.0, unit="rad/mm^3", scale=0.01)
     A = b.parameter("A_fin", initial=1500.0, lower=200.0, upper=6000.0, unit="mm^2", scale=1000.0)
     k = b.parameter("k_fin", initial=2000.0, lower=10.0, upper=1e5, unit="mN mm/rad", scale=1000.0)
-    b.parameter("delta", initial=1000.0 / (2.0 * knots), lower=1.0, upper=50.0, unit="ms", scale=5.0)
+    b.parameter(
+        "delta", initial=1000.0 / (2.0 * knots), lower=1.0, upper=50.0, unit="ms", scale=5.0
+    )
 
     L = b.constant("L", 40.0, unit="mm", positive=True, description="peduncle length")
     d = b.constant("d_cp", 15.0, unit="mm", positive=True, description="fin centre behind hinge")

@@ -233,6 +233,21 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
     _as_config_error(
         lambda: check_data(model, structure, cfg.constraints, where=f"{source}: constraints")
     )
+    for table in ("bounds", "fixed", "initial"):
+        for name in getattr(cfg, table):
+            if name not in model.param_names:
+                raise ConfigError(
+                    f"unknown design parameter {name!r}",
+                    where=f"{source}: {table}.{name}",
+                    fix=f"use one of {list(model.param_names)}",
+                )
+    for name in cfg.weights.pull:
+        if name not in model.param_names:
+            raise ConfigError(
+                f"unknown design parameter {name!r}",
+                where=f"{source}: weights.pull.{name}",
+                fix=f"use one of {list(model.param_names)}",
+            )
     fam = model.family
     bad = sorted(set(t.family) - set(fam.template_keys))
     if bad:
@@ -289,13 +304,6 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     pulls = {k: (v.target, v.weight) for k, v in w.pull.items()}
     if w.frequency_target_hz is not None and w.frequency_weight > 0:
         pulls[model.time_scale] = (1000.0 / (t.knots * w.frequency_target_hz), w.frequency_weight)
-    for name in list(pulls) + list(cfg.bounds) + list(cfg.fixed) + list(cfg.initial):
-        if name not in model.param_names:
-            raise ConfigError(
-                f"unknown design parameter {name!r}",
-                where=source,
-                fix=f"use one of {list(model.param_names)}",
-            )
     weights = Weights(
         power=w.power,
         force=w.force,

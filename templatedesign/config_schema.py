@@ -13,8 +13,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
 from .errors import ConfigError
-from .settings import Structure, Weights
 from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
+from .settings import Structure, Weights
 
 # the config's defaults are the library's: one place for each
 _W, _S = Weights(), Structure()
@@ -179,8 +179,12 @@ def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
         raw["template"] = t
     so = raw.get("solver")
     if isinstance(so, Mapping):
-        extra = {k: v for k, v in so.items() if k not in _SOLVER_KEYS and k != "options"}
-        if extra and all(isinstance(v, str) for v in extra.values()):
+        extra = {
+            k: v
+            for k, v in so.items()
+            if k not in _SOLVER_KEYS and k != "options" and isinstance(v, str)
+        }  # each string key on its own: a mistyped number still reads "unknown key"
+        if extra:
             so = {k: v for k, v in so.items() if k not in extra}
             so["options"] = {**dict(so.get("options", {})), **extra}
             raw["solver"] = so

@@ -250,6 +250,8 @@ class ConstraintData(_Ranged):
         One line for docs and messages.
     positive : bool
         The value must be strictly positive.
+    computed : bool
+        The value is computed per solve (by the model's family), not given by the user.
     """
 
     name: str
@@ -259,6 +261,7 @@ class ConstraintData(_Ranged):
     upper: float = math.inf
     description: str = ""
     positive: bool = False
+    computed: bool = False
     kind = "constraint data"
 
     @property

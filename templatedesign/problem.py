@@ -35,7 +35,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .constraints import CORE_DATA, ConstraintContext, constraint_set
+from .constraints import ConstraintContext, constraint_set
 from .errors import ConfigError
 from .knotwise import KnotSeparable
 from .lumped import compiled_external, lumped_form
@@ -79,8 +79,8 @@ class DesignNLP:
     The parameter vector of the compiled solver is laid out by :attr:`theta_slices`:
     ``template`` (N x n, row-major), ``constants`` (runtime constants), ``weights``
     (:data:`WEIGHT_NAMES`), ``pull_target``, ``pull_weight`` (per design parameter), ``data``
-    (constraint data, :attr:`data_names`), ``output_scale`` (per output: the divisor of its
-    bound rows) and ``output_weight`` (per output: objective weight / objective scale).
+    (constraint data, :attr:`data_names`), ``output_scale`` (per output the divisor of its mean
+    row, then per output the divisor of its peak rows) and ``output_weight`` (per output: objective weight / objective scale).
     """
 
     def __init__(self, model: Model, structure: Structure | None = None) -> None:
@@ -115,7 +115,7 @@ class DesignNLP:
             ("pull_target", len(m.param_names)),
             ("pull_weight", len(m.param_names)),
             ("data", len(self.data_names)),
-            ("output_scale", len(m.output_exprs)),
+            ("output_scale", 2 * len(m.output_exprs)),  # mean rows, then peak rows
             ("output_weight", len(m.output_exprs)),
         ]
         self.theta_slices: dict[str, slice] = {}
@@ -366,7 +366,7 @@ class DesignNLP:
             if kind == "mean":
                 add(glob_rows, glob_bounds, Msym[j] / o_scale[j], -np.inf, np.inf, row)
             else:
-                add(knot_rows, knot_bounds, outs[j] / o_scale[j], -np.inf, np.inf, row)
+                add(knot_rows, knot_bounds, outs[j] / o_scale[n_out + j], -np.inf, np.inf, row)
         #: output row group name -> (output name, kind)
         self.output_rows = {output_row_name(n, k): (n, k) for n, k in st.outputs}
         bounds = knot_bounds * N + glob_bounds
@@ -433,10 +433,11 @@ class DesignNLP:
             tgt[j], pw[j] = float(target), float(weight)
         th[ts["pull_target"]] = tgt
         th[ts["pull_weight"]] = pw
-        defaults = {**CORE_DATA, **m.data_defaults}
+        defaults = {d.name: d.default for d in data_declarations(m, self.options)}
         th[ts["data"]] = [float(data.get(k, defaults.get(k, 0.0))) for k in self.data_names]
         names = list(m.output_exprs)
-        th[ts["output_scale"]] = np.ones(len(names)) if output_scale is None else output_scale
+        sc = np.ones(2 * len(names)) if output_scale is None else np.asarray(output_scale, float)
+        th[ts["output_scale"]] = np.tile(sc, 2) if sc.size == len(names) else sc
         ow = np.zeros(len(names))
         for name, w in weights.outputs.items():
             if name not in names:
@@ -459,13 +460,14 @@ class DesignNLP:
         outputs : mapping
             Output name -> :class:`~templatedesign.family.OutputBounds` [unit of the output].
         output_scale : sequence of float
-            Scale of each output [unit].
+            Scale of each output's mean row, then of its peak rows [unit].
         """
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         names = list(self.model.output_exprs)
         for row, (name, kind) in self.output_rows.items():
             b = outputs.get(name)
-            sc = float(output_scale[names.index(name)])
+            j = names.index(name)
+            sc = float(output_scale[j] if kind == "mean" else output_scale[len(names) + j])
             rows = self.g_rows[row]
             if kind == "mean":
                 lo = -np.inf if b is None or b.min_mean is None else b.min_mean / sc

@@ -231,24 +231,29 @@ class ResultAssembly:
             }
             if name in nlp.output_rows:  # reported by side, in the output's unit
                 oname, kind = nlp.output_rows[name]
-                sc = float(th_output_scale(nlp, prep.theta)[names.index(oname)])
+                scales = th_output_scale(nlp, prep.theta)
+                j = names.index(oname)
+                sc = float(scales[j] if kind == "mean" else scales[len(names) + j])
                 unit = m.output_unit(oname)
                 if kind == "mean":
                     value = metrics[f"mean_{oname}"]
                     b = prep.outputs[oname]
-                    for side, bound, g in (
-                        ("min_mean", b.min_mean, gap_lo),
-                        ("max_mean", b.max_mean, gap_hi),
-                    ):
+                    lam = best["lam_g"][rows]
+                    # signed: negative when violated; CasADi's multiplier is < 0 on a lower bound
+                    sides = (
+                        ("min_mean", b.min_mean, G[rows] - lbg[rows], np.maximum(-lam, 0)),
+                        ("max_mean", b.max_mean, ubg[rows] - G[rows], np.maximum(lam, 0)),
+                    )
+                    for side, bound, gap_s, lam_s in sides:
                         if bound is None:
                             continue
-                        sl = float(g[rows].min())
+                        sl, mu = float(gap_s.min()), float(lam_s.max())
                         out[f"output:{oname}:{side}"] = {
                             "active": bool(
-                                sl <= 1e-6 * scale or (mult > 1e-6 and sl <= 1e-4 * scale)
+                                abs(sl) <= 1e-6 * scale or (mu > 1e-6 and abs(sl) <= 1e-4 * scale)
                             ),
                             "slack": sl * sc,
-                            "multiplier": mult,
+                            "multiplier": mu,
                             "value": value,
                             "bound": bound,
                             "unit": unit,

@@ -53,14 +53,6 @@ class SpecInputs:
         check_data(self.model, self.structure, spec.data)
         data = dict(self.model.metadata.get("constraints", {}))
         data.update(spec.data)
-        for lo_key in [k for k in data if k.endswith("_min")]:
-            hi_key = lo_key[:-4] + "_max"
-            if hi_key in data and data[lo_key] > data[hi_key]:
-                raise ConfigError(
-                    f"{lo_key} = {data[lo_key]} is above {hi_key} = {data[hi_key]}",
-                    where="constraints",
-                    fix="swap or correct the limits",
-                )
         return data
 
     def _tau2_ratio(self, data: dict[str, float], spec: DesignSpec) -> None:
@@ -113,7 +105,8 @@ class SpecInputs:
             Constraint data by name, and ``outputs`` (name -> bounds) when any are set.
         """
         prep = self.prepare(spec, with_theta=False)
-        out: dict[str, Any] = {k: v for k, v in prep.data.items() if k != "min_lift_alpha"}
+        # the data as the user spells them (before the family translates them), then the bounds
+        out: dict[str, Any] = self._data(prep.spec)
         if prep.outputs:
             out["outputs"] = {
                 n: {k: v for k, v in vars(b).items() if v is not None}
@@ -196,8 +189,9 @@ class SpecInputs:
         # then leaves the solution on the bound to its tolerance, not the bound's share of it)
         names = list(m.output_exprs)
         weighted = {k for k, w in spec.weights.outputs.items() if w}
-        obj_scale = np.ones(len(names))
-        row_scale = np.ones(len(names))
+        n = len(names)
+        obj_scale = np.ones(n)
+        row_scale = np.ones(2 * n)  # mean rows, then peak rows
         for j, name in enumerate(names):
             if name not in weighted and name not in outputs:
                 continue
@@ -207,8 +201,9 @@ class SpecInputs:
                 sc = abs(means[name]) or float(np.abs(memo["outs"][j]).max()) or 1.0
             obj_scale[j] = sc
             b = outputs.get(name)
-            vals = [] if b is None else [abs(v) for v in vars(b).values() if v]
-            row_scale[j] = max(vals) if vals else sc
+            means_b = [] if b is None else [abs(v) for v in (b.min_mean, b.max_mean) if v]
+            row_scale[j] = max(means_b) if means_b else sc
+            row_scale[n + j] = b.max_peak if b is not None and b.max_peak else sc
         th[nlp.theta_slices["output_scale"]] = row_scale
         th[nlp.theta_slices["output_weight"]] /= obj_scale
         lbg, ubg = nlp.row_bounds(outputs, row_scale)
@@ -308,9 +303,9 @@ class SpecInputs:
 
 
 def known_data(model: Model, structure: Structure) -> dict[str, ConstraintData]:
-    """Constraint data a solve accepts, by name (``min_lift_alpha`` is computed, not given)."""
+    """Constraint data a solve accepts, by name (data the family computes are not given)."""
     decl = [*data_declarations(model, family_options(model, structure)), *EXTRA_DATA]
-    return {d.name: d for d in decl if d.name != "min_lift_alpha"}
+    return {d.name: d for d in decl if not d.computed}
 
 
 def check_data(
@@ -329,3 +324,17 @@ def check_data(
             known[k].check(v, where=f"{where}.{k}")
         except UserInputError as exc:
             raise ConfigError(exc.what, where=exc.where, fix=exc.fix) from None
+    # lower and upper limits of one quantity (names that differ by min <-> max), with the model's
+    # defaults for the side that is not given
+    merged = {**dict(model.metadata.get("constraints", {})), **dict(data)}
+    for lo_key, lo in merged.items():
+        parts = lo_key.split("_")
+        if "min" not in parts:
+            continue
+        hi_key = "_".join("max" if p == "min" else p for p in parts)
+        if hi_key in merged and lo > merged[hi_key]:
+            raise ConfigError(
+                f"{lo_key} = {lo} is above {hi_key} = {merged[hi_key]}",
+                where=f"{where}.{lo_key if lo_key in data else hi_key}",
+                fix="swap or correct the limits",
+            )

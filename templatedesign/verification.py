@@ -12,7 +12,10 @@ from .model import Model
 from .results import ATTRACTING, PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, Verification
 from .simulate import PeriodicDrive, periodic_steady_state
 
-__all__ = ["verify_design"]
+__all__ = ["verify_design", "PHASE_MIN_FUNDAMENTAL"]
+
+#: A coordinate's phase is compared when its fundamental is at least this share of its amplitude.
+PHASE_MIN_FUNDAMENTAL = 0.05
 
 
 def verify_design(
@@ -118,7 +121,8 @@ def verify_design(
 def _phases(model: Model, result: DesignResult, sim: Mapping[str, float]):
     """Phases of each coordinate's fundamental (template, prediction, simulation) and errors.
 
-    A coordinate whose predicted motion has (almost) no fundamental has no phase to compare.
+    A coordinate whose predicted fundamental is below :data:`PHASE_MIN_FUNDAMENTAL` of its
+    amplitude has no phase to compare (it is reported in ``phases_deg``, not in the errors).
     """
     phases: dict[str, dict[str, float]] = {}
     errs: dict[str, float] = {}
@@ -133,7 +137,9 @@ def _phases(model: Model, result: DesignResult, sim: Mapping[str, float]):
             entry["template"] = FourierSeries.from_samples(np.asarray(Y)[:, j]).phase_deg(1)
         phases[c] = entry
         fund = float(FourierSeries.from_samples(q[:, j]).amplitude(1)[0])
-        if fund > 1e-6 * max(float(np.abs(q[:, j]).max()), 1e-300):
+        amp = float(np.ptp(q[:, j])) / 2
+        # a motion made mostly of higher harmonics has no meaningful phase of its fundamental
+        if amp > 0 and fund > PHASE_MIN_FUNDAMENTAL * amp:
             errs[c] = phase_difference_deg(entry["simulated"], entry["predicted"])
     return phases, errs
 

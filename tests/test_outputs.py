@@ -263,3 +263,22 @@ def test_symbolic_factor_times_a_parameter_is_factorised():
     )
     f = np.array(L["f_effort"](model.param_vector(p), model.constant_vector())).ravel()
     np.testing.assert_allclose(H @ f, direct, rtol=1e-12)
+
+
+def test_a_loose_peak_bound_does_not_loosen_the_mean_floor(problem):
+    """Mean and peak rows of one output have their own scales."""
+    floor = 0.32
+    alone = _solve(problem, outputs={"spring_energy": OutputBounds(min_mean=floor)})
+    both = _solve(problem, outputs={"spring_energy": OutputBounds(min_mean=floor, max_peak=1e4)})
+    for r in (alone, both):
+        assert r.metrics["mean_spring_energy"] >= floor * (1 - 1e-7)
+    np.testing.assert_allclose(both.params["k"], alone.params["k"], rtol=1e-6)
+
+
+def test_crossed_limits_are_refused_before_any_work(tmp_path):
+    from templatedesign.config import check, validate
+
+    for key, lo, hi in (("tau2_{}_ratio", 3.0, 1.0), ("frequency_{}_hz", 200.0, 100.0)):
+        raw = {"preset": "sdab", "constraints": {key.format("min"): lo, key.format("max"): hi}}
+        with pytest.raises(ConfigError, match="is above"):
+            check(validate(raw))

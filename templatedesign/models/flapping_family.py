@@ -46,7 +46,8 @@ class FlappingWingFamily(ModelFamily):
     def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
         floor = ConstraintData("min_lift_mg", 0.0, "mg", lower=0.0, description="mean lift floor")
         if options.get("lift") == "linear":
-            return (floor, ConstraintData("min_lift_alpha", 0.0, "mm^2/ms", lower=0.0))
+            alpha = ConstraintData("min_lift_alpha", 0.0, "mm^2/ms", lower=0.0, computed=True)
+            return (floor, alpha)
         return (floor,)
 
     def translate(self, model, data, outputs, options):

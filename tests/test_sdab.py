@@ -9,7 +9,7 @@ from templatedesign.solve import DesignProblem, DesignSpec
 PAPER_CONSTRAINTS = {
     "wing_density_min",
     "wing_density_max",
-    "min_lift",
+    "output:lift:min_mean",  # the exact form of the paper's minimum lift
     "transmission_nonlinearity",
     "actuator_displacement",
 }

@@ -12,9 +12,12 @@ import pytest
 
 from templatedesign.errors import ConfigError
 from templatedesign.sweep import (
+    INFRASTRUCTURE_ERROR,
     ResultStore,
+    StoreBusyError,
     best_designs,
     case_id,
+    database_path,
     expand_cases,
     journal_path,
     load_sweep_file,
@@ -101,41 +104,132 @@ def _row(i, **kw):
     }
 
 
-def test_store_resumes_and_retries(tmp_path):
+def test_store_resumes_retries_and_the_latest_attempt_wins(tmp_path):
     path = tmp_path / "r.parquet"
-    store = ResultStore(path, flush_interval_s=0.0)
+    store = ResultStore(path, export_interval_s=0.0)
     store.add([_row(2, x=2.0), _row(0, x=0.0)])
     store.add([{**_row(1), "status": "error", "ok": False, "success": False, "message": "boom"}])
-    store.add([_row(0, x=99.0)])  # already recorded: ignored
     store.close()
     df = read_results(path)
     assert list(df["case_id"]) == ["id0", "id1", "id2"]
+    assert list(pd.read_parquet(path)["case_id"]) == ["id0", "id1", "id2"]
     assert df["x"].iloc[0] == 0.0
     again = ResultStore(path)
     assert again.done == {"id0", "id1", "id2"}
+    again.close()
     retry = ResultStore(path, retry=["error"])
     assert retry.done == {"id0", "id2"}
+    retry.add([_row(1, x=1.0)])  # the retried case succeeds: its second attempt wins
+    assert retry.attempts("id1") == 2 and retry.attempts("id0") == 1
+    # The retry run dies here (no close, no export): the database already has the new row.
+    df = read_results(path)
+    assert df.set_index("case_id").loc["id1", "status"] == "Solve_Succeeded"
+    assert ResultStore(path).done == {"id0", "id1", "id2"}
     assert not list(tmp_path.glob(".*tmp"))  # no temporary file left behind
-    assert not journal_path(path).exists()  # emptied by the final flush
 
 
-def test_journalled_rows_survive_a_crash_before_the_flush(tmp_path):
+def test_infrastructure_errors_are_not_done(tmp_path):
+    store = ResultStore(tmp_path / "r.parquet")
+    store.add([_row(0), {**_row(1), "status": INFRASTRUCTURE_ERROR, "ok": False}])
+    assert store.done == {"id0"}  # a plain rerun runs case 1 again
+    store.close()
+
+
+def test_export_is_periodic_and_types_survive(tmp_path):
     path = tmp_path / "r.parquet"
-    store = ResultStore(path, flush_interval_s=3600.0)
-    store.add([_row(0, x=0.0)])
-    store.flush()
-    store.add([_row(1, x=1.0), _row(2, x=2.0)])  # journalled, not yet in the Parquet file
-    store._journal.close()  # the process dies here: no flush, no close
-    with open(journal_path(path), "a") as fh:
+    store = ResultStore(path, export_interval_s=3600.0)
+    store.add([_row(0, x=1, flag=True, note=None)])
+    store.add([_row(1, x=2.5, flag=None, note="n")])
+    assert not path.exists()  # not yet exported; the database has both rows
+    assert len(read_results(path)) == 2
+    store.close()
+    df = pd.read_parquet(path)
+    assert df["x"].tolist() == [1.0, 2.5]
+    assert df["note"].isna().tolist() == [True, False] and df["note"].iloc[1] == "n"
+    assert df["flag"].iloc[0] == True and df["case_index"].dtype == np.int64  # noqa: E712
+    pd.testing.assert_frame_equal(df, read_results(path), check_dtype=False)
+
+
+def test_old_journal_beside_a_parquet_is_imported_and_its_rows_win(tmp_path):
+    path = tmp_path / "r.parquet"
+    old = pd.DataFrame([{**_row(0), "status": "error", "ok": False}, _row(1, x=1.0)])
+    old.to_parquet(path, index=False)
+    with open(journal_path(path), "w") as fh:  # an earlier version's journal
+        fh.write(json.dumps(_row(0, x=5.0)) + "\n" + json.dumps(_row(2, x=2.0)) + "\n")
         fh.write('{"case_id": "id3", "case_ind')  # a line cut off by a kill
-    assert len(pd.read_parquet(path)) == 1
-    df = read_results(path)  # a crash now loses nothing: the journal holds rows 1 and 2
-    assert list(df["case_id"]) == ["id0", "id1", "id2"]
-    again = ResultStore(path)
-    assert again.done == {"id0", "id1", "id2"}
-    again.close()  # merges the journal into the Parquet file
-    assert list(pd.read_parquet(path)["case_id"]) == ["id0", "id1", "id2"]
-    assert not journal_path(path).exists()
+    df = read_results(path)  # read without converting
+    assert list(df["case_id"]) == ["id0", "id1", "id2"] and df["status"].iloc[0] != "error"
+    store = ResultStore(path)  # imports both, removes the journal, exports
+    assert store.done == {"id0", "id1", "id2"}
+    store.close()
+    assert not journal_path(path).exists() and database_path(path).exists()
+    assert pd.read_parquet(path)["x"].tolist() == [5.0, 1.0, 2.0]
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        (
+            b'{"case_id": "a", "case_index": 0}\n\xff\xfe\x00junk\n{"case_id": "b", "case_index": 1}\n',
+            ":2",
+        ),
+        (b'{"case_id": 7, "case_index": 0}\n', "string case_id"),
+    ],
+)
+def test_damaged_journal_is_reported_with_its_line(tmp_path, text, expect):
+    from templatedesign.errors import DataFormatError
+
+    path = tmp_path / "r.parquet"
+    journal_path(path).write_bytes(text)
+    with pytest.raises(DataFormatError, match=expect):
+        read_results(path)
+    with pytest.raises(DataFormatError, match="journal"):
+        ResultStore(path)
+
+
+def test_damaged_database_is_reported(tmp_path):
+    from templatedesign.errors import DataFormatError
+
+    path = tmp_path / "r.parquet"
+    database_path(path).write_bytes(b"this is not a database" * 100)
+    with pytest.raises(DataFormatError, match="damaged") as err:
+        read_results(path)
+    assert "move it away" in str(err.value)
+    with pytest.raises(DataFormatError, match="damaged"):
+        ResultStore(path)
+
+
+def test_a_different_sweep_on_the_same_file_is_refused(tmp_path):
+    path = tmp_path / "r.parquet"
+    first = subprocess.Popen(
+        [sys.executable, "-c", _HOLDER.format(path=str(path))],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert first.stdout.readline().strip() == "owned"
+        with pytest.raises(StoreBusyError, match="another sweep"):
+            ResultStore(path, owner="sweep-B")
+        with pytest.raises(StoreBusyError, match="already running"):
+            ResultStore(path, owner="sweep-A")
+    finally:
+        first.kill()
+        first.wait()
+        first.stdout.close()
+    store = ResultStore(path, owner="sweep-B")  # the owner died: its record is stale
+    store.add([_row(1)])
+    store.close()
+    assert set(read_results(path)["case_id"]) == {"id0", "id1"}
+
+
+_HOLDER = """
+import sys, time
+from templatedesign.sweep import ResultStore
+s = ResultStore({path!r}, owner="sweep-A")
+s.add([{{"case_id": "id0", "case_index": 0, "status": "ok"}}])
+print("owned", flush=True)
+time.sleep(120)
+"""
 
 
 def test_results_file_errors(tmp_path):
@@ -254,7 +348,7 @@ def test_killed_sweep_resumes_without_duplicates_or_losses(tmp_path, sig):
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
-        if out.exists() and len(read_results(out)) >= 2:
+        if database_path(out).exists() and len(read_results(out)) >= 2:
             break
         time.sleep(0.05)
     assert proc.poll() is None, log.read_text()
@@ -262,7 +356,7 @@ def test_killed_sweep_resumes_without_duplicates_or_losses(tmp_path, sig):
     proc.wait(timeout=60)
     if sig != signal.SIGKILL:
         assert proc.returncode in (130, -sig, 128 + sig)
-    partial = read_results(out)  # readable, whole rows only (Parquet file and journal)
+    partial = read_results(out)  # readable, whole rows only (from the database)
     pd.read_parquet(out) if out.exists() else None  # the Parquet file itself is always whole
     assert 2 <= len(partial) < n
     assert partial["case_id"].is_unique and partial["status"].notna().all()
@@ -323,7 +417,7 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
-        if journal_path(out).exists() or out.exists():
+        if database_path(out).exists():
             break
         time.sleep(0.05)
     workers = _children(proc.pid)

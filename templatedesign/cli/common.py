@@ -2,17 +2,31 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import sys
-from collections.abc import Mapping
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..config import PRESET_NAMES, apply_overrides, build, load_config, set_dotted, validate
 
-__all__ = ["add_config_options", "config_from_args", "print_json", "jsonable", "stderr_console"]
+__all__ = [
+    "add_config_options",
+    "config_from_args",
+    "print_json",
+    "jsonable",
+    "stderr_console",
+    "check_output_folder",
+    "check_output_file",
+    "stdout_to_stderr",
+    "positive_finite",
+]
 
 
 def add_config_options(p) -> None:
@@ -72,3 +86,126 @@ def stderr_console():
     from rich.console import Console
 
     return Console(stderr=True)
+
+
+def _writable_folder(folder: Path, where: str, what: str) -> None:
+    """Create ``folder`` (and parents) and prove it writable with a probe file."""
+    from ..errors import ConfigError
+
+    fix = f"give {where} a folder you can write"
+    for parent in (folder, *folder.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                msg = "is a file" if parent == folder else f"is under a file ({parent})"
+                raise ConfigError(f"{what} {folder} {msg}", where=where, fix=fix)
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-check-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot write to {what} {folder} ({exc.strerror or exc})", where=where, fix=fix
+        ) from None
+
+
+def check_output_folder(path: str | Path, where: str = "--out") -> Path:
+    """Refuse, before any work, an output folder that is a file, under a file or not writable.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder (created if missing).
+    where : str
+        The option that named it (for the message).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ConfigError
+        The folder cannot be used.
+    """
+    folder = Path(path)
+    _writable_folder(folder, where, "output folder")
+    return folder
+
+
+def check_output_file(path: str | Path, where: str = "--out") -> Path:
+    """Refuse, before any work, an output file that is a folder or whose folder is not writable.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (its folder is created if missing).
+    where : str
+        The option that named it (for the message).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be written.
+    """
+    from ..errors import ConfigError
+
+    file = Path(path)
+    if file.is_dir():
+        raise ConfigError(
+            f"output file {file} is a folder", where=where, fix="give a file name, e.g. r.parquet"
+        )
+    _writable_folder(file.parent if str(file.parent) else Path("."), where, "the folder of")
+    if file.exists() and not os.access(file, os.W_OK):
+        raise ConfigError(f"cannot write {file}", where=where, fix="check its permissions")
+    return file
+
+
+@contextlib.contextmanager
+def stdout_to_stderr(enabled: bool = True) -> Iterator[None]:
+    """Send everything written to file descriptor 1 (C libraries included) to stderr meanwhile.
+
+    With ``--json`` the solver's own log (IPOPT prints with C ``printf``) must not reach stdout,
+    which carries the one JSON document.
+    """
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no usable file descriptor 1 (e.g. captured by a test harness)
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+        _flush_c_stdout()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _flush_c_stdout() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except Exception:  # pragma: no cover - no C library to ask
+        pass
+
+
+def positive_finite(value: float | None, where: str, fix: str) -> float | None:
+    """``value`` itself if ``None`` or a finite positive number, else a :class:`ConfigError`."""
+    from ..errors import ConfigError
+
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{where} {value:g}: need a finite positive number", where=where, fix=fix)
+    return value

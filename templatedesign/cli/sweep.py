@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .common import jsonable, print_json, stderr_console
+from .common import check_output_file, jsonable, print_json, stderr_console, stdout_to_stderr
 from .outputs import add_report_option
 
 __all__ = ["register", "run"]
@@ -18,8 +18,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="many design problems (grid or cases) on local processes or Dask, to Parquet",
         description=(
             "Run the cases of a sweep file (a config with a [sweep] table: grid and/or cases over "
-            "dotted config keys) and append one row per case to a Parquet file as results arrive. "
-            "Re-running the same command skips the cases already in the file. "
+            "dotted config keys). Each finished case is committed at once to a database beside the "
+            "results file (.NAME.db) and the table is exported to the Parquet file periodically "
+            "and at the end. Re-running the same command skips the cases already recorded. "
             "With --summary FILE, print the table and best designs of a results file."
         ),
     )
@@ -29,6 +30,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     where.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address")
     where.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster")
+    p.add_argument(
+        "--wait-workers",
+        type=float,
+        metavar="SECONDS",
+        help="with --scheduler: give up (exit 2) if no worker has joined after SECONDS",
+    )
     p.add_argument(
         "--set",
         dest="sets",
@@ -61,44 +68,74 @@ def run(args) -> int:
     from ..sweep import load_sweep_file, read_results, run_sweep
 
     console = stderr_console()
+    if args.top < 0:
+        raise ConfigError(f"--top {args.top}: need 0 or more", where="--top")
     if args.summary:
         df = read_results(args.summary)
+        _check_sort(df, args.sort)
         _report(df, args, console, extra={"path": args.summary})
         return 0
     if not args.sweep_file:
         raise ConfigError(
             "no sweep file given", where="command line", fix="give SWEEP.toml or --summary FILE"
         )
-    if args.top < 0:
-        raise ConfigError(f"--top {args.top}: need 0 or more", where="--top")
+    for opt, n in (("--workers", args.workers), ("--dask-local", args.dask_local)):
+        if n is not None and n < 1:
+            raise ConfigError(f"{opt} {n}: need at least 1", where=opt, fix=f"give {opt} 1 or more")
+    if args.wait_workers is not None:
+        if args.scheduler is None:
+            raise ConfigError(
+                "--wait-workers needs --scheduler", where="--wait-workers", fix="drop it"
+            )
+        if not args.wait_workers > 0:
+            raise ConfigError(
+                f"--wait-workers {args.wait_workers}: need a positive number of seconds",
+                where="--wait-workers",
+            )
+    check_output_file(args.out, "--out")
+    if args.csv:
+        check_output_file(args.csv, "--csv")
     sf = load_sweep_file(args.sweep_file, args.sets)
     console.print(
         f"{len(sf.cases)} cases over {', '.join(sf.keys) or 'the base config'} -> {args.out}"
     )
     try:
-        res = run_sweep(
-            cases=sf.cases,
-            out=args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            dask_local=args.dask_local,
-            warm=sf.warm,
-            chunk=sf.chunk,
-            retry=args.retry,
-            progress=not (args.no_progress or args.json),
-        )
+        with stdout_to_stderr(args.json):  # the solver's own log never on stdout
+            res = run_sweep(
+                cases=sf.cases,
+                out=args.out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                dask_local=args.dask_local,
+                warm=sf.warm,
+                chunk=sf.chunk,
+                retry=args.retry,
+                progress=not (args.no_progress or args.json),
+                wait_workers=args.wait_workers,
+            )
     except KeyboardInterrupt:
         console.print(f"interrupted: the finished cases are in {args.out}; rerun to complete")
         raise
     # Only this sweep's cases (the file may hold others from an earlier sweep).
     ids = {c.case_id for c in sf.cases}
     df = res.table[res.table["case_id"].isin(ids)]
+    _check_sort(df, args.sort)
     if args.csv:
-        df.to_csv(args.csv, index=False)
+        try:
+            df.to_csv(args.csv, index=False)
+        except OSError as exc:
+            console.print(f"[red]cannot write {args.csv}[/red]: {exc.strerror or exc}")
     console.print(
         f"ran {res.ran}, skipped {res.skipped} already done, {res.failed} without a verified design;"
         f" {res.wall_s:.1f} s on {res.workers} worker(s) ({res.designs_per_s:.2f} designs/s)"
     )
+    if res.requeued:
+        console.print(f"{res.requeued} case run(s) lost to a dead worker or cluster were re-run")
+    if res.infrastructure_errors:
+        console.print(
+            f"[red]{res.infrastructure_errors} case(s) lost their worker or cluster on every "
+            "attempt[/red] (status infrastructure_error); rerun the same command to retry them"
+        )
     _report(
         df,
         args,
@@ -110,9 +147,23 @@ def run(args) -> int:
             "wall_s": res.wall_s,
             "workers": res.workers,
             "designs_per_s": res.designs_per_s if res.ran else None,
+            "infrastructure_errors": res.infrastructure_errors,
+            "requeued": res.requeued,
         },
     )
-    return 0
+    return 1 if res.infrastructure_errors else 0
+
+
+def _check_sort(df, by: str) -> None:
+    from ..errors import ConfigError
+
+    metrics = sorted(c.removeprefix("metric.") for c in df.columns if c.startswith("metric."))
+    if metrics and by not in df.columns and f"metric.{by}" not in df.columns:
+        raise ConfigError(
+            f"--sort {by}: no such column in the results",
+            where="--sort",
+            fix=f"use objective or a metric: {', '.join(metrics)} (the results are saved)",
+        )
 
 
 def _report(df, args, console, extra: dict[str, Any]) -> None:

@@ -6,6 +6,7 @@ An executor takes chunks of cases and yields each chunk's rows as it completes. 
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import signal
@@ -15,7 +16,13 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["Executor", "LocalExecutor", "DaskExecutor", "default_workers"]
+__all__ = [
+    "Executor",
+    "LocalExecutor",
+    "DaskExecutor",
+    "default_workers",
+    "infrastructure_rows",
+]
 
 Chunk = Sequence[Mapping[str, Any]]
 
@@ -36,7 +43,10 @@ class Executor:
     def map_chunks(
         self, chunks: Sequence[Chunk], warm: bool, stop: Callable[[], bool] = lambda: False
     ) -> Iterator[list[dict[str, Any]]]:
-        """Yield the rows of each chunk as it completes (in completion order).
+        """Yield rows as cases (or chunks) complete, in completion order.
+
+        A chunk lost to the machinery (a dead worker, a lost cluster) yields
+        :func:`infrastructure_rows` for its cases without a row; the runner re-queues them.
 
         Parameters
         ----------
@@ -45,8 +55,8 @@ class Executor:
         warm : bool
             Warm-start each case from its predecessor in the chunk.
         stop : callable
-            Polled while waiting; when it returns True, stop yielding (the runner then shuts
-            the workers down).
+            Polled while waiting; when it returns True, start no further case, yield the rows of
+            the cases in progress as they finish, then return.
         """
         raise NotImplementedError
 
@@ -54,27 +64,45 @@ class Executor:
         """Release the workers."""
 
 
-def _rows(future, chunk: Chunk) -> list[dict[str, Any]]:
-    """A finished chunk's rows; a chunk whose worker failed records an error row per case."""
+def infrastructure_rows(
+    chunk: Chunk, have: set[str], exc: BaseException, started: set[str] | None = None
+) -> list[dict[str, Any]]:
+    """Rows for the cases of ``chunk`` lost to a failure of the machinery (not of the case).
+
+    Each row has status ``infrastructure_error`` and a ``_started`` flag (the case had started
+    when its worker or cluster was lost; ``started=None``: unknown, taken as started). The runner
+    sends such cases back to the queue a bounded number of times before recording them.
+    """
+    from .store import INFRASTRUCTURE_ERROR
     from .worker import failure_row
 
-    try:
-        return future.result()
-    except Exception as exc:
-        msg = f"worker failed: {type(exc).__name__}: {exc}"
-        return [failure_row(case, "error", msg) for case in chunk]
+    msg = f"worker or cluster lost: {type(exc).__name__}: {exc}"
+    return [
+        {
+            **failure_row(case, INFRASTRUCTURE_ERROR, msg),
+            "_started": started is None or case["case_id"] in started,
+        }
+        for case in chunk
+        if case["case_id"] not in have
+    ]
 
 
-def _worker_init(parent: int) -> None:
+def _worker_init(parent: int, queue: Any = None, stop_event: Any = None) -> None:
     """Initialiser of a local worker process.
 
-    The parent decides what an interrupt means (it stops, flushes and shuts the pool down), so the
-    worker ignores SIGINT; and a worker whose parent has died (e.g. SIGKILL) exits instead of
-    lingering.
+    The parent decides what an interrupt means (it stops handing out cases, lets the running ones
+    finish and commits them), so the worker ignores SIGINT and SIGTERM and stops after its case in
+    progress when ``stop_event`` is set; the parent kills it (SIGKILL) to stop at once. A worker
+    whose parent has died (e.g. SIGKILL) exits instead of lingering. Each case's start and row go
+    to ``queue`` as they happen.
     """
     import threading
 
+    from .worker import set_reporting
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    set_reporting(queue, stop_event)
 
     def watch() -> None:
         while True:
@@ -87,6 +115,11 @@ def _worker_init(parent: int) -> None:
 
 class LocalExecutor(Executor):
     """Worker processes on this machine (``spawn`` start method: safe with threads and CasADi).
+
+    Each case's row reaches the parent as the case finishes (not when its chunk does). A worker
+    that dies (killed by the OS, a crash in compiled code) breaks the pool: the chunks' cases
+    without a row come back as ``infrastructure_error`` rows (flagged started or not) and the next
+    :meth:`map_chunks` starts a fresh pool.
 
     Parameters
     ----------
@@ -101,41 +134,100 @@ class LocalExecutor(Executor):
         self._pool = None
 
     def map_chunks(self, chunks, warm, stop=lambda: False):
-        from .worker import run_chunk
+        from .worker import iter_chunk
 
         if self.workers == 1:  # in this process: stop between cases, not only between chunks
             for chunk in chunks:
-                yield run_chunk(chunk, warm, stop)
+                for row in iter_chunk(chunk, warm, stop):
+                    yield [row]
                 if stop():
                     return
             return
+        yield from self._map_pool(chunks, warm, stop)
+
+    def _map_pool(self, chunks, warm, stop):
+        import queue as _queue
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+        from .worker import run_chunk
+
+        ctx = multiprocessing.get_context("spawn")
+        messages = ctx.Queue()
+        stop_event = ctx.Event()
         self._pool = ProcessPoolExecutor(
             max_workers=min(self.workers, max(len(chunks), 1)),
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=ctx,
             initializer=_worker_init,
-            initargs=(os.getpid(),),
+            initargs=(os.getpid(), messages, stop_event),
         )
+        have: set[str] = set()
+        started: set[str] = set()
+
+        def drain(timeout: float) -> list[dict[str, Any]]:
+            rows = []
+            while True:
+                try:
+                    kind, item = messages.get(timeout=timeout)
+                except (_queue.Empty, OSError, EOFError, ValueError):
+                    return rows
+                timeout = 0.0
+                if kind == "start":
+                    started.add(item)
+                elif item["case_id"] not in have:
+                    have.add(item["case_id"])
+                    rows.append(item)
+
         futures = {self._pool.submit(run_chunk, chunk, warm): chunk for chunk in chunks}
         pending = set(futures)
-        while pending and not stop():
-            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+        stopping = False
+        while pending:
+            if stop() and not stopping:  # finish the cases in progress, start no other
+                stopping = True
+                stop_event.set()
+                for fut in pending:
+                    fut.cancel()
+            for row in drain(0.05):
+                yield [row]
+            done, pending = wait(pending, timeout=0.05, return_when=FIRST_COMPLETED)
             for fut in done:
-                yield _rows(fut, futures[fut])
+                if fut.cancelled():
+                    continue
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # the pool broke: a worker died
+                    for row in drain(0.2):
+                        yield [row]
+                    lost = infrastructure_rows(futures[fut], have, exc, started)
+                    have.update(r["case_id"] for r in lost)
+                    if lost:
+                        yield lost
+                    continue
+                for row in drain(0.0):
+                    yield [row]
+                fresh = [r for r in rows if r["case_id"] not in have]
+                have.update(r["case_id"] for r in fresh)
+                for row in fresh:
+                    yield [row]
+        self._pool.shutdown(wait=True)
+        self._pool = None
+        messages.close()
 
     def close(self) -> None:
         if self._pool is not None:
             procs = list((getattr(self._pool, "_processes", None) or {}).values())
             self._pool.shutdown(wait=False, cancel_futures=True)
-            for proc in procs:  # an interrupted sweep does not wait for running chunks
+            for proc in procs:  # stop at once: the workers ignore SIGTERM
                 if proc.is_alive():
-                    proc.terminate()
+                    proc.kill()
             self._pool = None
 
 
 class DaskExecutor(Executor):
     """A Dask distributed cluster: an existing scheduler or a new ``LocalCluster``.
+
+    A chunk whose task fails (a lost worker beyond Dask's own retries, a lost scheduler) comes back
+    as ``infrastructure_error`` rows. While the scheduler has no workers, a notice goes to stderr
+    every 30 s.
 
     Parameters
     ----------
@@ -143,12 +235,23 @@ class DaskExecutor(Executor):
         Scheduler address (``tcp://host:8786``) of a running cluster.
     local_workers : int, optional
         Start a ``dask.distributed.LocalCluster`` with this many single-threaded worker processes.
+    wait_workers : float, optional
+        Give up (:class:`~templatedesign.errors.ConfigError`) when no worker has joined the
+        scheduler after this long [s]; default: wait as long as it takes.
     """
 
-    def __init__(self, address: str | None = None, local_workers: int | None = None) -> None:
+    notice_interval_s = 30.0
+
+    def __init__(
+        self,
+        address: str | None = None,
+        local_workers: int | None = None,
+        wait_workers: float | None = None,
+    ) -> None:
         from distributed import Client, LocalCluster
 
         self._cluster = None
+        self.wait_workers = wait_workers
         if address is not None:
             try:
                 self._client = Client(address, timeout="10s")
@@ -159,7 +262,7 @@ class DaskExecutor(Executor):
                     fix="start the scheduler and workers first, or use --dask-local N",
                 ) from None
         else:
-            n = int(local_workers or default_workers())
+            n = default_workers() if local_workers is None else int(local_workers)
             if n < 1:
                 raise ConfigError(f"--dask-local {n}: need at least 1 worker", where="--dask-local")
             self._cluster = LocalCluster(
@@ -170,25 +273,77 @@ class DaskExecutor(Executor):
                 silence_logs=40,
             )
             self._client = Client(self._cluster)
-        self.workers = max(1, len(self._client.scheduler_info().get("workers", {})) or 1)
+        self.address = address or self._cluster.scheduler_address
+        self.workers = self._await_workers()
+
+    def _count(self) -> int:
+        try:
+            return len(self._client.scheduler_info().get("workers", {}))
+        except Exception:
+            return 0
+
+    def _await_workers(self, stop: Callable[[], bool] = lambda: False) -> int:
+        """Wait until the scheduler has a worker, saying so on stderr every 30 s."""
+        import sys
+
+        t0 = time.monotonic()
+        said = -math.inf
+        while (n := self._count()) == 0 and not stop():
+            now = time.monotonic()
+            if self.wait_workers is not None and now - t0 >= self.wait_workers:
+                self.close()
+                raise ConfigError(
+                    f"no Dask worker joined the scheduler at {self.address} within "
+                    f"{self.wait_workers:g} s",
+                    where="--scheduler",
+                    fix="start workers (dask worker ADDRESS) or raise --wait-workers",
+                )
+            if now - said >= self.notice_interval_s:
+                said = now
+                print(
+                    f"the Dask scheduler at {self.address} has no workers "
+                    f"(waiting {now - t0:.0f} s); start some with `dask worker {self.address}`",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            time.sleep(0.2)
+        return max(n, 1)
 
     def map_chunks(self, chunks, warm, stop=lambda: False):
         from .worker import run_chunk
 
-        futures = {self._client.submit(run_chunk, list(c), warm, pure=False): c for c in chunks}
+        try:
+            futures = {self._client.submit(run_chunk, list(c), warm, pure=False): c for c in chunks}
+        except Exception as exc:  # the scheduler is gone
+            for c in chunks:
+                yield infrastructure_rows(c, set(), exc)
+            return
         pending = list(futures)
+        last_check = time.monotonic()
         while pending and not stop():
             done = [f for f in pending if f.done()]
             if not done:
+                if time.monotonic() - last_check > 5.0:
+                    last_check = time.monotonic()
+                    if self._count() == 0:
+                        self._await_workers(stop)
                 time.sleep(0.05)
                 continue
             pending = [f for f in pending if f not in done]
             for fut in done:
-                yield _rows(fut, futures[fut])
+                try:
+                    rows = fut.result()
+                except BaseException as exc:  # noqa: BLE001 - run_chunk itself never raises
+                    if isinstance(exc, KeyboardInterrupt):
+                        raise
+                    rows = infrastructure_rows(futures[fut], set(), exc)
+                yield rows
         for fut in pending:
             fut.cancel()
 
     def close(self) -> None:
-        self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        try:
+            self._client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()

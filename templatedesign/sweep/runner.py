@@ -1,7 +1,8 @@
-"""``run_sweep``: cases -> chunks -> executor -> results file, resumable and interruptible."""
+"""``run_sweep``: cases -> chunks -> executor -> results store, resumable and interruptible."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 import signal
 import sys
@@ -16,9 +17,9 @@ import pandas as pd
 
 from .cases import Case, expand_cases
 from .executors import DaskExecutor, Executor, LocalExecutor
-from .store import ResultStore
+from .store import INFRASTRUCTURE_ERROR, ResultStore, read_results
 
-__all__ = ["SweepResult", "run_sweep", "SweepInterrupted"]
+__all__ = ["SweepResult", "run_sweep", "SweepInterrupted", "sweep_fingerprint"]
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -45,6 +46,11 @@ class SweepResult:
         Worker count.
     path : Path or None
         The results file.
+    infrastructure_errors : int
+        Cases recorded as ``infrastructure_error`` now (their worker or cluster was lost on every
+        attempt); a plain rerun runs them again.
+    requeued : int
+        Times a case was sent back to the queue after an infrastructure failure.
     """
 
     table: pd.DataFrame
@@ -54,6 +60,8 @@ class SweepResult:
     wall_s: float
     workers: int
     path: Path | None = None
+    infrastructure_errors: int = 0
+    requeued: int = 0
 
     @property
     def designs_per_s(self) -> float:
@@ -89,6 +97,11 @@ def _stop_on_signals():
         if flag["stop"]:
             raise SweepInterrupted(f"signal {signum}")
         flag["stop"] = True
+        print(
+            "stopping: the cases in progress finish and are recorded (again to stop at once)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     try:
         old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -100,6 +113,12 @@ def _stop_on_signals():
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def sweep_fingerprint(cases: Sequence[Case]) -> str:
+    """Identity of a sweep: a hash of its case ids (order and duplicates do not matter)."""
+    text = "\n".join(sorted({c.case_id for c in cases}))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def run_sweep(
@@ -117,9 +136,11 @@ def run_sweep(
     chunk: int | None = None,
     retry: Sequence[str] = (),
     progress: bool = False,
-    flush_interval_s: float = 1.0,
+    export_interval_s: float = 10.0,
+    max_attempts: int = 3,
+    wait_workers: float | None = None,
 ) -> SweepResult:
-    """Solve many design problems, locally or on Dask, appending one row per case to ``out``.
+    """Solve many design problems, locally or on Dask, committing one row per case to ``out``.
 
     Parameters
     ----------
@@ -132,7 +153,8 @@ def run_sweep(
     explicit : sequence of mapping, optional
         Explicit cases (dotted config key -> value).
     out : str or Path, optional
-        Parquet results file; cases already in it are skipped (resume).
+        Parquet results file (its database ``.NAME.db`` beside it records every finished case at
+        once); cases already recorded are skipped (resume).
     workers : int, optional
         Local worker processes (default: all cores; 1 runs in this process).
     scheduler : str, optional
@@ -146,11 +168,17 @@ def run_sweep(
     chunk : int, optional
         Cases per task (default: about four tasks per worker, at most 16 cases each).
     retry : sequence of str
-        Statuses (e.g. ``"error"``) of recorded cases to run again.
+        Statuses (e.g. ``"error"``) of recorded cases to run again (``infrastructure_error`` is
+        always run again).
     progress : bool
         Show a progress bar with rate and ETA on stderr.
-    flush_interval_s : float
-        Shortest time between two writes of the results file [s].
+    export_interval_s : float
+        Shortest time between two periodic exports of the Parquet file [s].
+    max_attempts : int
+        Runs of a case whose worker or cluster is lost while it runs before it is recorded as
+        ``infrastructure_error``.
+    wait_workers : float, optional
+        With a Dask scheduler: give up when no worker has joined after this long [s].
 
     Returns
     -------
@@ -159,49 +187,125 @@ def run_sweep(
     Raises
     ------
     SweepInterrupted
-        On SIGINT/SIGTERM, after writing the rows finished so far.
+        On SIGINT/SIGTERM, after committing the rows finished so far.
+    StoreBusyError
+        Another live process is writing ``out``.
     """
     if cases is None:
         cases = expand_cases(base or {}, grid=grid, cases=explicit)
-    store = ResultStore(out, flush_interval_s=flush_interval_s, retry=retry)
-    todo = [c for c in cases if c.case_id not in store.done]
+    if max_attempts < 1:
+        raise ValueError(f"max_attempts = {max_attempts}: need at least 1")
+    store = ResultStore(
+        out,
+        export_interval_s=export_interval_s,
+        retry=retry,
+        owner=None if out is None else sweep_fingerprint(cases),
+    )
+    try:
+        done = store.done
+        todo = [c for c in cases if c.case_id not in done]
+    except BaseException:
+        store.close()
+        raise
     skipped = len(cases) - len(todo)
     t0 = time.perf_counter()
-    ran = failed = 0
+    counts = {"ran": 0, "failed": 0, "infra": 0, "requeued": 0}
     own = executor is None
-    if executor is None and not todo:  # nothing to run: no workers to start
-        executor = LocalExecutor(1)
-    elif executor is None:
-        if scheduler is not None or dask_local is not None:
-            executor = DaskExecutor(address=scheduler, local_workers=dask_local)
-        else:
-            executor = LocalExecutor(workers)
     try:
+        if executor is None and not todo:  # nothing to run: no workers to start
+            executor = LocalExecutor(1)
+        elif executor is None:
+            if scheduler is not None or dask_local is not None:
+                executor = DaskExecutor(
+                    address=scheduler, local_workers=dask_local, wait_workers=wait_workers
+                )
+            else:
+                executor = LocalExecutor(workers)
         if todo:
-            size = chunk or max(1, min(16, math.ceil(len(todo) / (4 * executor.workers))))
-            chunks = _chunks(todo, size)
             with _stop_on_signals() as stop, _progress(progress, len(todo)) as advance:
-                for rows in executor.map_chunks(chunks, warm, stop):
-                    store.add(rows)
-                    ran += len(rows)
-                    bad = sum(1 for r in rows if not r.get("ok", False))
-                    failed += bad
-                    advance(len(rows), bad)
+                _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts)
                 if stop():
-                    raise SweepInterrupted(f"stopped after {ran} of {len(todo)} cases")
+                    raise SweepInterrupted(f"stopped after {counts['ran']} of {len(todo)} cases")
     finally:
-        store.close()
-        if own:
-            executor.close()
+        try:
+            store.close()
+        finally:
+            if own and executor is not None:
+                executor.close()
     return SweepResult(
-        store.table(),
-        ran,
+        read_results(out) if out is not None else store.table(),
+        counts["ran"],
         skipped,
-        failed,
+        counts["failed"],
         time.perf_counter() - t0,
         executor.workers,
         None if out is None else Path(out),
+        counts["infra"],
+        counts["requeued"],
     )
+
+
+def _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts) -> None:
+    """Hand out the cases; re-queue those lost to the machinery, at most ``max_attempts`` runs."""
+    by_id = {c.case_id: c for c in todo}
+    charged: dict[str, int] = {}
+    queue = list(todo)
+    while queue and not stop():
+        size = chunk or max(1, min(16, math.ceil(len(queue) / (4 * executor.workers))))
+        requeue: list[tuple[str, bool]] = []
+        progressed = False
+        for rows in executor.map_chunks(_chunks(queue, size), warm, stop):
+            keep = []
+            for row in rows:
+                started = row.pop("_started", True)
+                if row.get("status") == INFRASTRUCTURE_ERROR and not stop():
+                    cid = row["case_id"]
+                    if started:
+                        charged[cid] = charged.get(cid, 0) + 1
+                        progressed = True
+                    if charged.get(cid, 0) < max_attempts:
+                        requeue.append((cid, started))
+                        continue
+                    row["message"] += f" ({charged[cid]} attempts)"
+                keep.append(row)
+            if keep:
+                progressed = True
+                store.add(keep)
+                bad = sum(1 for r in keep if not r.get("ok", False))
+                counts["ran"] += len(keep)
+                counts["failed"] += bad
+                counts["infra"] += sum(r.get("status") == INFRASTRUCTURE_ERROR for r in keep)
+                advance(len(keep), bad)
+        if not progressed:  # nothing finished and nothing known to have started: charge all
+            for cid, _ in requeue:
+                charged[cid] = charged.get(cid, 0) + 1
+            give_up = [cid for cid, _ in requeue if charged[cid] >= max_attempts]
+            if give_up:
+                from .worker import failure_row
+
+                rows = [
+                    failure_row(
+                        asdict(by_id[cid]),
+                        INFRASTRUCTURE_ERROR,
+                        f"worker or cluster lost ({charged[cid]} attempts)",
+                    )
+                    for cid in give_up
+                ]
+                store.add(rows)
+                counts["ran"] += len(rows)
+                counts["failed"] += len(rows)
+                counts["infra"] += len(rows)
+                advance(len(rows), len(rows))
+                requeue = [(cid, s) for cid, s in requeue if cid not in set(give_up)]
+        counts["requeued"] += len(requeue)
+        queue = sorted((by_id[cid] for cid, _ in requeue), key=lambda c: c.index)
+    if queue and stop():  # interrupted while cases waited for another attempt: record them
+        from .worker import failure_row
+
+        store.add(
+            failure_row(asdict(by_id[c.case_id]), INFRASTRUCTURE_ERROR, "worker or cluster lost")
+            for c in queue
+        )
 
 
 @contextmanager

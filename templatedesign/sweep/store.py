@@ -1,12 +1,19 @@
-"""The results file of a sweep: one Parquet file, rewritten atomically, plus an append-only journal.
+"""The results of a sweep: an SQLite database (the record) exported to a Parquet file (the product).
 
-Every row is first appended to a journal beside the results file (``.NAME.journal.jsonl``, one JSON
-line per case, flushed to disk as the row arrives), so a computed result is never lost. From time
-to time, and at the end, the whole table is written to a temporary file, synced and renamed over the
-Parquet file (an atomic replace), and the journal is emptied. A sweep killed at any moment, even by
-SIGKILL, leaves a complete Parquet file (the previous or the new one, never a partial row) and a
-journal whose complete lines are the rows computed since; :func:`read_results` and a rerun read
-both, and a rerun skips every case they hold.
+Every finished case is committed at once as one row of an SQLite database beside the results file
+(``.NAME.db``, write-ahead log, ``synchronous=FULL``), so a sweep killed at any moment, even by
+SIGKILL, loses no finished case. A case run again (``--retry``, or after an infrastructure
+failure) gets the next attempt number and its latest attempt is the one kept. The Parquet file
+``NAME`` is exported from the database atomically (written to a temporary file, synced, renamed)
+at the end of a run, when it is interrupted, and periodically in between; the periodic export is
+spaced so that it takes at most a tenth of the run's time, and it streams the rows in batches, so
+neither its memory nor its share of the run grows with the number of rows.
+
+A run of a sweep registers as the database's owner (process id, host, a fingerprint of the sweep's
+cases); a second, *different* sweep on the same file while the first is alive is refused
+(:class:`StoreBusyError`, exit code 2 on the command line), and so is a second run of the same
+sweep. An old-style journal (``.NAME.journal.jsonl``, from earlier versions) beside a Parquet file
+is imported into the database (journal rows win) and removed.
 """
 
 from __future__ import annotations
@@ -14,72 +21,108 @@ from __future__ import annotations
 import json
 import math
 import os
+import socket
+import sqlite3
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from ..errors import DataFormatError
+from ..errors import DataFormatError, UserInputError
 
-__all__ = ["ResultStore", "read_results", "journal_path"]
+__all__ = [
+    "ResultStore",
+    "StoreBusyError",
+    "read_results",
+    "database_path",
+    "journal_path",
+    "INFRASTRUCTURE_ERROR",
+]
+
+#: Status of a case whose worker died or whose cluster was lost (retried by a plain rerun).
+INFRASTRUCTURE_ERROR = "infrastructure_error"
+
+_SCHEMA = 1
+_BATCH = 2000  # rows per Parquet row group (and per read of the database)
+
+
+class StoreBusyError(UserInputError):
+    """Another live sweep is writing the same results."""
 
 
 def journal_path(path: str | Path) -> Path:
-    """The journal of the results file ``path``."""
+    """The old-style journal of the results file ``path`` (read and imported, no longer written)."""
     p = Path(path)
     return p.with_name(f".{p.name}.journal.jsonl")
 
 
+def database_path(path: str | Path) -> Path:
+    """The SQLite database that records the results file ``path``."""
+    p = Path(path)
+    return p.with_name(f".{p.name}.db")
+
+
+def _jsonable(v: Any) -> Any:
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # NumPy scalars
+        v = v.item()
+    if isinstance(v, float) and math.isnan(v):
+        return None
+    return v
+
+
 def _read_journal(path: Path) -> list[dict[str, Any]]:
-    rows = []
+    """Rows of an old-style journal; only its last line may be cut off (a kill mid-write)."""
+    rows: list[dict[str, Any]] = []
     if not path.exists():
         return rows
-    with open(path, encoding="utf-8") as fh:
-        for line in fh:
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:  # the line being written when the sweep was killed
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DataFormatError(
+            f"cannot read the sweep journal ({exc.strerror})", where=str(path), fix="check it"
+        ) from None
+    lines = data.split(b"\n")
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        last = n == len(lines) or (n == len(lines) - 1 and not lines[-1])
+        try:
+            row = json.loads(line.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            if last:  # the line being written when the sweep was killed
                 continue
-            if isinstance(row, dict) and "case_id" in row:
-                rows.append(row)
+            raise DataFormatError(
+                "damaged sweep journal: this line is not a JSON row",
+                where=f"{path}:{n}",
+                fix="delete the line (its case is then run again) or the journal",
+            ) from None
+        cid = row.get("case_id") if isinstance(row, dict) else None
+        idx = row.get("case_index") if isinstance(row, dict) else None
+        if not isinstance(cid, str) or not isinstance(idx, int) or isinstance(idx, bool):
+            raise DataFormatError(
+                "damaged sweep journal: a row needs a string case_id and an integer case_index",
+                where=f"{path}:{n}",
+                fix="delete the line (its case is then run again) or the journal",
+            )
+        rows.append(row)
     return rows
 
 
-def _sorted(df: pd.DataFrame) -> pd.DataFrame:
+def _latest(df: pd.DataFrame) -> pd.DataFrame:
+    if "case_id" in df.columns:
+        df = df.drop_duplicates("case_id", keep="last")
     if "case_index" in df.columns:
         df = df.sort_values("case_index", kind="stable")
     return df.reset_index(drop=True)
 
 
-def _combine(parts: list[pd.DataFrame]) -> pd.DataFrame:
-    parts = [p for p in parts if len(p)]
-    if not parts:
-        return pd.DataFrame(columns=["case_id", "case_index", "status", "success"])
-    df = pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]
-    return _sorted(df.drop_duplicates("case_id", keep="first"))
-
-
-def read_results(path: str | Path) -> pd.DataFrame:
-    """Read a sweep's results: the Parquet file and the rows of its journal.
-
-    Parameters
-    ----------
-    path : str or Path
-        A Parquet file written by a sweep.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per case, ordered by ``case_index``.
-    """
-    p = Path(path)
-    journal = _read_journal(journal_path(p))
-    if not p.is_file():
-        if journal:
-            return _combine([pd.DataFrame(journal)])
-        raise DataFormatError(f"results file not found: {p}", fix="check the path")
+def _read_parquet(p: Path) -> pd.DataFrame:
+    if p.is_dir():
+        raise DataFormatError(
+            "is a folder, not a results file", where=str(p), fix="give the .parquet file"
+        )
     try:
         df = pd.read_parquet(p)
     except Exception as exc:
@@ -94,104 +137,401 @@ def read_results(path: str | Path) -> pd.DataFrame:
             where=str(p),
             fix="give a file written by `templatedesign sweep --out`",
         )
-    return _combine([df, pd.DataFrame(journal)])
+    return df
 
 
-def _jsonable(v: Any) -> Any:
-    if hasattr(v, "item"):  # NumPy scalars
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else v
-    return v
+def read_results(path: str | Path) -> pd.DataFrame:
+    """Read a sweep's results, including rows not yet exported to the Parquet file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A Parquet file written by a sweep. When its database (``.NAME.db``) is beside it, the rows
+        are read from the database (it holds every finished case); an old-style journal is merged.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per case (its latest attempt), ordered by ``case_index``.
+    """
+    p = Path(path)
+    if database_path(p).exists():
+        with ResultStore(p, readonly=True) as store:
+            return store.table()
+    journal = _read_journal(journal_path(p))
+    if not p.exists():
+        if journal:
+            return _latest(pd.DataFrame(journal))
+        raise DataFormatError(f"results file not found: {p}", fix="check the path")
+    df = _read_parquet(p)
+    return _latest(pd.concat([df, pd.DataFrame(journal)], ignore_index=True)) if journal else df
+
+
+def _kind(v: Any) -> str | None:
+    if v is None:
+        return None
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, int):
+        return "int"
+    if isinstance(v, float):
+        return "float"
+    return "str"
+
+
+def _merge_kind(old: str | None, new: str | None) -> str | None:
+    if old is None or old == new:
+        return new if old is None else old
+    if new is None:
+        return old
+    if {old, new} == {"int", "float"}:
+        return "float"
+    return "str"
+
+
+def _alive(pid: int, host: str) -> bool:
+    if host != socket.gethostname():
+        return True  # cannot tell: the heartbeat decides
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 class ResultStore:
-    """Rows of a sweep, journalled as they arrive and flushed to ``path`` (when given).
+    """The rows of a sweep, committed one by one and exported to ``path`` (when given).
 
     Parameters
     ----------
     path : str or Path, optional
-        The Parquet file; existing rows (and journalled ones) are loaded and their cases count as
-        done.
-    flush_interval_s : float
-        Shortest time between two rewrites of the Parquet file [s] (one always happens on
-        :meth:`close`; rows are journalled at once in any case).
+        The Parquet results file (its database is ``.NAME.db`` beside it). Without a path, the
+        rows live in an in-memory database.
+    export_interval_s : float
+        Shortest time between two periodic exports of the Parquet file [s] (there is always one
+        on :meth:`close`; each row is committed to the database at once in any case).
     retry : iterable of str
-        Statuses whose recorded rows are dropped so that their cases run again.
+        Statuses whose recorded cases count as not done, so that they run again.
+    owner : str, optional
+        Fingerprint of the sweep that writes: registers this process as the database's owner
+        (see :meth:`claim`).
+    readonly : bool
+        Only read (no owner, no export, no import of an old journal).
+
+    Raises
+    ------
+    StoreBusyError
+        ``owner`` is given and another live process owns the database.
+    DataFormatError
+        The database or an old journal is damaged.
     """
 
     def __init__(
         self,
         path: str | Path | None = None,
         *,
-        flush_interval_s: float = 1.0,
+        export_interval_s: float = 10.0,
         retry: Iterable[str] = (),
+        owner: str | None = None,
+        readonly: bool = False,
     ) -> None:
         self.path = None if path is None else Path(path)
-        self.flush_interval_s = flush_interval_s
-        self._rows: list[dict[str, Any]] = []
-        self._existing = pd.DataFrame()
-        self._journal = None
-        if self.path is not None and (self.path.exists() or journal_path(self.path).exists()):
-            self._existing = read_results(self.path)
-            retry = set(retry)
-            if retry and "status" in self._existing.columns:
-                self._existing = self._existing[~self._existing["status"].isin(retry)]
-        self.done: set[str] = set(self._existing.get("case_id", pd.Series(dtype=str)))
-        self._dirty = bool(
-            self.path is not None and journal_path(self.path).exists() and len(self._existing)
-        )
-        self._last_flush = time.monotonic()
+        self.export_interval_s = float(export_interval_s)
+        self.retry = set(retry) | {INFRASTRUCTURE_ERROR}
+        self._owner = owner
+        self._readonly = readonly
+        self._dirty = False
+        self._last_export = time.monotonic()
+        self._export_cost = 0.0
+        self._columns: dict[str, str | None] = {}
+        self._empty = False
+        self._db = self._connect()
+        try:
+            self._load_columns()
+            if owner is not None:
+                self.claim(owner)
+            if not readonly and self.path is not None:
+                self._remove_stale_temporaries()
+                self._migrate()
+        except sqlite3.DatabaseError as exc:
+            self._db.close()
+            raise self._damaged(exc) from None
 
-    def add(self, rows: Iterable[Mapping[str, Any]]) -> None:
-        """Record rows (a case already recorded is not recorded again)."""
-        new = []
-        for row in rows:
-            if row["case_id"] in self.done:
-                continue
-            self.done.add(row["case_id"])
-            self._rows.append(dict(row))
-            new.append(row)
-        if new and self.path is not None:
-            if self._journal is None:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._journal = open(journal_path(self.path), "a", encoding="utf-8")  # noqa: SIM115
-            for row in new:
-                line = json.dumps({k: _jsonable(v) for k, v in row.items()}, default=str)
-                self._journal.write(line + "\n")
-            self._journal.flush()
-            os.fsync(self._journal.fileno())
-        if new:
+    # -- database -------------------------------------------------------------------------------
+
+    def _damaged(self, exc: Exception) -> DataFormatError:
+        db = database_path(self.path) if self.path else ":memory:"
+        return DataFormatError(
+            f"the sweep's results database is damaged or not a database ({exc})",
+            where=str(db),
+            fix=f"move it away: a rerun rebuilds it from {self.path} (rows not yet exported "
+            "there are computed again)",
+        )
+
+    def _connect(self) -> sqlite3.Connection:
+        if self.path is None:
+            target = ":memory:"
+        else:
+            target = str(database_path(self.path))
+            if self.path.is_dir():
+                raise DataFormatError(
+                    "is a folder", where=str(self.path), fix="give a .parquet file name"
+                )
+        try:
+            if self._readonly and self.path is not None:
+                db = sqlite3.connect(f"file:{target}?mode=ro", uri=True, timeout=30)
+            else:
+                db = sqlite3.connect(target, timeout=30)
+            if not self._readonly:
+                db.execute("PRAGMA journal_mode=WAL")
+                db.execute("PRAGMA synchronous=FULL")
+                db.executescript(
+                    "BEGIN;"
+                    "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);"
+                    "CREATE TABLE IF NOT EXISTS results (case_id TEXT PRIMARY KEY,"
+                    " case_index INTEGER NOT NULL, attempt INTEGER NOT NULL, status TEXT,"
+                    " row TEXT NOT NULL);"
+                    "CREATE TABLE IF NOT EXISTS columns (name TEXT PRIMARY KEY,"
+                    " seq INTEGER NOT NULL, kind TEXT);"
+                    "CREATE TABLE IF NOT EXISTS owner (id INTEGER PRIMARY KEY CHECK (id = 1),"
+                    " sweep TEXT, pid INTEGER, host TEXT, heartbeat REAL);"
+                    f"INSERT OR IGNORE INTO meta VALUES ('schema', '{_SCHEMA}');"
+                    "COMMIT;"
+                )
+            elif db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0] == 0:
+                self._empty = True  # being created by its writer right now: no rows yet
+                return db
+            (schema,) = db.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone() or (
+                None,
+            )
+        except sqlite3.OperationalError as exc:
+            if "readonly" in str(exc) or "unable to open" in str(exc):
+                raise UserInputError(
+                    f"cannot write the sweep's results database ({exc})",
+                    where=target,
+                    fix="choose an --out in a folder you can write",
+                ) from None
+            raise self._damaged(exc) from None
+        except sqlite3.DatabaseError as exc:
+            raise self._damaged(exc) from None
+        if schema != str(_SCHEMA):
+            db.close()
+            raise self._damaged(RuntimeError(f"schema {schema!r}, expected {_SCHEMA}"))
+        return db
+
+    def _load_columns(self) -> None:
+        if self._empty:
+            return
+        for name, kind in self._db.execute("SELECT name, kind FROM columns ORDER BY seq"):
+            self._columns[name] = kind
+
+    def _remove_stale_temporaries(self) -> None:
+        """Remove export files left by a process killed while exporting (``.NAME.PID.tmp``)."""
+        assert self.path is not None
+        for tmp in self.path.parent.glob(f".{self.path.name}.*.tmp"):
+            pid = tmp.name[len(self.path.name) + 2 : -4]
+            if pid.isdigit() and not _alive(int(pid), socket.gethostname()):
+                tmp.unlink(missing_ok=True)
+
+    def _migrate(self) -> None:
+        """Import an existing Parquet file (into a new database) and an old-style journal."""
+        assert self.path is not None
+        journal = journal_path(self.path)
+        (n,) = self._db.execute("SELECT COUNT(*) FROM results").fetchone()
+        rows: list[dict[str, Any]] = []
+        if n == 0 and self.path.exists():
+            rows += _read_parquet(self.path).to_dict("records")
+        rows += _read_journal(journal)
+        if rows:
+            self.add(rows, _attempt=False)
             self._dirty = True
-        if time.monotonic() - self._last_flush >= self.flush_interval_s:
-            self.flush()
+        if journal.exists():
+            self.export()
+            journal.unlink(missing_ok=True)
+
+    def claim(self, sweep: str) -> None:
+        """Register this process as the writer of ``sweep``; refuse if another live one is.
+
+        Raises
+        ------
+        StoreBusyError
+            The owner record names another process that is alive (or, on another host, that has
+            written within the last 10 minutes).
+        """
+        me = (os.getpid(), socket.gethostname())
+        with self._db:
+            self._db.execute("BEGIN IMMEDIATE")
+            cur = self._db.execute("SELECT sweep, pid, host, heartbeat FROM owner").fetchone()
+            if cur is not None and (cur[1], cur[2]) != me:
+                other, pid, host, beat = cur
+                fresh = host == me[1] or time.time() - (beat or 0) < 600
+                if pid is not None and _alive(pid, host) and fresh:
+                    what = (
+                        "this sweep is already running"
+                        if other == sweep
+                        else "another sweep is writing these results"
+                    )
+                    raise StoreBusyError(
+                        f"{what} (process {pid} on {host})",
+                        where=str(self.path),
+                        fix="wait for it to finish, or give this sweep another --out",
+                    )
+            self._db.execute(
+                "INSERT OR REPLACE INTO owner VALUES (1, ?, ?, ?, ?)", (sweep, *me, time.time())
+            )
+        self._owner = sweep
+
+    def _release(self) -> None:
+        with self._db:
+            self._db.execute(
+                "DELETE FROM owner WHERE pid = ? AND host = ?", (os.getpid(), socket.gethostname())
+            )
+
+    # -- rows -----------------------------------------------------------------------------------
+
+    @property
+    def done(self) -> set[str]:
+        """Case ids with a recorded row whose status is not to be retried."""
+        marks = ",".join("?" * len(self.retry))
+        q = f"SELECT case_id FROM results WHERE status IS NULL OR status NOT IN ({marks})"
+        return {cid for (cid,) in self._db.execute(q, tuple(self.retry))}
+
+    def attempts(self, case_id: str) -> int:
+        """How many times ``case_id`` has been recorded (0: never)."""
+        r = self._db.execute("SELECT attempt FROM results WHERE case_id = ?", (case_id,))
+        got = r.fetchone()
+        return 0 if got is None else int(got[0])
+
+    def __len__(self) -> int:
+        return int(self._db.execute("SELECT COUNT(*) FROM results").fetchone()[0])
+
+    def add(self, rows: Iterable[Mapping[str, Any]], *, _attempt: bool = True) -> None:
+        """Commit rows (a case recorded before gets its next attempt, and this row wins)."""
+        new_cols: dict[str, str | None] = {}
+        values = []
+        for row in rows:
+            clean = {str(k): _jsonable(v) for k, v in row.items()}
+            cid, idx = clean.get("case_id"), clean.get("case_index")
+            if not isinstance(cid, str) or not isinstance(idx, int):
+                raise DataFormatError(
+                    f"a result row needs a string case_id and an integer case_index "
+                    f"(got {cid!r}, {idx!r})",
+                    where=str(self.path or "sweep results"),
+                    fix="this row is not from a sweep; remove it",
+                )
+            for k, v in clean.items():
+                kind = _kind(v)
+                old = self._columns.get(k, "?")
+                merged = kind if old == "?" else _merge_kind(old, kind)
+                if old != merged:
+                    self._columns[k] = merged
+                    new_cols[k] = merged
+            values.append(
+                (cid, idx, clean.get("status"), json.dumps(clean, default=str, allow_nan=True))
+            )
+        if not values:
+            return
+        step = "attempt + 1" if _attempt else "attempt"
+        try:
+            with self._db:
+                self._db.executemany(
+                    "INSERT INTO results VALUES (?, ?, 1, ?, ?) ON CONFLICT(case_id) DO UPDATE SET"
+                    f" case_index = excluded.case_index, attempt = {step},"
+                    " status = excluded.status, row = excluded.row",
+                    values,
+                )
+                if new_cols:
+                    base = len(self._columns)
+                    self._db.executemany(
+                        "INSERT INTO columns VALUES (?, ?, ?) ON CONFLICT(name) DO UPDATE SET"
+                        " kind = excluded.kind",
+                        [(k, base + i, kind) for i, (k, kind) in enumerate(new_cols.items())],
+                    )
+                if self._owner is not None:
+                    self._db.execute("UPDATE owner SET heartbeat = ?", (time.time(),))
+        except sqlite3.DatabaseError as exc:
+            raise self._damaged(exc) from None
+        self._dirty = True
+        self.maybe_export()
+
+    def _iter_rows(self) -> Iterator[list[dict[str, Any]]]:
+        if self._empty:
+            return
+        cur = self._db.execute("SELECT row FROM results ORDER BY case_index, case_id")
+        while batch := cur.fetchmany(_BATCH):
+            yield [json.loads(r) for (r,) in batch]
 
     def table(self) -> pd.DataFrame:
-        """All rows, existing and new, ordered by ``case_index``."""
-        return _combine([self._existing, pd.DataFrame(self._rows)])
+        """All rows (latest attempts), ordered by ``case_index``."""
+        cols = list(self._columns)
+        parts = [pd.DataFrame(b) for b in self._iter_rows()]
+        if not parts:
+            return pd.DataFrame(columns=cols or ["case_id", "case_index", "status", "success"])
+        df = pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]
+        return df.reindex(columns=[c for c in cols if c in df.columns] or df.columns)
 
-    def flush(self) -> None:
-        """Write the whole table atomically and empty the journal (no-op without a path)."""
-        self._last_flush = time.monotonic()
-        if self.path is None or not self._dirty:
+    # -- export ---------------------------------------------------------------------------------
+
+    def maybe_export(self) -> None:
+        """Export if the last export is long enough ago (at most ~10 % of the time exporting)."""
+        wait = max(self.export_interval_s, 10.0 * self._export_cost)
+        if self._dirty and time.monotonic() - self._last_export >= wait:
+            self.export()
+
+    def _schema(self):
+        import pyarrow as pa
+
+        types = {"bool": pa.bool_(), "int": pa.int64(), "float": pa.float64(), None: pa.null()}
+        return pa.schema([(k, types.get(kind, pa.string())) for k, kind in self._columns.items()])
+
+    def export(self) -> None:
+        """Write every row to the Parquet file atomically, streaming in batches (needs a path)."""
+        self._last_export = time.monotonic()
+        if self.path is None or self._readonly or not self._dirty:
             return
-        df = self.table()
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        t0 = time.perf_counter()
+        schema = self._schema()
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        df.to_parquet(tmp, index=False)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
-        # The Parquet file now holds every journalled row: start an empty journal.
-        if self._journal is not None:
-            self._journal.close()
-            self._journal = None
-        journal_path(self.path).unlink(missing_ok=True)
+        try:
+            with pq.ParquetWriter(tmp, schema) as writer:
+                for batch in self._iter_rows():
+                    cols = {}
+                    for field in schema:
+                        vals = [r.get(field.name) for r in batch]
+                        if pa.types.is_string(field.type):
+                            vals = [None if v is None else str(v) for v in vals]
+                        elif pa.types.is_floating(field.type):
+                            vals = [None if v is None else float(v) for v in vals]
+                        cols[field.name] = pa.array(vals, type=field.type)
+                    writer.write_table(pa.table(cols, schema=schema))
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, self.path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         self._dirty = False
+        self._last_export = time.monotonic()
+        self._export_cost = time.perf_counter() - t0
 
     def close(self) -> None:
-        """Flush what is left."""
-        self.flush()
-        if self._journal is not None:
-            self._journal.close()
-            self._journal = None
+        """Export what is left and release ownership (an in-memory store stays readable)."""
+        try:
+            if not self._readonly:
+                self.export()
+                if self._owner is not None:
+                    self._release()
+        finally:
+            if self.path is not None:
+                self._db.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -15,14 +15,14 @@ import threading
 import time
 import traceback
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
 from ..config import build, validate
 from ..errors import UserInputError
 
-__all__ = ["run_chunk", "run_case", "result_row", "failure_row"]
+__all__ = ["run_chunk", "iter_chunk", "run_case", "result_row", "failure_row", "set_reporting"]
 
 _STATE = threading.local()
 
@@ -143,6 +143,38 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
         )
 
 
+#: Set in a local worker process by its initialiser: where rows go as each case finishes, and
+#: the event that tells the worker to stop after the case in progress.
+_REPORT: dict[str, Any] = {}
+
+
+def set_reporting(queue: Any = None, stop_event: Any = None) -> None:
+    """Send each case's start and row to ``queue`` as it happens; stop when ``stop_event`` is set.
+
+    Called by a local worker's initialiser (see :class:`~templatedesign.sweep.LocalExecutor`).
+    """
+    _REPORT.clear()
+    if queue is not None:
+        _REPORT["queue"] = queue
+    if stop_event is not None:
+        _REPORT["stop"] = stop_event
+
+
+def iter_chunk(
+    cases: Sequence[Mapping[str, Any]],
+    warm: bool = True,
+    stop: Callable[[], bool] | None = None,
+) -> Iterator[dict[str, Any]]:
+    """Run consecutive cases, yielding each case's row as it finishes (see :func:`run_chunk`)."""
+    previous: dict[str, Any] | None = None
+    for i, case in enumerate(cases):
+        if stop is not None and stop():
+            return
+        ok = previous is not None and previous.get("success", False)
+        previous = run_case(case, warm=warm and i > 0 and ok)
+        yield previous
+
+
 def run_chunk(
     cases: Sequence[Mapping[str, Any]],
     warm: bool = True,
@@ -152,11 +184,21 @@ def run_chunk(
 
     The first case of a chunk starts cold, so a case's result does not depend on which worker ran
     the chunk or on what that worker ran before. ``stop`` (polled between cases) ends the chunk
-    early; the case in progress always finishes.
+    early; the case in progress always finishes. In a local worker process, each case's start and
+    row are also sent to the parent as they happen (:func:`set_reporting`).
     """
+    queue = _REPORT.get("queue")
+    event = _REPORT.get("stop")
+    if stop is None and event is not None:
+        stop = event.is_set
     rows: list[dict[str, Any]] = []
     for i, case in enumerate(cases):
         if stop is not None and stop():
             break
-        rows.append(run_case(case, warm=warm and i > 0 and rows[-1].get("success", False)))
+        if queue is not None:
+            queue.put(("start", case["case_id"]))
+        ok = bool(rows) and rows[-1].get("success", False)
+        rows.append(run_case(case, warm=warm and i > 0 and ok))
+        if queue is not None:
+            queue.put(("row", rows[-1]))
     return rows

@@ -17,30 +17,24 @@ The same factorisation is applied to the actuator velocity (eq. 16) and to the m
 (e.g. lift), so that every quantity the design problem needs is linear in a lumped vector.
 
 Compiled functions are cached on disk under ``$TEMPLATEDESIGN_CACHE`` (default
-``~/.cache/templatedesign``), keyed by :attr:`Model.content_hash`.
+``~/.cache/templatedesign``), keyed by :attr:`Model.content_hash`, checked before use and rebuilt
+when damaged (:mod:`templatedesign.cache`).
 
-:func:`compiled_external` turns CasADi functions into C (CasADi code generation), compiles them with
-the system C compiler into a shared library cached on disk (keyed by the generated source, the
-compiler flags and the CasADi version) and loads them back; where no compiler is available (or
+:func:`compiled_external` (from :mod:`templatedesign.cache`) turns CasADi functions into C, compiles
+them into a shared library cached on disk and loads them back; where no compiler is available (or
 ``TEMPLATEDESIGN_COMPILE=0``) it returns ``None`` and callers keep the interpreted functions.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-import shutil
-import subprocess
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 import sympy as sp
 
+from .cache import c_compiler, cache_dir, compiled_external, load_functions, store_functions
 from .errors import NonSeparableTermError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -54,6 +48,7 @@ __all__ = [
     "factorise",
     "lumped_form",
     "cache_dir",
+    "c_compiler",
 ]
 
 _GROUPS = ("effort", "velocity", "outputs")
@@ -88,12 +83,6 @@ class LumpedForm:
 
     def __getitem__(self, key: str) -> ca.Function:
         return self.functions[key]
-
-
-def cache_dir() -> Path:
-    """Directory of the on-disk derivation cache."""
-    env = os.environ.get("TEMPLATEDESIGN_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "templatedesign"
 
 
 def factorise(
@@ -312,32 +301,6 @@ def _direct_functions(model: Model, sx_p, sx_c, des_map) -> dict[str, ca.Functio
     }
 
 
-def _load(path: Path) -> tuple[dict[str, ca.Function], dict[str, list[str]]] | None:
-    meta_file = path / "meta.json"
-    if not meta_file.exists():
-        return None
-    try:
-        meta = json.loads(meta_file.read_text())
-        fns = {name: ca.Function.load(str(path / f"{name}.casadi")) for name in meta["functions"]}
-        return fns, meta["f_names"]
-    except Exception:  # a damaged cache entry is rebuilt, never trusted
-        return None
-
-
-def _store(path: Path, fns: dict[str, ca.Function], f_names: dict[str, list[str]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=".tmp-"))
-    for name, fn in fns.items():
-        fn.save(str(tmp / f"{name}.casadi"))
-    (tmp / "meta.json").write_text(json.dumps({"functions": list(fns), "f_names": f_names}))
-    try:
-        tmp.rename(path)
-    except OSError:  # another process stored it first
-        for f in tmp.iterdir():
-            f.unlink()
-        tmp.rmdir()
-
-
 def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
     """Derive (or load from cache) the compiled lumped form of ``model``.
 
@@ -357,13 +320,13 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
         fns, names = _memory[key]
         return LumpedForm(fns, names)
     path = cache_dir() / f"templatedesign-{key[:32]}"
-    loaded = _load(path) if use_cache else None
-    if loaded is None:
+    loaded = load_functions(path) if use_cache else None
+    if loaded is None:  # missing or damaged (a damaged entry is replaced)
         loaded = _derive(model)
         if use_cache:
             try:
-                _store(path, *loaded)
-            except OSError:
+                store_functions(path, *loaded)
+            except OSError:  # a read-only cache: derived again next time
                 pass
     _memory[key] = loaded
     return LumpedForm(*loaded)
@@ -377,107 +340,3 @@ def compiled_functions(model: Model) -> dict[str, ca.Function]:
 def clear_memory_cache() -> None:
     """Forget the in-process memo (the on-disk cache is untouched)."""
     _memory.clear()
-
-
-# ------------------------------------------------------------------ C code generation
-_COMPILE_FLAGS = ("-O2", "-fPIC", "-shared")
-_externals: dict[str, dict[str, ca.Function]] = {}
-_compile_failed: set[str] = set()
-
-
-def c_compiler() -> str | None:
-    """Path of the C compiler used for generated code (``$TEMPLATEDESIGN_CC``, else gcc or cc);
-    ``None`` when there is none or compilation is disabled with ``TEMPLATEDESIGN_COMPILE=0``."""
-    if os.environ.get("TEMPLATEDESIGN_COMPILE", "1").strip().lower() in ("0", "no", "false", "off"):
-        return None
-    want = os.environ.get("TEMPLATEDESIGN_CC")
-    if want:
-        return shutil.which(want)
-    return shutil.which("gcc") or shutil.which("cc")
-
-
-def compiled_external(
-    name: str,
-    functions: list[ca.Function],
-    *,
-    key: str | None = None,
-    source: str | None = None,
-    flags: tuple[str, ...] = _COMPILE_FLAGS,
-    timeout_s: float = 300.0,
-) -> dict[str, ca.Function] | None:
-    """Compile ``functions`` to one shared library (cached on disk) and load them.
-
-    Parameters
-    ----------
-    name : str
-        Prefix of the library's file name.
-    functions : list of casadi.Function
-        Functions to compile (their names become the loaded functions' names).
-    key : str, optional
-        Cache key; by default the hash of the generated C source (so any change of the functions
-        makes a new library). Give one when generating the source is itself expensive.
-    source : str, optional
-        Ready C source of ``functions`` (else generated here).
-    flags : tuple of str
-        Compiler flags.
-    timeout_s : float
-        Longest compilation allowed [s].
-
-    Returns
-    -------
-    dict or None
-        Function name -> compiled function with the same inputs and outputs; ``None`` when no
-        compiler is available or compilation failed (silently: the caller keeps the originals).
-    """
-    cc = c_compiler()
-    if cc is None:
-        return None
-    if source is None and key is None:
-        source = _c_source(functions)
-    if key is None:
-        key = hashlib.sha256(
-            "\n".join([source or "", " ".join(flags), ca.__version__, cc]).encode()
-        ).hexdigest()
-    else:
-        key = hashlib.sha256(
-            "\n".join([key, " ".join(flags), ca.__version__, cc]).encode()
-        ).hexdigest()
-    tag = f"{name}-{key[:20]}"
-    if tag in _externals:
-        return _externals[tag]
-    if tag in _compile_failed:
-        return None
-    lib = cache_dir() / "compiled" / f"{tag}.so"
-    try:
-        if not lib.exists():
-            if source is None:
-                source = _c_source(functions)
-            _compile(cc, source, lib, flags, timeout_s)
-        loaded = {f.name(): ca.external(f.name(), str(lib)) for f in functions}
-    except Exception:  # no usable compiler or library: keep the interpreted functions
-        _compile_failed.add(tag)
-        return None
-    _externals[tag] = loaded
-    return loaded
-
-
-def _c_source(functions: list[ca.Function]) -> str:
-    cg = ca.CodeGenerator("generated.c", {"with_header": False})
-    for f in functions:
-        cg.add(f)
-    return cg.dump()
-
-
-def _compile(cc: str, source: str, lib: Path, flags: tuple[str, ...], timeout_s: float) -> None:
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
-        src = Path(tmp) / "generated.c"
-        src.write_text(source)
-        out = Path(tmp) / lib.name
-        subprocess.run(
-            [cc, *flags, str(src), "-o", str(out), "-lm"],
-            check=True,
-            capture_output=True,
-            timeout=timeout_s,
-        )
-        os.replace(out, lib)  # atomic: a concurrent process sees no half-written library

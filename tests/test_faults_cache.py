@@ -1,0 +1,165 @@
+"""Faults injected into the on-disk cache: truncated, garbage, foreign and unwritable entries.
+
+Each load runs in a fresh subprocess: a truncated shared library handed to the dynamic loader kills
+the process (SIGBUS), which a test in this process could not survive.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from templatedesign import cache
+
+needs_cc = pytest.mark.skipif(cache.c_compiler() is None, reason="no C compiler")
+
+_SCRIPT = """
+import casadi as ca
+from templatedesign.cache import compiled_external
+x = ca.SX.sym("x")
+out = compiled_external("fault", [ca.Function("poly", [x], [3 * x**2 + 1])])
+print("compiled" if out is not None else "interpreted", float(out["poly"](2.0)) if out else 13.0)
+"""
+
+
+def _run(cache_path: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(cache_path)}
+    return subprocess.run(
+        [sys.executable, "-c", _SCRIPT], capture_output=True, text=True, env=env, timeout=300
+    )
+
+
+def _lib(cache_path: Path) -> Path:
+    (lib,) = (cache_path / "compiled").glob("fault-*.so")
+    return lib
+
+
+@pytest.fixture
+def populated(tmp_path):
+    first = _run(tmp_path)
+    assert first.returncode == 0 and first.stdout.split() == ["compiled", "13.0"], first.stderr
+    return tmp_path
+
+
+def _assert_rebuilt(cache_path: Path) -> None:
+    res = _run(cache_path)
+    assert res.returncode == 0, (res.returncode, res.stderr)
+    assert res.stdout.split() == ["compiled", "13.0"], res.stderr
+    lib = _lib(cache_path)
+    meta = json.loads(lib.with_suffix(".meta.json").read_text())
+    assert meta["library"] == cache.file_record(lib)  # the record matches the new library
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "truncate",
+        "garbage",
+        "foreign",
+        "no-record",
+        "bad-record",
+        "empty-record",
+        "record-for-another-file",
+    ],
+)
+def test_damaged_library_is_rebuilt_and_the_run_succeeds(populated, damage):
+    lib = _lib(populated)
+    meta = lib.with_suffix(".meta.json")
+    data = lib.read_bytes()
+    if damage == "truncate":  # dlopen of this used to be SIGBUS
+        lib.write_bytes(data[: len(data) // 3])
+    elif damage == "garbage":
+        lib.write_bytes(os.urandom(len(data)))
+    elif damage == "foreign":  # a valid library of other functions under this name
+        other = populated / "other"
+        env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(other)}
+        subprocess.run(
+            [sys.executable, "-c", _SCRIPT.replace("3 * x**2", "5 * x**2")], env=env, check=True
+        )
+        lib.write_bytes(next((other / "compiled").glob("fault-*.so")).read_bytes())
+    elif damage == "no-record":
+        meta.unlink()
+    elif damage == "bad-record":
+        meta.write_bytes(b"\x00\xff not json")
+    elif damage == "empty-record":
+        meta.write_text('{"functions": []}')
+    elif damage == "record-for-another-file":
+        rec = json.loads(meta.read_text())
+        rec["library"]["sha256"] = "0" * 64
+        meta.write_text(json.dumps(rec))
+    _assert_rebuilt(populated)
+
+
+@needs_cc
+def test_unwritable_cache_compiles_into_a_temporary_folder_with_a_notice(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where the cache folder would be")
+    res = _run(blocker / "cache")  # cannot be created: under a file
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["compiled", "13.0"]
+    assert "not writable" in res.stderr and "temporary folder" in res.stderr
+
+
+def test_failing_compiler_says_so_once(tmp_path):
+    env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(tmp_path), "TEMPLATEDESIGN_CC": "false"}
+    script = _SCRIPT + "\nprint(compiled_external('fault', [ca.Function('p', [x], [x])]))\n"
+    res = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert res.returncode == 0 and res.stdout.split()[:2] == ["interpreted", "13.0"]
+    assert res.stderr.count("failed") == 2 and "interpreted functions" in res.stderr
+
+
+@pytest.mark.parametrize(
+    "damage", ["no-meta", "garbage-meta", "empty-functions", "truncated-function", "bad-hash"]
+)
+def test_damaged_derivation_entry_is_rebuilt_and_replaced(tmp_path, monkeypatch, damage):
+    import casadi as ca
+
+    monkeypatch.setenv("TEMPLATEDESIGN_CACHE", str(tmp_path))
+    x = ca.SX.sym("x")
+    fns = {"f": ca.Function("f", [x], [x**2]), "g": ca.Function("g", [x], [x + 1])}
+    entry = tmp_path / "templatedesign-test"
+    cache.store_functions(entry, fns, {"effort": ["a"]})
+    loaded = cache.load_functions(entry)
+    assert loaded is not None and float(loaded[0]["f"](3.0)) == 9.0
+    meta = entry / "meta.json"
+    if damage == "no-meta":
+        meta.unlink()
+    elif damage == "garbage-meta":
+        meta.write_bytes(b"\x89PNG garbage")
+    elif damage == "empty-functions":
+        meta.write_text('{"functions": []}')
+    elif damage == "truncated-function":
+        f = entry / "f.casadi"
+        f.write_bytes(f.read_bytes()[:20])
+    elif damage == "bad-hash":
+        rec = json.loads(meta.read_text())
+        rec["files"]["g.casadi"]["sha256"] = "f" * 64
+        meta.write_text(json.dumps(rec))
+    assert cache.load_functions(entry) is None  # never trusted
+    cache.store_functions(entry, fns, {"effort": ["a"]})  # what lumped_form does next
+    again = cache.load_functions(entry)
+    assert again is not None and float(again[0]["g"](3.0)) == 4.0
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith((".tmp-", ".trash-"))]
+
+
+def test_lumped_form_heals_a_damaged_entry(tmp_path, monkeypatch):
+    from templatedesign import lumped
+    from templatedesign.models import resonator
+
+    monkeypatch.setenv("TEMPLATEDESIGN_CACHE", str(tmp_path))
+    model = resonator()
+    lumped.clear_memory_cache()
+    first = lumped.lumped_form(model)
+    (entry,) = tmp_path.glob("templatedesign-*")
+    (entry / "meta.json").write_text('{"functions": []}')
+    lumped.clear_memory_cache()
+    second = lumped.lumped_form(model)  # derived again and the entry replaced
+    assert second.f_names == first.f_names
+    assert cache.load_functions(entry) is not None
+    lumped.clear_memory_cache()

@@ -54,10 +54,20 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
     if path is None:
         return {}
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError("is a folder, not a config file", where=str(p), fix="give a .toml file")
     if not p.is_file():
         raise ConfigError(f"config file not found: {p}", fix="check the path given to --config")
     try:
         return tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot read the file ({exc.strerror or exc})", where=str(p), fix="check it"
+        ) from None
+    except RecursionError:
+        raise ConfigError(
+            "arrays or tables nested too deeply to read", where=str(p), fix="flatten them"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(
             f"malformed TOML: {exc}",
@@ -71,7 +81,7 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
 def _parse_value(text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         return text
 
 
@@ -212,6 +222,9 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
             where=f"{source}: solver.peak",
             fix='set solver.peak = "epigraph" (the default) or drop max_force_mN',
         )
+    from .ipopt_options import check_ipopt_options
+
+    check_ipopt_options(cfg.solver.ipopt, where=f"{source}: solver.ipopt")
     model = _model(cfg, source, cache)
     runtime = {c.name: c for c in model.constants if c.runtime}
     for name, v in cfg.model.items():

@@ -183,6 +183,14 @@ def _read_rows(path: Path) -> list[list[str]]:
         raise DataFormatError(
             "file not found", where=str(path), fix="check the path of the data file"
         ) from None
+    except IsADirectoryError:
+        raise DataFormatError(
+            "is a folder, not a data file", where=str(path), fix="give the CSV file"
+        ) from None
+    except OSError as exc:
+        raise DataFormatError(
+            f"cannot read the file ({exc.strerror or exc})", where=str(path), fix="check it"
+        ) from None
     except (UnicodeDecodeError, csv.Error) as exc:
         raise DataFormatError(
             f"not a readable CSV text file ({exc})",

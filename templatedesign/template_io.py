@@ -34,9 +34,24 @@ def load_template_file(
     Template
     """
     p = Path(path)
+    if p.is_dir():
+        raise DataFormatError(
+            "is a folder, not a CSV file", where=str(p), fix="check template.file"
+        )
     if not p.is_file():
         raise DataFormatError(f"template file not found: {p}", fix="check template.file")
-    lines = p.read_text(encoding="utf-8").splitlines()
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError as exc:
+        raise DataFormatError(
+            f"not a text (UTF-8) CSV file: byte {exc.start} cannot be read",
+            where=str(p),
+            fix="give a CSV file with a header row t,<coordinates>",
+        ) from None
+    except OSError as exc:
+        raise DataFormatError(
+            f"cannot read the file ({exc.strerror or exc})", where=str(p), fix="check it"
+        ) from None
     if not lines:
         raise DataFormatError("empty file", where=str(p))
     header = [h.strip() for h in lines[0].split(",")]
@@ -57,11 +72,24 @@ def load_template_file(
         for name in need:
             col = header.index(name)
             try:
-                row.append(float(cells[col]))
+                value = float(cells[col])
             except (IndexError, ValueError):
                 raise DataFormatError(
                     f"column {name!r} is not a number", where=f"{p}:{ln}:{col + 1}"
                 ) from None
+            if not np.isfinite(value):
+                raise DataFormatError(
+                    f"column {name!r} is {cells[col].strip()}: need a finite number",
+                    where=f"{p}:{ln}:{col + 1}",
+                    fix="remove or fill in the sample",
+                )
+            row.append(value)
+        if rows and row[0] <= rows[-1][0]:
+            raise DataFormatError(
+                f"time goes backwards or repeats (t = {row[0]:g} after {rows[-1][0]:g})",
+                where=f"{p}:{ln}:{header.index('t') + 1}",
+                fix="sort the samples by time and drop repeated times",
+            )
         rows.append(row)
     a = np.array(rows)
     if len(a) < 8:

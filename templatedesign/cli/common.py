@@ -88,11 +88,11 @@ def stderr_console():
     return Console(stderr=True)
 
 
-def _writable_folder(folder: Path, where: str, what: str) -> None:
+def _writable_folder(folder: Path, where: str, what: str, fix: str | None = None) -> None:
     """Create ``folder`` (and parents) and prove it writable with a probe file."""
     from ..errors import ConfigError
 
-    fix = f"give {where} a folder you can write"
+    fix = fix or f"give {where} a folder you can write"
     for parent in (folder, *folder.parents):
         if parent.exists():
             if not parent.is_dir():
@@ -156,11 +156,10 @@ def check_output_file(path: str | Path, where: str = "--out") -> Path:
     from ..errors import ConfigError
 
     file = Path(path)
+    fix = f"give {where} a file name in a folder you can write, e.g. results{file.suffix}"
     if file.is_dir():
-        raise ConfigError(
-            f"output file {file} is a folder", where=where, fix="give a file name, e.g. r.parquet"
-        )
-    _writable_folder(file.parent if str(file.parent) else Path("."), where, "the folder of")
+        raise ConfigError(f"output file {file} is a folder", where=where, fix=fix)
+    _writable_folder(file.parent, where, f"the folder of {file.name},", fix)
     if file.exists() and not os.access(file, os.W_OK):
         raise ConfigError(f"cannot write {file}", where=where, fix="check its permissions")
     return file

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 from templatedesign.errors import ConfigError, DataFormatError
 
-from .common import jsonable, print_json
+from .common import check_output_folder, jsonable, print_json
 
 __all__ = ["register", "run"]
 
@@ -110,9 +111,9 @@ def analyse(
     """
     from templatedesign import kinematics as kin
 
-    if not frequency_hz > 0:
+    if not (math.isfinite(frequency_hz) and frequency_hz > 0):
         raise ConfigError(
-            f"--frequency-hz must be positive, got {frequency_hz}",
+            f"--frequency-hz must be a finite positive number, got {frequency_hz}",
             where="--frequency-hz",
             fix="give the drive frequency of the recording, e.g. --frequency-hz 155",
         )
@@ -177,6 +178,8 @@ def run(args: argparse.Namespace) -> int:
     DataFormatError
         For a missing or malformed file, or markers that cannot be read as a wing.
     """
+    if args.out is not None:
+        check_output_folder(args.out, "--out")  # before the work, not after it
     k, _, doc = analyse(
         args.file, frequency_hz=args.frequency_hz, preset_name=args.preset,
         spar_distances_mm=args.spar_distances_mm,

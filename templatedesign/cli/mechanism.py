@@ -10,7 +10,7 @@ from typing import Any
 
 from templatedesign.errors import ConfigError, ModelError
 
-from .common import jsonable, print_json, stderr_console
+from .common import check_output_folder, jsonable, print_json, stderr_console
 
 __all__ = ["register", "run"]
 
@@ -108,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
     """
     from templatedesign import mechanism
 
+    if args.out is not None:
+        check_output_folder(args.out, "--out")  # before the work, not after it
     if not (args.qact_max is not None and args.qact_max > 0):
         raise ConfigError(
             f"--qact-max must be positive, got {args.qact_max}", where="--qact-max",

@@ -3,10 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
-from .common import add_config_options, config_from_args, jsonable, print_json
+from .common import (
+    add_config_options,
+    check_output_folder,
+    config_from_args,
+    jsonable,
+    print_json,
+    stdout_to_stderr,
+)
 from .outputs import add_animate_option, add_report_option, design_outputs
 from .tables import print_design_table, progress_bar
 
@@ -89,18 +97,28 @@ def run(args) -> int:
         extra["solver.hessian"] = args.hessian
     if args.starts is not None:
         extra["solver.starts"] = args.starts
+    if not args.no_plots or getattr(args, "report", False) or getattr(args, "animate", False):
+        check_output_folder(args.out, "--out")  # before the work, not after it
     built = config_from_args(args, extra)
     cfg, model = built.config, built.model
     t_built = time.perf_counter()
-    problem = built.problem()
     bar = cfg.solver.starts > 1 and not args.json
-    with progress_bar(cfg.solver.starts, "multi-start", enabled=bar) as advance:
-        result = built.solve(problem, on_start=lambda done, total: advance())
+    with stdout_to_stderr(args.json):  # IPOPT's own log never on the JSON stdout
+        problem = built.problem()
+        with progress_bar(cfg.solver.starts, "multi-start", enabled=bar) as advance:
+            result = built.solve(problem, on_start=lambda done, total: advance())
     t_solved = time.perf_counter()
     requested = problem.requested(built.spec)
     figures: list[str] = []
     if not args.no_plots:
-        figures = _figures(model, result, args.out)
+        try:
+            figures = _figures(model, result, args.out)
+        except OSError as exc:  # the result is still printed below
+            print(
+                f"templatedesign optimize: cannot write the figures to {args.out} "
+                f"({exc.strerror or exc}); the result follows",
+                file=sys.stderr,
+            )
     doc = result.to_dict()
     doc["model"] = model.name
     doc["requested"] = {

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import jsonable, print_json, stderr_console
+from .common import check_output_folder, jsonable, print_json, stderr_console
 from .outputs import add_report_option
 
 __all__ = ["register", "run"]
@@ -52,6 +52,7 @@ def run(args) -> int:
         if not Path(args.data_dir).is_dir():
             raise ConfigError(f"not a folder: {args.data_dir}", where="--data-dir")
         os.environ["TEMPLATEDESIGN_ROBOBEE_DATA"] = str(Path(args.data_dir).resolve())
+    check_output_folder(args.out, "--out")  # before the work, not after it
     names = list(FIGURES) if args.figure == "all" else [args.figure]
     console = stderr_console()
     summaries = {}

@@ -60,8 +60,19 @@ def run(args) -> int:
             raise ConfigError(f"{name} = {value} is not finite", where="--param")
         params[name] = value
     meta = model.metadata
-    f = args.frequency_hz or meta.get("drive_frequency_hz") or meta.get("frequency_hz")
-    a = args.amplitude or meta.get("force_amplitude") or 1.0
+    for label, v in (("--frequency-hz", args.frequency_hz), ("--amplitude", args.amplitude)):
+        if v is not None and not (math.isfinite(v) and v > 0):  # 0 is not "the default"
+            raise ConfigError(
+                f"must be a positive number (got {v})",
+                where=label,
+                fix=f"give a positive {label}, or leave it out for the model's default",
+            )
+    f = args.frequency_hz
+    if f is None:
+        f = meta.get("drive_frequency_hz") or meta.get("frequency_hz")
+    a = args.amplitude
+    if a is None:
+        a = meta.get("force_amplitude") or 1.0
     if f is None:
         raise ConfigError(
             f"model {model.name!r} has no default drive frequency",

@@ -72,7 +72,7 @@ def run(args) -> int:
         raise ConfigError(f"--top {args.top}: need 0 or more", where="--top")
     if args.summary:
         df = read_results(args.summary)
-        _check_sort(df, args.sort)
+        _check_sort(df, args.sort, saved="")
         _report(df, args, console, extra={"path": args.summary})
         return 0
     if not args.sweep_file:
@@ -81,7 +81,7 @@ def run(args) -> int:
         )
     for opt, n in (("--workers", args.workers), ("--dask-local", args.dask_local)):
         if n is not None and n < 1:
-            raise ConfigError(f"{opt} {n}: need at least 1", where=opt, fix=f"give {opt} 1 or more")
+            raise ConfigError(f"need at least 1 (got {n})", where=opt, fix=f"give {opt} 1 or more")
     if args.wait_workers is not None:
         if args.scheduler is None:
             raise ConfigError(
@@ -154,7 +154,7 @@ def run(args) -> int:
     return 1 if res.infrastructure_errors else 0
 
 
-def _check_sort(df, by: str) -> None:
+def _check_sort(df, by: str, saved: str = " (the results are saved)") -> None:
     from ..errors import ConfigError
 
     metrics = sorted(c.removeprefix("metric.") for c in df.columns if c.startswith("metric."))
@@ -162,7 +162,7 @@ def _check_sort(df, by: str) -> None:
         raise ConfigError(
             f"--sort {by}: no such column in the results",
             where="--sort",
-            fix=f"use objective or a metric: {', '.join(metrics)} (the results are saved)",
+            fix=f"use objective or a metric: {', '.join(metrics)}{saved}",
         )
 
 

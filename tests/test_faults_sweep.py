@@ -149,3 +149,107 @@ def test_two_different_sweeps_on_one_file_one_is_refused(tmp_path):
         proc.stderr.close()
     rows = len(read_results(out))
     assert rows >= 1  # nothing the first sweep committed was lost
+
+
+def test_a_scheduler_without_workers_is_reported_and_wait_workers_gives_up(tmp_path):
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    f = _sweep_file(tmp_path, 2)
+    with LocalCluster(n_workers=0, dashboard_address=":0") as cluster:
+        t0 = time.monotonic()
+        res = subprocess.run(
+            _cli(
+                "sweep", str(f), "--out", str(tmp_path / "r.parquet"), "--json",
+                "--scheduler", cluster.scheduler_address, "--wait-workers", "3",
+            ),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )  # fmt: skip
+        waited = time.monotonic() - t0
+    assert res.returncode == 2, res.stderr
+    assert "has no workers" in res.stderr  # said at once, not after the wait
+    assert "no Dask worker joined" in res.stderr and "--wait-workers" in res.stderr
+    assert "Traceback" not in res.stderr and res.stdout == ""
+    assert waited < 60
+
+
+@pytest.mark.slow
+def test_the_sweep_goes_on_when_a_worker_joins_the_empty_scheduler(tmp_path, capfd):
+    pytest.importorskip("distributed")
+    import threading
+
+    from distributed import LocalCluster
+
+    from templatedesign.sweep import DaskExecutor, run_sweep
+
+    with LocalCluster(n_workers=0, threads_per_worker=1, dashboard_address=":0") as cluster:
+        DaskExecutor.notice_interval_s = 0.5
+        threading.Timer(2.0, lambda: cluster.scale(1)).start()
+        try:
+            res = run_sweep(
+                {"preset": "resonator"},
+                grid={"model.k": [1.0, 1.2]},
+                scheduler=cluster.scheduler_address,
+            )
+        finally:
+            DaskExecutor.notice_interval_s = 30.0
+    err = capfd.readouterr().err
+    assert err.count("has no workers") >= 2  # repeated while waiting
+    assert res.ran == 2 and res.table["ok"].all()
+
+
+def _dask_process(*args: str, log: Path) -> subprocess.Popen:
+    fh = open(log, "w")  # noqa: SIM115 - closed with the process
+    proc = subprocess.Popen([sys.executable, "-m", *args], stdout=fh, stderr=subprocess.STDOUT)
+    proc.log = fh
+    return proc
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_records_infrastructure_errors_that_a_plain_rerun_solves(tmp_path):
+    pytest.importorskip("distributed")
+    import re
+
+    sched = _dask_process(
+        "distributed.cli.dask_scheduler", "--port", "0", "--dashboard-address", ":0",
+        log=tmp_path / "scheduler.log",
+    )  # fmt: skip
+    procs = [sched]
+    try:
+        deadline = time.monotonic() + 60
+        address = None
+        while address is None and time.monotonic() < deadline:
+            m = re.search(r"Scheduler at:\s+(tcp://\S+)", (tmp_path / "scheduler.log").read_text())
+            address = m.group(1) if m else None
+            time.sleep(0.2)
+        assert address, (tmp_path / "scheduler.log").read_text()
+        procs.append(
+            _dask_process(
+                "distributed.cli.dask_worker", address, "--nthreads", "1",
+                log=tmp_path / "worker.log",
+            )
+        )  # fmt: skip
+        f = _sweep_file(tmp_path, 40, step=0.5)
+        out = tmp_path / "r.parquet"
+        cmd = _cli("sweep", str(f), "--out", str(out), "--no-progress", "--json")
+        sweep = subprocess.Popen(
+            cmd + ["--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+        time.sleep(8)
+        sched.kill()  # the scheduler's machine goes away
+        stdout, stderr = sweep.communicate(timeout=300)
+        assert sweep.returncode == 1, stderr.decode()
+        doc = json.loads(stdout)
+        assert doc["infrastructure_errors"] >= 1
+        assert set(doc["by_status"]) <= {INFRASTRUCTURE_ERROR, "Solve_Succeeded"}
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+            p.log.close()
+    rerun = subprocess.run(cmd + ["--workers", "1"], capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    doc = json.loads(rerun.stdout)
+    assert doc["by_status"] == {"Solve_Succeeded": 40} and doc["infrastructure_errors"] == 0

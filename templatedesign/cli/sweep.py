@@ -130,7 +130,9 @@ def run(args) -> int:
         f" {res.wall_s:.1f} s on {res.workers} worker(s) ({res.designs_per_s:.2f} designs/s)"
     )
     if res.requeued:
-        console.print(f"{res.requeued} case run(s) lost to a dead worker or cluster were re-run")
+        console.print(
+            f"{res.requeued} case(s) went back to the queue after a dead worker or a lost cluster"
+        )
     if res.infrastructure_errors:
         console.print(
             f"[red]{res.infrastructure_errors} case(s) lost their worker or cluster on every "

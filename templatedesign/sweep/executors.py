@@ -6,6 +6,7 @@ An executor takes chunks of cases and yields each chunk's rows as it completes. 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing
 import os
@@ -282,13 +283,19 @@ class DaskExecutor(Executor):
         except Exception:
             return 0
 
+    def _lost(self) -> bool:
+        """The client has given up on the scheduler (it closes itself after failed reconnects)."""
+        return getattr(self._client, "status", "running") in ("closing", "closed")
+
     def _await_workers(self, stop: Callable[[], bool] = lambda: False) -> int:
-        """Wait until the scheduler has a worker, saying so on stderr every 30 s."""
+        """Wait until the scheduler has a worker, saying so on stderr every 30 s (0: lost)."""
         import sys
 
         t0 = time.monotonic()
         said = -math.inf
         while (n := self._count()) == 0 and not stop():
+            if self._lost():
+                return 0
             now = time.monotonic()
             if self.wait_workers is not None and now - t0 >= self.wait_workers:
                 self.close()
@@ -312,6 +319,11 @@ class DaskExecutor(Executor):
     def map_chunks(self, chunks, warm, stop=lambda: False):
         from .worker import run_chunk
 
+        lost = ConnectionError(f"the Dask scheduler at {self.address} was lost")
+        if self._lost():
+            for c in chunks:
+                yield infrastructure_rows(c, set(), lost)
+            return
         try:
             futures = {self._client.submit(run_chunk, list(c), warm, pure=False): c for c in chunks}
         except Exception as exc:  # the scheduler is gone
@@ -323,6 +335,8 @@ class DaskExecutor(Executor):
         while pending and not stop():
             done = [f for f in pending if f.done()]
             if not done:
+                if self._lost():
+                    break
                 if time.monotonic() - last_check > 5.0:
                     last_check = time.monotonic()
                     if self._count() == 0:
@@ -338,12 +352,18 @@ class DaskExecutor(Executor):
                         raise
                     rows = infrastructure_rows(futures[fut], set(), exc)
                 yield rows
+        if pending and self._lost() and not stop():
+            for fut in pending:
+                yield infrastructure_rows(futures[fut], set(), lost)
+            return
         for fut in pending:
-            fut.cancel()
+            with contextlib.suppress(Exception):
+                fut.cancel()
 
     def close(self) -> None:
         try:
-            self._client.close()
+            with contextlib.suppress(Exception):
+                self._client.close()
         finally:
             if self._cluster is not None:
                 self._cluster.close()

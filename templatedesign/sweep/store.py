@@ -1,8 +1,10 @@
 """The results of a sweep: an SQLite database (the record) exported to a Parquet file (the product).
 
 Every finished case is committed at once as one row of an SQLite database beside the results file
-(``.NAME.db``, write-ahead log, ``synchronous=FULL``), so a sweep killed at any moment, even by
-SIGKILL, loses no finished case. A case run again (``--retry``, or after an infrastructure
+(``.NAME.db``, write-ahead log), so a sweep killed at any moment, even by SIGKILL, loses no
+finished case. (The log is not synced to the disk at every commit, ``synchronous=NORMAL``: after
+a crash of the operating system or a power cut, the last rows may have to be computed again; the
+database stays consistent.) A case run again (``--retry``, or after an infrastructure
 failure) gets the next attempt number and its latest attempt is the one kept. The Parquet file
 ``NAME`` is exported from the database atomically (written to a temporary file, synced, renamed)
 at the end of a run, when it is interrupted, and periodically in between; the periodic export is
@@ -157,7 +159,9 @@ def read_results(path: str | Path) -> pd.DataFrame:
     p = Path(path)
     if database_path(p).exists():
         with ResultStore(p, readonly=True) as store:
-            return store.table()
+            if not store.exported():
+                return store.table()
+        return _read_parquet(p)  # up to date: the fast path
     journal = _read_journal(journal_path(p))
     if not p.exists():
         if journal:
@@ -187,6 +191,25 @@ def _merge_kind(old: str | None, new: str | None) -> str | None:
     if {old, new} == {"int", "float"}:
         return "float"
     return "str"
+
+
+def _arrow_batch(batch: list[dict[str, Any]], schema):
+    """Rows -> a pyarrow table of ``schema`` (values of a text column made text)."""
+    import pyarrow as pa
+
+    try:
+        return pa.Table.from_pylist(batch, schema=schema)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):
+        pass
+    cols = {}
+    for field in schema:
+        vals = [r.get(field.name) for r in batch]
+        if pa.types.is_string(field.type):
+            vals = [None if v is None else v if isinstance(v, str) else json.dumps(v) for v in vals]
+        elif pa.types.is_floating(field.type):
+            vals = [None if v is None else float(v) for v in vals]
+        cols[field.name] = pa.array(vals, type=field.type)
+    return pa.table(cols, schema=schema)
 
 
 def _alive(pid: int, host: str) -> bool:
@@ -286,7 +309,7 @@ class ResultStore:
                 db = sqlite3.connect(target, timeout=30)
             if not self._readonly:
                 db.execute("PRAGMA journal_mode=WAL")
-                db.execute("PRAGMA synchronous=FULL")
+                db.execute("PRAGMA synchronous=NORMAL")
                 db.executescript(
                     "BEGIN;"
                     "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);"
@@ -449,6 +472,10 @@ class ResultStore:
                         " kind = excluded.kind",
                         [(k, base + i, kind) for i, (k, kind) in enumerate(new_cols.items())],
                     )
+                self._db.execute(
+                    "INSERT INTO meta VALUES ('changes', '1') ON CONFLICT(key) DO UPDATE SET"
+                    " value = CAST(value AS INTEGER) + 1"
+                )
                 if self._owner is not None:
                     self._db.execute("UPDATE owner SET heartbeat = ?", (time.time(),))
         except sqlite3.DatabaseError as exc:
@@ -480,6 +507,17 @@ class ResultStore:
         if self._dirty and time.monotonic() - self._last_export >= wait:
             self.export()
 
+    def _changes(self) -> int:
+        got = self._db.execute("SELECT value FROM meta WHERE key = 'changes'").fetchone()
+        return int(got[0]) if got else 0
+
+    def exported(self) -> bool:
+        """Whether the Parquet file holds exactly the rows of the database."""
+        if self._empty or self.path is None or not self.path.is_file():
+            return False
+        got = self._db.execute("SELECT value FROM meta WHERE key = 'exported'").fetchone()
+        return got is not None and int(got[0]) == self._changes()
+
     def _schema(self):
         import pyarrow as pa
 
@@ -491,27 +529,27 @@ class ResultStore:
         self._last_export = time.monotonic()
         if self.path is None or self._readonly or not self._dirty:
             return
-        import pyarrow as pa
         import pyarrow.parquet as pq
 
         t0 = time.perf_counter()
         schema = self._schema()
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         try:
-            with pq.ParquetWriter(tmp, schema) as writer:
-                for batch in self._iter_rows():
-                    cols = {}
-                    for field in schema:
-                        vals = [r.get(field.name) for r in batch]
-                        if pa.types.is_string(field.type):
-                            vals = [None if v is None else str(v) for v in vals]
-                        elif pa.types.is_floating(field.type):
-                            vals = [None if v is None else float(v) for v in vals]
-                        cols[field.name] = pa.array(vals, type=field.type)
-                    writer.write_table(pa.table(cols, schema=schema))
+            self._db.execute("BEGIN")  # one snapshot: the rows and the change count agree
+            try:
+                changes = self._changes()
+                with pq.ParquetWriter(tmp, schema) as writer:
+                    for batch in self._iter_rows():
+                        writer.write_table(_arrow_batch(batch, schema))
+            finally:
+                self._db.execute("COMMIT")
             with open(tmp, "rb") as fh:
                 os.fsync(fh.fileno())
             os.replace(tmp, self.path)
+            with self._db:
+                self._db.execute(
+                    "INSERT OR REPLACE INTO meta VALUES ('exported', ?)", (str(changes),)
+                )
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import difflib
 import html
+import io
 import json
 import math
 import os
@@ -101,12 +102,13 @@ def _ask_ipopt() -> dict[str, dict[str, Any]]:
         "ipopt.print_options_mode": "doxygen",
         "ipopt.print_advanced_options": "yes",
     }
+    text = io.StringIO()  # CasADi prints through Python's sys.stdout when it can
     with tempfile.TemporaryFile("w+b") as fh:
-        with _stdout_into(fh):
+        with _stdout_into(fh), contextlib.redirect_stdout(text):
             ca.nlpsol("options", "ipopt", {"x": x, "f": x**2}, opts)(x0=1.0)
         fh.seek(0)
         doc = fh.read().decode("utf-8", errors="replace")
-    return _parse(doc)
+    return _parse(doc + "\n" + text.getvalue())
 
 
 def _valid(table: Any) -> bool:

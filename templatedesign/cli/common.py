@@ -167,7 +167,8 @@ def check_output_file(path: str | Path, where: str = "--out") -> Path:
 
 @contextlib.contextmanager
 def stdout_to_stderr(enabled: bool = True) -> Iterator[None]:
-    """Send everything written to file descriptor 1 (C libraries included) to stderr meanwhile.
+    """Send everything written to stdout (``sys.stdout`` and file descriptor 1, C libraries
+    included) to stderr meanwhile.
 
     With ``--json`` the solver's own log (IPOPT prints with C ``printf``) must not reach stdout,
     which carries the one JSON document.
@@ -183,7 +184,8 @@ def stdout_to_stderr(enabled: bool = True) -> Iterator[None]:
         return
     try:
         os.dup2(2, 1)
-        yield
+        with contextlib.redirect_stdout(sys.stderr):  # CasADi prints through sys.stdout too
+            yield
     finally:
         with contextlib.suppress(Exception):
             sys.stdout.flush()

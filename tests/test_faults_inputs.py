@@ -1,0 +1,290 @@
+"""Fuzzing of the config loader and the CSV loaders, and bad inputs on the command line.
+
+Whatever the bytes, a loader either returns its result or raises a
+:class:`~templatedesign.errors.UserInputError` (exit code 2 with a message); no other exception.
+"""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from templatedesign.config import apply_overrides, load_config, validate
+from templatedesign.errors import UserInputError
+
+_FUZZ = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+
+_toml_scalars = st.one_of(
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.text(max_size=12),
+)
+_keys = st.sampled_from(
+    ["preset", "model", "template", "constraints", "weights", "solver", "verify", "k_phi",
+     "knots", "min_lift_mg", "ipopt", "max_iter", "kind", "file", "sweep", "zzz"]
+)  # fmt: skip
+_tables = st.recursive(
+    _toml_scalars | st.lists(_toml_scalars, max_size=3),
+    lambda inner: st.dictionaries(_keys, inner, max_size=4),
+    max_leaves=12,
+)
+
+
+@_FUZZ
+@given(text=st.binary(max_size=300))
+def test_config_loader_on_any_bytes(tmp_path, text):
+    f = tmp_path / "c.toml"
+    f.write_bytes(text)
+    try:
+        raw = load_config(f)
+    except UserInputError as exc:
+        assert str(f) in str(exc)
+        return
+    assert isinstance(raw, dict)
+
+
+@_FUZZ
+@given(raw=st.dictionaries(_keys, _tables, max_size=5))
+def test_validate_on_any_nested_tables(raw):
+    try:
+        cfg = validate(raw, source="fuzz.toml")
+    except UserInputError as exc:
+        assert "fuzz.toml" in str(exc)
+        return
+    assert cfg.template.knots >= 1
+
+
+@_FUZZ
+@given(sets=st.lists(st.text(max_size=30), max_size=4))
+def test_overrides_on_any_text(sets):
+    try:
+        out = apply_overrides({"preset": "sdab"}, sets)
+    except UserInputError:
+        return
+    assert isinstance(out, dict)
+
+
+_cells = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-1000, 1000).map(str),
+    st.sampled_from(["", "nan", "inf", "-", "x", "1e309", " 1 "]),
+)
+
+
+def _csv(rows, header):
+    return "\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n"
+
+
+@pytest.fixture(scope="module")
+def wing():
+    from templatedesign.models import flapping_wing
+
+    return flapping_wing("sdab")
+
+
+@_FUZZ
+@given(
+    rows=st.lists(st.lists(_cells, min_size=2, max_size=4), max_size=30),
+    header=st.sampled_from([["t", "phi", "psi"], ["t", "phi"], ["time", "phi", "psi"], []]),
+    noise=st.binary(max_size=20),
+)
+def test_measured_template_loader_on_any_csv(tmp_path, wing, rows, header, noise):
+    from templatedesign.template_io import load_template_file
+
+    f = tmp_path / "t.csv"
+    f.write_bytes(_csv(rows, header).encode() + noise)
+    try:
+        tpl = load_template_file(f, wing, knots=16)
+    except UserInputError as exc:
+        assert str(f) in str(exc)
+        return
+    assert tpl.knots == 16
+
+
+@_FUZZ
+@given(
+    rows=st.lists(st.lists(_cells, min_size=1, max_size=8), max_size=25),
+    header=st.sampled_from(
+        [["t", "x1", "y1", "x2", "y2"], ["frame", "x", "y"], ["t", "x1", "y1"], ["a"]]
+    ),
+    noise=st.binary(max_size=20),
+)
+def test_marker_loaders_on_any_csv(tmp_path, rows, header, noise):
+    from templatedesign.data import load_markers, load_poke
+
+    f = tmp_path / "m.csv"
+    f.write_bytes(_csv(rows, header).encode() + noise)
+    for load in (load_markers, load_poke):
+        try:
+            load(f)
+        except UserInputError:
+            pass
+
+
+@_FUZZ
+@given(
+    rows=st.lists(st.lists(_cells, min_size=1, max_size=8), max_size=25),
+    noise=st.binary(max_size=20),
+)
+def test_wing_kinematics_loader_on_any_csv(tmp_path, rows, noise):
+    from templatedesign.kinematics import load_wing_kinematics
+
+    f = tmp_path / "k.csv"
+    header = ["t", "x1", "y1", "x2", "y2", "x3", "y3"]
+    f.write_bytes(_csv(rows, header).encode() + noise)
+    try:
+        load_wing_kinematics(f, frequency_hz=120.0)
+    except UserInputError:
+        pass
+
+
+def _cli(*args, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "templatedesign.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        **kw,
+    )
+
+
+def _bad(res, *needles):
+    assert res.returncode == 2, (res.returncode, res.stderr[-2000:])
+    assert "Traceback" not in res.stderr
+    for n in needles:
+        assert n in res.stderr, res.stderr
+
+
+class _Run:
+    """``main(args)`` in this process (an exception other than exit 2 fails the test)."""
+
+    def __init__(self, capsys):
+        self.capsys = capsys
+
+    def __call__(self, *args):
+        from templatedesign.cli import main
+
+        code = main([str(a) for a in args])
+        out = self.capsys.readouterr()
+        return subprocess.CompletedProcess(args, code, out.out, out.err)
+
+
+@pytest.fixture
+def run(capsys):
+    return _Run(capsys)
+
+
+def test_output_folders_are_checked_before_any_work(tmp_path, run):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 1.1] }\n')
+    for args in (
+        ["optimize", "--preset", "resonator", "--out", str(blocker)],
+        ["optimize", "--preset", "resonator", "--out", str(blocker / "sub")],
+        ["reproduce", "fig2", "--quick", "--out", str(blocker)],
+        ["mechanism", "--tau1", "1.8", "--tau2", "3.6", "--qact-max", "0.3", "--out", str(blocker)],
+        ["sweep", str(sweep), "--out", str(tmp_path)],
+        ["sweep", str(sweep), "--out", str(blocker / "r.parquet")],
+        ["sweep", str(sweep), "--out", str(tmp_path / "r.parquet"), "--csv", str(tmp_path)],
+    ):
+        _bad(run(*args), "--out" if "--csv" not in args else "--csv")
+    assert not (tmp_path / "r.parquet").exists()  # refused before the sweep ran
+
+
+def test_figures_that_cannot_be_written_do_not_lose_the_result(tmp_path, monkeypatch, capsys):
+    from templatedesign.cli import main, optimize
+
+    def broken(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(optimize, "_figures", broken)
+    code = main(["optimize", "--preset", "resonator", "--out", str(tmp_path), "--json"])
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    assert code == 0 and doc["success"] and doc["figures"] == []
+    assert "cannot write the figures" in out.err
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["simulate", "--preset", "sdab", "--frequency-hz", "0"], ["--frequency-hz", "positive"]),
+        (["simulate", "--preset", "sdab", "--amplitude", "0"], ["--amplitude", "positive"]),
+        (["optimize", "--preset", "resonator", "--set", "solver.ipopt.max_itr=5", "--no-plots"],
+         ["solver.ipopt.max_itr", "max_iter"]),
+        (["optimize", "--preset", "resonator", "--set", "solver.ipopt.max_iter=abc", "--no-plots"],
+         ["max_iter", "integer"]),
+        (["optimize", "--preset", "resonator", "--set", "solver.ipopt.tol=-1", "--no-plots"],
+         ["out of range"]),
+        (["optimize", "--preset", "resonator", "--set", 'solver.ipopt.mu_strategy="fast"',
+          "--no-plots"], ["monotone, adaptive"]),
+    ],
+)  # fmt: skip
+def test_bad_options_exit_2(args, needles, run):
+    _bad(run(*args), *needles)
+
+
+def test_bad_files_exit_2_with_file_and_line(tmp_path, run):
+    import numpy as np
+
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    deep = tmp_path / "deep.toml"
+    deep.write_text('preset = "resonator"\nx = ' + "[" * 5000 + "]" * 5000 + "\n")
+    binary = tmp_path / "bin.csv"
+    binary.write_bytes(bytes(range(256)) * 10)
+    t = np.linspace(0.0, 5.0, 40)
+    lines = ["t,phi,psi"] + [f"{x},{math.sin(x)},{math.cos(x)}" for x in t]
+    nan = tmp_path / "nan.csv"
+    nan.write_text("\n".join(lines[:8] + ["0.9,nan,0.1"] + lines[9:]) + "\n")
+    back = tmp_path / "back.csv"
+    back.write_text("\n".join(lines[:11] + ["0.1,0.2,0.3"] + lines[11:]) + "\n")
+    measured = ["optimize", "--preset", "sdab", "--no-plots", "--set", "template.kind=measured"]
+    _bad(run("optimize", "--config", str(folder)), "is a folder")
+    _bad(run("optimize", "--config", str(deep)), "deep.toml", "nested too deeply")
+    _bad(run(*measured, "--set", f"template.file={binary}"), "bin.csv", "not a text")
+    _bad(run(*measured, "--set", f"template.file={folder}"), "is a folder")
+    _bad(run(*measured, "--set", f"template.file={nan}"), "nan.csv:9:2", "finite")
+    _bad(run(*measured, "--set", f"template.file={back}"), "back.csv:12:1", "backwards")
+    _bad(run("kinematics", str(folder), "--frequency-hz", "100"), "is a folder")
+    _bad(run("kinematics", str(binary), "--frequency-hz", "100"), "bin.csv")
+    _bad(run("sweep", "--summary", str(folder)), "is a folder")
+    _bad(run("sweep", "--summary", str(binary)), "not a readable Parquet")
+
+
+def test_kinematics_infinite_frequency_exits_2(run):
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data" / "mod1_a1_redo.csv"
+    _bad(run("kinematics", str(data), "--frequency-hz", "inf"), "--frequency-hz", "finite")
+
+
+def test_json_stdout_parses_with_ipopt_printing(tmp_path):
+    res = _cli(
+        "optimize", "--preset", "resonator", "--json", "--no-plots",
+        "--set", "solver.ipopt.print_level=5",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)  # IPOPT's log went to stderr
+    assert doc["success"] and "EXIT: Optimal Solution Found" in res.stderr
+
+
+def test_sweep_option_checks(tmp_path, run):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 1.1] }\n')
+    out = str(tmp_path / "r.parquet")
+    _bad(run("sweep", str(sweep), "--out", out, "--dask-local", "0"), "--dask-local")
+    _bad(run("sweep", str(sweep), "--out", out, "--workers", "0"), "--workers")
+    _bad(run("sweep", str(sweep), "--out", out, "--wait-workers", "5"), "--scheduler")
+    done = run("sweep", str(sweep), "--out", out, "--workers", "1", "--json", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    json.loads(done.stdout)
+    _bad(run("sweep", "--summary", out, "--sort", "nosuchcol"), "--sort", "objective")

@@ -5,6 +5,7 @@ Usage::
     python benchmarks/store.py               # 100 000 synthetic rows, table on stdout
     python benchmarks/store.py --rows 20000  # fewer
     python benchmarks/store.py --json        # one JSON document on stdout (table on stderr)
+    python benchmarks/store.py --rows 2000 --synchronous FULL   # every commit synced to disk
 
 Rows are synthetic but shaped like a sweep's (55 columns: ids, status, message, 7 parameters, 16
 metrics, timings, versions, worker). Each row is committed on its own, as the sweep runner commits
@@ -79,14 +80,14 @@ def _row(i: int, rng: random.Random) -> dict:
     return row
 
 
-def run(rows: int) -> dict:
+def run(rows: int, synchronous: str = "NORMAL") -> dict:
     from templatedesign.sweep import ResultStore, read_results
 
     rng = random.Random(0)
     block = max(1, rows // 10)
     with tempfile.TemporaryDirectory(prefix="store-bench-") as tmp:
         path = Path(tmp) / "results.parquet"
-        store = ResultStore(path, owner="benchmark")
+        store = ResultStore(path, owner="benchmark", synchronous=synchronous)
         exports = [0, 0.0]
         original = store.export
 
@@ -126,6 +127,7 @@ def run(rows: int) -> dict:
         size_mb = path.stat().st_size / 2**20
     return {
         "rows": rows,
+        "synchronous": synchronous,
         "columns": int(df.shape[1]),
         "blocks": blocks,
         "flatness": blocks[-1]["us_per_row"] / blocks[0]["us_per_row"],
@@ -161,10 +163,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=100_000, help="synthetic rows (default 100000)")
     ap.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    ap.add_argument(
+        "--synchronous",
+        choices=["NORMAL", "FULL"],
+        default="NORMAL",
+        help="SQLite synchronous setting of the store (default NORMAL, as a sweep uses)",
+    )
     args = ap.parse_args(argv)
     if args.rows < 10:
         ap.error("--rows: need at least 10")
-    doc = run(args.rows)
+    doc = run(args.rows, args.synchronous)
     if args.json:
         print(table(doc), file=sys.stderr)
         print(json.dumps(doc, indent=2))

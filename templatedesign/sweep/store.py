@@ -242,6 +242,9 @@ class ResultStore:
         (see :meth:`claim`).
     readonly : bool
         Only read (no owner, no export, no import of an old journal).
+    synchronous : {"NORMAL", "FULL"}
+        SQLite's ``synchronous`` setting: ``"NORMAL"`` (a commit survives a killed process) or
+        ``"FULL"`` (it also survives a crash of the operating system; about 20x slower commits).
 
     Raises
     ------
@@ -259,7 +262,11 @@ class ResultStore:
         retry: Iterable[str] = (),
         owner: str | None = None,
         readonly: bool = False,
+        synchronous: str = "NORMAL",
     ) -> None:
+        if synchronous not in ("NORMAL", "FULL"):
+            raise ValueError(f"synchronous = {synchronous!r}: use 'NORMAL' or 'FULL'")
+        self._synchronous = synchronous
         self.path = None if path is None else Path(path)
         self.export_interval_s = float(export_interval_s)
         self.retry = set(retry) | {INFRASTRUCTURE_ERROR}
@@ -309,7 +316,7 @@ class ResultStore:
                 db = sqlite3.connect(target, timeout=30)
             if not self._readonly:
                 db.execute("PRAGMA journal_mode=WAL")
-                db.execute("PRAGMA synchronous=NORMAL")
+                db.execute(f"PRAGMA synchronous={self._synchronous}")
                 db.executescript(
                     "BEGIN;"
                     "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);"

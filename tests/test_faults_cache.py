@@ -58,12 +58,11 @@ def _assert_rebuilt(cache_path: Path) -> None:
     "damage",
     [
         "truncate",
-        "garbage",
-        "foreign",
-        "no-record",
-        "bad-record",
         "empty-record",
-        "record-for-another-file",
+        *(
+            pytest.param(d, marks=pytest.mark.slow)
+            for d in ("garbage", "foreign", "no-record", "bad-record", "record-for-another-file")
+        ),
     ],
 )
 def test_damaged_library_is_rebuilt_and_the_run_succeeds(populated, damage):
@@ -163,3 +162,24 @@ def test_lumped_form_heals_a_damaged_entry(tmp_path, monkeypatch):
     assert second.f_names == first.f_names
     assert cache.load_functions(entry) is not None
     lumped.clear_memory_cache()
+
+
+@needs_cc
+@pytest.mark.slow
+def test_optimize_succeeds_after_its_compiled_library_is_truncated(tmp_path):
+    env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(tmp_path), "MPLBACKEND": "Agg"}
+    cmd = [sys.executable, "-m", "templatedesign.cli", "optimize", "--preset", "resonator",
+           "--json", "--no-plots"]  # fmt: skip
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert first.returncode == 0, first.stderr
+    libs = sorted((tmp_path / "compiled").glob("*.so"))
+    assert libs
+    for lib in libs:  # every compiled library cut to a third (dlopen of these was SIGBUS)
+        lib.write_bytes(lib.read_bytes()[: lib.stat().st_size // 3])
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert again.returncode == 0, (again.returncode, again.stderr[-2000:])
+    a, b = json.loads(first.stdout), json.loads(again.stdout)
+    assert a["params"] == pytest.approx(b["params"], rel=1e-9)
+    for lib in libs:  # rebuilt and recorded
+        rec = json.loads(lib.with_suffix(".meta.json").read_text())["library"]
+        assert rec == cache.file_record(lib)

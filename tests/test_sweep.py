@@ -417,7 +417,7 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
-        if database_path(out).exists():
+        if database_path(out).exists() and len(read_results(out)) >= 1:  # workers are running
             break
         time.sleep(0.05)
     workers = _children(proc.pid)

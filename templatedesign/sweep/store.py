@@ -313,6 +313,15 @@ class ResultStore:
             if self._readonly and self.path is not None:
                 db = sqlite3.connect(f"file:{target}?mode=ro", uri=True, timeout=30)
             else:
+                if self.path is not None:
+                    try:
+                        self.path.parent.mkdir(parents=True, exist_ok=True)
+                    except OSError as exc:
+                        raise UserInputError(
+                            f"cannot create the folder of the results ({exc.strerror or exc})",
+                            where=str(self.path),
+                            fix="choose an --out in a folder you can write",
+                        ) from None
                 db = sqlite3.connect(target, timeout=30)
             if not self._readonly:
                 db.execute("PRAGMA journal_mode=WAL")

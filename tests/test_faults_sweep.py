@@ -141,8 +141,7 @@ def test_two_different_sweeps_on_one_file_one_is_refused(tmp_path):
         assert second.returncode == 2, second.stderr
         assert "another sweep is writing these results" in second.stderr
         assert "Traceback" not in second.stderr and second.stdout == ""
-        again = subprocess.run(cmd_a, capture_output=True, text=True, timeout=120)
-        assert again.returncode == 2 and "already running" in again.stderr
+        # (the same sweep run twice is refused too: test_sweep.py, in one process)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()

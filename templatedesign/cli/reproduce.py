@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import check_output_folder, jsonable, print_json, stderr_console
+from .common import check_output_folder, jsonable, print_json, stderr_console, stdout_to_stderr
 from .outputs import add_report_option
 
 __all__ = ["register", "run"]
@@ -64,7 +64,8 @@ def run(args) -> int:
         t0 = time.perf_counter()
         out_dir = Path(args.out) / name if args.figure == "all" else Path(args.out)
         try:
-            res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
+            with stdout_to_stderr(args.json):  # the solver's own log never on the JSON stdout
+                res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
         except Exception as exc:
             if args.figure != "all":
                 raise

@@ -14,7 +14,7 @@ from .fourier import FourierSeries
 from .model import Model
 from .transmission import actuator_displacement, actuator_displacement_series, actuator_velocity
 
-__all__ = ["cycle_metrics", "verification_keys", "transmission_values"]
+__all__ = ["cycle_metrics", "metric_rows", "verification_keys", "transmission_values"]
 
 
 def transmission_values(
@@ -100,3 +100,20 @@ def cycle_metrics(
 def verification_keys(model: Model) -> tuple[str, ...]:
     """Metrics compared between prediction and simulation (the family's choice)."""
     return model.family.verification_keys(model)
+
+
+def metric_rows(model: Model) -> list[tuple[str, str]]:
+    """(metric key, label [unit]) rows for tables: the family's, then each output's mean and peak.
+
+    Parameters
+    ----------
+    model : Model
+    """
+    rows = list(model.family.metric_rows(model))
+    have = {k for k, _ in rows}
+    for name, out in model.outputs.items():
+        unit = f" [{out.unit}]" if out.unit else ""
+        for key, label in ((f"mean_{name}", f"mean {name}"), (f"peak_{name}", f"peak |{name}|")):
+            if key not in have:
+                rows.append((key, label + unit))
+    return rows

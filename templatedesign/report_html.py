@@ -133,9 +133,10 @@ def num_cell(v: Any, tag: str = "td") -> str:
 
 def metric_label(key: str, model: Any = None) -> str:
     """The label (with unit) of a metric name (the model family's label when it has one)."""
-    family = getattr(model, "family", None)
-    if family is not None and hasattr(family, "metric_rows"):
-        label = dict(family.metric_rows(model)).get(key)
+    if model is not None:
+        from .metrics import metric_rows
+
+        label = dict(metric_rows(model)).get(key)
         if label:
             return label
     if key in METRIC_LABELS:
@@ -145,12 +146,6 @@ def metric_label(key: str, model: Any = None) -> str:
         if name in model.coordinate_names:
             unit = model.coordinates[model.coordinate_names.index(name)].unit
             return f"amplitude of {name} [{unit or '-'}]"
-    if model is not None and key.startswith("mean_"):
-        name = key.removeprefix("mean_")
-        outputs = getattr(model, "outputs", {}) or {}
-        if name in outputs:
-            unit = outputs[name][1] if isinstance(outputs[name], tuple) else ""
-            return f"mean {name} [{unit or '-'}]"
     return key
 
 

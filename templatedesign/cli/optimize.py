@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..metrics import metric_rows
 from .common import (
     add_config_options,
     check_output_folder,
@@ -41,17 +42,6 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def metric_rows(model) -> list[tuple[str, str]]:
-    """(metric key, label [unit]) rows of a model: its family's, then every output's mean."""
-    rows = list(model.family.metric_rows(model))
-    have = {k for k, _ in rows}
-    for name in model.output_exprs:
-        if f"mean_{name}" not in have:
-            unit = model.output_unit(name)
-            rows.append((f"mean_{name}", f"mean {name}" + (f" [{unit}]" if unit else "")))
-    return rows
-
-
 def result_table(model, result, requested: dict[str, float] | None = None) -> str:
     """Original vs optimised design and metrics as aligned text (Table I style)."""
     rows = [("parameter", "original", "optimised")]
@@ -65,7 +55,8 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
             )
         )
     rows.append(("", "", ""))
-    labels = dict(metric_rows(model))
+    peaks = {f"peak_{o}" for o in model.output_exprs}  # the table shows the means
+    labels = {k: v for k, v in metric_rows(model) if k not in peaks}
     keys = [k for k in labels if k in result.metrics]
     for k in keys:
         rows.append((labels[k], _fmt(result.initial_metrics.get(k)), _fmt(result.metrics[k])))

@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from ..metrics import metric_rows
 from ..report_html import METRIC_LABELS, metric_label
 
 __all__ = ["design_table", "print_design_table", "progress_bar"]
@@ -56,8 +57,8 @@ def design_table(model, result):
             _fmt(result.params[p.name]),
         )
     t.add_section()
-    family = getattr(model, "family", None)
-    rows = family.metric_rows(model) if hasattr(family, "metric_rows") else []
+    peaks = {f"peak_{o}" for o in model.output_exprs}  # the table shows the means
+    rows = [(k, v) for k, v in metric_rows(model) if k not in peaks]
     keys = [k for k, _ in rows if k in result.metrics]
     keys = keys or [k for k in _DESIGN_METRICS if k in result.metrics] or sorted(result.metrics)
     for k in keys:

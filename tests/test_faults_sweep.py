@@ -230,13 +230,20 @@ def test_a_lost_scheduler_records_infrastructure_errors_that_a_plain_rerun_solve
                 log=tmp_path / "worker.log",
             )
         )  # fmt: skip
-        f = _sweep_file(tmp_path, 40, step=0.5)
+        n = 300  # long enough that the scheduler goes away mid-sweep on a fast machine too
+        f = _sweep_file(tmp_path, n, step=0.05)
         out = tmp_path / "r.parquet"
         cmd = _cli("sweep", str(f), "--out", str(out), "--no-progress", "--json")
         sweep = subprocess.Popen(
             cmd + ["--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE
         )
-        time.sleep(8)
+        db = None
+        deadline = time.monotonic() + 120
+        while db is None and time.monotonic() < deadline and sweep.poll() is None:
+            db = next(iter(tmp_path.glob(".*.db")), None)  # the store exists: cases are running
+            time.sleep(0.2)
+        time.sleep(2)
+        assert sweep.poll() is None, "the sweep ended before the scheduler could be stopped"
         sched.kill()  # the scheduler's machine goes away
         stdout, stderr = sweep.communicate(timeout=300)
         assert sweep.returncode == 1, stderr.decode()
@@ -251,4 +258,4 @@ def test_a_lost_scheduler_records_infrastructure_errors_that_a_plain_rerun_solve
     rerun = subprocess.run(cmd + ["--workers", "1"], capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     doc = json.loads(rerun.stdout)
-    assert doc["by_status"] == {"Solve_Succeeded": 40} and doc["infrastructure_errors"] == 0
+    assert doc["by_status"] == {"Solve_Succeeded": n} and doc["infrastructure_errors"] == 0

@@ -101,6 +101,7 @@ class ModelBuilder:
         unit: str = "",
         scale: float | None = None,
         description: str = "",
+        operational: bool = False,
     ) -> sp.Symbol:
         """Declare a design parameter [unit] with default bounds; returns its symbol.
 
@@ -119,6 +120,9 @@ class ModelBuilder:
             ``max(|upper|, 1)`` when the initial value is 0.
         description : str
             One line for tables and docs.
+        operational : bool
+            An operating condition, not hardware: with several operating points it takes one
+            value per point (:mod:`templatedesign.multipoint`).
 
         Returns
         -------
@@ -141,7 +145,9 @@ class ModelBuilder:
         s = scale if scale is not None else (abs(initial) if initial != 0 else max(abs(upper), 1.0))
         if not (math.isfinite(s) and s > 0):
             raise ModelError(f"parameter {name!r}: scale {s} must be a positive number")
-        p = Parameter(name, float(initial), float(lower), float(upper), unit, float(s), description)
+        p = Parameter(
+            name, float(initial), float(lower), float(upper), unit, float(s), description, operational
+        )
         self._params.append(p)
         return p.symbol
 

@@ -72,6 +72,10 @@ class Parameter:
         Nominal magnitude; the solver sees ``value / scale``.
     description : str
         One line for tables and docs.
+    operational : bool
+        An operating condition rather than hardware (a drive setting): in a design for several
+        operating points it takes a value per point, while the hardware is shared. The time
+        scale is always operational.
     """
 
     name: str
@@ -81,6 +85,7 @@ class Parameter:
     unit: str = ""
     scale: float = 1.0
     description: str = ""
+    operational: bool = False
 
     @property
     def symbol(self) -> sp.Symbol:

@@ -114,9 +114,9 @@ class SpecInputs:
             }
         return out
 
-    def _nlp_for(self, outputs: Mapping[str, OutputBounds]) -> DesignNLP:
-        """The NLP with rows for ``outputs`` (built once per set of output rows)."""
-        rows = {(n, k) for n, b in outputs.items() for k in b.rows}
+    def _nlp_for(self, outputs: Mapping[str, OutputBounds], extra=frozenset()) -> DesignNLP:
+        """The NLP with rows for ``outputs`` and ``extra`` (built once per set of output rows)."""
+        rows = {(n, k) for n, b in outputs.items() for k in b.rows} | set(extra)
         st = self.structure
         if not rows <= set(st.outputs):
             st = st.with_outputs(rows)
@@ -126,7 +126,9 @@ class SpecInputs:
             self.build_time_s += time.perf_counter() - t0
         return self._nlps[st]
 
-    def prepare(self, spec: DesignSpec, *, with_theta: bool = True) -> PreparedSolve:
+    def prepare(
+        self, spec: DesignSpec, *, with_theta: bool = True, rows=frozenset()
+    ) -> PreparedSolve:
         """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``.
 
         Parameters
@@ -136,6 +138,9 @@ class SpecInputs:
         with_theta : bool
             Also compute the solver parameters and constraint bounds (else only the data,
             output bounds and NLP).
+        rows : set of (str, str)
+            Output rows to build besides those the spec's bounds need (several specs solved
+            together share one NLP; a row without a bound is inactive).
 
         Returns
         -------
@@ -155,7 +160,7 @@ class SpecInputs:
                     fix=f"use one of {list(m.output_exprs) or 'none: declare one with builder.output'}",
                 )
         data, outputs = m.family.translate(m, data, dict(spec.outputs), opts)
-        nlp = self._nlp_for(outputs)
+        nlp = self._nlp_for(outputs, rows)
         if not with_theta:
             return PreparedSolve(spec, nlp, data, outputs, None, None, None, None)
         unknown = set(spec.constants) - set(m.runtime_constant_names)

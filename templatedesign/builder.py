@@ -146,7 +146,14 @@ class ModelBuilder:
         if not (math.isfinite(s) and s > 0):
             raise ModelError(f"parameter {name!r}: scale {s} must be a positive number")
         p = Parameter(
-            name, float(initial), float(lower), float(upper), unit, float(s), description, operational
+            name,
+            float(initial),
+            float(lower),
+            float(upper),
+            unit,
+            float(s),
+            description,
+            operational,
         )
         self._params.append(p)
         return p.symbol

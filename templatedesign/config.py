@@ -136,6 +136,8 @@ class Built:
     model: Any
     structure: Any
     spec: Any
+    #: operating points (name, weight, DesignSpec) when the config has ``[[operating_points]]``
+    points: tuple = ()
 
     def problem(self, problems: dict | None = None):
         """The compiled problem of this config, taken from (and stored in) ``problems``.
@@ -182,6 +184,33 @@ class Built:
             spec,
             starts=cfg.solver.starts,
             verify=cfg.verify.enabled if verify is None else verify,
+            verify_tolerance=cfg.verify.tolerance,
+            phase_tolerance_deg=cfg.verify.phase_tolerance_deg,
+            **options,
+        )
+
+    def solve_points(self, problem=None, **options: Any):
+        """Solve the config's operating points together (one shared hardware design).
+
+        Parameters
+        ----------
+        problem : DesignProblem, optional
+            A compiled problem of this model and structure (default: compiled here).
+        **options : Any
+            ``evaluate_initial``, ``verify``.
+
+        Returns
+        -------
+        MultiPointResult
+        """
+        from .multipoint import MultiPointProblem, OperatingPoint
+
+        cfg = self.config
+        problem = problem or self.problem()
+        pts = [OperatingPoint(n, spec, w) for n, w, spec in self.points]
+        options.setdefault("verify", cfg.verify.enabled)
+        return MultiPointProblem(problem).solve(
+            pts,
             verify_tolerance=cfg.verify.tolerance,
             phase_tolerance_deg=cfg.verify.phase_tolerance_deg,
             **options,
@@ -338,7 +367,67 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         initial=dict(cfg.initial),
         outputs=outputs,
     )
-    return Built(cfg, model, structure, spec)
+    points = _points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
+    return Built(cfg, model, structure, spec, points)
+
+
+#: What an operating point may override.
+POINT_PREFIXES = ("template.", "constraints.", "outputs.")
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _points(cfg: Config, source: str, cache: dict, structure) -> tuple:
+    """(name, weight, DesignSpec) of each operating point: the config with the point's overrides."""
+    base = cfg.model_dump(exclude={"operating_points"})
+    out, names = [], set()
+    for i, entry in enumerate(cfg.operating_points):
+        name = entry.get("name")
+        where = f"{source}: operating_points[{i}]"
+        if not isinstance(name, str) or not name:
+            raise ConfigError("an operating point needs a name", where=where, fix='name = "hover"')
+        where = f"{source}: operating_points.{name}"
+        if name in names:
+            raise ConfigError(f"the name {name!r} is used by two operating points", where=where)
+        names.add(name)
+        weight = entry.get("weight", 1.0)
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, (int, float))
+            or not (math.isfinite(weight) and weight >= 0)
+        ):
+            raise ConfigError(f"weight = {weight!r}: need a number >= 0", where=f"{where}.weight")
+        raw = _deepcopy(base)
+        for key, value in _flatten(
+            {k: v for k, v in entry.items() if k not in ("name", "weight")}
+        ).items():
+            if not key.startswith(POINT_PREFIXES):
+                raise ConfigError(
+                    f"{key!r} cannot differ between operating points",
+                    where=f"{where}.{key}",
+                    fix=f"override keys under {', '.join(p.rstrip('.') for p in POINT_PREFIXES)}",
+                )
+            set_dotted(raw, key, value, where=f"{where}.{key}")
+        built = build(validate(raw, source=where), source=where, cache=cache)
+        if built.structure != structure:
+            raise ConfigError(
+                "an operating point changes the problem's structure (e.g. template.knots)",
+                where=where,
+                fix="keep the knots and solver settings the same for every point",
+            )
+        out.append((name, float(weight), built.spec))
+    if not out:
+        raise ConfigError("operating_points is empty", where=f"{source}: operating_points")
+    return tuple(out)
 
 
 def _as_config_error(fn):

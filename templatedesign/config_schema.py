@@ -147,6 +147,9 @@ class Config(_Strict):
     initial: dict[str, float] = Field(default_factory=dict)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     verify: VerifyConfig = Field(default_factory=VerifyConfig)
+    #: several operating points of one hardware design: each a table with ``name``, optional
+    #: ``weight`` and dotted overrides of ``template.*``, ``constraints.*``, ``outputs.*``
+    operating_points: list[dict[str, Any]] | None = None
 
     @model_validator(mode="after")
     def _check(self) -> Config:

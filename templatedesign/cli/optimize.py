@@ -92,6 +92,8 @@ def run(args) -> int:
         check_output_folder(args.out, "--out")  # before the work, not after it
     built = config_from_args(args, extra)
     cfg, model = built.config, built.model
+    if built.points:
+        return _run_points(args, built)
     t_built = time.perf_counter()
     bar = cfg.solver.starts > 1 and not args.json
     with stdout_to_stderr(args.json):  # IPOPT's own log never on the JSON stdout
@@ -132,6 +134,76 @@ def run(args) -> int:
     else:
         _print_human(model, result, requested, figures)
     return 0 if result.ok else 1
+
+
+def _run_points(args, built) -> int:
+    """``optimize`` of a config with ``[[operating_points]]``: one hardware, several points."""
+    from ..errors import ConfigError
+
+    if args.report or args.animate:
+        raise ConfigError(
+            "--report and --animate show one operating point; this config has several",
+            where="operating_points",
+            fix="drop --report/--animate, or run one point at a time",
+        )
+    model = built.model
+    with stdout_to_stderr(args.json):
+        res = built.solve_points(built.problem())
+    figures: list[str] = []
+    if not args.no_plots:
+        try:
+            for name, _w, r in res.points:
+                figures += _figures(model, r, str(Path(args.out) / name))
+        except OSError as exc:
+            print(f"templatedesign optimize: cannot write the figures ({exc})", file=sys.stderr)
+    doc = res.to_dict()
+    doc["model"] = model.name
+    doc["figures"] = figures
+    if args.json:
+        print_json(doc)
+    else:
+        print(f"templatedesign optimize: {model.name}, {len(res.points)} operating points")
+        print(points_table(model, res))
+        print()
+        print(res.message)
+        for name, _w, r in res.points:
+            print(f"{name}: active constraints: {', '.join(r.active_constraints) or 'none'}")
+            v = r.verification
+            if v is not None:
+                state = "OK" if v.ok else "FAILED"
+                print(f"{name}: verification {state}: {v.message}")
+        if figures:
+            print("figures: " + ", ".join(figures))
+    return 0 if res.ok else 1
+
+
+def points_table(model, res) -> str:
+    """Shared hardware, then one column per operating point (operational parameters, metrics)."""
+    names = [n for n, _w, _r in res.points]
+    rows = [("", *names)]
+    for p in model.parameters:
+        unit = f" [{p.unit}]" if p.unit else ""
+        if p.name in res.params:
+            shared = ["(shared)"] * (len(names) - 1)
+            rows.append((f"{p.name}{unit}", _fmt(res.params[p.name]), *shared))
+        else:
+            rows.append((f"{p.name}{unit}", *[_fmt(r.params[p.name]) for _n, _w, r in res.points]))
+    rows.append(("", *[""] * len(names)))
+    peaks = {f"peak_{o}" for o in model.output_exprs}
+    for key, label in metric_rows(model):
+        if key in peaks or key not in res.points[0][2].metrics:
+            continue
+        rows.append((label, *[_fmt(r.metrics.get(key)) for _n, _w, r in res.points]))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = [
+        "  ".join(
+            c.ljust(w) if i == 0 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        )
+        for r in rows
+    ]
+    lines.insert(1, "-" * len(lines[0]))
+    return "\n".join(lines)
 
 
 def _figures(model, result, out: str) -> list[str]:

@@ -57,6 +57,35 @@ class OperatingPoint:
 
 
 @dataclass(frozen=True)
+class Scenario:
+    """A spread of the model: other values of its constants (manufacturing variance, wear).
+
+    Parameters
+    ----------
+    values : dict
+        What differs from the nominal model, dotted config key -> value (for reports), e.g.
+        ``{"model.k_phi": 27.0}``.
+    problem : DesignProblem, optional
+        The compiled problem of the scenario's model, when a constant baked into the model
+        differs (the same parameters and structure as the nominal one); ``None``: the nominal
+        problem.
+    constants : dict
+        Runtime constants of the scenario (changed per solve without a new model).
+    """
+
+    values: dict[str, float] = field(default_factory=dict)
+    problem: Any = None
+    constants: dict[str, float] = field(default_factory=dict)
+
+
+ROBUST_OBJECTIVES = ("nominal", "worst", "mean")
+#: The worst-case objective (epigraph over scenarios) is built and its derivatives are exact
+#: (tests/test_multipoint.py checks them against AD), but IPOPT ends at other local optima than
+#: the nominal solve; refused until that is solved.
+_EPIGRAPH_READY = False
+
+
+@dataclass(frozen=True)
 class MultiPointResult:
     """Outcome of a multi-point design.
 
@@ -75,6 +104,9 @@ class MultiPointResult:
         constraints and verification of that point).
     solver : dict
         ``iterations``, ``time_s``, ``objective`` (weighted sum), ``points``.
+    scenarios : list of (dict, list of (str, DesignResult))
+        Per model scenario other than the nominal one (robust design): its values and the result
+        of every point in it.
     """
 
     success: bool
@@ -83,11 +115,13 @@ class MultiPointResult:
     params: dict[str, float]
     points: list[tuple[str, float, DesignResult]]
     solver: dict[str, Any] = field(default_factory=dict)
+    scenarios: list[tuple[dict, list[tuple[str, DesignResult]]]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        """Solved, and every point verified (when verified)."""
-        return self.success and all(r.ok for _n, _w, r in self.points)
+        """Solved, and every point of every scenario verified (when verified)."""
+        rs = [r for _n, _w, r in self.points] + [r for _v, pr in self.scenarios for _n, r in pr]
+        return self.success and all(r.ok for r in rs)
 
     def point(self, name: str) -> DesignResult:
         """The result of the point called ``name``.
@@ -117,7 +151,7 @@ class MultiPointResult:
                     "verification": None if r.verification is None else r.verification.to_dict(),
                 }
             )
-        return {
+        doc = {
             "status": self.status,
             "success": self.success,
             "message": self.message,
@@ -125,6 +159,28 @@ class MultiPointResult:
             "operating_points": pts,
             "solver": self.solver,
         }
+        if self.scenarios:
+            doc["scenarios"] = [
+                {
+                    "values": values,
+                    "points": [
+                        {
+                            "name": name,
+                            "params_operational": {
+                                k: v for k, v in r.params.items() if k not in self.params
+                            },
+                            "metrics": r.metrics,
+                            "active_constraints": r.active_constraints,
+                            "verification": None
+                            if r.verification is None
+                            else r.verification.to_dict(),
+                        }
+                        for name, r in results
+                    ],
+                }
+                for values, results in self.scenarios
+            ]
+        return doc
 
 
 class MultiPointProblem:
@@ -165,43 +221,75 @@ class MultiPointProblem:
             idx.append(local)
         return idx, n_h + P * per
 
-    def _functions(self, nlp, idx: list[np.ndarray], n_X: int, weights: Sequence[float]):
-        """The multi-point NLP and its derivative functions, composed of the single-point ones."""
-        key = (id(nlp), len(idx), tuple(weights))
+    def _functions(self, nlps, idx, n_X: int, weights, groups, worst: bool):
+        """The NLP of all copies and its derivatives, composed of the single-point ones.
+
+        ``groups[j]`` is the scenario of copy j; with ``worst`` the objective is an epigraph
+        variable t (the last entry of X) with rows t - sum_{j in s} w_j f_j >= 0 per scenario s.
+        """
+        key = (tuple(id(n) for n in nlps), len(idx), tuple(weights), tuple(groups), worst)
         if key in self._solvers:
             return self._solvers[key]
-        P, n_th, n_g = len(idx), nlp.n_theta, len(nlp.g_names)
-        d = nlp.derivatives
-        X, TH = ca.MX.sym("x", n_X), ca.MX.sym("theta", P * n_th)
-        sigma, LAM = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", P * n_g)
-        F, GRAD, G, JAC, HESS = 0, ca.MX(n_X, 1), [], [], ca.MX(n_X, n_X)
-        # f and g of one point as a differentiable graph (IPOPT's interface derives its own
-        # gradient function from them); the derivatives IPOPT calls are the compiled ones
-        sx = nlp.nlp_sx
-        fg = ca.Function("point_fg", [sx["x"], sx["p"]], [sx["f"], sx["g"]])
-        Fs, Gs = 0, []
+        n_th = [n.n_theta for n in nlps]
+        n_gs = [len(n.g_names) for n in nlps]
+        th_off = np.concatenate([[0], np.cumsum(n_th)])
+        g_off = np.concatenate([[0], np.cumsum(n_gs)])
+        n_S = max(groups) + 1 if worst else 0
+        n_g_all = int(g_off[-1]) + n_S
+        X, TH = ca.MX.sym("x", n_X), ca.MX.sym("theta", int(th_off[-1]))
+        sigma, LAM = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g_all)
+        hess = all("hess_lag" in n.derivatives for n in nlps)
+        GRAD, HESS = ca.MX(n_X, 1), ca.MX(n_X, n_X)
+        G, JAC, Fs, Gs = [], [], [], []
+        per_scen_f = [0] * n_S
+        per_scen_grad = [ca.MX(n_X, 1) for _ in range(n_S)]
+        per_scen_fs = [0] * n_S
+        F = 0
         for j, ix in enumerate(idx):
+            nlp, d, w = nlps[j], nlps[j].derivatives, weights[j]
             S = ca.DM(ca.Sparsity.triplet(nlp.n_x, n_X, list(range(nlp.n_x)), ix.tolist()), 1.0)
-            xj, thj = X[ix.tolist()], TH[j * n_th : (j + 1) * n_th]
-            fs, gs = fg(xj, thj)
-            Fs += weights[j] * fs
+            xj, thj = X[ix.tolist()], TH[int(th_off[j]) : int(th_off[j + 1])]
+            # f and g of one copy as a differentiable graph (IPOPT's interface derives its own
+            # gradient function from them); the derivatives IPOPT calls are the compiled ones
+            sx = nlp.nlp_sx
+            fs, gs = ca.Function("copy_fg", [sx["x"], sx["p"]], [sx["f"], sx["g"]])(xj, thj)
             Gs.append(gs)
             fj, gj = d["grad_f"](xj, thj)
-            F += weights[j] * fj
-            GRAD += weights[j] * ca.mtimes(S.T, gj)
             gv, Jj = d["jac_g"](xj, thj)
             G.append(gv)
             JAC.append(ca.mtimes(Jj, S))
-            if "hess_lag" in d:
-                Hj = d["hess_lag"](xj, thj, weights[j] * sigma, LAM[j * n_g : (j + 1) * n_g])
+            if worst:
+                sc = groups[j]
+                per_scen_f[sc] += w * fj
+                per_scen_fs[sc] += w * fs
+                per_scen_grad[sc] += w * ca.mtimes(S.T, gj)
+                # the epigraph row t - sum w f carries the objective's curvature, with its sign
+                sig_j = -w * LAM[n_g_all - n_S + sc]
+            else:
+                F += w * fj
+                Fs.append(w * fs)
+                GRAD += w * ca.mtimes(S.T, gj)
+                sig_j = w * sigma
+            if hess:
+                lam_j = LAM[int(g_off[j]) : int(g_off[j + 1])]
+                Hj = d["hess_lag"](xj, thj, sig_j, lam_j)
                 Hs = Hj + Hj.T - ca.diag(ca.diag(Hj))  # the full symmetric block, then mapped
                 HESS += ca.mtimes([S.T, Hs, S])
+        if worst:
+            t = X[n_X - 1]
+            e = ca.DM(ca.Sparsity.triplet(n_X, 1, [n_X - 1], [0]), 1.0)
+            F, GRAD = t, e
+            for sc in range(n_S):
+                G.append(t - per_scen_f[sc])
+                JAC.append(e.T - per_scen_grad[sc].T)
+                Gs.append(t - per_scen_fs[sc])
+            Fs = [t]
         G, JAC = ca.vertcat(*G), ca.vertcat(*JAC)
         fns = {
             "grad_f": ca.Function("mp_grad_f", [X, TH], [F, GRAD], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("mp_jac_g", [X, TH], [G, JAC], ["x", "p"], ["g", "jac_g_x"]),
         }
-        if "hess_lag" in d:
+        if hess:
             fns["hess_lag"] = ca.Function(
                 "mp_hess_lag",
                 [X, TH, sigma, LAM],
@@ -209,11 +297,13 @@ class MultiPointProblem:
                 ["x", "p", "lam_f", "lam_g"],
                 ["triu_hess_gamma_x_x"],
             )
-        opts = {k: v for k, v in nlp.solver_options.items() if k not in nlp.derivatives}
+        opts = {k: v for k, v in nlps[0].solver_options.items() if k not in nlps[0].derivatives}
         opts.update(fns)
-        nlp_mp = {"x": X, "p": TH, "f": Fs, "g": ca.vertcat(*Gs)}
+        nlp_mp = {"x": X, "p": TH, "f": sum(Fs), "g": ca.vertcat(*Gs)}
         solver = ca.nlpsol("multipoint", "ipopt", nlp_mp, opts)
         self._solvers[key] = solver
+        #: the last composed NLP and its derivative functions (for checks against AD)
+        self.composed = (nlp_mp, fns)
         return solver
 
     # ------------------------------------------------------------------ solve
@@ -221,19 +311,28 @@ class MultiPointProblem:
         self,
         points: Sequence[OperatingPoint],
         *,
+        scenarios: Sequence[Scenario] = (),
+        objective: str = "nominal",
         verify: bool = True,
         evaluate_initial: bool = True,
         verify_tolerance: float = VERIFY_TOLERANCE,
         phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
     ) -> MultiPointResult:
-        """Find the hardware that serves every point with the least weighted effort.
+        """Find the hardware that serves every point (in every scenario) with the least effort.
 
         Parameters
         ----------
         points : sequence of OperatingPoint
             At least one; names must be distinct.
+        scenarios : sequence of Scenario
+            Model spreads besides the nominal model (robust design): every constraint of every
+            point holds in every scenario; each scenario has its own operational variables and
+            trajectories.
+        objective : {"nominal", "worst", "mean"}
+            The nominal model's weighted objective, the worst scenario's (epigraph form), or the
+            mean over scenarios.
         verify : bool
-            Verify every point by simulation.
+            Verify every point of every scenario by simulation.
         evaluate_initial : bool
             Also evaluate the reference design at every point (for tables).
         verify_tolerance : float
@@ -245,38 +344,75 @@ class MultiPointProblem:
         -------
         MultiPointResult
         """
-        pb, m = self.problem, self.model
+        m = self.model
         points = list(points)
         self._check(points)
-        # one NLP for all points: the union of the output rows their bounds need
+        if objective not in ROBUST_OBJECTIVES:
+            raise ConfigError(
+                f"robust objective {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
+                where="robust.objective",
+            )
+        if objective == "worst" and not _EPIGRAPH_READY:
+            raise ConfigError(
+                'robust.objective = "worst" is not available yet: its epigraph form ends at '
+                "other local optima than the nominal solve (on SDAB, 1.763 against 1.701 with "
+                "one scenario)",
+                where="robust.objective",
+                fix='use "nominal" (the default) or "mean"; every constraint still holds in '
+                "every scenario",
+            )
+        scen = [Scenario()] + list(scenarios)
+        copies = []  # (scenario index, point, problem, spec)
+        for k, sc in enumerate(scen):
+            pb = sc.problem or self.problem
+            if pb.model.param_names != m.param_names or pb.structure != self.problem.structure:
+                raise ConfigError(
+                    f"scenario {sc.values} changes the design parameters or the structure",
+                    where="robust",
+                )
+            for pt in points:
+                spec = pt.spec
+                if sc.constants:
+                    spec = replace(spec, constants={**spec.constants, **sc.constants})
+                copies.append((k, pt, pb, spec))
+        # one NLP per problem for all copies: the union of the output rows their bounds need
         rows: set = set()
-        for pt in points:
-            for name, b in pb.prepare(pt.spec, with_theta=False).outputs.items():
-                rows |= {(name, k) for k in b.rows}
-        preps = [pb.prepare(pt.spec, rows=frozenset(rows)) for pt in points]
-        nlp = preps[0].nlp
-        pb.nlp = nlp
-        idx, n_X = self._layout(nlp, len(points))
-        weights = [float(pt.weight) for pt in points]
+        for _k, _pt, pb, spec in copies:
+            for name, b in pb.prepare(spec, with_theta=False).outputs.items():
+                rows |= {(name, kind) for kind in b.rows}
+        preps = [pb.prepare(spec, rows=frozenset(rows)) for _k, _pt, pb, spec in copies]
+        nlps = [p.nlp for p in preps]
+        if len({n.n_x for n in nlps}) != 1:
+            raise ConfigError("the scenarios' problems differ in size", where="robust")
+        nlp = nlps[0]
+        worst = objective == "worst"
+        idx, n_X = self._layout(nlp, len(copies))
+        n_X += 1 if worst else 0
+        if objective == "nominal":
+            weights = [float(pt.weight) if k == 0 else 0.0 for k, pt, _pb, _s in copies]
+        elif objective == "mean":
+            weights = [float(pt.weight) / len(scen) for _k, pt, _pb, _s in copies]
+        else:
+            weights = [float(pt.weight) for _k, pt, _pb, _s in copies]
+        groups = [k for k, _pt, _pb, _s in copies]
         lbx, ubx = np.full(n_X, -np.inf), np.full(n_X, np.inf)
         X0 = np.zeros(n_X)
         local_bounds = []
-        for j, prep in enumerate(preps):
+        hw = np.zeros(nlp.n_x, bool)
+        hw[self.hardware] = True
+        for j, ((_k, _pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
             lo, hi = pb._bounds(prep.spec, prep.data)
-            lb, ub = nlp.bounds(lo, hi)
+            lb, ub = prep.nlp.bounds(lo, hi)
             local_bounds.append((lb, ub))
             x0 = pb._start(np.clip(pb._initial(prep.spec), lo, hi), prep.theta)
             ix = idx[j]
-            own = np.ones(nlp.n_x, bool)
-            own[self.hardware] = False
             if j == 0:
-                X0[ix] = x0
-                lbx[ix], ubx[ix] = lb, ub
-            else:  # hardware: the intersection of the points' bounds; the rest the point's own
-                X0[ix[own]] = x0[own]
-                lbx[ix[own]], ubx[ix[own]] = lb[own], ub[own]
-                h = ix[~own]
-                lbx[h], ubx[h] = np.maximum(lbx[h], lb[~own]), np.minimum(ubx[h], ub[~own])
+                X0[ix], lbx[ix], ubx[ix] = x0, lb, ub
+            else:  # hardware: the intersection of the copies' bounds; the rest the copy's own
+                X0[ix[~hw]] = x0[~hw]
+                lbx[ix[~hw]], ubx[ix[~hw]] = lb[~hw], ub[~hw]
+                h = ix[hw]
+                lbx[h], ubx[h] = np.maximum(lbx[h], lb[hw]), np.minimum(ubx[h], ub[hw])
         bad = [m.param_names[j] for j, i in enumerate(idx[0][: nlp.n_p]) if lbx[i] > ubx[i]]
         if bad:
             raise ConfigError(
@@ -284,9 +420,20 @@ class MultiPointProblem:
                 where="operating_points",
                 fix="give the points compatible bounds on hardware parameters",
             )
-        lbg, ubg = self._row_bounds(nlp, preps, idx)
-        solver = self._functions(nlp, idx, n_X, weights)
+        lbg, ubg = self._row_bounds(preps)
+        if worst:
+            lbg = np.concatenate([lbg, np.zeros(len(scen))])
+            ubg = np.concatenate([ubg, np.full(len(scen), np.inf)])
+            X0[-1] = 0.0  # set below from the start's objectives
+        solver = self._functions(nlps, idx, n_X, weights, groups, worst)
         TH = np.concatenate([p.theta for p in preps])
+        if worst:  # start t above every scenario's objective
+            f0 = np.zeros(len(scen))
+            for j, prep in enumerate(preps):
+                f0[groups[j]] += weights[j] * float(
+                    prep.nlp.derivatives["grad_f"](X0[idx[j]], prep.theta)[0]
+                )
+            X0[-1] = float(f0.max()) * 1.01 + 1e-6
         t0 = time.perf_counter()
         sol = solver(x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         dt = time.perf_counter() - t0
@@ -295,59 +442,70 @@ class MultiPointProblem:
         success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
         X = np.array(sol["x"]).ravel()
         lam_g, lam_x = np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel()
-        n_g = len(nlp.g_names)
-        results = []
-        for j, (pt, prep) in enumerate(zip(points, preps, strict=True)):
-            ix = idx[j]
+        g_off = np.concatenate([[0], np.cumsum([len(n.g_names) for n in nlps])])
+        per_copy = []
+        iters = int(stats.get("iter_count", -1))
+        for j, ((k, pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
+            ix, sl = idx[j], slice(int(g_off[j]), int(g_off[j + 1]))
             best = {
                 "x": X[ix],
-                "lam_g": lam_g[j * n_g : (j + 1) * n_g],
+                "lam_g": lam_g[sl],
                 "lam_x": lam_x[ix],
                 "objective": float("nan"),
                 "status": status,
                 "success": success,
-                "iterations": int(stats.get("iter_count", -1)),
+                "iterations": iters,
                 "time_s": dt,
             }
             lb, ub = local_bounds[j]
-            prep_j = replace(
-                prep, lbg=lbg[j * n_g : (j + 1) * n_g], ubg=ubg[j * n_g : (j + 1) * n_g]
-            )
-            r = pb._result(prep_j, best, [best], dt, lb, ub, evaluate_initial)
+            pb.nlp = prep.nlp
+            r = pb._result(replace(prep, lbg=lbg[sl], ubg=ubg[sl]), best, [best], dt, lb, ub,
+                           evaluate_initial and k == 0)  # fmt: skip
             if verify:
                 v = verify_design(
-                    m, r, tolerance=verify_tolerance, phase_tolerance_deg=phase_tolerance_deg
+                    pb.model, r, tolerance=verify_tolerance, phase_tolerance_deg=phase_tolerance_deg
                 )
                 r = replace(r, verification=v)
                 if not v.ok:
+                    where = f"{pt.name}" + (f" in scenario {scen[k].values}" if k else "")
                     warnings.warn(
-                        f"VERIFICATION FAILED at {pt.name}: {v.message}",
-                        RuntimeWarning,
-                        stacklevel=2,
+                        f"VERIFICATION FAILED at {where}: {v.message}", RuntimeWarning, stacklevel=2
                     )
-            results.append((pt.name, pt.weight, r))
+            per_copy.append((k, pt, r))
+        results = [(pt.name, pt.weight, r) for k, pt, r in per_copy if k == 0]
+        scen_results = [
+            (scen[k].values, [(pt.name, r) for kk, pt, r in per_copy if kk == k])
+            for k in range(1, len(scen))
+        ]
         first = results[0][2]
-        hw = {m.param_names[j]: first.params[m.param_names[j]] for j in self.hardware}
-        msg = (
-            f"one design for {len(points)} operating points ({status}, "
-            f"{best['iterations']} iterations)"
-            if success
-            else f"IPOPT did not converge: {status}. "
-            + "; ".join(f"{n}: {r.message}" for n, _w, r in results if not r.success)
-        )
+        hw_params = {m.param_names[j]: first.params[m.param_names[j]] for j in self.hardware}
+        n_s = len(scen)
+        what = f"{len(points)} operating point(s)" + (f" x {n_s} scenarios" if n_s > 1 else "")
+        if success:
+            msg = f"one design for {what} ({status}, {iters} iterations)"
+        else:
+            bad = [
+                f"{pt.name}" + (f" {scen[k].values}" if k else "") + f": {r.message}"
+                for k, pt, r in per_copy
+                if "Violated" in r.message
+            ]
+            msg = f"IPOPT did not converge for {what}: {status}. " + "; ".join(bad[:4])
         return MultiPointResult(
             success,
             status,
             msg,
-            hw,
+            hw_params,
             results,
             {
-                "iterations": best["iterations"],
+                "iterations": iters,
                 "time_s": dt,
                 "objective": float(sol["f"]),
+                "robust_objective": objective,
                 "points": len(points),
+                "scenarios": n_s,
                 "n_x": n_X,
             },
+            scen_results,
         )
 
     def _check(self, points: list[OperatingPoint]) -> None:
@@ -368,35 +526,39 @@ class MultiPointProblem:
         if sum(p.weight for p in points) <= 0:
             raise ConfigError("the operating points' weights are all 0", where="operating_points")
 
-    def _row_bounds(self, nlp, preps, idx) -> tuple[np.ndarray, np.ndarray]:
-        """All points' row bounds; a hardware-only row equal to the first point's is kept once."""
+    def _row_bounds(self, preps) -> tuple[np.ndarray, np.ndarray]:
+        """All copies' row bounds; a hardware-only row equal to the first copy's is kept once."""
         lbg = np.concatenate([p.lbg for p in preps])
         ubg = np.concatenate([p.ubg for p in preps])
-        jac = nlp.derivatives["jac_g"]
-        rows, cols = jac.sparsity_out(1).get_triplet()
+        if len(preps) < 2:
+            return lbg, ubg
+        nlp0 = preps[0].nlp
+        rows, cols = nlp0.derivatives["jac_g"].sparsity_out(1).get_triplet()
         hw = set(self.hardware)
-        touches_other = np.zeros(len(nlp.g_names), bool)
+        other = np.zeros(len(nlp0.g_names), bool)
         for r, c in zip(rows, cols, strict=True):
             if c not in hw:
-                touches_other[r] = True
-        hw_rows = np.flatnonzero(~touches_other)
-        if len(preps) < 2 or not len(hw_rows):
+                other[r] = True
+        hw_rows = np.flatnonzero(~other)
+        if not len(hw_rows):
             return lbg, ubg
         rng = np.random.default_rng(0)
-        tests = [
-            preps[0].nlp.x_from(self.model.param_vector({})) * rng.uniform(0.7, 1.3, nlp.n_x)
-            for _ in range(2)
-        ]
-        g0 = [np.array(jac(x, preps[0].theta)[0]).ravel() for x in tests]
-        n_g = len(nlp.g_names)
-        for j in range(1, len(preps)):
-            gj = [np.array(jac(x, preps[j].theta)[0]).ravel() for x in tests]
-            same = np.ones(len(hw_rows), bool)
-            for a, b in zip(g0, gj, strict=True):
-                same &= np.isclose(a[hw_rows], b[hw_rows], rtol=1e-12, atol=1e-14)
-            same &= (preps[0].lbg[hw_rows] == preps[j].lbg[hw_rows]) & (
-                preps[0].ubg[hw_rows] == preps[j].ubg[hw_rows]
+        x_ref = nlp0.x_from(self.model.param_vector({}))
+        tests = [x_ref * rng.uniform(0.7, 1.3, nlp0.n_x) for _ in range(2)]
+
+        def rows_at(prep):
+            jac = prep.nlp.derivatives["jac_g"]
+            return [np.array(jac(x, prep.theta)[0]).ravel()[hw_rows] for x in tests]
+
+        g0 = rows_at(preps[0])
+        off = 0
+        for prep in preps[1:]:
+            off += len(preps[0].nlp.g_names)
+            same = (preps[0].lbg[hw_rows] == prep.lbg[hw_rows]) & (
+                preps[0].ubg[hw_rows] == prep.ubg[hw_rows]
             )
-            drop = hw_rows[same] + j * n_g
+            for a, b in zip(g0, rows_at(prep), strict=True):
+                same &= np.isclose(a, b, rtol=1e-12, atol=1e-14)
+            drop = hw_rows[same] + off
             lbg[drop], ubg[drop] = -np.inf, np.inf
         return lbg, ubg

@@ -136,6 +136,7 @@ class Config(_Strict):
     """
 
     preset: Literal[PRESET_NAMES] = "sdab"  # type: ignore[valid-type]
+    formulation: Literal["ours", "paper"] = "ours"  # templatedesign.formulation
     model_factory: str | None = None
     model: dict[str, float] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)
@@ -196,8 +197,10 @@ def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
 
 def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
     """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`."""
+    from .formulation import apply_formulation
+
     try:
-        return Config.model_validate(_family_keys(raw))
+        return Config.model_validate(_family_keys(apply_formulation(raw)))
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = list(err.get("loc", ()))

@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 from dataclasses import dataclass
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
@@ -131,7 +132,9 @@ class StrokeFrequencyTable:
     lines : ndarray of int
         File line of each row.
     report : tuple of str
-        Rows that were dropped and why.
+        Rows that were dropped and why, and voltages decoded.
+    wing_side : ndarray of str, optional
+        Which wing a row measured (``""`` where the table does not say), from the voltage codes.
     """
 
     path: str
@@ -143,6 +146,12 @@ class StrokeFrequencyTable:
     pitch2_deg: FloatArray
     lines: NDArray[np.int64]
     report: tuple[str, ...] = ()
+    wing_side: NDArray[np.str_] | None = None
+
+    @property
+    def sides(self) -> NDArray[np.str_]:
+        """``wing_side``, or ``""`` for every row."""
+        return self.wing_side if self.wing_side is not None else np.full(len(self.lines), "")
 
     @property
     def normalized_stroke_deg_per_V(self) -> FloatArray:
@@ -171,8 +180,9 @@ class StrokeFrequencyTable:
         idx = idx[np.argsort(self.frequency_hz[idx], kind="stable")]
         fields = ("voltage_V", "frequency_hz", "stroke_pp_deg", "pitch1_deg", "pitch2_deg")
         return dataclasses.replace(
-            self, **{f: getattr(self, f)[idx] for f in fields}, lines=self.lines[idx]
-        )
+            self, **{f: getattr(self, f)[idx] for f in fields}, lines=self.lines[idx],
+            wing_side=self.sides[idx],
+        )  # fmt: skip
 
 
 def _read_rows(path: Path) -> list[list[str]]:
@@ -465,7 +475,12 @@ def load_poke(path: str | Path, *, missing: MissingPolicy = "interpolate") -> Ma
     return load_markers(path, missing=missing, n_points=3)
 
 
-def load_stroke_frequency(path: str | Path) -> StrokeFrequencyTable:
+def load_stroke_frequency(
+    path: str | Path,
+    *,
+    voltage_codes: Mapping[float, tuple[float, str]] | None = None,
+    name: str | None = None,
+) -> StrokeFrequencyTable:
     """Load a stroke-vs-frequency ("normstroke") table.
 
     Parameters
@@ -473,6 +488,11 @@ def load_stroke_frequency(path: str | Path) -> StrokeFrequencyTable:
     path : str or Path
         CSV with columns ``Voltage``, ``Frequency``, ``Angle`` and optionally ``spar1``,
         ``spar2`` (any order, case-insensitive).
+    voltage_codes : mapping, optional
+        Table voltage [V] -> (drive voltage [V], wing side), e.g. ``{181: (180, "right")}``:
+        the authors' tables code the right wing at 180 V as 181 (a data manifest gives these).
+    name : str, optional
+        Dataset name (default: the file stem).
 
     Returns
     -------
@@ -486,6 +506,7 @@ def load_stroke_frequency(path: str | Path) -> StrokeFrequencyTable:
         For a missing required column, a non-numeric cell, or a non-positive voltage/frequency.
     """
     path = Path(path)
+    dataset = name or path.stem
     rows = _read_rows(path)
     if not rows:
         raise DataFormatError("empty file", where=f"{path}:1:1", fix="check the file")
@@ -531,8 +552,15 @@ def load_stroke_frequency(path: str | Path) -> StrokeFrequencyTable:
         raise DataFormatError(
             "no usable rows", where=f"{path}:2:1", fix="the table needs at least one full row"
         )
+    raw = np.array(out["voltage"])
+    volts, sides = raw.copy(), np.full(len(raw), "", dtype="<U16")
+    for code, (v, side) in (voltage_codes or {}).items():
+        hit = np.isclose(raw, code)
+        if hit.any() and not np.isclose(code, v):
+            report.append(f"voltage {code:g} read as {v:g} V, {side} wing ({int(hit.sum())} rows)")
+        volts[hit], sides[hit] = v, side
     return StrokeFrequencyTable(
-        path=str(path), name=path.stem, voltage_V=np.array(out["voltage"]),
+        path=str(path), name=dataset, voltage_V=volts, wing_side=sides,
         frequency_hz=np.array(out["frequency"]), stroke_pp_deg=np.array(out["angle"]),
         pitch1_deg=np.array(out["p1"]), pitch2_deg=np.array(out["p2"]),
         lines=np.array(lines, dtype=np.int64), report=tuple(report),

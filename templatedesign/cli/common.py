@@ -41,6 +41,11 @@ def add_config_options(p) -> None:
         metavar="KEY=VALUE",
         help="override a config entry, e.g. --set constraints.min_lift_mg=200 (repeatable)",
     )
+    p.add_argument(
+        "--formulation",
+        choices=["ours", "paper"],
+        help="problem formulation: ours (default) or the paper's (docs/reproduce.md)",
+    )
 
 
 def config_from_args(args, extra: dict[str, Any] | None = None):
@@ -48,6 +53,8 @@ def config_from_args(args, extra: dict[str, Any] | None = None):
     raw = load_config(args.config)
     if args.preset:
         raw["preset"] = args.preset
+    if getattr(args, "formulation", None):
+        raw["formulation"] = args.formulation
     for key, value in (extra or {}).items():
         set_dotted(raw, key, value)
     raw = apply_overrides(raw, args.sets)

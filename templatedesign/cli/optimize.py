@@ -114,6 +114,7 @@ def run(args) -> int:
             )
     doc = result.to_dict()
     doc["model"] = model.name
+    doc["formulation"] = built.config.formulation
     doc["requested"] = {
         k: v for k, v in requested.items() if isinstance(v, (int, float, dict)) and k != "outputs"
     }

@@ -45,6 +45,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="override an entry of the base config (repeatable)",
     )
     p.add_argument(
+        "--formulation",
+        choices=["ours", "paper"],
+        help="problem formulation of every case (default: the sweep file's, else ours)",
+    )
+    p.add_argument(
         "--retry",
         action="append",
         default=[],
@@ -95,7 +100,8 @@ def run(args) -> int:
     check_output_file(args.out, "--out")
     if args.csv:
         check_output_file(args.csv, "--csv")
-    sf = load_sweep_file(args.sweep_file, args.sets)
+    form = [f"formulation={args.formulation}"] if getattr(args, "formulation", None) else []
+    sf = load_sweep_file(args.sweep_file, [*form, *args.sets])
     console.print(
         f"{len(sf.cases)} cases over {', '.join(sf.keys) or 'the base config'} -> {args.out}"
     )

@@ -23,14 +23,8 @@ from templatedesign.data import load_stroke_frequency
 
 from ..errors import DataFormatError
 from .base import FigureOutput, write_table
-from .measured import (
-    REFERENCE_VOLTAGE_V,
-    VARIANTS,
-    dataset_info,
-    force_per_volt,
-    robobee_data_dir,
-    stroke_frequency_files,
-)
+from .manifest import TableEntry, load_manifest
+from .measured import REFERENCE_VOLTAGE_V, VARIANTS, force_per_volt, robobee_data_dir
 
 __all__ = ["run", "measured_table", "model_sweep"]
 
@@ -40,15 +34,16 @@ _GRIDS = {  # platform: (f_min, f_max) [Hz]
 }
 
 
-def measured_table(paths: list[Path]) -> pd.DataFrame:
-    """One row per measured point: dataset, voltage, frequency, stroke and normalised stroke."""
+def measured_table(tables: list[tuple[TableEntry, Path]]) -> pd.DataFrame:
+    """One row per measured point: dataset, voltage (decoded), wing side, frequency, stroke and
+    normalised stroke."""
     rows = []
-    for path in paths:
-        t = load_stroke_frequency(path)
-        for v, f, s in zip(t.voltage_V, t.frequency_hz, t.stroke_pp_deg, strict=True):
-            rows.append((t.name, float(v), float(f), float(s), float(s / v)))
-    cols = ["dataset", "voltage_V", "frequency_hz", "stroke_pp_deg", "stroke_deg_per_V"]
-    return pd.DataFrame(rows, columns=cols)
+    for entry, path in tables:
+        t = load_stroke_frequency(path, voltage_codes=entry.voltage_codes, name=entry.id)
+        for v, side, f, s in zip(t.voltage_V, t.sides, t.frequency_hz, t.stroke_pp_deg, strict=True):
+            rows.append((t.name, float(v), str(side), float(f), float(s), float(s / v)))
+    cols = ["dataset", "voltage_V", "wing_side", "frequency_hz", "stroke_pp_deg"]
+    return pd.DataFrame(rows, columns=[*cols, "stroke_deg_per_V"])
 
 
 def _peaks(df: pd.DataFrame, value: str) -> dict[float, tuple[float, float]]:
@@ -97,7 +92,10 @@ def model_sweep(variant: str, voltages, frequencies) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=[*cols, "stroke_deg_per_V", "converged"])
 
 
-def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None) -> FigureOutput:
+def run(
+    out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None, manifest=None,
+    **_: object,
+) -> FigureOutput:
     """Reproduce Fig. 5 (``workers`` is not used: the sweeps take seconds).
 
     Parameters
@@ -110,6 +108,8 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
         Unused.
     data_dir : str or Path, optional
         Folder of measured data (default: see :func:`~.measured.robobee_data_dir`).
+    manifest : str or Path, optional
+        Data manifest (default: :func:`~.manifest.load_manifest`).
 
     Returns
     -------
@@ -117,15 +117,17 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
     """
     out = Path(out_dir)
     folder = robobee_data_dir(data_dir)
-    paths = stroke_frequency_files(folder)
-    if not paths:
+    man = load_manifest(manifest)
+    found = man.find(folder)
+    unlisted = [(TableEntry(p.stem, (p.name,)), p) for p in found.unlisted]
+    if not found.tables and not unlisted:
         raise DataFormatError(
             "no stroke-vs-frequency tables",
             where=str(folder),
             fix="give a folder with normstroke/*.csv (Voltage, Frequency, Angle columns)",
         )
-    meas = measured_table(paths)
-    infos = {p.stem: dataset_info(p.stem) for p in paths}
+    meas = measured_table(found.tables + unlisted)
+    infos = {e.id: e for e, _ in found.tables + unlisted}
     voltages = (REFERENCE_VOLTAGE_V,) if quick else (120.0, 150.0, 180.0, 200.0)
     step = 20.0 if quick else 10.0
     used = sorted({i.variant for i in infos.values() if i.variant})
@@ -153,6 +155,8 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
         peaks = _peaks(meas[meas["dataset"] == name], "stroke_deg_per_V")
         best_v = max(peaks, key=lambda v: peaks[v][1])
         d = {
+            "file": next(p.name for e, p in found.tables + unlisted if e.id == name),
+            "in_manifest": name in man.tables,
             "platform": info.platform,
             "transmission": info.transmission,
             "wing": info.wing,
@@ -181,8 +185,28 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
         files.append(write_table(model, out, "fig5_model"))
     files += _figure(meas, model, infos, out)
     matched = {n: d for n, d in datasets.items() if "model_resonance_hz" in d}
+    pairs = {}
+    for pair in man.pairs_for("fig5"):
+        if pair.original in datasets and pair.modified in datasets:
+            o, m = datasets[pair.original], datasets[pair.modified]
+            pairs[pair.name] = {
+                "original_dataset": pair.original,
+                "modified_dataset": pair.modified,
+                "original_peak_deg_per_V": o["measured_peak_deg_per_V"],
+                "modified_peak_deg_per_V": m["measured_peak_deg_per_V"],
+                "normalised_stroke_gain": m["measured_peak_deg_per_V"]
+                / o["measured_peak_deg_per_V"] - 1.0,
+                "original_resonance_hz": o["measured_resonance_hz"],
+                "modified_resonance_hz": m["measured_resonance_hz"],
+            }
+    from .fig6 import lift_comparison
+
     summary = {
         "data_dir": str(folder),
+        "manifest": man.path,
+        **lift_comparison(man, found),
+        "pairs": pairs,
+        "unlisted_files": [p.name for p in found.unlisted],
         "n_datasets": len(datasets),
         "n_with_model": len(matched),
         "reference_voltage_V": REFERENCE_VOLTAGE_V,
@@ -192,7 +216,20 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
         "datasets": datasets,
         "models": models,
     }
-    return FigureOutput("fig5", summary, files, _notes(matched))
+    notes = _notes(matched)
+    for name, d in pairs.items():
+        notes.append(
+            f"{name}: {d['modified_dataset']} / {d['original_dataset']} peak normalised stroke "
+            f"{d['modified_peak_deg_per_V']:.3f} / {d['original_peak_deg_per_V']:.3f} deg/V "
+            f"({d['normalised_stroke_gain']:+.0%}), at {d['modified_resonance_hz']:g} / "
+            f"{d['original_resonance_hz']:g} Hz"
+        )
+    if found.unlisted:
+        notes.append(
+            "not in the manifest (plotted without a model): "
+            + ", ".join(p.name for p in found.unlisted)
+        )
+    return FigureOutput("fig5", summary, files, notes)
 
 
 def _notes(matched: dict) -> list[str]:
@@ -239,10 +276,11 @@ def _figure(meas: pd.DataFrame, model: pd.DataFrame, infos: dict, out: Path) -> 
     for ax, name in zip(axes.ravel(), order, strict=False):
         info = infos[name]
         g = meas[meas["dataset"] == name]
-        for v, gv in g.groupby("voltage_V"):
+        for (v, side), gv in g.groupby(["voltage_V", "wing_side"]):
             gv = gv.sort_values("frequency_hz")
-            ax.plot(gv["frequency_hz"], gv["stroke_deg_per_V"], "o-", ms=3, lw=1.2,
-                    color=colour(v), label=f"{v:g} V")  # fmt: skip
+            ax.plot(gv["frequency_hz"], gv["stroke_deg_per_V"], "o-" if side != "right" else "s:",
+                    ms=3, lw=1.2, color=colour(v),
+                    label=f"{v:g} V" + (f" {side}" if side else ""))  # fmt: skip
         if info.variant and len(model):
             gm = model[(model["variant"] == info.variant) & model["converged"]]
             for v, gv in gm.groupby("voltage_V"):

@@ -32,16 +32,10 @@ from templatedesign.data import load_stroke_frequency
 from templatedesign.kinematics import WING_PRESETS, load_wing_kinematics, predict_lift_power
 
 from .base import FigureOutput, write_table
-from .measured import (
-    VARIANTS,
-    dataset_info,
-    force_per_volt,
-    kinematics_files,
-    robobee_data_dir,
-    stroke_frequency_files,
-)
+from .manifest import FoundData, Manifest, load_manifest
+from .measured import VARIANTS, force_per_volt, robobee_data_dir
 
-__all__ = ["run", "ideal_kinematics"]
+__all__ = ["run", "ideal_kinematics", "measured_rows", "lift_comparison"]
 
 _N = 400
 
@@ -74,33 +68,76 @@ def _estimate(phi, dphi, psi, f, variant, force):
     )  # fmt: skip
 
 
-def _measured_rows(folder: Path) -> tuple[list[dict], list[str]]:
+def measured_rows(found: FoundData) -> tuple[list[dict], list[str]]:
+    """Fig. 6 points from the tracked cycles and the tables' rows with a measured pitch.
+
+    Returns the rows and the ids of tables with a pitch but no model (wing unknown).
+    """
     rows, skipped = [], []
-    for path, f, v in kinematics_files(folder):
-        variant = "sdab-nonlinear" if path.stem.startswith("mod") else "sdab"
-        preset = WING_PRESETS[variant]
-        k = load_wing_kinematics(path, frequency_hz=f, spar_distances_mm=preset.spar_distances_mm)
+    for entry, path in found.kinematics:
+        preset = WING_PRESETS[entry.model]
+        spar = entry.spar_distances_mm or preset.spar_distances_mm
+        f, v = entry.frequency_hz, entry.voltage_V
+        k = load_wing_kinematics(path, frequency_hz=f, spar_distances_mm=spar)
         kn = k.resample(_N)
-        est = _estimate(kn.q[:, 0], kn.dq_dt[:, 0], kn.q[:, 1], f, variant,
-                        force_per_volt("sdab") * v)  # fmt: skip
-        rows.append(_row("tracked", path.stem, variant, v, f, k.stroke_pp_deg, k.hinge_pp_deg, est))
-    for path in stroke_frequency_files(folder):
-        info = dataset_info(path.stem)
-        t = load_stroke_frequency(path)
+        est = _estimate(kn.q[:, 0], kn.dq_dt[:, 0], kn.q[:, 1], f, entry.model,
+                        force_per_volt(VARIANTS[entry.model].preset) * v)  # fmt: skip
+        rows.append(_row("tracked", entry.id, entry.model, v, f, k.stroke_pp_deg, k.hinge_pp_deg,
+                         est, wing_side=""))  # fmt: skip
+    for entry, path in found.tables:
+        t = load_stroke_frequency(path, voltage_codes=entry.voltage_codes, name=entry.id)
         have = np.isfinite(t.pitch1_deg) | np.isfinite(t.pitch2_deg)
         if not have.any():
             continue
-        if info.variant is None:
-            skipped.append(path.stem)
+        if entry.model is None:
+            skipped.append(entry.id)
             continue
-        kf = force_per_volt(VARIANTS[info.variant].preset)
+        kf = force_per_volt(VARIANTS[entry.model].preset)
         for i in np.flatnonzero(have):
             pitch = float(np.nanmean([t.pitch1_deg[i], t.pitch2_deg[i]]))
             v, f, s = float(t.voltage_V[i]), float(t.frequency_hz[i]), float(t.stroke_pp_deg[i])
-            est = _estimate(*ideal_kinematics(s, pitch, f), f, info.variant, kf * v)
-            rows.append(_row("table", path.stem, info.variant, v, f, s, 2 * pitch, est,
-                             line=int(t.lines[i])))  # fmt: skip
+            est = _estimate(*ideal_kinematics(s, pitch, f), f, entry.model, kf * v)
+            rows.append(_row("table", entry.id, entry.model, v, f, s, 2 * pitch, est,
+                             line=int(t.lines[i]), wing_side=str(t.sides[i])))  # fmt: skip
     return rows, skipped
+
+
+def lift_comparison(man: Manifest, found: FoundData) -> dict:
+    """The paper's Fig. 6 comparison: modified against original SDAB (the manifest's fig6 pair).
+
+    ``lift_gain``: largest predicted lift of the modified dataset over that of the original,
+    minus 1; ``normalised_lift_gain``: mean lift / V^2 of the modified dataset's points over the
+    original's, minus 1 (``max_normalised_lift_gain``: the same for the largest lift / V^2). All
+    over the rows with a measured pitch; None when the pair's files are not in the data folder.
+    """
+    pairs = man.pairs_for("fig6")
+    if not pairs:
+        return {}
+    pair = pairs[0]
+    rows, _ = measured_rows(found)
+    df = pd.DataFrame(rows)
+    out: dict = {"original_dataset": pair.original, "modified_dataset": pair.modified}
+    if df.empty or not {pair.original, pair.modified} <= set(df["name"]):
+        out["lift_gain"] = out["normalised_lift_gain"] = None
+        return out
+    o, m = df[df["name"] == pair.original], df[df["name"] == pair.modified]
+    out.update(
+        lift_gain=float(m["lift_mg"].max() / o["lift_mg"].max() - 1.0),
+        normalised_lift_gain=float(
+            m["lift_per_V2_ug"].mean() / o["lift_per_V2_ug"].mean() - 1.0
+        ),
+        max_normalised_lift_gain=float(
+            m["lift_per_V2_ug"].max() / o["lift_per_V2_ug"].max() - 1.0
+        ),
+        original_max_lift_mg=float(o["lift_mg"].max()),
+        modified_max_lift_mg=float(m["lift_mg"].max()),
+        original_max_lift_per_V2_ug=float(o["lift_per_V2_ug"].max()),
+        modified_max_lift_per_V2_ug=float(m["lift_per_V2_ug"].max()),
+        power_at_max_lift_ratio=float(
+            m.loc[m["lift_mg"].idxmax(), "power_mW"] / o.loc[o["lift_mg"].idxmax(), "power_mW"]
+        ),
+    )
+    return out
 
 
 def _design_rows(notes: list[str]) -> list[dict]:
@@ -157,7 +194,10 @@ def _design_row(kind, preset, params, q, dq, u, period, kf, **extra):
     )  # fmt: skip
 
 
-def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None) -> FigureOutput:
+def run(
+    out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None, manifest=None,
+    **_: object,
+) -> FigureOutput:
     """Reproduce Fig. 6 (``quick`` and ``workers`` change nothing: it takes seconds).
 
     Parameters
@@ -168,6 +208,8 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
         Accepted for the common interface.
     data_dir : str or Path, optional
         Folder of measured data (default: see :func:`~.measured.robobee_data_dir`).
+    manifest : str or Path, optional
+        Data manifest (default: :func:`~.manifest.load_manifest`).
 
     Returns
     -------
@@ -175,8 +217,10 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
     """
     out = Path(out_dir)
     folder = robobee_data_dir(data_dir)
+    man = load_manifest(manifest)
+    found = man.find(folder)
     notes: list[str] = []
-    rows, skipped = _measured_rows(folder)
+    rows, skipped = measured_rows(found)
     rows += _design_rows(notes)
     df = pd.DataFrame(rows)
     files = [write_table(df, out, "fig6_points")]
@@ -199,11 +243,17 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None, data_dir=No
         for key in ("model_lift_mg", "model_power_mW"):
             if key in g and g[key].notna().any():
                 per_file[name][key] = float(g[key].dropna().iloc[0])
-    summary = {"data_dir": str(folder), "n_points": int(len(df)), "files": per_file}
-    summary["comparisons"] = _comparisons(per_file)
+    summary = {
+        "data_dir": str(folder),
+        "manifest": man.path,
+        **lift_comparison(man, found),
+        "n_points": int(len(df)),
+        "files": per_file,
+    }
+    summary["comparisons"] = _comparisons(man, per_file)
     if skipped:
         notes.append(f"pitch measured but wing unknown, not plotted: {', '.join(skipped)}")
-    notes += _notes(per_file, summary["comparisons"])
+    notes += _notes(per_file, summary)
     return FigureOutput("fig6", summary, files, notes)
 
 
@@ -213,11 +263,8 @@ def _ratio(per_file, a, b, key):
     return None
 
 
-def _comparisons(per_file: dict) -> dict:
-    pairs = {
-        "sdab_wing_1a1": ("mod1_a1_redo", "halfbee1_a1"),
-        "bigbee_orig_vs_second_actuator": ("bbx_bborig", "bigbee_orig"),
-    }
+def _comparisons(man: Manifest, per_file: dict) -> dict:
+    pairs = {p.name: (p.modified, p.original) for p in man.pairs.values()}
     out = {}
     for label, (a, b) in pairs.items():
         lift = _ratio(per_file, a, b, "max_lift_mg")
@@ -232,7 +279,7 @@ def _comparisons(per_file: dict) -> dict:
     return out
 
 
-def _notes(per_file: dict, comparisons: dict) -> list[str]:
+def _notes(per_file: dict, summary: dict) -> list[str]:
     notes = [
         "Assumptions: force amplitude k V (SDAB 0.417 mN/V, BigBee 1.39 mN/V, preset force at "
         "180 V); the table's pitch columns are pitch amplitudes (data README) with ideal "
@@ -243,13 +290,13 @@ def _notes(per_file: dict, comparisons: dict) -> list[str]:
         "Paper (footnote 12): its model under-predicts the 135 mg measured per SDAB wing by "
         "about 30 % (about 95 mg).",
     ]
-    c = comparisons.get("sdab_wing_1a1")
-    if c:
+    if summary.get("lift_gain") is not None:
         notes.append(
-            f"modified / original SDAB (wing 1A1): max lift x{c['max_lift_ratio']:.2f}, power at "
-            f"max lift x{c['power_at_max_lift_ratio']:.2f}, mean lift/V^2 "
-            f"x{c['mean_lift_per_V2_ratio']:.2f}; paper: about 30-35 % higher lift and "
-            "voltage-normalised lift; at 190 V lift +22 %, power +50 %."
+            f"modified ({summary['modified_dataset']}) / original ({summary['original_dataset']}) "
+            f"SDAB: largest lift {summary['lift_gain']:+.0%}, mean lift/V^2 "
+            f"{summary['normalised_lift_gain']:+.0%} (power at the largest lift "
+            f"x{summary['power_at_max_lift_ratio']:.2f}); paper: about 30-35 % higher lift and "
+            "voltage-normalised lift."
         )
     tracked = [(n, d) for n, d in per_file.items() if d["source"] == "tracked"]
     for n, d in tracked:

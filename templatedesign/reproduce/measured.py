@@ -7,11 +7,13 @@ A folder may hold ``normstroke/`` and ``kinematics/`` subfolders (the shared lay
 directly (the test data layout: tables are recognised by their ``Voltage`` column, tracked
 kinematics by a ``<f>hz_<V>v`` file name).
 
-**What.** The pairing of datasets follows the paper's Fig. 5 (top: modified vs. original SDAB for
-the regular and the high-AR wing; bottom: BigBee wings) and the authors' public plotting script
-(repository avikde/robobee3d, ``flapopt/w2d_olexp.jl``), which plots ``halfbee1_a1`` (dashed)
-against ``mod1_a1_redo`` as "Wing 1A1" and ``halfbee1_4b1`` against ``mod4_b_h*`` as "Wing 4B1":
-``halfbee1`` is the original SDAB (linear transmission), ``mod1``/``mod4`` the modified one.
+**What.** A data manifest (:mod:`templatedesign.reproduce.manifest`; the package ships
+``datasets/robobee/manifest.toml``) says which file is which vehicle, wing, transmission and
+voltage coding, and which original / modified pairs Figs. 5 and 6 compare. The shipped pairing is
+that of the authors' final plotting code (repository avikde/robobee3d, ``flapopt/w2d_pplots.jl``):
+the original SDAB at its best recorded performance is ``sdab1``; Fig. 5 pairs it with
+``mod1_a1_redo`` (wing 1A1) and ``halfbee1_4b1`` with ``mod4_b_h2`` (high-AR wing 4B1); Fig. 6
+compares ``sdab1`` with ``mod4_b_h2``.
 
 **Which model.** :data:`VARIANTS` are the flapping-wing presets with the Table I changes. The
 high-AR wing keeps the SDAB area with L_w = 18.4 mm (Table I); its mass and hinge are the SDAB
@@ -28,7 +30,6 @@ BigBee actuator force is itself an assumption, docs/models.md).
 from __future__ import annotations
 
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,13 +38,9 @@ from templatedesign.models import PRESETS
 
 __all__ = [
     "REFERENCE_VOLTAGE_V",
-    "DatasetInfo",
     "ModelVariant",
     "VARIANTS",
-    "dataset_info",
     "robobee_data_dir",
-    "stroke_frequency_files",
-    "kinematics_files",
     "force_per_volt",
 ]
 
@@ -107,53 +104,6 @@ VARIANTS: dict[str, ModelVariant] = {
 }  # fmt: skip
 
 
-@dataclass(frozen=True)
-class DatasetInfo:
-    """What a stroke-vs-frequency file is.
-
-    Attributes
-    ----------
-    name : str
-        File stem.
-    platform : str
-        ``"SDAB"`` or ``"BigBee"``.
-    transmission, wing : str
-        Short descriptions.
-    variant : str or None
-        Key of :data:`VARIANTS` for the model overlay; None if the wing is not known.
-    """
-
-    name: str
-    platform: str
-    transmission: str
-    wing: str
-    variant: str | None
-
-
-def dataset_info(name: str) -> DatasetInfo:
-    """Classify a stroke-vs-frequency file by its stem (see the module doc)."""
-    if name.startswith("halfbee1_a1"):
-        return DatasetInfo(name, "SDAB", "original (linear)", "1A1 (SDAB wing)", "sdab")
-    if name.startswith("halfbee1_4b"):
-        return DatasetInfo(name, "SDAB", "original (linear)", "4B1 (high AR)", "sdab-highar")
-    if name.startswith("mod1"):
-        return DatasetInfo(name, "SDAB", "modified (cubic)", "1A1 (SDAB wing)", "sdab-nonlinear")
-    if name.startswith("mod4"):
-        hinge = name.rsplit("_", 1)[-1]
-        return DatasetInfo(
-            name, "SDAB", "modified (cubic)", f"4B (high AR), hinge {hinge}",
-            "sdab-nonlinear-highar",
-        )  # fmt: skip
-    if name.startswith(("bigbee_orig", "bbx_bborig")):
-        actuator = "second actuator" if name.startswith("bbx") else "original"
-        return DatasetInfo(name, "BigBee", actuator, "original BigBee wing", "bigbee")
-    if name.startswith(("bigbee", "bbx")):
-        actuator = "second actuator" if name.startswith("bbx") else "original"
-        wing = name.split("_", 1)[-1]
-        return DatasetInfo(name, "BigBee", actuator, f"new wing {wing} (geometry unknown)", None)
-    return DatasetInfo(name, "unknown", "unknown", "unknown", None)
-
-
 def force_per_volt(preset: str) -> float:
     """Assumed actuator force amplitude per volt [mN/V] (preset force at 180 V)."""
     return float(PRESETS[preset]["force_amplitude"]) / REFERENCE_VOLTAGE_V
@@ -186,31 +136,3 @@ def robobee_data_dir(data_dir: str | Path | None = None) -> Path:
         fix="give --data-dir DIR or set TEMPLATEDESIGN_ROBOBEE_DATA to a folder with "
         "normstroke/, kinematics/ (the layout of the packaged copy)",
     )
-
-
-def _first_line(path: Path) -> str:
-    with path.open(encoding="utf-8-sig") as fh:
-        return fh.readline().strip().lower()
-
-
-def stroke_frequency_files(folder: Path) -> list[Path]:
-    """Stroke-vs-frequency tables in ``folder`` (``normstroke/`` or the folder itself)."""
-    sub = folder / "normstroke"
-    if sub.is_dir():
-        return sorted(sub.glob("*.csv"))
-    return sorted(p for p in folder.glob("*.csv") if _first_line(p).startswith("voltage"))
-
-
-_KIN_NAME = re.compile(r"(\d+(?:\.\d+)?)hz_(\d+(?:\.\d+)?)v", re.IGNORECASE)
-
-
-def kinematics_files(folder: Path) -> list[tuple[Path, float, float]]:
-    """Tracked kinematics files with the drive frequency [Hz] and voltage [V] of their names."""
-    sub = folder / "kinematics"
-    files = sorted((sub if sub.is_dir() else folder).glob("*.csv"))
-    out = []
-    for p in files:
-        m = _KIN_NAME.search(p.stem)
-        if m:
-            out.append((p, float(m.group(1)), float(m.group(2))))
-    return out

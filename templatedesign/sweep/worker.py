@@ -36,6 +36,7 @@ def _state() -> dict[str, Any]:
 
 def _base_row(case: Mapping[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {"case_id": case["case_id"], "case_index": int(case["index"])}
+    row["formulation"] = str(case.get("raw", {}).get("formulation", "ours"))
     for key, value in case["inputs"].items():
         row[f"input.{key}"] = value
     return row

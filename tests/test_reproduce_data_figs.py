@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from templatedesign.cli.common import jsonable
-from templatedesign.errors import DataFormatError
-from templatedesign.errors import ConfigError
+from templatedesign.errors import ConfigError, DataFormatError
 from templatedesign.reproduce.manifest import load_manifest
 from templatedesign.reproduce.measured import force_per_volt, robobee_data_dir
 

@@ -36,6 +36,17 @@ def register(sub) -> None:
         metavar="DIR",
         help="measured RoboBee data for fig5/fig6 (default: the copy shipped with the package)",
     )
+    p.add_argument(
+        "--manifest",
+        metavar="FILE.toml",
+        help="data manifest for fig5/fig6: which file is which design (default: the shipped one)",
+    )
+    p.add_argument(
+        "--formulation",
+        choices=["ours", "paper"],
+        default="ours",
+        help="problem formulation: ours (default) or the paper's (docs/reproduce.md)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_report_option(p)
     p.set_defaults(func=run)
@@ -53,6 +64,11 @@ def run(args) -> int:
             raise ConfigError(f"not a folder: {args.data_dir}", where="--data-dir")
         os.environ["TEMPLATEDESIGN_ROBOBEE_DATA"] = str(Path(args.data_dir).resolve())
     check_output_folder(args.out, "--out")  # before the work, not after it
+    if args.manifest is not None:
+        from ..reproduce.manifest import load_manifest
+
+        load_manifest(args.manifest)  # a bad manifest fails before any figure runs
+        os.environ["TEMPLATEDESIGN_ROBOBEE_MANIFEST"] = str(Path(args.manifest).resolve())
     names = list(FIGURES) if args.figure == "all" else [args.figure]
     console = stderr_console()
     summaries = {}
@@ -65,7 +81,10 @@ def run(args) -> int:
         out_dir = Path(args.out) / name if args.figure == "all" else Path(args.out)
         try:
             with stdout_to_stderr(args.json):  # the solver's own log never on the JSON stdout
-                res = reproduce(name, out_dir, quick=args.quick, workers=args.workers)
+                res = reproduce(
+                    name, out_dir, quick=args.quick, workers=args.workers,
+                    formulation=args.formulation,
+                )  # fmt: skip
         except Exception as exc:
             if args.figure != "all":
                 raise
@@ -82,9 +101,9 @@ def run(args) -> int:
         for note in res.notes:
             console.print(f"  {note}", style="dim", markup=False)
     if args.figure == "all":
-        doc = {"figure": "all", "summary": summaries}
+        doc = {"figure": "all", "formulation": args.formulation, "summary": summaries}
     else:
-        doc = {"figure": names[0], "summary": summaries[names[0]]}
+        doc = {"figure": names[0], "formulation": args.formulation, "summary": summaries[names[0]]}
     if args.report:
         from ..report import reproduce_report, write_report
 

@@ -27,7 +27,14 @@ FIGURES = {
 
 
 def reproduce(
-    name: str, out_dir, *, quick: bool = False, workers: int | None = None
+    name: str,
+    out_dir,
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    formulation: str = "ours",
+    data_dir=None,
+    manifest=None,
 ) -> FigureOutput:
     """Reproduce one figure or table by name (see :data:`FIGURES`).
 
@@ -41,10 +48,22 @@ def reproduce(
         Small grid (seconds to a minute) instead of the paper's scale.
     workers : int, optional
         Worker processes for sweeps (default: all cores).
+    formulation : {"ours", "paper"}
+        Problem formulation of every design solved (:mod:`templatedesign.formulation`).
+    data_dir, manifest : str or Path, optional
+        Measured data folder and its manifest (Figs. 5 and 6).
 
     Returns
     -------
     FigureOutput
+        Its summary starts with ``formulation``.
     """
+    from dataclasses import replace
+
+    from .common import use_formulation
+
     module = importlib.import_module(f".{FIGURES[name]}", __name__)
-    return module.run(out_dir, quick=quick, workers=workers)
+    data = {"data_dir": data_dir, "manifest": manifest} if name in ("fig5", "fig6") else {}
+    with use_formulation(formulation):
+        out = module.run(out_dir, quick=quick, workers=workers, **data)
+    return replace(out, summary={"formulation": formulation, **out.summary})

@@ -4,7 +4,8 @@ quantities of the paper's plots (actuator "mass", swept arc, stiffness ratio).""
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,9 @@ from ..config import build, validate
 
 __all__ = [
     "SDAB_180",
+    "current_formulation",
+    "use_formulation",
+    "original_design",
     "solve_config",
     "sweep_table",
     "add_scaling_columns",
@@ -24,6 +28,46 @@ __all__ = [
 
 #: The SDAB problem of Fig. 2 and Fig. 4: 180 mg requested, the paper's default weights.
 SDAB_180: dict[str, Any] = {"preset": "sdab", "constraints": {"min_lift_mg": 180.0}}
+
+
+_FORMULATION = ["ours"]
+
+
+def current_formulation() -> str:
+    """The formulation the figures' configs are solved under (``ours`` unless set)."""
+    return _FORMULATION[-1]
+
+
+@contextmanager
+def use_formulation(name: str) -> Iterator[None]:
+    """Solve every config of the figures computed inside under formulation ``name``."""
+    from ..formulation import formulation_overrides
+
+    formulation_overrides(name, None)  # unknown names fail here
+    _FORMULATION.append(name)
+    try:
+        yield
+    finally:
+        _FORMULATION.pop()
+
+
+def _with_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(raw)
+    out.setdefault("formulation", current_formulation())
+    return out
+
+
+def original_design(preset: str) -> dict[str, float]:
+    """A preset's initial design with the time scale of its template's drive frequency.
+
+    delta = 1 / (knots f_drive) [ms]: the original design flaps at the frequency its template was
+    recorded at (SDAB 160 Hz; its preset start delta = 0.0758 ms would be 164.9 Hz).
+    """
+    from ..models.flapping import PRESETS
+
+    spec = PRESETS[preset]
+    delta = 1000.0 / (spec["template"]["knots"] * spec["drive_frequency_hz"])
+    return {**spec["initial"], "delta": delta}
 
 
 def weights_for_ratio(ratio: float) -> dict[str, float]:
@@ -48,7 +92,7 @@ def solve_config(
     import warnings
 
     problems = {} if problems is None else problems
-    cfg = validate(dict(raw), source="reproduce")
+    cfg = validate(_with_formulation(raw), source="reproduce")
     built = build(cfg, source="reproduce", cache=cache)
     extra = {} if initial is None else {"initial": initial}
     with warnings.catch_warnings():
@@ -76,16 +120,20 @@ def sweep_table(
     """Run (or resume) a sweep whose results live in ``out_dir/name.parquet``; return its rows.
 
     ``cases`` (explicit entries, each combined with every grid point) may set several keys
-    together.
+    together. Every case starts cold from the preset's initial design, so a figure's numbers do
+    not depend on the number of workers or on how a resumed sweep is cut into chunks. Under the
+    ``paper`` formulation the file is ``name_paper.parquet``.
     """
     from ..sweep import expand_cases, run_sweep
 
-    cases = expand_cases(base, grid=grid, cases=cases, source=name)
+    form = current_formulation()
+    cases = expand_cases(_with_formulation(base), grid=grid, cases=cases, source=name)
     res = run_sweep(
         cases=cases,
-        out=Path(out_dir) / f"{name}.parquet",
+        out=Path(out_dir) / (f"{name}.parquet" if form == "ours" else f"{name}_{form}.parquet"),
         workers=workers,
         progress=progress,
+        warm=False,
     )
     ids = {c.case_id for c in cases}
     return res.table[res.table["case_id"].isin(ids)].reset_index(drop=True)

@@ -12,6 +12,17 @@ picks tau2 = 0 at every point of the grid, which would put every design on one v
 The optimum under a limit r_max is, up to local optima, the best of the prescribed designs with
 r <= r_max in the objective; the benefit shown is the best specific lift over r against r = 0 at
 the same lift, k_phi and density. k_phi spans 20-160 mN mm/rad, k~_phi about 0.35-0.8.
+
+**Equal attained lift.** The minimum-lift constraint is a lower bound: a design may lift more
+than requested (``lift_overshoot`` = attained / requested mean lift - 1). A design above the
+requested lift at the same peak force has a higher specific lift without doing the task any
+better: its extra lift is unused. So the gain that answers the paper's question is
+``max_gain_at_requested_lift``: the best specific lift against r = 0 over the designs (the r = 0
+one included) whose attained mean lift is within 1 % of the requested one (:data:`AT_LIFT`);
+``max_nonlinear_gain`` keeps every design.
+
+Every design starts cold (:func:`~.common.sweep_table`): the numbers do not depend on the number
+of workers.
 """
 
 from __future__ import annotations
@@ -28,6 +39,9 @@ from .common import add_scaling_columns, sweep_table
 __all__ = ["run", "grid"]
 
 _GROUP = ["input.constraints.min_lift_mg", "input.model.k_phi", "input.constraints.density_min"]
+
+#: Designs within this relative distance of the requested mean lift are "at the requested lift".
+AT_LIFT = 0.01
 
 
 def grid(quick: bool) -> dict[str, list[float]]:
@@ -75,9 +89,13 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         qact_max_mm=sd["qact_max"],
         k_act=sd["constants"]["k_act"],
     )
+    df["lift_overshoot"] = df["metric.mean_lift_mg"] / df["input.constraints.min_lift_mg"] - 1.0
     ok = df[df["ok"].astype(bool)]
     gains = _gains(ok)
+    at_lift = ok[ok["lift_overshoot"].abs() <= AT_LIFT]
+    gains_at = _gains(at_lift)
     files = [write_table(df, out_dir, "fig4c"), write_table(gains, out_dir, "fig4c_gains")]
+    files.append(write_table(gains_at, out_dir, "fig4c_gains_at_requested_lift"))
     files += save_figure(_plot(ok, gains), out_dir, "fig4c")
     terciles = {}
     if len(gains) >= 3:
@@ -103,6 +121,12 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         else [],
         "nonlinear_designs": int((ok["nonlinearity"] > 1e-3).sum()),
         "max_nonlinear_gain": float(gains["gain"].max()) if len(gains) else None,
+        "max_gain_at_requested_lift": float(gains_at["gain"].max()) if len(gains_at) else None,
+        "groups_at_requested_lift": int(len(gains_at)),
+        "designs_at_requested_lift": int(len(at_lift)),
+        "designs_over_requested_lift": int((ok["lift_overshoot"] > AT_LIFT).sum()),
+        "max_lift_overshoot": float(ok["lift_overshoot"].max()) if len(ok) else None,
+        "overshoot_of_best_in_groups_gaining_over_1pct": _overshoot_of_gainers(gains),
         "surface_r2": _surface_r2(ok),
         "gain_by_k_tilde": terciles,
     }
@@ -111,6 +135,10 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         "k~_phi, modest at low; here, by k~ tercile (low, mid, high), the largest gains are "
         + ", ".join(f"{v['max']:.1%}" for v in terciles.values()),
         "tau2/tau1 is prescribed per design (see the module docstring)",
+        f"at the requested lift (within {AT_LIFT:.0%}): largest gain "
+        + (f"{summary['max_gain_at_requested_lift']:.1%}" if len(gains_at) else "none")
+        + f" over {len(gains_at)} groups; the larger gains of all designs are designs above the "
+        "requested lift (unused lift at the same peak force)",
     ]
     return FigureOutput("fig4c", summary, files, notes)
 
@@ -134,6 +162,14 @@ def _surface_r2(ok: pd.DataFrame) -> float | None:
     return 1.0 - float(((z - A @ coef) ** 2).sum()) / ss if ss > 0 else None
 
 
+def _overshoot_of_gainers(gains: pd.DataFrame) -> list[float] | None:
+    """[min, max] lift overshoot of the best design in the groups that gain more than 1 %."""
+    g = gains[gains["gain"] > 0.01] if len(gains) else gains
+    if not len(g):
+        return None
+    return [float(g["best_lift_overshoot"].min()), float(g["best_lift_overshoot"].max())]
+
+
 def _gains(ok: pd.DataFrame) -> pd.DataFrame:
     """Best specific lift over the tau2 limits against tau2 = 0, per (lift, k_phi, density)."""
     rows = []
@@ -148,6 +184,8 @@ def _gains(ok: pd.DataFrame) -> pd.DataFrame:
                 "specific_lift_linear": float(lin["metric.specific_lift"].iloc[0]),
                 "specific_lift_best": float(best["metric.specific_lift"]),
                 "best_nonlinearity": float(best["nonlinearity"]),
+                "best_lift_overshoot": float(best["lift_overshoot"]),
+                "linear_lift_overshoot": float(lin["lift_overshoot"].iloc[0]),
                 "k_tilde_linear": float(lin["k_tilde"].iloc[0]),
                 "gain": float(
                     best["metric.specific_lift"] / lin["metric.specific_lift"].iloc[0] - 1

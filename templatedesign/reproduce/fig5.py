@@ -40,7 +40,9 @@ def measured_table(tables: list[tuple[TableEntry, Path]]) -> pd.DataFrame:
     rows = []
     for entry, path in tables:
         t = load_stroke_frequency(path, voltage_codes=entry.voltage_codes, name=entry.id)
-        for v, side, f, s in zip(t.voltage_V, t.sides, t.frequency_hz, t.stroke_pp_deg, strict=True):
+        for v, side, f, s in zip(
+            t.voltage_V, t.sides, t.frequency_hz, t.stroke_pp_deg, strict=True
+        ):
             rows.append((t.name, float(v), str(side), float(f), float(s), float(s / v)))
     cols = ["dataset", "voltage_V", "wing_side", "frequency_hz", "stroke_pp_deg"]
     return pd.DataFrame(rows, columns=[*cols, "stroke_deg_per_V"])
@@ -93,7 +95,12 @@ def model_sweep(variant: str, voltages, frequencies) -> pd.DataFrame:
 
 
 def run(
-    out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None, manifest=None,
+    out_dir,
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    data_dir=None,
+    manifest=None,
     **_: object,
 ) -> FigureOutput:
     """Reproduce Fig. 5 (``workers`` is not used: the sweeps take seconds).
@@ -195,7 +202,8 @@ def run(
                 "original_peak_deg_per_V": o["measured_peak_deg_per_V"],
                 "modified_peak_deg_per_V": m["measured_peak_deg_per_V"],
                 "normalised_stroke_gain": m["measured_peak_deg_per_V"]
-                / o["measured_peak_deg_per_V"] - 1.0,
+                / o["measured_peak_deg_per_V"]
+                - 1.0,
                 "original_resonance_hz": o["measured_resonance_hz"],
                 "modified_resonance_hz": m["measured_resonance_hz"],
             }

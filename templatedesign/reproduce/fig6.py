@@ -123,12 +123,8 @@ def lift_comparison(man: Manifest, found: FoundData) -> dict:
     o, m = df[df["name"] == pair.original], df[df["name"] == pair.modified]
     out.update(
         lift_gain=float(m["lift_mg"].max() / o["lift_mg"].max() - 1.0),
-        normalised_lift_gain=float(
-            m["lift_per_V2_ug"].mean() / o["lift_per_V2_ug"].mean() - 1.0
-        ),
-        max_normalised_lift_gain=float(
-            m["lift_per_V2_ug"].max() / o["lift_per_V2_ug"].max() - 1.0
-        ),
+        normalised_lift_gain=float(m["lift_per_V2_ug"].mean() / o["lift_per_V2_ug"].mean() - 1.0),
+        max_normalised_lift_gain=float(m["lift_per_V2_ug"].max() / o["lift_per_V2_ug"].max() - 1.0),
         original_max_lift_mg=float(o["lift_mg"].max()),
         modified_max_lift_mg=float(m["lift_mg"].max()),
         original_max_lift_per_V2_ug=float(o["lift_per_V2_ug"].max()),
@@ -195,7 +191,12 @@ def _design_row(kind, preset, params, q, dq, u, period, kf, **extra):
 
 
 def run(
-    out_dir, *, quick: bool = False, workers: int | None = None, data_dir=None, manifest=None,
+    out_dir,
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    data_dir=None,
+    manifest=None,
     **_: object,
 ) -> FigureOutput:
     """Reproduce Fig. 6 (``quick`` and ``workers`` change nothing: it takes seconds).

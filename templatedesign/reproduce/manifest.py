@@ -175,7 +175,9 @@ class Manifest:
 
         tables = [(e, p) for e in self.tables.values() if (p := locate("tables", e.files))]
         kin = [(e, p) for e in self.kinematics.values() if (p := locate("kinematics", e.files))]
-        tr = [(k, p) for k, names in self.transmission.items() if (p := locate("transmission", names))]
+        tr = [
+            (k, p) for k, names in self.transmission.items() if (p := locate("transmission", names))
+        ]
         used = {p.resolve() for _, p in tables} | {p.resolve() for _, p in kin}
         used |= {p.resolve() for _, p in tr}
         sub = folder / "normstroke"

@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..plots import save_figure
 from .base import FigureOutput, write_table
-from .common import solve_config
+from .common import original_design, solve_config
 
 __all__ = ["run"]
 
@@ -27,8 +27,9 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     problems: dict = {}
     cache: dict = {}
     _, ref = solve_config(
-        {"preset": "sdab"}, problems=problems, cache=cache, evaluate_initial=True, verify=False
-    )
+        {"preset": "sdab"}, problems=problems, cache=cache, evaluate_initial=True, verify=False,
+        initial=original_design("sdab"),
+    )  # fmt: skip
     f_max = float(ref.initial_metrics["peak_actuator_force_mN"])
     lifts = np.linspace(80, 320, 5) if quick else np.linspace(80, 400, 17)
     rows = []

@@ -1,6 +1,8 @@
 """Table I: SDAB and BigBee, original and optimised designs, next to the paper's values.
 
-"Original" is the preset's design evaluated on its template; "optimised" is
+"Original" is the preset's design evaluated on its template at the template's own drive frequency
+(the time scale delta = 1 / (knots f_drive): 160 Hz for the SDAB, whose preset start
+delta = 0.0758 ms would be 164.9 Hz; 80 Hz for the BigBee); "optimised" is
 ``templatedesign optimize --preset sdab|bigbee`` (180 mg and 250 mg requested). The paper's
 "modified" columns are hardware built after the optimisation (a rounded nonlinear transmission
 and tested wings), so they are listed for reference, not as the optimum of this model.
@@ -14,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .base import FigureOutput, write_table
-from .common import solve_config
+from .common import original_design, solve_config
 
 __all__ = ["run", "PAPER"]
 
@@ -48,9 +50,13 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     rows = []
     summary: dict = {}
     for preset in ("sdab", "bigbee"):
-        _, res = solve_config({"preset": preset}, evaluate_initial=True)
+        _, orig = solve_config(
+            {"preset": preset}, initial=original_design(preset), evaluate_initial=True,
+            verify=False,
+        )  # fmt: skip
+        _, res = solve_config({"preset": preset})
         for kind, params, metrics in (
-            ("original", res.initial_params, res.initial_metrics),
+            ("original", orig.initial_params, orig.initial_metrics),
             ("optimised", res.params, res.metrics),
         ):
             L_w = params["Aw"] / np.sqrt(params["cbar2"])
@@ -78,6 +84,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
                 rows[-1]["peak_actuator_force_mN"],
             ],
             "verified": rows[-1]["verified"],
+            "original_frequency_hz": rows[-2]["frequency_hz"],
         }
     df = pd.DataFrame(rows)
     md = out_dir / "table1.md"

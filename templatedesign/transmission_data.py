@@ -272,3 +272,186 @@ def load_transmission_measurement(
         See :func:`transmission_from_poke`.
     """
     return transmission_from_poke([load_poke(p) for p in paths], **options)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------------------------
+# Is a recording a slow poke? Per-file fits and a bootstrap over files (the `transmission` CLI).
+
+#: A turning point of the actuator displacement counts once the travel reverses by this fraction
+#: of the file's whole range (hysteresis, so tracking noise does not count as a reversal).
+REVERSAL_FRACTION = 0.25
+#: A slow poke goes out and back (one reversal), or through both sides (two); more is cycling.
+MAX_REVERSALS = 2
+
+
+@dataclass(frozen=True)
+class PokeCheck:
+    """Whether a recording is a quasi-static poke.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    reversals : int
+        Turning points of the actuator displacement (hysteresis :data:`REVERSAL_FRACTION`).
+    range_mm : float
+        Range of the actuator displacement [mm].
+    quasi_static : bool
+        At most :data:`MAX_REVERSALS` reversals: a slow push out and back, not a cycling drive.
+    reason : str
+        Why not, if not.
+    """
+
+    path: str
+    reversals: int
+    range_mm: float
+    quasi_static: bool
+    reason: str = ""
+
+
+def count_reversals(x: FloatArray, fraction: float = REVERSAL_FRACTION) -> int:
+    """Turning points of ``x`` whose reversal exceeds ``fraction`` of its range."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size < 3 or np.ptp(x) == 0:
+        return 0
+    h = fraction * float(np.ptp(x))
+    count, direction, extreme = 0, 0, x[0]
+    for v in x[1:]:
+        if direction == 0:  # not yet moved clearly away from the start
+            if abs(v - extreme) > h:
+                direction, extreme = (1 if v > extreme else -1), v
+        elif direction * (v - extreme) > 0:  # still travelling the same way
+            extreme = v
+        elif direction * (extreme - v) > h:  # turned back by more than h
+            count += 1
+            direction, extreme = -direction, v
+    return count
+
+
+def check_poke(track: MarkerTrack) -> PokeCheck:
+    """Classify a poke recording as quasi-static or not (see :class:`PokeCheck`)."""
+    x, _ = poke_curve(track)
+    n = count_reversals(x)
+    ok = n <= MAX_REVERSALS
+    reason = "" if ok else (
+        f"the actuator reverses {n} times ({n / 2:g} cycles): a dynamic, cycling recording, "
+        "not a slow poke"
+    )  # fmt: skip
+    return PokeCheck(track.path, n, float(np.nanmax(x) - np.nanmin(x)), ok, reason)
+
+
+def _fit(x: FloatArray, angle: FloatArray, source: NDArray[np.int64]) -> tuple[float, float]:
+    """tau1, tau2 of ``angle = offset_file + tau1 x + tau2 x^3 / 3`` (one offset per source)."""
+    _, inv = np.unique(source, return_inverse=True)
+    basis = np.column_stack([np.eye(inv.max() + 1)[inv], x, x**3 / 3])
+    coef, *_ = np.linalg.lstsq(basis, angle, rcond=None)
+    return float(coef[-2]), float(coef[-1])
+
+
+@dataclass(frozen=True)
+class TransmissionFit:
+    """tau1, tau2 with intervals that reflect the variation between recordings.
+
+    Attributes
+    ----------
+    tau1, tau2 : float
+        Pooled fit over the quasi-static files, one offset per file [rad/mm], [rad/mm^3].
+    tau1_ci, tau2_ci : tuple of float
+        95 % percentile intervals of the bootstrap [same units].
+    bootstrap : str
+        ``"files"`` (files resampled with replacement, each keeps its frames) or ``"blocks"``
+        (within each file, blocks of consecutive frames resampled: used with one file).
+    n_boot : int
+        Bootstrap resamples.
+    tau1_se_frames, tau2_se_frames : float
+        Standard errors that treat every frame as independent (too small: frames of a poke are
+        correlated), for comparison.
+    per_file : list of dict
+        ``path``, ``quasi_static``, ``reversals``, ``range_mm``, ``n_points`` and, for a file
+        with enough frames, its own ``tau1``, ``tau2`` (with frame standard errors).
+    excluded : tuple of str
+        Files left out of the pooled fit (not quasi-static).
+    measurement : TransmissionMeasurement
+        The pooled measurement (binned curve, slope) of the files used.
+    """
+
+    tau1: float
+    tau2: float
+    tau1_ci: tuple[float, float]
+    tau2_ci: tuple[float, float]
+    bootstrap: str
+    n_boot: int
+    tau1_se_frames: float
+    tau2_se_frames: float
+    per_file: list[dict]
+    excluded: tuple[str, ...]
+    measurement: TransmissionMeasurement
+
+
+def fit_transmission(
+    tracks: Sequence[MarkerTrack],
+    *,
+    x_limit_mm: float = 0.2,
+    n_boot: int = 2000,
+    block_frames: int = 10,
+    seed: int = 0,
+) -> TransmissionFit:
+    """Fit tau1, tau2 to poke recordings with a bootstrap over files (or frame blocks).
+
+    Recordings that are not quasi-static (:func:`check_poke`) are reported and left out. With
+    two or more files left, the interval resamples whole files; with one, blocks of
+    ``block_frames`` consecutive frames.
+
+    Raises
+    ------
+    ValueError
+        If no quasi-static recording is left, or too few frames to fit.
+    """
+    checks = [check_poke(t) for t in tracks]
+    used = [t for t, c in zip(tracks, checks, strict=True) if c.quasi_static]
+    if not used:
+        raise ValueError(
+            "no quasi-static poke among the files: " + "; ".join(
+                f"{Path(c.path).name}: {c.reason}" for c in checks
+            )
+        )  # fmt: skip
+    m = transmission_from_poke(used, x_limit_mm=x_limit_mm, offsets="per-file")
+    per_file = []
+    for t, c in zip(tracks, checks, strict=True):
+        d = {"path": t.path, "quasi_static": c.quasi_static, "reversals": c.reversals,
+             "range_mm": c.range_mm}  # fmt: skip
+        if not c.quasi_static:
+            d["reason"] = c.reason
+        try:
+            f = transmission_from_poke([t], x_limit_mm=x_limit_mm)
+            d.update(n_points=f.n_points, tau1=f.tau1, tau2=f.tau2, tau1_se_frames=f.tau1_se,
+                     tau2_se_frames=f.tau2_se)  # fmt: skip
+        except ValueError as exc:
+            d["fit_error"] = str(exc)
+        per_file.append(d)
+    rng = np.random.default_rng(seed)
+    files = [np.flatnonzero(m.source == i) for i in range(len(used))]
+    boot = np.empty((n_boot, 2))
+    method = "files" if len(used) >= 2 else "blocks"
+    for b in range(n_boot):
+        if method == "files":
+            pick = rng.integers(0, len(used), len(used))
+            idx = [files[i] for i in pick]
+            src = [np.full(len(files[i]), k) for k, i in enumerate(pick)]
+        else:
+            idx, src = [], []
+            for k, fi in enumerate(files):
+                nb = max(1, len(fi) // block_frames)
+                starts = rng.integers(0, max(1, len(fi) - block_frames + 1), nb)
+                idx += [fi[s : s + block_frames] for s in starts]
+                src += [np.full(len(fi[s : s + block_frames]), k) for s in starts]
+        ii, ss = np.concatenate(idx), np.concatenate(src)
+        boot[b] = _fit(m.x_mm[ii], m.angle_rad[ii], ss)
+    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
+    return TransmissionFit(
+        tau1=m.tau1, tau2=m.tau2, tau1_ci=(float(lo[0]), float(hi[0])),
+        tau2_ci=(float(lo[1]), float(hi[1])), bootstrap=method, n_boot=int(n_boot),
+        tau1_se_frames=m.tau1_se, tau2_se_frames=m.tau2_se, per_file=per_file,
+        excluded=tuple(c.path for c in checks if not c.quasi_static), measurement=m,
+    )  # fmt: skip

@@ -1,0 +1,109 @@
+"""``templatedesign transmission FILE... [--json]``: tau1, tau2 of the cubic from poke recordings.
+
+Fits ``angle = offset_file + tau1 x + tau2 x^3 / 3`` to quasi-static poke recordings (actuator tip
+and two spar points, :func:`templatedesign.data.load_poke`) pooled with one offset per file, and
+gives 95 % intervals from a bootstrap over the files (whole recordings resampled; with a single
+file, blocks of consecutive frames), so that they reflect how much the recordings disagree.
+Each file is also fitted on its own. A recording that is not a slow poke (the actuator reverses
+more than twice: a dynamic, cycling recording) is flagged ``quasi_static: false`` and left out;
+if no file is a slow poke the command fails with exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .common import print_json, stderr_console
+
+__all__ = ["register", "run"]
+
+
+def register(sub) -> None:
+    """Add the ``transmission`` subcommand."""
+    p = sub.add_parser(
+        "transmission",
+        help="fit the cubic transmission tau1, tau2 to quasi-static poke recordings",
+        description=(
+            "Fit tau(x) = tau1 x + tau2 x^3 / 3 to poke recordings (tracker CSV: actuator tip, two "
+            "spar points). 95 %% intervals from a bootstrap over the files; per-file fits; "
+            "recordings that are not slow pokes are flagged and left out."
+        ),
+    )
+    p.add_argument("files", nargs="+", metavar="FILE", help="poke recordings (CSV)")
+    p.add_argument(
+        "--x-limit",
+        type=float,
+        default=0.2,
+        metavar="MM",
+        help="keep frames with |actuator displacement| below this [mm] (default 0.2)",
+    )
+    p.add_argument("--boot", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the subcommand; returns the exit code."""
+    from ..data import load_poke
+    from ..errors import ConfigError, DataFormatError
+    from ..transmission_data import fit_transmission
+
+    if not args.x_limit > 0:
+        raise ConfigError(f"--x-limit {args.x_limit}: need a positive value", where="--x-limit")
+    if args.boot < 10:
+        raise ConfigError(f"--boot {args.boot}: need at least 10", where="--boot")
+    tracks = [load_poke(f) for f in args.files]
+    try:
+        fit = fit_transmission(tracks, x_limit_mm=args.x_limit, n_boot=args.boot, seed=args.seed)
+    except ValueError as exc:
+        raise DataFormatError(
+            str(exc),
+            where=", ".join(Path(f).name for f in args.files),
+            fix="give slow (quasi-static) poke recordings of the actuator tip and two spar points",
+        ) from None
+    m = fit.measurement
+    doc = {
+        "tau1": fit.tau1,
+        "tau2": fit.tau2,
+        "tau1_ci": list(fit.tau1_ci),
+        "tau2_ci": list(fit.tau2_ci),
+        "ci_level": 0.95,
+        "bootstrap": fit.bootstrap,
+        "n_boot": fit.n_boot,
+        "tau1_se_frames": fit.tau1_se_frames,
+        "tau2_se_frames": fit.tau2_se_frames,
+        "units": {"tau1": "rad/mm", "tau2": "rad/mm^3"},
+        "n_points": m.n_points,
+        "x_limit_mm": m.x_limit_mm,
+        "residual_rms_rad": m.residual_rms_rad,
+        "sign": m.sign,
+        "files": fit.per_file,
+        "excluded": list(fit.excluded),
+        "report": list(m.report),
+    }
+    if args.json:
+        print_json(doc)
+    else:
+        _print(doc)
+    sys.stdout.flush()
+    return 0
+
+
+def _print(doc: dict) -> None:
+    con = stderr_console()
+    print(
+        f"tau1 = {doc['tau1']:.3f} rad/mm   95 % [{doc['tau1_ci'][0]:.3f}, {doc['tau1_ci'][1]:.3f}]\n"
+        f"tau2 = {doc['tau2']:.2f} rad/mm^3 95 % [{doc['tau2_ci'][0]:.2f}, {doc['tau2_ci'][1]:.2f}]"
+        f"  ({doc['bootstrap']} bootstrap, {doc['n_boot']} resamples; {doc['n_points']} frames)"
+    )
+    for f in doc["files"]:
+        name = Path(f["path"]).name
+        fitted = (
+            f"tau1 {f['tau1']:.3f}, tau2 {f['tau2']:.2f}" if "tau1" in f else f.get("fit_error", "")
+        )
+        flag = "" if f["quasi_static"] else f"  NOT QUASI-STATIC: {f['reason']}"
+        print(f"  {name}: {fitted} (reversals: {f['reversals']}){flag}")
+    for r in doc["report"]:
+        con.print(f"  {r}", style="dim", markup=False)

@@ -33,8 +33,16 @@ def test_fig4d_nonlinear_problem_is_never_worse_in_its_objective(out):
     assert min(s["objective_gains"]) >= -1e-6
     # With the weight on peak force, the lift being fixed, specific lift cannot drop either.
     assert s["gains"][0] >= -0.005
-    assert s["max_gain"] == max(s["gains"]) and s["min_gain"] == min(s["gains"])
     df = pd.read_csv(out / "fig4d" / "fig4d.csv")
+    # The gains recomputed from the written designs: lift / peak force, nonlinear over linear.
+    for t in ("linear", "nonlinear"):
+        d = df[df.transmission == t]
+        sl = d["metric.mean_lift_mg"] / d["metric.peak_actuator_force_mN"]
+        assert np.allclose(sl, d["metric.specific_lift"], rtol=1e-9)
+    by = df.pivot(index="weight_ratio", columns="transmission", values="metric.specific_lift")
+    gains = (by["nonlinear"] / by["linear"] - 1).to_numpy()
+    assert np.allclose(gains, s["gains"], rtol=0, atol=1e-12)
+    assert s["weights"] == pytest.approx(by.index.to_list())
     lin = df[df.transmission == "linear"]
     assert np.allclose(lin["param.tau2"], 0.0, atol=1e-8)
     nl = df[df.transmission == "nonlinear"]
@@ -48,8 +56,6 @@ def test_fig3_exponent_and_interval(out):
     assert s["designs"] == 9 and s["verified"] >= 8
     lo, hi = s["exponent_ci"]
     assert lo < s["mact_vs_arc_exponent"] < hi
-    assert s["exponent_predicted"] == -1.0
-    assert s["mact_at_fixed_lift_exponent"] == pytest.approx(-s["mact_vs_arc_exponent"])
     # Second way: demean log(lift/m_act) and log(arc) within each requested lift, then one slope.
     df = pd.read_csv(out / "fig3" / "fig3.csv")
     df = df[df["ok"]]
@@ -64,6 +70,26 @@ def test_fig3_exponent_and_interval(out):
     assert np.allclose(df["m_act"], m)
     # More lift costs more power (eq. 28).
     assert s["lift_vs_power_exponent"] > 0
+    # The exponent by requested lift: an ordinary fit of each group on its own.
+    for lift, grp in df.groupby("input.constraints.min_lift_mg"):
+        if len(grp) >= 2 and np.ptp(np.log(grp["arc_mm"])) > 1e-6:
+            k = np.polyfit(np.log(grp["arc_mm"]), np.log(grp["lift_per_mact"]), 1)[0]
+            assert s["exponent_by_lift"][f"{lift:g}"] == pytest.approx(k, rel=1e-6, abs=1e-9)
+
+
+def test_power_fit_recovers_a_known_exponent():
+    """y = c_g x^k with one intercept per group and lognormal noise: k within its interval."""
+    from templatedesign.reproduce.common import power_fit
+
+    rng = np.random.default_rng(0)
+    x = np.exp(rng.uniform(0, 1, 300))
+    g = rng.integers(0, 4, 300)
+    y = np.exp(0.3 * g) * x**-1.0 * np.exp(0.01 * rng.normal(size=300))
+    fit = power_fit(y, x, g)
+    assert fit["exponent"] == pytest.approx(-1.0, abs=0.01)
+    assert fit["ci"][0] < -1.0 < fit["ci"][1] and fit["r2"] > 0.99
+    exact = power_fit(2.0 * x**1.5, x)
+    assert exact["exponent"] == pytest.approx(1.5, rel=1e-12) and exact["stderr"] < 1e-10
 
 
 def test_fig4c_designs_and_stiffness_ratio(out):
@@ -106,6 +132,9 @@ def test_table1_original_columns_are_the_papers(out):
     res = reproduce("table1", out / "table1", quick=True)
     _files_ok(res, "table1")
     sd, bb = res.summary["sdab"], res.summary["bigbee"]
+    # The original rows flap at their templates' drive frequencies (SDAB 160 Hz, BigBee 80 Hz).
+    assert sd["original_frequency_hz"] == pytest.approx(160.0, rel=1e-12)
+    assert bb["original_frequency_hz"] == pytest.approx(80.0, rel=1e-12)
     assert sd["original"]["L_w_mm"] == pytest.approx(17.0, rel=1e-3)
     assert sd["original"]["A_w_mm2"] == pytest.approx(54.4)
     assert sd["original"]["tau1"] == pytest.approx(2.666, rel=1e-3)
@@ -137,7 +166,8 @@ def test_reproduce_cli_json(tmp_path, capsys):
 
     assert main(["reproduce", "table1", "--quick", "--json", "--out", str(tmp_path)]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["figure"] == "table1" and set(doc["summary"]) == {"sdab", "bigbee"}
+    assert doc["figure"] == "table1" and doc["formulation"] == "ours"
+    assert set(doc["summary"]) == {"formulation", "sdab", "bigbee"}
     assert main(["reproduce", "fig4d", "--workers", "0", "--out", str(tmp_path)]) == 2
 
 
@@ -178,7 +208,7 @@ def test_reproduce_all_records_a_failing_figure_and_goes_on(tmp_path, monkeypatc
     assert code == 1
     doc = json.loads(capsys.readouterr().out)
     assert "error" in doc["summary"]["fig5"]
-    assert set(doc["summary"]["table1"]) == {"sdab", "bigbee"}
+    assert set(doc["summary"]["table1"]) == {"formulation", "sdab", "bigbee"}
     assert (
         main(
             ["reproduce", "fig5", "--quick", "--out", str(tmp_path / "o"), "--data-dir", str(empty)]
@@ -189,3 +219,45 @@ def test_reproduce_all_records_a_failing_figure_and_goes_on(tmp_path, monkeypatc
         main(["reproduce", "fig5", "--out", str(tmp_path), "--data-dir", str(tmp_path / "nope")])
         == 2
     )
+
+
+def test_fig4c_gain_at_requested_lift_recomputed_and_worker_independent(tmp_path):
+    """max_gain_at_requested_lift from fig4c.parquet by a second computation; 1 and 2 workers."""
+    one = reproduce("fig4c", tmp_path / "w1", quick=True, workers=1)
+    two = reproduce("fig4c", tmp_path / "w2", quick=True, workers=2)
+    a = pd.read_parquet(tmp_path / "w1" / "fig4c.parquet").sort_values("case_id")
+    b = pd.read_parquet(tmp_path / "w2" / "fig4c.parquet").sort_values("case_id")
+    assert list(a["case_id"]) == list(b["case_id"]) and len(a) == 18
+    cols = [c for c in a.columns if c.startswith(("param.", "metric."))]
+    np.testing.assert_array_equal(a[cols].to_numpy(), b[cols].to_numpy())
+    for key in ("max_gain_at_requested_lift", "max_nonlinear_gain", "max_lift_overshoot"):
+        assert one.summary[key] == two.summary[key]
+    # Second computation: plain loops over the verified designs of the results file.
+    groups: dict = {}
+    for _, r in a[a["ok"].astype(bool)].iterrows():
+        want = r["input.constraints.min_lift_mg"]
+        if abs(r["metric.mean_lift_mg"] - want) > 0.01 * want:
+            continue  # not at the requested lift
+        key = (want, r["input.model.k_phi"], r["input.constraints.density_min"])
+        sl = r["metric.mean_lift_mg"] / r["metric.peak_actuator_force_mN"]
+        groups.setdefault(key, {})[r["input.constraints.tau2_max_ratio"]] = sl
+    gains = [max(g.values()) / g[0.0] - 1 for g in groups.values() if 0.0 in g]
+    assert gains and one.summary["groups_at_requested_lift"] == len(gains)
+    assert one.summary["max_gain_at_requested_lift"] == pytest.approx(max(gains), abs=1e-12)
+    # Overshooting designs exist and are the only source of the larger gains.
+    lift = a["metric.mean_lift_mg"] / a["input.constraints.min_lift_mg"] - 1
+    assert one.summary["max_lift_overshoot"] == pytest.approx(lift[a["ok"]].max(), rel=1e-12)
+    assert one.summary["max_nonlinear_gain"] >= one.summary["max_gain_at_requested_lift"]
+
+
+def test_reproduce_under_the_paper_formulation(tmp_path, capsys):
+    from templatedesign.cli import main
+
+    code = main(["reproduce", "table1", "--formulation", "paper", "--json", "--out", str(tmp_path)])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["formulation"] == "paper" == doc["summary"]["formulation"]
+    sd = doc["summary"]["sdab"]["optimised"]
+    assert sd["tau2"] == pytest.approx(2 * sd["tau1"], rel=1e-6)  # the paper's nonlinear optimum
+    code = main(["reproduce", "table1", "--set", "constraints.nope=1", "--out", str(tmp_path)])
+    assert code == 2

@@ -194,7 +194,8 @@ def test_fig6_designs_agree_with_model_lift(fig6):
                                                              "optimised design")]  # fmt: skip
     assert designs
     for d in designs:
-        assert d["max_lift_mg"] == pytest.approx(d["model_lift_mg"], rel=0.05)
+        # the method of footnote 12 on a design's own cycle is the model's mean lift
+        assert d["max_lift_mg"] == pytest.approx(d["model_lift_mg"], rel=1e-9)
 
 
 def test_fig6_paper_pairing_and_lift_gain(fig6):

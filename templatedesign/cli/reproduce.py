@@ -47,6 +47,15 @@ def register(sub) -> None:
         default="ours",
         help="problem formulation: ours (default) or the paper's (docs/reproduce.md)",
     )
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config entry of every design solved, e.g. --set constraints.ar_max=12 "
+        "(repeatable; a sweep's grid keys keep the grid's values)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_report_option(p)
     p.set_defaults(func=run)
@@ -83,7 +92,7 @@ def run(args) -> int:
             with stdout_to_stderr(args.json):  # the solver's own log never on the JSON stdout
                 res = reproduce(
                     name, out_dir, quick=args.quick, workers=args.workers,
-                    formulation=args.formulation,
+                    formulation=args.formulation, sets=tuple(args.sets),
                 )  # fmt: skip
         except Exception as exc:
             if args.figure != "all":

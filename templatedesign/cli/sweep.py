@@ -150,6 +150,7 @@ def run(args) -> int:
         console,
         extra={
             "path": args.out,
+            "formulation": sorted({str(c.raw.get("formulation", "ours")) for c in sf.cases}),
             "ran": res.ran,
             "skipped": res.skipped,
             "wall_s": res.wall_s,

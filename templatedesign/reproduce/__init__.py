@@ -33,6 +33,7 @@ def reproduce(
     quick: bool = False,
     workers: int | None = None,
     formulation: str = "ours",
+    sets: tuple[str, ...] = (),
     data_dir=None,
     manifest=None,
 ) -> FigureOutput:
@@ -50,6 +51,9 @@ def reproduce(
         Worker processes for sweeps (default: all cores).
     formulation : {"ours", "paper"}
         Problem formulation of every design solved (:mod:`templatedesign.formulation`).
+    sets : tuple of str
+        ``KEY=VALUE`` config overrides applied to every design the figure solves (a sweep's grid
+        keys keep the grid's values).
     data_dir, manifest : str or Path, optional
         Measured data folder and its manifest (Figs. 5 and 6).
 
@@ -64,6 +68,7 @@ def reproduce(
 
     module = importlib.import_module(f".{FIGURES[name]}", __name__)
     data = {"data_dir": data_dir, "manifest": manifest} if name in ("fig5", "fig6") else {}
-    with use_formulation(formulation):
+    with use_formulation(formulation, sets):
         out = module.run(out_dir, quick=quick, workers=workers, **data)
-    return replace(out, summary={"formulation": formulation, **out.summary})
+    head = {"formulation": formulation, **({"overrides": list(sets)} if sets else {})}
+    return replace(out, summary={**head, **out.summary})

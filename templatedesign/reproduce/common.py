@@ -30,30 +30,36 @@ __all__ = [
 SDAB_180: dict[str, Any] = {"preset": "sdab", "constraints": {"min_lift_mg": 180.0}}
 
 
-_FORMULATION = ["ours"]
+_SETTINGS: list[tuple[str, tuple[str, ...]]] = [("ours", ())]
 
 
 def current_formulation() -> str:
     """The formulation the figures' configs are solved under (``ours`` unless set)."""
-    return _FORMULATION[-1]
+    return _SETTINGS[-1][0]
 
 
 @contextmanager
-def use_formulation(name: str) -> Iterator[None]:
-    """Solve every config of the figures computed inside under formulation ``name``."""
+def use_formulation(name: str, sets: Sequence[str] = ()) -> Iterator[None]:
+    """Solve every config of the figures computed inside under formulation ``name``, with the
+    ``KEY=VALUE`` overrides ``sets`` applied to each (as ``--set`` does)."""
+    from ..config import apply_overrides
     from ..formulation import formulation_overrides
 
     formulation_overrides(name, None)  # unknown names fail here
-    _FORMULATION.append(name)
+    apply_overrides({}, list(sets))  # so do malformed overrides
+    _SETTINGS.append((name, tuple(sets)))
     try:
         yield
     finally:
-        _FORMULATION.pop()
+        _SETTINGS.pop()
 
 
 def _with_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(raw)
-    out.setdefault("formulation", current_formulation())
+    from ..config import apply_overrides
+
+    name, sets = _SETTINGS[-1]
+    out = apply_overrides(dict(raw), list(sets)) if sets else dict(raw)
+    out.setdefault("formulation", name)
     return out
 
 

@@ -137,7 +137,9 @@ def lift_comparison(man: Manifest, found: FoundData) -> dict:
 
 
 def _design_rows(notes: list[str]) -> list[dict]:
-    from templatedesign.config import build, load_config, validate
+    from templatedesign.config import build, validate
+
+    from .common import _with_formulation
     from templatedesign.models import PRESETS, flapping_wing
     from templatedesign.simulate import simulate
     from templatedesign.solve import DesignProblem
@@ -153,8 +155,7 @@ def _design_rows(notes: list[str]) -> list[dict]:
         rows.append(_design_row("initial design, open loop", preset, p0, ss.q, ss.dq, ss.u,
                                 ss.period, kf, model_lift=float(np.mean(ss.outputs["lift"]))))  # fmt: skip
         try:
-            raw = load_config(None)
-            raw["preset"] = preset
+            raw = _with_formulation({"preset": preset})
             built = build(validate(raw, source=f"preset {preset}"), source=f"preset {preset}")
             res = DesignProblem(built.model, built.structure).solve(built.spec, verify=True)
         except Exception as exc:  # the optimised point is optional; say why it is missing

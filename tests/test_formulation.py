@@ -1,0 +1,75 @@
+"""``--formulation ours|paper``: named dotted overrides, recorded in every result."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from templatedesign.cli import main
+from templatedesign.config import validate
+from templatedesign.errors import ConfigError
+from templatedesign.formulation import apply_formulation, formulation_overrides
+
+
+def test_paper_overrides_are_the_authors_values():
+    ours = formulation_overrides("ours", "sdab")
+    paper = formulation_overrides("paper", "sdab")
+    assert ours == {}
+    assert paper["solver.perturb"] == "all" and paper["solver.lift"] == "linear"
+    assert paper["constraints.density_min"] == 0.01 and paper["constraints.density_max"] == 0.02
+    assert (paper["constraints.ar_min"], paper["constraints.ar_max"]) == (4.0, 6.0)
+    assert paper["constraints.tau2_max_ratio"] == 2.0
+    assert formulation_overrides("paper", None) == {"solver.perturb": "all"}  # generic part
+    with pytest.raises(ConfigError, match="unknown formulation"):
+        formulation_overrides("theirs", "sdab")
+
+
+def test_config_values_win_over_the_formulation():
+    raw = {"formulation": "paper", "solver": {"perturb": "passive"}}
+    out = apply_formulation(raw)
+    assert out["solver"] == {"perturb": "passive", "lift": "linear"}
+    assert out["constraints"]["density_min"] == 0.01 and raw == {
+        "formulation": "paper",
+        "solver": {"perturb": "passive"},
+    }  # the input is not changed
+    cfg = validate({"formulation": "paper"})
+    assert cfg.formulation == "paper" and cfg.solver.perturb == "all"
+    assert cfg.solver.lift == "linear" and cfg.constraints.density_min == 0.01
+    plain = validate({})
+    assert plain.formulation == "ours" and plain.solver.perturb == "passive"
+    assert validate({"formulation": "paper", "preset": "resonator"}).solver.lift == "exact"
+    with pytest.raises(ConfigError, match="formulation"):
+        validate({"formulation": "theirs"})
+
+
+def test_optimize_paper_formulation_verifies_with_the_papers_active_set(capsys):
+    """Paper Fig. 2: density, minimum lift, nonlinearity and displacement are active."""
+    code = main(["optimize", "--preset", "sdab", "--formulation", "paper", "--json", "--no-plots"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["formulation"] == "paper" and doc["verification"]["ok"]
+    active = set(doc["active_constraints"])
+    assert {"wing_density_min", "min_lift", "transmission_nonlinearity"} <= active
+    assert "actuator_displacement" in active
+    p = doc["params"]
+    assert p["tau2"] == pytest.approx(2 * p["tau1"], rel=1e-6)
+    assert p["mw"] == pytest.approx(0.01 * p["Aw"], rel=1e-6)
+    # the linear lift form holds A_w >= alpha delta, not the lift itself: the attained lift is short
+    assert doc["metrics"]["mean_lift_mg"] < 0.9 * doc["requested"]["min_lift_mg"]
+
+
+def test_sweep_records_the_formulation(tmp_path, capsys):
+    import pandas as pd
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 2.0] }\n')
+    out = tmp_path / "r.parquet"
+    argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress", "--json"]
+    assert main([*argv, "--formulation", "paper"]) == 0
+    assert json.loads(capsys.readouterr().out)["formulation"] == ["paper"]
+    df = pd.read_parquet(out)
+    assert list(df["formulation"]) == ["paper", "paper"] and df["ok"].all()
+    assert main(argv) == 0  # the same grid under ours: new cases, not skipped
+    capsys.readouterr()
+    df = pd.read_parquet(out)
+    assert sorted(df["formulation"]) == ["ours", "ours", "paper", "paper"]

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_transmission_data import cubic, sweeps, write_poke
 
 from templatedesign.cli import main
 from templatedesign.data import load_poke
 from templatedesign.transmission_data import check_poke, count_reversals, fit_transmission
-
-from test_transmission_data import cubic, sweeps, write_poke
 
 DATA = Path(__file__).parent / "data"
 POKES = [str(DATA / f"poke{k}.csv") for k in (1, 2, 3)]

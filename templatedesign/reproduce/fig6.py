@@ -138,11 +138,11 @@ def lift_comparison(man: Manifest, found: FoundData) -> dict:
 
 def _design_rows(notes: list[str]) -> list[dict]:
     from templatedesign.config import build, validate
-
-    from .common import _with_formulation
     from templatedesign.models import PRESETS, flapping_wing
     from templatedesign.simulate import simulate
     from templatedesign.solve import DesignProblem
+
+    from .common import _with_formulation
 
     rows = []
     for preset in ("sdab", "bigbee"):

@@ -236,3 +236,25 @@ def test_a_file_that_is_not_one_cycle_is_refused(tmp_path):
     with pytest.raises(DataFormatError, match="do not describe one flapping cycle") as err:
         load_wing_kinematics(quarter, frequency_hz=F_HZ)
     assert "quarter.csv" in str(err.value)
+
+
+def test_155hz_video_two_readings_the_spar_is_b_to_d():
+    """B->C turns with half the wing's rotation (a linkage point); B->D is a rigid radial line."""
+    from templatedesign.data import load_markers
+
+    B, C, D, _ = (load_markers(DATA / "mod1_static_155hz_180v.csv").point(i) for i in range(4))
+
+    def ang(P, Q):
+        return np.unwrap(np.arctan2((Q - P)[:, 1], (Q - P)[:, 0]))
+
+    n = np.stack([-(D - B)[:, 1], (D - B)[:, 0]], 1)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    c, *_ = np.linalg.lstsq(n, (n * B).sum(1), rcond=None)
+    assert np.sqrt(np.mean((n @ c - (n * B).sum(1)) ** 2)) < 0.03  # one centre for all B->D lines
+    assert np.polyfit(ang(B, D), ang(B, C), 1)[0] == pytest.approx(0.5, abs=0.03)
+    bc, bd = (np.degrees(np.ptp(ang(B, Q))) for Q in (C, D))
+    assert bd / bc == pytest.approx(1.83, abs=0.05)
+    k = load_wing_kinematics(DATA / "mod1_static_155hz_180v.csv", frequency_hz=155)
+    assert k.stroke_pp_deg == pytest.approx(bd, rel=0.02)  # the loader reads B->D
+    # the table of the same vehicle and wing at 180 V brackets 155 Hz by 43.8 and 59.6 deg
+    assert abs(k.stroke_pp_deg / 55.6 - 1) < 0.2 < abs(bc / 55.6 - 1)

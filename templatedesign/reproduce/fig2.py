@@ -28,6 +28,9 @@ __all__ = ["run", "SLICES"]
 SLICES = (("Aw", "mw"), ("tau1", "tau2"))
 
 _INNER_ROWS = ("underactuation", "peak_force", "dy_step", "max_force")
+#: Iteration cap of a slice point: a point whose trajectory problem does not converge in this many
+#: iterations is left blank (converging points take tens of iterations, warm-started).
+_MAX_ITER = 200
 _LABELS = {
     "actuator_displacement": "actuator displacement (25)",
     "transmission_nonlinearity": "tau2 <= 2 tau1",
@@ -60,7 +63,8 @@ class _Slicer:
             "slice",
             "ipopt",
             {"x": xi, "p": ca.vertcat(pp, th), "f": J, "g": g[rows]},
-            {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-8},
+            {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
+             "ipopt.max_iter": _MAX_ITER},  # fmt: skip
         )
         self.g_all = ca.Function("g_all", [pp, xi, th], [J, g, Q])
         lbx, ubx = nlp.bounds(np.full(n_p, -np.inf), np.full(n_p, np.inf))

@@ -35,10 +35,10 @@ def test_config_values_win_over_the_formulation():
     }  # the input is not changed
     cfg = validate({"formulation": "paper"})
     assert cfg.formulation == "paper" and cfg.solver.perturb == "all"
-    assert cfg.solver.lift == "linear" and cfg.constraints.density_min == 0.01
+    assert cfg.solver.options["lift"] == "linear" and cfg.constraints["density_min"] == 0.01
     plain = validate({})
     assert plain.formulation == "ours" and plain.solver.perturb == "passive"
-    assert validate({"formulation": "paper", "preset": "resonator"}).solver.lift == "exact"
+    assert "lift" not in validate({"formulation": "paper", "preset": "resonator"}).solver.options
     with pytest.raises(ConfigError, match="formulation"):
         validate({"formulation": "theirs"})
 

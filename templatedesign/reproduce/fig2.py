@@ -63,8 +63,13 @@ class _Slicer:
             "slice",
             "ipopt",
             {"x": xi, "p": ca.vertcat(pp, th), "f": J, "g": g[rows]},
-            {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
-             "ipopt.max_iter": _MAX_ITER},  # fmt: skip
+            {
+                "ipopt.print_level": 0,
+                "print_time": False,
+                "ipopt.sb": "yes",
+                "ipopt.tol": 1e-8,
+                "ipopt.max_iter": _MAX_ITER,
+            },  # fmt: skip
         )
         self.g_all = ca.Function("g_all", [pp, xi, th], [J, g, Q])
         lbx, ubx = nlp.bounds(np.full(n_p, -np.inf), np.full(n_p, np.inf))

@@ -138,6 +138,8 @@ class Built:
     spec: Any
     #: operating points (name, weight, DesignSpec) when the config has ``[[operating_points]]``
     points: tuple = ()
+    #: robust design: (values, Built) of each scenario besides the nominal model
+    scenarios: tuple = ()
 
     def problem(self, problems: dict | None = None):
         """The compiled problem of this config, taken from (and stored in) ``problems``.
@@ -203,14 +205,29 @@ class Built:
         -------
         MultiPointResult
         """
-        from .multipoint import MultiPointProblem, OperatingPoint
+        from .multipoint import MultiPointProblem, OperatingPoint, Scenario
 
         cfg = self.config
-        problem = problem or self.problem()
-        pts = [OperatingPoint(n, spec, w) for n, w, spec in self.points]
+        problems: dict = {}
+        problem = problem or self.problem(problems)
+        problems.setdefault((self.model.content_hash, self.structure), problem)
+        points = self.points or (("nominal", 1.0, self.spec),)
+        pts = [OperatingPoint(n, spec, w) for n, w, spec in points]
+        scenarios = []
+        for values, built in self.scenarios:
+            same = built.model.content_hash == self.model.content_hash
+            scenarios.append(
+                Scenario(
+                    dict(values),
+                    problem=None if same else built.problem(problems),
+                    constants=dict(built.spec.constants),
+                )
+            )
         options.setdefault("verify", cfg.verify.enabled)
         return MultiPointProblem(problem).solve(
             pts,
+            scenarios=scenarios,
+            objective=str((cfg.robust or {}).get("objective", "nominal")),
             verify_tolerance=cfg.verify.tolerance,
             phase_tolerance_deg=cfg.verify.phase_tolerance_deg,
             **options,
@@ -368,7 +385,65 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         outputs=outputs,
     )
     points = _points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
-    return Built(cfg, model, structure, spec, points)
+    scenarios = _scenarios(cfg, source, cache, structure) if cfg.robust is not None else ()
+    return Built(cfg, model, structure, spec, points, scenarios)
+
+
+def _scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
+    """(values, Built) of every combination of the ``[robust]`` model values."""
+    import itertools
+
+    from .multipoint import ROBUST_OBJECTIVES
+
+    where = f"{source}: robust"
+    table = dict(cfg.robust or {})
+    objective = table.pop("objective", "nominal")
+    if objective not in ROBUST_OBJECTIVES:
+        raise ConfigError(
+            f"objective = {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
+            where=f"{where}.objective",
+        )
+    table = _flatten(table)
+    if not table:
+        raise ConfigError("[robust] lists no model values", where=where,
+                          fix='write e.g. "model.k_phi" = [27.0, 33.0]')  # fmt: skip
+    for key, values in table.items():
+        if not key.startswith("model."):
+            raise ConfigError(
+                f"{key!r}: scenarios vary model constants only",
+                where=f"{where}.{key}",
+                fix='write "model.NAME" = [values]',
+            )
+        ok = (
+            isinstance(values, list)
+            and values
+            and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in values
+            )
+        )
+        if not ok:
+            raise ConfigError(
+                f"{key} = {values!r}: need a non-empty list of finite numbers",
+                where=f"{where}.{key}",
+            )
+    base = cfg.model_dump(exclude={"operating_points", "robust"}, exclude_unset=True)
+    out = []
+    for combo in itertools.product(*table.values()):
+        values = dict(zip(table, (float(v) for v in combo), strict=True))
+        raw = _deepcopy(base)
+        for key, value in values.items():
+            set_dotted(raw, key, value, where=f"{where}.{key}")
+        label = ", ".join(f"{k}={v:g}" for k, v in values.items())
+        built = build(validate(raw, source=f"{where} ({label})"), source=f"{where} ({label})",
+                      cache=cache)  # fmt: skip
+        if (
+            built.structure != structure
+            or built.model.param_names != _model(cfg, source, cache).param_names
+        ):
+            raise ConfigError("a scenario changes the problem's structure", where=where)
+        out.append((values, built))
+    return tuple(out)
 
 
 #: What an operating point may override.

@@ -151,6 +151,9 @@ class Config(_Strict):
     #: several operating points of one hardware design: each a table with ``name``, optional
     #: ``weight`` and dotted overrides of ``template.*``, ``constraints.*``, ``outputs.*``
     operating_points: list[dict[str, Any]] | None = None
+    #: robust design: dotted model-constant keys -> lists of values (their combinations are the
+    #: scenarios, besides the nominal model), and ``objective`` ("nominal", "worst", "mean")
+    robust: dict[str, Any] | None = None
 
     @model_validator(mode="after")
     def _check(self) -> Config:

@@ -377,10 +377,15 @@ class MultiPointProblem:
                 copies.append((k, pt, pb, spec))
         # one NLP per problem for all copies: the union of the output rows their bounds need
         rows: set = set()
+        weighted: set = set()
         for _k, _pt, pb, spec in copies:
             for name, b in pb.prepare(spec, with_theta=False).outputs.items():
                 rows |= {(name, kind) for kind in b.rows}
-        preps = [pb.prepare(spec, rows=frozenset(rows)) for _k, _pt, pb, spec in copies]
+            weighted |= {k for k, w in spec.weights.outputs.items() if w}
+        preps = [
+            pb.prepare(spec, rows=frozenset(rows), weighted_rows=frozenset(weighted))
+            for _k, _pt, pb, spec in copies
+        ]
         nlps = [p.nlp for p in preps]
         if len({n.n_x for n in nlps}) != 1:
             raise ConfigError("the scenarios' problems differ in size", where="robust")

@@ -94,6 +94,7 @@ class DesignNLP:
         self.structure = structure
         self.options = family_options(model, structure)
         unknown = [n for n, _k in structure.outputs if n not in model.output_exprs]
+        unknown += [n for n in structure.weighted if n not in model.output_exprs]
         if unknown:
             raise ConfigError(
                 f"model {model.name!r} has no output(s) {sorted(unknown)}",
@@ -284,7 +285,9 @@ class DesignNLP:
         f_G = ca.sum1(th[ts["pull_weight"]] * (p / th[ts["pull_target"]] - 1) ** 2)
         if n_out:
             o_scale, o_weight = th[ts["output_scale"]], th[ts["output_weight"]]
-            f_G += ca.sum1(o_weight * Msym[:n_out])  # weights come divided by their scale
+            for name in st.weighted:  # weights come divided by their scale
+                j = list(m.output_exprs).index(name)
+                f_G += o_weight[j] * Msym[j]
         if st.peak == "epigraph":
             f_G += w["peak"] * ca.sum1(s)
         else:

@@ -82,6 +82,9 @@ class Structure:
         Output rows the NLP has: (output name, ``"mean"`` or ``"peak"``). Their bounds are given
         per solve; :class:`~templatedesign.solve.DesignProblem` adds the rows a solve's output
         bounds need.
+    weighted : tuple of str
+        Outputs whose cycle mean the objective weights (``Weights.outputs``; added by
+        :class:`~templatedesign.solve.DesignProblem` when a solve weights them).
     options : tuple of (str, str)
         The model family's structural options (e.g. the wing's ``("lift", "linear")``); see
         :attr:`templatedesign.family.ModelFamily.options`.
@@ -101,6 +104,7 @@ class Structure:
     displacement: str = "linearized"
     perturb: str = "passive"
     outputs: tuple[tuple[str, str], ...] = ()
+    weighted: tuple[str, ...] = ()
     options: tuple[tuple[str, str], ...] = ()
     dy_step_max: float = 0.05
     dy_max: float = 1.5
@@ -131,18 +135,25 @@ class Structure:
         # canonical order, so that equal structures compare (and hash) equal
         object.__setattr__(self, "outputs", tuple(sorted(set(map(tuple, self.outputs)))))
         object.__setattr__(self, "options", tuple(sorted(dict(self.options).items())))
+        object.__setattr__(self, "weighted", tuple(sorted(set(self.weighted))))
 
-    def with_outputs(self, rows) -> Structure:
-        """This structure with the output rows ``rows`` added.
+    def with_outputs(self, rows, weighted=()) -> Structure:
+        """This structure with the output rows ``rows`` and objective terms ``weighted`` added.
 
         Parameters
         ----------
         rows : iterable of (str, str)
             (output name, ``"mean"`` or ``"peak"``) pairs.
+        weighted : iterable of str
+            Outputs whose mean the objective weights.
         """
         from dataclasses import replace
 
-        return replace(self, outputs=tuple(set(self.outputs) | set(rows)))
+        return replace(
+            self,
+            outputs=tuple(set(self.outputs) | set(rows)),
+            weighted=tuple(set(self.weighted) | set(weighted)),
+        )
 
 
 def data_declarations(model: Model, options: Mapping[str, str]) -> list:

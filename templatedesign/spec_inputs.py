@@ -114,12 +114,15 @@ class SpecInputs:
             }
         return out
 
-    def _nlp_for(self, outputs: Mapping[str, OutputBounds], extra=frozenset()) -> DesignNLP:
-        """The NLP with rows for ``outputs`` and ``extra`` (built once per set of output rows)."""
+    def _nlp_for(
+        self, outputs: Mapping[str, OutputBounds], extra=frozenset(), weighted=frozenset()
+    ) -> DesignNLP:
+        """The NLP with rows for ``outputs`` and ``extra`` and objective terms for ``weighted``
+        (built once per set)."""
         rows = {(n, k) for n, b in outputs.items() for k in b.rows} | set(extra)
         st = self.structure
-        if not rows <= set(st.outputs):
-            st = st.with_outputs(rows)
+        if not rows <= set(st.outputs) or not set(weighted) <= set(st.weighted):
+            st = st.with_outputs(rows, weighted)
         if st not in self._nlps:
             t0 = time.perf_counter()
             self._nlps[st] = DesignNLP(self.model, st)
@@ -127,7 +130,12 @@ class SpecInputs:
         return self._nlps[st]
 
     def prepare(
-        self, spec: DesignSpec, *, with_theta: bool = True, rows=frozenset()
+        self,
+        spec: DesignSpec,
+        *,
+        with_theta: bool = True,
+        rows=frozenset(),
+        weighted_rows=frozenset(),
     ) -> PreparedSolve:
         """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``.
 
@@ -141,6 +149,9 @@ class SpecInputs:
         rows : set of (str, str)
             Output rows to build besides those the spec's bounds need (several specs solved
             together share one NLP; a row without a bound is inactive).
+        weighted_rows : set of str
+            Outputs to give objective terms besides those the spec weights (a zero weight
+            leaves the term at zero).
 
         Returns
         -------
@@ -160,7 +171,15 @@ class SpecInputs:
                     fix=f"use one of {list(m.output_exprs) or 'none: declare one with builder.output'}",
                 )
         data, outputs = m.family.translate(m, data, dict(spec.outputs), opts)
-        nlp = self._nlp_for(outputs, rows)
+        unknown_w = sorted(set(spec.weights.outputs) - set(m.output_exprs))
+        if unknown_w:
+            raise ConfigError(
+                f"weight on unknown output {unknown_w[0]!r}",
+                where=f"weights.outputs.{unknown_w[0]}",
+                fix=f"use one of {list(m.output_exprs)}",
+            )
+        weighted = {k for k, w in spec.weights.outputs.items() if w}
+        nlp = self._nlp_for(outputs, rows, weighted | set(weighted_rows))
         if not with_theta:
             return PreparedSolve(spec, nlp, data, outputs, None, None, None, None)
         unknown = set(spec.constants) - set(m.runtime_constant_names)
@@ -175,10 +194,19 @@ class SpecInputs:
         )
         p0 = self._initial(spec)
         memo: dict[str, np.ndarray] = {}
+        ts = nlp.theta_slices
+        # the outputs at the initial design depend on it, the template and the constants only: a
+        # sweep that keeps them evaluates them once
+        key = (p0.tobytes(), th[ts["template"]].tobytes(), th[ts["constants"]].tobytes(), id(nlp))
+        cache = self.__dict__.setdefault("_initial_outputs", {})
 
         def initial_means() -> dict[str, float]:
             if "outs" not in memo:
-                memo["outs"] = np.array(nlp.evaluate(nlp.x_from(p0), th)[4])
+                if key not in cache:
+                    if len(cache) >= 32:
+                        cache.pop(next(iter(cache)))
+                    cache[key] = np.array(nlp.evaluate(nlp.x_from(p0), th)[4])
+                memo["outs"] = cache[key]
             return dict(zip(m.output_exprs, memo["outs"].mean(axis=1), strict=True))
 
         initial = dict(zip(m.param_names, p0, strict=True))

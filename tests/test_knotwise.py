@@ -78,7 +78,11 @@ STRUCTURES = {
         knots=24, displacement="series", perturb="all", options=(("lift", "linear"),)
     ),
     # output bounds: a cycle-mean row (lift) and per-knot peak rows (drag), weighted outputs
-    "outputs": Structure(knots=24, outputs=(("lift", "mean"), ("drag", "peak"), ("drag", "mean"))),
+    "outputs": Structure(
+        knots=24,
+        outputs=(("lift", "mean"), ("drag", "peak"), ("drag", "mean")),
+        weighted=("lift", "drag"),
+    ),
 }
 
 

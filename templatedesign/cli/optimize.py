@@ -92,7 +92,7 @@ def run(args) -> int:
         check_output_folder(args.out, "--out")  # before the work, not after it
     built = config_from_args(args, extra)
     cfg, model = built.config, built.model
-    if built.points:
+    if built.points or built.scenarios:
         return _run_points(args, built)
     t_built = time.perf_counter()
     bar = cfg.solver.starts > 1 and not args.json
@@ -163,7 +163,11 @@ def _run_points(args, built) -> int:
     if args.json:
         print_json(doc)
     else:
-        print(f"templatedesign optimize: {model.name}, {len(res.points)} operating points")
+        n_s = len(res.scenarios) + 1
+        print(
+            f"templatedesign optimize: {model.name}, {len(res.points)} operating point(s)"
+            + (f" x {n_s} scenarios (robust design)" if n_s > 1 else "")
+        )
         print(points_table(model, res))
         print()
         print(res.message)
@@ -173,6 +177,17 @@ def _run_points(args, built) -> int:
             if v is not None:
                 state = "OK" if v.ok else "FAILED"
                 print(f"{name}: verification {state}: {v.message}")
+        for values, results in res.scenarios:
+            label = ", ".join(f"{k} = {v:g}" for k, v in values.items())
+            for name, r in results:
+                v = r.verification
+                state = "" if v is None else f", verification {'OK' if v.ok else 'FAILED'}"
+                lift = ", ".join(
+                    f"{key} {r.metrics[key]:.4g}" for key in ("frequency_hz", "mean_lift_mg")
+                    if key in r.metrics
+                )  # fmt: skip
+                print(f"scenario {label}, {name}: {lift}; active: "
+                      f"{', '.join(r.active_constraints) or 'none'}{state}")  # fmt: skip
         if figures:
             print("figures: " + ", ".join(figures))
     return 0 if res.ok else 1

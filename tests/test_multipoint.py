@@ -131,3 +131,96 @@ def test_cli_json_of_operating_points(tmp_path):
     doc = json.loads(out.stdout)
     assert "delta" not in doc["params"] and "Aw" in doc["params"]
     assert all(p["verification"]["ok"] for p in doc["operating_points"])
+
+
+# ------------------------------------------------------------------ robust design
+def test_robust_k_phi_scenarios_each_verified_and_meeting_the_floor(tmp_path):
+    f = tmp_path / "robust.toml"
+    f.write_text('preset = "sdab"\n[robust]\n"model.k_phi" = [27.0, 33.0]\nobjective = "mean"\n')
+    built = build(validate(load_config(f)))
+    res = built.solve_points(evaluate_initial=False)
+    assert res.ok, res.message
+    assert res.solver["scenarios"] == 3
+    nominal = res.point("nominal")
+    lifts = [nominal.metrics["mean_lift_mg"]] + [
+        r.metrics["mean_lift_mg"] for _v, pr in res.scenarios for _n, r in pr
+    ]
+    assert len(lifts) == 3 and min(lifts) >= 180.0 * (1 - 1e-6)
+    assert [v for v, _pr in res.scenarios] == [{"model.k_phi": 27.0}, {"model.k_phi": 33.0}]
+    # one hardware for all scenarios, each its own drive frequency
+    freqs = {round(r.metrics["frequency_hz"], 6) for _v, pr in res.scenarios for _n, r in pr}
+    assert len(freqs) == 2
+    doc = res.to_dict()
+    assert [s["values"] for s in doc["scenarios"]] == [{"model.k_phi": 27.0}, {"model.k_phi": 33.0}]
+    assert all(p["verification"]["ok"] for s in doc["scenarios"] for p in s["points"])
+
+
+def test_a_scenario_equal_to_the_nominal_model_changes_nothing(sdab):
+    built, problem, single = sdab
+    from templatedesign.multipoint import Scenario
+
+    same = Scenario({"model.k_phi": 30.0}, constants={"k_phi": 30.0})
+    res = MultiPointProblem(problem).solve(
+        [OperatingPoint("p", built.spec)],
+        scenarios=[same],
+        objective="mean",
+        evaluate_initial=False,
+    )
+    for name, v in res.params.items():
+        np.testing.assert_allclose(v, single.params[name], rtol=1e-6, atol=1e-10)
+    np.testing.assert_allclose(res.solver["objective"], single.solver["objective"], rtol=1e-7)
+
+
+@pytest.mark.parametrize("worst", [False, True])
+def test_composed_derivatives_equal_automatic_differentiation(sdab, worst):
+    """The scattered single-point derivatives against CasADi's AD of the composed NLP."""
+    import casadi as ca
+
+    built, problem, _ = sdab
+    mp = MultiPointProblem(problem)
+    prep = problem.prepare(built.spec)
+    nlp = prep.nlp
+    idx, n_X = mp._layout(nlp, 4)
+    n_X += int(worst)
+    mp._functions([nlp] * 4, idx, n_X, [0.7, 0.3, 0.7, 0.3], [0, 0, 1, 1], worst)
+    nlp_mp, fns = mp.composed
+    X, TH, f, g = nlp_mp["x"], nlp_mp["p"], nlp_mp["f"], nlp_mp["g"]
+    lam, sig = ca.MX.sym("l", g.numel()), ca.MX.sym("s")
+    ref = {
+        "grad": ca.Function("rf", [X, TH], [ca.gradient(f, X)]),
+        "jac": ca.Function("rg", [X, TH], [ca.jacobian(g, X)]),
+        "hess": ca.Function(
+            "rh", [X, TH, sig, lam], [ca.triu(ca.hessian(sig * f + ca.dot(lam, g), X)[0])]
+        ),
+    }
+    rng = np.random.default_rng(3)
+    th = np.concatenate([prep.theta] * 4)
+    x = rng.uniform(0.5, 1.5, n_X)
+    lv, s = rng.normal(size=g.numel()), 0.8
+    dense = lambda v: np.array(ca.densify(v))  # noqa: E731
+    np.testing.assert_allclose(
+        dense(fns["grad_f"](x, th)[1]), dense(ref["grad"](x, th)), atol=1e-10
+    )
+    np.testing.assert_allclose(dense(fns["jac_g"](x, th)[1]), dense(ref["jac"](x, th)), atol=1e-10)
+    H1, H2 = dense(fns["hess_lag"](x, th, s, lv)), dense(ref["hess"](x, th, s, lv))
+    np.testing.assert_allclose(H1, H2, atol=1e-9 * max(1.0, np.abs(H2).max()))
+
+
+@pytest.mark.parametrize(
+    ("robust", "expect"),
+    [
+        ({"constraints.min_lift_mg": [100.0]}, "model constants only"),
+        ({"model.k_phi": []}, "non-empty list"),
+        ({"model.k_phi": [27.0], "objective": "median"}, "not one of"),
+        ({}, "lists no model values"),
+    ],
+)
+def test_bad_robust_tables_are_named(robust, expect):
+    with pytest.raises(ConfigError, match=expect):
+        build(validate({"preset": "sdab", "robust": robust}))
+
+
+def test_worst_case_objective_is_refused_with_a_reason(sdab):
+    built, problem, _ = sdab
+    with pytest.raises(ConfigError, match="not available yet"):
+        MultiPointProblem(problem).solve([OperatingPoint("p", built.spec)], objective="worst")

@@ -70,6 +70,8 @@ TARGETS = {
     "objective_gap_slsqp": ("gap", 1e-6),
     "sweep_designs_per_s": (">=", 25.0),
     "simulate_cycle_s": ("<=", 0.05),
+    "multipoint_4_vs_1_solve": ("<=", 5.0),
+    "multipoint_4_vs_1_build": ("<=", 2.0),
 }
 
 _BUILD_SNIPPET = r"""
@@ -478,6 +480,40 @@ def machine() -> dict:
     return {"versions": v, "machine": info}
 
 
+def bench_multipoint(repeats: int) -> dict:
+    """Four SDAB operating points against one: solve time and build time (same process)."""
+    from dataclasses import replace
+
+    from templatedesign.config import build, validate
+    from templatedesign.multipoint import MultiPointProblem, OperatingPoint
+
+    built = build(validate({"preset": "sdab"}))
+    problem = built.problem()
+    specs = [
+        replace(built.spec, data={**built.spec.data, "min_lift_mg": lift})
+        for lift in (180.0, 200.0, 220.0, 240.0)
+    ]
+    out = {}
+    times: dict[int, list[float]] = {1: [], 4: []}
+    builds = {}
+    for n in (1, 4):
+        mp = MultiPointProblem(problem)
+        pts = [OperatingPoint(f"p{i}", specs[i]) for i in range(n)]
+        t = time.perf_counter()
+        r = mp.solve(pts, verify=False, evaluate_initial=False)  # first call: builds the solver
+        builds[n] = time.perf_counter() - t - r.solver["time_s"]
+        for _ in range(repeats):
+            r = mp.solve(pts, verify=False, evaluate_initial=False)
+            times[n].append(r.solver["time_s"])
+        out[f"multipoint_{n}_iterations"] = r.solver["iterations"]
+        out[f"multipoint_{n}_solve_s"] = _median(times[n])
+        out[f"multipoint_{n}_build_s"] = builds[n]
+        out[f"multipoint_{n}_success"] = bool(r.success)
+    out["multipoint_4_vs_1_solve"] = out["multipoint_4_solve_s"] / out["multipoint_1_solve_s"]
+    out["multipoint_4_vs_1_build"] = out["multipoint_4_build_s"] / out["multipoint_1_build_s"]
+    return out
+
+
 def check_targets(doc: dict) -> dict:
     out = {}
     for key, (op, lim) in TARGETS.items():
@@ -506,6 +542,8 @@ def table(doc: dict) -> str:
         ("vs_trust_constr", "scipy trust-constr / ours", ""),
         ("objective_gap_trust_constr", "  objective gap", ""),
         ("sweep_designs_per_s", "sweep, verified designs/s", ">= 25"),
+        ("multipoint_4_vs_1_solve", "4 operating points / 1, solve", "<= 5"),
+        ("multipoint_4_vs_1_build", "4 operating points / 1, build", "<= 2"),
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
     ]
     ok = doc.get("targets_met", {})
@@ -523,7 +561,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller sweep")
-    ap.add_argument("--skip", default="", help="comma-separated parts to skip: build,sweep")
+    ap.add_argument("--skip", default="", help="comma-separated parts to skip: build,multipoint,sweep")
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     repeats = 8 if args.quick else 25
@@ -540,6 +578,9 @@ def main(argv=None) -> int:
     if "build" not in skip:
         _log("build benchmarks ...")
         doc.update(bench_build(2 if args.quick else 3))
+    if "multipoint" not in skip:
+        _log("multi-point benchmark ...")
+        doc.update(bench_multipoint(3 if args.quick else 10))
     if "sweep" not in skip:
         _log("sweep benchmark ...")
         doc.update(bench_sweep(40 if args.quick else 200, 2))

@@ -224,3 +224,21 @@ def test_worst_case_objective_is_refused_with_a_reason(sdab):
     built, problem, _ = sdab
     with pytest.raises(ConfigError, match="not available yet"):
         MultiPointProblem(problem).solve([OperatingPoint("p", built.spec)], objective="worst")
+
+
+def test_a_sweep_of_operating_points_has_one_row_per_case_with_point_columns(tmp_path):
+    from templatedesign import run_sweep
+
+    base = validate(load_config_text(HOVER_CLIMB, tmp_path)).model_dump(exclude_unset=True)
+    res = run_sweep(base, grid={"model.k_phi": [25.0, 35.0]}, workers=1, out=tmp_path / "r.parquet")
+    df = res.table
+    assert len(df) == 2 and df["ok"].all()
+    assert {"point.hover.metric.mean_lift_mg", "point.climb.param.delta"} <= set(df.columns)
+    assert (df["point.climb.metric.mean_lift_mg"] >= 240 * (1 - 1e-6)).all()
+    assert df["param.Aw"].nunique() == 2  # each case its own hardware
+
+
+def load_config_text(text: str, tmp_path: Path) -> dict:
+    f = tmp_path / "c.toml"
+    f.write_text(text)
+    return load_config(f)

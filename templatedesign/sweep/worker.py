@@ -84,6 +84,49 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
     return row
 
 
+def multipoint_row(case: Mapping[str, Any], res, timings: Mapping[str, float]) -> dict[str, Any]:
+    """Flatten a :class:`~templatedesign.multipoint.MultiPointResult` into one table row.
+
+    Shared hardware as ``param.*``; per point ``point.NAME.param.*`` (operational),
+    ``point.NAME.metric.*`` and ``point.NAME.verify.ok``; per scenario the same under
+    ``scenario.K.point.NAME.*`` (K counts the scenarios besides the nominal one from 1).
+    """
+    from ..solve import versions
+
+    row = _base_row(case)
+    row.update(
+        status=res.status,
+        success=bool(res.success),
+        ok=bool(res.ok),
+        message=res.message,
+        objective=float(res.solver.get("objective", float("nan"))),
+        iterations=int(res.solver.get("iterations", -1)),
+    )
+    row.update({f"param.{k}": float(x) for k, x in res.params.items()})
+
+    def point(prefix: str, r) -> None:
+        row[f"{prefix}active_constraints"] = ",".join(r.active_constraints)
+        row.update(
+            {f"{prefix}param.{k}": float(x) for k, x in r.params.items() if k not in res.params}
+        )
+        row.update({f"{prefix}metric.{k}": float(x) for k, x in r.metrics.items()})
+        if r.verification is not None:
+            row[f"{prefix}verify.ok"] = bool(r.verification.ok)
+
+    for name, _w, r in res.points:
+        point(f"point.{name}.", r)
+    for k, (_values, results) in enumerate(res.scenarios, start=1):
+        for name, r in results:
+            point(f"scenario.{k}.point.{name}.", r)
+    row["verify.ok"] = bool(res.ok) if res.success else False
+    row.update({f"time.{k}": float(t) for k, t in timings.items()})
+    row["time.solve_s"] = float(res.solver.get("time_s", float("nan")))
+    row.update({f"version.{k}": x for k, x in versions().items()})
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    row["finished_at"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    return row
+
+
 def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
     """Solve (and verify, unless the case's config disables it) one case; never raises.
 
@@ -111,6 +154,15 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
         problem = built.problem(st["problems"])
         warm = warm and not compiled
         t_build = time.perf_counter() - t0
+        if built.points or built.scenarios:  # one hardware for several points / scenarios
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                mres = built.solve_points(problem, evaluate_initial=False)
+            row = multipoint_row(
+                case, mres, {"build_s": t_build, "total_s": time.perf_counter() - t0}
+            )
+            row["solver_compiled"] = compiled
+            return row
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = built.solve(problem, verify=False, warm=warm, evaluate_initial=False)

@@ -242,3 +242,22 @@ def load_config_text(text: str, tmp_path: Path) -> dict:
     f = tmp_path / "c.toml"
     f.write_text(text)
     return load_config(f)
+
+
+def test_robobee_envelope_showcase_quick(tmp_path):
+    """The hover-only wing cannot climb (its transmission cannot reach the stroke); the envelope
+    and robust wings serve both points; their prices are reported."""
+    from templatedesign.reproduce import reproduce
+
+    out = reproduce("robobee-envelope", tmp_path, quick=True)
+    s = out.summary
+    assert s["cases"] == 2  # quick: the nominal scenario only
+    assert s["cases_met"] == {"hover": 1, "envelope": 2, "robust": 2}
+    (fail,) = s["failures"]
+    assert fail["design"] == "hover" and fail["point"] == "climb"
+    assert (
+        fail["max_stroke_pp_deg"] < 110.0
+    )  # tau(x_max) of the hover wing is below the climb stroke
+    assert s["price_of_envelope_peak_force"] > 0
+    assert all(d["ok"] for d in s["designs"].values())
+    assert (tmp_path / "envelope.png").exists() and (tmp_path / "envelope.csv").exists()

@@ -23,6 +23,7 @@ FIGURES = {
     "fig6": "fig6",
     "table1": "table1",
     "pareto": "pareto",
+    "robobee-envelope": "envelope",  # beyond the paper: hover + climb, robust
 }
 
 

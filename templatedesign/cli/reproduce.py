@@ -1,4 +1,4 @@
-"""``templatedesign reproduce {fig2,fig3,fig4c,fig4d,fig5,fig6,table1,pareto,all} --out DIR``."""
+"""``templatedesign reproduce {fig2,fig3,fig4c,fig4d,fig5,fig6,table1,pareto,robobee-envelope,all} --out DIR``."""
 
 from __future__ import annotations
 

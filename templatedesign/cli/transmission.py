@@ -26,7 +26,7 @@ def register(sub) -> None:
         help="fit the cubic transmission tau1, tau2 to quasi-static poke recordings",
         description=(
             "Fit tau(x) = tau1 x + tau2 x^3 / 3 to poke recordings (tracker CSV: actuator tip, two "
-            "spar points). 95 %% intervals from a bootstrap over the files; per-file fits; "
+            "spar points). 95 % intervals from a bootstrap over the files; per-file fits; "
             "recordings that are not slow pokes are flagged and left out."
         ),
     )

@@ -42,6 +42,7 @@ __all__ = [
     "set_dotted",
     "build",
     "check",
+    "flatten_dotted",
     "Built",
     "PRESETS",
     "PRESET_NAMES",
@@ -403,7 +404,7 @@ def _scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
             f"objective = {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
             where=f"{where}.objective",
         )
-    table = _flatten(table)
+    table = flatten_dotted(table)
     if not table:
         raise ConfigError("[robust] lists no model values", where=where,
                           fix='write e.g. "model.k_phi" = [27.0, 33.0]')  # fmt: skip
@@ -450,12 +451,21 @@ def _scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
 POINT_PREFIXES = ("template.", "constraints.", "outputs.")
 
 
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_dotted(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables -> dotted keys (TOML writes ``{a.b = 1}`` as nested tables).
+
+    Parameters
+    ----------
+    d : mapping
+        Nested tables.
+    prefix : str
+        Prefix of every key.
+    """
     out: dict[str, Any] = {}
     for k, v in d.items():
         key = f"{prefix}{k}"
         if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
+            out.update(flatten_dotted(v, key + "."))
         else:
             out[key] = v
     return out
@@ -482,7 +492,7 @@ def _points(cfg: Config, source: str, cache: dict, structure) -> tuple:
         ):
             raise ConfigError(f"weight = {weight!r}: need a number >= 0", where=f"{where}.weight")
         raw = _deepcopy(base)
-        for key, value in _flatten(
+        for key, value in flatten_dotted(
             {k: v for k, v in entry.items() if k not in ("name", "weight")}
         ).items():
             if not key.startswith(POINT_PREFIXES):

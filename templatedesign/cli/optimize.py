@@ -16,6 +16,7 @@ from .common import (
     print_json,
     stdout_to_stderr,
 )
+from .formatting import fmt_number as _fmt
 from .outputs import add_animate_option, add_report_option, design_outputs
 from .tables import print_design_table, progress_bar
 
@@ -65,17 +66,6 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
     lines = [f"{a:<{w0}}  {b:>{w1}}  {c:>12}" for a, b, c in rows]
     lines.insert(1, "-" * (w0 + w1 + 16))
     return "\n".join(lines)
-
-
-def _fmt(v) -> str:
-    if v is None:
-        return "-"
-    v = float(v)
-    if v == 0:
-        return "0"
-    if abs(v) >= 1000 or abs(v) < 0.01:
-        return f"{v:.4g}"
-    return f"{v:.4f}" if abs(v) < 10 else f"{v:.2f}"
 
 
 def run(args) -> int:

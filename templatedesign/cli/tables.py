@@ -12,19 +12,9 @@ from typing import Any
 
 from ..metrics import metric_rows
 from ..report_html import METRIC_LABELS, metric_label
+from .formatting import fmt_number as _fmt
 
 __all__ = ["design_table", "print_design_table", "progress_bar"]
-
-
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    v = float(v)
-    if v == 0:
-        return "0"
-    if abs(v) >= 1000 or abs(v) < 0.01:
-        return f"{v:.4g}"
-    return f"{v:.4f}" if abs(v) < 10 else f"{v:.2f}"
 
 
 def design_table(model, result):

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import check, load_config, set_dotted, validate
+from ..config import check, flatten_dotted, load_config, set_dotted, validate
 from ..errors import ConfigError
 
 __all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
@@ -74,18 +74,6 @@ def case_id(raw: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables -> dotted keys (TOML writes ``{a.b = 1}`` as nested tables)."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
-
-
 def expand_cases(
     base: Mapping[str, Any],
     *,
@@ -116,7 +104,7 @@ def expand_cases(
         A grid entry is not a non-empty list, or a case's config is invalid (the message names the
         case and the key).
     """
-    grid = _flatten(grid or {})
+    grid = flatten_dotted(grid or {})
     for key, values in grid.items():
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
             raise ConfigError(
@@ -124,7 +112,7 @@ def expand_cases(
                 where=f"{source}: sweep.grid.{key}",
                 fix='write e.g. "constraints.min_lift_mg" = [180, 250]',
             )
-    explicit = [_flatten(c) for c in (cases or [{}])]
+    explicit = [flatten_dotted(c) for c in (cases or [{}])]
     if not isinstance(cases or [], Sequence):
         raise ConfigError("sweep.cases must be a list of tables", where=f"{source}: sweep.cases")
     points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] or [{}]

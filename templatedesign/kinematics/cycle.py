@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..fourier import FourierSeries
+
 __all__ = ["PeriodicKnots", "WingKinematics"]
 
 FloatArray = NDArray[np.float64]
@@ -110,10 +112,10 @@ class WingKinematics:
         theta = 2 * np.pi * np.asarray(t_ms, dtype=float) / self.period_ms
         w = 2 * np.pi / self.period_ms
         return (
-            _fourier_eval(self.phi_fourier, theta),
-            _fourier_eval(self.psi_fourier, theta),
-            w * _fourier_eval(self.phi_fourier, theta, derivative=True),
-            w * _fourier_eval(self.psi_fourier, theta, derivative=True),
+            fourier_eval(self.phi_fourier, theta),
+            fourier_eval(self.psi_fourier, theta),
+            w * fourier_eval(self.phi_fourier, theta, derivative=True),
+            w * fourier_eval(self.psi_fourier, theta, derivative=True),
         )
 
     def resample(self, n_knots: int) -> PeriodicKnots:
@@ -141,27 +143,46 @@ class WingKinematics:
         )
 
 
-def _design(theta: FloatArray, n_harmonics: int) -> FloatArray:
-    cols = [np.ones_like(theta)]
-    for h in range(1, n_harmonics + 1):
-        cols += [np.cos(h * theta), np.sin(h * theta)]
-    return np.stack(cols, axis=1)
+def fourier_fit(theta: FloatArray, y: FloatArray, n_harmonics: int) -> tuple[FloatArray, float]:
+    """Least-squares series through samples at phases ``theta`` [rad] (NaN samples skipped).
 
+    Parameters
+    ----------
+    theta : ndarray
+        Phases [rad].
+    y : ndarray
+        Samples.
+    n_harmonics : int
+        Highest harmonic H.
 
-def _fourier_fit(theta: FloatArray, y: FloatArray, n_harmonics: int) -> tuple[FloatArray, float]:
-    ok = np.isfinite(y)
-    coef, *_ = np.linalg.lstsq(_design(theta[ok], n_harmonics), y[ok], rcond=None)
-    rms = float(np.sqrt(np.mean((_design(theta[ok], n_harmonics) @ coef - y[ok]) ** 2)))
+    Returns
+    -------
+    (ndarray, float)
+        Coefficients ``[c0, c1, s1, ..., cH, sH]`` and the RMS residual.
+    """
+    fs, rms = FourierSeries.fit(theta, y, n_harmonics)
+    coef = np.empty(2 * n_harmonics + 1)
+    coef[0] = fs.cos[0, 0]
+    coef[1::2], coef[2::2] = fs.cos[1:, 0], fs.sin[1:, 0]
     return coef, rms
 
 
-def _fourier_eval(coef: FloatArray, theta: FloatArray, derivative: bool = False) -> FloatArray:
-    """Series at phases theta [rad]; with ``derivative`` its derivative in theta."""
-    out = np.zeros_like(theta) if derivative else np.full_like(theta, coef[0])
-    for h in range(1, (len(coef) - 1) // 2 + 1):
-        a, b = coef[2 * h - 1], coef[2 * h]
-        if derivative:
-            out += h * (-a * np.sin(h * theta) + b * np.cos(h * theta))
-        else:
-            out += a * np.cos(h * theta) + b * np.sin(h * theta)
-    return out
+def fourier_eval(coef: FloatArray, theta: FloatArray, derivative: bool = False) -> FloatArray:
+    """Series ``[c0, c1, s1, ...]`` at phases theta [rad]; with ``derivative`` its derivative.
+
+    Parameters
+    ----------
+    coef : ndarray
+        Coefficients as :func:`fourier_fit` returns them.
+    theta : ndarray
+        Phases [rad].
+    derivative : bool
+        The derivative in theta instead of the value.
+    """
+    coef = np.asarray(coef, float)
+    c = np.concatenate([[coef[0]], coef[1::2]])[:, None]
+    sn = np.concatenate([[0.0], coef[2::2]])[:, None]
+    theta = np.asarray(theta, float)
+    return FourierSeries(c, sn, 2 * np.pi)(theta, derivative=int(derivative))[:, 0].reshape(
+        theta.shape
+    )

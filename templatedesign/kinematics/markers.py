@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from templatedesign.data import MarkerTrack, load_markers
 from templatedesign.errors import DataFormatError
 
-from .cycle import WingKinematics, _fourier_eval, _fourier_fit
+from .cycle import WingKinematics, fourier_eval, fourier_fit
 from .presets import SDAB_SPAR_DISTANCES_MM
 
 __all__ = ["wing_kinematics_from_markers", "load_wing_kinematics"]
@@ -232,8 +232,8 @@ def wing_kinematics_from_markers(
     theta = 2 * np.pi * (track.t - track.t[0]) / span
     period = 1000.0 / frequency_hz
     t_ms = (track.t - track.t[0]) / span * period
-    phi_c, phi_rms = _fourier_fit(theta, theta_spar, n_harmonics)
-    psi_c, psi_rms = _fourier_fit(theta, psi_raw, n_harmonics)
+    phi_c, phi_rms = fourier_fit(theta, theta_spar, n_harmonics)
+    psi_c, psi_rms = fourier_fit(theta, psi_raw, n_harmonics)
     mean = phi_c[0]
     phi_c = phi_c.copy()
     phi_c[0] = 0.0
@@ -244,13 +244,13 @@ def wing_kinematics_from_markers(
     )
     return WingKinematics(
         t_ms=t_ms, phi_measured=theta_spar - mean, psi_measured=psi_raw,
-        phi=_fourier_eval(phi_c, theta), psi=_fourier_eval(psi_c, theta),
-        dphi_dt=w * _fourier_eval(phi_c, theta, True),
-        dpsi_dt=w * _fourier_eval(psi_c, theta, True),
+        phi=fourier_eval(phi_c, theta), psi=fourier_eval(psi_c, theta),
+        dphi_dt=w * fourier_eval(phi_c, theta, True),
+        dpsi_dt=w * fourier_eval(psi_c, theta, True),
         phi_fourier=phi_c, psi_fourier=psi_c, frequency_hz=float(frequency_hz),
         n_harmonics=n_harmonics,
-        stroke_pp_deg=float(np.degrees(np.ptp(_fourier_eval(phi_c, dense)))),
-        hinge_pp_deg=float(np.degrees(np.ptp(_fourier_eval(psi_c, dense)))),
+        stroke_pp_deg=float(np.degrees(np.ptp(fourier_eval(phi_c, dense)))),
+        hinge_pp_deg=float(np.degrees(np.ptp(fourier_eval(psi_c, dense)))),
         centre_mm=c, centre_rms_mm=rms, point_names=track.point_names, spar_points=spar,
         membrane_points=tuple(membrane), spar_distances_mm=tuple(used),
         fit_rms_deg=(float(np.degrees(phi_rms)), float(np.degrees(psi_rms))),

@@ -116,6 +116,7 @@ class MultiPointResult:
     points: list[tuple[str, float, DesignResult]]
     solver: dict[str, Any] = field(default_factory=dict)
     scenarios: list[tuple[dict, list[tuple[str, DesignResult]]]] = field(default_factory=list)
+    x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def ok(self) -> bool:
@@ -317,6 +318,7 @@ class MultiPointProblem:
         evaluate_initial: bool = True,
         verify_tolerance: float = VERIFY_TOLERANCE,
         phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
+        start: np.ndarray | None = None,
     ) -> MultiPointResult:
         """Find the hardware that serves every point (in every scenario) with the least effort.
 
@@ -339,6 +341,9 @@ class MultiPointProblem:
             Largest relative error of a verified point.
         phase_tolerance_deg : float
             Largest phase error of a verified point [deg].
+        start : ndarray, optional
+            Start from this decision vector (``MultiPointResult.x`` of the same points and
+            scenarios) instead of each point's default start.
 
         Returns
         -------
@@ -432,6 +437,16 @@ class MultiPointProblem:
             X0[-1] = 0.0  # set below from the start's objectives
         solver = self._functions(nlps, idx, n_X, weights, groups, worst)
         TH = np.concatenate([p.theta for p in preps])
+        if start is not None:
+            start = np.asarray(start, float)
+            n_own = n_X - int(worst)
+            if start.size not in (n_own, n_X):
+                raise ConfigError(
+                    f"start has {start.size} entries, the problem {n_own}",
+                    where="start",
+                    fix="pass the x of a result of the same points and scenarios",
+                )
+            X0[:n_own] = start[:n_own]
         if worst:  # start t above every scenario's objective
             f0 = np.zeros(len(scen))
             for j, prep in enumerate(preps):
@@ -511,6 +526,7 @@ class MultiPointProblem:
                 "n_x": n_X,
             },
             scen_results,
+            X[: n_X - int(worst)],
         )
 
     def _check(self, points: list[OperatingPoint]) -> None:

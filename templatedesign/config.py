@@ -385,70 +385,11 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         initial=dict(cfg.initial),
         outputs=outputs,
     )
-    points = _points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
-    scenarios = _scenarios(cfg, source, cache, structure) if cfg.robust is not None else ()
+    from .config_points import build_points, build_scenarios
+
+    points = build_points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
+    scenarios = build_scenarios(cfg, source, cache, structure) if cfg.robust is not None else ()
     return Built(cfg, model, structure, spec, points, scenarios)
-
-
-def _scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
-    """(values, Built) of every combination of the ``[robust]`` model values."""
-    import itertools
-
-    from .multipoint import ROBUST_OBJECTIVES
-
-    where = f"{source}: robust"
-    table = dict(cfg.robust or {})
-    objective = table.pop("objective", "nominal")
-    if objective not in ROBUST_OBJECTIVES:
-        raise ConfigError(
-            f"objective = {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
-            where=f"{where}.objective",
-        )
-    table = flatten_dotted(table)
-    if not table:
-        raise ConfigError("[robust] lists no model values", where=where,
-                          fix='write e.g. "model.k_phi" = [27.0, 33.0]')  # fmt: skip
-    for key, values in table.items():
-        if not key.startswith("model."):
-            raise ConfigError(
-                f"{key!r}: scenarios vary model constants only",
-                where=f"{where}.{key}",
-                fix='write "model.NAME" = [values]',
-            )
-        ok = (
-            isinstance(values, list)
-            and values
-            and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                for v in values
-            )
-        )
-        if not ok:
-            raise ConfigError(
-                f"{key} = {values!r}: need a non-empty list of finite numbers",
-                where=f"{where}.{key}",
-            )
-    base = cfg.model_dump(exclude={"operating_points", "robust"}, exclude_unset=True)
-    out = []
-    for combo in itertools.product(*table.values()):
-        values = dict(zip(table, (float(v) for v in combo), strict=True))
-        raw = _deepcopy(base)
-        for key, value in values.items():
-            set_dotted(raw, key, value, where=f"{where}.{key}")
-        label = ", ".join(f"{k}={v:g}" for k, v in values.items())
-        built = build(validate(raw, source=f"{where} ({label})"), source=f"{where} ({label})",
-                      cache=cache)  # fmt: skip
-        if (
-            built.structure != structure
-            or built.model.param_names != _model(cfg, source, cache).param_names
-        ):
-            raise ConfigError("a scenario changes the problem's structure", where=where)
-        out.append((values, built))
-    return tuple(out)
-
-
-#: What an operating point may override.
-POINT_PREFIXES = ("template.", "constraints.", "outputs.")
 
 
 def flatten_dotted(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -469,50 +410,6 @@ def flatten_dotted(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             out[key] = v
     return out
-
-
-def _points(cfg: Config, source: str, cache: dict, structure) -> tuple:
-    """(name, weight, DesignSpec) of each operating point: the config with the point's overrides."""
-    base = cfg.model_dump(exclude={"operating_points"})
-    out, names = [], set()
-    for i, entry in enumerate(cfg.operating_points):
-        name = entry.get("name")
-        where = f"{source}: operating_points[{i}]"
-        if not isinstance(name, str) or not name:
-            raise ConfigError("an operating point needs a name", where=where, fix='name = "hover"')
-        where = f"{source}: operating_points.{name}"
-        if name in names:
-            raise ConfigError(f"the name {name!r} is used by two operating points", where=where)
-        names.add(name)
-        weight = entry.get("weight", 1.0)
-        if (
-            isinstance(weight, bool)
-            or not isinstance(weight, (int, float))
-            or not (math.isfinite(weight) and weight >= 0)
-        ):
-            raise ConfigError(f"weight = {weight!r}: need a number >= 0", where=f"{where}.weight")
-        raw = _deepcopy(base)
-        for key, value in flatten_dotted(
-            {k: v for k, v in entry.items() if k not in ("name", "weight")}
-        ).items():
-            if not key.startswith(POINT_PREFIXES):
-                raise ConfigError(
-                    f"{key!r} cannot differ between operating points",
-                    where=f"{where}.{key}",
-                    fix=f"override keys under {', '.join(p.rstrip('.') for p in POINT_PREFIXES)}",
-                )
-            set_dotted(raw, key, value, where=f"{where}.{key}")
-        built = build(validate(raw, source=where), source=where, cache=cache)
-        if built.structure != structure:
-            raise ConfigError(
-                "an operating point changes the problem's structure (e.g. template.knots)",
-                where=where,
-                fix="keep the knots and solver settings the same for every point",
-            )
-        out.append((name, float(weight), built.spec))
-    if not out:
-        raise ConfigError("operating_points is empty", where=f"{source}: operating_points")
-    return tuple(out)
 
 
 def _as_config_error(fn):

@@ -41,11 +41,19 @@ def add_config_options(p) -> None:
         metavar="KEY=VALUE",
         help="override a config entry, e.g. --set constraints.min_lift_mg=200 (repeatable)",
     )
-    p.add_argument(
-        "--formulation",
-        choices=["ours", "paper"],
-        help="problem formulation: ours (default) or the paper's (docs/reproduce.md)",
-    )
+    add_formulation_option(p)
+
+
+def add_formulation_option(
+    p,
+    *,
+    default: str | None = None,
+    help: str = "problem formulation: ours (default) or the paper's (docs/reproduce.md)",  # noqa: A002
+) -> None:
+    """``--formulation ours|paper`` (DESIGN §7)."""
+    from ..formulation import FORMULATIONS
+
+    p.add_argument("--formulation", choices=list(FORMULATIONS), default=default, help=help)
 
 
 def config_from_args(args, extra: dict[str, Any] | None = None):

@@ -7,7 +7,14 @@ import sys
 import time
 from pathlib import Path
 
-from .common import check_output_folder, jsonable, print_json, stderr_console, stdout_to_stderr
+from .common import (
+    add_formulation_option,
+    check_output_folder,
+    jsonable,
+    print_json,
+    stderr_console,
+    stdout_to_stderr,
+)
 from .outputs import add_report_option
 
 __all__ = ["register", "run"]
@@ -41,12 +48,7 @@ def register(sub) -> None:
         metavar="FILE.toml",
         help="data manifest for fig5/fig6: which file is which design (default: the shipped one)",
     )
-    p.add_argument(
-        "--formulation",
-        choices=["ours", "paper"],
-        default="ours",
-        help="problem formulation: ours (default) or the paper's (docs/reproduce.md)",
-    )
+    add_formulation_option(p, default="ours")
     p.add_argument(
         "--set",
         dest="sets",

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .common import check_output_file, jsonable, print_json, stderr_console, stdout_to_stderr
+from .common import (
+    add_formulation_option,
+    check_output_file,
+    jsonable,
+    print_json,
+    stderr_console,
+    stdout_to_stderr,
+)
 from .outputs import add_report_option
 
 __all__ = ["register", "run"]
@@ -44,10 +51,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override an entry of the base config (repeatable)",
     )
-    p.add_argument(
-        "--formulation",
-        choices=["ours", "paper"],
-        help="problem formulation of every case (default: the sweep file's, else ours)",
+    add_formulation_option(
+        p, help="problem formulation of every case (default: the sweep file's, else ours)"
     )
     p.add_argument(
         "--retry",

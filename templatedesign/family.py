@@ -236,6 +236,29 @@ class ModelFamily:
             rows.append((f"amplitude_{c.name}", f"{c.name} amplitude [{c.unit}]"))
         return rows
 
+    def requested_lines(
+        self, model: Model, requested: Mapping[str, Any], metrics: Mapping[str, float]
+    ) -> list[str]:
+        """Lines for the human output: what was requested and what the design attains.
+
+        Parameters
+        ----------
+        model : Model
+        requested : mapping
+            :meth:`~templatedesign.solve.DesignProblem.requested` of the solve.
+        metrics : mapping
+            The design's metrics.
+        """
+        out = []
+        for name, bounds in requested.get("outputs", {}).items():
+            unit = model.output_unit(name)
+            asked = ", ".join(f"{k} {v:.4g}" for k, v in bounds.items())
+            out.append(
+                f"{name}: requested {asked} {unit}; attained mean {metrics[f'mean_{name}']:.4g}, "
+                f"peak {metrics[f'peak_{name}']:.4g} {unit}"
+            )
+        return out
+
     def verification_keys(self, model: Model) -> tuple[str, ...]:
         """Metrics compared between prediction and simulation.
 

@@ -238,11 +238,11 @@ class ResultAssembly:
                 if kind == "mean":
                     value = metrics[f"mean_{oname}"]
                     b = prep.outputs[oname]
-                    lam = best["lam_g"][rows]
+                    lam_rows = lam[rows]
                     # signed: negative when violated; CasADi's multiplier is < 0 on a lower bound
                     sides = (
-                        ("min_mean", b.min_mean, G[rows] - lbg[rows], np.maximum(-lam, 0)),
-                        ("max_mean", b.max_mean, ubg[rows] - G[rows], np.maximum(lam, 0)),
+                        ("min_mean", b.min_mean, G[rows] - lbg[rows], np.maximum(-lam_rows, 0)),
+                        ("max_mean", b.max_mean, ubg[rows] - G[rows], np.maximum(lam_rows, 0)),
                     )
                     for side, bound, gap_s, lam_s in sides:
                         if bound is None:

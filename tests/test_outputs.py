@@ -282,3 +282,17 @@ def test_crossed_limits_are_refused_before_any_work(tmp_path):
         raw = {"preset": "sdab", "constraints": {key.format("min"): lo, key.format("max"): hi}}
         with pytest.raises(ConfigError, match="is above"):
             check(validate(raw))
+
+
+def test_two_bounded_outputs_in_one_solve():
+    """The wing's lift floor and a cap on its mean drag: both rows, both reported active."""
+    from templatedesign.config import build, validate
+
+    built = build(validate({"preset": "sdab", "outputs": {"drag": {"max_mean": 1.5}}}))
+    r = built.solve(evaluate_initial=False)
+    assert r.ok, r.message
+    assert r.metrics["mean_drag"] <= 1.5 * (1 + 1e-7)
+    assert {"output:drag:max_mean", "output:lift:min_mean"} <= set(r.active_constraints)
+    for name in ("output:drag:max_mean", "output:lift:min_mean"):
+        assert r.constraints[name]["multiplier"] > 0  # each side's own multiplier
+    assert r.metrics["mean_lift_mg"] >= 180.0 * (1 - 1e-6)

@@ -233,13 +233,8 @@ def _print_human(model, result, requested, figures) -> None:
     sys.stdout.flush()
     print_design_table(model, result)
     print()
-    for name, bounds in requested.get("outputs", {}).items():
-        unit = model.output_unit(name)
-        asked = ", ".join(f"{k} {v:.4g}" for k, v in bounds.items())
-        print(
-            f"{name}: requested {asked} {unit}; attained mean {result.metrics[f'mean_{name}']:.4g}"
-            f", peak {result.metrics[f'peak_{name}']:.4g} {unit}"
-        )
+    for line in model.family.requested_lines(model, requested, result.metrics):
+        print(line)
     print(
         f"solver: {result.status}, {result.solver['iterations']} iterations, "
         f"{result.solver['time_s'] * 1e3:.1f} ms ({result.solver['hessian']} Hessian), "

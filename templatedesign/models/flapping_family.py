@@ -133,6 +133,15 @@ class FlappingWingFamily(ModelFamily):
             ("hinge_amplitude_deg", "hinge amplitude [deg]"),
         ]
 
+    def requested_lines(self, model, requested, metrics) -> list[str]:
+        """The lift floor in mg, as the wing's users spell it (other output bounds as usual)."""
+        lines = []
+        mg = requested.get("min_lift_mg")
+        if mg:
+            lines.append(f"lift requested {mg:.1f} mg, attained {metrics['mean_lift_mg']:.1f} mg")
+        others = {k: v for k, v in requested.get("outputs", {}).items() if not (mg and k == "lift")}
+        return lines + super().requested_lines(model, {"outputs": others}, metrics)
+
     def verification_keys(self, model) -> tuple[str, ...]:
         return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
 

@@ -79,10 +79,6 @@ class Scenario:
 
 
 ROBUST_OBJECTIVES = ("nominal", "worst", "mean")
-#: The worst-case objective (epigraph over scenarios) is built and its derivatives are exact
-#: (tests/test_multipoint.py checks them against AD), but IPOPT ends at other local optima than
-#: the nominal solve; refused until that is solved.
-_EPIGRAPH_READY = False
 
 
 @dataclass(frozen=True)
@@ -117,6 +113,8 @@ class MultiPointResult:
     solver: dict[str, Any] = field(default_factory=dict)
     scenarios: list[tuple[dict, list[tuple[str, DesignResult]]]] = field(default_factory=list)
     x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def ok(self) -> bool:
@@ -222,13 +220,13 @@ class MultiPointProblem:
             idx.append(local)
         return idx, n_h + P * per
 
-    def _functions(self, nlps, idx, n_X: int, weights, groups, worst: bool):
+    def _functions(self, nlps, idx, n_X: int, weights, groups, worst: bool, warm: bool = False):
         """The NLP of all copies and its derivatives, composed of the single-point ones.
 
         ``groups[j]`` is the scenario of copy j; with ``worst`` the objective is an epigraph
         variable t (the last entry of X) with rows t - sum_{j in s} w_j f_j >= 0 per scenario s.
         """
-        key = (tuple(id(n) for n in nlps), len(idx), tuple(weights), tuple(groups), worst)
+        key = (tuple(id(n) for n in nlps), len(idx), tuple(weights), tuple(groups), worst, warm)
         if key in self._solvers:
             return self._solvers[key]
         n_th = [n.n_theta for n in nlps]
@@ -287,7 +285,10 @@ class MultiPointProblem:
             Fs = [t]
         G, JAC = ca.vertcat(*G), ca.vertcat(*JAC)
         fns = {
-            "grad_f": ca.Function("mp_grad_f", [X, TH], [F, GRAD], ["x", "p"], ["f", "grad_f_x"]),
+            # dense: IPOPT's interface copies the gradient's nonzeros as a dense vector
+            "grad_f": ca.Function(
+                "mp_grad_f", [X, TH], [F, ca.densify(GRAD)], ["x", "p"], ["f", "grad_f_x"]
+            ),
             "jac_g": ca.Function("mp_jac_g", [X, TH], [G, JAC], ["x", "p"], ["g", "jac_g_x"]),
         }
         if hess:
@@ -300,6 +301,15 @@ class MultiPointProblem:
             )
         opts = {k: v for k, v in nlps[0].solver_options.items() if k not in nlps[0].derivatives}
         opts.update(fns)
+        if warm:  # start on a solution's central path, with its multipliers
+            opts.update(
+                {
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.mu_init": 1e-6,
+                    "ipopt.warm_start_bound_push": 1e-6,
+                    "ipopt.warm_start_mult_bound_push": 1e-6,
+                }
+            )
         nlp_mp = {"x": X, "p": TH, "f": sum(Fs), "g": ca.vertcat(*Gs)}
         solver = ca.nlpsol("multipoint", "ipopt", nlp_mp, opts)
         self._solvers[key] = solver
@@ -356,15 +366,6 @@ class MultiPointProblem:
             raise ConfigError(
                 f"robust objective {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
                 where="robust.objective",
-            )
-        if objective == "worst" and not _EPIGRAPH_READY:
-            raise ConfigError(
-                'robust.objective = "worst" is not available yet: its epigraph form ends at '
-                "other local optima than the nominal solve (on SDAB, 1.763 against 1.701 with "
-                "one scenario)",
-                where="robust.objective",
-                fix='use "nominal" (the default) or "mean"; every constraint still holds in '
-                "every scenario",
             )
         scen = [Scenario()] + list(scenarios)
         copies = []  # (scenario index, point, problem, spec)
@@ -435,8 +436,25 @@ class MultiPointProblem:
             lbg = np.concatenate([lbg, np.zeros(len(scen))])
             ubg = np.concatenate([ubg, np.full(len(scen), np.inf)])
             X0[-1] = 0.0  # set below from the start's objectives
-        solver = self._functions(nlps, idx, n_X, weights, groups, worst)
+        warm_from = None
+        if worst and start is None:
+            # the epigraph form is started from the mean-objective optimum and its multipliers
+            # (the scenario rows with 1 / S each): from a cold start IPOPT ends at other points
+            warm_from = self.solve(
+                points, scenarios=scenarios, objective="mean", verify=False, evaluate_initial=False
+            )
+            if not warm_from.success:
+                warm_from = None
+        solver = self._functions(nlps, idx, n_X, weights, groups, worst, warm=warm_from is not None)
         TH = np.concatenate([p.theta for p in preps])
+        warm_args: dict[str, Any] = {}
+        if warm_from is not None:
+            X0[:-1] = warm_from.x
+            n_S = len(scen)
+            warm_args = {
+                "lam_g0": np.concatenate([warm_from.lam_g, np.full(n_S, -1.0 / n_S)]),
+                "lam_x0": np.concatenate([warm_from.lam_x, [0.0]]),
+            }
         if start is not None:
             start = np.asarray(start, float)
             n_own = n_X - int(worst)
@@ -453,9 +471,11 @@ class MultiPointProblem:
                 f0[groups[j]] += weights[j] * float(
                     prep.nlp.derivatives["grad_f"](X0[idx[j]], prep.theta)[0]
                 )
-            X0[-1] = float(f0.max()) * 1.01 + 1e-6
+            # cold: t a little above every scenario's objective; warm: on the worst one (the
+            # epigraph row of the worst scenario active, as its multiplier says)
+            X0[-1] = float(f0.max()) * (1 + 1e-8 if warm_from is not None else 1.01) + 1e-9
         t0 = time.perf_counter()
-        sol = solver(x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = solver(x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_args)
         dt = time.perf_counter() - t0
         stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))
@@ -527,6 +547,8 @@ class MultiPointProblem:
             },
             scen_results,
             X[: n_X - int(worst)],
+            lam_g[: len(lam_g) - (len(scen) if worst else 0)],
+            lam_x[: n_X - int(worst)],
         )
 
     def _check(self, points: list[OperatingPoint]) -> None:

@@ -220,10 +220,31 @@ def test_bad_robust_tables_are_named(robust, expect):
         build(validate({"preset": "sdab", "robust": robust}))
 
 
-def test_worst_case_objective_is_refused_with_a_reason(sdab):
-    built, problem, _ = sdab
-    with pytest.raises(ConfigError, match="not available yet"):
-        MultiPointProblem(problem).solve([OperatingPoint("p", built.spec)], objective="worst")
+def test_worst_case_objective(sdab):
+    """Epigraph form: with one scenario it is the plain optimum; with k_phi +-10 % it lowers the
+    worst scenario's objective below the mean design's, the worst scenarios tied."""
+    from templatedesign.multipoint import Scenario
+
+    built, problem, single = sdab
+    mp = MultiPointProblem(problem)
+    one = mp.solve([OperatingPoint("p", built.spec)], objective="worst", evaluate_initial=False)
+    np.testing.assert_allclose(one.solver["objective"], single.solver["objective"], rtol=1e-7)
+    for name, v in one.params.items():
+        np.testing.assert_allclose(v, single.params[name], rtol=1e-5, atol=1e-10)
+    sc = [Scenario({"model.k_phi": k}, constants={"k_phi": k}) for k in (27.0, 33.0)]
+
+    def scenario_objectives(res):
+        rs = [res.points[0][2]] + [pr[0][1] for _v, pr in res.scenarios]
+        return np.array([r.solver["objective"] for r in rs])
+
+    kw = {"scenarios": sc, "evaluate_initial": False}
+    mean = mp.solve([OperatingPoint("p", built.spec)], objective="mean", **kw)
+    worst = mp.solve([OperatingPoint("p", built.spec)], objective="worst", **kw)
+    assert mean.ok and worst.ok
+    f_mean, f_worst = scenario_objectives(mean), scenario_objectives(worst)
+    assert f_worst.max() < f_mean.max() * (1 - 1e-3)
+    np.testing.assert_allclose(worst.solver["objective"], f_worst.max(), rtol=1e-6)
+    assert np.sum(np.isclose(f_worst, f_worst.max(), rtol=1e-5)) >= 2  # a minimax tie
 
 
 def test_a_sweep_of_operating_points_has_one_row_per_case_with_point_columns(tmp_path):

@@ -6,14 +6,16 @@ Three hardware designs of the SDAB wing:
 - ``envelope``: hover plus a climb point (more lift, 240 mg, at a larger stroke, 110 deg peak to
   peak), one hardware for both, each point at its own drive frequency;
 - ``robust``: the envelope with every constraint holding for the stroke stiffness k_phi and the
-  actuator stiffness k_act each 10 % off (the four corners and the nominal model; mean objective),
-  the drive retuned per scenario as it would be on a real vehicle.
+  actuator stiffness k_act each 10 % off (the four corners and the nominal model),
+  the drive retuned per scenario as it would be on a real vehicle; the objective is the worst
+  scenario's (epigraph form).
 
 Each hardware is then evaluated at every point of every scenario with its hardware held fixed
 (only the drive frequency and the motion's perturbation free): whether it meets the point's lift
 floor, and at what peak actuator force and power. A hardware that cannot serve a point is reported
-with the reason and the stroke its transmission reaches at the actuator's displacement limit. The price of the envelope and of robustness is the
-peak force and power the nominal hover costs on each hardware.
+with the reason and the stroke its transmission reaches at the actuator's displacement limit. The
+price of the envelope and of robustness is the peak force and power the nominal hover costs on
+each hardware; what robustness buys is the lower worst objective over the scenarios.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ def _design_configs() -> dict[str, dict[str, Any]]:
         "robust": {
             "preset": "sdab",
             "operating_points": points,
-            "robust": {**robust, "objective": "mean"},
+            "robust": {**robust, "objective": "worst"},
         },
     }
 
@@ -120,6 +122,7 @@ def _evaluate(hw, point, scenario, problems, cache) -> dict[str, Any]:
             peak_force_mN=r.metrics["peak_actuator_force_mN"],
             power_mW=r.metrics["mean_mech_power_mW"],
             frequency_hz=r.metrics["frequency_hz"],
+            objective=r.solver["objective"],
         )
     return row
 
@@ -165,6 +168,13 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         "failures": [
             {k: r.get(k) for k in _FAILURE_KEYS} for _, r in df[~df["meets_floor"]].iterrows()
         ],
+        # the largest over the scenarios of the points' summed objective (the robust design's
+        # objective), per design that serves every point
+        "worst_objective": {
+            d: float(g.groupby(["scenario.k_phi", "scenario.k_act"])["objective"].sum().max())
+            for d, g in df.groupby("design")
+            if g["meets_floor"].all()
+        },
         "price_of_envelope_peak_force": price("hover", "envelope", "peak_force_mN"),
         "price_of_envelope_power": price("hover", "envelope", "power_mW"),
         "price_of_robustness_peak_force": price("envelope", "robust", "peak_force_mN"),

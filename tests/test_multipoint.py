@@ -282,3 +282,12 @@ def test_robobee_envelope_showcase_quick(tmp_path):
     assert s["price_of_envelope_peak_force"] > 0
     assert all(d["ok"] for d in s["designs"].values())
     assert (tmp_path / "envelope.png").exists() and (tmp_path / "envelope.csv").exists()
+
+
+def test_an_infeasible_point_is_reported_with_its_scenario_and_constraint(tmp_path):
+    text = HOVER_CLIMB.replace("= 240", "= 5000") + '[robust]\n"model.k_phi" = [27.0, 33.0]\n'
+    built = build(validate(load_config_text(text, tmp_path)))
+    res = built.solve_points(evaluate_initial=False, verify=False)
+    assert not res.success and not res.ok
+    assert "climb {'model.k_phi': 27.0}" in res.message
+    assert "output:lift:min_mean" in res.message

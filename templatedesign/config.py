@@ -285,6 +285,7 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
         peak=cfg.solver.peak,
         displacement=cfg.solver.displacement,
         perturb=cfg.solver.perturb,
+        backend=cfg.solver.backend,
         options=tuple(cfg.solver.options.items()),
         dy_step_max=cfg.solver.dy_step_max,
         dy_max=cfg.solver.dy_max,
@@ -387,6 +388,13 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     )
     from .config_points import build_points, build_scenarios
 
+    if structure.backend != "ipopt" and (cfg.operating_points is not None or cfg.robust):
+        raise ConfigError(
+            f"solver.backend = {structure.backend!r} solves single-point problems; operating "
+            "points and robust scenarios are solved by IPOPT on one joint NLP",
+            where=f"{source}: solver.backend",
+            fix='drop solver.backend (the default "ipopt") for this config',
+        )
     points = build_points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
     scenarios = build_scenarios(cfg, source, cache, structure) if cfg.robust is not None else ()
     return Built(cfg, model, structure, spec, points, scenarios)

@@ -107,6 +107,7 @@ class SolverConfig(_Strict):
     peak: Literal["epigraph", "logsumexp"] = _S.peak
     displacement: Literal["linearized", "series"] = _S.displacement
     perturb: Literal["passive", "all"] = _S.perturb
+    backend: Literal["ipopt", "reduced"] = _S.backend
     #: the model family's structural options (the flapping wing's ``lift``); any other
     #: string-valued key of ``[solver]`` is collected here and checked against the family
     options: dict[str, str] = Field(default_factory=dict)

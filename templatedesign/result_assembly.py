@@ -109,6 +109,7 @@ class ResultAssembly:
             peak_formulation=self.structure.peak,
             displacement_constraint=self.structure.displacement,
             knots=self.structure.knots,
+            backend=best.get("backend", self.structure.backend),
             options=family_options(m, self.structure),
             output_scales=dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
             constants=constants,

@@ -115,6 +115,10 @@ class SolverStats(Mapping):
         Template knots.
     peak_formulation, displacement_constraint : str
         Structural choices.
+    backend : str
+        What solved the kept start: ``"ipopt"``, ``"reduced"`` (the reduced-space
+        interior-point method), or IPOPT after a reduced solve that failed (named with its
+        status).
     options : dict
         The family's structural options.
     output_scales : dict
@@ -143,6 +147,7 @@ class SolverStats(Mapping):
     peak_formulation: str
     displacement_constraint: str
     knots: int
+    backend: str = "ipopt"
     options: dict = field(default_factory=dict)
     output_scales: dict = field(default_factory=dict)
     constants: dict = field(default_factory=dict)

@@ -62,6 +62,10 @@ class Weights:
     outputs: Mapping[str, float] = field(default_factory=dict)
 
 
+#: solve paths of :attr:`Structure.backend`
+BACKENDS = ("ipopt", "reduced")
+
+
 @dataclass(frozen=True)
 class Structure:
     """Choices that change the NLP's structure (a new structure means a new compiled solver).
@@ -96,6 +100,12 @@ class Structure:
         beta of the log-sum-exp peak, in units of 1/u_ref.
     ipopt : tuple of (str, value)
         Extra IPOPT options.
+    backend : {"ipopt", "reduced"}
+        How the NLP is solved: IPOPT on the full NLP, or the reduced-space interior-point
+        method (:mod:`templatedesign.reduced`: the underactuation rows solved for the
+        perturbation per design by a periodic banded Newton solve, exact derivatives through
+        the implicit function; needs ``perturb = "passive"`` and the exact Hessian). A reduced
+        solve that fails falls back to IPOPT from the same start.
     """
 
     knots: int = 80
@@ -110,6 +120,7 @@ class Structure:
     dy_max: float = 1.5
     lse_sharpness: float = 20.0
     ipopt: tuple[tuple[str, Any], ...] = ()
+    backend: str = "ipopt"
 
     def __post_init__(self) -> None:
         choices = {
@@ -117,6 +128,7 @@ class Structure:
             "peak": ("epigraph", "logsumexp"),
             "displacement": ("linearized", "series"),
             "perturb": ("passive", "all"),
+            "backend": BACKENDS,
         }
         for key, allowed in choices.items():
             if getattr(self, key) not in allowed:
@@ -126,6 +138,20 @@ class Structure:
                 )
         if self.knots < 8:
             raise ConfigError(f"knots = {self.knots}: need at least 8", where="template.knots")
+        if self.backend == "reduced" and self.hessian != "exact":
+            raise ConfigError(
+                "solver.backend = 'reduced' uses exact second derivatives; "
+                f"solver.hessian = {self.hessian!r} is only available with IPOPT",
+                where="solver.hessian",
+                fix='use solver.hessian = "exact" or solver.backend = "ipopt"',
+            )
+        if self.backend == "reduced" and self.perturb != "passive":
+            raise ConfigError(
+                "solver.backend = 'reduced' solves the underactuation rows for the passive "
+                "coordinates' perturbation, so it needs solver.perturb = 'passive'",
+                where="solver.perturb",
+                fix='use solver.perturb = "passive" or solver.backend = "ipopt"',
+            )
         for name, kind in self.outputs:
             if kind not in OUTPUT_ROW_KINDS:
                 raise ConfigError(

@@ -73,6 +73,7 @@ class DesignProblem(SpecInputs, ResultAssembly):
         # multipliers of recent solutions (by identity of their x), for warm starts
         self._duals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, DesignNLP]] = {}
         self._warm: dict[int, Any] = {}  # IPOPT warm-start solvers by NLP (built on demand)
+        self._reduced: dict[int, Any] = {}  # reduced spaces by NLP (built on demand)
 
     # ------------------------------------------------------------------ inputs
     def solve(
@@ -146,7 +147,7 @@ class DesignProblem(SpecInputs, ResultAssembly):
         runs = []
         t0 = time.perf_counter()
         for start in x_starts:  # built when needed: a warm solve that succeeds needs no other
-            runs.append(self._ipopt(start(), th, lbx, ubx, prep.lbg, prep.ubg))
+            runs.append(self._run(start(), th, lbx, ubx, prep.lbg, prep.ubg))
             if on_start is not None:
                 on_start(len(runs), len(x_starts))
             if warm and runs[-1]["success"] and starts == 1:
@@ -225,6 +226,47 @@ class DesignProblem(SpecInputs, ResultAssembly):
             x[-self.nlp.n_s :] = np.abs(U / self.nlp.u_ref[:, None]).max(axis=1) * 1.01
         return x
 
+    def _run(self, x0, th, lbx, ubx, lbg, ubg) -> dict[str, Any]:
+        """One start on the structure's backend (a failed reduced solve falls back to IPOPT)."""
+        if self.structure.backend != "reduced":
+            return {**self._ipopt(x0, th, lbx, ubx, lbg, ubg), "backend": "ipopt"}
+        from .reduced import ReducedSpace, solve_reduced
+
+        nlp = self.nlp
+        if id(nlp) not in self._reduced:
+            self._reduced[id(nlp)] = (nlp, ReducedSpace(nlp))
+        space = self._reduced[id(nlp)][1]
+        duals = self._duals.get(id(x0))
+        warm = duals is not None and duals[0] is x0 and duals[3] is nlp
+        run = solve_reduced(
+            nlp,
+            x0,
+            th,
+            lbx,
+            ubx,
+            lbg,
+            ubg,
+            space=space,
+            lam_g0=duals[1] if warm else None,
+            lam_x0=duals[2] if warm else None,
+        )
+        if not run["success"] and warm:  # a warm start that fails: the cold one from x0
+            run = solve_reduced(nlp, x0, th, lbx, ubx, lbg, ubg, space=space)
+        if run["success"]:
+            self._remember_duals(run["x"], run["lam_g"], run["lam_x"])
+            return {**run, "backend": "reduced"}
+        fallback = self._ipopt(x0, th, lbx, ubx, lbg, ubg)
+        return {
+            **fallback,
+            "time_s": fallback["time_s"] + run["time_s"],
+            "backend": "ipopt (after the reduced solve ended with " + run["status"] + ")",
+        }
+
+    def _remember_duals(self, x, lam_g, lam_x) -> None:
+        if len(self._duals) >= 8:
+            self._duals.pop(next(iter(self._duals)))
+        self._duals[id(x)] = (x, lam_g, lam_x, self.nlp)
+
     def _ipopt(self, x0, th, lbx, ubx, lbg, ubg, relax_design: bool = False) -> dict[str, Any]:
         nlp = self.nlp
         if relax_design:  # evaluate a fixed design: keep only the dynamics and the perturbation
@@ -247,9 +289,7 @@ class DesignProblem(SpecInputs, ResultAssembly):
         lam_g = np.array(sol["lam_g"]).ravel()
         lam_x = np.array(sol["lam_x"]).ravel()
         if success and not relax_design:
-            if len(self._duals) >= 8:
-                self._duals.pop(next(iter(self._duals)))
-            self._duals[id(x)] = (x, lam_g, lam_x, nlp)
+            self._remember_duals(x, lam_g, lam_x)
         return {
             "x": x,
             "lam_g": lam_g,

@@ -36,6 +36,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", default="templatedesign-out", metavar="DIR", help="figure folder")
     p.add_argument("--no-plots", action="store_true", help="do not write figures")
     p.add_argument("--hessian", choices=["exact", "limited-memory"], help="Hessian of IPOPT")
+    p.add_argument(
+        "--backend",
+        choices=["ipopt", "reduced"],
+        help="solve path (solver.backend): IPOPT on the full NLP, or the reduced-space "
+        "interior-point method",
+    )
     p.add_argument("--starts", type=int, help="multi-start count")
     add_report_option(p)
     add_animate_option(p)
@@ -76,6 +82,8 @@ def run(args) -> int:
     extra: dict[str, Any] = {}
     if args.hessian:
         extra["solver.hessian"] = args.hessian
+    if args.backend:
+        extra["solver.backend"] = args.backend
     if args.starts is not None:
         extra["solver.starts"] = args.starts
     if not args.no_plots or getattr(args, "report", False) or getattr(args, "animate", False):
@@ -237,7 +245,8 @@ def _print_human(model, result, requested, figures) -> None:
         print(line)
     print(
         f"solver: {result.status}, {result.solver['iterations']} iterations, "
-        f"{result.solver['time_s'] * 1e3:.1f} ms ({result.solver['hessian']} Hessian), "
+        f"{result.solver['time_s'] * 1e3:.1f} ms ({result.solver['hessian']} Hessian, "
+        f"{result.solver['backend']}), "
         f"objective {result.solver['objective']:.6g}"
     )
     print("active constraints: " + (", ".join(result.active_constraints) or "none"))

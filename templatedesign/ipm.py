@@ -1,0 +1,352 @@
+"""A primal-dual interior-point method for small dense NLPs (few variables, many rows).
+
+Solves::
+
+    min f(x)  subject to  lbc <= c(x) <= ubc,  lbx <= x <= ubx
+
+with exact first and second derivatives supplied by the caller, in the form IPOPT uses
+(Wächter & Biegler 2006): every one-sided inequality row gets a slack, the barrier problem
+``min f - mu sum log(slack)`` is solved by Newton steps on its primal-dual optimality conditions,
+and the barrier parameter falls monotonically (Fiacco-McCormick). The Newton system is condensed
+onto the variables, so every iteration factorises one n x n matrix (n = number of free variables)
+whatever the number of rows; that is what makes it fast for a design space of a handful of
+parameters with hundreds of per-knot rows. Steps keep slacks and multipliers positive by the
+fraction-to-the-boundary rule and are accepted by a backtracking line search on an exact-penalty
+merit function; the Hessian is regularised until the condensed matrix is positive definite (with
+equality rows: until the KKT matrix has the right inertia).
+
+Multipliers follow CasADi's sign convention (Lagrangian ``f + lam_c' c + lam_x' x``: negative at
+an active lower bound, positive at an active upper bound).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["DenseNLP", "IPMOptions", "IPMResult", "interior_point"]
+
+
+class DenseNLP(Protocol):
+    """What :func:`interior_point` needs of a problem (all arrays dense, float)."""
+
+    def point(self, x: np.ndarray) -> bool:
+        """Move to ``x``; False where the functions are undefined there (the step is cut)."""
+
+    def values(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """At the current point: f, its gradient [n], c [m] and its Jacobian [m x n]."""
+
+    def hessian(self, lam_c: np.ndarray) -> np.ndarray:
+        """Hessian of ``f + lam_c' c`` at the current point [n x n]."""
+
+
+@dataclass(frozen=True)
+class IPMOptions:
+    """Settings of :func:`interior_point` (IPOPT's names and defaults where it has one)."""
+
+    tol: float = 1e-8
+    acceptable_tol: float = 1e-6
+    acceptable_iter: int = 15
+    max_iter: int = 200
+    mu_init: float = 0.1
+    bound_push: float = 1e-2
+    kappa_eps: float = 10.0
+    kappa_mu: float = 0.2
+    theta_mu: float = 1.5
+    tau_min: float = 0.99
+    armijo: float = 1e-4
+    max_backtracks: int = 40
+    mult_push: float = 1e-5  # smallest starting multiplier of a warm start
+
+
+@dataclass(frozen=True)
+class IPMResult:
+    """Outcome of :func:`interior_point`.
+
+    ``status`` uses IPOPT's return-status names.
+    """
+
+    x: np.ndarray
+    f: float
+    c: np.ndarray
+    lam_c: np.ndarray
+    lam_x: np.ndarray
+    status: str
+    iterations: int
+    evaluations: int
+
+    @property
+    def success(self) -> bool:
+        """Converged to the tolerance (or the acceptable one)."""
+        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class _Rows:
+    """The one-sided rows h(x) >= 0 and equality rows e(x) = 0 built from the bounds."""
+
+    def __init__(self, lbc, ubc, lbx, ubx, free):
+        lbc, ubc = np.asarray(lbc, float), np.asarray(ubc, float)
+        eq = np.isfinite(lbc) & (lbc == ubc)
+        self.eq = np.flatnonzero(eq)
+        self.lo = np.flatnonzero(np.isfinite(lbc) & ~eq)
+        self.up = np.flatnonzero(np.isfinite(ubc) & ~eq)
+        self.lbc, self.ubc = lbc, ubc
+        lbf, ubf = np.asarray(lbx, float)[free], np.asarray(ubx, float)[free]
+        self.xlo = np.flatnonzero(np.isfinite(lbf))
+        self.xup = np.flatnonzero(np.isfinite(ubf))
+        self.lbf, self.ubf = lbf, ubf
+        self.n = int(free.sum())
+        self.m = self.lo.size + self.up.size + self.xlo.size + self.xup.size
+        eye = np.eye(self.n)
+        self.jx = np.vstack([eye[self.xlo], -eye[self.xup]])
+
+    def h(self, c, xf):
+        return np.concatenate(
+            [
+                c[self.lo] - self.lbc[self.lo],
+                self.ubc[self.up] - c[self.up],
+                xf[self.xlo] - self.lbf[self.xlo],
+                self.ubf[self.xup] - xf[self.xup],
+            ]
+        )
+
+    def jac(self, jc):
+        return np.vstack([jc[self.lo], -jc[self.up], self.jx])
+
+    def multipliers(self, z, y, n_c):
+        """CasADi-convention multipliers of c and x from the slacks' z and the equalities' y."""
+        a, b = self.lo.size, self.lo.size + self.up.size
+        lam_c = np.zeros(n_c)
+        np.add.at(lam_c, self.lo, -z[:a])
+        np.add.at(lam_c, self.up, z[a:b])
+        lam_c[self.eq] -= y
+        return lam_c
+
+
+def _pushed(x, lo, hi, push):
+    """``x`` moved strictly inside its bounds (IPOPT's bound push)."""
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
+    d = np.minimum(push * np.maximum(1.0, np.abs(np.where(np.isfinite(lo), lo, 0.0))), span / 2)
+    x = np.where(np.isfinite(lo), np.maximum(x, lo + d), x)
+    d = np.minimum(push * np.maximum(1.0, np.abs(np.where(np.isfinite(hi), hi, 0.0))), span / 2)
+    return np.where(np.isfinite(hi), np.minimum(x, hi - d), x)
+
+
+def interior_point(
+    nlp: DenseNLP,
+    x0: np.ndarray,
+    lbx: np.ndarray,
+    ubx: np.ndarray,
+    lbc: np.ndarray,
+    ubc: np.ndarray,
+    options: IPMOptions | None = None,
+    *,
+    lam_c0: np.ndarray | None = None,
+    lam_x0: np.ndarray | None = None,
+) -> IPMResult:
+    """Minimise ``nlp`` from ``x0`` (see the module docstring).
+
+    Parameters
+    ----------
+    nlp : DenseNLP
+        The problem.
+    x0 : ndarray
+        Start (moved inside the bounds).
+    lbx, ubx : ndarray
+        Variable bounds (equal bounds fix a variable).
+    lbc, ubc : ndarray
+        Row bounds (equal bounds make an equality row).
+    options : IPMOptions, optional
+        Settings.
+    lam_c0, lam_x0 : ndarray, optional
+        Starting multipliers of the rows and bounds (a warm start; CasADi's signs), e.g. of a
+        neighbouring problem's solution; give a small ``mu_init`` and ``bound_push`` with them.
+
+    Returns
+    -------
+    IPMResult
+    """
+    o = options or IPMOptions()
+    lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
+    free = lbx < ubx
+    x = np.where(free, np.asarray(x0, float), lbx)
+    x[free] = _pushed(x[free], lbx[free], ubx[free], o.bound_push)
+    rows = _Rows(lbc, ubc, lbx, ubx, free)
+    n_x, n_c = x.size, np.asarray(lbc).size
+    evals = 1
+    if not nlp.point(x):
+        return _fail(x, n_c, "Invalid_Number_Detected", 0, evals)
+    f, g, c, jc = nlp.values()
+    mu = o.mu_init
+    h = rows.h(c, x[free])
+    t = np.maximum(h, o.bound_push * np.maximum(1.0, np.abs(h)))
+    if lam_c0 is None:
+        z = mu / t
+        y = np.zeros(rows.eq.size)
+    else:
+        lam_x0 = np.zeros(n_x) if lam_x0 is None else np.asarray(lam_x0, float)
+        lf = lam_x0[free]
+        z = np.concatenate([-lam_c0[rows.lo], lam_c0[rows.up], -lf[rows.xlo], lf[rows.xup]])
+        z = np.maximum(z, o.mult_push)
+        y = -np.asarray(lam_c0, float)[rows.eq]
+    filt: list[tuple[float, float]] = []
+    theta_max = theta_min = None
+    delta_last = 0.0
+    acceptable = 0
+    status = "Maximum_Iterations_Exceeded"
+    it = 0
+    for it in range(o.max_iter + 1):
+        gf, jcf = g[free], jc[:, free]
+        jh = rows.jac(jcf)
+        je = jcf[rows.eq]
+        e = c[rows.eq] - rows.lbc[rows.eq]
+        r_d = gf - jh.T @ z - je.T @ y
+        r_p = h - t
+        s_d = max(100.0, (np.abs(z).sum() + np.abs(y).sum()) / max(rows.m + y.size, 1)) / 100
+        s_c = max(100.0, np.abs(z).sum() / max(rows.m, 1)) / 100
+
+        base = max(
+            np.abs(r_d).max(initial=0) / s_d,
+            np.abs(r_p).max(initial=0),
+            np.abs(e).max(initial=0),
+        )
+        tz = t * z
+
+        def error(mu_, base=base, tz=tz, s_c=s_c):
+            return max(base, np.abs(tz - mu_).max(initial=0) / s_c)
+
+        err = error(0.0)
+        if err <= o.tol:
+            status = "Solve_Succeeded"
+            break
+        acceptable = acceptable + 1 if err <= o.acceptable_tol else 0
+        if acceptable >= o.acceptable_iter:
+            status = "Solved_To_Acceptable_Level"
+            break
+        if it == o.max_iter:
+            break
+        while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
+            mu = max(o.tol / 10, min(o.kappa_mu * mu, mu**o.theta_mu))
+            filt = []
+        lam_c = rows.multipliers(z, y, n_c)
+        W = nlp.hessian(lam_c)[np.ix_(free, free)]
+        sigma = z / t
+        K = W + (jh.T * sigma) @ jh
+        rhs = -r_d + jh.T @ (mu / t - z - sigma * r_p)
+        step = _newton_step(K, je, rhs, -e, delta_last)
+        if step is None:
+            status = "Error_In_Step_Computation"
+            break
+        dx, dy, delta_last = step
+        dt = jh @ dx + r_p
+        dz = mu / t - z - sigma * dt
+        tau = max(o.tau_min, 1.0 - mu)
+        a_p = _max_step(t, dt, tau)
+        a_z = _max_step(z, dz, tau)
+        # filter line search on (infeasibility, barrier objective), as IPOPT's
+        theta0 = np.abs(r_p).sum() + np.abs(e).sum()
+        phi0 = f - mu * np.log(t).sum()
+        d_phi = gf @ dx - mu * np.sum(dt / t)
+        if theta_max is None:
+            theta_max = 1e4 * max(1.0, theta0)
+            theta_min = 1e-4 * max(1.0, theta0)
+        alpha, accepted, augment = a_p, False, True
+        tiny = np.abs(dx).max(initial=0) <= 10 * np.finfo(float).eps * (1 + np.abs(x).max())
+        for _ in range(o.max_backtracks):
+            xt = x.copy()
+            xt[free] = x[free] + alpha * dx
+            evals += 1
+            if nlp.point(xt):
+                ft, gt, ct, jct = nlp.values()
+                ht = rows.h(ct, xt[free])
+                et = ct[rows.eq] - rows.lbc[rows.eq]
+                tt = np.maximum(t + alpha * dt, ht)  # slack reset: never more infeasible
+                theta = np.abs(ht - tt).sum() + np.abs(et).sum()
+                phi = ft - mu * np.log(tt).sum()
+                ok = np.isfinite(phi) and theta <= theta_max
+                ok = ok and not any(theta >= tf and phi >= pf for tf, pf in filt)
+                if ok:
+                    switching = d_phi < 0 and alpha * (-d_phi) ** 2.3 > theta0**1.1
+                    armijo = phi <= phi0 + o.armijo * alpha * d_phi
+                    if switching and theta0 <= theta_min:
+                        accepted, augment = armijo or tiny, False
+                    else:
+                        accepted = theta <= (1 - 1e-5) * theta0 or phi <= phi0 - 1e-8 * theta0
+                        accepted = accepted or tiny
+                        augment = not (switching and armijo)
+                    if accepted:
+                        break
+            alpha /= 2
+        if accepted and augment:
+            filt.append(((1 - 1e-5) * theta0, phi0 - 1e-8 * theta0))
+        if not accepted:
+            nlp.point(x)
+            status = "Restoration_Failed"
+            break
+        x, f, g, c, jc, h = xt, ft, gt, ct, jct, ht
+        t = tt
+        z = z + a_z * dz
+        z = np.clip(z, mu / (1e10 * t), 1e10 * mu / t)  # IPOPT's multiplier safeguard
+        y = y + alpha * dy
+    lam_c = rows.multipliers(z, y, n_c)
+    lam_x = _bound_multipliers(rows, z, n_x, free, g, jc, lam_c)
+    return IPMResult(x, float(f), c, lam_c, lam_x, status, it, evals)
+
+
+def _bound_multipliers(rows, z, n_x, free, g, jc, lam_c):
+    """Multipliers of the variable bounds; for fixed variables, from stationarity."""
+    b = rows.lo.size + rows.up.size
+    lf = np.zeros(rows.n)
+    k = b + rows.xlo.size
+    np.add.at(lf, rows.xlo, -z[b:k])
+    np.add.at(lf, rows.xup, z[k:])
+    lam_x = np.zeros(n_x)
+    lam_x[free] = lf
+    fixed = ~free
+    lam_x[fixed] = -(g[fixed] + jc[:, fixed].T @ lam_c)
+    return lam_x
+
+
+def _max_step(v, dv, tau):
+    """Largest step in (0, 1] keeping ``v + a dv >= (1 - tau) v``."""
+    neg = dv < 0
+    if not neg.any():
+        return 1.0
+    return float(min(1.0, np.min(-tau * v[neg] / dv[neg])))
+
+
+def _newton_step(K, je, rhs, rhs_e, delta_last):
+    """Solve the condensed Newton system, regularising the Hessian until its inertia is right."""
+    n, me = K.shape[0], je.shape[0]
+    delta = 0.0
+    for _ in range(30):
+        Kd = K + delta * np.eye(n)
+        if me == 0:
+            try:
+                cho = sla.cho_factor(Kd, check_finite=False)
+            except (np.linalg.LinAlgError, ValueError):
+                cho = None
+            if cho is not None and np.all(np.isfinite(cho[0])):
+                dx = sla.cho_solve(cho, rhs, check_finite=False)
+                return dx, np.zeros(0), delta
+        else:
+            kkt = np.block([[Kd, je.T], [je, -1e-10 * np.eye(me)]])
+            ev = np.linalg.eigvalsh(kkt)
+            if np.sum(ev > 0) == n and np.sum(ev < 0) == me:
+                sol = np.linalg.solve(kkt, np.concatenate([rhs, rhs_e]))
+                return sol[:n], -sol[n:], delta
+        if delta == 0.0:
+            delta = 1e-4 if delta_last == 0.0 else max(1e-20, delta_last / 3)
+        else:
+            delta *= 8.0 if delta_last else 100.0
+        if delta > 1e40:
+            return None
+    return None
+
+
+def _fail(x, n_c, status, it, evals):
+    z = np.zeros(n_c)
+    return IPMResult(x, float("nan"), z, z, np.zeros(x.size), status, it, evals)

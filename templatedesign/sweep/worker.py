@@ -68,6 +68,7 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
         message=result.message if v is None or v.ok else v.message,
         objective=float(result.solver.get("objective", float("nan"))),
         iterations=int(result.solver.get("iterations", -1)),
+        backend=str(result.solver.get("backend", "ipopt")),
         active_constraints=",".join(result.active_constraints),
     )
     row.update({f"param.{k}": float(x) for k, x in result.params.items()})

@@ -1,0 +1,304 @@
+"""The reduced-space solve path: banded solves, the interior-point method, exact reduced
+derivatives (against finite differences) and optima (against IPOPT on the full NLP)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from templatedesign.banded import CyclicBanded
+from templatedesign.errors import ConfigError
+from templatedesign.ipm import IPMOptions, interior_point
+from templatedesign.problem import Structure
+from templatedesign.solve import DesignProblem, DesignSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------------------------ cyclic banded solves
+def _cyclic_pattern(N: int, n: int):
+    rows, cols = [], []
+    for k in range(N):
+        for j in range(n):
+            for kk in (k - 1, k, k + 1):
+                for jj in range(n):
+                    rows.append(j * N + k)
+                    cols.append(jj * N + kk % N)
+    return np.array(rows), np.array(cols)
+
+
+@pytest.mark.parametrize("N, n", [(80, 1), (7, 2), (30, 3), (3, 1)])
+def test_cyclic_banded_solves_equal_dense(N, n):
+    rng = np.random.default_rng(N + n)
+    rows, cols = _cyclic_pattern(N, n)
+    vals = rng.normal(size=rows.size)
+    vals[rows == cols] += 3.0 * n
+    A = np.zeros((N * n, N * n))
+    np.add.at(A, (rows, cols), vals)
+    fac = CyclicBanded(rows, cols, N, n).factor(vals)
+    b = rng.normal(size=(N * n, 4))
+    np.testing.assert_allclose(fac.solve(b), np.linalg.solve(A, b), atol=1e-12)
+    np.testing.assert_allclose(fac.solve(b, "T"), np.linalg.solve(A.T, b), atol=1e-12)
+    np.testing.assert_allclose(fac.solve(b[:, 1]), np.linalg.solve(A, b[:, 1]), atol=1e-12)
+
+
+def test_cyclic_banded_refuses_far_couplings():
+    rows, cols = _cyclic_pattern(10, 1)
+    with pytest.raises(ValueError, match="neighbours"):
+        CyclicBanded(np.r_[rows, 0], np.r_[cols, 5], 10, 1)
+
+
+# ------------------------------------------------------------------ interior-point method
+class _HS071:
+    """Hock-Schittkowski problem 71: known optimum f = 17.0140173 at (1, 4.743, 3.8211, 1.3794)."""
+
+    def point(self, x):
+        self.x = np.asarray(x, float)
+        return True
+
+    def values(self):
+        x = self.x
+        f = x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2]
+        g = np.array(
+            [
+                x[0] * x[3] + x[3] * (x[0] + x[1] + x[2]),
+                x[0] * x[3],
+                x[0] * x[3] + 1,
+                x[0] * (x[0] + x[1] + x[2]),
+            ]
+        )
+        c = np.array([np.prod(x), np.sum(x**2)])
+        jc = np.vstack([np.prod(x) / x, 2 * x])
+        return f, g, c, jc
+
+    def hessian(self, lam):
+        x = self.x
+        H = np.zeros((4, 4))
+        H[0, 0] = 2 * x[3]
+        H[0, 1] = H[1, 0] = x[3]
+        H[0, 2] = H[2, 0] = x[3]
+        H[0, 3] = H[3, 0] = 2 * x[0] + x[1] + x[2]
+        H[1, 3] = H[3, 1] = x[0]
+        H[2, 3] = H[3, 2] = x[0]
+        P = np.zeros((4, 4))  # Hessian of the product
+        for i in range(4):
+            for j in range(4):
+                if i != j:
+                    P[i, j] = np.prod([x[k] for k in range(4) if k not in (i, j)])
+        return H + lam[0] * P + lam[1] * 2 * np.eye(4)
+
+
+def test_interior_point_solves_hs071():
+    res = interior_point(
+        _HS071(),
+        np.array([1.0, 5.0, 5.0, 1.0]),
+        np.ones(4),
+        5 * np.ones(4),
+        np.array([25.0, 40.0]),
+        np.array([np.inf, 40.0]),
+    )
+    assert res.success, res.status
+    assert res.f == pytest.approx(17.0140173, rel=1e-7)
+    np.testing.assert_allclose(res.x, [1.0, 4.7429994, 3.8211503, 1.3794082], rtol=1e-6)
+    # stationarity with CasADi-signed multipliers: grad f + J' lam_c + lam_x = 0
+    p = _HS071()
+    p.point(res.x)
+    _f, g, _c, jc = p.values()
+    np.testing.assert_allclose(g + jc.T @ res.lam_c + res.lam_x, 0, atol=1e-6)
+    assert res.lam_c[0] < 0 and res.lam_x[0] < 0  # product and x0 at their lower bounds
+
+
+def test_interior_point_fixed_variable_and_bound_multiplier():
+    class Quad:  # min (x0 - 3)^2 + (x1 - 1)^2 with x0 <= 2 and x1 fixed at 0.5
+        def point(self, x):
+            self.x = x
+            return True
+
+        def values(self):
+            x = self.x
+            return (
+                float((x[0] - 3) ** 2 + (x[1] - 1) ** 2),
+                2 * (x - [3, 1]),
+                np.zeros(0),
+                np.zeros((0, 2)),
+            )
+
+        def hessian(self, lam):
+            return 2 * np.eye(2)
+
+    res = interior_point(
+        Quad(), np.zeros(2), np.array([-5, 0.5]), np.array([2, 0.5]), np.zeros(0), np.zeros(0)
+    )
+    assert res.success
+    np.testing.assert_allclose(res.x, [2.0, 0.5], atol=1e-7)
+    np.testing.assert_allclose(res.lam_x, [2.0, 1.0], atol=1e-6)  # -grad f at the optimum
+
+
+# ------------------------------------------------------------------ reduced derivatives
+@pytest.fixture(scope="module")
+def reduced_sdab(sdab_problem, sdab_template):
+    from templatedesign.reduced import ReducedSpace
+
+    start = sdab_problem.default_start(DesignSpec(template=sdab_template))
+    nlp = start["nlp"]
+    space = ReducedSpace(nlp)
+    space.start(start["x0"], start["theta"])
+    return space, start
+
+
+def test_reduced_derivatives_equal_finite_differences(reduced_sdab):
+    space, start = reduced_sdab
+    space.newton_tol = 1e-12  # finite differences of step h see the Newton residual / h
+    r0 = start["x0"][space.i_r] * (1 + 0.02 * np.sin(np.arange(space.n_r) + 1.0))
+    assert space.point(r0)
+    f0, grad, c0, jc = space.values()
+    rng = np.random.default_rng(3)
+    lam = rng.normal(size=space.n_c) * 0.1
+    H = space.hessian(lam)
+    h = 1e-5
+    fd_grad, fd_jac, fd_lag = [], [], []
+    for i in range(space.n_r):
+        e = np.zeros(space.n_r)
+        e[i] = h
+        out = []
+        for sgn in (1, -1):
+            assert space.point(r0 + sgn * e)
+            f, g, c, j = space.values()
+            out.append((f, c, g + j.T @ lam))
+        fd_grad.append((out[0][0] - out[1][0]) / (2 * h))
+        fd_jac.append((out[0][1] - out[1][1]) / (2 * h))
+        fd_lag.append((out[0][2] - out[1][2]) / (2 * h))
+    space.newton_tol = 1e-10
+    space.point(r0)
+    np.testing.assert_allclose(grad, fd_grad, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(jc, np.array(fd_jac).T, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(H, np.array(fd_lag).T, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(H, H.T, atol=1e-10)
+    # the perturbation really solves the underactuation rows
+    res, _ = space._ua(space.x, space.theta)
+    assert np.abs(res).max() <= space.newton_tol
+
+
+# ------------------------------------------------------------------ optima against IPOPT
+def _pair(model, structure):
+    return DesignProblem(model, structure), DesignProblem(
+        model, replace(structure, backend="reduced")
+    )
+
+
+def _same_optimum(model, a, b):
+    assert a.success and b.success, (a.message, b.message)
+    assert b.solver["backend"] == "reduced"
+    assert abs(b.solver["objective"] / a.solver["objective"] - 1) <= 1e-6
+    for k, v in a.params.items():  # a bound with a small multiplier is met to ~1e-5 of the scale
+        scale = model.parameter(k).scale
+        assert b.params[k] == pytest.approx(v, rel=1e-4, abs=1e-4 * scale), k
+    # the same active set, up to parameter bounds met within the tolerance above
+    differ = set(a.active_constraints) ^ set(b.active_constraints)
+    assert all(n.startswith("bound:") for n in differ), differ
+
+
+def test_reduced_sdab_equals_ipopt(sdab, sdab_problem, sdab_template, sdab_result):
+    reduced = DesignProblem(sdab, replace(sdab_problem.structure, backend="reduced"))
+    spec = DesignSpec(template=sdab_template)
+    b = reduced.solve(spec)
+    _same_optimum(sdab, sdab_result, b)
+    assert b.verification.ok
+    # warm start from a neighbouring design reaches the same optimum as the cold start
+    near = replace(spec, data={"min_lift_mg": 0.97 * b.metrics["mean_lift_mg"]})
+    reduced.solve(near, verify=False)
+    w = reduced.solve(spec, verify=False, warm=True)
+    assert w.solver["backend"] == "reduced"
+    assert w.solver["objective"] == pytest.approx(b.solver["objective"], rel=1e-7)
+    assert w.solver["iterations"] < b.solver["iterations"]
+
+
+def test_reduced_bigbee_equals_ipopt():
+    from templatedesign.config import build, validate
+
+    built = build(validate({"preset": "bigbee"}))
+    a_p, b_p = _pair(built.model, built.structure)
+    _same_optimum(
+        built.model, a_p.solve(built.spec, verify=False), b_p.solve(built.spec, verify=False)
+    )
+
+
+def test_reduced_two_link_arm_equals_ipopt():
+    """A second underactuated model (not a wing): the passive elbow solved per design."""
+    spec_ = importlib.util.spec_from_file_location("arm2link", ROOT / "examples" / "arm2link.py")
+    arm = importlib.util.module_from_spec(spec_)
+    spec_.loader.exec_module(arm)
+    model = arm.arm_model()
+    tpl = arm.swing_template()
+    a_p, b_p = _pair(model, Structure(knots=tpl.knots))
+    a = arm.design(model, tpl, problem=a_p, verify=False)
+    b = arm.design(model, tpl, problem=b_p, verify=False)
+    _same_optimum(model, a, b)
+
+
+def test_reduced_failure_falls_back_to_ipopt(
+    sdab, sdab_problem, sdab_template, sdab_result, monkeypatch
+):
+    import templatedesign.reduced as reduced_mod
+
+    real = reduced_mod.interior_point
+
+    def two_iterations(*args, **kw):
+        args = list(args)
+        args[6] = IPMOptions(max_iter=2)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(reduced_mod, "interior_point", two_iterations)
+    problem = DesignProblem(sdab, replace(sdab_problem.structure, backend="reduced"))
+    r = problem.solve(DesignSpec(template=sdab_template), verify=False)
+    assert r.success
+    assert r.solver["backend"].startswith("ipopt (after the reduced solve ended with Maximum_")
+    assert r.solver["objective"] == pytest.approx(sdab_result.solver["objective"], rel=1e-9)
+
+
+# ------------------------------------------------------------------ bad input
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"backend": "reduced", "perturb": "all"}, "solver.perturb = 'passive'"),
+        ({"backend": "reduced", "hessian": "limited-memory"}, "exact second derivatives"),
+        ({"backend": "fatrop"}, "backend = 'fatrop' is not one of"),
+    ],
+)
+def test_structure_refuses_unsupported_backends(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        Structure(**kw)
+
+
+def test_reduced_needs_passive_rows():
+    from templatedesign.models import resonator
+    from templatedesign.reduced import ReducedSpace
+
+    problem = DesignProblem(resonator(), Structure(knots=40))
+    with pytest.raises(ConfigError, match="passive coordinates"):
+        ReducedSpace(problem.nlp)
+
+
+def test_cli_backend(capsys, tmp_path):
+    from templatedesign.cli import main
+
+    code = main(["optimize", "--preset", "sdab", "--backend", "reduced", "--json", "--no-plots"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["solver"]["backend"] == "reduced" and doc["verification"]["ok"]
+    code = main(["optimize", "--preset", "sdab", "--backend", "reduced", "--formulation", "paper"])
+    err = capsys.readouterr().err
+    assert code == 2 and "solver.perturb" in err and "Traceback" not in err
+    cfg = tmp_path / "mp.toml"
+    cfg.write_text(
+        'preset = "sdab"\n[solver]\nbackend = "reduced"\n'
+        '[[operating_points]]\nname = "hover"\n[[operating_points]]\nname = "climb"\n'
+        '"constraints.min_lift_mg" = 200.0\n'
+    )
+    code = main(["optimize", "--config", str(cfg)])
+    err = capsys.readouterr().err
+    assert code == 2 and "solver.backend" in err and "mp.toml" in err

@@ -38,7 +38,11 @@ Keys of the JSON document:
     Per region (``corner``: k_phi >= 120 mN mm/rad and requested lift <= 240 mg; ``rest``) and
     per setting: designs, summed per-case time [s] (build, solve and verification in the worker),
     summed IPOPT time [s], successes, verified designs, iteration-limit cases, median and total
-    iterations.
+    iterations, IPOPT time per iteration [ms].
+``hard_sweep_totals``, ``hard_sweep_both_solved``
+    The same over all cases, and over the cases both settings solved.
+``hard_sweep_failures``
+    The cases either setting did not solve: inputs, and each setting's status and iterations.
 """
 
 from __future__ import annotations
@@ -114,6 +118,9 @@ def _summary(tab: pd.DataFrame) -> dict:
         "iteration_limit": int(_iteration_limit(tab).sum()),
         "iterations_median": float(it.median()) if len(it) else float("nan"),
         "iterations_total": int(it.sum()),
+        "solve_ms_per_iteration": float(
+            1e3 * _col(tab, "time.solve_s", 0.0).fillna(0.0).sum() / max(int(it.sum()), 1)
+        ),
     }
 
 
@@ -128,6 +135,25 @@ def _regions(tabs: dict[str, pd.DataFrame]) -> dict:
         f"k_phi >= {CORNER_K_PHI:g} mN mm/rad and requested lift <= {CORNER_LIFT:g} mg"
     )
     return out
+
+
+def _failures(ex: pd.DataFrame, lm: pd.DataFrame) -> list[dict]:
+    """The cases that either setting did not solve: inputs, statuses and iterations."""
+    bad = ~(ex["success"].astype(bool) & lm["success"].astype(bool))
+    rows = []
+    for i in np.flatnonzero(bad.to_numpy()):
+        e, m = ex.iloc[i], lm.iloc[i]
+        rows.append(
+            {
+                "min_lift_mg": float(e[_LIFT]),
+                "k_phi": float(e[_K_PHI]),
+                "density_min": float(e["input.constraints.density_min"]),
+                "tau2_ratio": float(e["input.constraints.tau2_min_ratio"]),
+                "exact": f"{e['status']} ({int(e['iterations'])} it.)",
+                "limited_memory": f"{m['status']} ({int(m['iterations'])} it.)",
+            }
+        )
+    return rows
 
 
 def _agreement(ex: pd.DataFrame, lm: pd.DataFrame) -> tuple[float, int, int]:
@@ -194,6 +220,9 @@ def bench_hard_sweep(quick: bool = False, workers: int = 2) -> dict:
     doc["hard_sweep_objective_above_1e-6"] = disagree
     doc["hard_sweep_regions"] = _regions(tabs)
     doc["hard_sweep_totals"] = s
+    both = (ex["success"].astype(bool) & lm["success"].astype(bool)).to_numpy()
+    doc["hard_sweep_both_solved"] = {name: _summary(tab[both]) for name, tab in tabs.items()}
+    doc["hard_sweep_failures"] = _failures(ex, lm)
     return doc
 
 
@@ -204,17 +233,28 @@ def table(doc: dict) -> str:
         f"limited-memory / exact wall time {doc['exact_vs_limited_memory_sweep']:.3g}; "
         f"objective agreement (both solved) {doc['hard_sweep_objective_agreement_max_rel']:.2g}",
         f"{'region':8s} {'setting':15s} {'designs':>7s} {'case s':>8s} {'success':>7s} "
-        f"{'verified':>8s} {'it.limit':>8s} {'it.med':>6s}",
+        f"{'verified':>8s} {'it.limit':>8s} {'it.med':>6s} {'it.sum':>6s} {'ms/it':>5s}",
     ]
-    regions = {"all": doc["hard_sweep_totals"], **doc["hard_sweep_regions"]}
+    regions = {
+        "all": doc["hard_sweep_totals"],
+        **{k: v for k, v in doc["hard_sweep_regions"].items()},
+        "both ok": doc["hard_sweep_both_solved"],
+    }
     for region, per in regions.items():
         for name in SETTINGS:
             r = per[name]
             lines.append(
                 f"{region:8s} {name:15s} {r['designs']:7d} {r['case_time_s']:8.2f} "
                 f"{r['success']:7d} {r['verified']:8d} {r['iteration_limit']:8d} "
-                f"{r['iterations_median']:6.0f}"
+                f"{r['iterations_median']:6.0f} {r['iterations_total']:6d} "
+                f"{r['solve_ms_per_iteration']:5.2f}"
             )
+    for f in doc["hard_sweep_failures"]:
+        lines.append(
+            f"not solved: lift {f['min_lift_mg']:.0f} mg, k_phi {f['k_phi']:.1f}, density "
+            f"{f['density_min']:g}, tau2/tau1 {f['tau2_ratio']:.2f}: exact {f['exact']}, "
+            f"limited-memory {f['limited_memory']}"
+        )
     lines.append(
         f"wall time [s]: exact {doc['hard_sweep_exact_s']:.1f}, "
         f"limited-memory {doc['hard_sweep_limited_memory_s']:.1f}"

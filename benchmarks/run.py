@@ -38,6 +38,11 @@ Keys of the JSON document:
     a model's first).
 ``simulate_cycle_s``
     Median time of one verification (periodic steady state + metrics) of the SDAB design.
+``exact_vs_limited_memory_sweep`` and the other ``hard_sweep_*`` keys
+    Fig. 4C's sweep (1600 designs; 18 with ``--quick``) with the exact and with the
+    limited-memory Hessian, 2 workers, cold starts, each verified: wall time limited-memory /
+    exact, successes, verified designs, iterations, iteration-limit cases, objective agreement
+    and a per-region breakdown (``benchmarks/hard_sweep.py``, whose docstring defines them).
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ TARGETS = {
     "simulate_cycle_s": ("<=", 0.05),
     "multipoint_4_vs_1_solve": ("<=", 5.0),
     "multipoint_4_vs_1_build": ("<=", 2.0),
+    "exact_vs_limited_memory_sweep": (">=", 2.0),
 }
 
 _BUILD_SNIPPET = r"""
@@ -545,6 +551,7 @@ def table(doc: dict) -> str:
         ("multipoint_4_vs_1_solve", "4 operating points / 1, solve", "<= 5"),
         ("multipoint_4_vs_1_build", "4 operating points / 1, build", "<= 2"),
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
+        ("exact_vs_limited_memory_sweep", "hard sweep, limited-memory / ours", ">= 2"),
     ]
     ok = doc.get("targets_met", {})
     lines = [f"{'figure':36s} {'value':>12s}  {'target':10s} met"]
@@ -561,7 +568,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller sweep")
-    ap.add_argument("--skip", default="", help="comma-separated parts to skip: build,multipoint,sweep")
+    ap.add_argument(
+        "--skip", default="", help="comma-separated parts to skip: build,multipoint,sweep,hardsweep"
+    )
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     repeats = 8 if args.quick else 25
@@ -584,6 +593,11 @@ def main(argv=None) -> int:
     if "sweep" not in skip:
         _log("sweep benchmark ...")
         doc.update(bench_sweep(40 if args.quick else 200, 2))
+    if "hardsweep" not in skip:
+        from hard_sweep import bench_hard_sweep
+
+        _log("hard sweep benchmark (exact and limited-memory Hessian) ...")
+        doc.update(bench_hard_sweep(quick=args.quick, workers=2))
     doc["benchmark_wall_s"] = time.perf_counter() - t0
     doc["targets_met"] = check_targets(doc)
     _log(table(doc))

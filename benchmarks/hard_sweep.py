@@ -77,15 +77,17 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def _base(hessian: str) -> dict:
-    return {"preset": "sdab", "solver": {"hessian": hessian}}
+def _base(solver: str | dict) -> dict:
+    solver = {"hessian": solver} if isinstance(solver, str) else solver
+    return {"preset": "sdab", "solver": dict(solver)}
 
 
-def _sweep(hessian: str, grid: dict, cases: list, out: Path, workers: int):
-    """One sweep of ``grid`` x ``cases`` with the given Hessian; (table, wall time [s])."""
+def _sweep(solver: str | dict, grid: dict, cases: list, out: Path, workers: int):
+    """One sweep of ``grid`` x ``cases`` with the given Hessian (or ``[solver]`` table);
+    (table, wall time [s])."""
     from templatedesign.sweep import expand_cases, run_sweep
 
-    todo = expand_cases(_base(hessian), grid=grid, cases=cases, source="hard_sweep")
+    todo = expand_cases(_base(solver), grid=grid, cases=cases, source="hard_sweep")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t = time.perf_counter()

@@ -85,45 +85,100 @@ class IPMResult:
 
 
 class _Rows:
-    """The one-sided rows h(x) >= 0 and equality rows e(x) = 0 built from the bounds."""
+    """The one-sided rows h(x) >= 0 and the equality rows e(x) = 0 built from the bounds.
 
-    def __init__(self, lbc, ubc, lbx, ubx, free):
+    Every finite row bound gives a one-sided row ``h = sign (c_i - bound) >= 0``. Two one-sided
+    rows whose gradients are opposite and whose sum is (to ``pin_tol``) zero at the start pin
+    one quantity from both sides, e.g. a prescribed ratio written as ``r - ratio_min >= 0`` and
+    ``ratio_max - r >= 0`` with equal limits: their slacks could not both stay positive, so the
+    pair becomes one equality row (the midpoint of the two).
+    """
+
+    def __init__(self, lbc, ubc, lbx, ubx, free, c0, jc0, pin_tol=1e-9):
         lbc, ubc = np.asarray(lbc, float), np.asarray(ubc, float)
+        c0, jf = np.asarray(c0, float), np.asarray(jc0, float)[:, free]
         eq = np.isfinite(lbc) & (lbc == ubc)
-        self.eq = np.flatnonzero(eq)
-        self.lo = np.flatnonzero(np.isfinite(lbc) & ~eq)
-        self.up = np.flatnonzero(np.isfinite(ubc) & ~eq)
-        self.lbc, self.ubc = lbc, ubc
+        lo = np.flatnonzero(np.isfinite(lbc) & ~eq)
+        up = np.flatnonzero(np.isfinite(ubc) & ~eq)
+        idx = np.concatenate([lo, up])
+        sgn = np.concatenate([np.ones(lo.size), -np.ones(up.size)])
+        bnd = np.concatenate([lbc[lo], ubc[up]])
+        keep = np.ones(idx.size, bool)
+        eqs = [(int(i), 1.0, float(lbc[i]), 0.0, -1, 1.0) for i in np.flatnonzero(eq)]
+        if idx.size > 1:  # pinned pairs
+            g = sgn[:, None] * jf[idx]
+            norm = np.maximum(np.abs(g).max(axis=1, initial=0.0), 1e-300)
+            h0 = sgn * (c0[idx] - bnd)
+            keys: dict[bytes, list[int]] = {}
+            for a in range(idx.size):
+                keys.setdefault((np.round(g[a] / norm[a], 12) + 0.0).tobytes(), []).append(a)
+            for a in range(idx.size):
+                if not keep[a] or not np.any(g[a]):
+                    continue
+                for b in keys.get((np.round(-g[a] / norm[a], 12) + 0.0).tobytes(), ()):
+                    w = h0[a] + h0[b]
+                    if keep[b] and b != a and abs(w) <= pin_tol * (1 + abs(bnd[a])):
+                        keep[a] = keep[b] = False
+                        eqs.append((int(idx[a]), sgn[a], bnd[a], w / 2, int(idx[b]), sgn[b]))
+                        break
+        self.idx, self.sgn, self.bnd = idx[keep], sgn[keep], bnd[keep]
+        self.eq = np.array([e[0] for e in eqs], int)
+        self.eq_sgn = np.array([e[1] for e in eqs], float)
+        self.eq_bnd = np.array([e[2] for e in eqs], float)
+        self.eq_shift = np.array([e[3] for e in eqs], float)
+        self.eq_twin = np.array([e[4] for e in eqs], int)  # the pair's other row, or -1
+        self.eq_twin_sgn = np.array([e[5] for e in eqs], float)
         lbf, ubf = np.asarray(lbx, float)[free], np.asarray(ubx, float)[free]
         self.xlo = np.flatnonzero(np.isfinite(lbf))
         self.xup = np.flatnonzero(np.isfinite(ubf))
         self.lbf, self.ubf = lbf, ubf
         self.n = int(free.sum())
-        self.m = self.lo.size + self.up.size + self.xlo.size + self.xup.size
+        self.n_rows = self.idx.size
+        self.m = self.n_rows + self.xlo.size + self.xup.size
         eye = np.eye(self.n)
         self.jx = np.vstack([eye[self.xlo], -eye[self.xup]])
 
     def h(self, c, xf):
         return np.concatenate(
             [
-                c[self.lo] - self.lbc[self.lo],
-                self.ubc[self.up] - c[self.up],
+                self.sgn * (c[self.idx] - self.bnd),
                 xf[self.xlo] - self.lbf[self.xlo],
                 self.ubf[self.xup] - xf[self.xup],
             ]
         )
 
     def jac(self, jc):
-        return np.vstack([jc[self.lo], -jc[self.up], self.jx])
+        return np.vstack([self.sgn[:, None] * jc[self.idx], self.jx])
+
+    def e(self, c):
+        return self.eq_sgn * (c[self.eq] - self.eq_bnd) - self.eq_shift
+
+    def je(self, jc):
+        return self.eq_sgn[:, None] * jc[self.eq]
 
     def multipliers(self, z, y, n_c):
-        """CasADi-convention multipliers of c and x from the slacks' z and the equalities' y."""
-        a, b = self.lo.size, self.lo.size + self.up.size
+        """CasADi-convention multipliers of c from the slacks' z and the equalities' y."""
         lam_c = np.zeros(n_c)
-        np.add.at(lam_c, self.lo, -z[:a])
-        np.add.at(lam_c, self.up, z[a:b])
-        lam_c[self.eq] -= y
+        np.add.at(lam_c, self.idx, -self.sgn * z[: self.n_rows])
+        y = np.asarray(y, float)
+        # an equality's y acts as the slack multiplier of its row (y > 0) or of its twin (y < 0)
+        twin = (self.eq_twin >= 0) & (y < 0)
+        np.add.at(lam_c, self.eq[~twin], -self.eq_sgn[~twin] * y[~twin])
+        np.add.at(lam_c, self.eq_twin[twin], self.eq_twin_sgn[twin] * y[twin])
         return lam_c
+
+    def equality_start(self, lam_c0):
+        """Starting y of the equalities from CasADi-convention row multipliers."""
+        y = -self.eq_sgn * lam_c0[self.eq]
+        twin = self.eq_twin >= 0
+        y[twin] += self.eq_twin_sgn[twin] * lam_c0[self.eq_twin[twin]]
+        return y
+
+    def slack_start(self, lam_c0, lam_x0_free):
+        """Starting z of the one-sided rows from CasADi-convention multipliers."""
+        return np.concatenate(
+            [-self.sgn * lam_c0[self.idx], -lam_x0_free[self.xlo], lam_x0_free[self.xup]]
+        )
 
 
 def _pushed(x, lo, hi, push):
@@ -174,12 +229,12 @@ def interior_point(
     free = lbx < ubx
     x = np.where(free, np.asarray(x0, float), lbx)
     x[free] = _pushed(x[free], lbx[free], ubx[free], o.bound_push)
-    rows = _Rows(lbc, ubc, lbx, ubx, free)
     n_x, n_c = x.size, np.asarray(lbc).size
     evals = 1
     if not nlp.point(x):
         return _fail(x, n_c, "Invalid_Number_Detected", 0, evals)
     f, g, c, jc = nlp.values()
+    rows = _Rows(lbc, ubc, lbx, ubx, free, c, jc)
     mu = o.mu_init
     h = rows.h(c, x[free])
     t = np.maximum(h, o.bound_push * np.maximum(1.0, np.abs(h)))
@@ -188,10 +243,9 @@ def interior_point(
         y = np.zeros(rows.eq.size)
     else:
         lam_x0 = np.zeros(n_x) if lam_x0 is None else np.asarray(lam_x0, float)
-        lf = lam_x0[free]
-        z = np.concatenate([-lam_c0[rows.lo], lam_c0[rows.up], -lf[rows.xlo], lf[rows.xup]])
-        z = np.maximum(z, o.mult_push)
-        y = -np.asarray(lam_c0, float)[rows.eq]
+        lam0 = np.asarray(lam_c0, float)
+        z = np.maximum(rows.slack_start(lam0, lam_x0[free]), o.mult_push)
+        y = rows.equality_start(lam0)
     filt: list[tuple[float, float]] = []
     theta_max = theta_min = None
     delta_last = 0.0
@@ -201,8 +255,8 @@ def interior_point(
     for it in range(o.max_iter + 1):
         gf, jcf = g[free], jc[:, free]
         jh = rows.jac(jcf)
-        je = jcf[rows.eq]
-        e = c[rows.eq] - rows.lbc[rows.eq]
+        je = rows.je(jcf)
+        e = rows.e(c)
         r_d = gf - jh.T @ z - je.T @ y
         r_p = h - t
         s_d = max(100.0, (np.abs(z).sum() + np.abs(y).sum()) / max(rows.m + y.size, 1)) / 100
@@ -228,21 +282,22 @@ def interior_point(
             break
         if it == o.max_iter:
             break
-        while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
-            mu = max(o.tol / 10, min(o.kappa_mu * mu, mu**o.theta_mu))
-            filt = []
         lam_c = rows.multipliers(z, y, n_c)
         W = nlp.hessian(lam_c)[np.ix_(free, free)]
         sigma = z / t
         K = W + (jh.T * sigma) @ jh
-        rhs = -r_d + jh.T @ (mu / t - z - sigma * r_p)
-        step = _newton_step(K, je, rhs, -e, delta_last)
-        if step is None:
+        factor = _factorise(K, je, delta_last)
+        if factor is None:
             status = "Error_In_Step_Computation"
             break
-        dx, dy, delta_last = step
+        solve, delta_last = factor
+        while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
+            mu = max(o.tol / 10, min(o.kappa_mu * mu, mu**o.theta_mu))
+            filt = []
+        w = mu / t - z
+        dx, dy = solve(-r_d + jh.T @ (w - sigma * r_p), -e)
         dt = jh @ dx + r_p
-        dz = mu / t - z - sigma * dt
+        dz = w - sigma * dt
         tau = max(o.tau_min, 1.0 - mu)
         a_p = _max_step(t, dt, tau)
         a_z = _max_step(z, dz, tau)
@@ -262,7 +317,7 @@ def interior_point(
             if nlp.point(xt):
                 ft, gt, ct, jct = nlp.values()
                 ht = rows.h(ct, xt[free])
-                et = ct[rows.eq] - rows.lbc[rows.eq]
+                et = rows.e(ct)
                 tt = np.maximum(t + alpha * dt, ht)  # slack reset: never more infeasible
                 theta = np.abs(ht - tt).sum() + np.abs(et).sum()
                 phi = ft - mu * np.log(tt).sum()
@@ -298,11 +353,11 @@ def interior_point(
 
 def _bound_multipliers(rows, z, n_x, free, g, jc, lam_c):
     """Multipliers of the variable bounds; for fixed variables, from stationarity."""
-    b = rows.lo.size + rows.up.size
+    b = rows.n_rows
     lf = np.zeros(rows.n)
     k = b + rows.xlo.size
-    np.add.at(lf, rows.xlo, -z[b:k])
-    np.add.at(lf, rows.xup, z[k:])
+    lf[rows.xlo] -= z[b:k]
+    lf[rows.xup] += z[k:]
     lam_x = np.zeros(n_x)
     lam_x[free] = lf
     fixed = ~free
@@ -318,8 +373,9 @@ def _max_step(v, dv, tau):
     return float(min(1.0, np.min(-tau * v[neg] / dv[neg])))
 
 
-def _newton_step(K, je, rhs, rhs_e, delta_last):
-    """Solve the condensed Newton system, regularising the Hessian until its inertia is right."""
+def _factorise(K, je, delta_last):
+    """Factorise the condensed Newton matrix, regularising the Hessian until its inertia is
+    right; returns (solve(rhs, rhs_e) -> (dx, dy), the regularisation used)."""
     n, me = K.shape[0], je.shape[0]
     delta = 0.0
     for _ in range(30):
@@ -330,14 +386,22 @@ def _newton_step(K, je, rhs, rhs_e, delta_last):
             except (np.linalg.LinAlgError, ValueError):
                 cho = None
             if cho is not None and np.all(np.isfinite(cho[0])):
-                dx = sla.cho_solve(cho, rhs, check_finite=False)
-                return dx, np.zeros(0), delta
+
+                def solve(r, _re, cho=cho):
+                    return sla.cho_solve(cho, r, check_finite=False), np.zeros(0)
+
+                return solve, delta
         else:
             kkt = np.block([[Kd, je.T], [je, -1e-10 * np.eye(me)]])
             ev = np.linalg.eigvalsh(kkt)
             if np.sum(ev > 0) == n and np.sum(ev < 0) == me:
-                sol = np.linalg.solve(kkt, np.concatenate([rhs, rhs_e]))
-                return sol[:n], -sol[n:], delta
+                lu = sla.lu_factor(kkt, check_finite=False)
+
+                def solve(r, re, lu=lu):
+                    sol = sla.lu_solve(lu, np.concatenate([r, re]), check_finite=False)
+                    return sol[:n], -sol[n:]
+
+                return solve, delta
         if delta == 0.0:
             delta = 1e-4 if delta_last == 0.0 else max(1e-20, delta_last / 3)
         else:

@@ -59,6 +59,7 @@ class IPMOptions:
     tau_min: float = 0.99
     armijo: float = 1e-4
     max_backtracks: int = 40
+    step_retries: int = 3  # retries of a rejected step with a stronger regularisation
     mult_push: float = 1e-5  # smallest starting multiplier of a warm start
 
 
@@ -286,61 +287,72 @@ def interior_point(
         W = nlp.hessian(lam_c)[np.ix_(free, free)]
         sigma = z / t
         K = W + (jh.T * sigma) @ jh
-        factor = _factorise(K, je, delta_last)
-        if factor is None:
-            status = "Error_In_Step_Computation"
-            break
-        solve, delta_last = factor
         while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
             mu = max(o.tol / 10, min(o.kappa_mu * mu, mu**o.theta_mu))
             filt = []
-        w = mu / t - z
-        dx, dy = solve(-r_d + jh.T @ (w - sigma * r_p), -e)
-        dt = jh @ dx + r_p
-        dz = w - sigma * dt
-        tau = max(o.tau_min, 1.0 - mu)
-        a_p = _max_step(t, dt, tau)
-        a_z = _max_step(z, dz, tau)
-        # filter line search on (infeasibility, barrier objective), as IPOPT's
-        theta0 = np.abs(r_p).sum() + np.abs(e).sum()
-        phi0 = f - mu * np.log(t).sum()
-        d_phi = gf @ dx - mu * np.sum(dt / t)
-        if theta_max is None:
-            theta_max = 1e4 * max(1.0, theta0)
-            theta_min = 1e-4 * max(1.0, theta0)
-        alpha, accepted, augment = a_p, False, True
-        tiny = np.abs(dx).max(initial=0) <= 10 * np.finfo(float).eps * (1 + np.abs(x).max())
-        for _ in range(o.max_backtracks):
-            xt = x.copy()
-            xt[free] = x[free] + alpha * dx
-            evals += 1
-            if nlp.point(xt):
-                ft, gt, ct, jct = nlp.values()
-                ht = rows.h(ct, xt[free])
-                et = rows.e(ct)
-                tt = np.maximum(t + alpha * dt, ht)  # slack reset: never more infeasible
-                theta = np.abs(ht - tt).sum() + np.abs(et).sum()
-                phi = ft - mu * np.log(tt).sum()
-                ok = np.isfinite(phi) and theta <= theta_max
-                ok = ok and not any(theta >= tf and phi >= pf for tf, pf in filt)
-                if ok:
-                    switching = d_phi < 0 and alpha * (-d_phi) ** 2.3 > theta0**1.1
-                    armijo = phi <= phi0 + o.armijo * alpha * d_phi
-                    if switching and theta0 <= theta_min:
-                        accepted, augment = armijo or tiny, False
-                    else:
-                        accepted = theta <= (1 - 1e-5) * theta0 or phi <= phi0 - 1e-8 * theta0
-                        accepted = accepted or tiny
-                        augment = not (switching and armijo)
-                    if accepted:
-                        break
-            alpha /= 2
-        if accepted and augment:
-            filt.append(((1 - 1e-5) * theta0, phi0 - 1e-8 * theta0))
+        # A step the line search rejects at every length is retried with a stronger
+        # regularisation of the Hessian (a shorter step, closer to steepest descent).
+        accepted, failure, delta_min, delta_used = False, "Restoration_Failed", 0.0, 0.0
+        for attempt in range(o.step_retries + 1):
+            if attempt:
+                nlp.point(x)
+                delta_min = max(1e-2, 100 * max(delta_used, delta_min))
+            factor = _factorise(K, je, delta_last, delta_min)
+            if factor is None:
+                failure = "Error_In_Step_Computation"
+                break
+            solve, delta_used = factor
+            w = mu / t - z
+            dx, dy = solve(-r_d + jh.T @ (w - sigma * r_p), -e)
+            dt = jh @ dx + r_p
+            dz = w - sigma * dt
+            tau = max(o.tau_min, 1.0 - mu)
+            a_p = _max_step(t, dt, tau)
+            a_z = _max_step(z, dz, tau)
+            # filter line search on (infeasibility, barrier objective), as IPOPT's
+            theta0 = np.abs(r_p).sum() + np.abs(e).sum()
+            phi0 = f - mu * np.log(t).sum()
+            d_phi = gf @ dx - mu * np.sum(dt / t)
+            if theta_max is None:
+                theta_max = 1e4 * max(1.0, theta0)
+                theta_min = 1e-4 * max(1.0, theta0)
+            alpha, augment = a_p, True
+            tiny = np.abs(dx).max(initial=0) <= 10 * np.finfo(float).eps * (1 + np.abs(x).max())
+            for _ in range(o.max_backtracks):
+                xt = x.copy()
+                xt[free] = x[free] + alpha * dx
+                evals += 1
+                if nlp.point(xt):
+                    ft, gt, ct, jct = nlp.values()
+                    ht = rows.h(ct, xt[free])
+                    et = rows.e(ct)
+                    tt = np.maximum(t + alpha * dt, ht)  # slack reset: never more infeasible
+                    theta = np.abs(ht - tt).sum() + np.abs(et).sum()
+                    phi = ft - mu * np.log(tt).sum()
+                    ok = np.isfinite(phi) and theta <= theta_max
+                    ok = ok and not any(theta >= tf and phi >= pf for tf, pf in filt)
+                    if ok:
+                        switching = d_phi < 0 and alpha * (-d_phi) ** 2.3 > theta0**1.1
+                        armijo = phi <= phi0 + o.armijo * alpha * d_phi
+                        if switching and theta0 <= theta_min:
+                            accepted, augment = armijo or tiny, False
+                        else:
+                            accepted = theta <= (1 - 1e-5) * theta0 or phi <= phi0 - 1e-8 * theta0
+                            accepted = accepted or tiny
+                            augment = not (switching and armijo)
+                        if accepted:
+                            break
+                alpha /= 2
+            if accepted:
+                break
         if not accepted:
             nlp.point(x)
-            status = "Restoration_Failed"
+            status = failure
             break
+        if attempt == 0:
+            delta_last = delta_used
+        if augment:
+            filt.append(((1 - 1e-5) * theta0, phi0 - 1e-8 * theta0))
         x, f, g, c, jc, h = xt, ft, gt, ct, jct, ht
         t = tt
         z = z + a_z * dz
@@ -373,11 +385,11 @@ def _max_step(v, dv, tau):
     return float(min(1.0, np.min(-tau * v[neg] / dv[neg])))
 
 
-def _factorise(K, je, delta_last):
+def _factorise(K, je, delta_last, delta_min=0.0):
     """Factorise the condensed Newton matrix, regularising the Hessian until its inertia is
     right; returns (solve(rhs, rhs_e) -> (dx, dy), the regularisation used)."""
     n, me = K.shape[0], je.shape[0]
-    delta = 0.0
+    delta = delta_min
     for _ in range(30):
         Kd = K + delta * np.eye(n)
         if me == 0:

@@ -159,8 +159,7 @@ class _Rows:
 
     def multipliers(self, z, y, n_c):
         """CasADi-convention multipliers of c from the slacks' z and the equalities' y."""
-        lam_c = np.zeros(n_c)
-        np.add.at(lam_c, self.idx, -self.sgn * z[: self.n_rows])
+        lam_c = np.bincount(self.idx, weights=-self.sgn * z[: self.n_rows], minlength=n_c)
         y = np.asarray(y, float)
         # an equality's y acts as the slack multiplier of its row (y > 0) or of its twin (y < 0)
         twin = (self.eq_twin >= 0) & (y < 0)
@@ -247,6 +246,7 @@ def interior_point(
         lam0 = np.asarray(lam_c0, float)
         z = np.maximum(rows.slack_start(lam0, lam_x0[free]), o.mult_push)
         y = rows.equality_start(lam0)
+    all_free = bool(free.all())
     filt: list[tuple[float, float]] = []
     theta_max = theta_min = None
     delta_last = 0.0
@@ -254,7 +254,7 @@ def interior_point(
     status = "Maximum_Iterations_Exceeded"
     it = 0
     for it in range(o.max_iter + 1):
-        gf, jcf = g[free], jc[:, free]
+        gf, jcf = (g, jc) if all_free else (g[free], jc[:, free])
         jh = rows.jac(jcf)
         je = rows.je(jcf)
         e = rows.e(c)
@@ -284,7 +284,8 @@ def interior_point(
         if it == o.max_iter:
             break
         lam_c = rows.multipliers(z, y, n_c)
-        W = nlp.hessian(lam_c)[np.ix_(free, free)]
+        W = nlp.hessian(lam_c)
+        W = W if all_free else W[np.ix_(free, free)]
         sigma = z / t
         K = W + (jh.T * sigma) @ jh
         while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:

@@ -149,6 +149,7 @@ class ReducedSpace:
             )
         self.nlp = nlp
         self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
+        self.step_tol = 1e-10  # Newton step [scaled perturbation] that ends the iteration
         n_p, n_dy, n_x = nlp.n_p, nlp.n_dy, nlp.n_x
         self.ua = ua
         self.rest = np.setdiff1d(np.arange(len(nlp.g_names)), ua)
@@ -213,8 +214,16 @@ class ReducedSpace:
             x[self.i_dy] = self._ref[1]  # retry from the last solved perturbation
             if not self._newton(x):
                 return False
-        self.x = x
         g, jnz = self._jac(x, self.theta)
+        if not np.abs(g[self.ua]).max() <= self.newton_tol:  # finish a step-converged Newton
+            self.step_tol = 0.0
+            try:
+                if not self._newton(x):
+                    return False
+            finally:
+                self.step_tol = 1e-10
+            g, jnz = self._jac(x, self.theta)
+        self.x = x
         f, grad = self._grad(x, self.theta)
         self._f, self._gradx = float(f[0]), grad.copy()
         self._Z = -self._lu.solve(self._B.fill(jnz)[self._ua_perm])
@@ -272,9 +281,14 @@ class ReducedSpace:
             if not np.all(np.isfinite(step)):
                 return False
             x[self.i_dy] -= step
+            if np.abs(step).max() <= self.step_tol:
+                # converged (quadratically: the residual left is of the order of the step
+                # squared); the factorisation a step this small away serves the derivatives,
+                # and point() checks the residual at the new x
+                self._lu = lu
+                return True
             res_prev = nrm
         return False
-
 
 def _passive_function(nlp, ua: np.ndarray) -> ca.Function:
     """The underactuation rows and their Jacobian in the perturbation, compiled where possible."""

@@ -38,6 +38,17 @@ Keys of the JSON document:
     a model's first).
 ``simulate_cycle_s``
     Median time of one verification (periodic steady state + metrics) of the SDAB design.
+``sweep_designs_per_s_fast`` (and the other ``sweep_*_fast`` keys)
+    The same sweep with ``solver.backend = "reduced"``.
+``speedup_vs_ipopt``, ``fast_vs_limited_memory``, ``speedup_warm_vs_ipopt``, ``fast_*``
+    The reduced-space path against the IPOPT paths, cold and warm, and where its time goes
+    (``benchmarks/fast_path.py``, whose docstring defines them).
+``sweep_agreement_max_rel``, ``sweep_success_fast``, ``sweep_success_ipopt``, ...
+    Fig. 4C's sweep on both paths: largest relative objective difference, successes
+    (``benchmarks/backend_sweep.py``).
+``scaling``, ``slope_ipopt``, ``slope_reduced``
+    Cold solve time against knots N = 40 ... 640 for both paths, and the log-log slope
+    (``benchmarks/scaling.py``).
 ``exact_vs_limited_memory_sweep`` and the other ``hard_sweep_*`` keys
     Fig. 4C's sweep (1600 designs; 18 with ``--quick``) with the exact and with the
     limited-memory Hessian, 2 workers, cold starts, each verified: wall time limited-memory /
@@ -73,7 +84,11 @@ TARGETS = {
     "vs_slsqp": (">=", 20.0),
     "objective_gap_limited_memory": ("gap", 1e-6),
     "objective_gap_slsqp": ("gap", 1e-6),
-    "sweep_designs_per_s": (">=", 25.0),
+    "sweep_designs_per_s": (">=", 150.0),
+    "speedup_vs_ipopt": (">=", 4.0),
+    "fast_vs_limited_memory": (">=", 3.0),
+    "sweep_agreement_max_rel": ("<=", 1e-6),
+    "sweep_success_fast": (">=key", "sweep_success_ipopt"),
     "simulate_cycle_s": ("<=", 0.05),
     "multipoint_4_vs_1_solve": ("<=", 5.0),
     "multipoint_4_vs_1_build": ("<=", 2.0),
@@ -385,7 +400,7 @@ def _sweep_grid(n: int) -> dict:
     }
 
 
-def bench_sweep(n: int, workers: int) -> dict:
+def bench_sweep(n: int, workers: int, solver: dict | None = None) -> dict:
     grid = _sweep_grid(n)
     total = len(grid["constraints.min_lift_mg"]) * len(grid["model.k_phi"])
     try:
@@ -396,7 +411,8 @@ def bench_sweep(n: int, workers: int) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             t = time.perf_counter()
-            res = run_sweep({"preset": "sdab"}, grid=grid, workers=workers)
+            base = {"preset": "sdab", **({"solver": solver} if solver else {})}
+            res = run_sweep(base, grid=grid, workers=workers)
             wall = time.perf_counter() - t
         tab = res.table
         ok = int(tab["ok"].sum()) if "ok" in tab else -1
@@ -530,6 +546,8 @@ def check_targets(doc: dict) -> dict:
             out[key] = v <= lim
         elif op == ">=":
             out[key] = v >= lim
+        elif op == ">=key":
+            out[key] = doc.get(lim) is not None and v >= doc[lim]
         else:  # objective gap: within lim or ours better
             out[key] = v >= -lim
     return out
@@ -547,7 +565,15 @@ def table(doc: dict) -> str:
         ("objective_gap_slsqp", "  objective gap", "<= 1e-6"),
         ("vs_trust_constr", "scipy trust-constr / ours", ""),
         ("objective_gap_trust_constr", "  objective gap", ""),
-        ("sweep_designs_per_s", "sweep, verified designs/s", ">= 25"),
+        ("sweep_designs_per_s", "sweep, verified designs/s", ">= 150"),
+        ("speedup_vs_ipopt", "IPOPT path / reduced path, cold", ">= 4"),
+        ("fast_vs_limited_memory", "limited-memory IPOPT / reduced", ">= 3"),
+        ("speedup_warm_vs_ipopt", "IPOPT path / reduced path, warm", ""),
+        ("sweep_agreement_max_rel", "Fig. 4C, reduced vs IPOPT optima", "<= 1e-6"),
+        ("sweep_success_fast", "Fig. 4C, solved by the reduced path", ">= IPOPT"),
+        ("sweep_success_ipopt", "Fig. 4C, solved by IPOPT", ""),
+        ("slope_reduced", "time ~ N^k, reduced path: k", ""),
+        ("slope_ipopt", "time ~ N^k, IPOPT path: k", ""),
         ("multipoint_4_vs_1_solve", "4 operating points / 1, solve", "<= 5"),
         ("multipoint_4_vs_1_build", "4 operating points / 1, build", "<= 2"),
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
@@ -569,7 +595,10 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, smaller sweep")
     ap.add_argument(
-        "--skip", default="", help="comma-separated parts to skip: build,multipoint,sweep,hardsweep"
+        "--skip",
+        default="",
+        help="comma-separated parts to skip: "
+        "fast,build,multipoint,sweep,hardsweep,backendsweep,scaling",
     )
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
@@ -582,6 +611,11 @@ def main(argv=None) -> int:
         repeats, scipy_repeats=1 if args.quick else 3, trust_constr=not args.quick
     )
     doc.update(solve_doc)
+    if "fast" not in skip:
+        from fast_path import bench_fast_solve
+
+        _log("reduced-space path against IPOPT ...")
+        doc.update(bench_fast_solve(repeats))
     _log("verification benchmark ...")
     doc.update(bench_simulate(model, result, 5 if args.quick else 15))
     if "build" not in skip:
@@ -593,11 +627,28 @@ def main(argv=None) -> int:
     if "sweep" not in skip:
         _log("sweep benchmark ...")
         doc.update(bench_sweep(40 if args.quick else 200, 2))
+        if "fast" not in skip:
+            fast = bench_sweep(40 if args.quick else 200, 2, {"backend": "reduced"})
+            doc.update({f"{k}_fast": v for k, v in fast.items()})
     if "hardsweep" not in skip:
         from hard_sweep import bench_hard_sweep
 
         _log("hard sweep benchmark (exact and limited-memory Hessian) ...")
         doc.update(bench_hard_sweep(quick=args.quick, workers=2))
+    if "backendsweep" not in skip:
+        from backend_sweep import bench_backend_sweep
+
+        _log("Fig. 4C sweep, reduced-space path against IPOPT ...")
+        doc.update(bench_backend_sweep(quick=args.quick, workers=2))
+    if "scaling" not in skip:
+        from scaling import measure, slope
+
+        _log("solve time against knots ...")
+        knots = (40, 80, 160) if args.quick else (40, 80, 160, 320, 640)
+        rows = [measure(k, 3 if args.quick else 5) for k in knots]
+        doc["scaling"] = rows
+        doc["slope_ipopt"] = slope(rows, "ipopt_s")
+        doc["slope_reduced"] = slope(rows, "reduced_s")
     doc["benchmark_wall_s"] = time.perf_counter() - t0
     doc["targets_met"] = check_targets(doc)
     _log(table(doc))

@@ -94,21 +94,25 @@ class _Factor:
             return np.concatenate([self.tr @ y[-n:], self.bl @ y[:n]])
         return np.concatenate([self.bl.T @ y[-n:], self.tr.T @ y[:n]])
 
-    def _correction(self, trans: int):
-        """Y = A_band^-1 U and the inverse capacitance (I + V' Y)^-1 of the Woodbury formula."""
-        if trans not in self._corr:
-            p = self.p
-            Y = lapack.dgbtrs(self.lub, p.kl, p.ku, p._U, self.piv, trans=trans)[0]
-            cap = np.eye(2 * p.n) + self._vt(Y, trans)
-            self._corr[trans] = (Y, np.linalg.inv(cap))
-        return self._corr[trans]
+    def _correction(self, trans: int, Y: np.ndarray):
+        """Store Y = A_band^-1 U and the inverse capacitance (I + V' Y)^-1 (Woodbury)."""
+        cap = np.eye(2 * self.p.n) + self._vt(Y, trans)
+        lu, piv, _ = lapack.dgetrf(cap)
+        self._corr[trans] = (Y, lapack.dgetri(lu, piv)[0])
 
     def solve(self, b: np.ndarray, trans: str = "N") -> np.ndarray:
         """Solve ``A x = b`` (``trans="T"``: ``A' x = b``); b in the caller's variable order."""
         t = 0 if trans == "N" else 1
         p = self.p
         bk = b if p.identity else b[p.inv_perm]
-        y = lapack.dgbtrs(self.lub, p.kl, p.ku, bk, self.piv, trans=t)[0]
-        Y, cap_inv = self._correction(t)
+        if t not in self._corr:  # the first solve also gives A_band^-1 U
+            cols = bk.reshape(bk.shape[0], -1)
+            sol = lapack.dgbtrs(self.lub, p.kl, p.ku, np.hstack([cols, p._U]), self.piv, trans=t)[0]
+            k = cols.shape[1]
+            self._correction(t, sol[:, k:])
+            y = sol[:, :k].reshape(bk.shape)
+        else:
+            y = lapack.dgbtrs(self.lub, p.kl, p.ku, bk, self.piv, trans=t)[0]
+        Y, cap_inv = self._corr[t]
         xk = y - Y @ (cap_inv @ self._vt(y, t))
         return xk if p.identity else xk[p.perm]

@@ -106,22 +106,27 @@ class _Rows:
         bnd = np.concatenate([lbc[lo], ubc[up]])
         keep = np.ones(idx.size, bool)
         eqs = [(int(i), 1.0, float(lbc[i]), 0.0, -1, 1.0) for i in np.flatnonzero(eq)]
-        if idx.size > 1:  # pinned pairs
-            g = sgn[:, None] * jf[idx]
-            norm = np.maximum(np.abs(g).max(axis=1, initial=0.0), 1e-300)
-            h0 = sgn * (c0[idx] - bnd)
-            keys: dict[bytes, list[int]] = {}
-            for a in range(idx.size):
-                keys.setdefault((np.round(g[a] / norm[a], 12) + 0.0).tobytes(), []).append(a)
-            for a in range(idx.size):
-                if not keep[a] or not np.any(g[a]):
+        h0 = sgn * (c0[idx] - bnd)
+        tol = pin_tol * (1 + np.abs(bnd))
+        # candidates: rows whose start value some other row's cancels (sorted search)
+        order = np.argsort(h0)
+        hs = h0[order]
+        lo_pos = np.searchsorted(hs, -h0 - tol, side="left")
+        hi_pos = np.searchsorted(hs, -h0 + tol, side="right")
+        for a in np.flatnonzero(hi_pos > lo_pos):
+            ga = sgn[a] * jf[idx[a]]
+            if not keep[a] or not np.any(ga):
+                continue
+            for b in order[lo_pos[a] : hi_pos[a]]:
+                if b == a or not keep[b]:
                     continue
-                for b in keys.get((np.round(-g[a] / norm[a], 12) + 0.0).tobytes(), ()):
+                gb = sgn[b] * jf[idx[b]]
+                scale = max(np.abs(ga).max(), np.abs(gb).max())
+                if np.abs(ga + gb).max() <= 1e-12 * scale:  # opposite gradients
+                    keep[a] = keep[b] = False
                     w = h0[a] + h0[b]
-                    if keep[b] and b != a and abs(w) <= pin_tol * (1 + abs(bnd[a])):
-                        keep[a] = keep[b] = False
-                        eqs.append((int(idx[a]), sgn[a], bnd[a], w / 2, int(idx[b]), sgn[b]))
-                        break
+                    eqs.append((int(idx[a]), sgn[a], bnd[a], w / 2, int(idx[b]), sgn[b]))
+                    break
         self.idx, self.sgn, self.bnd = idx[keep], sgn[keep], bnd[keep]
         self.eq = np.array([e[0] for e in eqs], int)
         self.eq_sgn = np.array([e[1] for e in eqs], float)

@@ -26,6 +26,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sps
 
 from .banded import CyclicBanded
 from .cache import compiled_external
@@ -70,11 +71,8 @@ def _block(sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray):
 
 
 class _Triplets:
-    """A sparse block gathered from a CasADi function's nonzeros, as row-sorted triplets.
-
-    Products are done with NumPy's segment sums (``reduceat``, ``bincount``), which cost a few
-    microseconds where building SciPy matrix objects costs tens.
-    """
+    """A sparse block gathered from a CasADi function's nonzeros, as SciPy CSR matrices (the
+    block and its transpose) whose values are refreshed in place."""
 
     def __init__(self, sp, rows, cols, symmetric_upper: bool = False):
         k, r, c = _block(sp, rows, cols)
@@ -85,25 +83,31 @@ class _Triplets:
                 np.concatenate([r, c[off]]),
                 np.concatenate([c, r[off]]),
             )
-        order = np.lexsort((c, r))
-        self.k, self.r, self.c = k[order], r[order], c[order]
-        self.shape = (rows.size, cols.size)
-        self.starts = np.flatnonzero(np.r_[True, np.diff(self.r) != 0]) if self.r.size else self.r
-        self.row_of_start = self.r[self.starts]
+        shape = (rows.size, cols.size)
+        self.M, self._g = self._pattern(k, r, c, shape)
+        self.MT, self._gt = self._pattern(k, c, r, shape[::-1])
+
+    @staticmethod
+    def _pattern(k, r, c, shape):
+        pos = np.arange(1, k.size + 1, dtype=float)
+        M = sps.csr_matrix((pos, (r, c)), shape=shape)
+        M.sort_indices()
+        gather = k[M.data.astype(int) - 1]
+        M.data = np.zeros(k.size)
+        return M, gather
 
     def values(self, nz: np.ndarray) -> np.ndarray:
-        return nz[self.k]
+        self.M.data[:] = nz[self._g]
+        self.MT.data[:] = nz[self._gt]
+        return self.M.data
 
-    def matmat(self, vals: np.ndarray, Z: np.ndarray) -> np.ndarray:
-        """This block times the dense ``Z``."""
-        out = np.zeros((self.shape[0], Z.shape[1]))
-        if self.r.size:
-            out[self.row_of_start] = np.add.reduceat(vals[:, None] * Z[self.c], self.starts)
-        return out
+    def matmat(self, vals, Z: np.ndarray) -> np.ndarray:
+        """This block (with the values last given to :meth:`values`) times the dense ``Z``."""
+        return self.M @ Z
 
-    def rmatvec(self, vals: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def rmatvec(self, vals, v: np.ndarray) -> np.ndarray:
         """This block's transpose times ``v``."""
-        return np.bincount(self.c, weights=vals * v[self.r], minlength=self.shape[1])
+        return self.MT @ v
 
 
 class _Dense:
@@ -289,6 +293,7 @@ class ReducedSpace:
                 return True
             res_prev = nrm
         return False
+
 
 def _passive_function(nlp, ua: np.ndarray) -> ca.Function:
     """The underactuation rows and their Jacobian in the perturbation, compiled where possible."""

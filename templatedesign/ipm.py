@@ -60,6 +60,8 @@ class IPMOptions:
     armijo: float = 1e-4
     max_backtracks: int = 40
     step_retries: int = 3  # retries of a rejected step with a stronger regularisation
+    mu_strategy: str = "adaptive"  # LOQO's rule, monotone after a failed line search; or "monotone"
+    adaptive_patience: int = 3  # iterations without a 1 % lower optimality error before monotone
     mult_push: float = 1e-5  # smallest starting multiplier of a warm start
 
 
@@ -165,6 +167,7 @@ class _Rows:
     def multipliers(self, z, y, n_c):
         """CasADi-convention multipliers of c from the slacks' z and the equalities' y."""
         lam_c = np.bincount(self.idx, weights=-self.sgn * z[: self.n_rows], minlength=n_c)
+        lam_c = lam_c.astype(float, copy=False)  # (an empty bincount is of integers)
         y = np.asarray(y, float)
         # an equality's y acts as the slack multiplier of its row (y > 0) or of its twin (y < 0)
         twin = (self.eq_twin >= 0) & (y < 0)
@@ -252,6 +255,8 @@ def interior_point(
         z = np.maximum(rows.slack_start(lam0, lam_x0[free]), o.mult_push)
         y = rows.equality_start(lam0)
     all_free = bool(free.all())
+    adaptive = o.mu_strategy == "adaptive"
+    best_err, stall = np.inf, 0
     filt: list[tuple[float, float]] = []
     theta_max = theta_min = None
     delta_last = 0.0
@@ -293,9 +298,23 @@ def interior_point(
         W = W if all_free else W[np.ix_(free, free)]
         sigma = z / t
         K = W + (jh.T * sigma) @ jh
-        while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
-            mu = max(o.tol / 10, min(o.kappa_mu * mu, mu**o.theta_mu))
+        if adaptive:  # no progress in the optimality error for a while: monotone from here
+            stall = 0 if err < 0.99 * best_err else stall + 1
+            best_err = min(best_err, err)
+            if stall >= o.adaptive_patience:
+                adaptive, filt = False, []
+                mu = max(o.tol / 10, float(t @ z) / max(rows.m, 1))
+        if adaptive:  # LOQO's rule: the barrier from the spread of the complementarities
+            m_ = max(rows.m, 1)
+            avg = float(t @ z) / m_
+            xi = float(np.min(t * z)) / avg if avg > 0 else 1.0
+            sig = 0.1 * min(0.05 * (1 - xi) / max(xi, 1e-16), 2.0) ** 3
+            mu = max(o.tol / 10, min(sig * avg, 10 * mu if it else sig * avg))
             filt = []
+        else:
+            while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
+                mu = max(o.tol / 10, min(o.kappa_mu * mu, mu**o.theta_mu))
+                filt = []
         # A step the line search rejects at every length is retried with a stronger
         # regularisation of the Hessian (a shorter step, closer to steepest descent).
         accepted, failure, delta_min, delta_used = False, "Restoration_Failed", 0.0, 0.0
@@ -353,6 +372,10 @@ def interior_point(
                 break
         if not accepted:
             nlp.point(x)
+            if adaptive:  # no progress with the adaptive barrier: monotone from here
+                adaptive, filt = False, []
+                mu = max(o.tol / 10, float(t @ z) / max(rows.m, 1))
+                continue
             status = failure
             break
         if attempt == 0:

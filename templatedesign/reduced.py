@@ -141,7 +141,7 @@ class ReducedSpace:
         Newton iterations allowed per design.
     """
 
-    def __init__(self, nlp, *, newton_tol: float = 1e-10, newton_max_iter: int = 30) -> None:
+    def __init__(self, nlp, *, newton_tol: float = 1e-10, newton_max_iter: int = 60) -> None:
         m = nlp.model
         ua = nlp.g_rows.get("underactuation", np.zeros(0, int))
         if tuple(nlp.perturbed) != tuple(m.passive_indices) or ua.size != nlp.n_dy or not ua.size:
@@ -261,27 +261,32 @@ class ReducedSpace:
 
     # ------------------------------------------------------------------ inner solve
     def _newton(self, x: np.ndarray) -> bool:
-        """Solve the underactuation rows for the perturbation in ``x`` (in place)."""
-        res_prev, step = np.inf, None
+        """Solve the underactuation rows for the perturbation in ``x`` (in place).
+
+        Newton's method with a backtracking line search on the residual's 2-norm (a full step
+        that does not lower it is halved, up to 30 times); converged when the largest residual
+        is below ``newton_tol`` or a full step is below ``step_tol``.
+        """
+        merit_prev, step, t = np.inf, None, 1.0
         for _ in range(self.newton_max_iter):
             res, jnz = self._ua(x, self.theta)
-            nrm = float(np.abs(res).max())
-            if not np.isfinite(nrm):
-                nrm = np.inf
-            if nrm > res_prev and step is not None:  # damp: halve the last step
-                step = step / 2
-                x[self.i_dy] += step
-                if np.abs(step).max() < 1e-14:
+            merit = float(res @ res)
+            if not np.isfinite(merit):
+                merit = np.inf
+            if step is not None and merit >= merit_prev:  # backtrack along the last step
+                if t < 1e-9:
                     return False
+                t /= 2
+                x[self.i_dy] += t * step  # from x_prev - 2t step to x_prev - t step
                 continue
             lu = self._band.factor(jnz)
             if lu is None:  # singular
                 return False
             self.newton_iterations += 1
-            if nrm <= self.newton_tol:
+            if np.abs(res).max() <= self.newton_tol:
                 self._lu = lu
                 return True
-            step = lu.solve(res[self._ua_perm])
+            step, t = lu.solve(res[self._ua_perm]), 1.0
             if not np.all(np.isfinite(step)):
                 return False
             x[self.i_dy] -= step
@@ -291,7 +296,7 @@ class ReducedSpace:
                 # and point() checks the residual at the new x
                 self._lu = lu
                 return True
-            res_prev = nrm
+            merit_prev = merit
         return False
 
 

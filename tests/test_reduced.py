@@ -93,7 +93,8 @@ class _HS071:
         return H + lam[0] * P + lam[1] * 2 * np.eye(4)
 
 
-def test_interior_point_solves_hs071():
+@pytest.mark.parametrize("strategy", ["adaptive", "monotone"])
+def test_interior_point_solves_hs071(strategy):
     res = interior_point(
         _HS071(),
         np.array([1.0, 5.0, 5.0, 1.0]),
@@ -101,6 +102,7 @@ def test_interior_point_solves_hs071():
         5 * np.ones(4),
         np.array([25.0, 40.0]),
         np.array([np.inf, 40.0]),
+        IPMOptions(mu_strategy=strategy),
     )
     assert res.success, res.status
     assert res.f == pytest.approx(17.0140173, rel=1e-7)
@@ -216,6 +218,53 @@ def test_reduced_sdab_equals_ipopt(sdab, sdab_problem, sdab_template, sdab_resul
     assert w.solver["backend"] == "reduced"
     assert w.solver["objective"] == pytest.approx(b.solver["objective"], rel=1e-7)
     assert w.solver["iterations"] < b.solver["iterations"]
+    # the monotone barrier strategy reaches the same optimum
+    from templatedesign.reduced import solve_reduced
+
+    start = reduced.default_start(spec)
+    mono = solve_reduced(
+        start["nlp"],
+        start["x0"],
+        start["theta"],
+        start["lbx"],
+        start["ubx"],
+        start["lbg"],
+        start["ubg"],
+        options=IPMOptions(mu_strategy="monotone"),
+    )
+    assert mono["success"]
+    assert mono["objective"] == pytest.approx(b.solver["objective"], rel=1e-7)
+
+
+def test_pinned_row_pair_becomes_one_equality():
+    """A prescribed ratio written as two opposite one-sided rows (as tau2_min/max_ratio are):
+    min (x0 - 2)^2 + (x1 - 2)^2 with x1 - 0.5 x0 >= 0 and 0.5 x0 - x1 >= 0, i.e. x1 = x0 / 2;
+    the optimum on that line is x0 = 2.4, x1 = 1.2."""
+
+    class Pinned:
+        def point(self, x):
+            self.x = x
+            return True
+
+        def values(self):
+            x = self.x
+            f = float((x[0] - 2) ** 2 + (x[1] - 2) ** 2)
+            c = np.array([x[1] - 0.5 * x[0], 0.5 * x[0] - x[1]])
+            return f, 2 * (x - [2, 2]), c, np.array([[-0.5, 1.0], [0.5, -1.0]])
+
+        def hessian(self, lam):
+            return 2 * np.eye(2)
+
+    inf = np.full(2, np.inf)
+    res = interior_point(Pinned(), np.array([3.0, 0.0]), -inf, inf, np.zeros(2), inf)
+    assert res.success, res.status
+    np.testing.assert_allclose(res.x, [2.4, 1.2], atol=1e-7)
+    # the active side carries the multiplier: the optimum pulls x1 up, against x1 <= x0 / 2
+    assert res.lam_c[0] == 0.0 and res.lam_c[1] < 0
+    p = Pinned()
+    p.point(res.x)
+    _f, g, _c, jc = p.values()
+    np.testing.assert_allclose(g + jc.T @ res.lam_c, 0, atol=1e-6)
 
 
 def test_reduced_bigbee_equals_ipopt():

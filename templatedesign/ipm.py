@@ -61,6 +61,7 @@ class IPMOptions:
     max_backtracks: int = 40
     step_retries: int = 3  # retries of a rejected step with a stronger regularisation
     mu_strategy: str = "adaptive"  # LOQO's rule, monotone after a failed line search; or "monotone"
+    sigma_min: float = 1e-3  # smallest centring factor of the adaptive barrier
     adaptive_patience: int = 3  # iterations without a 1 % lower optimality error before monotone
     mult_push: float = 1e-5  # smallest starting multiplier of a warm start
 
@@ -308,7 +309,7 @@ def interior_point(
             m_ = max(rows.m, 1)
             avg = float(t @ z) / m_
             xi = float(np.min(t * z)) / avg if avg > 0 else 1.0
-            sig = 0.1 * min(0.05 * (1 - xi) / max(xi, 1e-16), 2.0) ** 3
+            sig = max(o.sigma_min, 0.1 * min(0.05 * (1 - xi) / max(xi, 1e-16), 2.0) ** 3)
             mu = max(o.tol / 10, min(sig * avg, 10 * mu if it else sig * avg))
             filt = []
         else:

@@ -345,7 +345,8 @@ def solve_reduced(
     -------
     dict
         As the full-space solve: ``x``, ``lam_g``, ``lam_x`` (full space), ``objective``,
-        ``status``, ``success``, ``iterations``, ``time_s``; and ``newton_iterations``.
+        ``status``, ``success``, ``iterations``, ``time_s``; and ``newton_iterations``,
+        ``evaluations`` (designs at which the reduced functions were evaluated).
     """
     t0 = time.perf_counter()
     space = space or ReducedSpace(nlp)
@@ -376,4 +377,5 @@ def solve_reduced(
         "iterations": res.iterations,
         "time_s": time.perf_counter() - t0,
         "newton_iterations": space.newton_iterations,
+        "evaluations": res.evaluations,
     }

@@ -111,7 +111,7 @@ def rootfinder_candidate(repeats: int = 3) -> dict:
         "status": str(stats["return_status"]),
         "objective_rel_diff": abs(float(sol["f"]) / ref.solver["objective"] - 1),
         "function_time_s": walls,
-        "ipopt_own_s": float(stats["t_wall_total"]) - sum(walls.values()),
+        "ipopt_own_s": float(times[-1]) - sum(walls.values()),
         "full_space_ipopt_iterations": int(ref.solver["iterations"]),
     }
 

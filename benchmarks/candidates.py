@@ -13,6 +13,9 @@ Usage::
    its barrier strategies (monotone; adaptive with several smallest centring factors) over seven
    SDAB/BigBee problems (the presets, 160 knots, the Fig. 4C corner, prescribed tau2/tau1):
    iterations and function evaluations (designs at which the perturbation was solved).
+3. ``warm``: warm starts of the reduced path over a sequence of 20 SDAB designs (requested lift
+   150-210 mg x k_phi 24-36 mN mm/rad, each warm-started from the one before, as a sweep's
+   worker does), with several settings, against the IPOPT path's warm starts: total iterations.
 """
 
 from __future__ import annotations
@@ -152,13 +155,63 @@ def barrier_candidates() -> dict:
     return out
 
 
+def warm_candidates() -> dict:
+    from dataclasses import replace
+
+    import templatedesign.reduced as reduced
+    from templatedesign.config import build, validate
+    from templatedesign.ipm import IPMOptions
+    from templatedesign.solve import DesignProblem
+
+    b0 = build(validate({"preset": "sdab"}))
+    seq = [(lift, k) for lift in np.linspace(150, 210, 4) for k in np.linspace(24, 36, 5)]
+    specs = [
+        replace(
+            b0.spec,
+            data={**dict(b0.spec.data), "min_lift_mg": float(lift)},
+            constants={**dict(b0.spec.constants), "k_phi": float(k)},
+        )
+        for lift, k in seq
+    ]
+
+    def total(problem):
+        its = [problem.solve(s, verify=False, evaluate_initial=False, warm=True) for s in specs]
+        return int(sum(r.solver["iterations"] for r in its[1:])), [
+            r.solver["backend"] for r in its
+        ].count("reduced")
+
+    out = {"ipopt": total(DesignProblem(b0.model, b0.structure))[0]}
+    settings = {
+        "default pushes (1e-2)": IPMOptions(),
+        "IPOPT path's warm pushes (mu_init 1e-4, bound_push 1e-5)": IPMOptions(
+            mu_init=1e-4, bound_push=1e-5
+        ),
+        "bound_push 1e-3": IPMOptions(bound_push=1e-3),
+        "monotone, mu_init 1e-3": IPMOptions(mu_strategy="monotone", mu_init=1e-3),
+    }
+    saved = reduced.WARM
+    try:
+        for name, opts in settings.items():
+            reduced.WARM = opts
+            problem = DesignProblem(b0.model, replace(b0.structure, backend="reduced"))
+            its, own = total(problem)
+            out[name] = {"iterations": its, "solved_by_the_reduced_path": own}
+    finally:
+        reduced.WARM = saved
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        doc = {"rootfinder": rootfinder_candidate(), "barrier": barrier_candidates()}
+        doc = {
+            "rootfinder": rootfinder_candidate(),
+            "barrier": barrier_candidates(),
+            "warm": warm_candidates(),
+        }
     text = json.dumps(doc, indent=2, default=float)
     print(text, file=sys.stderr)
     if args.json:

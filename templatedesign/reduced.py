@@ -35,8 +35,10 @@ from .ipm import IPMOptions, interior_point
 
 __all__ = ["WARM", "ReducedSpace", "solve_reduced"]
 
-#: interior-point settings of a warm start (as the IPOPT path's: small barrier and pushes)
-WARM = IPMOptions(mu_init=1e-4, bound_push=1e-5)
+#: interior-point settings of a warm start: the cold start's pushes off the bounds (over a
+#: sequence of 20 neighbouring SDAB designs the IPOPT path's warm pushes, 1e-5, cost 75 % more
+#: iterations; ``python benchmarks/candidates.py``, key ``warm``)
+WARM = IPMOptions()
 
 
 class _Buffered:
@@ -338,8 +340,8 @@ def solve_reduced(
     space : ReducedSpace, optional
         A reduced space of ``nlp`` to reuse.
     lam_g0, lam_x0 : ndarray, optional
-        Multipliers of a neighbouring solution (full space): a warm start, which begins with a
-        small barrier parameter (:data:`WARM`) unless ``options`` are given.
+        Multipliers of a neighbouring solution (full space): a warm start (with :data:`WARM`
+        unless ``options`` are given).
 
     Returns
     -------

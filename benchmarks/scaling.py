@@ -64,24 +64,52 @@ def slope(rows: list[dict], key: str) -> float:
 
 
 def plot(rows: list[dict], path: str) -> None:
+    """Solve time and time per iteration against knots, both paths (log-log)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
 
-    n = [r["knots"] for r in rows]
-    fig, ax = plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)
+    n = np.array([r["knots"] for r in rows], float)
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6), constrained_layout=True)
     for key, label, marker in (
-        ("ipopt_s", "IPOPT, full NLP", "o"),
-        ("reduced_s", "reduced space", "s"),
+        ("ipopt", "IPOPT, full NLP", "o"),
+        ("reduced", "reduced space", "s"),
     ):
-        ax.loglog(n, [1e3 * r[key] for r in rows], marker=marker, label=label)
-    ref = np.array(n, float)
-    ax.loglog(ref, 1e3 * rows[0]["reduced_s"] * ref / ref[0], "k:", lw=0.8, label="linear")
-    ax.set_xlabel("knots N")
-    ax.set_ylabel("cold SDAB solve [ms]")
-    ax.set_xticks(n, [str(k) for k in n])
-    ax.legend(frameon=False)
+        t = np.array([1e3 * r[f"{key}_s"] for r in rows])
+        it = np.array([r[f"{key}_iterations"] for r in rows], float)
+        own = np.array([r[f"{key}_backend_used"] == key for r in rows])
+        for ax, y in zip(axes, (t, t / it), strict=True):
+            (line,) = ax.loglog(n[own], y[own], marker=marker, label=label)
+            if (~own).any():  # solved by the fallback
+                ax.loglog(
+                    n[~own], y[~own], marker=marker, ls="none", mfc="none", c=line.get_color()
+                )
+    for ax, y0, what in (
+        (axes[0], rows[0]["ipopt_s"] * 1e3, "cold SDAB solve [ms]"),
+        (
+            axes[1],
+            rows[0]["ipopt_s"] * 1e3 / rows[0]["ipopt_iterations"],
+            "time per iteration [ms]",
+        ),
+    ):
+        ax.loglog(n, y0 * n / n[0], "k:", lw=0.8, label="linear in N")
+        ax.set_xlabel("knots N")
+        ax.set_ylabel(what)
+        ax.set_xticks(n, [f"{k:g}" for k in n])
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+    axes[0].legend(frameon=False)
+    if any(r["reduced_backend_used"] != "reduced" for r in rows):
+        axes[0].text(
+            0.02,
+            0.02,
+            "open marker: solved by the fallback to IPOPT",
+            transform=axes[0].transAxes,
+            fontsize=8,
+        )
     fig.savefig(path, dpi=120)
 
 

@@ -43,7 +43,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from hard_sweep import _K_PHI, _LIFT, _log, _summary, _sweep  # noqa: E402
+from hard_sweep import _log, _summary, _sweep, case_inputs  # noqa: E402
 
 SETTINGS = {"ipopt": {"backend": "ipopt"}, "fast": {"backend": "reduced"}}
 
@@ -76,10 +76,7 @@ def bench_backend_sweep(quick: bool = False, workers: int = 2) -> dict:
         a, b = ip.iloc[i], fa.iloc[i]
         failures.append(
             {
-                "min_lift_mg": float(a[_LIFT]),
-                "k_phi": float(a[_K_PHI]),
-                "density_min": float(a["input.constraints.density_min"]),
-                "tau2_ratio": float(a["input.constraints.tau2_min_ratio"]),
+                **case_inputs(a),
                 "ipopt": f"{a['status']} ({int(a['iterations'])} it.)",
                 "fast": f"{b['status']} ({int(b['iterations'])} it., {b['backend']})",
                 "objective_ipopt": float(a["objective"]),

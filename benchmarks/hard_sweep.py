@@ -139,6 +139,16 @@ def _regions(tabs: dict[str, pd.DataFrame]) -> dict:
     return out
 
 
+def case_inputs(row: pd.Series) -> dict:
+    """The Fig. 4C inputs of one table row."""
+    return {
+        "min_lift_mg": float(row[_LIFT]),
+        "k_phi": float(row[_K_PHI]),
+        "density_min": float(row["input.constraints.density_min"]),
+        "tau2_ratio": float(row["input.constraints.tau2_min_ratio"]),
+    }
+
+
 def _failures(ex: pd.DataFrame, lm: pd.DataFrame) -> list[dict]:
     """The cases that either setting did not solve: inputs, statuses and iterations."""
     bad = ~(ex["success"].astype(bool) & lm["success"].astype(bool))
@@ -147,10 +157,7 @@ def _failures(ex: pd.DataFrame, lm: pd.DataFrame) -> list[dict]:
         e, m = ex.iloc[i], lm.iloc[i]
         rows.append(
             {
-                "min_lift_mg": float(e[_LIFT]),
-                "k_phi": float(e[_K_PHI]),
-                "density_min": float(e["input.constraints.density_min"]),
-                "tau2_ratio": float(e["input.constraints.tau2_min_ratio"]),
+                **case_inputs(e),
                 "exact": f"{e['status']} ({int(e['iterations'])} it.)",
                 "limited_memory": f"{m['status']} ({int(m['iterations'])} it.)",
             }

@@ -98,16 +98,16 @@ class _Triplets:
         M.data = np.zeros(k.size)
         return M, gather
 
-    def values(self, nz: np.ndarray) -> np.ndarray:
+    def fill(self, nz: np.ndarray) -> None:
+        """Take the block's values from a function's nonzeros."""
         self.M.data[:] = nz[self._g]
         self.MT.data[:] = nz[self._gt]
-        return self.M.data
 
-    def matmat(self, vals, Z: np.ndarray) -> np.ndarray:
-        """This block (with the values last given to :meth:`values`) times the dense ``Z``."""
+    def matmat(self, Z: np.ndarray) -> np.ndarray:
+        """This block (with the values last filled) times the dense ``Z``."""
         return self.M @ Z
 
-    def rmatvec(self, vals, v: np.ndarray) -> np.ndarray:
+    def rmatvec(self, v: np.ndarray) -> np.ndarray:
         """This block's transpose times ``v``."""
         return self.MT @ v
 
@@ -222,18 +222,14 @@ class ReducedSpace:
                 return False
         g, jnz = self._jac(x, self.theta)
         if not np.abs(g[self.ua]).max() <= self.newton_tol:  # finish a step-converged Newton
-            self.step_tol = 0.0
-            try:
-                if not self._newton(x):
-                    return False
-            finally:
-                self.step_tol = 1e-10
+            if not self._newton(x, step_tol=0.0):
+                return False
             g, jnz = self._jac(x, self.theta)
         self.x = x
         f, grad = self._grad(x, self.theta)
         self._f, self._gradx = float(f[0]), grad.copy()
         self._Z = -self._lu.solve(self._B.fill(jnz)[self._ua_perm])
-        self._Jd_now = self._Jd.values(jnz)
+        self._Jd.fill(jnz)
         self._g_rest = g[self.rest]
         self._Jr_now = self._Jr.fill(jnz)
         self._ref = (r.copy(), x[self.i_dy].copy(), self._Z)
@@ -244,31 +240,34 @@ class ReducedSpace:
         Z, gx = self._Z, self._gradx
         grad = gx[self.i_r] + Z.T @ gx[self.i_dy]
         c = np.concatenate([self._g_rest, self.x[self.i_dy]])
-        jc = np.vstack([self._Jr_now + self._Jd.matmat(self._Jd_now, Z), Z])
+        jc = np.vstack([self._Jr_now + self._Jd.matmat(Z), Z])
         return self._f, grad, c, jc
 
     def hessian(self, lam_c: np.ndarray) -> np.ndarray:
         """Exact reduced Hessian of ``f + lam_c' c`` (second-order adjoint)."""
         n_rest = self.rest.size
         mu_rest, mu_box = lam_c[:n_rest], lam_c[n_rest:]
-        rhs = self._gradx[self.i_dy] + self._Jd.rmatvec(self._Jd_now, mu_rest) + mu_box
+        rhs = self._gradx[self.i_dy] + self._Jd.rmatvec(mu_rest) + mu_box
         self.lam_ua = -self._lu.solve(rhs, trans="T")[self._km_to_cm]
         lam_g = np.zeros(self.rest.size + self.ua.size)
         lam_g[self.rest], lam_g[self.ua] = mu_rest, self.lam_ua
         (tnz,) = self._hess(self.x, self.theta, 1.0, lam_g)
         Zf = self._Zf
         Zf[self.i_dy] = self._Z
-        HZ = self._H.matmat(self._H.values(tnz), Zf)
+        self._H.fill(tnz)
+        HZ = self._H.matmat(Zf)
         return Zf.T @ HZ
 
     # ------------------------------------------------------------------ inner solve
-    def _newton(self, x: np.ndarray) -> bool:
+    def _newton(self, x: np.ndarray, step_tol: float | None = None) -> bool:
         """Solve the underactuation rows for the perturbation in ``x`` (in place).
 
         Newton's method with a backtracking line search on the residual's 2-norm (a full step
         that does not lower it is halved, up to 30 times); converged when the largest residual
-        is below ``newton_tol`` or a full step is below ``step_tol``.
+        is below ``newton_tol`` or a full step is below ``step_tol`` (default
+        :attr:`step_tol`).
         """
+        step_tol = self.step_tol if step_tol is None else step_tol
         merit_prev, step, t = np.inf, None, 1.0
         for _ in range(self.newton_max_iter):
             res, jnz = self._ua(x, self.theta)
@@ -292,7 +291,7 @@ class ReducedSpace:
             if not np.all(np.isfinite(step)):
                 return False
             x[self.i_dy] -= step
-            if np.abs(step).max() <= self.step_tol:
+            if np.abs(step).max() <= step_tol:
                 # converged (quadratically: the residual left is of the order of the step
                 # squared); the factorisation a step this small away serves the derivatives,
                 # and point() checks the residual at the new x

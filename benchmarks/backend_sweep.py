@@ -36,34 +36,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from hard_sweep import _log, _summary, _sweep, case_inputs  # noqa: E402
+from hard_sweep import _log, _summary, case_inputs, fig4c_sweeps  # noqa: E402
 
 SETTINGS = {"ipopt": {"backend": "ipopt"}, "fast": {"backend": "reduced"}}
 
 
 def bench_backend_sweep(quick: bool = False, workers: int = 2) -> dict:
     """Run the Fig. 4C grid on both backends; compare optima, successes and time."""
-    from templatedesign.reproduce.fig4c import _cases, grid
-
-    g, cases = grid(quick), _cases(quick)
-    tiny = {"constraints.min_lift_mg": [180.0, 200.0]}
-    tabs, walls = {}, {}
-    with tempfile.TemporaryDirectory(prefix="templatedesign-backend-sweep-") as tmp:
-        for name, solver in SETTINGS.items():
-            _log(f"warm-up sweep ({name}) ...")
-            _sweep(solver, tiny, [{}], Path(tmp) / f"warmup_{name}.parquet", workers)
-        for name, solver in SETTINGS.items():
-            _log(f"Fig. 4C sweep ({name}) ...")
-            tabs[name], walls[name] = _sweep(
-                solver, g, cases, Path(tmp) / f"{name}.parquet", workers
-            )
+    tabs, walls = fig4c_sweeps(SETTINGS, quick, workers)
     ip, fa = tabs["ipopt"], tabs["fast"]
     own = fa["success"].astype(bool) & (fa["backend"] == "reduced")
     ok_ip = ip["success"].astype(bool)

@@ -176,6 +176,28 @@ def _agreement(ex: pd.DataFrame, lm: pd.DataFrame) -> tuple[float, int, int]:
     return float(rel.max()), int(both.sum()), int((rel > 1e-6).sum())
 
 
+def fig4c_sweeps(settings: dict, quick: bool, workers: int) -> tuple[dict, dict]:
+    """Fig. 4C's grid once per setting (name -> Hessian or ``[solver]`` table), after a
+    two-design warm-up sweep of each that fills the compiled-function cache; (tables by name,
+    wall times [s] by name)."""
+    from templatedesign.reproduce.fig4c import _cases, grid
+
+    g, cases = grid(quick), _cases(quick)
+    tiny = {"constraints.min_lift_mg": [180.0, 200.0]}
+    tabs: dict[str, pd.DataFrame] = {}
+    walls: dict[str, float] = {}
+    with tempfile.TemporaryDirectory(prefix="templatedesign-fig4c-sweeps-") as tmp:
+        for name, solver in settings.items():
+            _log(f"warm-up sweep ({name}) ...")
+            _sweep(solver, tiny, [{}], Path(tmp) / f"warmup_{name}.parquet", workers)
+        for name, solver in settings.items():
+            _log(f"Fig. 4C sweep ({name}) ...")
+            tabs[name], walls[name] = _sweep(
+                solver, g, cases, Path(tmp) / f"{name}.parquet", workers
+            )
+    return tabs, walls
+
+
 def bench_hard_sweep(quick: bool = False, workers: int = 2) -> dict:
     """Run the Fig. 4C grid with the exact and the limited-memory Hessian; compare.
 
@@ -191,21 +213,8 @@ def bench_hard_sweep(quick: bool = False, workers: int = 2) -> dict:
     dict
         The keys listed in the module docstring.
     """
-    from templatedesign.reproduce.fig4c import _cases, grid
 
-    g, cases = grid(quick), _cases(quick)
-    tiny = {"constraints.min_lift_mg": [180.0, 200.0]}
-    tabs: dict[str, pd.DataFrame] = {}
-    walls: dict[str, float] = {}
-    with tempfile.TemporaryDirectory(prefix="templatedesign-hard-sweep-") as tmp:
-        for name, hessian in SETTINGS.items():  # fill the compiled-function cache
-            _log(f"warm-up sweep ({hessian}) ...")
-            _sweep(hessian, tiny, [{}], Path(tmp) / f"warmup_{name}.parquet", workers)
-        for name, hessian in SETTINGS.items():
-            _log(f"hard sweep ({hessian}) ...")
-            tabs[name], walls[name] = _sweep(
-                hessian, g, cases, Path(tmp) / f"{name}.parquet", workers
-            )
+    tabs, walls = fig4c_sweeps(SETTINGS, quick, workers)
     ex, lm = tabs["exact"], tabs["limited_memory"]
     keys = [_LIFT, _K_PHI, "input.constraints.density_min", "input.constraints.tau2_min_ratio"]
     if len(ex) != len(lm) or not np.allclose(ex[keys].to_numpy(float), lm[keys].to_numpy(float)):

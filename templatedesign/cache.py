@@ -137,10 +137,13 @@ def _replace_dir(tmp: Path, path: Path) -> None:
     shutil.rmtree(trash, ignore_errors=True)
 
 
-def load_functions(path: Path) -> tuple[dict[str, ca.Function], dict[str, list[str]]] | None:
-    """The functions stored in the cache folder ``path``, or ``None`` (missing or damaged)."""
+def load_functions(
+    path: Path, key: str | None = None
+) -> tuple[dict[str, ca.Function], dict[str, list[str]]] | None:
+    """The functions stored in the cache folder ``path``, or ``None`` (missing, damaged, or
+    recorded under another ``key``: a folder copied or swapped from another model's entry)."""
     meta = _read_meta(path / "meta.json", _functions_schema)
-    if meta is None:
+    if meta is None or (key is not None and meta.get("key") != key):
         return None
     files = meta["files"]
     if not all(_matches(path / name, rec) for name, rec in files.items()):
@@ -152,15 +155,27 @@ def load_functions(path: Path) -> tuple[dict[str, ca.Function], dict[str, list[s
     return fns, meta["f_names"]
 
 
-def store_functions(path: Path, fns: dict[str, ca.Function], f_names: dict[str, list[str]]) -> None:
-    """Store functions in the cache folder ``path`` atomically (replacing a damaged entry)."""
+def store_functions(
+    path: Path,
+    fns: dict[str, ca.Function],
+    f_names: dict[str, list[str]],
+    key: str | None = None,
+) -> None:
+    """Store functions in the cache folder ``path`` atomically (replacing a damaged entry); the
+    record holds ``key`` (the model's content hash), which :func:`load_functions` checks."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=".tmp-"))
     try:
         for name, fn in fns.items():
             fn.save(str(tmp / f"{name}.casadi"))
         files = {f"{n}.casadi": file_record(tmp / f"{n}.casadi") for n in fns}
-        meta = {"schema": _SCHEMA, "functions": list(fns), "f_names": f_names, "files": files}
+        meta = {
+            "schema": _SCHEMA,
+            "key": key,
+            "functions": list(fns),
+            "f_names": f_names,
+            "files": files,
+        }
         (tmp / "meta.json").write_text(json.dumps(meta), encoding="utf-8")
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

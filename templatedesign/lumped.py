@@ -320,12 +320,12 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
         fns, names = _memory[key]
         return LumpedForm(fns, names)
     path = cache_dir() / f"templatedesign-{key[:32]}"
-    loaded = load_functions(path) if use_cache else None
+    loaded = load_functions(path, key) if use_cache else None
     if loaded is None:  # missing or damaged (a damaged entry is replaced)
         loaded = _derive(model)
         if use_cache:
             try:
-                store_functions(path, *loaded)
+                store_functions(path, *loaded, key=key)
             except OSError:  # a read-only cache: derived again next time
                 pass
     _memory[key] = loaded

@@ -24,6 +24,7 @@ physical time.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Mapping
 from functools import cached_property
@@ -59,7 +60,7 @@ __all__ = [
     "Parameter",
 ]
 
-MODEL_FORMAT_VERSION = "2"
+MODEL_FORMAT_VERSION = "3"
 
 
 class Model:
@@ -437,24 +438,32 @@ class Model:
     # ------------------------------------------------------------------ identity
     @cached_property
     def content_hash(self) -> str:
-        """SHA-256 of everything that defines the model's equations (the cache key)."""
+        """SHA-256 of everything that defines the model's equations and their meaning.
+
+        It is the key of every derived and compiled function of the model, so it covers, in
+        declaration order, every field of every declaration (coordinates, parameters with their
+        bounds and scales, constants, actuators, outputs with their names, units and scales,
+        constraint data and design constraints), the energies and forces, the family's
+        fingerprint and the metadata: two models with the same hash compute the same things under
+        the same names.
+        """
         h = hashlib.sha256()
         parts = [
             MODEL_FORMAT_VERSION,
             self.name,
-            repr([(c.name, c.actuated) for c in self.coordinates]),
-            repr([(p.name, p.lower >= 0) for p in self.parameters]),
-            repr([(c.name, c.value, c.runtime) for c in self.constants]),
+            _declared(self.coordinates),
+            _declared(self.parameters),
+            _declared(self.constants),
             sp.srepr(self.kinetic),
             sp.srepr(self.potential),
             sp.srepr(self.dissipation),
             repr([sp.srepr(x) for x in self.generalised_forces]),
             repr([(sp.srepr(a), sp.srepr(b)) for a, b in self.point_forces]),
-            repr(sorted((k, repr(v)) for k, v in self.actuators.items())),
+            repr([(k, _declared(v)) for k, v in self.actuators.items()]),
             repr(self.time_scale),
-            repr(sorted((k, sp.srepr(o.expr), o.unit, o.scale) for k, o in self.outputs.items())),
-            repr([(d.name, d.default, d.lower, d.upper) for d in self.constraint_data]),
-            repr([(c.name, sp.srepr(c.expr), c.lower, c.upper) for c in self.design_constraints]),
+            repr([(k, _declared(o)) for k, o in self.outputs.items()]),
+            _declared(self.constraint_data),
+            _declared(self.design_constraints),
             self.family.fingerprint(),
             repr(sorted((k, repr(v)) for k, v in self.metadata.items())),
         ]
@@ -531,6 +540,21 @@ class Model:
                     else "declare them with builder.parameter, builder.constant or "
                     "builder.constraint_data",
                 )
+
+
+def _declared(obj: Any) -> str:
+    """A stable text of a declaration (or a sequence of them): every dataclass field, in order,
+    with sympy expressions in their full ``srepr`` form (assumptions included)."""
+    if isinstance(obj, (list, tuple)):
+        return "[" + ", ".join(_declared(o) for o in obj) + "]"
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        inner = ", ".join(
+            f"{f.name}={_declared(getattr(obj, f.name))}" for f in dataclasses.fields(obj)
+        )
+        return f"{type(obj).__name__}({inner})"
+    if isinstance(obj, sp.Basic):
+        return sp.srepr(obj)
+    return repr(obj)
 
 
 from .builder import ModelBuilder  # noqa: E402  (the builder returns Models; re-exported here)

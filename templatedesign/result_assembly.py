@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from .energy import energy_balance
 from .metrics import cycle_metrics
 from .problem import DesignNLP, family_options
-from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, versions
+from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, SolveStatus, versions
 from .template import central_difference
 
 __all__ = ["ResultAssembly", "th_output_scale"]
@@ -64,6 +65,10 @@ class ResultAssembly:
         params.update(constants)
         metrics = self._metrics(params, traj)
         constraints, active = self._active(best, G, lbx, ubx, metrics, prep)
+        balance = energy_balance(
+            m, params, traj["q"], traj["dq"], np.sum(traj["u"] * traj["v"], axis=1)
+        )
+        best = _energy_checked(best, balance, metrics, constraints)
         if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
             constraints.pop("transmission_nonlinearity_min", None)
             active = [a for a in active if a != "transmission_nonlinearity_min"]
@@ -102,7 +107,7 @@ class ResultAssembly:
             wall_time_s=wall,
             objective=J,
             hessian=self.structure.hessian,
-            return_status=best["status"],
+            return_status=best.get("return_status", best["status"]),
             starts=len(runs),
             succeeded_starts=len(ok),
             build_time_s=self.build_time_s,
@@ -116,7 +121,15 @@ class ResultAssembly:
             ipopt_options=dict(self.nlp.ipopt_options),
             versions=versions(),
             template_deviation=deviation,
-            extra=extra,
+            extra={
+                **extra,
+                "energy_balance": {
+                    "actuator_mW": balance.actuator_mW,
+                    "lost_mW": balance.lost_mW,
+                    "relative_error": balance.relative_error,
+                    "ok": balance.ok,
+                },
+            },
         )
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
@@ -138,6 +151,8 @@ class ResultAssembly:
                         "; no design bound or constraint is active, so raise the dy weight to "
                         "hold the design closer to the template"
                     )
+        elif best.get("energy_message"):
+            msg = best["energy_message"]
         else:
             hints = [a for a in active if not a.startswith("bound:")][:4]
             violated = self._violated(G, prep, metrics)
@@ -289,6 +304,37 @@ class ResultAssembly:
             )
         active = [k for k, v in out.items() if v["active"]]
         return out, active
+
+
+def _energy_checked(best: dict, balance, metrics: dict, constraints: dict) -> dict:
+    """``best`` unchanged when the predicted cycle balances its energy; else a copy marked failed
+    (``Energy_Balance_Violated``) with a message that names the cause and the fix."""
+    if not best["success"] or balance.ok:
+        return best
+    cause = ""
+    disp = constraints.get("actuator_displacement", {})
+    exact, series = metrics.get("peak_actuator_displacement_mm"), metrics.get(
+        "peak_actuator_displacement_series_mm"
+    )
+    if exact and series and abs(series - exact) > 0.05 * abs(exact):
+        cause = (
+            f" The cubic transmission is used outside the range of its series: the actuator "
+            f"stroke is {exact:.4g} mm exactly but {series:.4g} mm by the series the model uses."
+        )
+    elif disp:
+        cause = " The transmission series or a model term does not conserve energy here."
+    message = (
+        f"{best['status']} but the predicted cycle gets energy from nowhere: "
+        f"{balance.describe()}.{cause} Not a usable design; "
+        f"{SolveStatus.ENERGY.fix}."
+    )
+    return {
+        **best,
+        "success": False,
+        "status": "Energy_Balance_Violated",
+        "return_status": best["status"],
+        "energy_message": message,
+    }
 
 
 def th_output_scale(nlp: DesignNLP, th: np.ndarray) -> np.ndarray:

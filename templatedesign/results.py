@@ -51,6 +51,7 @@ class SolveStatus(enum.Enum):
     ITERATION_LIMIT = "the iteration limit was reached"
     RESTORATION_FAILED = "the solver could not restore feasibility"
     NUMERICAL = "numerical trouble in the solver"
+    ENERGY = "the predicted cycle breaks the energy balance (energy from nowhere)"
     FAILED = "the solver failed"
 
     @classmethod
@@ -70,6 +71,7 @@ class SolveStatus(enum.Enum):
             "Restoration_Failed": cls.RESTORATION_FAILED,
             "Error_In_Step_Computation": cls.NUMERICAL,
             "Invalid_Number_Detected": cls.NUMERICAL,
+            "Energy_Balance_Violated": cls.ENERGY,
         }
         return table.get(status, cls.FAILED)
 
@@ -89,6 +91,9 @@ class SolveStatus(enum.Enum):
             "limited-memory Hessian",
             SolveStatus.RESTORATION_FAILED: "more starts, or a start closer to a feasible design",
             SolveStatus.NUMERICAL: "check the model for non-finite values at the bounds",
+            SolveStatus.ENERGY: "keep the cubic transmission in the range of its series "
+            "(constraints.tau2_max_epsilon, default 0.2, or a smaller tau2_max_ratio) and check "
+            "the model's dissipation and external forces",
             SolveStatus.FAILED: "more starts (--starts 5)",
         }[self]
 

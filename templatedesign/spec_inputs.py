@@ -24,13 +24,21 @@ from .problem import DesignNLP, Structure, data_declarations, family_options
 from .results import DesignSpec, PreparedSolve
 from .template import Template
 
-__all__ = ["SpecInputs", "EXTRA_DATA", "check_data", "known_data"]
+__all__ = ["SpecInputs", "EXTRA_DATA", "TAU2_EPSILON_DEFAULT", "check_data", "known_data"]
+
+#: Default limit of the transmission's relative stiffening tau2 x^2 / tau1 at full actuator stroke
+#: (dimensionless), used unless a model or spec gives ``tau2_max_ratio`` [1/mm^2] itself; the
+#: paper's wing limit tau2 <= 2 tau1 at 0.3 mm stroke is 0.18.
+TAU2_EPSILON_DEFAULT = 0.2
 
 EXTRA_DATA = (
     ConstraintData("frequency_min_hz", 0.0, "Hz", positive=True, description="min cycle frequency"),
     ConstraintData("frequency_max_hz", 0.0, "Hz", positive=True, description="max cycle frequency"),
     ConstraintData(
-        "tau2_max_epsilon", 0.0, lower=0.0, description="tau2 qact_max^2 / tau1, dimensionless"
+        "tau2_max_epsilon",
+        0.2,
+        lower=0.0,
+        description="tau2 x_max^2 / tau1, dimensionless (default 0.2 unless tau2_max_ratio is given)",
     ),
 )
 #: Row groups of the dynamics that are not reported as constraints.
@@ -56,37 +64,60 @@ class SpecInputs:
         return data
 
     def _tau2_ratio(self, data: dict[str, float], spec: DesignSpec) -> None:
-        """Fold the dimensionless limit tau2_max_epsilon into tau2_max_ratio; warn on stiff ones.
+        """Set the transmission nonlinearity limit tau2_max_ratio [1/unit^2] from a
+        dimensionless one; warn when a ratio given as such allows a strongly stiffening
+        transmission.
 
-        epsilon = tau2 qact_max^2 / tau1 is the relative rise of the transmission ratio
-        D tau = tau1 + tau2 x^2 at full actuator stroke.
+        epsilon = tau2 x^2 / tau1 is the relative rise of the transmission ratio
+        D tau = tau1 + tau2 x^2 at the actuator stroke x; the truncated series of the model
+        (:mod:`templatedesign.transmission`) holds for small epsilon (its stroke is 1.4 % off at
+        epsilon = 0.2, 46 % at 1). The stroke x is the actuator's displacement limit, or, where it
+        has none, the template's amplitude over the initial tau1. Unless the model or the spec
+        gives tau2_max_ratio itself, the limit is ``constraints.tau2_max_epsilon`` (default
+        :data:`TAU2_EPSILON_DEFAULT`), so that no default lets the series leave its range.
         """
         m = self.model
-        xmax = [
-            m.actuator_of(i).max_displacement
-            for i in m.actuated_indices
-            if isinstance(m.actuator_of(i).transmission.tau2, str)
-            and m.actuator_of(i).transmission.tau2 in m.param_names
-        ]
-        xmax = [x for x in xmax if math.isfinite(x)]
+        strokes = []
+        tpl = None
+        for i in m.actuated_indices:
+            act = m.actuator_of(i)
+            tr = act.transmission
+            if not (isinstance(tr.tau2, str) and tr.tau2 in m.param_names):
+                continue
+            x = act.max_displacement
+            if not math.isfinite(x):
+                if tpl is None:
+                    tpl = np.asarray(self._template_q(spec.template), float)
+                t1 = m.parameter(tr.tau1).initial if isinstance(tr.tau1, str) else tr.tau1
+                if isinstance(tr.tau1, str) and tr.tau1 in spec.initial:
+                    t1 = spec.initial[tr.tau1]
+                x = float(np.abs(tpl[:, i]).max()) / max(abs(float(t1)), 1e-300)
+            if math.isfinite(x) and x > 0:
+                strokes.append(x)
         eps = data.pop("tau2_max_epsilon", None)
+        if eps is not None and eps < 0:
+            raise ConfigError(
+                f"tau2_max_epsilon = {eps} is negative",
+                where="constraints.tau2_max_epsilon",
+                fix="give a dimensionless limit >= 0 (0 makes the transmission linear)",
+            )
+        if not strokes:
+            return
+        x = max(strokes)
+        if eps is None and "tau2_max_ratio" not in data:
+            eps = TAU2_EPSILON_DEFAULT
         if eps is not None:
-            if eps < 0:
-                raise ConfigError(
-                    f"tau2_max_epsilon = {eps} is negative", where="constraints.tau2_max_epsilon"
-                )
-            if xmax:
-                limit = eps / max(xmax) ** 2
-                data["tau2_max_ratio"] = min(data.get("tau2_max_ratio", limit), limit)
-        if "tau2_max_ratio" in spec.data and xmax:
-            implied = float(spec.data["tau2_max_ratio"]) * max(xmax) ** 2
+            limit = eps / x**2
+            data["tau2_max_ratio"] = min(data.get("tau2_max_ratio", limit), limit)
+        if "tau2_max_ratio" in spec.data:
+            implied = float(spec.data["tau2_max_ratio"]) * x**2
             if implied > 1.0:
                 warnings.warn(
                     f"tau2_max_ratio = {spec.data['tau2_max_ratio']} [1/mm^2] lets the "
                     f"transmission ratio rise by {implied:.0%} at full actuator stroke "
-                    f"({max(xmax):g} mm): a strongly stiffening transmission, outside the range "
+                    f"({x:g} mm): a strongly stiffening transmission, outside the range "
                     "where the truncated series of the model holds; consider "
-                    "constraints.tau2_max_epsilon (dimensionless, e.g. 0.5)",
+                    "constraints.tau2_max_epsilon (dimensionless, e.g. 0.2)",
                     UserWarning,
                     stacklevel=3,
                 )

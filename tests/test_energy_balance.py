@@ -1,0 +1,99 @@
+"""Energy from nowhere is never a success; the transmission's default limit is dimensionless.
+
+The model built to tempt it: the linear resonator behind a cubic transmission with a long actuator
+stroke (8 mm), weighted on mean actuator power only. The truncated series of the transmission
+multiplies the power of the damping force by 1 - (tau2 q^2 / tau1^3)^2, so a strongly stiffening
+cubic makes the predicted power negative; a dimensional limit tau2 <= 2 tau1 [1/mm^2] allows that
+at an 8 mm stroke.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from templatedesign import DesignProblem, DesignSpec, SolveStatus, Structure, Weights
+from templatedesign.energy import ENERGY_TOLERANCE, energy_balance
+from templatedesign.models import resonator
+from templatedesign.spec_inputs import TAU2_EPSILON_DEFAULT
+from templatedesign.template import sinusoid_template
+
+AMPLITUDE = 5.0  # [mm]
+STROKE = 8.0  # actuator displacement limit [mm]
+
+
+@pytest.fixture(scope="module")
+def tempting():
+    model = resonator(qact_max=STROKE)
+    return model, DesignProblem(model, Structure(knots=80))
+
+
+def _solve(problem, **data):
+    tpl = sinusoid_template(["x"], [AMPLITUDE], knots=80)
+    return problem.solve(
+        DesignSpec(template=tpl, data=data, weights=Weights(power=1.0, peak=0.0)), verify=False
+    )
+
+
+def test_energy_from_nowhere_is_a_named_failure(tempting):
+    _, problem = tempting
+    with pytest.warns(Warning) as caught:
+        r = _solve(problem, tau2_max_ratio=2.0)  # the old dimensional default: 128 at 8 mm
+    texts = [str(w.message) for w in caught]
+    assert any("strongly stiffening" in t for t in texts)  # said before the solve
+    assert any("energy from nowhere" in t for t in texts)  # and after it
+    assert r.solver.return_status == "Solve_Succeeded"  # IPOPT itself was satisfied ...
+    assert not r.success  # ... the energy balance is not
+    assert r.status == "Energy_Balance_Violated"
+    assert SolveStatus.from_ipopt(r.status) is SolveStatus.ENERGY
+    bal = r.solver.extra["energy_balance"]
+    assert bal["actuator_mW"] < 0 < bal["lost_mW"] and not bal["ok"]
+    assert "energy from nowhere" in r.message and "tau2_max_epsilon" in r.message
+    assert "series" in r.message  # the cause: the stroke by the series is far from the exact one
+
+
+def test_default_limit_is_dimensionless_and_balances(tempting):
+    model, problem = tempting
+    r = _solve(problem)
+    assert r.success, r.message
+    t1, t2 = r.params["tau1"], r.params["tau2"]
+    # the row tau2_max_ratio tau1 - tau2 >= 0 holds to IPOPT's constraint tolerance
+    assert t2 - TAU2_EPSILON_DEFAULT / STROKE**2 * t1 <= 1e-7
+    assert t2 * STROKE**2 / t1 == pytest.approx(TAU2_EPSILON_DEFAULT, rel=1e-3)  # active
+    bal = r.solver.extra["energy_balance"]
+    assert bal["ok"] and bal["relative_error"] < ENERGY_TOLERANCE
+    assert bal["actuator_mW"] > 0
+
+
+def test_epsilon_spelled_explicitly(tempting):
+    _, problem = tempting
+    r = _solve(problem, tau2_max_epsilon=0.05)
+    assert r.success, r.message
+    assert r.params["tau2"] - 0.05 / STROKE**2 * r.params["tau1"] <= 1e-7
+
+
+def test_lost_power_of_the_resonator_is_the_damping_power(tempting):
+    """Known answer: on the discrete template the velocity amplitude is A w sin(h)/h, so the
+    damper takes b (A w sin(h)/h)^2 / 2 on average."""
+    model, problem = tempting
+    r = _solve(problem)
+    delta = r.params["delta"]
+    N = 80
+    h = 2 * math.pi / N
+    w = h / delta  # [rad/ms]
+    b = model.constant_values()["b"]
+    expected = b * (AMPLITUDE * w * math.sin(h) / h) ** 2 / 2
+    traj = r.trajectory
+    params = {**r.params, **r.solver.constants}
+    bal = energy_balance(model, params, traj["q"], traj["dq"], np.zeros(N))
+    assert bal.lost_mW == pytest.approx(expected, rel=1e-9)
+    assert r.solver.extra["energy_balance"]["lost_mW"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_wing_balances(sdab_result):
+    bal = sdab_result.solver.extra["energy_balance"]
+    assert bal["ok"], bal
+    assert bal["relative_error"] < 0.01
+    assert bal["actuator_mW"] == pytest.approx(sdab_result.metrics["net_mech_power_mW"], rel=1e-9)

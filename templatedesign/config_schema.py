@@ -71,15 +71,16 @@ class OutputConfig(_Strict):
     min_mean: float | None = None
     max_mean: float | None = None
     max_peak: PositiveFloat | None = None
+    #: signed bounds on the value at every knot of the cycle
+    min_value: float | None = None
+    max_value: float | None = None
 
     @model_validator(mode="after")
     def _ordered(self) -> OutputConfig:
-        if (
-            self.min_mean is not None
-            and self.max_mean is not None
-            and self.min_mean > self.max_mean
-        ):
-            raise ValueError(f"min_mean = {self.min_mean} is above max_mean = {self.max_mean}")
+        for lo, hi in (("min_mean", "max_mean"), ("min_value", "max_value")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and a > b:
+                raise ValueError(f"{lo} = {a} is above {hi} = {b}")
         return self
 
 

@@ -43,7 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS"]
 
-OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak")
+OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak", "min_value", "max_value")
 
 
 @dataclass(frozen=True)
@@ -56,11 +56,16 @@ class OutputBounds:
         Lower and upper bound on the cycle mean [unit of the output].
     max_peak : float, optional
         Upper bound on max |value| over the cycle [unit of the output].
+    min_value, max_value : float, optional
+        Signed lower and upper bound on the value at every knot of the cycle [unit of the
+        output] (e.g. a thrust that never drops below -1 mN).
     """
 
     min_mean: float | None = None
     max_mean: float | None = None
     max_peak: float | None = None
+    min_value: float | None = None
+    max_value: float | None = None
 
     def __post_init__(self) -> None:
         import math
@@ -76,22 +81,25 @@ class OutputBounds:
                 f"max_peak = {self.max_peak} must be positive (it bounds max |value|)",
                 where="outputs.max_peak",
             )
-        if self.min_mean is not None and self.max_mean is not None:
-            if self.min_mean > self.max_mean:
+        for lo, hi in (("min_mean", "max_mean"), ("min_value", "max_value")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and a > b:
                 raise ConfigError(
-                    f"min_mean = {self.min_mean} is above max_mean = {self.max_mean}",
+                    f"{lo} = {a} is above {hi} = {b}",
                     where="outputs",
                     fix="swap or correct the bounds",
                 )
 
     @property
     def rows(self) -> tuple[str, ...]:
-        """Row kinds these bounds need: ``"mean"`` and/or ``"peak"``."""
+        """Row kinds these bounds need: ``"mean"``, ``"peak"`` and/or ``"value"``."""
         out = []
         if self.min_mean is not None or self.max_mean is not None:
             out.append("mean")
         if self.max_peak is not None:
             out.append("peak")
+        if self.min_value is not None or self.max_value is not None:
+            out.append("value")
         return tuple(out)
 
     def merged(self, other: OutputBounds) -> OutputBounds:

@@ -10,7 +10,8 @@ perturbed velocities and accelerations follow from perturbed positions)::
     -s <= u_k <= s                                              peak force (epigraph form)
     |Delta_{k+1} - Delta_k| <= dy_step_max                      no spiky perturbations
     named constraints (transmission, model-declared, the family's)
-    output bounds: min_mean <= mean(y) <= max_mean, |y_k| <= max_peak   (rows / the output's scale)
+    output bounds: min_mean <= mean(y) <= max_mean, |y_k| <= max_peak,
+                   min_value <= y_k <= max_value                   (rows / the output's scale)
 
 Objective: w_power mean ramp(P_k)/P_ref + w_force mean |u_k|/u_ref + w_rms mean (u_k/u_ref)^2
 + w_peak s/u_ref + w_dy sum Delta^2 / N + sum_i w_i (p_i / target_i - 1)^2
@@ -80,7 +81,7 @@ class DesignNLP:
     ``template`` (N x n, row-major), ``constants`` (runtime constants), ``weights``
     (:data:`WEIGHT_NAMES`), ``pull_target``, ``pull_weight`` (per design parameter), ``data``
     (constraint data, :attr:`data_names`), ``output_scale`` (per output the divisor of its mean
-    row, then per output the divisor of its peak rows) and ``output_weight`` (per output: objective weight / objective scale).
+    row, then per output the divisor of its per-knot rows: peak and signed value) and ``output_weight`` (per output: objective weight / objective scale).
     """
 
     def __init__(self, model: Model, structure: Structure | None = None) -> None:
@@ -368,7 +369,7 @@ class DesignNLP:
             row = output_row_name(name, kind)
             if kind == "mean":
                 add(glob_rows, glob_bounds, Msym[j] / o_scale[j], -np.inf, np.inf, row)
-            else:
+            else:  # peak and signed value rows: the output at the knot over its knot scale
                 add(knot_rows, knot_bounds, outs[j] / o_scale[n_out + j], -np.inf, np.inf, row)
         #: output row group name -> (output name, kind)
         self.output_rows = {output_row_name(n, k): (n, k) for n, k in st.outputs}
@@ -475,6 +476,9 @@ class DesignNLP:
             if kind == "mean":
                 lo = -np.inf if b is None or b.min_mean is None else b.min_mean / sc
                 hi = np.inf if b is None or b.max_mean is None else b.max_mean / sc
+            elif kind == "value":
+                lo = -np.inf if b is None or b.min_value is None else b.min_value / sc
+                hi = np.inf if b is None or b.max_value is None else b.max_value / sc
             else:
                 hi = np.inf if b is None or b.max_peak is None else b.max_peak / sc
                 lo = -hi

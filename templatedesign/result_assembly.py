@@ -198,6 +198,19 @@ class ResultAssembly:
                         f"output:{oname}:{side} (mean {oname} {value:.4g} {unit}, bound "
                         f"{bound:.4g} {unit})"
                     )
+                elif kind == "value":
+                    j = list(m.output_exprs).index(oname)
+                    sc = float(th_output_scale(nlp, prep.theta)[len(m.output_exprs) + j])
+                    vals = G[rows] * sc
+                    side, bound, value, what = (
+                        ("min_value", b.min_value, float(vals.min()), "lowest")
+                        if lo
+                        else ("max_value", b.max_value, float(vals.max()), "highest")
+                    )
+                    out.append(
+                        f"output:{oname}:{side} ({what} {oname} {value:.4g} {unit}, bound "
+                        f"{bound:.4g} {unit})"
+                    )
                 else:
                     out.append(
                         f"output:{oname}:max_peak (peak {metrics[f'peak_{oname}']:.4g} {unit}, "
@@ -236,16 +249,22 @@ class ResultAssembly:
                 j = names.index(oname)
                 sc = float(scales[j] if kind == "mean" else scales[len(names) + j])
                 unit = m.output_unit(oname)
-                if kind == "mean":
-                    value = metrics[f"mean_{oname}"]
+                if kind in ("mean", "value"):  # reported by side: min_mean, max_value, ...
                     b = prep.outputs[oname]
                     lam_rows = lam[rows]
+                    vals = G[rows] * sc
+                    if kind == "mean":
+                        lo_v = hi_v = metrics[f"mean_{oname}"]
+                    else:  # the lowest and the highest value over the cycle
+                        lo_v, hi_v = float(vals.min()), float(vals.max())
                     # signed: negative when violated; CasADi's multiplier is < 0 on a lower bound
                     sides = (
-                        ("min_mean", b.min_mean, G[rows] - lbg[rows], np.maximum(-lam_rows, 0)),
-                        ("max_mean", b.max_mean, ubg[rows] - G[rows], np.maximum(lam_rows, 0)),
-                    )
-                    for side, bound, gap_s, lam_s in sides:
+                        (f"min_{kind}", getattr(b, f"min_{kind}"), lo_v, G[rows] - lbg[rows],
+                         np.maximum(-lam_rows, 0)),
+                        (f"max_{kind}", getattr(b, f"max_{kind}"), hi_v, ubg[rows] - G[rows],
+                         np.maximum(lam_rows, 0)),
+                    )  # fmt: skip
+                    for side, bound, value, gap_s, lam_s in sides:
                         if bound is None:
                             continue
                         sl, mu = float(gap_s.min()), float(lam_s.max())

@@ -214,7 +214,7 @@ class DesignSpec:
         the bounds is moved onto the nearest bound.
     outputs : mapping
         Output name -> :class:`~templatedesign.family.OutputBounds` (``min_mean``, ``max_mean``,
-        ``max_peak`` in the output's unit), exact rows of the NLP.
+        ``max_peak``, ``min_value``, ``max_value`` in the output's unit), exact rows of the NLP.
     """
 
     template: Template

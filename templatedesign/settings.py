@@ -25,8 +25,9 @@ __all__ = [
     "output_row_name",
 ]
 
-#: Kinds of output rows: the cycle mean (one row) and the peak (one row per knot).
-OUTPUT_ROW_KINDS = ("mean", "peak")
+#: Kinds of output rows: the cycle mean (one row), the peak |value| and the signed value (one row
+#: per knot each).
+OUTPUT_ROW_KINDS = ("mean", "peak", "value")
 
 WEIGHT_NAMES = ("power", "force", "rms", "peak", "dy")
 
@@ -83,7 +84,8 @@ class Structure:
     perturb : {"passive", "all"}
         Coordinates perturbed by Delta.
     outputs : tuple of (str, str)
-        Output rows the NLP has: (output name, ``"mean"`` or ``"peak"``). Their bounds are given
+        Output rows the NLP has: (output name, ``"mean"``, ``"peak"`` or ``"value"``). Their
+        bounds are given
         per solve; :class:`~templatedesign.solve.DesignProblem` adds the rows a solve's output
         bounds need.
     weighted : tuple of str
@@ -169,7 +171,7 @@ class Structure:
         Parameters
         ----------
         rows : iterable of (str, str)
-            (output name, ``"mean"`` or ``"peak"``) pairs.
+            (output name, ``"mean"``, ``"peak"`` or ``"value"``) pairs.
         weighted : iterable of str
             Outputs whose mean the objective weights.
         """
@@ -193,8 +195,10 @@ def data_names(model: Model, options: Mapping[str, str]) -> tuple[str, ...]:
 
 
 def output_row_name(name: str, kind: str) -> str:
-    """Name of the row group of an output bound: ``output:NAME:mean`` or ``output:NAME:max_peak``."""
-    return f"output:{name}:{'mean' if kind == 'mean' else 'max_peak'}"
+    """Name of the row group of an output bound: ``output:NAME:mean``, ``output:NAME:max_peak``
+    or ``output:NAME:value`` (the mean and value rows are reported by side: ``min_mean``,
+    ``max_value``, ...)."""
+    return f"output:{name}:{'max_peak' if kind == 'peak' else kind}"
 
 
 def family_options(model: Model, structure: Structure) -> dict[str, str]:

@@ -224,7 +224,7 @@ class SpecInputs:
         weighted = {k for k, w in spec.weights.outputs.items() if w}
         n = len(names)
         obj_scale = np.ones(n)
-        row_scale = np.ones(2 * n)  # mean rows, then peak rows
+        row_scale = np.ones(2 * n)  # mean rows, then per-knot (peak, value) rows
         for j, name in enumerate(names):
             if name not in weighted and name not in outputs:
                 continue
@@ -236,7 +236,13 @@ class SpecInputs:
             b = outputs.get(name)
             means_b = [] if b is None else [abs(v) for v in (b.min_mean, b.max_mean) if v]
             row_scale[j] = max(means_b) if means_b else sc
-            row_scale[n + j] = b.max_peak if b is not None and b.max_peak else sc
+            # per-knot rows (peak and signed value) share one divisor: the peak bound, else the
+            # magnitude of the signed bounds
+            knot_b = [] if b is None else [abs(v) for v in (b.min_value, b.max_value) if v]
+            if b is not None and b.max_peak:
+                row_scale[n + j] = b.max_peak
+            else:
+                row_scale[n + j] = max(knot_b) if knot_b else sc
         th[nlp.theta_slices["output_scale"]] = row_scale
         th[nlp.theta_slices["output_weight"]] /= obj_scale
         lbg, ubg = nlp.row_bounds(outputs, row_scale)

@@ -1,0 +1,127 @@
+"""Signed bounds at every knot, ratios of cycle means, shared operational parameters.
+
+Known answers on a fully actuated resonator driven along a sinusoid of amplitude X: an output
+k (x + X/2) has its lowest value -k X/2 and its highest 3 k X/2 over the template (the template
+has knots at both crests), so a signed bound on it is a bound on the stiffness k, and the solve
+with the output bound must equal the solve with that parameter bound; the bound is checked again
+on the result's trajectory with the model's own :meth:`Model.output`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from templatedesign import (
+    Actuator,
+    ConfigError,
+    CubicTransmission,
+    DesignProblem,
+    DesignSpec,
+    ModelBuilder,
+    Structure,
+    Weights,
+    sinusoid_template,
+)
+from templatedesign.family import OutputBounds
+
+X = 0.8  # template amplitude [mm]
+KNOTS = 40
+W_MAX = {"spring_energy": -20.0}  # maximise the mean spring energy: pushes k up
+
+
+def _resonator():
+    b = ModelBuilder("signed_resonator")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    b.parameter("tau1", initial=1.0, lower=0.05, upper=20.0, unit="-")
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=5.0, unit="1/mm^2", scale=1.0)
+    k = b.parameter("k", initial=100.0, lower=1.0, upper=1e4, unit="mN/mm", scale=100.0)
+    d0 = 1000.0 / (300.0 * KNOTS)
+    b.parameter("delta", initial=d0, lower=d0, upper=d0, unit="ms", scale=d0)
+    m = b.constant("m", 10.0, unit="mg", positive=True)
+    c = b.constant("c", 2.0, unit="mN ms/mm", lower=0.0)
+    b.constant("m_act", 2.0, unit="mg", lower=0.0)
+    b.constant("k_act", 50.0, unit="mN/mm", lower=0.0)
+    b.kinetic_energy(m * x.dq**2 / 2)
+    b.potential_energy(k * x.q**2 / 2)
+    b.dissipation(c * x.dq**2 / 2)
+    b.output("spring_energy", k * x.q**2 / 2, unit="mN mm")
+    b.output("offset_force", k * (x.q + X / 2), unit="mN")
+    b.actuator(
+        "x",
+        Actuator(
+            mass="m_act",
+            stiffness="k_act",
+            max_displacement=100.0,
+            force_scale=50.0,
+            transmission=CubicTransmission("tau1", "tau2"),
+        ),
+    )
+    b.time_scale("delta")
+    return b.build()
+
+
+def _template():
+    return sinusoid_template(("x",), [X], [0.0], knots=KNOTS)
+
+
+def _solve(problem, **spec):
+    return problem.solve(DesignSpec(template=_template(), **spec), evaluate_initial=False)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return DesignProblem(_resonator(), Structure(knots=KNOTS))
+
+
+def _output_on_trajectory(result, name):
+    """The output evaluated directly (sympy, numpy) on the result's trajectory."""
+    tr = result.trajectory
+    return result.model.output(name, tr["q"], tr["dq"], result.params)
+
+
+@pytest.mark.parametrize(
+    ("side", "bound", "k_cap"),
+    [("min_value", -30.0, 2 * 30.0 / X), ("max_value", 90.0, 2 * 90.0 / (3 * X))],
+)
+def test_signed_bound_equals_the_parameter_bound(problem, side, bound, k_cap):
+    assert _solve(problem, weights=Weights(outputs=W_MAX)).params["k"] > 1.5 * k_cap  # it binds
+    got = _solve(
+        problem, weights=Weights(outputs=W_MAX), outputs={"offset_force": OutputBounds(**{side: bound})}
+    )
+    ref = _solve(problem, weights=Weights(outputs=W_MAX), bounds={"k": (1.0, k_cap)})
+    assert got.success and ref.success and got.verification.ok
+    np.testing.assert_allclose(got.params["k"], k_cap, rtol=1e-6)
+    np.testing.assert_allclose(got.params["tau1"], ref.params["tau1"], rtol=2e-5)
+    np.testing.assert_allclose(got.solver["objective"], ref.solver["objective"], rtol=1e-6)
+    # checked again with the model's direct evaluation on the trajectory
+    y = _output_on_trajectory(got, "offset_force")
+    extreme = y.min() if side == "min_value" else y.max()
+    np.testing.assert_allclose(extreme, bound, rtol=1e-6)
+    assert f"output:offset_force:{side}" in got.active_constraints
+    entry = got.constraints[f"output:offset_force:{side}"]
+    assert entry["unit"] == "mN" and entry["bound"] == bound
+    np.testing.assert_allclose(entry["value"], extreme, rtol=1e-9)
+    other = "max_value" if side == "min_value" else "min_value"
+    assert f"output:offset_force:{other}" not in got.constraints
+
+
+def test_signed_bounds_beside_a_peak_bound(problem):
+    """min_value and max_peak on one output: both rows present, the tighter one active."""
+    got = _solve(
+        problem,
+        weights=Weights(outputs=W_MAX),
+        outputs={"offset_force": OutputBounds(min_value=-30.0, max_peak=500.0)},
+    )
+    assert got.success
+    np.testing.assert_allclose(got.params["k"], 2 * 30.0 / X, rtol=1e-6)
+    assert "output:offset_force:min_value" in got.active_constraints
+    assert "output:offset_force:max_peak" in got.constraints
+    assert "output:offset_force:max_peak" not in got.active_constraints
+
+
+def test_signed_bounds_are_checked():
+    with pytest.raises(ConfigError, match="min_value = 2.0 is above max_value = 1.0"):
+        OutputBounds(min_value=2.0, max_value=1.0)
+    with pytest.raises(ConfigError, match="not a finite number"):
+        OutputBounds(max_value=float("nan"))

@@ -15,7 +15,7 @@ from .errors import (
     NonSeparableTermError,
     UserInputError,
 )
-from .family import ModelFamily, OutputBounds
+from .family import ModelFamily, OutputBounds, RatioBounds
 from .lumped import LumpedForm, lumped_form
 from .model import Actuator, Constant, Coordinate, CubicTransmission, Model, ModelBuilder, Parameter
 from .problem import Structure, Weights
@@ -68,6 +68,7 @@ __all__ = [
     "NonSeparableTermError",
     "Parameter",
     "PeriodicDrive",
+    "RatioBounds",
     "SimulationResult",
     "SolveStatus",
     "SolverStats",

@@ -37,6 +37,7 @@ from .errors import ConfigError
 
 __all__ = [
     "Config",
+    "load",
     "load_config",
     "apply_overrides",
     "set_dotted",
@@ -77,6 +78,47 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
         ) from None
     except UnicodeDecodeError:
         raise ConfigError("not a UTF-8 text file", where=str(p)) from None
+
+
+def load(
+    path: str | Path,
+    *,
+    sets: Sequence[str] = (),
+    cache: dict | None = None,
+) -> Built:
+    """Read, override, validate and build a TOML config: the problem, ready to solve.
+
+    What ``templatedesign optimize --config PATH --set ...`` does before it solves.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    sets : sequence of str
+        ``dotted.key=value`` overrides, as ``--set`` (values parsed as TOML).
+    cache : dict, optional
+        Memo of models and templates shared by several loads.
+
+    Returns
+    -------
+    Built
+        ``.solve()`` solves and verifies it with the config's settings (``.solve_points()``
+        for operating points and robust scenarios); ``.model``, ``.spec`` and ``.problem()``
+        give the parts.
+
+    Examples
+    --------
+    ::
+
+        from templatedesign.config import load
+
+        built = load("examples/fishtail.toml", sets=["outputs.thrust.min_mean=20"])
+        result = built.solve()
+        print(result.metrics["mean_thrust"], result.verification.ok)
+    """
+    source = str(path)
+    raw = apply_overrides(load_config(path), sets)
+    return build(validate(raw, source=source), source=source, cache=cache)
 
 
 def _parse_value(text: str) -> Any:
@@ -324,6 +366,21 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
                 where=f"{source}: outputs.{name}",
                 fix=f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
             )
+    for name, r in cfg.ratios.items():
+        for side in ("numerator", "denominator"):
+            if getattr(r, side) not in model.output_exprs:
+                raise ConfigError(
+                    f"model {model.name!r} has no output {getattr(r, side)!r}",
+                    where=f"{source}: ratios.{name}.{side}",
+                    fix=f"use one of {list(model.output_exprs) or 'none'}",
+                )
+    for name in cfg.weights.ratios:
+        if name not in cfg.ratios:
+            raise ConfigError(
+                f"weight on ratio {name!r}, which is not defined",
+                where=f"{source}: weights.ratios.{name}",
+                fix="define it under [ratios." + name + "] with numerator and denominator",
+            )
     return model, structure
 
 
@@ -350,7 +407,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     specification only: the model, its compiled solver and the template (the target behaviour,
     from the preset's original design) do not depend on them.
     """
-    from .family import OutputBounds
+    from .family import OutputBounds, RatioBounds
     from .problem import Weights
     from .solve import DesignSpec
 
@@ -373,6 +430,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         dy=w.dy,
         pulls=pulls,
         outputs=dict(w.outputs),
+        ratios=dict(w.ratios),
     )
     outputs = {k: OutputBounds(**v.model_dump()) for k, v in cfg.outputs.items()}
     constants = {k: v for k, v in cfg.model.items() if k in model.runtime_constant_names}
@@ -385,6 +443,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         constants=constants,
         initial=dict(cfg.initial),
         outputs=outputs,
+        ratios={k: RatioBounds(**v.model_dump()) for k, v in cfg.ratios.items()},
     )
     from .config_points import build_points, build_scenarios
 

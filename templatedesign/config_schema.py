@@ -24,6 +24,7 @@ __all__ = [
     "OutputConfig",
     "PRESETS",
     "PRESET_NAMES",
+    "RatioConfig",
     "SolverConfig",
     "TEMPLATE_KEYS",
     "TemplateConfig",
@@ -63,6 +64,8 @@ class WeightsConfig(_Strict):
     frequency_weight: float = Field(0.0, ge=0)
     pull: dict[str, Pull] = Field(default_factory=dict)
     outputs: dict[str, float] = Field(default_factory=dict)
+    #: ratio name (of ``[ratios]``) -> weight on the ratio / its magnitude at the start
+    ratios: dict[str, float] = Field(default_factory=dict)
 
 
 class OutputConfig(_Strict):
@@ -81,6 +84,23 @@ class OutputConfig(_Strict):
             a, b = getattr(self, lo), getattr(self, hi)
             if a is not None and b is not None and a > b:
                 raise ValueError(f"{lo} = {a} is above {hi} = {b}")
+        return self
+
+
+class RatioConfig(_Strict):
+    """A ratio of two outputs' cycle means (e.g. thrust per hydrodynamic power) and its bounds."""
+
+    numerator: str
+    denominator: str
+    min: float | None = None
+    max: float | None = None
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RatioConfig:
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min = {self.min} is above max = {self.max}")
+        if self.numerator == self.denominator:
+            raise ValueError(f"numerator and denominator are both {self.numerator!r}")
         return self
 
 
@@ -144,6 +164,8 @@ class Config(_Strict):
     template: TemplateConfig = Field(default_factory=TemplateConfig)
     constraints: dict[str, float] = Field(default_factory=dict)
     outputs: dict[str, OutputConfig] = Field(default_factory=dict)
+    #: ratios of two outputs' cycle means: ``numerator``, ``denominator``, ``min``, ``max``
+    ratios: dict[str, RatioConfig] = Field(default_factory=dict)
     weights: WeightsConfig = Field(default_factory=WeightsConfig)
     bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
     fixed: dict[str, float] = Field(default_factory=dict)

@@ -41,7 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .model import Model
     from .template import Template
 
-__all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS"]
+__all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS", "RatioBounds"]
 
 OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak", "min_value", "max_value")
 
@@ -114,6 +114,49 @@ class OutputBounds:
             {k: getattr(other, k) for k in OUTPUT_BOUND_KINDS if getattr(other, k) is not None}
         )
         return OutputBounds(**vals)
+
+
+@dataclass(frozen=True)
+class RatioBounds:
+    """A ratio of two outputs' cycle means, mean(numerator) / mean(denominator), and its bounds.
+
+    The NLP writes the bounds without a division: mean(num) - min mean(den) >= 0 and
+    max mean(den) - mean(num) >= 0, which are the ratio's bounds while the denominator's mean
+    is positive (a power, a dissipation). A ratio can also be weighted in the objective
+    (``Weights.ratios``).
+
+    Parameters
+    ----------
+    numerator, denominator : str
+        Names of two model outputs.
+    min, max : float, optional
+        Bounds on the ratio [unit of numerator / unit of denominator].
+    """
+
+    numerator: str
+    denominator: str
+    min: float | None = None
+    max: float | None = None
+
+    def __post_init__(self) -> None:
+        import math
+
+        from .errors import ConfigError
+
+        for k in ("min", "max"):
+            v = getattr(self, k)
+            if v is not None and not math.isfinite(float(v)):
+                raise ConfigError(f"{k} = {v} is not a finite number", where=f"ratios.{k}")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ConfigError(
+                f"min = {self.min} is above max = {self.max}",
+                where="ratios",
+                fix="swap or correct the bounds",
+            )
+        if self.numerator == self.denominator:
+            raise ConfigError(
+                f"numerator and denominator are both {self.numerator!r}", where="ratios"
+            )
 
 
 class ModelFamily:

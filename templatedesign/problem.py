@@ -50,6 +50,7 @@ from .settings import (
     data_names,
     family_options,
     output_row_name,
+    ratio_row_name,
 )
 
 __all__ = [
@@ -96,6 +97,7 @@ class DesignNLP:
         self.options = family_options(model, structure)
         unknown = [n for n, _k in structure.outputs if n not in model.output_exprs]
         unknown += [n for n in structure.weighted if n not in model.output_exprs]
+        unknown += [o for r in structure.ratios for o in r[1:] if o not in model.output_exprs]
         if unknown:
             raise ConfigError(
                 f"model {model.name!r} has no output(s) {sorted(unknown)}",
@@ -119,6 +121,8 @@ class DesignNLP:
             ("data", len(self.data_names)),
             ("output_scale", 2 * len(m.output_exprs)),  # mean rows, then peak rows
             ("output_weight", len(m.output_exprs)),
+            # per ratio: min, max, row divisor, objective weight / objective scale
+            ("ratios", 4 * len(self.structure.ratios)),
         ]
         self.theta_slices: dict[str, slice] = {}
         start = 0
@@ -371,8 +375,24 @@ class DesignNLP:
                 add(glob_rows, glob_bounds, Msym[j] / o_scale[j], -np.inf, np.inf, row)
             else:  # peak and signed value rows: the output at the knot over its knot scale
                 add(knot_rows, knot_bounds, outs[j] / o_scale[n_out + j], -np.inf, np.inf, row)
+        # ratio bounds without division: (num - min den) / scale >= 0, (max den - num) / scale
+        # >= 0 (the ratio's bounds while mean(den) > 0); a side without a bound has -inf
+        r_th = th[ts["ratios"]]
+        for r, (name, num, den) in enumerate(st.ratios):
+            a, b = Msym[out_names.index(num)], Msym[out_names.index(den)]
+            lo_r, hi_r, sc_r, w_r = (r_th[4 * r + i] for i in range(4))
+            add(glob_rows, glob_bounds, (a - lo_r * b) / sc_r, -np.inf, np.inf,
+                ratio_row_name(name, "min"))  # fmt: skip
+            add(glob_rows, glob_bounds, (hi_r * b - a) / sc_r, -np.inf, np.inf,
+                ratio_row_name(name, "max"))  # fmt: skip
+            if name in st.ratio_weighted:
+                f_G += w_r * a / b
         #: output row group name -> (output name, kind)
         self.output_rows = {output_row_name(n, k): (n, k) for n, k in st.outputs}
+        #: ratio row name -> (ratio name, "min" or "max")
+        self.ratio_rows = {
+            ratio_row_name(r[0], side): (r[0], side) for r in st.ratios for side in ("min", "max")
+        }
         bounds = knot_bounds * N + glob_bounds
         self.g_names = [b[2] for b in bounds]
         names = np.array(self.g_names, dtype=object)
@@ -452,21 +472,58 @@ class DesignNLP:
                 )
             ow[names.index(name)] = float(w)
         th[ts["output_weight"]] = ow
+        # ratios: no bound, unit divisor, no weight (set per solve by DesignProblem.prepare)
+        th[ts["ratios"]] = np.tile([0.0, 0.0, 1.0, 0.0], len(self.structure.ratios))
         return th
 
+    def set_ratios(
+        self, th: np.ndarray, ratios: Mapping[str, Any], scales: Mapping[str, float],
+        weights: Mapping[str, float],
+    ) -> None:  # fmt: skip
+        """Write the ratios' bounds, row divisors and objective weights into ``th`` (in place).
+
+        Parameters
+        ----------
+        th : ndarray
+            Solver parameters.
+        ratios : mapping
+            Ratio name -> :class:`~templatedesign.family.RatioBounds`.
+        scales : mapping
+            Ratio name -> (row divisor [unit of the numerator], objective scale [-]).
+        weights : mapping
+            Ratio name -> objective weight.
+        """
+        sl = th[self.theta_slices["ratios"]]
+        for r, (name, _num, _den) in enumerate(self.structure.ratios):
+            b = ratios.get(name)
+            row, obj = scales.get(name, (1.0, 1.0))
+            lo = 0.0 if b is None or b.min is None else float(b.min)
+            hi = 0.0 if b is None or b.max is None else float(b.max)
+            sl[4 * r : 4 * r + 4] = [lo, hi, row, float(weights.get(name, 0.0)) / obj]
+        th[self.theta_slices["ratios"]] = sl
+
     def row_bounds(
-        self, outputs: Mapping[str, Any], output_scale: Sequence[float]
+        self,
+        outputs: Mapping[str, Any],
+        output_scale: Sequence[float],
+        ratios: Mapping[str, Any] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Constraint bounds (lbg, ubg) with the output bounds of a solve filled in.
+        """Constraint bounds (lbg, ubg) with the output and ratio bounds of a solve filled in.
 
         Parameters
         ----------
         outputs : mapping
             Output name -> :class:`~templatedesign.family.OutputBounds` [unit of the output].
         output_scale : sequence of float
-            Scale of each output's mean row, then of its peak rows [unit].
+            Scale of each output's mean row, then of its per-knot rows [unit].
+        ratios : mapping, optional
+            Ratio name -> :class:`~templatedesign.family.RatioBounds`.
         """
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        for row, (name, side) in self.ratio_rows.items():
+            b = (ratios or {}).get(name)
+            given = b is not None and getattr(b, side) is not None
+            lbg[self.g_rows[row]] = 0.0 if given else -np.inf
         names = list(self.model.output_exprs)
         for row, (name, kind) in self.output_rows.items():
             b = outputs.get(name)

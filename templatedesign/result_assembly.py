@@ -63,6 +63,9 @@ class ResultAssembly:
         design = dict(params)
         params.update(constants)
         metrics = self._metrics(params, traj)
+        for name, r in prep.spec.ratios.items():  # ratios of cycle means
+            den = metrics[f"mean_{r.denominator}"]
+            metrics[f"ratio_{name}"] = metrics[f"mean_{r.numerator}"] / den if den else float("nan")
         constraints, active = self._active(best, G, lbx, ubx, metrics, prep)
         if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
             constraints.pop("transmission_nonlinearity_min", None)
@@ -217,6 +220,11 @@ class ResultAssembly:
                         f"bound {b.max_peak:.4g} {unit})"
                     )
                 continue
+            if name in nlp.ratio_rows:
+                rname, side = nlp.ratio_rows[name]
+                bound = getattr(prep.spec.ratios[rname], side)
+                out.append(f"{name} (ratio {metrics[f'ratio_{rname}']:.4g}, bound {bound:.4g})")
+                continue
             out.append(name)
         return out
 
@@ -243,6 +251,11 @@ class ResultAssembly:
                 "slack": float(slack),
                 "multiplier": mult,
             }
+            if name in nlp.ratio_rows:
+                rname, side = nlp.ratio_rows[name]
+                entry.update(
+                    value=metrics[f"ratio_{rname}"], bound=getattr(prep.spec.ratios[rname], side)
+                )
             if name in nlp.output_rows:  # reported by side, in the output's unit
                 oname, kind = nlp.output_rows[name]
                 scales = th_output_scale(nlp, prep.theta)

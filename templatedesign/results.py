@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .family import OutputBounds
+from .family import OutputBounds, RatioBounds
 from .problem import DesignNLP, Weights
 from .template import Template
 
@@ -215,6 +215,10 @@ class DesignSpec:
     outputs : mapping
         Output name -> :class:`~templatedesign.family.OutputBounds` (``min_mean``, ``max_mean``,
         ``max_peak``, ``min_value``, ``max_value`` in the output's unit), exact rows of the NLP.
+    ratios : mapping
+        Ratio name -> :class:`~templatedesign.family.RatioBounds`: a ratio of two outputs'
+        cycle means, bounded (``min``, ``max``) and reported as ``ratio_NAME`` in the metrics;
+        ``Weights.ratios`` can weight it in the objective.
     """
 
     template: Template
@@ -225,8 +229,16 @@ class DesignSpec:
     constants: Mapping[str, float] = field(default_factory=dict)
     initial: Mapping[str, float] = field(default_factory=dict)
     outputs: Mapping[str, OutputBounds] = field(default_factory=dict)
+    ratios: Mapping[str, RatioBounds] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for name, r in self.ratios.items():
+            if not isinstance(r, RatioBounds):
+                raise ConfigError(
+                    f"ratios[{name!r}] is a {type(r).__name__}, not RatioBounds",
+                    where=f"ratios.{name}",
+                    fix="write DesignSpec(ratios={'eff': RatioBounds('thrust', 'power', min=1)})",
+                )
         for name, b in self.outputs.items():
             if not isinstance(b, OutputBounds):
                 raise ConfigError(

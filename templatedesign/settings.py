@@ -23,6 +23,7 @@ __all__ = [
     "data_names",
     "family_options",
     "output_row_name",
+    "ratio_row_name",
 ]
 
 #: Kinds of output rows: the cycle mean (one row), the peak |value| and the signed value (one row
@@ -52,6 +53,9 @@ class Weights:
         Parameter name -> (target [unit], weight): adds weight (p / target - 1)^2.
     outputs : mapping
         Output name -> weight w: adds w mean(output) / scale (negative w maximises).
+    ratios : mapping
+        Ratio name (of ``DesignSpec.ratios``) -> weight w: adds w ratio / scale, scale the
+        ratio's magnitude at the initial design (negative w maximises).
     """
 
     power: float = 1.0
@@ -61,6 +65,7 @@ class Weights:
     dy: float = 10.0
     pulls: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     outputs: Mapping[str, float] = field(default_factory=dict)
+    ratios: Mapping[str, float] = field(default_factory=dict)
 
 
 #: solve paths of :attr:`Structure.backend`
@@ -91,6 +96,12 @@ class Structure:
     weighted : tuple of str
         Outputs whose cycle mean the objective weights (``Weights.outputs``; added by
         :class:`~templatedesign.solve.DesignProblem` when a solve weights them).
+    ratios : tuple of (str, str, str)
+        Ratios of cycle means the NLP has rows for: (name, numerator output, denominator
+        output); their bounds are solver parameters (added by
+        :class:`~templatedesign.solve.DesignProblem` for a solve's ``DesignSpec.ratios``).
+    ratio_weighted : tuple of str
+        Ratios the objective weights (``Weights.ratios``).
     options : tuple of (str, str)
         The model family's structural options (e.g. the wing's ``("lift", "linear")``); see
         :attr:`templatedesign.family.ModelFamily.options`.
@@ -117,6 +128,8 @@ class Structure:
     perturb: str = "passive"
     outputs: tuple[tuple[str, str], ...] = ()
     weighted: tuple[str, ...] = ()
+    ratios: tuple[tuple[str, str, str], ...] = ()
+    ratio_weighted: tuple[str, ...] = ()
     options: tuple[tuple[str, str], ...] = ()
     dy_step_max: float = 0.05
     dy_max: float = 1.5
@@ -164,8 +177,17 @@ class Structure:
         object.__setattr__(self, "outputs", tuple(sorted(set(map(tuple, self.outputs)))))
         object.__setattr__(self, "options", tuple(sorted(dict(self.options).items())))
         object.__setattr__(self, "weighted", tuple(sorted(set(self.weighted))))
+        object.__setattr__(self, "ratios", tuple(sorted(set(map(tuple, self.ratios)))))
+        object.__setattr__(self, "ratio_weighted", tuple(sorted(set(self.ratio_weighted))))
+        names = [r[0] for r in self.ratios]
+        if len(set(names)) != len(names) or not set(self.ratio_weighted) <= set(names):
+            raise ConfigError(
+                f"ratios {list(self.ratios)} (weighted {list(self.ratio_weighted)}): each name "
+                "once, every weighted ratio defined",
+                where="ratios",
+            )
 
-    def with_outputs(self, rows, weighted=()) -> Structure:
+    def with_outputs(self, rows, weighted=(), ratios=(), ratio_weighted=()) -> Structure:
         """This structure with the output rows ``rows`` and objective terms ``weighted`` added.
 
         Parameters
@@ -174,6 +196,10 @@ class Structure:
             (output name, ``"mean"``, ``"peak"`` or ``"value"``) pairs.
         weighted : iterable of str
             Outputs whose mean the objective weights.
+        ratios : iterable of (str, str, str)
+            (ratio name, numerator, denominator) of ratio rows.
+        ratio_weighted : iterable of str
+            Ratios the objective weights.
         """
         from dataclasses import replace
 
@@ -181,7 +207,14 @@ class Structure:
             self,
             outputs=tuple(set(self.outputs) | set(rows)),
             weighted=tuple(set(self.weighted) | set(weighted)),
+            ratios=tuple(set(self.ratios) | set(map(tuple, ratios))),
+            ratio_weighted=tuple(set(self.ratio_weighted) | set(ratio_weighted)),
         )
+
+
+def ratio_row_name(name: str, side: str) -> str:
+    """Name of the row of a ratio bound: ``ratio:NAME:min`` or ``ratio:NAME:max``."""
+    return f"ratio:{name}:{side}"
 
 
 def data_declarations(model: Model, options: Mapping[str, str]) -> list:

@@ -115,14 +115,24 @@ class SpecInputs:
         return out
 
     def _nlp_for(
-        self, outputs: Mapping[str, OutputBounds], extra=frozenset(), weighted=frozenset()
+        self,
+        outputs: Mapping[str, OutputBounds],
+        extra=frozenset(),
+        weighted=frozenset(),
+        ratios=frozenset(),
+        ratio_weighted=frozenset(),
     ) -> DesignNLP:
-        """The NLP with rows for ``outputs`` and ``extra`` and objective terms for ``weighted``
-        (built once per set)."""
+        """The NLP with rows for ``outputs``, ``extra`` and ``ratios`` and objective terms for
+        ``weighted`` and ``ratio_weighted`` (built once per set)."""
         rows = {(n, k) for n, b in outputs.items() for k in b.rows} | set(extra)
         st = self.structure
-        if not rows <= set(st.outputs) or not set(weighted) <= set(st.weighted):
-            st = st.with_outputs(rows, weighted)
+        if (
+            not rows <= set(st.outputs)
+            or not set(weighted) <= set(st.weighted)
+            or not set(ratios) <= set(st.ratios)
+            or not set(ratio_weighted) <= set(st.ratio_weighted)
+        ):
+            st = st.with_outputs(rows, weighted, ratios, ratio_weighted)
         if st not in self._nlps:
             t0 = time.perf_counter()
             self._nlps[st] = DesignNLP(self.model, st)
@@ -136,6 +146,8 @@ class SpecInputs:
         with_theta: bool = True,
         rows=frozenset(),
         weighted_rows=frozenset(),
+        ratio_rows=frozenset(),
+        ratio_weighted_rows=frozenset(),
     ) -> PreparedSolve:
         """Data, output bounds, the NLP with their rows, and the solver parameters of ``spec``.
 
@@ -152,6 +164,10 @@ class SpecInputs:
         weighted_rows : set of str
             Outputs to give objective terms besides those the spec weights (a zero weight
             leaves the term at zero).
+        ratio_rows : set of (str, str, str)
+            Ratios (name, numerator, denominator) to build rows for besides the spec's.
+        ratio_weighted_rows : set of str
+            Ratios to give objective terms besides those the spec weights.
 
         Returns
         -------
@@ -179,7 +195,11 @@ class SpecInputs:
                 fix=f"use one of {list(m.output_exprs)}",
             )
         weighted = {k for k, w in spec.weights.outputs.items() if w}
-        nlp = self._nlp_for(outputs, rows, weighted | set(weighted_rows))
+        ratio_defs, ratio_w = self._ratios(spec)
+        nlp = self._nlp_for(
+            outputs, rows, weighted | set(weighted_rows), ratio_defs | set(ratio_rows),
+            ratio_w | set(ratio_weighted_rows),
+        )  # fmt: skip
         if not with_theta:
             return PreparedSolve(spec, nlp, data, outputs, None, None, None, None)
         unknown = set(spec.constants) - set(m.runtime_constant_names)
@@ -245,8 +265,38 @@ class SpecInputs:
                 row_scale[n + j] = max(knot_b) if knot_b else sc
         th[nlp.theta_slices["output_scale"]] = row_scale
         th[nlp.theta_slices["output_weight"]] /= obj_scale
-        lbg, ubg = nlp.row_bounds(outputs, row_scale)
+        if nlp.structure.ratios:  # rows divided by the numerator's magnitude at the start
+            means = initial_means()
+            r_scales = {}
+            for name, num, den in nlp.structure.ratios:
+                a = m.outputs[num].scale or abs(means[num]) or 1.0
+                r0 = abs(means[num] / means[den]) if means[den] else 0.0
+                r_scales[name] = (a, r0 if r0 > 0 and np.isfinite(r0) else 1.0)
+            nlp.set_ratios(th, spec.ratios, r_scales, spec.weights.ratios)
+        lbg, ubg = nlp.row_bounds(outputs, row_scale, spec.ratios)
         return PreparedSolve(spec, nlp, data, outputs, th, lbg, ubg, obj_scale)
+
+    def _ratios(self, spec: DesignSpec) -> tuple[set, set]:
+        """The (name, numerator, denominator) of the spec's ratios and the weighted ones."""
+        m = self.model
+        for name, r in spec.ratios.items():
+            for side in ("numerator", "denominator"):
+                if getattr(r, side) not in m.output_exprs:
+                    raise ConfigError(
+                        f"ratio {name!r}: model {m.name!r} has no output {getattr(r, side)!r}",
+                        where=f"ratios.{name}.{side}",
+                        fix=f"use one of {list(m.output_exprs)}",
+                    )
+        unknown = sorted(set(spec.weights.ratios) - set(spec.ratios))
+        if unknown:
+            raise ConfigError(
+                f"weight on ratio {unknown[0]!r}, which is not defined",
+                where=f"weights.ratios.{unknown[0]}",
+                fix="define it under [ratios] (numerator, denominator)"
+                + (f"; defined: {sorted(spec.ratios)}" if spec.ratios else ""),
+            )
+        defs = {(n, r.numerator, r.denominator) for n, r in spec.ratios.items()}
+        return defs, {k for k, w in spec.weights.ratios.items() if w}
 
     def _bounds(self, spec: DesignSpec, data: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
         m = self.model

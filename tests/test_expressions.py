@@ -5,9 +5,16 @@ k (x + X/2) has its lowest value -k X/2 and its highest 3 k X/2 over the templat
 has knots at both crests), so a signed bound on it is a bound on the stiffness k, and the solve
 with the output bound must equal the solve with that parameter bound; the bound is checked again
 on the result's trajectory with the model's own :meth:`Model.output`.
+
+The ratio of the mean spring energy k X^2 / 4 to the mean damper power D (fixed by the template
+and the fixed frequency) is linear in k: a bound on it is again a bound on k, and a weight on it
+is a weight on the mean spring energy (with the objective scales of both the values at the
+initial design, the two objectives are the same function).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +26,7 @@ from templatedesign import (
     DesignProblem,
     DesignSpec,
     ModelBuilder,
+    RatioBounds,
     Structure,
     Weights,
     sinusoid_template,
@@ -47,6 +55,7 @@ def _resonator():
     b.dissipation(c * x.dq**2 / 2)
     b.output("spring_energy", k * x.q**2 / 2, unit="mN mm")
     b.output("offset_force", k * (x.q + X / 2), unit="mN")
+    b.output("damper_power", c * x.dq**2, unit="mW")
     b.actuator(
         "x",
         Actuator(
@@ -125,3 +134,88 @@ def test_signed_bounds_are_checked():
         OutputBounds(min_value=2.0, max_value=1.0)
     with pytest.raises(ConfigError, match="not a finite number"):
         OutputBounds(max_value=float("nan"))
+
+
+def _ratio(**bounds):
+    return {"stored": RatioBounds("spring_energy", "damper_power", **bounds)}
+
+
+def test_ratio_floor_equals_the_parameter_bound(problem):
+    free = _solve(problem)
+    d_mean = free.metrics["mean_damper_power"]
+    k_need = 2.5 * free.params["k"]
+    r_min = k_need * X**2 / 4 / d_mean
+    got = _solve(problem, ratios=_ratio(min=r_min))
+    ref = _solve(problem, bounds={"k": (k_need, 1e4)})
+    assert got.success and ref.success and got.verification.ok
+    np.testing.assert_allclose(got.params["k"], k_need, rtol=1e-6)
+    np.testing.assert_allclose(got.params["tau1"], ref.params["tau1"], rtol=2e-5)
+    np.testing.assert_allclose(got.solver["objective"], ref.solver["objective"], rtol=1e-6)
+    # the ratio of the means from the model's direct evaluation on the trajectory
+    direct = (
+        _output_on_trajectory(got, "spring_energy").mean()
+        / _output_on_trajectory(got, "damper_power").mean()
+    )
+    np.testing.assert_allclose(got.metrics["ratio_stored"], direct, rtol=1e-9)
+    np.testing.assert_allclose(direct, r_min, rtol=1e-6)
+    assert "ratio:stored:min" in got.active_constraints
+    assert got.constraints["ratio:stored:min"]["bound"] == r_min
+    assert "ratio:stored:max" not in got.constraints  # no upper bound given
+
+
+def test_ratio_cap_and_weight(problem):
+    d_mean = _solve(problem).metrics["mean_damper_power"]
+    k_cap = 300.0
+    r_max = k_cap * X**2 / 4 / d_mean
+    # maximising the ratio is maximising the mean spring energy: one objective, two spellings
+    by_ratio = _solve(
+        problem, weights=Weights(ratios={"stored": -20.0}), ratios=_ratio(max=r_max)
+    )
+    by_output = _solve(problem, weights=Weights(outputs=W_MAX), bounds={"k": (1.0, k_cap)})
+    assert by_ratio.success and by_output.success
+    np.testing.assert_allclose(by_ratio.params["k"], k_cap, rtol=1e-6)
+    np.testing.assert_allclose(by_ratio.params["tau1"], by_output.params["tau1"], rtol=2e-5)
+    np.testing.assert_allclose(
+        by_ratio.solver["objective"], by_output.solver["objective"], rtol=1e-6
+    )
+    assert "ratio:stored:max" in by_ratio.active_constraints
+
+
+def test_ratio_errors(problem):
+    with pytest.raises(ConfigError, match="no output 'thrust'"):
+        _solve(problem, ratios={"eff": RatioBounds("thrust", "damper_power", min=1.0)})
+    with pytest.raises(ConfigError, match="not defined"):
+        _solve(problem, weights=Weights(ratios={"eff": 1.0}))
+    with pytest.raises(ConfigError, match="above max"):
+        RatioBounds("spring_energy", "damper_power", min=2.0, max=1.0)
+
+
+def test_config_load_with_signed_bounds_and_ratios(tmp_path):
+    """``config.load`` returns the built problem; the config spellings of both bounds."""
+    from templatedesign.config import Built, load
+
+    here = Path(__file__).resolve()
+    cfg = tmp_path / "resonator.toml"
+    cfg.write_text(
+        f'model_factory = "{here.as_posix()}:_resonator"\n'
+        f'[template]\nkind = "sinusoid"\nknots = {KNOTS}\namplitudes = [{X}]\n'
+        "[weights.outputs]\nspring_energy = -20.0\n"
+        '[ratios.stored]\nnumerator = "spring_energy"\ndenominator = "damper_power"\n',
+        encoding="utf-8",
+    )
+    built = load(cfg, sets=["outputs.offset_force.min_value=-30", "verify.enabled=false"])
+    assert isinstance(built, Built)
+    assert built.spec.outputs["offset_force"] == OutputBounds(min_value=-30.0)
+    assert built.spec.ratios["stored"] == RatioBounds("spring_energy", "damper_power")
+    result = built.solve(evaluate_initial=False)
+    assert result.success
+    np.testing.assert_allclose(result.params["k"], 2 * 30.0 / X, rtol=1e-6)
+    assert "output:offset_force:min_value" in result.active_constraints
+    m = result.metrics
+    np.testing.assert_allclose(
+        m["ratio_stored"], m["mean_spring_energy"] / m["mean_damper_power"], rtol=1e-12
+    )
+    with pytest.raises(ConfigError, match="ratios.stored.denominator"):
+        load(cfg, sets=['ratios.stored.denominator="thrust"'])
+    with pytest.raises(ConfigError, match="outputs.offset_force.max_value"):
+        load(cfg, sets=["outputs.offset_force.max_value=nan"])

@@ -271,6 +271,7 @@ class Built:
             pts,
             scenarios=scenarios,
             objective=str((cfg.robust or {}).get("objective", "nominal")),
+            share=tuple((cfg.robust or {}).get("share", ())),
             verify_tolerance=cfg.verify.tolerance,
             phase_tolerance_deg=cfg.verify.phase_tolerance_deg,
             **options,

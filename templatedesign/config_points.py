@@ -71,7 +71,11 @@ def build_points(cfg: Config, source: str, cache: dict, structure) -> tuple:
 
 
 def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
-    """(values, Built) of every combination of the ``[robust]`` model values."""
+    """(values, Built) of every combination of the ``[robust]`` model values.
+
+    ``objective`` and ``share`` (operational parameters shared by the scenarios, e.g.
+    ``["frequency"]``) are read by :meth:`~templatedesign.config.Built.solve_points`.
+    """
     import itertools
 
     from .multipoint import ROBUST_OBJECTIVES
@@ -84,6 +88,22 @@ def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
             f"objective = {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
             where=f"{where}.objective",
         )
+    share = table.pop("share", [])
+    if not (isinstance(share, list) and all(isinstance(s, str) for s in share)):
+        raise ConfigError(
+            f"share = {share!r}: need a list of names",
+            where=f"{where}.share",
+            fix='write e.g. share = ["frequency"]',
+        )
+    model = _config()._model(cfg, source, cache)
+    ops = [p.name for p in model.parameters if p.operational or p.name == model.time_scale]
+    for name in share:
+        if name != "frequency" and name not in ops:
+            raise ConfigError(
+                f"share: {name!r} is not an operational parameter of model {model.name!r}",
+                where=f"{where}.share",
+                fix=f"use 'frequency' or one of {ops} (hardware is always shared)",
+            )
     table = _config().flatten_dotted(table)
     if not table:
         raise ConfigError("[robust] lists no model values", where=where,

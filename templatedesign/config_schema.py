@@ -176,7 +176,8 @@ class Config(_Strict):
     #: ``weight`` and dotted overrides of ``template.*``, ``constraints.*``, ``outputs.*``
     operating_points: list[dict[str, Any]] | None = None
     #: robust design: dotted model-constant keys -> lists of values (their combinations are the
-    #: scenarios, besides the nominal model), and ``objective`` ("nominal", "worst", "mean")
+    #: scenarios, besides the nominal model), ``objective`` ("nominal", "worst", "mean") and
+    #: ``share`` (operational parameters shared by the scenarios, e.g. ["frequency"])
     robust: dict[str, Any] | None = None
 
     @model_validator(mode="after")

@@ -226,7 +226,8 @@ class MultiPointProblem:
         ``groups[j]`` is the scenario of copy j; with ``worst`` the objective is an epigraph
         variable t (the last entry of X) with rows t - sum_{j in s} w_j f_j >= 0 per scenario s.
         """
-        key = (tuple(id(n) for n in nlps), len(idx), tuple(weights), tuple(groups), worst, warm)
+        layout = b"".join(ix.tobytes() for ix in idx)  # shared parameters change the layout
+        key = (tuple(id(n) for n in nlps), layout, tuple(weights), tuple(groups), worst, warm)
         if key in self._solvers:
             return self._solvers[key]
         n_th = [n.n_theta for n in nlps]
@@ -329,6 +330,7 @@ class MultiPointProblem:
         verify_tolerance: float = VERIFY_TOLERANCE,
         phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
         start: np.ndarray | None = None,
+        share: Sequence[str] = (),
     ) -> MultiPointResult:
         """Find the hardware that serves every point (in every scenario) with the least effort.
 
@@ -354,6 +356,11 @@ class MultiPointProblem:
         start : ndarray, optional
             Start from this decision vector (``MultiPointResult.x`` of the same points and
             scenarios) instead of each point's default start.
+        share : sequence of str
+            Operational parameters that take one value per operating point in all scenarios
+            instead of a value per scenario (``"frequency"`` names the time scale, i.e. the
+            drive frequency; other entries are names of operational parameters): a drive
+            setting chosen once for every spread of the model.
 
         Returns
         -------
@@ -398,6 +405,16 @@ class MultiPointProblem:
         nlp = nlps[0]
         worst = objective == "worst"
         idx, n_X = self._layout(nlp, len(copies))
+        shared = self._shared(share)
+        # a shared parameter of a scenario's copy is the nominal copy's variable of that point;
+        # the copy's own slot is left unused (fixed at zero)
+        unused = []
+        nominal_copy = {pt.name: j for j, (k, pt, _pb, _s) in enumerate(copies) if k == 0}
+        for j, (k, pt, _pb, _s) in enumerate(copies):
+            if k and shared:
+                unused += [int(idx[j][a]) for a in shared]
+                idx[j] = idx[j].copy()
+                idx[j][shared] = idx[nominal_copy[pt.name]][shared]
         n_X += 1 if worst else 0
         if objective == "nominal":
             weights = [float(pt.weight) if k == 0 else 0.0 for k, pt, _pb, _s in copies]
@@ -411,19 +428,23 @@ class MultiPointProblem:
         local_bounds = []
         hw = np.zeros(nlp.n_x, bool)
         hw[self.hardware] = True
-        for j, ((_k, _pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
+        for j, ((k, _pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
             lo, hi = pb._bounds(prep.spec, prep.data)
             lb, ub = prep.nlp.bounds(lo, hi)
             local_bounds.append((lb, ub))
             x0 = pb._start(np.clip(pb._initial(prep.spec), lo, hi), prep.theta)
             ix = idx[j]
+            own = ~hw.copy()
+            if k:
+                own[shared] = False
             if j == 0:
                 X0[ix], lbx[ix], ubx[ix] = x0, lb, ub
-            else:  # hardware: the intersection of the copies' bounds; the rest the copy's own
-                X0[ix[~hw]] = x0[~hw]
-                lbx[ix[~hw]], ubx[ix[~hw]] = lb[~hw], ub[~hw]
-                h = ix[hw]
-                lbx[h], ubx[h] = np.maximum(lbx[h], lb[hw]), np.minimum(ubx[h], ub[hw])
+            else:  # hardware (and shared parameters): the intersection of the copies' bounds
+                X0[ix[own]] = x0[own]
+                lbx[ix[own]], ubx[ix[own]] = lb[own], ub[own]
+                h = ix[~own]
+                lbx[h], ubx[h] = np.maximum(lbx[h], lb[~own]), np.minimum(ubx[h], ub[~own])
+        X0[unused], lbx[unused], ubx[unused] = 0.0, 0.0, 0.0
         bad = [m.param_names[j] for j, i in enumerate(idx[0][: nlp.n_p]) if lbx[i] > ubx[i]]
         if bad:
             raise ConfigError(
@@ -441,7 +462,12 @@ class MultiPointProblem:
             # the epigraph form is started from the mean-objective optimum and its multipliers
             # (the scenario rows with 1 / S each): from a cold start IPOPT ends at other points
             warm_from = self.solve(
-                points, scenarios=scenarios, objective="mean", verify=False, evaluate_initial=False
+                points,
+                scenarios=scenarios,
+                objective="mean",
+                verify=False,
+                evaluate_initial=False,
+                share=share,
             )
             if not warm_from.success:
                 warm_from = None
@@ -541,6 +567,7 @@ class MultiPointProblem:
                 "time_s": dt,
                 "objective": float(sol["f"]),
                 "robust_objective": objective,
+                "shared": [m.param_names[a] for a in shared] if len(scen) > 1 else [],
                 "points": len(points),
                 "scenarios": n_s,
                 "n_x": n_X,
@@ -550,6 +577,27 @@ class MultiPointProblem:
             lam_g[: len(lam_g) - (len(scen) if worst else 0)],
             lam_x[: n_X - int(worst)],
         )
+
+    def _shared(self, share: Sequence[str]) -> list[int]:
+        """Indices of the operational parameters named in ``share`` (``"frequency"``: the time
+        scale)."""
+        m = self.model
+        if isinstance(share, str):
+            share = [share]
+        out = []
+        ops = [m.param_names[j] for j in self.operational]
+        for name in share:
+            pname = m.time_scale if name == "frequency" else name
+            if pname not in ops:
+                raise ConfigError(
+                    f"share: {name!r} is not an operational parameter of model {m.name!r}",
+                    where="robust.share",
+                    fix=f"use 'frequency' or one of {ops} (hardware is always shared)",
+                )
+            j = m.param_names.index(pname)
+            if j not in out:
+                out.append(j)
+        return out
 
     def _check(self, points: list[OperatingPoint]) -> None:
         if not points:

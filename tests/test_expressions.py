@@ -219,3 +219,89 @@ def test_config_load_with_signed_bounds_and_ratios(tmp_path):
         load(cfg, sets=['ratios.stored.denominator="thrust"'])
     with pytest.raises(ConfigError, match="outputs.offset_force.max_value"):
         load(cfg, sets=["outputs.offset_force.max_value=nan"])
+
+
+def _tunable():
+    """A resonator with a free drive frequency and a runtime mass (the robust scenarios' spread)."""
+    b = ModelBuilder("tunable_resonator")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    b.parameter("tau1", initial=1.0, lower=0.05, upper=20.0, unit="-")
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=5.0, unit="1/mm^2", scale=1.0)
+    k = b.parameter("k", initial=100.0, lower=1.0, upper=1e4, unit="mN/mm", scale=100.0)
+    d0 = 1000.0 / (300.0 * KNOTS)
+    b.parameter("delta", initial=d0, lower=d0 / 3, upper=3 * d0, unit="ms", scale=d0)
+    m = b.constant("m", 10.0, unit="mg", positive=True, runtime=True)
+    c = b.constant("c", 2.0, unit="mN ms/mm", lower=0.0)
+    b.constant("m_act", 2.0, unit="mg", lower=0.0)
+    b.constant("k_act", 50.0, unit="mN/mm", lower=0.0)
+    b.kinetic_energy(m * x.dq**2 / 2)
+    b.potential_energy(k * x.q**2 / 2)
+    b.dissipation(c * x.dq**2 / 2)
+    b.output("damper_power", c * x.dq**2, unit="mW")
+    b.actuator(
+        "x",
+        Actuator(
+            mass="m_act",
+            stiffness="k_act",
+            max_displacement=100.0,
+            force_scale=50.0,
+            transmission=CubicTransmission("tau1", "tau2"),
+        ),
+    )
+    b.time_scale("delta")
+    return b.build()
+
+
+@pytest.fixture(scope="module")
+def robust_config(tmp_path_factory):
+    here = Path(__file__).resolve()
+    cfg = tmp_path_factory.mktemp("robust") / "robust.toml"
+    cfg.write_text(
+        f'model_factory = "{here.as_posix()}:_tunable"\n'
+        f'[template]\nkind = "sinusoid"\nknots = {KNOTS}\namplitudes = [{X}]\n'
+        "[outputs.damper_power]\nmin_mean = 5.0\n"  # a floor on the frequency
+        "[fixed]\ntau1 = 1.0\ntau2 = 0.0\n"  # the stiffness k is the hardware
+        '[robust]\nobjective = "mean"\n"model.m" = [6.0]\n'
+        "[verify]\nenabled = false\n",
+        encoding="utf-8",
+    )
+    return cfg
+
+
+def _frequencies(res):
+    return [res.point("nominal").metrics["frequency_hz"]] + [
+        r.metrics["frequency_hz"] for _v, pts in res.scenarios for _n, r in pts
+    ]
+
+
+def test_robust_share_frequency(robust_config):
+    from templatedesign.config import load
+
+    own = load(robust_config).solve_points(evaluate_initial=False)
+    shared = load(robust_config, sets=['robust.share=["frequency"]']).solve_points(
+        evaluate_initial=False
+    )
+    assert own.success and shared.success
+    f_own, f_shared = _frequencies(own), _frequencies(shared)
+    assert abs(f_own[1] / f_own[0] - 1) > 0.02  # each scenario tunes its own frequency
+    np.testing.assert_allclose(f_shared[1], f_shared[0], rtol=1e-12)
+    assert shared.solver["shared"] == ["delta"] and own.solver["shared"] == []
+    # sharing adds equalities to the same problem: its optimum cannot be lower
+    assert shared.solver["objective"] >= own.solver["objective"] * (1 - 1e-8)
+    # a second formulation: the frequency fixed at the shared value, each scenario left free
+    delta = shared.point("nominal").params["delta"]
+    fixed = load(robust_config, sets=[f"fixed.delta={delta!r}"]).solve_points(
+        evaluate_initial=False
+    )
+    assert fixed.success
+    np.testing.assert_allclose(fixed.solver["objective"], shared.solver["objective"], rtol=1e-6)
+    # the objective is flat in k near its optimum: k agrees to the solver tolerance's square root
+    np.testing.assert_allclose(fixed.params["k"], shared.params["k"], rtol=2e-4)
+
+
+def test_robust_share_names_are_checked(robust_config):
+    from templatedesign.config import load
+
+    with pytest.raises(ConfigError, match="'k' is not an operational parameter"):
+        load(robust_config, sets=['robust.share=["k"]'])
+    load(robust_config, sets=['robust.share=["delta"]'])  # the time scale by its own name

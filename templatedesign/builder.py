@@ -282,21 +282,55 @@ class ModelBuilder:
         """
         self._time_scale = parameter
 
+    def actuator_force(self, coordinate: str) -> sp.Symbol:
+        """The actuator force [mN] of an actuated coordinate, as a symbol for outputs.
+
+        In an output it stands for the force the actuator applies (the actuated row of the
+        effort, eq. 7: the NLP's ``u`` and the simulation's drive), so an output can be, e.g.,
+        the actuator's power ``u * v`` or a force balance; like accelerations it keeps the
+        output linear in the lumped parameters.
+
+        Parameters
+        ----------
+        coordinate : str
+            Name of a coordinate declared with ``actuated=True``.
+
+        Returns
+        -------
+        sympy.Symbol
+            ``coordinate.u`` of that coordinate.
+        """
+        for c in self._coords:
+            if c.name == coordinate:
+                if not c.actuated:
+                    raise ModelError(
+                        f"actuator_force({coordinate!r}): {coordinate!r} is a passive coordinate",
+                        fix="name a coordinate declared with actuated=True",
+                    )
+                return c.u
+        raise ModelError(
+            f"actuator_force({coordinate!r}): no coordinate of that name",
+            fix=f"use one of {[c.name for c in self._coords if c.actuated]}",
+        )
+
     def output(
         self, name: str, expr: sp.Expr, *, unit: str = "", scale: float | None = None
     ) -> None:
-        """Declare a named output (e.g. lift [mN]) as a function of ``q``, ``dq`` and parameters.
+        """Declare a named output (e.g. lift [mN]) as a function of the motion and parameters.
 
         Its cycle mean is reported as ``mean_<name>`` and compared in the verification; a solve
-        can bound its mean and its peak over the cycle (``[outputs.<name>]``: ``min_mean``,
-        ``max_mean``, ``max_peak``) and weight its mean in the objective (``[weights.outputs]``).
+        can bound its mean, its peak and its signed value over the cycle (``[outputs.<name>]``:
+        ``min_mean``, ``max_mean``, ``max_peak``, ``min_value``, ``max_value``), bound a ratio of
+        two outputs' means (``[ratios.<name>]``) and weight its mean in the objective
+        (``[weights.outputs]``).
 
         Parameters
         ----------
         name : str
             Output name.
         expr : sympy.Expr
-            Expression in ``q``, ``dq``, parameters and constants (no accelerations).
+            Expression in ``q``, ``dq``, ``ddq`` (accelerations [unit/ms^2]), actuator forces
+            (:meth:`actuator_force`, ``coordinate.u`` [mN]), parameters and constants.
         unit : str
             Physical unit, for reports and bounds.
         scale : float, optional
@@ -434,6 +468,7 @@ class ModelBuilder:
         taken = {c.name for c in self._coords} | {p.name for p in self._params}
         taken |= {c.name for c in self._consts}
         taken |= {f"d{c.name}" for c in self._coords} | {f"dd{c.name}" for c in self._coords}
+        taken |= {f"u_{c.name}" for c in self._coords if c.actuated}
         taken |= {d.name for d in self._data}
         if name in taken:
             raise ModelError(f"the name {name!r} is declared twice", fix="use a distinct name")

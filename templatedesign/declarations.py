@@ -167,6 +167,16 @@ class Coordinate:
         """Acceleration symbol d^2 q / dt^2 [unit/ms^2]."""
         return sp.Symbol(f"dd{self.name}", real=True)
 
+    @property
+    def u(self) -> sp.Symbol:
+        """Symbol of the actuator force [mN] driving this (actuated) coordinate, for outputs.
+
+        In an output it stands for the actuated row of the effort (the force the actuator
+        applies through the transmission, the NLP's ``u``); see
+        :meth:`~templatedesign.builder.ModelBuilder.actuator_force`.
+        """
+        return sp.Symbol(f"u_{self.name}", real=True)
+
 
 @dataclass(frozen=True)
 class CubicTransmission:
@@ -216,14 +226,15 @@ def _param_symbol(name: str, positive: bool) -> sp.Symbol:
 
 @dataclass(frozen=True)
 class Output:
-    """A named output of the model (e.g. lift [mN]), a function of q, dq and the design.
+    """A named output of the model (e.g. lift [mN]), a function of the motion and the design.
 
     Parameters
     ----------
     name : str
         Output name (``mean_<name>`` in metrics; ``[outputs.<name>]`` in configs).
     expr : sympy.Expr
-        Expression in ``q``, ``dq``, parameters and constants.
+        Expression in ``q``, ``dq``, ``ddq``, actuator forces (``coordinate.u``), parameters
+        and constants.
     unit : str
         Physical unit, for reports and bounds.
     scale : float or None

@@ -73,7 +73,8 @@ class LumpedForm:
         ``H_effort(q, qp, qpp) -> (n, nf)``, ``f_effort(p, c) -> (nf,)``; likewise ``H_velocity``,
         ``f_velocity`` (one row per actuated coordinate, actuator velocity times delta [mm]) and
         ``H_outputs``, ``f_outputs`` (one row per output); plus the direct ``effort(q, dq, ddq, p,
-        c)``, forward dynamics ``ddq(q, dq, u, p, c)`` and ``outputs(q, dq, p, c)`` in physical time.
+        c)``, forward dynamics ``ddq(q, dq, u, p, c)`` and ``outputs(q, dq, ddq, p, c)`` in
+        physical time.
     f_names : dict of list of str
         Printed design factors of each group's lumped vector.
     """
@@ -297,7 +298,7 @@ def _direct_functions(model: Model, sx_p, sx_c, des_map) -> dict[str, ca.Functio
     return {
         "effort": ca.Function("effort", [q, dq, ddq, sx_p, sx_c], [effort]),
         "ddq": ca.Function("ddq", [q, dq, u, sx_p, sx_c], [acc]),
-        "outputs": ca.Function("outputs", [q, dq, sx_p, sx_c], [out]),
+        "outputs": ca.Function("outputs", [q, dq, ddq, sx_p, sx_c], [out]),
     }
 
 
@@ -321,7 +322,9 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
         return LumpedForm(fns, names)
     path = cache_dir() / f"templatedesign-{key[:32]}"
     loaded = load_functions(path) if use_cache else None
-    if loaded is None:  # missing or damaged (a damaged entry is replaced)
+    if loaded is not None and _stale(loaded[0]):
+        loaded = None
+    if loaded is None:  # missing, damaged or stale (such an entry is replaced)
         loaded = _derive(model)
         if use_cache:
             try:
@@ -330,6 +333,13 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
                 pass
     _memory[key] = loaded
     return LumpedForm(*loaded)
+
+
+def _stale(fns: dict[str, ca.Function]) -> bool:
+    """An entry written by a version whose functions had other names or inputs (the direct
+    outputs once took no accelerations)."""
+    want = {"effort": 5, "ddq": 5, "outputs": 5}
+    return any(k not in fns or fns[k].n_in() != n for k, n in want.items())
 
 
 def compiled_functions(model: Model) -> dict[str, ca.Function]:

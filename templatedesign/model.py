@@ -337,8 +337,16 @@ class Model:
 
     @cached_property
     def output_exprs(self) -> dict[str, sp.Expr]:
-        """The declared outputs with constants baked in."""
-        return {k: self.bake(o.expr) for k, o in self.outputs.items()}
+        """The declared outputs with constants baked in and each actuator force symbol
+        (``coordinate.u``) replaced by the actuated row of :attr:`effort`."""
+        force = {self.coordinates[i].u: self.effort[i] for i in self.actuated_indices}
+        return {k: self.bake(o.expr).xreplace(force) for k, o in self.outputs.items()}
+
+    @cached_property
+    def outputs_with_accelerations(self) -> tuple[str, ...]:
+        """Outputs that depend on accelerations (directly or through an actuator force)."""
+        acc = set(self.ddq_symbols)
+        return tuple(k for k, e in self.output_exprs.items() if e.free_symbols & acc)
 
     def output_unit(self, name: str) -> str:
         """Unit of output ``name``.
@@ -395,7 +403,7 @@ class Model:
         rows = self._lambdas["effort"](*args)
         return np.stack([np.broadcast_to(np.asarray(r, float), shape) for r in rows], axis=-1)
 
-    def output(self, name: str, q, dq, params: Mapping[str, float]) -> np.ndarray:
+    def output(self, name: str, q, dq, params: Mapping[str, float], ddq=None) -> np.ndarray:
         """Evaluate the declared output ``name`` (e.g. ``"lift"`` [mN]) at states (..., n).
 
         Parameters
@@ -406,8 +414,18 @@ class Model:
             Positions [unit] and velocities [unit/ms].
         params : mapping
             Design parameter (and runtime constant) name -> value.
+        ddq : array_like, shape (..., n), optional
+            Accelerations [unit/ms^2]; needed by an output in accelerations or actuator forces
+            (:attr:`outputs_with_accelerations`).
         """
-        args, shape = self._args(q, dq, np.zeros_like(np.asarray(q, float)), params)
+        if ddq is None:
+            if name in self.outputs_with_accelerations:
+                raise ModelError(
+                    f"output {name!r} depends on accelerations (or an actuator force)",
+                    fix="pass ddq= (accelerations [unit/ms^2] at the same states)",
+                )
+            ddq = np.zeros_like(np.asarray(q, float))
+        args, shape = self._args(q, dq, ddq, params)
         return np.broadcast_to(np.asarray(self._lambdas["outputs"][name](*args), float), shape)
 
     def forward_dynamics(self, q, dq, u_act, params: Mapping[str, float]) -> np.ndarray:
@@ -503,9 +521,12 @@ class Model:
         allowed |= {c.symbol for c in self.constants}
         exprs = [self.kinetic, self.potential, self.dissipation, *self.generalised_forces]
         exprs += [e for pair in self.point_forces for m in pair for e in m]
-        exprs += [o.expr for o in self.outputs.values()]
-        for e in exprs:
-            stray = sp.sympify(e).free_symbols - allowed
+        # outputs may also use accelerations and the actuator forces
+        in_outputs = set(self.ddq_symbols) | {self.coordinates[i].u for i in self.actuated_indices}
+        checks = [(e, allowed) for e in exprs]
+        checks += [(o.expr, allowed | in_outputs) for o in self.outputs.values()]
+        for e, known in checks:
+            stray = sp.sympify(e).free_symbols - known
             if stray:
                 raise ModelError(
                     f"model {self.name!r}: unknown symbol(s) {sorted(map(str, stray))} in {e}",

@@ -341,11 +341,18 @@ def periodic_steady_state(
     Xp = np.concatenate([x[:, None], X[:, :-1]], axis=1)
     q, dq = Xp[:n].T, Xp[n:nx].T
     u = uh[0:-1:2]
-    out_fn = compiled_functions(model)["outputs"]
+    fns = compiled_functions(model)
     names = list(model.output_exprs)
     outputs: dict[str, np.ndarray] = {}
     if names:
-        vals = np.array(out_fn.map(steps)(q.T, dq.T, p, c))
+        # accelerations of the orbit (from the dynamics and the drive), for outputs that use
+        # them or the actuator force
+        ddq = (
+            np.array(fns["ddq"].map(steps)(q.T, dq.T, np.atleast_2d(u.T), p, c))
+            if model.outputs_with_accelerations
+            else np.zeros((n, steps))
+        )
+        vals = np.array(fns["outputs"].map(steps)(q.T, dq.T, ddq, p, c))
         outputs = {nm: vals[i] for i, nm in enumerate(names)}
     return SteadyState(
         t=t,

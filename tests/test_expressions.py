@@ -305,3 +305,101 @@ def test_robust_share_names_are_checked(robust_config):
     with pytest.raises(ConfigError, match="'k' is not an operational parameter"):
         load(robust_config, sets=['robust.share=["k"]'])
     load(robust_config, sets=['robust.share=["delta"]'])  # the time scale by its own name
+
+
+def _forced():
+    """The resonator with outputs in accelerations and in the actuator force."""
+    b = ModelBuilder("forced_resonator")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    tau1 = b.parameter("tau1", initial=1.0, lower=0.05, upper=20.0, unit="-")
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=5.0, unit="1/mm^2", scale=1.0)
+    k = b.parameter("k", initial=100.0, lower=1.0, upper=1e4, unit="mN/mm", scale=100.0)
+    d0 = 1000.0 / (300.0 * KNOTS)
+    b.parameter("delta", initial=d0, lower=d0, upper=d0, unit="ms", scale=d0)
+    m = b.constant("m", 10.0, unit="mg", positive=True)
+    c = b.constant("c", 2.0, unit="mN ms/mm", lower=0.0)
+    b.constant("m_act", 2.0, unit="mg", lower=0.0)
+    b.constant("k_act", 50.0, unit="mN/mm", lower=0.0)
+    b.kinetic_energy(m * x.dq**2 / 2)
+    b.potential_energy(k * x.q**2 / 2)
+    b.dissipation(c * x.dq**2 / 2)
+    u = b.actuator_force("x")
+    b.output("inertial_force", m * x.ddq, unit="mN", scale=1.0)
+    b.output("actuator_force", u, unit="mN", scale=1.0)
+    # the actuator's power (its velocity dx / tau1 for the linear transmission, tau2 = 0)
+    b.output("actuator_power", u * x.dq / tau1, unit="mW")
+    b.output("damper_power", c * x.dq**2, unit="mW")
+    b.actuator(
+        "x",
+        Actuator(
+            mass="m_act",
+            stiffness="k_act",
+            max_displacement=100.0,
+            force_scale=50.0,
+            transmission=CubicTransmission("tau1", "tau2"),
+        ),
+    )
+    b.time_scale("delta")
+    return b.build()
+
+
+def test_outputs_in_accelerations_and_the_actuator_force():
+    from templatedesign import PeriodicDrive, periodic_steady_state
+
+    model = _forced()
+    assert set(model.outputs_with_accelerations) == {
+        "inertial_force",
+        "actuator_force",
+        "actuator_power",
+    }
+    problem = DesignProblem(model, Structure(knots=KNOTS))
+    bound = {"actuator_force": OutputBounds(max_value=30.0)}
+    res = _solve(problem, fixed={"tau2": 0.0}, outputs=bound)
+    assert res.success
+    tr = res.trajectory
+    # the output equal to the actuator force is the NLP's actuator force at every knot
+    np.testing.assert_allclose(
+        tr["outputs"]["actuator_force"], tr["u"][:, 0], rtol=1e-9, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        res.constraints["output:actuator_force:max_value"]["value"], tr["u"][:, 0].max()
+    )
+    # the inertial force is m times the periodic second difference of the knots / delta^2
+    q = tr["q"][:, 0]
+    delta = res.params["delta"]
+    qpp = (np.roll(q, -1) - 2 * q + np.roll(q, 1)) / delta**2
+    np.testing.assert_allclose(
+        tr["outputs"]["inertial_force"], 10.0 * qpp, rtol=1e-9, atol=1e-9
+    )
+    # Model.output with the same accelerations, and a clear error without them
+    direct = model.output("inertial_force", tr["q"], tr["dq"], res.params, ddq=qpp[:, None])
+    np.testing.assert_allclose(direct, 10.0 * qpp, rtol=1e-12)
+    with pytest.raises(Exception, match="pass ddq="):
+        model.output("inertial_force", tr["q"], tr["dq"], res.params)
+    # the simulation: the output is the drive itself, and the actuator's mean power equals the
+    # mean power dissipated in the damper (energy balance over a periodic orbit)
+    f0 = res.metrics["frequency_hz"]
+    drive = PeriodicDrive.sinusoid(20.0, f0, 0.0)
+    ss = periodic_steady_state(model, res.params, drive)
+    assert ss.converged
+    np.testing.assert_allclose(ss.outputs["actuator_force"], ss.u[:, 0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        ss.outputs["actuator_power"].mean(), ss.outputs["damper_power"].mean(), rtol=1e-6
+    )
+    acc = np.array([model.forward_dynamics(a, b_, u_, res.params) for a, b_, u_ in
+                    zip(ss.q, ss.dq, ss.u, strict=True)])  # fmt: skip
+    np.testing.assert_allclose(
+        ss.outputs["inertial_force"], 10.0 * acc[:, 0], rtol=1e-9, atol=1e-9
+    )
+
+
+def test_actuator_force_of_a_passive_coordinate_is_refused():
+    from templatedesign import ModelError
+
+    b = ModelBuilder("two")
+    b.coordinate("x", unit="mm", actuated=True)
+    b.coordinate("y", unit="mm")
+    with pytest.raises(ModelError, match="'y' is a passive coordinate"):
+        b.actuator_force("y")
+    with pytest.raises(ModelError, match="no coordinate of that name"):
+        b.actuator_force("z")

@@ -403,3 +403,43 @@ def test_actuator_force_of_a_passive_coordinate_is_refused():
         b.actuator_force("y")
     with pytest.raises(ModelError, match="no coordinate of that name"):
         b.actuator_force("z")
+
+
+def test_optimize_json_trajectory_drives_a_simulation(capsys, tmp_path):
+    """``optimize --json --trajectory``: the samples give the reported peak force and, fed to the
+    library's simulation, the reported verification."""
+    import json
+
+    from templatedesign import PeriodicDrive, periodic_steady_state
+    from templatedesign.cli import main
+    from templatedesign.metrics import cycle_metrics
+
+    here = Path(__file__).resolve()
+    cfg = tmp_path / "resonator.toml"
+    cfg.write_text(
+        f'model_factory = "{here.as_posix()}:_resonator"\n'
+        f'[template]\nkind = "sinusoid"\nknots = {KNOTS}\namplitudes = [{X}]\n',
+        encoding="utf-8",
+    )
+    code = main(["optimize", "--config", str(cfg), "--json", "--trajectory", "--no-plots"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["verification"]["ok"]
+    tr = doc["trajectory"]
+    assert set(tr["q"]) == {"x"} and set(tr["u"]) == {"x"} and tr["units"]["u"] == "mN"
+    u = np.array(tr["u"]["x"])
+    assert len(u) == len(tr["t"]) == KNOTS
+    np.testing.assert_allclose(tr["period"], KNOTS * doc["params"]["delta"], rtol=1e-12)
+    np.testing.assert_allclose(np.diff(tr["t"]), doc["params"]["delta"], rtol=1e-9)
+    np.testing.assert_allclose(
+        np.abs(u).max(), doc["metrics"]["peak_actuator_force_mN"], rtol=1e-12
+    )
+    model = _resonator()
+    drive = PeriodicDrive.from_samples(u[:, None], tr["period"])
+    x0 = np.array([tr["q"]["x"][0], tr["dq"]["x"][0]])
+    ss = periodic_steady_state(model, doc["params"], drive, x0=x0)
+    assert ss.converged
+    sim = cycle_metrics(
+        model, doc["params"], q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs, period=ss.period
+    )
+    for key, value in doc["verification"]["simulated"].items():
+        np.testing.assert_allclose(sim[key], value, rtol=1e-6, err_msg=key)

@@ -20,7 +20,7 @@ from .formatting import fmt_number as _fmt
 from .outputs import add_animate_option, add_report_option, design_outputs
 from .tables import print_design_table, progress_bar
 
-__all__ = ["register", "run", "result_table"]
+__all__ = ["register", "run", "result_table", "trajectory_doc"]
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -43,6 +43,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "interior-point method",
     )
     p.add_argument("--starts", type=int, help="multi-start count")
+    p.add_argument(
+        "--trajectory",
+        action="store_true",
+        help="with --json: add the predicted cycle (time [ms], q and dq per coordinate, the "
+        "actuator force u per actuator [mN]) as 'trajectory', e.g. to drive your own simulation",
+    )
     add_report_option(p)
     add_animate_option(p)
     p.set_defaults(func=run)
@@ -72,6 +78,42 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
     lines = [f"{a:<{w0}}  {b:>{w1}}  {c:>12}" for a, b, c in rows]
     lines.insert(1, "-" * (w0 + w1 + 16))
     return "\n".join(lines)
+
+
+def trajectory_doc(model, result) -> dict[str, Any]:
+    """One predicted cycle of a design as JSON-ready samples (``optimize --json --trajectory``).
+
+    Parameters
+    ----------
+    model : Model
+    result : DesignResult
+
+    Returns
+    -------
+    dict
+        ``t`` [ms] (the knots, from 0), ``period`` [ms], ``q`` and ``dq`` (coordinate name ->
+        samples [unit], [unit/ms]), ``u`` (actuated coordinate name -> actuator force [mN];
+        periodic: the sample after the last is the first) and ``units``.
+    """
+    import numpy as np
+
+    tr = result.trajectory
+    q, dq, u = (np.asarray(tr[k]) for k in ("q", "dq", "u"))
+    names = model.coordinate_names
+    act = [names[i] for i in model.actuated_indices]
+    return {
+        "t": np.asarray(tr["t"]).tolist(),
+        "period": float(tr["period"]),
+        "q": {c: q[:, j].tolist() for j, c in enumerate(names)},
+        "dq": {c: dq[:, j].tolist() for j, c in enumerate(names)},
+        "u": {c: u[:, j].tolist() for j, c in enumerate(act)},
+        "units": {
+            "t": "ms",
+            "period": "ms",
+            "u": "mN",
+            **{c.name: c.unit for c in model.coordinates},
+        },
+    }
 
 
 def run(args) -> int:
@@ -120,6 +162,8 @@ def run(args) -> int:
         doc["requested"]["outputs"] = requested["outputs"]
     doc["template"] = {"source": built.spec.template.source, "knots": built.spec.template.knots}
     doc["figures"] = figures
+    if getattr(args, "trajectory", False):
+        doc["trajectory"] = trajectory_doc(model, result)
     if args.report or args.animate:
         timings = {
             "configuration and model": t_built - t_start,
@@ -158,6 +202,9 @@ def _run_points(args, built) -> int:
     doc = res.to_dict()
     doc["model"] = model.name
     doc["figures"] = figures
+    if getattr(args, "trajectory", False):
+        for entry, (_n, _w, r) in zip(doc["operating_points"], res.points, strict=True):
+            entry["trajectory"] = trajectory_doc(model, r)
     if args.json:
         print_json(doc)
     else:

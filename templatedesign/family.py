@@ -308,6 +308,14 @@ class ModelFamily:
                 f"{name}: requested {asked} {unit}; attained mean {metrics[f'mean_{name}']:.4g}, "
                 f"peak {metrics[f'peak_{name}']:.4g} {unit}"
             )
+        for name, r in requested.get("ratios", {}).items():
+            asked = ", ".join(f"{k} {r[k]:.4g}" for k in ("min", "max") if k in r)
+            value = metrics.get(f"ratio_{name}", float("nan"))
+            out.append(
+                f"ratio {name} = mean {r['numerator']} / mean {r['denominator']}: "
+                + (f"requested {asked}; " if asked else "")
+                + f"attained {value:.4g}"
+            )
         return out
 
     def verification_keys(self, model: Model) -> tuple[str, ...]:

@@ -52,6 +52,8 @@ __all__ = [
 ]
 
 _GROUPS = ("effort", "velocity", "outputs")
+#: Layout of the stored functions (2: the direct ``outputs`` take accelerations).
+FUNCTIONS_LAYOUT = "2"
 _memory: dict[str, dict[str, ca.Function]] = {}
 
 
@@ -320,11 +322,11 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
     if key in _memory:
         fns, names = _memory[key]
         return LumpedForm(fns, names)
-    path = cache_dir() / f"templatedesign-{key[:32]}"
+    # the layout of the stored functions is part of the entry's name: an entry of another layout
+    # (read by another version of the library sharing the cache) is neither read nor replaced
+    path = cache_dir() / f"templatedesign-{key[:32]}-f{FUNCTIONS_LAYOUT}"
     loaded = load_functions(path) if use_cache else None
-    if loaded is not None and _stale(loaded[0]):
-        loaded = None
-    if loaded is None:  # missing, damaged or stale (such an entry is replaced)
+    if loaded is None:  # missing or damaged (a damaged entry is replaced)
         loaded = _derive(model)
         if use_cache:
             try:
@@ -333,13 +335,6 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
                 pass
     _memory[key] = loaded
     return LumpedForm(*loaded)
-
-
-def _stale(fns: dict[str, ca.Function]) -> bool:
-    """An entry written by a version whose functions had other names or inputs (the direct
-    outputs once took no accelerations)."""
-    want = {"effort": 5, "ddq": 5, "outputs": 5}
-    return any(k not in fns or fns[k].n_in() != n for k, n in want.items())
 
 
 def compiled_functions(model: Model) -> dict[str, ca.Function]:

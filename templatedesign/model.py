@@ -339,8 +339,15 @@ class Model:
     def output_exprs(self) -> dict[str, sp.Expr]:
         """The declared outputs with constants baked in and each actuator force symbol
         (``coordinate.u``) replaced by the actuated row of :attr:`effort`."""
-        force = {self.coordinates[i].u: self.effort[i] for i in self.actuated_indices}
-        return {k: self.bake(o.expr).xreplace(force) for k, o in self.outputs.items()}
+        syms = {self.coordinates[i].u: i for i in self.actuated_indices}
+        out = {}
+        for k, o in self.outputs.items():
+            e = self.bake(o.expr)
+            used = e.free_symbols & set(syms)
+            if used:  # (the effort is derived only for an output that needs it)
+                e = e.xreplace({s: self.effort[syms[s]] for s in used})
+            out[k] = e
+        return out
 
     @cached_property
     def outputs_with_accelerations(self) -> tuple[str, ...]:

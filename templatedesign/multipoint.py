@@ -391,12 +391,22 @@ class MultiPointProblem:
         # one NLP per problem for all copies: the union of the output rows their bounds need
         rows: set = set()
         weighted: set = set()
+        ratios: set = set()
+        ratio_weighted: set = set()
         for _k, _pt, pb, spec in copies:
             for name, b in pb.prepare(spec, with_theta=False).outputs.items():
                 rows |= {(name, kind) for kind in b.rows}
             weighted |= {k for k, w in spec.weights.outputs.items() if w}
+            ratios |= {(n, r.numerator, r.denominator) for n, r in spec.ratios.items()}
+            ratio_weighted |= {k for k, w in spec.weights.ratios.items() if w}
         preps = [
-            pb.prepare(spec, rows=frozenset(rows), weighted_rows=frozenset(weighted))
+            pb.prepare(
+                spec,
+                rows=frozenset(rows),
+                weighted_rows=frozenset(weighted),
+                ratio_rows=frozenset(ratios),
+                ratio_weighted_rows=frozenset(ratio_weighted),
+            )
             for _k, _pt, pb, spec in copies
         ]
         nlps = [p.nlp for p in preps]

@@ -102,7 +102,8 @@ class SpecInputs:
         Returns
         -------
         dict
-            Constraint data by name, and ``outputs`` (name -> bounds) when any are set.
+            Constraint data by name, ``outputs`` (name -> bounds) and ``ratios`` (name ->
+            numerator, denominator, bounds) when any are set.
         """
         prep = self.prepare(spec, with_theta=False)
         # the data as the user spells them (before the family translates them), then the bounds
@@ -111,6 +112,11 @@ class SpecInputs:
             out["outputs"] = {
                 n: {k: v for k, v in vars(b).items() if v is not None}
                 for n, b in prep.outputs.items()
+            }
+        if prep.spec.ratios:
+            out["ratios"] = {
+                n: {k: v for k, v in vars(r).items() if v is not None}
+                for n, r in prep.spec.ratios.items()
             }
         return out
 

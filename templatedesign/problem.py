@@ -82,7 +82,9 @@ class DesignNLP:
     ``template`` (N x n, row-major), ``constants`` (runtime constants), ``weights``
     (:data:`WEIGHT_NAMES`), ``pull_target``, ``pull_weight`` (per design parameter), ``data``
     (constraint data, :attr:`data_names`), ``output_scale`` (per output the divisor of its mean
-    row, then per output the divisor of its per-knot rows: peak and signed value) and ``output_weight`` (per output: objective weight / objective scale).
+    row, then per output the divisor of its per-knot rows: peak and signed value),
+    ``output_weight`` (per output: objective weight / objective scale) and ``ratios`` (per ratio:
+    min, max, row divisor, objective weight / objective scale).
     """
 
     def __init__(self, model: Model, structure: Structure | None = None) -> None:
@@ -381,10 +383,9 @@ class DesignNLP:
         for r, (name, num, den) in enumerate(st.ratios):
             a, b = Msym[out_names.index(num)], Msym[out_names.index(den)]
             lo_r, hi_r, sc_r, w_r = (r_th[4 * r + i] for i in range(4))
-            add(glob_rows, glob_bounds, (a - lo_r * b) / sc_r, -np.inf, np.inf,
-                ratio_row_name(name, "min"))  # fmt: skip
-            add(glob_rows, glob_bounds, (hi_r * b - a) / sc_r, -np.inf, np.inf,
-                ratio_row_name(name, "max"))  # fmt: skip
+            lo_row, hi_row = ratio_row_name(name, "min"), ratio_row_name(name, "max")
+            add(glob_rows, glob_bounds, (a - lo_r * b) / sc_r, -np.inf, np.inf, lo_row)
+            add(glob_rows, glob_bounds, (hi_r * b - a) / sc_r, -np.inf, np.inf, hi_row)
             if name in st.ratio_weighted:
                 f_G += w_r * a / b
         #: output row group name -> (output name, kind)
@@ -477,9 +478,12 @@ class DesignNLP:
         return th
 
     def set_ratios(
-        self, th: np.ndarray, ratios: Mapping[str, Any], scales: Mapping[str, float],
+        self,
+        th: np.ndarray,
+        ratios: Mapping[str, Any],
+        scales: Mapping[str, tuple[float, float]],
         weights: Mapping[str, float],
-    ) -> None:  # fmt: skip
+    ) -> None:
         """Write the ratios' bounds, row divisors and objective weights into ``th`` (in place).
 
         Parameters

@@ -123,6 +123,15 @@ class ResultAssembly:
         )
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
+            for name, r in prep.spec.ratios.items():  # the rows bound the ratio for mean(den) > 0
+                if (r.min is not None or r.max is not None) and not (
+                    metrics[f"mean_{r.denominator}"] > 0
+                ):
+                    msg += (
+                        f"; note: the mean of {r.denominator} (the denominator of ratio {name}) "
+                        "is not positive, so its rows do not bound the ratio: write the ratio "
+                        "with a positive denominator"
+                    )
             far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
             if far:
                 name, dev = max(far.items(), key=lambda kv: kv[1])
@@ -271,12 +280,12 @@ class ResultAssembly:
                     else:  # the lowest and the highest value over the cycle
                         lo_v, hi_v = float(vals.min()), float(vals.max())
                     # signed: negative when violated; CasADi's multiplier is < 0 on a lower bound
+                    lo_s, hi_s = f"min_{kind}", f"max_{kind}"
+                    lam_lo, lam_hi = np.maximum(-lam_rows, 0), np.maximum(lam_rows, 0)
                     sides = (
-                        (f"min_{kind}", getattr(b, f"min_{kind}"), lo_v, G[rows] - lbg[rows],
-                         np.maximum(-lam_rows, 0)),
-                        (f"max_{kind}", getattr(b, f"max_{kind}"), hi_v, ubg[rows] - G[rows],
-                         np.maximum(lam_rows, 0)),
-                    )  # fmt: skip
+                        (lo_s, getattr(b, lo_s), lo_v, G[rows] - lbg[rows], lam_lo),
+                        (hi_s, getattr(b, hi_s), hi_v, ubg[rows] - G[rows], lam_hi),
+                    )
                     for side, bound, value, gap_s, lam_s in sides:
                         if bound is None:
                             continue

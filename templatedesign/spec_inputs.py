@@ -203,9 +203,12 @@ class SpecInputs:
         weighted = {k for k, w in spec.weights.outputs.items() if w}
         ratio_defs, ratio_w = self._ratios(spec)
         nlp = self._nlp_for(
-            outputs, rows, weighted | set(weighted_rows), ratio_defs | set(ratio_rows),
+            outputs,
+            rows,
+            weighted | set(weighted_rows),
+            ratio_defs | set(ratio_rows),
             ratio_w | set(ratio_weighted_rows),
-        )  # fmt: skip
+        )
         if not with_theta:
             return PreparedSolve(spec, nlp, data, outputs, None, None, None, None)
         unknown = set(spec.constants) - set(m.runtime_constant_names)

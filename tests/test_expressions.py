@@ -95,9 +95,8 @@ def _output_on_trajectory(result, name):
 )
 def test_signed_bound_equals_the_parameter_bound(problem, side, bound, k_cap):
     assert _solve(problem, weights=Weights(outputs=W_MAX)).params["k"] > 1.5 * k_cap  # it binds
-    got = _solve(
-        problem, weights=Weights(outputs=W_MAX), outputs={"offset_force": OutputBounds(**{side: bound})}
-    )
+    bounded = {"offset_force": OutputBounds(**{side: bound})}
+    got = _solve(problem, weights=Weights(outputs=W_MAX), outputs=bounded)
     ref = _solve(problem, weights=Weights(outputs=W_MAX), bounds={"k": (1.0, k_cap)})
     assert got.success and ref.success and got.verification.ok
     np.testing.assert_allclose(got.params["k"], k_cap, rtol=1e-6)

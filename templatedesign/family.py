@@ -41,9 +41,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .model import Model
     from .template import Template
 
-__all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS"]
+__all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS", "RatioBounds"]
 
-OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak")
+OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak", "min_value", "max_value")
 
 
 @dataclass(frozen=True)
@@ -56,11 +56,16 @@ class OutputBounds:
         Lower and upper bound on the cycle mean [unit of the output].
     max_peak : float, optional
         Upper bound on max |value| over the cycle [unit of the output].
+    min_value, max_value : float, optional
+        Signed lower and upper bound on the value at every knot of the cycle [unit of the
+        output] (e.g. a thrust that never drops below -1 mN).
     """
 
     min_mean: float | None = None
     max_mean: float | None = None
     max_peak: float | None = None
+    min_value: float | None = None
+    max_value: float | None = None
 
     def __post_init__(self) -> None:
         import math
@@ -76,22 +81,25 @@ class OutputBounds:
                 f"max_peak = {self.max_peak} must be positive (it bounds max |value|)",
                 where="outputs.max_peak",
             )
-        if self.min_mean is not None and self.max_mean is not None:
-            if self.min_mean > self.max_mean:
+        for lo, hi in (("min_mean", "max_mean"), ("min_value", "max_value")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and a > b:
                 raise ConfigError(
-                    f"min_mean = {self.min_mean} is above max_mean = {self.max_mean}",
+                    f"{lo} = {a} is above {hi} = {b}",
                     where="outputs",
                     fix="swap or correct the bounds",
                 )
 
     @property
     def rows(self) -> tuple[str, ...]:
-        """Row kinds these bounds need: ``"mean"`` and/or ``"peak"``."""
+        """Row kinds these bounds need: ``"mean"``, ``"peak"`` and/or ``"value"``."""
         out = []
         if self.min_mean is not None or self.max_mean is not None:
             out.append("mean")
         if self.max_peak is not None:
             out.append("peak")
+        if self.min_value is not None or self.max_value is not None:
+            out.append("value")
         return tuple(out)
 
     def merged(self, other: OutputBounds) -> OutputBounds:
@@ -106,6 +114,49 @@ class OutputBounds:
             {k: getattr(other, k) for k in OUTPUT_BOUND_KINDS if getattr(other, k) is not None}
         )
         return OutputBounds(**vals)
+
+
+@dataclass(frozen=True)
+class RatioBounds:
+    """A ratio of two outputs' cycle means, mean(numerator) / mean(denominator), and its bounds.
+
+    The NLP writes the bounds without a division: mean(num) - min mean(den) >= 0 and
+    max mean(den) - mean(num) >= 0, which are the ratio's bounds while the denominator's mean
+    is positive (a power, a dissipation). A ratio can also be weighted in the objective
+    (``Weights.ratios``).
+
+    Parameters
+    ----------
+    numerator, denominator : str
+        Names of two model outputs.
+    min, max : float, optional
+        Bounds on the ratio [unit of numerator / unit of denominator].
+    """
+
+    numerator: str
+    denominator: str
+    min: float | None = None
+    max: float | None = None
+
+    def __post_init__(self) -> None:
+        import math
+
+        from .errors import ConfigError
+
+        for k in ("min", "max"):
+            v = getattr(self, k)
+            if v is not None and not math.isfinite(float(v)):
+                raise ConfigError(f"{k} = {v} is not a finite number", where=f"ratios.{k}")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ConfigError(
+                f"min = {self.min} is above max = {self.max}",
+                where="ratios",
+                fix="swap or correct the bounds",
+            )
+        if self.numerator == self.denominator:
+            raise ConfigError(
+                f"numerator and denominator are both {self.numerator!r}", where="ratios"
+            )
 
 
 class ModelFamily:
@@ -256,6 +307,14 @@ class ModelFamily:
             out.append(
                 f"{name}: requested {asked} {unit}; attained mean {metrics[f'mean_{name}']:.4g}, "
                 f"peak {metrics[f'peak_{name}']:.4g} {unit}"
+            )
+        for name, r in requested.get("ratios", {}).items():
+            asked = ", ".join(f"{k} {r[k]:.4g}" for k in ("min", "max") if k in r)
+            value = metrics.get(f"ratio_{name}", float("nan"))
+            out.append(
+                f"ratio {name} = mean {r['numerator']} / mean {r['denominator']}: "
+                + (f"requested {asked}; " if asked else "")
+                + f"attained {value:.4g}"
             )
         return out
 

@@ -52,6 +52,8 @@ __all__ = [
 ]
 
 _GROUPS = ("effort", "velocity", "outputs")
+#: Layout of the stored functions (2: the direct ``outputs`` take accelerations).
+FUNCTIONS_LAYOUT = "2"
 _memory: dict[str, dict[str, ca.Function]] = {}
 
 
@@ -73,7 +75,8 @@ class LumpedForm:
         ``H_effort(q, qp, qpp) -> (n, nf)``, ``f_effort(p, c) -> (nf,)``; likewise ``H_velocity``,
         ``f_velocity`` (one row per actuated coordinate, actuator velocity times delta [mm]) and
         ``H_outputs``, ``f_outputs`` (one row per output); plus the direct ``effort(q, dq, ddq, p,
-        c)``, forward dynamics ``ddq(q, dq, u, p, c)`` and ``outputs(q, dq, p, c)`` in physical time.
+        c)``, forward dynamics ``ddq(q, dq, u, p, c)`` and ``outputs(q, dq, ddq, p, c)`` in
+        physical time.
     f_names : dict of list of str
         Printed design factors of each group's lumped vector.
     """
@@ -297,7 +300,7 @@ def _direct_functions(model: Model, sx_p, sx_c, des_map) -> dict[str, ca.Functio
     return {
         "effort": ca.Function("effort", [q, dq, ddq, sx_p, sx_c], [effort]),
         "ddq": ca.Function("ddq", [q, dq, u, sx_p, sx_c], [acc]),
-        "outputs": ca.Function("outputs", [q, dq, sx_p, sx_c], [out]),
+        "outputs": ca.Function("outputs", [q, dq, ddq, sx_p, sx_c], [out]),
     }
 
 
@@ -319,7 +322,9 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
     if key in _memory:
         fns, names = _memory[key]
         return LumpedForm(fns, names)
-    path = cache_dir() / f"templatedesign-{key[:32]}"
+    # the layout of the stored functions is part of the entry's name: an entry of another layout
+    # (read by another version of the library sharing the cache) is neither read nor replaced
+    path = cache_dir() / f"templatedesign-{key[:32]}-f{FUNCTIONS_LAYOUT}"
     loaded = load_functions(path, key) if use_cache else None
     if loaded is None:  # missing or damaged (a damaged entry is replaced)
         loaded = _derive(model)

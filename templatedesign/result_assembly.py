@@ -64,6 +64,9 @@ class ResultAssembly:
         design = dict(params)
         params.update(constants)
         metrics = self._metrics(params, traj)
+        for name, r in prep.spec.ratios.items():  # ratios of cycle means
+            den = metrics[f"mean_{r.denominator}"]
+            metrics[f"ratio_{name}"] = metrics[f"mean_{r.numerator}"] / den if den else float("nan")
         constraints, active = self._active(best, G, lbx, ubx, metrics, prep)
         balance = energy_balance(
             m, params, traj["q"], traj["dq"], np.sum(traj["u"] * traj["v"], axis=1)
@@ -133,6 +136,15 @@ class ResultAssembly:
         )
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
+            for name, r in prep.spec.ratios.items():  # the rows bound the ratio for mean(den) > 0
+                if (r.min is not None or r.max is not None) and not (
+                    metrics[f"mean_{r.denominator}"] > 0
+                ):
+                    msg += (
+                        f"; note: the mean of {r.denominator} (the denominator of ratio {name}) "
+                        "is not positive, so its rows do not bound the ratio: write the ratio "
+                        "with a positive denominator"
+                    )
             far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
             if far:
                 name, dev = max(far.items(), key=lambda kv: kv[1])
@@ -213,11 +225,29 @@ class ResultAssembly:
                         f"output:{oname}:{side} (mean {oname} {value:.4g} {unit}, bound "
                         f"{bound:.4g} {unit})"
                     )
+                elif kind == "value":
+                    j = list(m.output_exprs).index(oname)
+                    sc = float(th_output_scale(nlp, prep.theta)[len(m.output_exprs) + j])
+                    vals = G[rows] * sc
+                    side, bound, value, what = (
+                        ("min_value", b.min_value, float(vals.min()), "lowest")
+                        if lo
+                        else ("max_value", b.max_value, float(vals.max()), "highest")
+                    )
+                    out.append(
+                        f"output:{oname}:{side} ({what} {oname} {value:.4g} {unit}, bound "
+                        f"{bound:.4g} {unit})"
+                    )
                 else:
                     out.append(
                         f"output:{oname}:max_peak (peak {metrics[f'peak_{oname}']:.4g} {unit}, "
                         f"bound {b.max_peak:.4g} {unit})"
                     )
+                continue
+            if name in nlp.ratio_rows:
+                rname, side = nlp.ratio_rows[name]
+                bound = getattr(prep.spec.ratios[rname], side)
+                out.append(f"{name} (ratio {metrics[f'ratio_{rname}']:.4g}, bound {bound:.4g})")
                 continue
             out.append(name)
         return out
@@ -245,22 +275,33 @@ class ResultAssembly:
                 "slack": float(slack),
                 "multiplier": mult,
             }
+            if name in nlp.ratio_rows:
+                rname, side = nlp.ratio_rows[name]
+                entry.update(
+                    value=metrics[f"ratio_{rname}"], bound=getattr(prep.spec.ratios[rname], side)
+                )
             if name in nlp.output_rows:  # reported by side, in the output's unit
                 oname, kind = nlp.output_rows[name]
                 scales = th_output_scale(nlp, prep.theta)
                 j = names.index(oname)
                 sc = float(scales[j] if kind == "mean" else scales[len(names) + j])
                 unit = m.output_unit(oname)
-                if kind == "mean":
-                    value = metrics[f"mean_{oname}"]
+                if kind in ("mean", "value"):  # reported by side: min_mean, max_value, ...
                     b = prep.outputs[oname]
                     lam_rows = lam[rows]
+                    vals = G[rows] * sc
+                    if kind == "mean":
+                        lo_v = hi_v = metrics[f"mean_{oname}"]
+                    else:  # the lowest and the highest value over the cycle
+                        lo_v, hi_v = float(vals.min()), float(vals.max())
                     # signed: negative when violated; CasADi's multiplier is < 0 on a lower bound
+                    lo_s, hi_s = f"min_{kind}", f"max_{kind}"
+                    lam_lo, lam_hi = np.maximum(-lam_rows, 0), np.maximum(lam_rows, 0)
                     sides = (
-                        ("min_mean", b.min_mean, G[rows] - lbg[rows], np.maximum(-lam_rows, 0)),
-                        ("max_mean", b.max_mean, ubg[rows] - G[rows], np.maximum(lam_rows, 0)),
+                        (lo_s, getattr(b, lo_s), lo_v, G[rows] - lbg[rows], lam_lo),
+                        (hi_s, getattr(b, hi_s), hi_v, ubg[rows] - G[rows], lam_hi),
                     )
-                    for side, bound, gap_s, lam_s in sides:
+                    for side, bound, value, gap_s, lam_s in sides:
                         if bound is None:
                             continue
                         sl, mu = float(gap_s.min()), float(lam_s.max())

@@ -148,7 +148,7 @@ def test_swapped_folder_is_not_trusted(private_cache):
     lumped_mod.lumped_form(first)
     lumped_mod.clear_memory_cache()
     src = next(private_cache.glob("templatedesign-*"))
-    dst = private_cache / f"templatedesign-{swapped.content_hash[:32]}"
+    dst = private_cache / src.name.replace(first.content_hash[:32], swapped.content_hash[:32])
     src.rename(dst)
     q, dq = np.array([0.4]), np.array([-20.0])
     params = {"tau1": 1.0, "k": 50.0, "delta": 0.025}

@@ -283,7 +283,14 @@ class ModelBuilder:
         self._time_scale = parameter
 
     def output(
-        self, name: str, expr: sp.Expr, *, unit: str = "", scale: float | None = None
+        self,
+        name: str,
+        expr: sp.Expr,
+        *,
+        unit: str = "",
+        scale: float | None = None,
+        verify: bool = True,
+        verify_atol: float | None = None,
     ) -> None:
         """Declare a named output (e.g. lift [mN]) as a function of ``q``, ``dq`` and parameters.
 
@@ -301,7 +308,14 @@ class ModelBuilder:
             Physical unit, for reports and bounds.
         scale : float, optional
             Nominal magnitude of its mean [unit]: constraint rows and objective weights are
-            divided by it (default: the mean magnitude at the initial design).
+            divided by it (default: the mean magnitude at the initial design). The verification
+            measures the error of its mean relative to the larger of |predicted mean| and this
+            scale (default: the predicted cycle amplitude), so a zero-mean output verifies.
+        verify : bool
+            Compare its mean between prediction and simulation (``False``: not verified).
+        verify_atol : float, optional
+            Absolute tolerance [unit] of its mean in the verification, used instead of the
+            relative tolerance.
         """
         if not name.isidentifier():
             raise ModelError(
@@ -309,7 +323,16 @@ class ModelBuilder:
             )
         if scale is not None and not (math.isfinite(scale) and scale > 0):
             raise ModelError(f"output {name!r}: scale = {scale} must be a positive number")
-        self._outputs[name] = Output(name, sp.sympify(expr), unit, scale)
+        if verify_atol is not None and not (math.isfinite(verify_atol) and verify_atol > 0):
+            raise ModelError(
+                f"output {name!r}: verify_atol = {verify_atol} must be a positive number",
+                fix=f"give its absolute tolerance in [{unit or 'its unit'}], or verify=False",
+            )
+        if not isinstance(verify, bool):
+            raise ModelError(f"output {name!r}: verify = {verify!r} must be True or False")
+        self._outputs[name] = Output(
+            name, sp.sympify(expr), unit, scale, verify=verify, verify_atol=verify_atol
+        )
 
     def constraint_data(
         self,

@@ -229,12 +229,21 @@ class Output:
     scale : float or None
         Nominal magnitude [unit] of its cycle mean: output constraint rows and objective weights
         are divided by it. ``None``: the mean magnitude at the initial design on the template.
+        The verification compares the simulated mean with the predicted one relative to the
+        larger of the predicted mean's magnitude and this scale (``None``: the predicted
+        output's cycle amplitude, half its peak-to-peak value), so a zero-mean output verifies.
+    verify : bool
+        Compare its mean in the verification (``False`` leaves it out).
+    verify_atol : float or None
+        Absolute tolerance [unit] of its mean in the verification, in place of the relative one.
     """
 
     name: str
     expr: sp.Expr
     unit: str = ""
     scale: float | None = None
+    verify: bool = True
+    verify_atol: float | None = None
 
 
 @dataclass(frozen=True)

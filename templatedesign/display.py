@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .metrics import actuator_rows, flat_metrics
 from .report_html import esc, fmt, metric_label, num_cell, svg_of
 
 __all__ = [
@@ -99,11 +100,14 @@ def design_html(result) -> str:
         rows.append(
             f"<tr><td>{esc(label)}</td>{num_cell(result.initial_params.get(k))}{num_cell(x)}</tr>"
         )
-    keys = [k for k in KEY_METRICS if k in result.metrics] or sorted(result.metrics)[:8]
+    met, init = flat_metrics(result.metrics), flat_metrics(result.initial_metrics)
+    keys = [k for k in KEY_METRICS if k in met] or sorted(met)[:8]
+    if model is not None and len(model.actuated_indices) > 1:
+        keys += [k for k, _ in actuator_rows(model) if k in met]
     for k in keys:
         rows.append(
             f"<tr><td>{esc(metric_label(k, model))}</td>"
-            f"{num_cell(result.initial_metrics.get(k))}{num_cell(result.metrics[k])}</tr>"
+            f"{num_cell(init.get(k))}{num_cell(met[k])}</tr>"
         )
     rows.append("</table>")
     active = ", ".join(result.active_constraints) or "none"

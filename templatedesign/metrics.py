@@ -14,7 +14,25 @@ from .fourier import FourierSeries
 from .model import Model
 from .transmission import actuator_displacement, actuator_displacement_series, actuator_velocity
 
-__all__ = ["cycle_metrics", "metric_rows", "verification_keys", "transmission_values"]
+__all__ = [
+    "ACTUATOR_FIELDS",
+    "actuator_rows",
+    "cycle_metrics",
+    "flat_metrics",
+    "metric_rows",
+    "verification_keys",
+    "transmission_values",
+]
+
+#: The per-actuator metrics under ``metrics["actuators"][NAME]``, with their labels [unit].
+ACTUATOR_FIELDS = {
+    "peak_force_mN": "peak force [mN]",
+    "peak_displacement_mm": "peak displacement [mm]",
+    "peak_displacement_series_mm": "peak displacement, series [mm]",
+    "displacement_limit_mm": "displacement limit [mm]",
+    "mean_power_mW": "mean positive power [mW]",
+    "net_power_mW": "net power [mW]",
+}
 
 
 def transmission_values(
@@ -68,25 +86,41 @@ def cycle_metrics(
         ``frequency_hz``, ``peak_actuator_force_mN``, ``peak_actuator_displacement_mm`` (exact
         inverse of the cubic), ``peak_actuator_displacement_series_mm`` (the model's truncated
         series), ``mean_mech_power_mW`` (mean positive actuator power), ``net_mech_power_mW``,
+        ``actuators`` (per actuator, by the name of its coordinate: a dict of
+        :data:`ACTUATOR_FIELDS`, each actuator's stroke paired with its own limit; the totals
+        above are the largest peaks over the actuators and the power of all of them together),
         ``amplitude_<coordinate>`` [unit], ``phase_<coordinate>_deg`` (phase of the fundamental,
         :class:`~.fourier.FourierSeries`), ``mean_<output>``, ``peak_<output>`` (max |value|),
         and what the model's family derives (:meth:`.ModelFamily.metrics`; for the flapping
         wing the DESIGN §5 names ``mean_lift_mg``, ``specific_lift``, ...).
     """
     q = np.asarray(q, float)
-    out: dict[str, float] = {"frequency_hz": 1000.0 / period}
+    u = np.asarray(u, float).reshape(q.shape[0], -1)
+    out: dict = {"frequency_hz": 1000.0 / period}
     power = np.zeros(q.shape[0])
     peak_x = peak_xs = 0.0
+    actuators: dict[str, dict[str, float]] = {}
     for j, i in enumerate(model.actuated_indices):
         t1, t2 = transmission_values(model, params, i)
-        power += u[:, j] * actuator_velocity(q[:, i], dq[:, i], t1, t2)
-        peak_x = max(peak_x, float(np.abs(actuator_displacement(q[:, i], t1, t2)).max()))
-        peak_xs = max(peak_xs, float(np.abs(actuator_displacement_series(q[:, i], t1, t2)).max()))
+        p_j = u[:, j] * actuator_velocity(q[:, i], dq[:, i], t1, t2)
+        power += p_j
+        x_j = float(np.abs(actuator_displacement(q[:, i], t1, t2)).max())
+        xs_j = float(np.abs(actuator_displacement_series(q[:, i], t1, t2)).max())
+        peak_x, peak_xs = max(peak_x, x_j), max(peak_xs, xs_j)
+        actuators[model.coordinate_names[i]] = {
+            "peak_force_mN": float(np.abs(u[:, j]).max()),
+            "peak_displacement_mm": x_j,
+            "peak_displacement_series_mm": xs_j,
+            "displacement_limit_mm": float(model.actuator_of(i).max_displacement),
+            "mean_power_mW": float(np.mean(np.maximum(p_j, 0.0))),
+            "net_power_mW": float(np.mean(p_j)),
+        }
     out["peak_actuator_force_mN"] = float(np.abs(u).max())
     out["peak_actuator_displacement_mm"] = peak_x
     out["peak_actuator_displacement_series_mm"] = peak_xs
     out["mean_mech_power_mW"] = float(np.mean(np.maximum(power, 0.0)))
     out["net_mech_power_mW"] = float(np.mean(power))
+    out["actuators"] = actuators
     for j, name in enumerate(model.coordinate_names):
         out[f"amplitude_{name}"] = float((q[:, j].max() - q[:, j].min()) / 2)
         out[f"phase_{name}_deg"] = FourierSeries.from_samples(q[:, j], harmonics=1).phase_deg(1)
@@ -98,8 +132,12 @@ def cycle_metrics(
 
 
 def verification_keys(model: Model) -> tuple[str, ...]:
-    """Metrics compared between prediction and simulation (the family's choice)."""
-    return model.family.verification_keys(model)
+    """Metrics compared between prediction and simulation (the family's choice).
+
+    The mean of an output declared with ``verify=False`` is left out.
+    """
+    skip = {f"mean_{n}" for n, o in model.outputs.items() if not o.verify}
+    return tuple(k for k in model.family.verification_keys(model) if k not in skip)
 
 
 def metric_rows(model: Model) -> list[tuple[str, str]]:
@@ -110,6 +148,8 @@ def metric_rows(model: Model) -> list[tuple[str, str]]:
     model : Model
     """
     rows = list(model.family.metric_rows(model))
+    if len(model.actuated_indices) > 1:  # one actuator: the totals are its own metrics
+        rows += actuator_rows(model)
     have = {k for k, _ in rows}
     for name, out in model.outputs.items():
         unit = f" [{out.unit}]" if out.unit else ""
@@ -117,3 +157,40 @@ def metric_rows(model: Model) -> list[tuple[str, str]]:
             if key not in have:
                 rows.append((key, label + unit))
     return rows
+
+
+def actuator_rows(model: Model) -> list[tuple[str, str]]:
+    """(flat key, label [unit]) rows of every actuator's metrics (see :func:`flat_metrics`).
+
+    Parameters
+    ----------
+    model : Model
+    """
+    rows = []
+    for i in model.actuated_indices:
+        name = model.coordinate_names[i]
+        for field, label in ACTUATOR_FIELDS.items():
+            if field in ("net_power_mW", "peak_displacement_series_mm"):
+                continue  # the displacement line and the full report show these
+            rows.append((f"actuators.{name}.{field}", f"actuator {name}: {label}"))
+    return rows
+
+
+def flat_metrics(metrics: Mapping) -> dict[str, float]:
+    """Metrics with the nested ones flattened to dotted keys (``actuators.NAME.peak_force_mN``).
+
+    Tables and sweep columns use these keys (``metric.actuators.NAME.peak_force_mN`` in a sweep).
+
+    Parameters
+    ----------
+    metrics : mapping
+        A metrics dict of :func:`cycle_metrics` (or a result's ``metrics``).
+    """
+    out: dict[str, float] = {}
+    for key, value in metrics.items():
+        if isinstance(value, Mapping):
+            for sub, v in flat_metrics(value).items():
+                out[f"{key}.{sub}"] = v
+        else:
+            out[key] = value
+    return out

@@ -144,8 +144,10 @@ def _design_section(doc, model) -> str:
 def _metrics_section(doc, model) -> str:
     from .report_html import num_cell
 
-    met = doc.get("metrics", {}) or {}
-    init = doc.get("initial_metrics", {}) or {}
+    from .metrics import flat_metrics
+
+    met = flat_metrics(doc.get("metrics", {}) or {})
+    init = flat_metrics(doc.get("initial_metrics", {}) or {})
     body = [
         '<div class="scroll"><table id="metrics-table"><thead><tr><th>metric</th><th>original'
         "</th><th>optimised</th></tr></thead><tbody>"
@@ -181,7 +183,15 @@ def _constraints_section(doc) -> str:
             )
         )
     disp = cons.get("actuator_displacement") or {}
-    if "exact_mm" in disp:
+    per = disp.get("actuators") or {}
+    if len(per) > 1:  # each actuator's stroke with its own limit
+        for name, a in per.items():
+            body.append(
+                f"<p>Actuator {esc(name)} displacement: exact {esc(fmt(a.get('exact_mm')))} mm, "
+                f"series {esc(fmt(a.get('series_mm')))} mm, limit "
+                f"{esc(fmt(a.get('limit_mm')))} mm ({esc(disp.get('form', ''))} form).</p>"
+            )
+    elif "exact_mm" in disp:
         body.append(
             "<p>Actuator displacement: exact "
             f"{esc(fmt(disp['exact_mm']))} mm, series {esc(fmt(disp.get('series_mm')))} mm, "
@@ -193,10 +203,11 @@ def _constraints_section(doc) -> str:
 def _verification_section(v) -> str:
     body = [f'<p class="message {"ok" if v.get("ok") else "bad"}">{esc(v.get("message", ""))}</p>']
     pred, sim, err = v.get("predicted", {}), v.get("simulated", {}), v.get("relative_errors", {})
-    rows = [(metric_label(k), pred.get(k), sim.get(k), err.get(k)) for k in pred]
+    scales = v.get("scales", {})
+    rows = [(metric_label(k), pred.get(k), sim.get(k), err.get(k), scales.get(k)) for k in pred]
     body.append(
         table(
-            ["compared metric", "predicted", "simulated", "relative error"],
+            ["compared metric", "predicted", "simulated", "relative error", "relative to"],
             rows,
             css_id="verification-table",
         )
@@ -225,7 +236,11 @@ def _extra_sections(doc) -> str:
         items = doc.get(key)
         if not items:
             continue
-        metric_keys = [k for k in items[0].get("metrics", {}) if k in doc.get("metrics", {})][:6]
+        metric_keys = [
+            k
+            for k, v in items[0].get("metrics", {}).items()
+            if k in doc.get("metrics", {}) and not isinstance(v, Mapping)
+        ][:6]
         rows = []
         for it in items:
             lab = it.get(label)

@@ -141,6 +141,12 @@ def metric_label(key: str, model: Any = None) -> str:
             return label
     if key in METRIC_LABELS:
         return METRIC_LABELS[key]
+    if key.startswith("actuators.") and key.count(".") == 2:  # a flat per-actuator key
+        from .metrics import ACTUATOR_FIELDS
+
+        _, name, field = key.split(".")
+        if field in ACTUATOR_FIELDS:
+            return f"actuator {name}: {ACTUATOR_FIELDS[field]}"
     if model is not None and key.startswith("amplitude_"):
         name = key.removeprefix("amplitude_")
         if name in model.coordinate_names:

@@ -280,15 +280,56 @@ class ResultAssembly:
                         "multiplier": float(abs(lamx[j])),
                     }
         if "actuator_displacement" in out:
-            lim = min(m.actuator_of(i).max_displacement for i in m.actuated_indices)
             out["actuator_displacement"].update(
-                exact_mm=metrics["peak_actuator_displacement_mm"],
-                series_mm=metrics["peak_actuator_displacement_series_mm"],
-                limit_mm=lim,
-                form=self.structure.displacement,
+                self._displacement_entries(metrics, G, gap, lam, nlp.g_rows["actuator_displacement"])
             )
         active = [k for k, v in out.items() if v["active"]]
         return out, active
+
+    def _displacement_entries(self, metrics, G, gap, lam, rows) -> dict[str, Any]:
+        """Each actuator's stroke with its own limit, and the one nearest its limit on top.
+
+        Each actuator has the same number of ``actuator_displacement`` rows (one per knot in the
+        series form, one in the linearised form), in the order of the actuated coordinates
+        within each knot: actuator ``j`` has every ``n``-th row from row ``j``.
+        """
+        m = self.model
+        names = [m.coordinate_names[i] for i in m.actuated_indices]
+        per_act = metrics.get("actuators", {})
+        entries: dict[str, dict[str, Any]] = {}
+        for j, name in enumerate(names):
+            r = rows[j :: len(names)]
+            a = per_act[name]
+            slack = float(gap[r].min()) if len(r) else float("inf")
+            mult = float(np.max(np.abs(lam[r]))) if len(r) else 0.0
+            scale = 1.0 + (float(np.abs(G[r]).max()) if len(r) else 0.0)
+            entries[name] = {
+                "exact_mm": a["peak_displacement_mm"],
+                "series_mm": a["peak_displacement_series_mm"],
+                "limit_mm": a["displacement_limit_mm"],
+                "active": bool(slack <= 1e-6 * scale or (mult > 1e-6 and slack <= 1e-4 * scale)),
+                "slack": slack,
+                "multiplier": mult,
+            }
+        if len(names) == 1:
+            e = entries[names[0]]
+            return {
+                "exact_mm": metrics["peak_actuator_displacement_mm"],
+                "series_mm": metrics["peak_actuator_displacement_series_mm"],
+                "limit_mm": e["limit_mm"],
+                "form": self.structure.displacement,
+            }
+        # the top-level numbers pair one actuator's stroke with its own limit
+        nearest = max(names, key=lambda n: entries[n]["exact_mm"] / entries[n]["limit_mm"])
+        e = entries[nearest]
+        return {
+            "exact_mm": e["exact_mm"],
+            "series_mm": e["series_mm"],
+            "limit_mm": e["limit_mm"],
+            "actuator": nearest,
+            "form": self.structure.displacement,
+            "actuators": entries,
+        }
 
 
 def th_output_scale(nlp: DesignNLP, th: np.ndarray) -> np.ndarray:

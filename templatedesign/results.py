@@ -276,13 +276,13 @@ class Verification:
     ----------
     ok : bool
         The simulation converged to a periodic orbit that attracts nearby motions and every
-        relative error is within ``tolerance``.
+        compared metric is within its tolerance (``tolerances``).
     converged : bool
         The shooting method found a periodic orbit.
     tolerance : float
         Largest acceptable relative error.
     relative_errors : dict
-        |simulated - predicted| / |predicted| per compared metric.
+        |simulated - predicted| / scale per compared metric (``scales``).
     predicted, simulated : dict
         The compared metrics.
     residual : float
@@ -302,6 +302,14 @@ class Verification:
         ``simulated`` motion [deg] (sine convention, A sin(2 pi t / T + phase)).
     phase_tolerance_deg : float
         Largest acceptable phase error [deg].
+    scales : dict
+        Per compared metric, the denominator of its relative error: |predicted|, and for the
+        mean of a declared output the larger of that and the output's scale (declared
+        ``scale=``, else the predicted cycle amplitude), so a zero-mean output is compared
+        with its size (:func:`~templatedesign.verification.comparison_scales`).
+    tolerances : dict
+        Per compared metric, the largest acceptable |simulated - predicted| [its unit]:
+        ``tolerance * scale``, or the output's ``verify_atol``.
     """
 
     ok: bool
@@ -318,6 +326,8 @@ class Verification:
     phase_errors_deg: dict[str, float] = field(default_factory=dict)
     phases_deg: dict[str, dict[str, float]] = field(default_factory=dict)
     phase_tolerance_deg: float = PHASE_TOLERANCE_DEG
+    scales: dict[str, float] = field(default_factory=dict)
+    tolerances: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -327,6 +337,8 @@ class Verification:
             "floquet_multiplier": self.floquet_multiplier,
             "tolerance": self.tolerance,
             "relative_errors": self.relative_errors,
+            "scales": self.scales,
+            "tolerances": self.tolerances,
             "phase_errors_deg": self.phase_errors_deg,
             "phase_tolerance_deg": self.phase_tolerance_deg,
             "phases_deg": self.phases_deg,
@@ -362,7 +374,10 @@ class DesignResult:
     params : dict
         Optimal design, name -> value [unit].
     metrics : dict
-        Predicted cycle metrics of the optimal design (see :func:`~.metrics.cycle_metrics`).
+        Predicted cycle metrics of the optimal design (see :func:`~.metrics.cycle_metrics`);
+        ``metrics["actuators"][NAME]`` holds each actuator's ``peak_force_mN``,
+        ``peak_displacement_mm``, ``displacement_limit_mm``, ``mean_power_mW`` (and
+        ``peak_displacement_series_mm``, ``net_power_mW``).
     initial_params, initial_metrics : dict
         The reference design and its metrics on the same template.
     active_constraints : list of str
@@ -370,7 +385,9 @@ class DesignResult:
     constraints : dict
         Per named constraint: ``active``, ``slack`` (distance to the nearest bound) and
         ``multiplier``; ``actuator_displacement`` also has ``exact_mm``, ``series_mm``,
-        ``limit_mm`` and ``form``.
+        ``limit_mm`` and ``form``; with several actuators these are the actuator's nearest its
+        limit (named in ``actuator``), and ``actuators`` maps each actuator's name to its own
+        ``exact_mm``, ``series_mm``, ``limit_mm``, ``active``, ``slack``, ``multiplier``.
     solver : SolverStats
         ``iterations``, ``time_s``, ``objective``, ``hessian``, ``starts`` and multi-start info
         (typed; also read as a mapping, ``result.solver["iterations"]``).

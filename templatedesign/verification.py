@@ -12,7 +12,7 @@ from .model import Model
 from .results import ATTRACTING, PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, Verification
 from .simulate import PeriodicDrive, periodic_steady_state
 
-__all__ = ["verify_design", "PHASE_MIN_FUNDAMENTAL"]
+__all__ = ["comparison_scales", "verify_design", "PHASE_MIN_FUNDAMENTAL"]
 
 #: A coordinate's phase is compared when its fundamental is at least this share of its amplitude.
 PHASE_MIN_FUNDAMENTAL = 0.05
@@ -64,19 +64,22 @@ def verify_design(
     keys = verification_keys(model)
     pred = {k: result.metrics[k] for k in keys}
     simv = {k: sim[k] for k in keys}
-    errs = {k: abs(simv[k] - pred[k]) / max(abs(pred[k]), 1e-12) for k in keys}
+    scales, atols = comparison_scales(model, result, pred, tolerance)
+    diff = {k: abs(simv[k] - pred[k]) for k in keys}
+    errs = {k: diff[k] / scales[k] for k in keys}
+    excess = {k: diff[k] / atols[k] if np.isfinite(diff[k]) else np.inf for k in keys}
     phases, phase_errs = _phases(model, result, sim)
-    agree = all(np.isfinite(v) and v <= tolerance for v in errs.values())
+    agree = all(v <= 1.0 for v in excess.values())
     in_phase = all(abs(v) <= phase_tolerance_deg for v in phase_errs.values())
     stable = not np.isfinite(ss.floquet_multiplier) or ss.floquet_multiplier < ATTRACTING
     ok = ss.converged and agree and in_phase and stable
-    worst = max(errs, key=errs.get) if errs else ""
+    worst = max(excess, key=excess.get) if excess else ""
     if not ss.converged:
         msg = f"the simulation found no periodic steady state (residual {ss.residual:.2e})"
     elif not agree:
         msg = (
-            f"simulation disagrees with the prediction: {worst} off by {errs[worst]:.1%} "
-            f"(predicted {pred[worst]:.4g}, simulated {simv[worst]:.4g}); the design is not "
+            f"simulation disagrees with the prediction: {_off_by(model, worst, errs, scales)}"
+            f" (predicted {pred[worst]:.4g}, simulated {simv[worst]:.4g}); the design is not "
             "trustworthy. Try a larger dy weight, a smaller dy step bound or more knots"
         )
     elif not in_phase:
@@ -95,7 +98,8 @@ def verify_design(
     else:
         big = max((abs(v) for v in phase_errs.values()), default=0.0)
         msg = (
-            f"simulation agrees with the prediction (largest error {errs[worst]:.2%} in {worst}; "
+            f"simulation agrees with the prediction (largest error {errs.get(worst, 0.0):.2%} "
+            f"in {worst or 'nothing compared'}; "
             f"phases within {big:.2f} deg; orbit attracting, Floquet multiplier "
             f"{ss.floquet_multiplier:.3f})"
         )
@@ -115,7 +119,69 @@ def verify_design(
         phase_errs,
         phases,
         phase_tolerance_deg,
+        scales,
+        atols,
     )
+
+
+def comparison_scales(
+    model: Model, result: DesignResult, predicted: Mapping[str, float], tolerance: float
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Per compared metric: the scale of its relative error and its absolute tolerance.
+
+    The mean of a declared output is measured against the larger of |predicted mean| and the
+    output's scale (its declared ``scale``, else half the peak-to-peak value of its predicted
+    samples), so an output whose mean is zero (a lateral force, a lateral position) is held to
+    ``tolerance`` times its size, not to a mean that is only round-off; an output declared with
+    ``verify_atol`` is held to that absolute tolerance instead. Every other metric (amplitudes,
+    the family's metrics) is measured against |predicted|.
+
+    Parameters
+    ----------
+    model : Model
+    result : DesignResult
+    predicted : mapping
+        The compared metrics of the prediction.
+    tolerance : float
+        Largest acceptable relative error.
+
+    Returns
+    -------
+    scales, tolerances : dict
+        Denominator of each relative error, and the largest acceptable |simulated - predicted|
+        [the metric's unit].
+    """
+    outs = result.trajectory.get("outputs", {})
+    scales, atols = {}, {}
+    for key, value in predicted.items():
+        scale = abs(value)
+        atol = None
+        name = key.removeprefix("mean_")
+        if key.startswith("mean_") and name in model.outputs:
+            decl = model.outputs[name]
+            size = decl.scale
+            if size is None and name in outs:
+                size = float(np.ptp(np.asarray(outs[name], float))) / 2
+            scale = max(scale, size or 0.0)
+            atol = decl.verify_atol
+        scales[key] = max(scale, 1e-12)
+        atols[key] = atol if atol is not None else tolerance * scales[key]
+    return scales, atols
+
+
+def _off_by(model: Model, key: str, errs, scales) -> str:
+    """How far ``key`` is off, against what it was measured."""
+    name = key.removeprefix("mean_")
+    decl = model.outputs.get(name) if key.startswith("mean_") else None
+    if decl is None:
+        return f"{key} off by {errs[key]:.1%}"
+    unit = f" {decl.unit}" if decl.unit else ""
+    if decl.verify_atol is not None:
+        return (
+            f"{key} off by {errs[key] * scales[key]:.4g}{unit} (absolute tolerance "
+            f"{decl.verify_atol:g}{unit})"
+        )
+    return f"{key} off by {errs[key]:.1%} of its scale {scales[key]:.4g}{unit}"
 
 
 def _phases(model: Model, result: DesignResult, sim: Mapping[str, float]):

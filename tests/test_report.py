@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from templatedesign.cli import main
+from templatedesign.metrics import flat_metrics
 
 
 class _Page(HTMLParser):
@@ -104,9 +105,10 @@ def test_report_parses_and_holds_the_numbers_of_the_json_document(design_run):
         for x in v.values() if isinstance(v, dict) else [v]:
             for y in x.values() if isinstance(x, dict) else [x]:
                 assert y in requested, k
-    for k, v in doc["metrics"].items():
+    init = flat_metrics(doc["initial_metrics"])  # per-actuator rows: actuators.NAME.FIELD
+    for k, v in flat_metrics(doc["metrics"]).items():
         (_, o_val), (shown, val) = page.cells[("metrics-table", k)]
-        assert val == v and o_val == doc["initial_metrics"][k] and _shown_matches(shown, val)
+        assert val == v and o_val == init[k] and _shown_matches(shown, val)
     ver = doc["verification"]
     rows = page.cells
     compared = [c for (tid, _), cs in rows.items() if tid == "verification-table" for c in cs]

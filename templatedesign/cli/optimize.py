@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..metrics import metric_rows
+from ..metrics import flat_metrics, metric_rows
 from .common import (
     add_config_options,
     check_output_folder,
@@ -64,9 +64,10 @@ def result_table(model, result, requested: dict[str, float] | None = None) -> st
     rows.append(("", "", ""))
     peaks = {f"peak_{o}" for o in model.output_exprs}  # the table shows the means
     labels = {k: v for k, v in metric_rows(model) if k not in peaks}
-    keys = [k for k in labels if k in result.metrics]
+    met, init = flat_metrics(result.metrics), flat_metrics(result.initial_metrics)
+    keys = [k for k in labels if k in met]
     for k in keys:
-        rows.append((labels[k], _fmt(result.initial_metrics.get(k)), _fmt(result.metrics[k])))
+        rows.append((labels[k], _fmt(init.get(k)), _fmt(met[k])))
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
     lines = [f"{a:<{w0}}  {b:>{w1}}  {c:>12}" for a, b, c in rows]
@@ -204,10 +205,11 @@ def points_table(model, res) -> str:
             rows.append((f"{p.name}{unit}", *[_fmt(r.params[p.name]) for _n, _w, r in res.points]))
     rows.append(("", *[""] * len(names)))
     peaks = {f"peak_{o}" for o in model.output_exprs}
+    flat = [flat_metrics(r.metrics) for _n, _w, r in res.points]
     for key, label in metric_rows(model):
-        if key in peaks or key not in res.points[0][2].metrics:
+        if key in peaks or key not in flat[0]:
             continue
-        rows.append((label, *[_fmt(r.metrics.get(key)) for _n, _w, r in res.points]))
+        rows.append((label, *[_fmt(f.get(key)) for f in flat]))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [
         "  ".join(
@@ -251,7 +253,15 @@ def _print_human(model, result, requested, figures) -> None:
     )
     print("active constraints: " + (", ".join(result.active_constraints) or "none"))
     disp = result.constraints.get("actuator_displacement")
-    if disp:
+    per = (disp or {}).get("actuators") or {}
+    if len(per) > 1:  # one line per actuator, each stroke with its own limit
+        for name, a in per.items():
+            print(
+                f"actuator {name} displacement: exact {a['exact_mm']:.4f} mm, series "
+                f"{a['series_mm']:.4f} mm, limit {a['limit_mm']:.3g} mm ({disp['form']}"
+                f"{', active' if a.get('active') else ''})"
+            )
+    elif disp:
         print(
             f"actuator displacement: exact {disp['exact_mm']:.4f} mm, series "
             f"{disp['series_mm']:.4f} mm, limit {disp['limit_mm']:.3g} mm ({disp['form']})"

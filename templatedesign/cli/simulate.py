@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from ..errors import ConfigError
+from ..metrics import flat_metrics
 from ..simulate import simulate
 from .common import add_config_options, config_from_args, print_json
 
@@ -95,7 +96,7 @@ def run(args) -> int:
         print_json(doc)
     else:
         print(f"templatedesign simulate: {model.name}, {f:g} Hz, {a:g} mN")
-        for k, v in metrics.items():
+        for k, v in flat_metrics(metrics).items():
             print(f"  {k:40s} {v:12.5g}")
         print(
             f"  periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from ..metrics import metric_rows
+from ..metrics import flat_metrics, metric_rows
 from ..report_html import METRIC_LABELS, metric_label
 from .formatting import fmt_number as _fmt
 
@@ -49,16 +49,12 @@ def design_table(model, result):
     t.add_section()
     peaks = {f"peak_{o}" for o in model.output_exprs}  # the table shows the means
     rows = [(k, v) for k, v in metric_rows(model) if k not in peaks]
-    keys = [k for k, _ in rows if k in result.metrics]
-    keys = keys or [k for k in _DESIGN_METRICS if k in result.metrics] or sorted(result.metrics)
+    met, init = flat_metrics(result.metrics), flat_metrics(result.initial_metrics)
+    keys = [k for k, _ in rows if k in met]
+    keys = keys or [k for k in _DESIGN_METRICS if k in met] or sorted(met)
     for k in keys:
         name, _, unit = metric_label(k, model).partition(" [")
-        t.add_row(
-            escape(name),
-            escape(unit.rstrip("]") or "-"),
-            _fmt(result.initial_metrics.get(k)),
-            _fmt(result.metrics[k]),
-        )
+        t.add_row(escape(name), escape(unit.rstrip("]") or "-"), _fmt(init.get(k)), _fmt(met[k]))
     return t
 
 

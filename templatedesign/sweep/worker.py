@@ -21,6 +21,7 @@ from typing import Any
 
 from ..config import build, validate
 from ..errors import UserInputError
+from ..metrics import flat_metrics
 
 __all__ = ["run_chunk", "iter_chunk", "run_case", "result_row", "failure_row", "set_reporting"]
 
@@ -56,7 +57,11 @@ def failure_row(case: Mapping[str, Any], status: str, message: str, **extra: Any
 
 
 def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) -> dict[str, Any]:
-    """Flatten a :class:`~templatedesign.solve.DesignResult` into one table row."""
+    """Flatten a :class:`~templatedesign.solve.DesignResult` into one table row.
+
+    Metrics are ``metric.KEY``; the per-actuator ones ``metric.actuators.NAME.FIELD`` (e.g.
+    ``metric.actuators.x1.peak_force_mN``, :func:`~templatedesign.metrics.flat_metrics`).
+    """
     from ..solve import versions
 
     row = _base_row(case)
@@ -72,7 +77,7 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
         active_constraints=",".join(result.active_constraints),
     )
     row.update({f"param.{k}": float(x) for k, x in result.params.items()})
-    row.update({f"metric.{k}": float(x) for k, x in result.metrics.items()})
+    row.update({f"metric.{k}": float(x) for k, x in flat_metrics(result.metrics).items()})
     if v is not None:
         row["verify.ok"] = bool(v.ok)
         row["verify.converged"] = bool(v.converged)
@@ -110,7 +115,7 @@ def multipoint_row(case: Mapping[str, Any], res, timings: Mapping[str, float]) -
         row.update(
             {f"{prefix}param.{k}": float(x) for k, x in r.params.items() if k not in res.params}
         )
-        row.update({f"{prefix}metric.{k}": float(x) for k, x in r.metrics.items()})
+        row.update({f"{prefix}metric.{k}": float(x) for k, x in flat_metrics(r.metrics).items()})
         if r.verification is not None:
             row[f"{prefix}verify.ok"] = bool(r.verification.ok)
 

@@ -280,8 +280,9 @@ class ResultAssembly:
                         "multiplier": float(abs(lamx[j])),
                     }
         if "actuator_displacement" in out:
+            rows = nlp.g_rows["actuator_displacement"]
             out["actuator_displacement"].update(
-                self._displacement_entries(metrics, G, gap, lam, nlp.g_rows["actuator_displacement"])
+                self._displacement_entries(metrics, G, gap, lam, rows)
             )
         active = [k for k, v in out.items() if v["active"]]
         return out, active

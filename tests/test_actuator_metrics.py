@@ -145,7 +145,8 @@ def test_table_shows_one_line_per_actuator_with_its_own_limit(runs):
     assert code == 0
     exp = _expected()
     for name in X:
-        line = next(ln for ln in text.splitlines() if ln.startswith(f"actuator {name} displacement"))
+        lines = text.splitlines()
+        line = next(ln for ln in lines if ln.startswith(f"actuator {name} displacement"))
         assert f"exact {exp[name]['peak_displacement_mm']:.4f} mm" in line
         assert f"limit {LIMIT[name]:.3g} mm" in line
         force = next(ln for ln in text.splitlines() if f"actuator {name}: peak force" in ln)

@@ -16,15 +16,18 @@ from .transmission import actuator_displacement, actuator_displacement_series, a
 
 __all__ = [
     "ACTUATOR_FIELDS",
+    "actuator_metrics",
     "actuator_rows",
     "cycle_metrics",
     "flat_metrics",
+    "nested_metrics",
     "metric_rows",
     "verification_keys",
     "transmission_values",
 ]
 
-#: The per-actuator metrics under ``metrics["actuators"][NAME]``, with their labels [unit].
+#: The per-actuator metrics, ``actuators.NAME.FIELD`` in a metrics dict (``metrics.actuators.NAME
+#: .FIELD`` in the JSON document, :func:`nested_metrics`), with their labels [unit].
 ACTUATOR_FIELDS = {
     "peak_force_mN": "peak force [mN]",
     "peak_displacement_mm": "peak displacement [mm]",
@@ -86,9 +89,9 @@ def cycle_metrics(
         ``frequency_hz``, ``peak_actuator_force_mN``, ``peak_actuator_displacement_mm`` (exact
         inverse of the cubic), ``peak_actuator_displacement_series_mm`` (the model's truncated
         series), ``mean_mech_power_mW`` (mean positive actuator power), ``net_mech_power_mW``,
-        ``actuators`` (per actuator, by the name of its coordinate: a dict of
-        :data:`ACTUATOR_FIELDS`, each actuator's stroke paired with its own limit; the totals
-        above are the largest peaks over the actuators and the power of all of them together),
+        ``actuators.<NAME>.<FIELD>`` (per actuator, by the name of its coordinate, each of
+        :data:`ACTUATOR_FIELDS`: its own stroke, limit and power; the totals above are the
+        largest peaks over the actuators and the power of all of them together),
         ``amplitude_<coordinate>`` [unit], ``phase_<coordinate>_deg`` (phase of the fundamental,
         :class:`~.fourier.FourierSeries`), ``mean_<output>``, ``peak_<output>`` (max |value|),
         and what the model's family derives (:meth:`.ModelFamily.metrics`; for the flapping
@@ -96,7 +99,7 @@ def cycle_metrics(
     """
     q = np.asarray(q, float)
     u = np.asarray(u, float).reshape(q.shape[0], -1)
-    out: dict = {"frequency_hz": 1000.0 / period}
+    out: dict[str, float] = {"frequency_hz": 1000.0 / period}
     power = np.zeros(q.shape[0])
     peak_x = peak_xs = 0.0
     actuators: dict[str, dict[str, float]] = {}
@@ -120,7 +123,8 @@ def cycle_metrics(
     out["peak_actuator_displacement_series_mm"] = peak_xs
     out["mean_mech_power_mW"] = float(np.mean(np.maximum(power, 0.0)))
     out["net_mech_power_mW"] = float(np.mean(power))
-    out["actuators"] = actuators
+    for name, fields in actuators.items():
+        out.update({f"actuators.{name}.{k}": v for k, v in fields.items()})
     for j, name in enumerate(model.coordinate_names):
         out[f"amplitude_{name}"] = float((q[:, j].max() - q[:, j].min()) / 2)
         out[f"phase_{name}_deg"] = FourierSeries.from_samples(q[:, j], harmonics=1).phase_deg(1)
@@ -177,14 +181,16 @@ def actuator_rows(model: Model) -> list[tuple[str, str]]:
 
 
 def flat_metrics(metrics: Mapping) -> dict[str, float]:
-    """Metrics with the nested ones flattened to dotted keys (``actuators.NAME.peak_force_mN``).
+    """Metrics with nested ones flattened to dotted keys (``actuators.NAME.peak_force_mN``).
 
-    Tables and sweep columns use these keys (``metric.actuators.NAME.peak_force_mN`` in a sweep).
+    A result's ``metrics`` are flat already; this reads the nested ``metrics`` of a JSON
+    document (:func:`nested_metrics`) back. Tables use these keys, and sweeps as
+    ``metric.actuators.NAME.peak_force_mN`` columns.
 
     Parameters
     ----------
     metrics : mapping
-        A metrics dict of :func:`cycle_metrics` (or a result's ``metrics``).
+        A metrics dict, flat or nested.
     """
     out: dict[str, float] = {}
     for key, value in metrics.items():
@@ -194,3 +200,33 @@ def flat_metrics(metrics: Mapping) -> dict[str, float]:
         else:
             out[key] = value
     return out
+
+
+def nested_metrics(metrics: Mapping[str, float]) -> dict:
+    """The JSON form of a metrics dict: ``actuators.NAME.FIELD`` keys as ``{"actuators": {NAME:
+    {FIELD: value}}}``, every other key as it is.
+
+    Parameters
+    ----------
+    metrics : mapping
+        Flat metrics (:func:`cycle_metrics`).
+    """
+    out: dict = {}
+    for key, value in metrics.items():
+        if key.startswith("actuators.") and key.count(".") >= 2:
+            _, name, field = key.split(".", 2)
+            out.setdefault("actuators", {}).setdefault(name, {})[field] = value
+        else:
+            out[key] = value
+    return out
+
+
+def actuator_metrics(metrics: Mapping[str, float]) -> dict[str, dict[str, float]]:
+    """Each actuator's metrics by name, ``{NAME: {FIELD: value}}`` (:data:`ACTUATOR_FIELDS`).
+
+    Parameters
+    ----------
+    metrics : mapping
+        Flat or nested metrics.
+    """
+    return nested_metrics(flat_metrics(metrics)).get("actuators", {})

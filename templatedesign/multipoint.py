@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import ConfigError
+from .metrics import nested_metrics
 from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, DesignSpec
 from .verification import verify_design
 
@@ -144,7 +145,7 @@ class MultiPointResult:
                     "name": name,
                     "weight": w,
                     "params_operational": ops,
-                    "metrics": r.metrics,
+                    "metrics": nested_metrics(r.metrics),
                     "active_constraints": r.active_constraints,
                     "constraints": r.constraints,
                     "verification": None if r.verification is None else r.verification.to_dict(),
@@ -168,7 +169,7 @@ class MultiPointResult:
                             "params_operational": {
                                 k: v for k, v in r.params.items() if k not in self.params
                             },
-                            "metrics": r.metrics,
+                            "metrics": nested_metrics(r.metrics),
                             "active_constraints": r.active_constraints,
                             "verification": None
                             if r.verification is None

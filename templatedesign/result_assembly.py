@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import cycle_metrics
+from .metrics import actuator_metrics, cycle_metrics
 from .problem import DesignNLP, family_options
 from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, versions
 from .template import central_difference
@@ -296,7 +296,7 @@ class ResultAssembly:
         """
         m = self.model
         names = [m.coordinate_names[i] for i in m.actuated_indices]
-        per_act = metrics.get("actuators", {})
+        per_act = actuator_metrics(metrics)
         entries: dict[str, dict[str, Any]] = {}
         for j, name in enumerate(names):
             r = rows[j :: len(names)]

@@ -11,6 +11,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .family import OutputBounds
+from .metrics import actuator_metrics, nested_metrics
 from .problem import DesignNLP, Weights
 from .template import Template
 
@@ -374,10 +375,11 @@ class DesignResult:
     params : dict
         Optimal design, name -> value [unit].
     metrics : dict
-        Predicted cycle metrics of the optimal design (see :func:`~.metrics.cycle_metrics`);
-        ``metrics["actuators"][NAME]`` holds each actuator's ``peak_force_mN``,
-        ``peak_displacement_mm``, ``displacement_limit_mm``, ``mean_power_mW`` (and
-        ``peak_displacement_series_mm``, ``net_power_mW``).
+        Predicted cycle metrics of the optimal design, name -> number (see
+        :func:`~.metrics.cycle_metrics`); each actuator's are ``actuators.NAME.FIELD``
+        (``peak_force_mN``, ``peak_displacement_mm``, ``displacement_limit_mm``,
+        ``mean_power_mW``, ``peak_displacement_series_mm``, ``net_power_mW``), nested as
+        ``metrics.actuators.NAME.FIELD`` in :meth:`to_dict` and by :attr:`actuators`.
     initial_params, initial_metrics : dict
         The reference design and its metrics on the same template.
     active_constraints : list of str
@@ -429,16 +431,21 @@ class DesignResult:
         """Solved and, if verified, verified."""
         return self.success and (self.verification is None or self.verification.ok)
 
+    @property
+    def actuators(self) -> dict[str, dict[str, float]]:
+        """Each actuator's predicted metrics by name (``metrics.actuators`` of the JSON)."""
+        return actuator_metrics(self.metrics)
+
     def to_dict(self) -> dict[str, Any]:
-        """The DESIGN §5 JSON document."""
+        """The DESIGN §5 JSON document (per-actuator metrics nested as ``metrics.actuators``)."""
         return {
             "status": self.status,
             "success": self.success,
             "message": self.message,
             "params": self.params,
-            "metrics": self.metrics,
+            "metrics": nested_metrics(self.metrics),
             "initial_params": self.initial_params,
-            "initial_metrics": self.initial_metrics,
+            "initial_metrics": nested_metrics(self.initial_metrics),
             "active_constraints": self.active_constraints,
             "constraints": self.constraints,
             "solver": self.solver.to_dict()

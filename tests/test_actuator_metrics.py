@@ -198,7 +198,10 @@ def test_single_actuator_json_keeps_its_totals():
         "net_mech_power_mW",
     ):
         assert isinstance(met[key], float)
-    own = met["actuators"]["x"]
+    assert all(isinstance(v, float) for v in met.values())  # a result's metrics stay numbers
+    own = res.actuators["x"]
+    assert own["peak_force_mN"] == met["actuators.x.peak_force_mN"]
+    assert res.to_dict()["metrics"]["actuators"]["x"] == own
     assert own["peak_force_mN"] == met["peak_actuator_force_mN"]
     assert own["peak_displacement_mm"] == met["peak_actuator_displacement_mm"]
     assert own["mean_power_mW"] == met["mean_mech_power_mW"]

@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 from ..errors import ConfigError
-from ..metrics import flat_metrics
+from ..metrics import nested_metrics
 from ..simulate import simulate
 from .common import add_config_options, config_from_args, print_json
 
@@ -90,13 +90,13 @@ def run(args) -> int:
         "params": {k: params[k] for k in model.param_names},
         "converged": ss.converged,
         "periodicity_residual": ss.residual,
-        "metrics": metrics,
+        "metrics": nested_metrics(metrics),
     }
     if args.json:
         print_json(doc)
     else:
         print(f"templatedesign simulate: {model.name}, {f:g} Hz, {a:g} mN")
-        for k, v in flat_metrics(metrics).items():
+        for k, v in metrics.items():
             print(f"  {k:40s} {v:12.5g}")
         print(
             f"  periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "

@@ -54,7 +54,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
                     "verified": bool(res.verification and res.verification.ok),
                     "objective": res.solver["objective"],
                     **{f"param.{k}": v for k, v in res.params.items()},
-                    **{f"metric.{k}": v for k, v in res.metrics.items() if k != "actuators"},
+                    **{f"metric.{k}": v for k, v in res.metrics.items() if "." not in k},
                 }
             )
     df = pd.DataFrame(rows)

@@ -203,8 +203,9 @@ def flat_metrics(metrics: Mapping) -> dict[str, float]:
 
 
 def nested_metrics(metrics: Mapping[str, float]) -> dict:
-    """The JSON form of a metrics dict: ``actuators.NAME.FIELD`` keys as ``{"actuators": {NAME:
-    {FIELD: value}}}``, every other key as it is.
+    """The JSON form of a metrics dict: the ``actuators.NAME.FIELD`` keys nested.
+
+    They become ``{"actuators": {NAME: {FIELD: value}}}``; every other key stays as it is.
 
     Parameters
     ----------

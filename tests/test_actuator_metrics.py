@@ -38,8 +38,9 @@ DAMP = {"x1": 2.0, "x2": 1.0}  # [mN ms/mm]
 HERE = Path(__file__).resolve()
 
 
-def two_resonators(knots: int = N):
+def two_resonators(knots: int = N, limits: dict[str, float] | None = None):
     """Two uncoupled resonators, each with its own actuator (the config's model factory)."""
+    limits = {**LIMIT, **(limits or {})}
     d0 = 1000.0 / (F_HZ * knots)
     b = ModelBuilder("two_resonators")
     q = {n: b.coordinate(n, unit="mm", actuated=True) for n in X}
@@ -56,7 +57,7 @@ def two_resonators(knots: int = N):
     b.output("dissipated", sum(c[n] * q[n].dq ** 2 for n in X), unit="mW")
     for n in X:
         tr = CubicTransmission(TAU[n], 0.0)
-        b.actuator(n, Actuator(max_displacement=LIMIT[n], force_scale=1.0, transmission=tr))
+        b.actuator(n, Actuator(max_displacement=limits[n], force_scale=1.0, transmission=tr))
     b.time_scale("delta")
     return b.build()
 
@@ -207,3 +208,27 @@ def test_single_actuator_json_keeps_its_totals():
     assert own["mean_power_mW"] == met["mean_mech_power_mW"]
     disp = res.constraints["actuator_displacement"]
     assert "actuators" not in disp and disp["limit_mm"] == model.actuator_of(0).max_displacement
+
+
+def test_each_actuator_has_its_own_displacement_rows_in_the_series_form():
+    """x2's stroke (X2 / tau2 = 0.75 mm) exactly at its limit, x1's far from it: only x2 active.
+
+    In the series form every knot has one row per actuator; each actuator's slack is its own
+    limit minus its own stroke (rows of the two interleave knot by knot).
+    """
+    from templatedesign import DesignProblem, DesignSpec, Structure, sinusoid_template
+
+    stroke = X["x2"] / TAU["x2"]
+    model = two_resonators(limits={"x2": stroke})
+    template = sinusoid_template(("x1", "x2"), [X["x1"], X["x2"]], [0.0, math.pi / 2], knots=N)
+    res = DesignProblem(model, Structure(knots=N, displacement="series")).solve(
+        DesignSpec(template=template), evaluate_initial=False
+    )
+    assert res.success, res.message
+    disp = res.constraints["actuator_displacement"]
+    per = disp["actuators"]
+    assert per["x2"]["active"] and not per["x1"]["active"]
+    assert per["x2"]["slack"] == pytest.approx(0.0, abs=1e-9)
+    assert per["x1"]["slack"] == pytest.approx(LIMIT["x1"] - X["x1"] / TAU["x1"], rel=1e-9)
+    assert disp["actuator"] == "x2" and disp["limit_mm"] == pytest.approx(stroke)
+    assert "actuator_displacement" in res.active_constraints

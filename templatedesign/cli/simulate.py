@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from ..errors import ConfigError
+from ..metrics import nested_metrics
 from ..simulate import simulate
 from .common import add_config_options, config_from_args, print_json
 
@@ -89,7 +90,7 @@ def run(args) -> int:
         "params": {k: params[k] for k in model.param_names},
         "converged": ss.converged,
         "periodicity_residual": ss.residual,
-        "metrics": metrics,
+        "metrics": nested_metrics(metrics),
     }
     if args.json:
         print_json(doc)

@@ -41,6 +41,17 @@ INF = float("inf")
 #: Constraint data of the core (the transmission and the actuator force).
 CORE_DATA_DECL: tuple[ConstraintData, ...] = (
     ConstraintData("tau2_max_ratio", 2.0, "1/mm^2", lower=0.0, description="tau2 <= ratio tau1"),
+    # the series' validity at the template's stroke: tau2 q_a,max^2 / tau1^3 <= epsilon (set per
+    # solve: 0 where tau2_max_ratio is given, else the dimensionless default)
+    ConstraintData(
+        "tau2_max_epsilon",
+        0.0,
+        lower=0.0,
+        description="tau2 x^2 / tau1 at the template's actuator stroke x = q_a,max / tau1",
+    ),
+    # the scale of that row (1 with the ratio; q_a,max^2 / tau1_0^3 with epsilon, so that the
+    # row is O(epsilon)); set per solve
+    ConstraintData("tau2_row_scale", 1.0, positive=True, computed=True),
     ConstraintData("tau2_min_ratio", 0.0, "1/mm^2", lower=0.0, description="tau2 >= ratio tau1"),
     # peak actuator force limit (epigraph peak form); none by default
     ConstraintData("max_force_mN", 1e12, "mN", positive=True, description="peak actuator force"),
@@ -137,15 +148,27 @@ def _displacement(i: int) -> Constraint:
 
 def _nonlinearity(i: int) -> list[Constraint]:
     def upper(ctx: ConstraintContext):
+        # one row for both spellings of the limit, exactly one of them nonzero in a solve: the
+        # dimensional tau2 <= ratio tau1, or the dimensionless relative stiffening at the stroke
+        # the template asks of the actuator, tau2 x^2 / tau1 <= epsilon with x = q_a,max / tau1
+        # (first order; the exact stroke is shorter for tau2 > 0, so the limit is conservative)
         t1, t2 = _tau(ctx, i)
-        return ctx.data["tau2_max_ratio"] * t1 - t2, 0.0, INF
+        qa2 = ctx.qa_max_template[i] ** 2 + 1e-300
+        eps = ctx.data["tau2_max_epsilon"]
+        g = ctx.data["tau2_max_ratio"] * t1 + eps * t1**3 / qa2 - t2
+        return g * ctx.data["tau2_row_scale"], 0.0, INF
 
     def lower(ctx: ConstraintContext):
         t1, t2 = _tau(ctx, i)
         return t2 - ctx.data["tau2_min_ratio"] * t1, 0.0, INF
 
     return [
-        Constraint("transmission_nonlinearity", upper, description="tau2 <= tau2_max_ratio * tau1"),
+        Constraint(
+            "transmission_nonlinearity",
+            upper,
+            linear=False,
+            description="tau2 <= tau2_max_ratio * tau1, or tau2 x^2 / tau1 <= tau2_max_epsilon",
+        ),
         Constraint(
             "transmission_nonlinearity_min",
             lower,

@@ -34,12 +34,6 @@ TAU2_EPSILON_DEFAULT = 0.2
 EXTRA_DATA = (
     ConstraintData("frequency_min_hz", 0.0, "Hz", positive=True, description="min cycle frequency"),
     ConstraintData("frequency_max_hz", 0.0, "Hz", positive=True, description="max cycle frequency"),
-    ConstraintData(
-        "tau2_max_epsilon",
-        0.2,
-        lower=0.0,
-        description="tau2 x_max^2 / tau1, dimensionless (default 0.2 unless tau2_max_ratio is given)",
-    ),
 )
 #: Row groups of the dynamics that are not reported as constraints.
 
@@ -64,60 +58,72 @@ class SpecInputs:
         return data
 
     def _tau2_ratio(self, data: dict[str, float], spec: DesignSpec) -> None:
-        """Set the transmission nonlinearity limit tau2_max_ratio [1/unit^2] from a
-        dimensionless one; warn when a ratio given as such allows a strongly stiffening
-        transmission.
+        """Choose the spelling of the transmission nonlinearity limit of this solve; warn when a
+        dimensional ratio allows a strongly stiffening transmission.
 
         epsilon = tau2 x^2 / tau1 is the relative rise of the transmission ratio
         D tau = tau1 + tau2 x^2 at the actuator stroke x; the truncated series of the model
         (:mod:`templatedesign.transmission`) holds for small epsilon (its stroke is 1.4 % off at
-        epsilon = 0.2, 46 % at 1). The stroke x is the actuator's displacement limit, or, where it
-        has none, the template's amplitude over the initial tau1. Unless the model or the spec
-        gives tau2_max_ratio itself, the limit is ``constraints.tau2_max_epsilon`` (default
-        :data:`TAU2_EPSILON_DEFAULT`), so that no default lets the series leave its range.
+        epsilon = 0.2, 46 % at 1). The row bounds it at the stroke the template asks of the
+        actuator, x = q_a,max / tau1, for every design. A model or spec that gives the
+        dimensional ``tau2_max_ratio`` [1/mm^2] (the wing's tau2 <= 2 tau1) keeps that instead;
+        otherwise ``constraints.tau2_max_epsilon`` holds, by default :data:`TAU2_EPSILON_DEFAULT`,
+        so that no default lets the series leave its range.
         """
         m = self.model
-        strokes = []
-        tpl = None
-        for i in m.actuated_indices:
-            act = m.actuator_of(i)
-            tr = act.transmission
-            if not (isinstance(tr.tau2, str) and tr.tau2 in m.param_names):
-                continue
-            x = act.max_displacement
-            if not math.isfinite(x):
-                if tpl is None:
-                    tpl = np.asarray(self._template_q(spec.template), float)
-                t1 = m.parameter(tr.tau1).initial if isinstance(tr.tau1, str) else tr.tau1
-                if isinstance(tr.tau1, str) and tr.tau1 in spec.initial:
-                    t1 = spec.initial[tr.tau1]
-                x = float(np.abs(tpl[:, i]).max()) / max(abs(float(t1)), 1e-300)
-            if math.isfinite(x) and x > 0:
-                strokes.append(x)
-        eps = data.pop("tau2_max_epsilon", None)
-        if eps is not None and eps < 0:
-            raise ConfigError(
-                f"tau2_max_epsilon = {eps} is negative",
-                where="constraints.tau2_max_epsilon",
-                fix="give a dimensionless limit >= 0 (0 makes the transmission linear)",
-            )
-        if not strokes:
+        nonlinear = [
+            i
+            for i in m.actuated_indices
+            if isinstance(m.actuator_of(i).transmission.tau2, str)
+            and m.actuator_of(i).transmission.tau2 in m.param_names
+        ]
+        xmax = [m.actuator_of(i).max_displacement for i in nonlinear]
+        if not xmax:
+            data.pop("tau2_max_epsilon", None)
             return
-        x = max(strokes)
-        if eps is None and "tau2_max_ratio" not in data:
-            eps = TAU2_EPSILON_DEFAULT
+        data["tau2_row_scale"] = 1.0
+        eps = spec.data.get("tau2_max_epsilon")
         if eps is not None:
-            limit = eps / x**2
-            data["tau2_max_ratio"] = min(data.get("tau2_max_ratio", limit), limit)
-        if "tau2_max_ratio" in spec.data:
-            implied = float(spec.data["tau2_max_ratio"]) * x**2
+            if "tau2_max_ratio" in spec.data:
+                raise ConfigError(
+                    "tau2_max_ratio and tau2_max_epsilon are two spellings of one limit, and both "
+                    "are given",
+                    where="constraints.tau2_max_epsilon",
+                    fix="give one: the dimensionless tau2_max_epsilon (tau2 x^2 / tau1 at the "
+                    "actuator's stroke) or the dimensional tau2_max_ratio [1/mm^2]",
+                )
+            if not eps >= 0:
+                raise ConfigError(
+                    f"tau2_max_epsilon = {eps} is negative",
+                    where="constraints.tau2_max_epsilon",
+                    fix="give a dimensionless limit >= 0 (0 makes the transmission linear)",
+                )
+            data["tau2_max_ratio"], data["tau2_max_epsilon"] = 0.0, float(eps)
+        elif "tau2_max_ratio" in data:
+            data["tau2_max_epsilon"] = 0.0
+        else:
+            data["tau2_max_ratio"], data["tau2_max_epsilon"] = 0.0, TAU2_EPSILON_DEFAULT
+        if data["tau2_max_epsilon"] > 0:  # the row O(epsilon) at the initial design
+            tpl = np.asarray(self._template_q(spec.template), float)
+            ref = []
+            for i in nonlinear:
+                tau1 = m.actuator_of(i).transmission.tau1
+                t1 = float(tau1) if not isinstance(tau1, str) else spec.initial.get(
+                    tau1, m.parameter(tau1).initial if tau1 in m.param_names else 1.0
+                )
+                ref.append(float(np.abs(tpl[:, i]).max()) ** 2 / max(abs(t1), 1e-12) ** 3)
+            scale = max(ref)
+            data["tau2_row_scale"] = scale if math.isfinite(scale) and scale > 0 else 1.0
+        finite = [x for x in xmax if math.isfinite(x)]
+        if "tau2_max_ratio" in spec.data and finite:
+            implied = float(spec.data["tau2_max_ratio"]) * max(finite) ** 2
             if implied > 1.0:
                 warnings.warn(
                     f"tau2_max_ratio = {spec.data['tau2_max_ratio']} [1/mm^2] lets the "
                     f"transmission ratio rise by {implied:.0%} at full actuator stroke "
-                    f"({x:g} mm): a strongly stiffening transmission, outside the range "
+                    f"({max(finite):g} mm): a strongly stiffening transmission, outside the range "
                     "where the truncated series of the model holds; consider "
-                    "constraints.tau2_max_epsilon (dimensionless, e.g. 0.2)",
+                    "constraints.tau2_max_epsilon (dimensionless, e.g. 0.2) instead",
                     UserWarning,
                     stacklevel=3,
                 )

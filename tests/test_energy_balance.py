@@ -30,11 +30,12 @@ def tempting():
     return model, DesignProblem(model, Structure(knots=80))
 
 
-def _solve(problem, **data):
+def _solve(problem, weights=None, **data):
+    """Power only by default: the objective the series error tempts most (the damping's power is
+    all there is to reduce, and the truncated series scales it by 1 - stiffening^2)."""
     tpl = sinusoid_template(["x"], [AMPLITUDE], knots=80)
-    return problem.solve(
-        DesignSpec(template=tpl, data=data, weights=Weights(power=1.0, peak=0.0)), verify=False
-    )
+    weights = weights or Weights(power=1.0, peak=0.0)
+    return problem.solve(DesignSpec(template=tpl, data=data, weights=weights), verify=False)
 
 
 def test_energy_from_nowhere_is_a_named_failure(tempting):
@@ -54,31 +55,46 @@ def test_energy_from_nowhere_is_a_named_failure(tempting):
     assert "series" in r.message  # the cause: the stroke by the series is far from the exact one
 
 
+def _stiffening(r):
+    """tau2 x^2 / tau1 at the stroke the template asks of the actuator, x = A / tau1."""
+    t1, t2 = r.params["tau1"], r.params["tau2"]
+    return t2 * (AMPLITUDE / t1) ** 2 / t1
+
+
 def test_default_limit_is_dimensionless_and_balances(tempting):
     model, problem = tempting
-    r = _solve(problem)
+    r = _solve(problem, Weights())  # power and peak force, the default
     assert r.success, r.message
-    t1, t2 = r.params["tau1"], r.params["tau2"]
-    # the row tau2_max_ratio tau1 - tau2 >= 0 holds to IPOPT's constraint tolerance
-    assert t2 - TAU2_EPSILON_DEFAULT / STROKE**2 * t1 <= 1e-7
-    assert t2 * STROKE**2 / t1 == pytest.approx(TAU2_EPSILON_DEFAULT, rel=1e-3)  # active
+    assert _stiffening(r) <= TAU2_EPSILON_DEFAULT * (1 + 1e-5)
     bal = r.solver.extra["energy_balance"]
     assert bal["ok"] and bal["relative_error"] < ENERGY_TOLERANCE
     assert bal["actuator_mW"] > 0
+    # the stroke by the truncated series stays within 2 % of the exact one
+    exact = r.metrics["peak_actuator_displacement_mm"]
+    assert r.metrics["peak_actuator_displacement_series_mm"] == pytest.approx(exact, rel=0.02)
 
 
 def test_epsilon_spelled_explicitly(tempting):
     _, problem = tempting
-    r = _solve(problem, tau2_max_epsilon=0.05)
+    r = _solve(problem, Weights(), tau2_max_epsilon=0.05)
     assert r.success, r.message
-    assert r.params["tau2"] - 0.05 / STROKE**2 * r.params["tau1"] <= 1e-7
+    assert "transmission_nonlinearity" in r.active_constraints
+    assert _stiffening(r) == pytest.approx(0.05, rel=1e-4)
+
+
+def test_both_spellings_are_refused(tempting):
+    from templatedesign import ConfigError
+
+    _, problem = tempting
+    with pytest.raises(ConfigError, match="two spellings of one limit"):
+        _solve(problem, tau2_max_epsilon=0.05, tau2_max_ratio=1.0)
 
 
 def test_lost_power_of_the_resonator_is_the_damping_power(tempting):
     """Known answer: on the discrete template the velocity amplitude is A w sin(h)/h, so the
     damper takes b (A w sin(h)/h)^2 / 2 on average."""
     model, problem = tempting
-    r = _solve(problem)
+    r = _solve(problem, Weights())
     delta = r.params["delta"]
     N = 80
     h = 2 * math.pi / N

@@ -75,7 +75,7 @@ def verify_design(
     ok = ss.converged and agree and in_phase and stable
     worst = max(excess, key=excess.get) if excess else ""
     if not ss.converged:
-        msg = f"the simulation found no periodic steady state (residual {ss.residual:.2e})"
+        msg = _no_steady_state(result, ss.residual)
     elif not agree:
         msg = (
             f"simulation disagrees with the prediction: {_off_by(model, worst, errs, scales)}"
@@ -214,3 +214,41 @@ def _with_constants(model: Model, result: DesignResult) -> dict[str, float]:
     params = dict(result.params)
     params.update(result.solver.get("constants", {}))
     return params
+
+
+def _no_steady_state(result, residual: float) -> str:
+    """Why the simulation found no periodic motion, as far as the result tells, and what to do."""
+    msg = f"the simulation found no periodic steady state (residual {residual:.2e})"
+    extra = getattr(result.solver, "extra", {}) or {}
+    bal = extra.get("energy_balance") or {}
+    exact = result.metrics.get("peak_actuator_displacement_mm")
+    series = result.metrics.get("peak_actuator_displacement_series_mm")
+    causes = []
+    if bal and not bal.get("ok", True):
+        causes.append(
+            f"the predicted cycle breaks the energy balance (actuator {bal['actuator_mW']:.4g} mW "
+            f"against {bal['lost_mW']:.4g} mW lost)"
+        )
+    if exact and series and abs(series - exact) > 0.05 * abs(exact):
+        causes.append(
+            f"the transmission is used outside its series (stroke {exact:.4g} mm exactly, "
+            f"{series:.4g} mm by the series): lower constraints.tau2_max_epsilon"
+        )
+    if causes:
+        pass
+    elif not np.isfinite(residual):
+        causes.append(
+            "the motion diverged: the drive pushes a coordinate the model does not restore, or "
+            "the design is far from the one the prediction describes"
+        )
+    else:
+        causes.append(
+            "the motion did not settle: a weakly damped or non-attracting orbit (check the "
+            "passive coordinates' damping and restoring forces)"
+        )
+    return (
+        f"{msg}: {'; '.join(causes)}. The design is not trustworthy; simulate it open loop "
+        "(templatedesign simulate --param NAME=VALUE ...) to see the motion, or hold it closer to "
+        "the template (a larger dy weight)"
+    )
+

@@ -113,3 +113,16 @@ def test_the_wing_balances(sdab_result):
     assert bal["ok"], bal
     assert bal["relative_error"] < 0.01
     assert bal["actuator_mW"] == pytest.approx(sdab_result.metrics["net_mech_power_mW"], rel=1e-9)
+
+
+def test_failed_verification_names_the_cause(tempting):
+    _, problem = tempting
+    tpl = sinusoid_template(["x"], [AMPLITUDE], knots=80)
+    spec = DesignSpec(
+        template=tpl, data={"tau2_max_ratio": 2.0}, weights=Weights(power=1.0, peak=0.0)
+    )
+    with pytest.warns(Warning):
+        r = problem.solve(spec, verify=True)
+    v = r.verification
+    assert v is not None and not v.ok
+    assert "energy balance" in v.message and "tau2_max_epsilon" in v.message

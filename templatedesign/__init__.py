@@ -12,6 +12,7 @@ from .errors import (
     DataFormatError,
     InfeasibleDesignError,
     ModelError,
+    ModelWarning,
     NonSeparableTermError,
     UserInputError,
 )
@@ -64,6 +65,7 @@ __all__ = [
     "ModelBuilder",
     "ModelError",
     "ModelFamily",
+    "ModelWarning",
     "OutputBounds",
     "NonSeparableTermError",
     "Parameter",

@@ -408,10 +408,24 @@ class ModelBuilder:
         self._metadata.update(items)
 
     def build(self) -> Model:
-        """Validate the declarations and return the immutable :class:`Model`."""
-        from .model import Model
+        """Validate the declarations and return the immutable :class:`Model`.
 
-        return Model(
+        Raises
+        ------
+        ModelError
+            A declaration that cannot be used (an actuator naming an undeclared parameter, a
+            symbol nothing declares), with where it is and what to do.
+
+        Warns
+        -----
+        ModelWarning
+            A passive coordinate with no restoring force at rest, or a constant far outside
+            its unit's typical range (:mod:`templatedesign.model_checks`).
+        """
+        from .model import Model
+        from .model_checks import check_model
+
+        model = Model(
             name=self.name,
             coordinates=tuple(self._coords),
             parameters=tuple(self._params),
@@ -429,6 +443,8 @@ class ModelBuilder:
             design_constraints=tuple(self._constraints),
             family=self._family,
         )
+        check_model(model)
+        return model
 
     def _check_new(self, name: str) -> None:
         taken = {c.name for c in self._coords} | {p.name for p in self._params}

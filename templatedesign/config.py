@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from .config_schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate
-from .errors import ConfigError
+from .errors import ConfigError, did_you_mean
 
 __all__ = [
     "Config",
@@ -317,13 +317,15 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
             where=f"{source}: template",
             fix=f"this model's template takes {sorted(TEMPLATE_KEYS | set(fam.template_keys))}",
         )
-    for name in list(cfg.outputs) + list(cfg.weights.outputs):
-        if name not in model.output_exprs:
-            raise ConfigError(
-                f"model {model.name!r} has no output {name!r}",
-                where=f"{source}: outputs.{name}",
-                fix=f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
-            )
+    for key, names in (("outputs", cfg.outputs), ("weights.outputs", cfg.weights.outputs)):
+        for name in names:
+            if name not in model.output_exprs:
+                raise ConfigError(
+                    f"model {model.name!r} has no output {name!r}",
+                    where=f"{source}: {key}.{name}",
+                    fix=did_you_mean(name, model.output_exprs)
+                    + f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
+                )
     return model, structure
 
 

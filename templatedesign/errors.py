@@ -7,13 +7,19 @@ code 2, without a traceback.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 __all__ = [
     "UserInputError",
     "ConfigError",
     "DataFormatError",
     "InfeasibleDesignError",
     "ModelError",
+    "ModelWarning",
     "NonSeparableTermError",
+    "did_you_mean",
+    "shorten",
 ]
 
 
@@ -52,9 +58,80 @@ class ModelError(UserInputError):
     """A model that cannot be used as written."""
 
 
+class ModelWarning(UserWarning):
+    """A model that can be used as written but is probably not what was meant (a constant far
+    outside its unit's typical range, a passive coordinate that nothing restores)."""
+
+
 class NonSeparableTermError(ModelError):
-    """A dynamics term whose design and kinematic factors cannot be separated."""
+    """A dynamics term whose design and kinematic factors cannot be separated.
+
+    The message shows the offending term shortened (:func:`shorten`); the whole of it is kept in
+    :attr:`term` (and the function of the motion it sits in, in :attr:`kinematic_factor`), and
+    the command line prints them with ``--verbose``.
+
+    Parameters
+    ----------
+    what, where, fix : str
+        As for :class:`UserInputError`.
+    term : str, optional
+        The whole offending term.
+    kinematic_factor : str, optional
+        The whole function of the motion that holds design symbols.
+    """
+
+    def __init__(
+        self,
+        what: str,
+        *,
+        where: str | None = None,
+        fix: str | None = None,
+        term: str = "",
+        kinematic_factor: str = "",
+    ) -> None:
+        super().__init__(what, where=where, fix=fix)
+        self.term = term
+        self.kinematic_factor = kinematic_factor
+
+    @property
+    def detail(self) -> str:
+        """The full term and kinematic factor (printed by the command line with ``--verbose``)."""
+        return f"full term: {self.term}\nfunction of the motion: {self.kinematic_factor}"
 
 
 class InfeasibleDesignError(UserInputError):
     """The linear constraints and bounds admit no design."""
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``"did you mean 'x'? "`` for the choices closest to a mistyped ``name`` (else ``""``).
+
+    Parameters
+    ----------
+    name : str
+        The name as written.
+    choices : iterable of str
+        The valid names.
+    """
+    near = difflib.get_close_matches(name, [str(c) for c in choices], n=3, cutoff=0.6)
+    if not near:
+        return ""
+    return "did you mean " + " or ".join(repr(n) for n in near) + "? "
+
+
+def shorten(text: object, limit: int = 300) -> str:
+    """``text`` cut to about ``limit`` characters: its head and tail around ``...``.
+
+    Parameters
+    ----------
+    text : object
+        Anything printable (a long SymPy expression).
+    limit : int
+        Characters kept.
+    """
+    s = str(text)
+    if len(s) <= limit:
+        return s
+    head = (2 * limit) // 3
+    tail = limit - head
+    return f"{s[:head]} ... [{len(s) - limit} characters left out] ... {s[-tail:]}"

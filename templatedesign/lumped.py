@@ -35,7 +35,7 @@ import numpy as np
 import sympy as sp
 
 from .cache import c_compiler, cache_dir, compiled_external, load_functions, store_functions
-from .errors import NonSeparableTermError
+from .errors import NonSeparableTermError, shorten
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Model
@@ -141,11 +141,13 @@ def factorise(
                         "replace it by a homogeneous law, or make the time scale a fixed constant"
                     )
                 raise NonSeparableTermError(
-                    f"the term {term} in the {row_names[r]} equation is not a product of a "
-                    f"design factor and a kinematic factor: design symbol(s) {mixed} appear "
-                    f"inside a function of the motion ({k})",
+                    f"the term {shorten(term)} in the {row_names[r]} equation is not a product "
+                    f"of a design factor and a kinematic factor: design symbol(s) {mixed} appear "
+                    f"inside a function of the motion ({shorten(k)})",
                     where=row_names[r],
                     fix=fix,
+                    term=str(term),
+                    kinematic_factor=str(k),
                 )
             # every factor free of design symbols (numbers, pi, sqrt(2), ...) goes to H, so that
             # pi m and m are one design factor

@@ -42,6 +42,11 @@ def main(argv: list[str] | None = None) -> int:
             code = int(args.func(args) or 0)
     except UserInputError as exc:
         print(f"templatedesign {args.command}: error: {exc}", file=sys.stderr)
+        detail = getattr(exc, "detail", "")
+        if detail and getattr(args, "verbose", False):
+            print(detail, file=sys.stderr)
+        elif detail:
+            print("  (--verbose prints the whole expression)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

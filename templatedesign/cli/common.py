@@ -41,6 +41,11 @@ def add_config_options(p) -> None:
         metavar="KEY=VALUE",
         help="override a config entry, e.g. --set constraints.min_lift_mg=200 (repeatable)",
     )
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        help="print the whole of long items that error messages shorten (a model's term)",
+    )
     add_formulation_option(p)
 
 

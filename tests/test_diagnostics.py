@@ -1,0 +1,105 @@
+"""Diagnoses of models and configs: each names what is wrong, where, and what to do.
+
+Checked at :meth:`ModelBuilder.build`: actuator names that nothing declares, a passive coordinate
+that no force restores at rest, constants far outside their unit's range. Checked on configs: a
+config meant for a user model that names no ``model_factory``, a mistyped output in
+``[weights.outputs]``. Long factorisation messages are shortened, the whole term kept.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+import sympy as sp
+
+from templatedesign import Actuator, CubicTransmission, ModelBuilder, lumped_form
+from templatedesign.errors import ModelError, ModelWarning, NonSeparableTermError, shorten
+
+
+def _two_dof(*, passive_spring: bool = True, gravity: bool = False, rest_force: bool = False,
+             transmission=None, rho: float = 1.0):
+    """Driven x [mm] and passive y [mm] coupled through the kinetic energy, drag on y."""
+    b = ModelBuilder("two_dof")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    y = b.coordinate("y", unit="mm")
+    k = b.parameter("k", initial=1.0, lower=0.1, upper=10.0, unit="mN/mm")
+    ky = b.parameter("ky", initial=1.0, lower=0.1, upper=10.0, unit="mN/mm")
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10.0, unit="rad/mm")
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1.0, scale=1.0, unit="rad/mm^3")
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1.0, unit="ms")
+    r = b.constant("rho", rho, unit="mg/mm^3")
+    g = b.constant("g", 9.81e-3, unit="mm/ms^2")
+    b.kinetic_energy((x.dq + y.dq) ** 2 / 2 + x.dq**2 / 2)
+    V = k * x.q**2 / 2
+    if passive_spring:
+        V += ky * (y.q - x.q) ** 2 / 2
+    if gravity:
+        V += g * (1 - sp.cos(y.q))  # a pendulum's potential
+    b.potential_energy(V)
+    Q = -r * y.dq * abs(y.dq)
+    b.generalised_force([0, Q - (ky * y.q if rest_force else 0)])
+    b.actuator("x", Actuator(max_displacement=1.0, transmission=transmission or CubicTransmission()))
+    b.time_scale("delta")
+    return b.build()
+
+
+def test_a_well_declared_model_builds_without_a_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _two_dof()
+        _two_dof(passive_spring=False, gravity=True)  # restored by gravity: d2V/dy2 = g cos y
+        _two_dof(passive_spring=False, rest_force=True)  # a spring written as a force
+
+
+def test_springless_passive_coordinate_is_named_at_build():
+    with pytest.warns(ModelWarning) as rec:
+        _two_dof(passive_spring=False)  # only inertia and drag act on y
+    (w,) = rec
+    msg = str(w.message)
+    assert "passive coordinate 'y' has no restoring force" in msg
+    assert "d^2V/dy^2 = 0" in msg and "add a spring" in msg
+    assert w.filename == __file__  # points at the caller of build()
+
+
+def test_actuator_naming_an_undeclared_parameter_fails_at_build_with_its_location():
+    with pytest.raises(ModelError) as err:
+        _two_dof(transmission=CubicTransmission("tau_1", "tau2"))
+    e = err.value
+    assert e.where == "model 'two_dof': actuator of coordinate 'x', transmission.tau1"
+    assert "'tau_1' is neither a design parameter nor a constant" in e.what
+    assert e.fix.startswith("did you mean 'tau1'")
+    assert "'delta'" in e.fix  # the valid names are listed
+
+
+def test_density_in_the_wrong_unit_is_flagged():
+    with pytest.warns(ModelWarning, match=r"constant 'rho' = 1000 mg/mm\^3 is far above") as rec:
+        _two_dof(rho=1000.0)  # water given in kg/m^3
+    assert "kg/m^3" in str(rec[0].message)
+
+
+def test_non_separable_term_message_is_short_and_keeps_the_whole_term():
+    b = ModelBuilder("long")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    k = b.parameter("k", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1, scale=1)
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1)
+    b.kinetic_energy(x.dq**2 / 2)
+    long_poly = sum(x.q**j / (j + 1) for j in range(1, 200))  # a long function of the motion
+    b.potential_energy(sp.cos(k * long_poly))
+    b.actuator("x", Actuator(max_displacement=1.0))
+    b.time_scale("delta")
+    with pytest.raises(NonSeparableTermError) as err:
+        lumped_form(b.build(), use_cache=False)
+    e = err.value
+    assert len(e.term) > 3000 and len(e.kinematic_factor) > 3000  # the whole term is kept ...
+    assert len(str(e)) < 1300  # ... the message shows it shortened
+    assert "characters left out" in str(e) and e.where == "x"
+    assert str(e.term).startswith(shorten(e.term)[:100])
+
+
+def test_shorten_keeps_short_text_and_cuts_long_text():
+    assert shorten("abc") == "abc"
+    s = shorten("x" * 1000, limit=90)
+    assert s.startswith("x" * 60) and s.endswith("x" * 30) and "910 characters left out" in s

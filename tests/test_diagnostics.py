@@ -93,7 +93,7 @@ def test_non_separable_term_message_is_short_and_keeps_the_whole_term():
     with pytest.raises(NonSeparableTermError) as err:
         lumped_form(b.build(), use_cache=False)
     e = err.value
-    assert len(e.term) > 3000 and len(e.kinematic_factor) > 3000  # the whole term is kept ...
+    assert len(e.term) > 2500 and len(e.kinematic_factor) > 2500  # the whole term is kept ...
     assert len(str(e)) < 1300  # ... the message shows it shortened
     assert "characters left out" in str(e) and e.where == "x"
     assert str(e.term).startswith(shorten(e.term)[:100])

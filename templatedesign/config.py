@@ -258,6 +258,41 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
     runtime constants: each wrong entry is a :class:`ConfigError` naming the key. A sweep runs it
     on every case before any case starts.
     """
+    if {"preset", "model_factory"} & cfg.model_fields_set:
+        return _check(cfg, source=source, cache=cache)
+    _check_own_model_entries(cfg, source)
+    try:
+        return _check(cfg, source=source, cache=cache)
+    except ConfigError as exc:  # an entry the default preset does not know: say which model ran
+        raise ConfigError(
+            f"{exc.what} (this config names no model_factory and no preset, so it is checked "
+            f"against the default preset {cfg.preset!r})",
+            where=exc.where,
+            fix=(f"{exc.fix}; " if exc.fix else "")
+            + 'if the entry is for a model of your own, add model_factory = "file.py:function"',
+        ) from None
+
+
+#: entries that only a model of one's own (a sinusoidal template) uses
+_OWN_MODEL_TEMPLATE_KEYS = ("amplitudes", "phases_deg")
+
+
+def _check_own_model_entries(cfg: Config, source: str) -> None:
+    """A config without ``preset`` and ``model_factory`` that gives a sinusoid's amplitudes or
+    phases was meant for a model of the user's own: refuse it rather than run the default."""
+    for key in _OWN_MODEL_TEMPLATE_KEYS:
+        if key in cfg.template.model_fields_set:
+            raise ConfigError(
+                f"template.{key} is given but the config names no model_factory (and no preset): "
+                f"it would run the default preset {cfg.preset!r}, not the model it was meant for",
+                where=f"{source}: template.{key}",
+                fix='name your model with model_factory = "path/to/model.py:function" (see '
+                f'docs/guide.md), or write preset = "{cfg.preset}" with template.kind = '
+                '"sinusoid" to give the preset a sinusoidal template',
+            )
+
+
+def _check(cfg: Config, *, source: str, cache: dict | None):
     from .problem import Structure
     from .solve import check_data
 
@@ -531,6 +566,15 @@ def _template(cfg: Config, model, source: str):
     if t.kind != "sinusoid":
         recipe = fam.template(model, dict(t.family), knots=t.knots)
         if recipe is not None:
+            unused = [k for k in _OWN_MODEL_TEMPLATE_KEYS if k in t.model_fields_set]
+            if unused:
+                raise ConfigError(
+                    f"template.{unused[0]} is not used: template.kind = {t.kind!r} takes the "
+                    f"template recipe of model {model.name!r}",
+                    where=f"{source}: template.{unused[0]}",
+                    fix='set template.kind = "sinusoid" to use the amplitudes and phases, or drop '
+                    "them",
+                )
             return recipe
     defaults = fam.sinusoid_defaults(model, dict(t.family))
     amps = t.amplitudes

@@ -103,3 +103,61 @@ def test_shorten_keeps_short_text_and_cuts_long_text():
     assert shorten("abc") == "abc"
     s = shorten("x" * 1000, limit=90)
     assert s.startswith("x" * 60) and s.endswith("x" * 30) and "910 characters left out" in s
+
+
+# ---------------------------------------------------------------- configs
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+FISH = ROOT / "examples" / "fishtail.toml"
+
+
+def _cli(args, capsys):
+    from templatedesign.cli import main
+
+    code = main(args)
+    return code, capsys.readouterr().err
+
+
+def test_config_for_an_own_model_without_model_factory_is_refused(tmp_path, capsys):
+    text = FISH.read_text(encoding="utf-8")
+    cfg = tmp_path / "fish.toml"
+    cfg.write_text(
+        "\n".join(line for line in text.splitlines() if "model_factory" not in line),
+        encoding="utf-8",
+    )  # the example without its model_factory line: the SDAB wing used to run silently
+    code, err = _cli(["optimize", "--config", str(cfg), "--json"], capsys)
+    assert code == 2
+    assert "template.amplitudes is given but the config names no model_factory" in err
+    assert "default preset 'sdab'" in err and 'model_factory = "path/to/model.py' in err
+
+
+def test_model_entries_unknown_to_the_default_preset_mention_model_factory(tmp_path, capsys):
+    cfg = tmp_path / "own.toml"
+    cfg.write_text("[model]\nL_fin = 20.0\n", encoding="utf-8")
+    code, err = _cli(["optimize", "--config", str(cfg)], capsys)
+    assert code == 2 and "model: unknown flapping-wing override 'L_fin'" in err
+    assert "names no model_factory and no preset" in err and "add model_factory" in err
+
+
+def test_empty_config_still_runs_the_default_preset():
+    from templatedesign.config import check, validate
+
+    model, _ = check(validate({}))
+    assert model.name == "flapping_wing[sdab]"
+
+
+def test_amplitudes_ignored_by_a_template_recipe_are_an_error(capsys):
+    code, err = _cli(
+        ["optimize", "--preset", "sdab", "--set", "template.amplitudes=[1.0, 0.5]"], capsys
+    )
+    assert code == 2 and "template.amplitudes is not used" in err
+    assert 'template.kind = "sinusoid"' in err
+
+
+def test_mistyped_output_weight_is_named_with_its_full_key(capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the example's model_factory path is relative to the repository
+    code, err = _cli(
+        ["optimize", "--config", str(FISH), "--set", "weights.outputs.thurst=1.0"], capsys
+    )
+    assert code == 2
+    assert "weights.outputs.thurst: model 'fish_tail' has no output 'thurst'" in err
+    assert "did you mean 'thrust'?" in err

@@ -25,6 +25,7 @@ __all__ = [
     "plot_coordinates",
     "animate_result",
     "KEY_METRICS",
+    "multiplier_text",
 ]
 
 #: Metrics shown in a design's notebook table (those present), in this order.
@@ -45,6 +46,26 @@ _STYLE = (
     ".td-res svg{max-width:420px;height:auto;display:block}"
     ".td-res .cols{display:flex;flex-wrap:wrap;gap:12px;align-items:flex-start}</style>"
 )
+
+
+def multiplier_text(entry: dict) -> str:
+    """A constraint's multiplier with its unit, e.g. ``"0.098 per (bound / 4.9 mN) = 0.02 per
+    mN"`` (the objective's change per unit the bound moves; ``""`` without a multiplier).
+
+    Parameters
+    ----------
+    entry : dict
+        One entry of ``result.constraints`` (``multiplier``; ``scale``, ``multiplier_per_unit``,
+        ``multiplier_unit`` and ``unit`` where the bound's unit is known).
+    """
+    mu = entry.get("multiplier")
+    if mu is None:
+        return ""
+    if entry.get("multiplier_per_unit") is None:
+        return f"{mu:.3g} per unit of the scaled row"
+    per = entry.get("multiplier_unit", "per unit")
+    unit = per[4:] if per.startswith("per ") else ""
+    return f"{mu:.3g} per (bound / {entry['scale']:.3g} {unit}) = {entry['multiplier_per_unit']:.3g} {per}"
 
 
 def _short(v: Any) -> str:

@@ -169,12 +169,19 @@ def _constraints_section(doc) -> str:
     ]
     rows, classes = [], []
     for k, c in cons.items():
-        rows.append((k, bool(c.get("active")), c.get("slack"), c.get("multiplier")))
+        per = c.get("multiplier_per_unit")
+        per_text = f"{per:.4g} {c.get('multiplier_unit', '')}" if per is not None else ""
+        rows.append((k, bool(c.get("active")), c.get("slack"), c.get("multiplier"), per_text))
         classes.append("active" if c.get("active") else "")
     if rows:
         body.append(
+            "<p>A multiplier is the objective's change per unit the bound moves, in the scaled "
+            "form the solver sees (the bound divided by its scale); the last column gives it per "
+            "unit of the bound itself.</p>"
+        )
+        body.append(
             table(
-                ["constraint", "active", "slack", "multiplier"],
+                ["constraint", "active", "slack", "multiplier", "multiplier per unit"],
                 rows,
                 css_id="constraints-table",
                 row_classes=classes,

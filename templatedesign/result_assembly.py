@@ -258,6 +258,7 @@ class ResultAssembly:
                             "value": value,
                             "bound": bound,
                             "unit": unit,
+                            **_per_unit(mu, sc, unit),
                         }
                     continue
                 entry.update(
@@ -265,6 +266,7 @@ class ResultAssembly:
                     value=metrics[f"peak_{oname}"],
                     bound=prep.outputs[oname].max_peak,
                     unit=unit,
+                    **_per_unit(mult, sc, unit),
                 )
             out[name] = entry
         x = best["x"][: nlp.n_p]
@@ -278,6 +280,9 @@ class ResultAssembly:
                         "active": True,
                         "slack": float(abs(x[j] - b)),
                         "multiplier": float(abs(lamx[j])),
+                        **_per_unit(
+                            float(abs(lamx[j])), float(nlp.p_scale[j]), m.parameters[j].unit
+                        ),
                     }
         if "actuator_displacement" in out:
             lim = min(m.actuator_of(i).max_displacement for i in m.actuated_indices)
@@ -289,6 +294,20 @@ class ResultAssembly:
             )
         active = [k for k, v in out.items() if v["active"]]
         return out, active
+
+
+def _per_unit(multiplier: float, scale: float, unit: str) -> dict[str, Any]:
+    """The multiplier of a row ``value / scale`` per unit of the value itself.
+
+    ``multiplier`` is the objective's sensitivity to the bound in the row's scaled form (the
+    bound divided by ``scale``); per unit of the bound it is ``multiplier / scale`` (the objective
+    is dimensionless, so its unit is 1/``unit``).
+    """
+    return {
+        "scale": float(scale),
+        "multiplier_per_unit": float(multiplier) / float(scale),
+        "multiplier_unit": f"per {unit}" if unit and unit not in ("-", "1") else "per unit",
+    }
 
 
 def th_output_scale(nlp: DesignNLP, th: np.ndarray) -> np.ndarray:

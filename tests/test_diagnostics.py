@@ -161,3 +161,50 @@ def test_mistyped_output_weight_is_named_with_its_full_key(capsys, monkeypatch):
     assert code == 2
     assert "weights.outputs.thurst: model 'fish_tail' has no output 'thurst'" in err
     assert "did you mean 'thrust'?" in err
+
+
+# ---------------------------------------------------------------- multipliers with their unit
+def test_multiplier_per_unit_is_the_objectives_slope_in_the_bound():
+    """Known answer: re-solving with the bound moved by +-h gives dJ/d(bound) by central
+    differences; the reported multiplier per unit must equal it."""
+    import numpy as np
+
+    from templatedesign import DesignProblem, DesignSpec, Structure, sinusoid_template
+    from templatedesign.display import multiplier_text
+    from templatedesign.family import OutputBounds
+
+    from test_outputs import X, _resonator
+
+    problem = DesignProblem(_resonator(), Structure(knots=40))
+
+    def solve(**spec):
+        t = sinusoid_template(("x",), [X], [0.0], knots=40)
+        return problem.solve(DesignSpec(template=t, **spec), evaluate_initial=False, verify=False)
+
+    k_need = 2.5 * solve().params["k"]
+    floor = k_need * X**2 / 4  # the mean spring energy at k_need: a floor that binds
+
+    def on_floor(f):
+        return solve(outputs={"spring_energy": OutputBounds(min_mean=f)})
+
+    entry = on_floor(floor).constraints["output:spring_energy:min_mean"]
+    h = 1e-2 * floor  # large enough that the solver tolerance in J does not show
+    slope = (on_floor(floor + h).solver["objective"] - on_floor(floor - h).solver["objective"]) / (
+        2 * h
+    )
+    assert entry["multiplier_unit"] == "per mN mm"
+    np.testing.assert_allclose(entry["multiplier_per_unit"], slope, rtol=1e-3)
+    np.testing.assert_allclose(entry["multiplier"], slope * entry["scale"], rtol=1e-3)
+    assert "per (bound / " in multiplier_text(entry) and "per mN mm" in multiplier_text(entry)
+
+    def on_bound(k):
+        return solve(bounds={"k": (k, 1e4)})
+
+    entry = on_bound(k_need).constraints["bound:k_min"]
+    h = 2e-2 * k_need
+    slope = (on_bound(k_need + h).solver["objective"] - on_bound(k_need - h).solver["objective"]) / (
+        2 * h
+    )
+    assert entry["multiplier_unit"] == "per mN/mm" and entry["scale"] == 100.0
+    # IPOPT's bound multipliers are less exact than its row multipliers (bound relaxation)
+    np.testing.assert_allclose(entry["multiplier_per_unit"], slope, rtol=5e-3)

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..display import multiplier_text
 from ..metrics import metric_rows
 from .common import (
     add_config_options,
@@ -250,6 +251,10 @@ def _print_human(model, result, requested, figures) -> None:
         f"objective {result.solver['objective']:.6g}"
     )
     print("active constraints: " + (", ".join(result.active_constraints) or "none"))
+    for name in result.active_constraints:
+        entry = result.constraints.get(name, {})
+        if entry.get("multiplier_per_unit") is not None and entry.get("multiplier", 0) > 0:
+            print(f"  {name}: multiplier {multiplier_text(entry)}")
     disp = result.constraints.get("actuator_displacement")
     if disp:
         print(

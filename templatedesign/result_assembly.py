@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .departure import departure_note, departure_parts
 from .metrics import cycle_metrics
 from .problem import DesignNLP, family_options
 from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, versions
@@ -123,21 +124,17 @@ class ResultAssembly:
             far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
             if far:
                 name, dev = max(far.items(), key=lambda kv: kv[1])
-                held = [a for a in active if a != "dy_step"]
-                msg += f"; note: {name} departs from the template by {dev:.0%} of its amplitude"
-                if "dy_step" in active:
-                    msg += " (the knot-to-knot perturbation bound solver.dy_step_max is active)"
-                if held:
-                    msg += (
-                        f": the design is held at {', '.join(held[:6])}; relax these to let "
-                        f"{name} follow the template (a larger dy weight only trades effort for "
-                        "closeness within them)"
-                    )
-                else:
-                    msg += (
-                        "; no design bound or constraint is active, so raise the dy weight to "
-                        "hold the design closer to the template"
-                    )
+                j = m.coordinate_names.index(name)
+                parts = departure_parts(np.asarray(traj["q"])[:, j], Y[:, j])
+                extra["template_departure"] = {name: parts}  # (solver.extra is this dict)
+                held = [
+                    a
+                    for a in active
+                    if a != "dy_step" and constraints.get(a, {}).get("multiplier", 0.0) > 1e-6
+                ]
+                msg += "; " + departure_note(
+                    name, dev, parts, held=held, dy_step_active="dy_step" in active
+                )
         else:
             hints = [a for a in active if not a.startswith("bound:")][:4]
             violated = self._violated(G, prep, metrics)

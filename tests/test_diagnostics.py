@@ -17,8 +17,14 @@ from templatedesign import Actuator, CubicTransmission, ModelBuilder, lumped_for
 from templatedesign.errors import ModelError, ModelWarning, NonSeparableTermError, shorten
 
 
-def _two_dof(*, passive_spring: bool = True, gravity: bool = False, rest_force: bool = False,
-             transmission=None, rho: float = 1.0):
+def _two_dof(
+    *,
+    passive_spring: bool = True,
+    gravity: bool = False,
+    rest_force: bool = False,
+    transmission=None,
+    rho: float = 1.0,
+):
     """Driven x [mm] and passive y [mm] coupled through the kinetic energy, drag on y."""
     b = ModelBuilder("two_dof")
     x = b.coordinate("x", unit="mm", actuated=True)
@@ -39,7 +45,9 @@ def _two_dof(*, passive_spring: bool = True, gravity: bool = False, rest_force: 
     b.potential_energy(V)
     Q = -r * y.dq * abs(y.dq)
     b.generalised_force([0, Q - (ky * y.q if rest_force else 0)])
-    b.actuator("x", Actuator(max_displacement=1.0, transmission=transmission or CubicTransmission()))
+    b.actuator(
+        "x", Actuator(max_displacement=1.0, transmission=transmission or CubicTransmission())
+    )
     b.time_scale("delta")
     return b.build()
 
@@ -168,12 +176,11 @@ def test_multiplier_per_unit_is_the_objectives_slope_in_the_bound():
     """Known answer: re-solving with the bound moved by +-h gives dJ/d(bound) by central
     differences; the reported multiplier per unit must equal it."""
     import numpy as np
+    from test_outputs import X, _resonator
 
     from templatedesign import DesignProblem, DesignSpec, Structure, sinusoid_template
     from templatedesign.display import multiplier_text
     from templatedesign.family import OutputBounds
-
-    from test_outputs import X, _resonator
 
     problem = DesignProblem(_resonator(), Structure(knots=40))
 
@@ -202,9 +209,73 @@ def test_multiplier_per_unit_is_the_objectives_slope_in_the_bound():
 
     entry = on_bound(k_need).constraints["bound:k_min"]
     h = 2e-2 * k_need
-    slope = (on_bound(k_need + h).solver["objective"] - on_bound(k_need - h).solver["objective"]) / (
-        2 * h
-    )
+    slope = (
+        on_bound(k_need + h).solver["objective"] - on_bound(k_need - h).solver["objective"]
+    ) / (2 * h)
     assert entry["multiplier_unit"] == "per mN/mm" and entry["scale"] == 100.0
     # IPOPT's bound multipliers are less exact than its row multipliers (bound relaxation)
     np.testing.assert_allclose(entry["multiplier_per_unit"], slope, rtol=5e-3)
+
+
+# ---------------------------------------------------------------- departure from the template
+def test_departure_parts_of_a_known_signal():
+    import numpy as np
+
+    from templatedesign.departure import departure_parts
+
+    th = 2 * np.pi * np.arange(64) / 64
+    y = np.sin(th - np.pi / 2)  # the template: unit amplitude, phase -90 deg
+    q = 0.8 * np.sin(th - np.radians(110)) + 0.1 * np.sin(3 * th) + 0.05
+    p = departure_parts(q, y)
+    np.testing.assert_allclose(p["amplitude_ratio"], 0.8, rtol=1e-12)
+    np.testing.assert_allclose(p["phase_deg"], -20.0, rtol=1e-12)
+    np.testing.assert_allclose(p["template_phase_deg"], -90.0, rtol=1e-12)
+    np.testing.assert_allclose(p["harmonic_ratio"], 0.1 / 0.8, rtol=1e-12)
+    np.testing.assert_allclose(p["template_harmonic_ratio"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(p["offset"], 0.05, rtol=1e-12)
+    np.testing.assert_allclose(p["harmonics"], 0.1, rtol=1e-12)
+    # the fundamental of q - y: |0.8 e^{-i 110 deg} - e^{-i 90 deg}|
+    want = abs(0.8 * np.exp(-1j * np.radians(110)) - np.exp(-1j * np.radians(90)))
+    np.testing.assert_allclose(p["fundamental"], want, rtol=1e-12)
+
+
+def test_fish_departure_note_names_the_phase_and_its_advice_works(monkeypatch):
+    """The fish tail's fin lags its sinusoidal template by ~20 deg (quadratic drag and damping).
+    The note says so instead of blaming the bounds: relaxing the active area bound leaves the
+    departure, while the template phase it proposes brings the fin within the note threshold."""
+    import re
+
+    from templatedesign.config import build, load_config, validate
+    from templatedesign.results import TEMPLATE_DEVIATION_NOTE
+
+    monkeypatch.chdir(ROOT)
+    raw = load_config(FISH)
+    raw["outputs"] = {"thrust": {"min_mean": 20.0}}
+
+    from templatedesign import DesignProblem
+
+    first = build(validate(raw))
+    problem = DesignProblem(first.model, first.structure)  # compiled once for the three solves
+
+    def solve(raw):
+        return build(validate(raw)).solve(problem, verify=False)
+
+    res = solve(raw)
+    assert res.success and res.solver["template_deviation"]["alpha"] > 0.3
+    assert "bound:A_fin_max" in res.active_constraints
+    msg = res.message
+    assert "most of the departure is the fundamental's phase" in msg and "not checked" in msg
+    target = float(re.search(r"alpha's phase near (-?\d+) deg", msg).group(1))
+    parts = res.solver["template_departure"]["alpha"]
+    assert (
+        abs(parts["phase_deg"]) > 10 and parts["harmonic_ratio"] > parts["template_harmonic_ratio"]
+    )
+
+    relaxed = solve({**raw, "bounds": {"A_fin": [200.0, 20000.0]}})  # the bound held the area ...
+    assert "bound:A_fin_max" not in relaxed.active_constraints
+    assert relaxed.solver["template_deviation"]["alpha"] > 0.3  # ... but not the fin's phase
+
+    shifted = solve({**raw, "template": {**raw["template"], "phases_deg": [0.0, target]}})
+    assert shifted.success
+    assert shifted.solver["template_deviation"]["alpha"] < TEMPLATE_DEVIATION_NOTE
+    assert "departs from the template" not in shifted.message

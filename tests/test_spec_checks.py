@@ -52,6 +52,14 @@ def test_template_deviation_is_reported_and_noted(
     monkeypatch.setattr(assembly, "TEMPLATE_DEVIATION_NOTE", 0.1)
     res = sdab_problem.solve(spec, verify=False)
     assert "psi departs from the template by 18%" in res.message
-    # the note names what holds the design back (the active constraints and bounds)
-    held = [a for a in res.active_constraints if a != "dy_step"]
+    # the note names the part of the departure (here the fundamental's amplitude: the weak dy
+    # weight lets the hinge fall short) and, as a possibility, the active constraints and bounds
+    # whose multiplier is not zero
+    assert "most of the departure is the fundamental's amplitude (0.87 x" in res.message
+    held = [
+        a
+        for a in res.active_constraints
+        if a != "dy_step" and res.constraints[a]["multiplier"] > 1e-6
+    ]
     assert held and all(a in res.message for a in held[:6])
+    assert "not checked" in res.message

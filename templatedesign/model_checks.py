@@ -24,7 +24,14 @@ from .errors import ModelError, ModelWarning, did_you_mean
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Model
 
-__all__ = ["UNIT_RANGES", "check_model", "check_names", "check_restoring", "check_units"]
+__all__ = [
+    "UNIT_RANGES",
+    "check_model",
+    "check_names",
+    "check_restoring",
+    "check_units",
+    "unrestored",
+]
 
 #: Typical magnitudes of a constant, per declared unit of the library's unit system (mg, mm, ms,
 #: mN): (lowest, highest |value|, what a value outside most likely is). Zero is never flagged.
@@ -101,28 +108,30 @@ def check_names(model: Model) -> None:
                 )
 
 
-def check_restoring(model: Model) -> None:
-    """Warn about a passive coordinate that no force restores at rest.
+def unrestored(model: Model) -> tuple[str, ...]:
+    """The passive coordinates that no force restores at rest.
 
     A passive coordinate q_i is restored at rest when the potential energy curves in it
     (d^2 V / d q_i^2 not identically zero: a spring, gravity, a coupling spring to another
-    coordinate) or a generalised force at zero velocity depends on it. Without either, its mean
-    position is held only by velocity-dependent forces, if at all: the solver usually stalls and
-    the simulation drifts. Models where the motion restores it by design (aerodynamic moments)
-    can ignore the warning, so this is a :class:`~templatedesign.errors.ModelWarning`.
+    coordinate) or a generalised force at zero velocity depends on it.
 
     Parameters
     ----------
     model : Model
+
+    Returns
+    -------
+    tuple of str
+        Their names, in declaration order.
     """
     if not model.passive_indices:
-        return
+        return ()
     V = model.bake(model.potential)
     rest = {s: sp.Integer(0) for s in model.dq_symbols}
     Q = model.generalised_force_vector
+    out = []
     for i in model.passive_indices:
-        c = model.coordinates[i]
-        q = c.q
+        q = model.coordinates[i].q
         if q in sp.diff(V, q).free_symbols:
             continue
         try:
@@ -131,15 +140,35 @@ def check_restoring(model: Model) -> None:
             continue
         if q_rest.has(sp.nan, sp.zoo, sp.oo, -sp.oo) or q in q_rest.free_symbols:
             continue
+        out.append(model.coordinates[i].name)
+    return tuple(out)
+
+
+def check_restoring(model: Model) -> None:
+    """Warn about a passive coordinate that no force restores at rest (:func:`unrestored`).
+
+    Without a restoring force its mean position is held only by velocity-dependent forces, if
+    at all: solves tend to end infeasible or stall, and the simulation drifts (the fish tail of
+    ``examples/fishtail.py`` without its fin spring: 203 iterations, then
+    ``Infeasible_Problem_Detected``). Models where the motion restores it by design
+    (aerodynamic moments) can ignore the warning, so this is a
+    :class:`~templatedesign.errors.ModelWarning`, not an error.
+
+    Parameters
+    ----------
+    model : Model
+    """
+    units = {c.name: c.unit for c in model.coordinates}
+    for name in unrestored(model):
         warnings.warn(
-            f"model {model.name!r}: passive coordinate {c.name!r} has no restoring force: the "
-            f"potential energy does not curve in it (d^2V/d{c.name}^2 = 0) and no generalised "
-            f"force depends on {c.name} at rest. Its mean position is then held by nothing but "
-            "the motion: solves tend to stall (hundreds of iterations) and the simulation to "
-            "drift instead of settling on a periodic cycle.\n  -> add a spring on it, e.g. "
-            f"potential_energy(... + k * {c.name}**2 / 2) with k a parameter or constant "
-            f"[{_stiffness_unit(c.unit)}]; if velocity-dependent forces restore it by design, "
-            "ignore this warning",
+            f"model {model.name!r}: passive coordinate {name!r} has no restoring force: the "
+            f"potential energy does not curve in it (d^2V/d{name}^2 = 0) and no generalised "
+            f"force depends on {name} at rest. Its mean position is then held by nothing but "
+            "the motion: solves tend to end infeasible or stall after hundreds of iterations, "
+            "and the simulation to drift instead of settling on a periodic cycle.\n  -> add a "
+            f"spring on it, e.g. potential_energy(... + k * {name}**2 / 2) with k a parameter "
+            f"or constant [{_stiffness_unit(units[name])}]; if velocity-dependent forces "
+            "restore it by design, ignore this warning",
             ModelWarning,
             stacklevel=4,
         )

@@ -153,6 +153,7 @@ class ResultAssembly:
                     else ""
                 )
                 + ", or the limited-memory Hessian"
+                + _unrestored_hint(m)
             )
         return DesignResult(
             success=best["success"],
@@ -291,6 +292,20 @@ class ResultAssembly:
             )
         active = [k for k, v in out.items() if v["active"]]
         return out, active
+
+
+def _unrestored_hint(model) -> str:
+    """The failure message's note on passive coordinates that nothing restores at rest."""
+    from .model_checks import unrestored
+
+    loose = unrestored(model)
+    if not loose:
+        return ""
+    return (
+        f". Passive coordinate(s) {', '.join(loose)} have no restoring force at rest (no spring, "
+        "nothing in the potential energy curves in them): add a spring; without one nothing "
+        "holds their mean position"
+    )
 
 
 def _per_unit(multiplier: float, scale: float, unit: str) -> dict[str, Any]:

@@ -70,6 +70,22 @@ def test_springless_passive_coordinate_is_named_at_build():
     assert w.filename == __file__  # points at the caller of build()
 
 
+def test_a_failed_solve_names_the_coordinate_without_a_restoring_force():
+    from templatedesign.model_checks import unrestored
+    from templatedesign.result_assembly import _unrestored_hint
+
+    loose = _model_quietly()
+    assert unrestored(_two_dof()) == () and unrestored(loose) == ("y",)
+    assert _unrestored_hint(_two_dof()) == ""
+    assert "Passive coordinate(s) y have no restoring force" in _unrestored_hint(loose)
+
+
+def _model_quietly():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        return _two_dof(passive_spring=False)
+
+
 def test_actuator_naming_an_undeclared_parameter_fails_at_build_with_its_location():
     with pytest.raises(ModelError) as err:
         _two_dof(transmission=CubicTransmission("tau_1", "tau2"))

@@ -39,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.showwarning = _show_warning(args.command, warnings.showwarning)
             code = int(args.func(args) or 0)
     except UserInputError as exc:
         print(f"templatedesign {args.command}: error: {exc}", file=sys.stderr)
@@ -57,6 +58,20 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     return code
+
+
+def _show_warning(command: str, default):
+    """Print a :class:`~templatedesign.errors.ModelWarning` like an error message (what, where,
+    fix) on stderr; other warnings as Python prints them."""
+    from ..errors import ModelWarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, ModelWarning):
+            print(f"templatedesign {command}: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    return show
 
 
 if __name__ == "__main__":  # pragma: no cover

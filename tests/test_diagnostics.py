@@ -110,15 +110,15 @@ def test_non_separable_term_message_is_short_and_keeps_the_whole_term():
     b.parameter("tau2", initial=0.0, lower=0.0, upper=1, scale=1)
     b.parameter("delta", initial=0.1, lower=0.01, upper=1)
     b.kinetic_energy(x.dq**2 / 2)
-    long_poly = sum(x.q**j / (j + 1) for j in range(1, 200))  # a long function of the motion
+    long_poly = sum(x.q**j / (j + 1) for j in range(1, 120))  # a long function of the motion
     b.potential_energy(sp.cos(k * long_poly))
     b.actuator("x", Actuator(max_displacement=1.0))
     b.time_scale("delta")
     with pytest.raises(NonSeparableTermError) as err:
         lumped_form(b.build(), use_cache=False)
     e = err.value
-    assert len(e.term) > 2500 and len(e.kinematic_factor) > 2500  # the whole term is kept ...
-    assert len(str(e)) < 1300  # ... the message shows it shortened
+    assert len(e.term) > 1500 and len(e.kinematic_factor) > 1500  # the whole term is kept ...
+    assert len(str(e)) < 1300 < len(e.term) + len(e.kinematic_factor)  # ... shown shortened
     assert "characters left out" in str(e) and e.where == "x"
     assert str(e.term).startswith(shorten(e.term)[:100])
 
@@ -255,6 +255,7 @@ def test_departure_parts_of_a_known_signal():
     np.testing.assert_allclose(p["fundamental"], want, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_fish_departure_note_names_the_phase_and_its_advice_works(monkeypatch):
     """The fish tail's fin lags its sinusoidal template by ~20 deg (quadratic drag and damping).
     The note says so instead of blaming the bounds: relaxing the active area bound leaves the
@@ -295,3 +296,37 @@ def test_fish_departure_note_names_the_phase_and_its_advice_works(monkeypatch):
     assert shifted.success
     assert shifted.solver["template_deviation"]["alpha"] < TEMPLATE_DEVIATION_NOTE
     assert "departs from the template" not in shifted.message
+
+
+_LONG_MODEL = """
+import sympy as sp
+from templatedesign import Actuator, ModelBuilder
+
+
+def build():
+    b = ModelBuilder("long")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    k = b.parameter("k", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1, scale=1)
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1)
+    b.kinetic_energy(x.dq**2 / 2)
+    b.potential_energy(sp.cos(k * sum(x.q**j / (j + 1) for j in range(1, 120))))
+    b.actuator("x", Actuator(max_displacement=1.0))
+    b.time_scale("delta")
+    return b.build()
+"""
+
+
+def test_verbose_prints_the_whole_non_separable_term(tmp_path, capsys):
+    (tmp_path / "long.py").write_text(_LONG_MODEL, encoding="utf-8")
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(
+        f'model_factory = "{tmp_path / "long.py"}:build"\n[template]\namplitudes = [0.5]\n',
+        encoding="utf-8",
+    )
+    code, err = _cli(["optimize", "--config", str(cfg)], capsys)
+    assert code == 2 and "is not a product of a design factor" in err
+    assert "--verbose prints the whole expression" in err and len(err) < 2000
+    code, err = _cli(["optimize", "--config", str(cfg), "--verbose"], capsys)
+    assert code == 2 and "full term: " in err and "k*x**119/120" in err and len(err) > 3000

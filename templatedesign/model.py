@@ -42,7 +42,7 @@ from .declarations import (
     Output,
     Parameter,
 )
-from .errors import ModelError
+from .errors import ModelError, did_you_mean, shorten
 from .family import GENERIC, ModelFamily
 from .transmission import series_expressions
 
@@ -501,15 +501,32 @@ class Model:
             )
         allowed = set(self.q_symbols + self.dq_symbols + self.p_symbols)
         allowed |= {c.symbol for c in self.constants}
-        exprs = [self.kinetic, self.potential, self.dissipation, *self.generalised_forces]
-        exprs += [e for pair in self.point_forces for m in pair for e in m]
-        exprs += [o.expr for o in self.outputs.values()]
-        for e in exprs:
+        exprs = [
+            ("kinetic energy", self.kinetic),
+            ("potential energy", self.potential),
+            ("dissipation", self.dissipation),
+        ]
+        exprs += [
+            (f"generalised force on {c.name!r}", e)
+            for c, e in zip(self.coordinates, self.generalised_forces, strict=False)
+        ]
+        exprs += [
+            (f"point force {k + 1} ({part})", e)
+            for k, pair in enumerate(self.point_forces)
+            for part, mat in zip(("point", "force"), pair, strict=True)
+            for e in mat
+        ]
+        exprs += [(f"output {o.name!r}", o.expr) for o in self.outputs.values()]
+        names = [str(s) for s in allowed]
+        for label, e in exprs:
             stray = sp.sympify(e).free_symbols - allowed
             if stray:
+                first = sorted(map(str, stray))[0]
                 raise ModelError(
-                    f"model {self.name!r}: unknown symbol(s) {sorted(map(str, stray))} in {e}",
-                    fix="declare them with builder.parameter(...) or builder.constant(...), and use "
+                    f"unknown symbol(s) {sorted(map(str, stray))} in {shorten(e)}",
+                    where=f"model {self.name!r}: {label}",
+                    fix=did_you_mean(first, names)
+                    + "declare them with builder.parameter(...) or builder.constant(...), and use "
                     "coordinate.q / coordinate.dq for the state",
                 )
         design_syms = set(self.p_symbols) | {c.symbol for c in self.constants}

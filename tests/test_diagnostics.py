@@ -96,6 +96,25 @@ def test_actuator_naming_an_undeclared_parameter_fails_at_build_with_its_locatio
     assert "'delta'" in e.fix  # the valid names are listed
 
 
+def test_undeclared_symbol_in_an_output_names_the_output():
+    b = ModelBuilder("stray")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10.0)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1.0, scale=1.0)
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1.0)
+    k_spring = b.parameter("k_spring", initial=1.0, lower=0.1, upper=10.0)
+    b.kinetic_energy(x.dq**2 / 2)
+    b.potential_energy(k_spring * x.q**2 / 2)
+    b.output("energy", sp.Symbol("k_sprng") * x.q**2 / 2)  # mistyped
+    b.actuator("x", Actuator(max_displacement=1.0))
+    b.time_scale("delta")
+    with pytest.raises(ModelError) as err:
+        b.build()
+    assert err.value.where == "model 'stray': output 'energy'"
+    assert "unknown symbol(s) ['k_sprng']" in err.value.what
+    assert err.value.fix.startswith("did you mean 'k_spring'?")
+
+
 def test_density_in_the_wrong_unit_is_flagged():
     with pytest.warns(ModelWarning, match=r"constant 'rho' = 1000 mg/mm\^3 is far above") as rec:
         _two_dof(rho=1000.0)  # water given in kg/m^3

@@ -46,8 +46,10 @@ def main(argv: list[str] | None = None) -> int:
         detail = getattr(exc, "detail", "")
         if detail and getattr(args, "verbose", False):
             print(detail, file=sys.stderr)
-        elif detail:
+        elif detail and hasattr(args, "verbose"):
             print("  (--verbose prints the whole expression)", file=sys.stderr)
+        elif detail:
+            print("  (the whole expression: the error's .term in Python)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

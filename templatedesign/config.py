@@ -293,6 +293,7 @@ def _check_own_model_entries(cfg: Config, source: str) -> None:
 
 
 def _check(cfg: Config, *, source: str, cache: dict | None):
+    from .model_checks import warn_unit
     from .problem import Structure
     from .solve import check_data
 
@@ -314,6 +315,7 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
             _as_config_error(
                 lambda c=runtime[name], v=v, n=name: c.check(v, f"{source}: model.{n}")
             )
+            warn_unit(model, runtime[name], v, where=f"{source}: model.{name}")
     structure = Structure(
         knots=t.knots,
         hessian=cfg.solver.hessian,

@@ -31,6 +31,7 @@ __all__ = [
     "check_restoring",
     "check_units",
     "unrestored",
+    "warn_unit",
 ]
 
 #: Typical magnitudes of a constant, per declared unit of the library's unit system (mg, mm, ms,
@@ -192,19 +193,48 @@ def check_units(model: Model) -> None:
     model : Model
     """
     for c in model.constants:
-        rng = UNIT_RANGES.get(_normal(c.unit))
-        v = abs(c.value)
-        if rng is None or v == 0 or not math.isfinite(v):
-            continue
-        lo, hi, likely = rng
-        if lo <= v <= hi:
-            continue
-        side = "above" if v > hi else "below"
-        warnings.warn(
-            f"model {model.name!r}: constant {c.name!r} = {c.value:g} {c.unit} is far {side} the "
-            f"typical range of {c.unit} ({lo:g} to {hi:g}); it may be {likely}.\n  -> give "
-            f"{c.name} in {c.unit} (the library's units are mg, mm, ms, mN), or ignore this "
-            "warning if the value is meant",
-            ModelWarning,
-            stacklevel=4,
-        )
+        warn_unit(model, c, c.value, stacklevel=5)
+
+
+def warn_unit(
+    model: Model, constant, value: float, *, where: str | None = None, stacklevel: int = 3
+) -> bool:
+    """Warn when ``value`` of ``constant`` is far outside the typical range of its unit.
+
+    Parameters
+    ----------
+    model : Model
+        The constant's model (named in the message).
+    constant : Constant
+        The declaration (its name and unit).
+    value : float
+        The value to check [unit] (its default, or a value a config gives a runtime constant).
+    where : str, optional
+        Where the value was given (a config key), when not in the model.
+    stacklevel : int
+        Passed to :func:`warnings.warn`.
+
+    Returns
+    -------
+    bool
+        Whether it warned.
+    """
+    rng = UNIT_RANGES.get(_normal(constant.unit))
+    v = abs(float(value))
+    if rng is None or v == 0 or not math.isfinite(v):
+        return False
+    lo, hi, likely = rng
+    if lo <= v <= hi:
+        return False
+    side = "above" if v > hi else "below"
+    unit = constant.unit
+    at = f" ({where})" if where else ""
+    warnings.warn(
+        f"model {model.name!r}: constant {constant.name!r} = {value:g} {unit}{at} is far {side} "
+        f"the typical range of {unit} ({lo:g} to {hi:g}); it may be {likely}.\n  -> give "
+        f"{constant.name} in {unit} (the library's units are mg, mm, ms, mN), or ignore this "
+        "warning if the value is meant",
+        ModelWarning,
+        stacklevel=stacklevel,
+    )
+    return True

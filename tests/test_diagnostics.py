@@ -349,3 +349,40 @@ def test_verbose_prints_the_whole_non_separable_term(tmp_path, capsys):
     assert "--verbose prints the whole expression" in err and len(err) < 2000
     code, err = _cli(["optimize", "--config", str(cfg), "--verbose"], capsys)
     assert code == 2 and "full term: " in err and "k*x**119/120" in err and len(err) > 3000
+
+
+_RUNTIME_MODEL = """
+from templatedesign import Actuator, ModelBuilder
+
+
+def build(rho_default=1.0):
+    b = ModelBuilder("drag_resonator")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    k = b.parameter("k", initial=1.0, lower=0.1, upper=10.0, unit="mN/mm")
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10.0)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=1.0, scale=1.0)
+    b.parameter("delta", initial=0.1, lower=0.01, upper=1.0, unit="ms")
+    rho = b.constant("rho", rho_default, unit="mg/mm^3", runtime=True, positive=True)
+    b.kinetic_energy(x.dq**2 / 2)
+    b.potential_energy(k * x.q**2 / 2)
+    b.generalised_force([-rho * x.dq * abs(x.dq)])
+    b.actuator("x", Actuator(max_displacement=1.0))
+    b.time_scale("delta")
+    return b.build()
+"""
+
+
+def test_constants_given_in_a_config_are_unit_checked(tmp_path):
+    from templatedesign.config import check, validate
+
+    (tmp_path / "drag.py").write_text(_RUNTIME_MODEL, encoding="utf-8")
+    base = {"model_factory": f"{tmp_path / 'drag.py'}:build", "template": {"amplitudes": [0.5]}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check(validate({**base, "model": {"rho": 1.2}}))  # a plausible density: no warning
+    # a runtime constant is not rebuilt into the model: the config's value is checked itself
+    with pytest.warns(ModelWarning, match=r"'rho' = 1000 mg/mm\^3 \(config: model.rho\)"):
+        check(validate({**base, "model": {"rho": 1000.0}}))
+    # a baked constant's value goes into the model's build, which checks it
+    with pytest.warns(ModelWarning, match=r"constant 'rho' = 1000 mg/mm\^3 is far above"):
+        check(validate({**base, "model": {"rho_default": 1000.0}}))

@@ -281,7 +281,7 @@ def _check_own_model_entries(cfg: Config, source: str) -> None:
     """A config without ``preset`` and ``model_factory`` that gives a sinusoid's amplitudes or
     phases was meant for a model of the user's own: refuse it rather than run the default."""
     for key in _OWN_MODEL_TEMPLATE_KEYS:
-        if key in cfg.template.model_fields_set:
+        if getattr(cfg.template, key) is not None:
             raise ConfigError(
                 f"template.{key} is given but the config names no model_factory (and no preset): "
                 f"it would run the default preset {cfg.preset!r}, not the model it was meant for",
@@ -568,7 +568,7 @@ def _template(cfg: Config, model, source: str):
     if t.kind != "sinusoid":
         recipe = fam.template(model, dict(t.family), knots=t.knots)
         if recipe is not None:
-            unused = [k for k in _OWN_MODEL_TEMPLATE_KEYS if k in t.model_fields_set]
+            unused = [k for k in _OWN_MODEL_TEMPLATE_KEYS if getattr(t, k) is not None]
             if unused:
                 raise ConfigError(
                     f"template.{unused[0]} is not used: template.kind = {t.kind!r} takes the "

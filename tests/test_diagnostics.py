@@ -386,3 +386,14 @@ def test_constants_given_in_a_config_are_unit_checked(tmp_path):
     # a baked constant's value goes into the model's build, which checks it
     with pytest.warns(ModelWarning, match=r"constant 'rho' = 1000 mg/mm\^3 is far above"):
         check(validate({**base, "model": {"rho_default": 1000.0}}))
+
+
+def test_operating_points_of_a_preset_keep_working_with_the_amplitude_checks():
+    from templatedesign.config import build, validate
+
+    raw = {
+        "template": {"knots": 40},
+        "operating_points": [{"name": "a"}, {"name": "b", "constraints": {"min_lift_mg": 150.0}}],
+    }  # each point's config is rebuilt from a full dump of this one (amplitudes = None)
+    built = build(validate(raw))
+    assert [name for name, _, _ in built.points] == ["a", "b"]

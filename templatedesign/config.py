@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from .config_schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate
-from .errors import ConfigError
+from .errors import ConfigError, did_you_mean
 
 __all__ = [
     "Config",
@@ -301,6 +301,42 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
     runtime constants: each wrong entry is a :class:`ConfigError` naming the key. A sweep runs it
     on every case before any case starts.
     """
+    if {"preset", "model_factory"} & cfg.model_fields_set:
+        return _check(cfg, source=source, cache=cache)
+    _check_own_model_entries(cfg, source)
+    try:
+        return _check(cfg, source=source, cache=cache)
+    except ConfigError as exc:  # an entry the default preset does not know: say which model ran
+        raise ConfigError(
+            f"{exc.what} (this config names no model_factory and no preset, so it is checked "
+            f"against the default preset {cfg.preset!r})",
+            where=exc.where,
+            fix=(f"{exc.fix}; " if exc.fix else "")
+            + 'if the entry is for a model of your own, add model_factory = "file.py:function"',
+        ) from None
+
+
+#: entries that only a model of one's own (a sinusoidal template) uses
+_OWN_MODEL_TEMPLATE_KEYS = ("amplitudes", "phases_deg")
+
+
+def _check_own_model_entries(cfg: Config, source: str) -> None:
+    """A config without ``preset`` and ``model_factory`` that gives a sinusoid's amplitudes or
+    phases was meant for a model of the user's own: refuse it rather than run the default."""
+    for key in _OWN_MODEL_TEMPLATE_KEYS:
+        if getattr(cfg.template, key) is not None:
+            raise ConfigError(
+                f"template.{key} is given but the config names no model_factory (and no preset): "
+                f"it would run the default preset {cfg.preset!r}, not the model it was meant for",
+                where=f"{source}: template.{key}",
+                fix='name your model with model_factory = "path/to/model.py:function" (see '
+                f'docs/guide.md), or write preset = "{cfg.preset}" with template.kind = '
+                '"sinusoid" to give the preset a sinusoidal template',
+            )
+
+
+def _check(cfg: Config, *, source: str, cache: dict | None):
+    from .model_checks import warn_unit
     from .problem import Structure
     from .solve import check_data
 
@@ -322,6 +358,7 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
             _as_config_error(
                 lambda c=runtime[name], v=v, n=name: c.check(v, f"{source}: model.{n}")
             )
+            warn_unit(model, runtime[name], v, where=f"{source}: model.{name}")
     structure = Structure(
         knots=t.knots,
         hessian=cfg.solver.hessian,
@@ -360,13 +397,15 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
             where=f"{source}: template",
             fix=f"this model's template takes {sorted(TEMPLATE_KEYS | set(fam.template_keys))}",
         )
-    for name in list(cfg.outputs) + list(cfg.weights.outputs):
-        if name not in model.output_exprs:
-            raise ConfigError(
-                f"model {model.name!r} has no output {name!r}",
-                where=f"{source}: outputs.{name}",
-                fix=f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
-            )
+    for key, names in (("outputs", cfg.outputs), ("weights.outputs", cfg.weights.outputs)):
+        for name in names:
+            if name not in model.output_exprs:
+                raise ConfigError(
+                    f"model {model.name!r} has no output {name!r}",
+                    where=f"{source}: {key}.{name}",
+                    fix=did_you_mean(name, model.output_exprs)
+                    + f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
+                )
     for name, r in cfg.ratios.items():
         for side in ("numerator", "denominator"):
             if getattr(r, side) not in model.output_exprs:
@@ -589,6 +628,15 @@ def _template(cfg: Config, model, source: str):
     if t.kind != "sinusoid":
         recipe = fam.template(model, dict(t.family), knots=t.knots)
         if recipe is not None:
+            unused = [k for k in _OWN_MODEL_TEMPLATE_KEYS if getattr(t, k) is not None]
+            if unused:
+                raise ConfigError(
+                    f"template.{unused[0]} is not used: template.kind = {t.kind!r} takes the "
+                    f"template recipe of model {model.name!r}",
+                    where=f"{source}: template.{unused[0]}",
+                    fix='set template.kind = "sinusoid" to use the amplitudes and phases, or drop '
+                    "them",
+                )
             return recipe
     defaults = fam.sinusoid_defaults(model, dict(t.family))
     amps = t.amplitudes

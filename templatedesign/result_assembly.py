@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .departure import departure_note, departure_parts
 from .energy import energy_balance
 from .metrics import actuator_metrics, cycle_metrics
 from .problem import DesignNLP, family_options
@@ -148,21 +149,17 @@ class ResultAssembly:
             far = {k: v for k, v in deviation.items() if v > TEMPLATE_DEVIATION_NOTE}
             if far:
                 name, dev = max(far.items(), key=lambda kv: kv[1])
-                held = [a for a in active if a != "dy_step"]
-                msg += f"; note: {name} departs from the template by {dev:.0%} of its amplitude"
-                if "dy_step" in active:
-                    msg += " (the knot-to-knot perturbation bound solver.dy_step_max is active)"
-                if held:
-                    msg += (
-                        f": the design is held at {', '.join(held[:6])}; relax these to let "
-                        f"{name} follow the template (a larger dy weight only trades effort for "
-                        "closeness within them)"
-                    )
-                else:
-                    msg += (
-                        "; no design bound or constraint is active, so raise the dy weight to "
-                        "hold the design closer to the template"
-                    )
+                j = m.coordinate_names.index(name)
+                parts = departure_parts(np.asarray(traj["q"])[:, j], Y[:, j])
+                extra["template_departure"] = {name: parts}  # (solver.extra is this dict)
+                held = [
+                    a
+                    for a in active
+                    if a != "dy_step" and constraints.get(a, {}).get("multiplier", 0.0) > 1e-6
+                ]
+                msg += "; " + departure_note(
+                    name, dev, parts, held=held, dy_step_active="dy_step" in active
+                )
         elif best.get("energy_message"):
             msg = best["energy_message"]
         else:
@@ -183,6 +180,7 @@ class ResultAssembly:
                     else ""
                 )
                 + ", or the limited-memory Hessian"
+                + _unrestored_hint(m)
             )
         return DesignResult(
             success=best["success"],
@@ -314,6 +312,7 @@ class ResultAssembly:
                             "value": value,
                             "bound": bound,
                             "unit": unit,
+                            **_per_unit(mu, sc, unit),
                         }
                     continue
                 entry.update(
@@ -321,6 +320,7 @@ class ResultAssembly:
                     value=metrics[f"peak_{oname}"],
                     bound=prep.outputs[oname].max_peak,
                     unit=unit,
+                    **_per_unit(mult, sc, unit),
                 )
             out[name] = entry
         x = best["x"][: nlp.n_p]
@@ -334,6 +334,9 @@ class ResultAssembly:
                         "active": True,
                         "slack": float(abs(x[j] - b)),
                         "multiplier": float(abs(lamx[j])),
+                        **_per_unit(
+                            float(abs(lamx[j])), float(nlp.p_scale[j]), m.parameters[j].unit
+                        ),
                     }
         if "actuator_displacement" in out:
             rows = nlp.g_rows["actuator_displacement"]
@@ -417,6 +420,34 @@ def _energy_checked(best: dict, balance, metrics: dict, constraints: dict) -> di
         "status": "Energy_Balance_Violated",
         "return_status": best["status"],
         "energy_message": message,
+    }
+
+
+def _unrestored_hint(model) -> str:
+    """The failure message's note on passive coordinates that nothing restores at rest."""
+    from .model_checks import unrestored
+
+    loose = unrestored(model)
+    if not loose:
+        return ""
+    return (
+        f". Passive coordinate(s) {', '.join(loose)} have no restoring force at rest (no spring, "
+        "nothing in the potential energy curves in them): add a spring; without one nothing "
+        "holds their mean position"
+    )
+
+
+def _per_unit(multiplier: float, scale: float, unit: str) -> dict[str, Any]:
+    """The multiplier of a row ``value / scale`` per unit of the value itself.
+
+    ``multiplier`` is the objective's sensitivity to the bound in the row's scaled form (the
+    bound divided by ``scale``); per unit of the bound it is ``multiplier / scale`` (the objective
+    is dimensionless, so its unit is 1/``unit``).
+    """
+    return {
+        "scale": float(scale),
+        "multiplier_per_unit": float(multiplier) / float(scale),
+        "multiplier_unit": f"per {unit}" if unit and unit not in ("-", "1") else "per unit",
     }
 
 

@@ -39,9 +39,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.showwarning = _show_warning(args.command, warnings.showwarning)
             code = int(args.func(args) or 0)
     except UserInputError as exc:
         print(f"templatedesign {args.command}: error: {exc}", file=sys.stderr)
+        detail = getattr(exc, "detail", "")
+        if detail and getattr(args, "verbose", False):
+            print(detail, file=sys.stderr)
+        elif detail and hasattr(args, "verbose"):
+            print("  (--verbose prints the whole expression)", file=sys.stderr)
+        elif detail:
+            print("  (the whole expression: the error's .term in Python)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
@@ -52,6 +60,20 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     return code
+
+
+def _show_warning(command: str, default):
+    """Print a :class:`~templatedesign.errors.ModelWarning` like an error message (what, where,
+    fix) on stderr; other warnings as Python prints them."""
+    from ..errors import ModelWarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, ModelWarning):
+            print(f"templatedesign {command}: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    return show
 
 
 if __name__ == "__main__":  # pragma: no cover

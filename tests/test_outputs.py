@@ -90,8 +90,10 @@ def test_min_mean_equals_the_equivalent_parameter_bound(problem):
     got = _solve(problem, outputs={"spring_energy": OutputBounds(min_mean=floor)})
     ref = _solve(problem, bounds={"k": (k_need, 1e4)})
     assert got.success and ref.success and got.verification.ok
-    np.testing.assert_allclose(got.metrics["mean_spring_energy"], floor, rtol=1e-7)
-    # an interior-point solution sits within about mu / multiplier of an inequality bound
+    # an interior-point solution sits within about mu / multiplier of an inequality bound (the
+    # floor's multiplier is small here: k is cheap), on the feasible side to IPOPT's tolerance
+    assert got.metrics["mean_spring_energy"] >= floor * (1 - 1e-7)
+    np.testing.assert_allclose(got.metrics["mean_spring_energy"], floor, rtol=1e-6)
     for name in ("tau1", "k"):
         np.testing.assert_allclose(got.params[name], ref.params[name], rtol=2e-5)
     np.testing.assert_allclose(got.solver["objective"], ref.solver["objective"], rtol=1e-6)

@@ -1,13 +1,17 @@
 """The on-disk cache: derived model functions and compiled shared libraries, checked before use.
 
-Two kinds of entries live under :func:`cache_dir` (``$TEMPLATEDESIGN_CACHE``, default
+Three kinds of entries live under :func:`cache_dir` (``$TEMPLATEDESIGN_CACHE``, default
 ``~/.cache/templatedesign``):
 
 * ``templatedesign-KEY/`` — a model's derived CasADi functions (``NAME.casadi``) and ``meta.json``
   (the function names, the lumped vectors' printed factors, and the size and SHA-256 of every
   file);
-* ``compiled/TAG.so`` with ``compiled/TAG.meta.json`` — a shared library made from generated C code
-  and the record of its size and SHA-256.
+* ``compiled/TAG.so`` with ``compiled/TAG.meta.json`` — a shared library made from the generated
+  C code of one function, and the record of its size and SHA-256 (and of the flags and the time
+  its compilation took).
+* ``compiled/TAG.compile-error.json`` — the record of a compilation that failed or ran out of
+  time: it is not tried again for the same code, compiler and flags (a notice names the record;
+  delete it to retry). A timeout is retried once the time limit is raised above the recorded one.
 
 Every record is validated against its schema and every file against its recorded size and hash
 *before* it is used: a truncated library is never handed to the dynamic loader (that would kill
@@ -15,6 +19,12 @@ the process with SIGBUS). Anything damaged, truncated, foreign or unreadable is 
 replaced; when the cache folder is not writable, libraries are compiled into a temporary folder
 for this process and a notice says so. A library that cannot be compiled at all leaves the caller
 with the interpreted functions, with a notice on stderr (once per process).
+
+Compile knobs (environment variables, :func:`compile_settings`): ``TEMPLATEDESIGN_COMPILE=0``
+never compiles, ``TEMPLATEDESIGN_CC`` names the compiler, ``TEMPLATEDESIGN_COMPILE_TIMEOUT`` is
+the longest compilation of one library [s] (default 300), ``TEMPLATEDESIGN_COMPILE_JOBS`` the
+number of compilers run at once (default 2), ``TEMPLATEDESIGN_COMPILE_OPT`` the optimisation
+level (``auto``: ``-O2``, ``-O0`` for functions of more than 400 kB of C).
 """
 
 from __future__ import annotations
@@ -22,16 +32,23 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
+
+from .errors import ConfigError
 
 __all__ = [
     "cache_dir",
@@ -40,10 +57,19 @@ __all__ = [
     "load_functions",
     "store_functions",
     "file_record",
+    "compile_settings",
+    "CompileSettings",
     "COMPILE_FLAGS",
+    "LARGE_FLAGS",
+    "LARGE_SOURCE_BYTES",
 ]
 
 COMPILE_FLAGS = ("-O2", "-fPIC", "-shared")
+#: Flags for a function of more C than :data:`LARGE_SOURCE_BYTES`: gcc's optimising passes grow
+#: faster than linearly with the size of one C function (benchmarks/first_build.py).
+LARGE_FLAGS = ("-O0", "-fPIC", "-shared")
+LARGE_SOURCE_BYTES = 400_000
+DEFAULT_TIMEOUT_S = 300.0
 _SCHEMA = 2
 _externals: dict[str, dict[str, ca.Function]] = {}
 _compile_failed: set[str] = set()
@@ -213,85 +239,242 @@ def _scratch_dir() -> Path:
     return _scratch[0]
 
 
+@dataclass(frozen=True)
+class CompileSettings:
+    """How generated C code is compiled.
+
+    Attributes
+    ----------
+    timeout_s : float
+        Longest compilation of one library [s] (``TEMPLATEDESIGN_COMPILE_TIMEOUT``).
+    jobs : int
+        Libraries compiled at the same time (``TEMPLATEDESIGN_COMPILE_JOBS``, default 2 or the
+        number of processors if smaller).
+    opt : str
+        ``auto`` (``-O2``, and ``-O0`` for a function of more than :data:`LARGE_SOURCE_BYTES` of
+        C, which ``-O2`` would take minutes over) or a level ``0``-``3`` for every library
+        (``TEMPLATEDESIGN_COMPILE_OPT``).
+    """
+
+    timeout_s: float = DEFAULT_TIMEOUT_S
+    jobs: int = 2
+    opt: str = "auto"
+
+    def flags(self, source_bytes: int) -> tuple[str, ...]:
+        """Compiler flags for a library of ``source_bytes`` of C."""
+        if self.opt != "auto":
+            return (f"-O{self.opt}", *COMPILE_FLAGS[1:])
+        return LARGE_FLAGS if source_bytes > LARGE_SOURCE_BYTES else COMPILE_FLAGS
+
+
+def compile_settings() -> CompileSettings:
+    """The compile knobs as the environment sets them (see :class:`CompileSettings`).
+
+    Raises
+    ------
+    ConfigError
+        When a knob has a value that is not understood.
+    """
+    timeout = _env_number("TEMPLATEDESIGN_COMPILE_TIMEOUT", DEFAULT_TIMEOUT_S)
+    jobs = int(_env_number("TEMPLATEDESIGN_COMPILE_JOBS", min(2, os.cpu_count() or 1)))
+    opt = os.environ.get("TEMPLATEDESIGN_COMPILE_OPT", "auto").strip().lower() or "auto"
+    if opt not in ("auto", "0", "1", "2", "3"):
+        raise ConfigError(
+            f"TEMPLATEDESIGN_COMPILE_OPT={opt!r} is not an optimisation level",
+            where="environment variable TEMPLATEDESIGN_COMPILE_OPT",
+            fix="use auto (the default), 0, 1, 2 or 3",
+        )
+    return CompileSettings(timeout_s=timeout, jobs=max(1, jobs), opt=opt)
+
+
+def _env_number(name: str, default: float) -> float:
+    text = os.environ.get(name, "").strip()
+    if not text:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0 or math.isinf(value):
+        raise ConfigError(
+            f"{name}={text!r} is not a positive number",
+            where=f"environment variable {name}",
+            fix=f"give a positive number or unset it (default {default:g})",
+        )
+    return value
+
+
 def compiled_external(
     name: str,
     functions: list[ca.Function],
     *,
     key: str | None = None,
-    source: str | None = None,
-    flags: tuple[str, ...] = COMPILE_FLAGS,
-    timeout_s: float = 300.0,
+    flags: tuple[str, ...] | None = None,
+    timeout_s: float | None = None,
 ) -> dict[str, ca.Function] | None:
-    """Compile ``functions`` to one shared library (cached on disk, checked) and load them.
+    """Compile ``functions`` to shared libraries (cached on disk, checked) and load them.
+
+    Every function gets its own library, made from its own C file; libraries not in the cache
+    are compiled in parallel (:class:`CompileSettings`). A compilation that fails (or exceeds
+    the time limit) is recorded in the cache next to where its library would be, and is not
+    tried again for the same code, compiler and flags: later runs use the interpreted function
+    at once, with a notice naming the record (delete it to try again).
 
     Parameters
     ----------
     name : str
-        Prefix of the library's file name.
+        Prefix of the libraries' file names.
     functions : list of casadi.Function
         Functions to compile (their names become the loaded functions' names).
     key : str, optional
-        Cache key; by default the hash of the generated C source (so any change of the functions
-        makes a new library). Give one when generating the source is itself expensive.
-    source : str, optional
-        Ready C source of ``functions`` (else generated here).
-    flags : tuple of str
-        Compiler flags.
-    timeout_s : float
-        Longest compilation allowed [s].
+        Cache key; by default the hash of each function's generated C source (so any change of
+        the function makes a new library).
+    flags : tuple of str, optional
+        Compiler flags for every library (default: by size, :meth:`CompileSettings.flags`).
+    timeout_s : float, optional
+        Longest compilation of one library [s] (default ``TEMPLATEDESIGN_COMPILE_TIMEOUT``).
 
     Returns
     -------
     dict or None
-        Function name -> compiled function with the same inputs and outputs; ``None`` when no
-        compiler is available (silently) or compilation failed (with a notice on stderr): the
-        caller keeps the originals.
+        Function name -> the compiled function (or, where its compilation failed, the original);
+        ``None`` when no compiler is available (silently) or no function compiled (with a notice
+        on stderr): the caller keeps the originals.
     """
     cc = c_compiler()
     if cc is None:
         return None
-    if source is None and key is None:
-        source = _c_source(functions)
-    base = (source or "") if key is None else key
-    key = hashlib.sha256("\n".join([base, " ".join(flags), ca.__version__, cc]).encode())
-    tag = f"{name}-{key.hexdigest()[:20]}"
-    if tag in _externals:
-        return _externals[tag]
-    if tag in _compile_failed:
-        return None
-    names = [f.name() for f in functions]
+    settings = compile_settings()
+    if timeout_s is not None:
+        settings = CompileSettings(timeout_s=timeout_s, jobs=settings.jobs, opt=settings.opt)
     folder = cache_dir() / "compiled"
-    lib = folder / f"{tag}.so"
-    if not _lib_ok(lib, names):  # missing, truncated, damaged, foreign or unrecorded: rebuild
+    jobs: list[_Job] = []
+    for f in functions:
+        source = _c_source([f])
+        fl = flags if flags is not None else settings.flags(len(source))
+        base = source if key is None else f"{key}\n{f.name()}"
+        digest = hashlib.sha256("\n".join([base, " ".join(fl), ca.__version__, cc]).encode())
+        jobs.append(_Job(f, f"{name}-{digest.hexdigest()[:20]}", source, fl))
+    todo = [job for job in jobs if _needs_compiling(job, folder, settings)]
+    if todo:
         if not _writable(folder):
             _notice(
                 f"ro:{folder}",
                 f"the cache folder {folder} is not writable: compiling into a temporary folder "
                 "for this run (set TEMPLATEDESIGN_CACHE to a writable folder to keep the result)",
             )
-            lib = _scratch_dir() / f"{tag}.so"
-        if not _lib_ok(lib, names):
-            try:
-                _compile(cc, source or _c_source(functions), lib, flags, timeout_s, names)
-            except Exception as exc:
-                _compile_failed.add(tag)
-                detail = getattr(exc, "stderr", b"") or b""
-                _notice(
-                    f"cc:{tag}",
-                    f"compiling {lib.name} failed ({type(exc).__name__}"
-                    f"{': ' + detail.decode(errors='replace')[:200] if detail else ''}); "
-                    "using the interpreted functions (slower). Set TEMPLATEDESIGN_COMPILE=0 to "
-                    "silence this.",
-                )
-                return None
+            for job in todo:
+                job.lib = _scratch_dir() / f"{job.tag}.so"
+            todo = [job for job in todo if not _lib_ok(job.lib, [job.fn.name()])]
+        with ThreadPoolExecutor(max_workers=min(settings.jobs, max(1, len(todo)))) as pool:
+            list(pool.map(lambda job: _compile_job(cc, job, settings.timeout_s), todo))
+    out: dict[str, ca.Function] = {}
+    compiled = 0
+    for job in jobs:
+        fn = _load(job)
+        compiled += fn is not None
+        out[job.fn.name()] = job.fn if fn is None else fn
+    return out if compiled else None
+
+
+@dataclass
+class _Job:
+    fn: ca.Function
+    tag: str
+    source: str
+    flags: tuple[str, ...]
+    lib: Path = Path()
+    done: bool = False
+
+
+def _failure_record(lib: Path) -> Path:
+    return lib.with_suffix(".compile-error.json")
+
+
+def _needs_compiling(job: _Job, folder: Path, settings: CompileSettings) -> bool:
+    """Whether ``job`` must be compiled now (not loaded, not known to fail)."""
+    job.lib = folder / f"{job.tag}.so"
+    if job.tag in _externals or job.tag in _compile_failed:
+        return False
+    if _lib_ok(job.lib, [job.fn.name()]):  # else missing, damaged, foreign: rebuild
+        return False
+    record = _failure_record(job.lib)
+    meta = _read_meta(record, lambda m: isinstance(m.get("reason"), str))
+    if meta is None:
+        return True
+    retry = meta.get("timed_out") is True and settings.timeout_s > float(
+        meta.get("timeout_s", math.inf)
+    )
+    if retry:
+        return True
+    _compile_failed.add(job.tag)
+    _notice(
+        f"rec:{job.tag}",
+        f"compiling {job.lib.name} ({job.fn.name()}) failed in an earlier run ({meta['reason']}); "
+        f"using the interpreted functions (slower), not compiling it again. To retry, delete "
+        f"{record}" + (" or raise TEMPLATEDESIGN_COMPILE_TIMEOUT [s]" if meta.get("timed_out")
+                       else "") + "; TEMPLATEDESIGN_COMPILE=0 never compiles.",
+    )  # fmt: skip
+    return False
+
+
+def _compile_job(cc: str, job: _Job, timeout_s: float) -> None:
     try:
-        loaded = {n: ca.external(n, str(lib)) for n in names}
-    except Exception as exc:  # a checked library that still does not load
-        _compile_failed.add(tag)
-        _notice(f"load:{tag}", f"cannot load {lib} ({exc}); using the interpreted functions")
+        _compile(cc, job.source, job.lib, job.flags, timeout_s, [job.fn.name()])
+    except Exception as exc:
+        _compile_failed.add(job.tag)
+        timed_out = isinstance(exc, subprocess.TimeoutExpired)
+        detail = (getattr(exc, "stderr", b"") or b"").decode(errors="replace").strip()[:200]
+        reason = (
+            f"no result within {timeout_s:g} s"
+            if timed_out
+            else f"{type(exc).__name__}{': ' + detail if detail else ''}"
+        )
+        record = _failure_record(job.lib)
+        meta = {
+            "schema": _SCHEMA,
+            "reason": reason,
+            "timed_out": timed_out,
+            "timeout_s": timeout_s,
+            "compiler": cc,
+            "flags": list(job.flags),
+            "function": job.fn.name(),
+            "source_bytes": len(job.source),
+        }
+        with contextlib.suppress(OSError):
+            _write_atomic(record, json.dumps(meta))
+        _notice(
+            f"cc:{job.tag}",
+            f"compiling {job.lib.name} ({job.fn.name()}, {len(job.source) / 1e3:.0f} kB of C, "
+            f"{' '.join(job.flags[:1])}) failed ({reason}); using the interpreted functions "
+            f"(slower). Not tried again for this code: the record is {record} (delete it to "
+            "retry); TEMPLATEDESIGN_COMPILE_TIMEOUT sets the time limit [s], "
+            "TEMPLATEDESIGN_COMPILE_OPT the optimisation level, TEMPLATEDESIGN_COMPILE=0 never "
+            "compiles.",
+        )
+
+
+def _load(job: _Job) -> ca.Function | None:
+    if job.tag in _externals:
+        return _externals[job.tag]
+    if job.tag in _compile_failed:
         return None
-    _externals[tag] = loaded
-    return loaded
+    try:
+        fn = ca.external(job.fn.name(), str(job.lib))
+    except Exception as exc:  # a checked library that still does not load
+        _compile_failed.add(job.tag)
+        _notice(f"load:{job.tag}", f"cannot load {job.lib} ({exc}); using the interpreted function")
+        return None
+    _externals[job.tag] = fn
+    return fn
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
 
 
 def _c_source(functions: list[ca.Function]) -> str:
@@ -304,24 +487,45 @@ def _c_source(functions: list[ca.Function]) -> str:
 def _compile(
     cc: str, source: str, lib: Path, flags: tuple[str, ...], timeout_s: float, names: list[str]
 ) -> None:
-    """Compile to a temporary folder, record size and hash, then move both into place."""
+    """Compile to a temporary folder, record size and hash, then move both into place.
+
+    The compiler runs in its own process group, so that on a timeout its subprocesses (``cc1``)
+    are stopped with it.
+    """
     lib.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
         src = Path(tmp) / "generated.c"
         src.write_text(source)
         out = Path(tmp) / lib.name
-        subprocess.run(
-            [cc, *flags, str(src), "-o", str(out), "-lm"],
-            check=True,
-            capture_output=True,
-            timeout=timeout_s,
+        cmd = [cc, *flags, str(src), "-o", str(out), "-lm"]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
         )
-        meta = {"schema": _SCHEMA, "library": file_record(out), "functions": names}
+        try:
+            stdout, stderr = proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(OSError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            raise
+        if proc.returncode != 0:
+            raise subprocess.CalledProcessError(proc.returncode, cmd, stdout, stderr)
+        meta = {
+            "schema": _SCHEMA,
+            "library": file_record(out),
+            "functions": names,
+            "flags": list(flags),
+            "source_bytes": len(source),
+            "compile_s": time.perf_counter() - t0,
+        }
         meta_tmp = Path(tmp) / "meta.json"
         meta_tmp.write_text(json.dumps(meta), encoding="utf-8")
         # Library first, record second: a reader between the two sees a mismatch and rebuilds;
         # it never sees a record that vouches for a file that is not there yet.
         os.replace(out, lib)
         os.replace(meta_tmp, lib.with_suffix(".meta.json"))
+        with contextlib.suppress(OSError):
+            _failure_record(lib).unlink()
     with contextlib.suppress(OSError):
         os.chmod(lib, 0o755)

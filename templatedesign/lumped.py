@@ -116,7 +116,9 @@ def factorise(
     """
     des = set(design)
     row_names = row_names or [f"row {i}" for i in range(len(rows))]
-    columns: dict[sp.Expr, list[sp.Expr]] = {}
+    # terms are collected per (design factor, row) and summed once at the end: adding them one
+    # by one to a growing sum re-sorts the sum at every addition (quadratic in the terms)
+    terms: dict[sp.Expr, list[list[sp.Expr]]] = {}
     for r, row in enumerate(rows):
         expanded = sp.expand(row, power_base=False, power_exp=False, log=False, trig=False)
         for term in sp.Add.make_args(expanded):
@@ -150,8 +152,8 @@ def factorise(
             # every factor free of design symbols (numbers, pi, sqrt(2), ...) goes to H, so that
             # pi m and m are one design factor
             coeff, dfac = d.as_independent(*design, as_Add=False)
-            col = columns.setdefault(dfac, [sp.Integer(0)] * len(rows))
-            col[r] += coeff * k
+            terms.setdefault(dfac, [[] for _ in rows])[r].append(coeff * k)
+    columns = {key: [sp.Add(*t) for t in col] for key, col in terms.items()}
     keys = [key for key, col in columns.items() if any(sp.expand(c) != 0 for c in col)]
     keys.sort(key=sp.default_sort_key)
     H_cols = [columns[key] for key in keys]

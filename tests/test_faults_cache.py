@@ -183,3 +183,75 @@ def test_optimize_succeeds_after_its_compiled_library_is_truncated(tmp_path):
     for lib in libs:  # rebuilt and recorded
         rec = json.loads(lib.with_suffix(".meta.json").read_text())["library"]
         assert rec == cache.file_record(lib)
+
+
+_FAILING_CC = """#!/bin/sh
+# a compiler that counts its invocations and always fails
+echo call >> "{count}"
+echo "cc1: out of memory" >&2
+exit 1
+"""
+
+
+def _optimize_resonator(cache_path: Path, cc: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(cache_path), "TEMPLATEDESIGN_CC": str(cc)}
+    env.pop("TEMPLATEDESIGN_COMPILE", None)
+    return subprocess.run(
+        [sys.executable, "-m", "templatedesign.cli", "optimize", "--preset", "resonator",
+         "--json", "--no-plots"],
+        capture_output=True, text=True, env=env, timeout=600,
+    )  # fmt: skip
+
+
+def test_a_failed_compile_is_recorded_and_not_retried_in_the_next_run(tmp_path):
+    count = tmp_path / "calls.txt"
+    cc = tmp_path / "failing-cc"
+    cc.write_text(_FAILING_CC.format(count=count))
+    cc.chmod(0o755)
+    cache_path = tmp_path / "cache"
+    first = _optimize_resonator(cache_path, cc)
+    assert first.returncode == 0, first.stderr
+    calls = len(count.read_text().splitlines())
+    assert calls >= 1  # the design problem's derivatives and the simulator's step
+    records = sorted((cache_path / "compiled").glob("*.compile-error.json"))
+    assert len(records) == calls and not list((cache_path / "compiled").glob("*.so"))
+    rec = json.loads(records[0].read_text())
+    assert rec["compiler"] == str(cc) and "out of memory" in rec["reason"]
+    assert "failed (CalledProcessError: cc1: out of memory)" in first.stderr
+    assert "TEMPLATEDESIGN_COMPILE=0" in first.stderr
+    assert "TEMPLATEDESIGN_COMPILE_TIMEOUT" in first.stderr
+
+    second = _optimize_resonator(cache_path, cc)
+    assert second.returncode == 0, second.stderr
+    assert len(count.read_text().splitlines()) == calls  # not invoked again for the same keys
+    assert "failed in an earlier run" in second.stderr and str(records[0]) in second.stderr
+    # the solve works interpreted, and gives the same design both times
+    one, two = json.loads(first.stdout), json.loads(second.stdout)
+    assert one["success"] and two["success"] and two["verification"]["ok"]
+    assert one["params"] == two["params"]
+
+    # deleting the records retries
+    for r in records:
+        r.unlink()
+    third = _optimize_resonator(cache_path, cc)
+    assert third.returncode == 0
+    assert len(count.read_text().splitlines()) == 2 * calls
+
+
+def test_compile_knobs_are_checked(monkeypatch):
+    from templatedesign.errors import ConfigError
+
+    monkeypatch.setenv("TEMPLATEDESIGN_COMPILE_TIMEOUT", "soon")
+    with pytest.raises(ConfigError, match="TEMPLATEDESIGN_COMPILE_TIMEOUT"):
+        cache.compile_settings()
+    monkeypatch.setenv("TEMPLATEDESIGN_COMPILE_TIMEOUT", "30")
+    monkeypatch.setenv("TEMPLATEDESIGN_COMPILE_OPT", "fast")
+    with pytest.raises(ConfigError, match="TEMPLATEDESIGN_COMPILE_OPT"):
+        cache.compile_settings()
+    monkeypatch.setenv("TEMPLATEDESIGN_COMPILE_OPT", "1")
+    s = cache.compile_settings()
+    assert s.timeout_s == 30.0 and s.flags(10**7)[0] == "-O1" and s.flags(10)[0] == "-O1"
+    monkeypatch.setenv("TEMPLATEDESIGN_COMPILE_OPT", "auto")
+    s = cache.compile_settings()
+    assert s.flags(cache.LARGE_SOURCE_BYTES + 1) == cache.LARGE_FLAGS
+    assert s.flags(cache.LARGE_SOURCE_BYTES) == cache.COMPILE_FLAGS

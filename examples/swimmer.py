@@ -7,7 +7,8 @@ driven by a linear actuator through the odd cubic transmission theta1 = tau1 x +
 The second joint is either passive, a torsion spring k2 (``actuators=1``), or driven too, by its
 own actuator through its own transmission (``tau1_b``, ``tau2_b``) with the spring k2 in parallel
 (``actuators=2``). The fin joint is always passive: a flexure of stiffness k3. Every joint has a
-little structural damping.
+little structural damping. The body actuator's own stiffness k_act holds the tail's mean angle
+(without it a turn of the whole tail would cost nothing, and the cycle would not attract).
 
 Water pushes on every link with a quasi-steady normal force at its centre of pressure::
 
@@ -55,9 +56,9 @@ SWIMMER_CONSTANTS = {
     "b2": 100.0,  # second joint damping [mN mm ms/rad]
     "b3": 100.0,  # fin flexure damping [mN mm ms/rad]
     "m_act": 50.0,  # body actuator mass [mg]
-    "k_act": 0.0,  # body actuator stiffness [mN/mm]
+    "k_act": 10.0,  # body actuator stiffness [mN/mm] (it also holds the tail's mean angle)
     "m_act_b": 30.0,  # second actuator mass [mg]
-    "k_act_b": 0.0,  # second actuator stiffness [mN/mm]
+    "k_act_b": 10.0,  # second actuator stiffness [mN/mm]
 }
 
 

@@ -255,3 +255,32 @@ def test_compile_knobs_are_checked(monkeypatch):
     s = cache.compile_settings()
     assert s.flags(cache.LARGE_SOURCE_BYTES + 1) == cache.LARGE_FLAGS
     assert s.flags(cache.LARGE_SOURCE_BYTES) == cache.COMPILE_FLAGS
+
+
+def test_a_compile_timeout_is_recorded_and_retried_only_with_a_longer_limit(tmp_path, monkeypatch):
+    import casadi as ca
+
+    count = tmp_path / "calls.txt"
+    cc = tmp_path / "slow-cc"
+    cc.write_text(f'#!/bin/sh\necho call >> "{count}"\nsleep 20\nexit 1\n')
+    cc.chmod(0o755)
+    monkeypatch.setenv("TEMPLATEDESIGN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("TEMPLATEDESIGN_CC", str(cc))
+    monkeypatch.delenv("TEMPLATEDESIGN_COMPILE", raising=False)
+    x = ca.SX.sym("x")
+    f = ca.Function("slow", [x], [x**3])
+
+    def attempt(timeout: str) -> int:
+        monkeypatch.setenv("TEMPLATEDESIGN_COMPILE_TIMEOUT", timeout)
+        monkeypatch.setattr(cache, "_compile_failed", set())  # as a new process starts
+        monkeypatch.setattr(cache, "_noticed", set())
+        assert cache.compiled_external("slow", [f]) is None
+        return len(count.read_text().splitlines()) if count.exists() else 0
+
+    assert attempt("0.5") == 1
+    (record,) = (tmp_path / "cache" / "compiled").glob("slow-*.compile-error.json")
+    meta = json.loads(record.read_text())
+    assert meta["timed_out"] is True and meta["timeout_s"] == 0.5
+    assert attempt("0.5") == 1  # the same limit: not tried again
+    assert attempt("0.25") == 1
+    assert attempt("1") == 2  # a longer limit: tried once more

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from templatedesign import Actuator, CubicTransmission, Model, ModelBuilder
+from templatedesign import Actuator, ConfigError, CubicTransmission, Model, ModelBuilder
 
 __all__ = ["swimmer", "SWIMMER_CONSTANTS"]
 
@@ -83,7 +83,11 @@ def swimmer(*, actuators: int = 1, knots: int = 80, rho: float = 1.0) -> Model:
         ``tip_excursion_sq`` [mm^2].
     """
     if actuators not in (1, 2):
-        raise ValueError(f"actuators must be 1 or 2, not {actuators!r}")
+        raise ConfigError(
+            f"the swimmer has 1 or 2 actuators, not {actuators!r}",
+            where="model.actuators",
+            fix="use 1 (the body joint only) or 2 (the second joint driven too)",
+        )
     two = actuators == 2
     b = ModelBuilder("swimmer3" if not two else "swimmer3-2act")
     t1 = b.coordinate("theta1", unit="rad", actuated=True)

@@ -164,7 +164,8 @@ def _steady_state(chain: Chain, force, period: float, y0, dy0, knots: int):
     t = np.arange(knots) * period / knots
     sol = solve_ivp(chain.rhs, (0, period), s, args=(force,), method="DOP853", t_eval=t,
                     rtol=1e-11, atol=1e-12)  # fmt: skip
-    assert np.abs(flow(s) - s).max() < 1e-7, "no periodic steady state"
+    # the period map's fixed point, to well below the 2 % compared (limited by the integration)
+    assert np.abs(flow(s) - s).max() < 1e-5 * max(1.0, np.abs(s).max()), "no periodic orbit"
     return sol.y[:3].T, sol.y[3:].T
 
 
@@ -227,14 +228,23 @@ def test_hand_written_equations_match_the_model(actuators):
 def test_optimised_swimmer_agrees_with_an_independent_simulation(actuators):
     """Amplitudes and mean thrust of the optimised design, simulated by the chain above.
 
-    Tolerance 2 %: the prediction differentiates the knots by central differences (N = 80: a
-    relative error (pi / N)^2 / 6 ~ 3e-4 in the velocities, twice that in the quadratic drag),
-    and the library's model truncates the transmission series where this simulation uses the
-    exact cubic; with tau2 x_max^2 / tau1 <= 0.1 (examples/swimmer.toml) the truncation changes
-    the transmission ratio by at most about (0.1)^2 = 1 %, which the optimum's forces see.
+    Tolerances 1.5 % (amplitudes) and 1 % (mean thrust and power): the prediction differentiates
+    the knots by central differences (N = 80: a relative error (pi / N)^2 / 6 ~ 3e-4 in the
+    velocities, twice that in the quadratic drag), and the library's model truncates the
+    transmission series where this simulation uses the exact cubic; with tau2 x_max^2 / tau1 <=
+    0.1 (examples/swimmer.toml) the truncation error of the transmission ratio is of the order of
+    that number squared, <= 1 %, and at the optimum (0.02 and 0.06) well below. Measured: at most
+    0.5 % on an amplitude (the one-actuator design's small second-joint swing, 0.03 rad) and
+    0.07 % on the mean thrust.
     """
-    from templatedesign import DesignProblem, DesignSpec, OutputBounds, Structure, Weights
-    from templatedesign import sinusoid_template
+    from templatedesign import (
+        DesignProblem,
+        DesignSpec,
+        OutputBounds,
+        Structure,
+        Weights,
+        sinusoid_template,
+    )
 
     ex = _example()
     model = ex.swimmer(actuators=actuators)
@@ -258,8 +268,6 @@ def test_optimised_swimmer_agrees_with_an_independent_simulation(actuators):
     th, means = _simulate(result, chain, knots)
     for j, name in enumerate(["theta1", "theta2", "theta3"]):
         sim_amp = (th[:, j].max() - th[:, j].min()) / 2
-        np.testing.assert_allclose(sim_amp, result.metrics[f"amplitude_{name}"], rtol=0.02)
-    np.testing.assert_allclose(means["thrust"], result.metrics["mean_thrust"], rtol=0.02)
-    np.testing.assert_allclose(
-        means["hydro_power"], result.metrics["mean_hydro_power"], rtol=0.02
-    )
+        np.testing.assert_allclose(sim_amp, result.metrics[f"amplitude_{name}"], rtol=0.015)
+    np.testing.assert_allclose(means["thrust"], result.metrics["mean_thrust"], rtol=0.01)
+    np.testing.assert_allclose(means["hydro_power"], result.metrics["mean_hydro_power"], rtol=0.01)

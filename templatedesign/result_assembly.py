@@ -105,6 +105,12 @@ class ResultAssembly:
             deviation[m.coordinate_names[j]] = float(
                 np.abs(np.asarray(traj["q"])[:, j] - Y[:, j]).max() / max(amp, 1e-12)
             )
+        extra["energy_balance"] = {
+            "actuator_mW": balance.actuator_mW,
+            "lost_mW": balance.lost_mW,
+            "relative_error": balance.relative_error,
+            "ok": balance.ok,
+        }
         solver = SolverStats(
             iterations=best["iterations"],
             time_s=best["time_s"],
@@ -125,15 +131,7 @@ class ResultAssembly:
             ipopt_options=dict(self.nlp.ipopt_options),
             versions=versions(),
             template_deviation=deviation,
-            extra={
-                **extra,
-                "energy_balance": {
-                    "actuator_mW": balance.actuator_mW,
-                    "lost_mW": balance.lost_mW,
-                    "relative_error": balance.relative_error,
-                    "ok": balance.ok,
-                },
-            },
+            extra=extra,  # (filled further below too: the template departure)
         )
         if best["success"]:
             msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"

@@ -60,7 +60,24 @@ class ModelError(UserInputError):
 
 class ModelWarning(UserWarning):
     """A model that can be used as written but is probably not what was meant (a constant far
-    outside its unit's typical range, a passive coordinate that nothing restores)."""
+    outside its unit's typical range, a passive coordinate that nothing restores).
+
+    ``code`` names the kind in the ``warnings`` list of a command's JSON document.
+    """
+
+    code = "model"
+
+
+class SuspiciousUnitWarning(ModelWarning):
+    """A constant far outside the typical range of its declared unit."""
+
+    code = "suspicious_unit"
+
+
+class UnrestoredCoordinateWarning(ModelWarning):
+    """A passive coordinate that no potential or force restores at rest."""
+
+    code = "unrestored_coordinate"
 
 
 class NonSeparableTermError(ModelError):

@@ -19,7 +19,12 @@ from typing import TYPE_CHECKING
 
 import sympy as sp
 
-from .errors import ModelError, ModelWarning, did_you_mean
+from .errors import (
+    ModelError,
+    SuspiciousUnitWarning,
+    UnrestoredCoordinateWarning,
+    did_you_mean,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Model
@@ -170,7 +175,7 @@ def check_restoring(model: Model) -> None:
             f"spring on it, e.g. potential_energy(... + k * {name}**2 / 2) with k a parameter "
             f"or constant [{_stiffness_unit(units[name])}]; if velocity-dependent forces "
             "restore it by design, ignore this warning",
-            ModelWarning,
+            UnrestoredCoordinateWarning,
             stacklevel=4,
         )
 
@@ -234,7 +239,7 @@ def warn_unit(
         f"the typical range of {unit} ({lo:g} to {hi:g}); it may be {likely}.\n  -> give "
         f"{constant.name} in {unit} (the library's units are mg, mm, ms, mN), or ignore this "
         "warning if the value is meant",
-        ModelWarning,
+        SuspiciousUnitWarning,
         stacklevel=stacklevel,
     )
     return True

@@ -34,8 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``templatedesign`` console script."""
+    from .common import WARNINGS
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    WARNINGS.clear()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -64,10 +67,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def _show_warning(command: str, default):
     """Print a :class:`~templatedesign.errors.ModelWarning` like an error message (what, where,
-    fix) on stderr; other warnings as Python prints them."""
+    fix) on stderr, other warnings as Python prints them; each is also kept for the ``warnings``
+    list of the command's JSON document."""
     from ..errors import ModelWarning
+    from .common import record_warning
 
     def show(message, category, filename, lineno, file=None, line=None):
+        code = getattr(category, "code", None) or category.__name__
+        record_warning(str(code), str(message))
         if issubclass(category, ModelWarning):
             print(f"templatedesign {command}: warning: {message}", file=sys.stderr)
         else:

@@ -94,8 +94,29 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
+#: Warnings shown during this command (``{"code", "message"}``), carried by its JSON document.
+WARNINGS: list[dict[str, str]] = []
+
+
+def record_warning(code: str, message: str) -> None:
+    """Keep a warning shown on stderr for the ``warnings`` list of the JSON document.
+
+    Parameters
+    ----------
+    code : str
+        Short kind of the warning (its class name, or the code it carries).
+    message : str
+        The text shown on stderr.
+    """
+    entry = {"code": code, "message": message}
+    if entry not in WARNINGS:
+        WARNINGS.append(entry)
+
+
 def print_json(doc: dict[str, Any]) -> None:
-    """One JSON document on stdout."""
+    """One JSON document on stdout, with the ``warnings`` shown while it was made."""
+    if isinstance(doc, dict):
+        doc = {**doc, "warnings": [*doc.get("warnings", []), *WARNINGS]}
     json.dump(jsonable(doc), sys.stdout, indent=2)
     sys.stdout.write("\n")
     sys.stdout.flush()

@@ -164,7 +164,7 @@ def swimmer(*, actuators: int = 1, knots: int = 80, rho: float = 1.0) -> Model:
     b.metadata(
         kind="swimmer",
         actuators=actuators,
-        template={"amplitudes": [0.3, 0.35, 0.5], "phases_deg": [0.0, -45.0, -90.0]},
+        template={"amplitudes": [0.3, 0.25, 0.45], "phases_deg": [0.0, -135.0, -140.0]},
     )
     return b.build()
 

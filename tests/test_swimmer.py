@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -233,9 +234,13 @@ def test_optimised_swimmer_agrees_with_an_independent_simulation(actuators):
     velocities, twice that in the quadratic drag), and the library's model truncates the
     transmission series where this simulation uses the exact cubic; with tau2 x_max^2 / tau1 <=
     0.1 (examples/swimmer.toml) the truncation error of the transmission ratio is of the order of
-    that number squared, <= 1 %, and at the optimum (0.02 and 0.06) well below. Measured: at most
-    0.5 % on an amplitude (the one-actuator design's small second-joint swing, 0.03 rad) and
-    0.07 % on the mean thrust.
+    that number squared, <= 1 %, and at the optimum well below.
+
+    The template, weights and bounds are those of examples/swimmer.toml, and its passive joints
+    must follow the template: every passive coordinate's departure (``template_deviation``, the
+    largest |q - template| over the cycle relative to the template's amplitude) below 0.25.
+    Measured: departures 0.056 (theta2) and 0.041 (theta3) with one actuator, 0.090 (theta3) with
+    two.
     """
     from templatedesign import (
         DesignProblem,
@@ -247,23 +252,34 @@ def test_optimised_swimmer_agrees_with_an_independent_simulation(actuators):
     )
 
     ex = _example()
+    cfg = tomllib.loads((ROOT / "examples/swimmer.toml").read_text())
     model = ex.swimmer(actuators=actuators)
     knots = 80
     template = sinusoid_template(
         ["theta1", "theta2", "theta3"],
-        [0.3, 0.35, 0.5],
-        [0.0, -math.pi / 4, -math.pi / 2],
+        cfg["template"]["amplitudes"],
+        [math.radians(p) for p in cfg["template"]["phases_deg"]],
         knots=knots,
     )
+    thrust_min = cfg["outputs"]["thrust"]["min_mean"]
     spec = DesignSpec(
         template=template,
-        weights=Weights(dy=1000.0),
-        data={"frequency_min_hz": 2.0, "frequency_max_hz": 4.0, "tau2_max_epsilon": 0.1},
-        outputs={"thrust": OutputBounds(min_mean=10.0)},
+        weights=Weights(**cfg["weights"]),
+        data=cfg["constraints"],
+        outputs={"thrust": OutputBounds(min_mean=thrust_min)},
     )
     result = DesignProblem(model, Structure(knots=knots)).solve(spec, verify=False)
     assert result.success, result.message
-    np.testing.assert_allclose(result.metrics["mean_thrust"], 10.0, rtol=1e-6)
+    np.testing.assert_allclose(result.metrics["mean_thrust"], thrust_min, rtol=1e-6)
+    # the passive joints follow the template: departure < 25 %, recomputed here from the cycle
+    deviation = result.solver["template_deviation"]
+    assert set(deviation) == {model.coordinate_names[i] for i in model.passive_indices}
+    q = np.asarray(result.trajectory["q"])
+    for i in model.passive_indices:
+        name = model.coordinate_names[i]
+        mine = np.abs(q[:, i] - template.q[:, i]).max() / (np.ptp(template.q[:, i]) / 2)
+        assert deviation[name] < 0.25, (name, deviation[name], result.message)
+        np.testing.assert_allclose(mine, deviation[name], rtol=1e-6)
     chain = Chain(result.params, ex.SWIMMER_CONSTANTS, model.actuated_indices)
     th, means = _simulate(result, chain, knots)
     for j, name in enumerate(["theta1", "theta2", "theta3"]):

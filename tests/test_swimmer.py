@@ -234,7 +234,9 @@ def test_optimised_swimmer_agrees_with_an_independent_simulation(actuators):
     velocities, twice that in the quadratic drag), and the library's model truncates the
     transmission series where this simulation uses the exact cubic; with tau2 x_max^2 / tau1 <=
     0.1 (examples/swimmer.toml) the truncation error of the transmission ratio is of the order of
-    that number squared, <= 1 %, and at the optimum well below.
+    that number squared, <= 1 %. Measured: at most 0.6 % on an amplitude (the two-actuator
+    design's second joint, whose cubic is used up to that bound, 0.1) and 0.16 % on the mean
+    thrust and power.
 
     The template, weights and bounds are those of examples/swimmer.toml, and its passive joints
     must follow the template: every passive coordinate's departure (``template_deviation``, the

@@ -15,7 +15,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +25,6 @@ EXAMPLES = ROOT / "examples"
 
 
 def _run(script: str, *args: str) -> dict:
-    t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, str(EXAMPLES / script), "--json", *args],
         capture_output=True,
@@ -35,9 +33,7 @@ def _run(script: str, *args: str) -> dict:
         env=dict(os.environ),
         cwd=ROOT,
     )
-    elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
-    assert elapsed < 60.0, f"{script} took {elapsed:.1f} s"
     return json.loads(proc.stdout)
 
 

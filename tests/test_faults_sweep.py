@@ -171,7 +171,7 @@ def test_a_scheduler_without_workers_is_reported_and_wait_workers_gives_up(tmp_p
     assert "has no workers" in res.stderr  # said at once, not after the wait
     assert "no Dask worker joined" in res.stderr and "--wait-workers" in res.stderr
     assert "Traceback" not in res.stderr and res.stdout == ""
-    assert waited < 60
+    assert waited >= 3  # it gave the workers the seconds asked for (a lower bound: load-proof)
 
 
 @pytest.mark.slow

@@ -124,9 +124,7 @@ def energy_balance(
     c = model.constant_vector(params)
     cols = [q[:, i] for i in range(model.n)] + [dq[:, i] for i in range(model.n)]
     with np.errstate(all="ignore"):
-        lost = np.broadcast_to(
-            np.asarray(loss_power(model)(*cols, *p, *c), float), (q.shape[0],)
-        )
+        lost = np.broadcast_to(np.asarray(loss_power(model)(*cols, *p, *c), float), (q.shape[0],))
         act = np.asarray(actuator_power, float)
         a, d = float(np.mean(act)), float(np.mean(lost))
         # relative to the power lost where the model loses any, else to the actuator's

@@ -142,9 +142,8 @@ def _design_section(doc, model) -> str:
 
 
 def _metrics_section(doc, model) -> str:
-    from .report_html import num_cell
-
     from .metrics import flat_metrics
+    from .report_html import num_cell
 
     met = flat_metrics(doc.get("metrics", {}) or {})
     init = flat_metrics(doc.get("initial_metrics", {}) or {})

@@ -397,8 +397,9 @@ def _energy_checked(best: dict, balance, metrics: dict, constraints: dict) -> di
         return best
     cause = ""
     disp = constraints.get("actuator_displacement", {})
-    exact, series = metrics.get("peak_actuator_displacement_mm"), metrics.get(
-        "peak_actuator_displacement_series_mm"
+    exact, series = (
+        metrics.get("peak_actuator_displacement_mm"),
+        metrics.get("peak_actuator_displacement_series_mm"),
     )
     if exact and series and abs(series - exact) > 0.05 * abs(exact):
         cause = (

@@ -108,8 +108,12 @@ class SpecInputs:
             ref = []
             for i in nonlinear:
                 tau1 = m.actuator_of(i).transmission.tau1
-                t1 = float(tau1) if not isinstance(tau1, str) else spec.initial.get(
-                    tau1, m.parameter(tau1).initial if tau1 in m.param_names else 1.0
+                t1 = (
+                    float(tau1)
+                    if not isinstance(tau1, str)
+                    else spec.initial.get(
+                        tau1, m.parameter(tau1).initial if tau1 in m.param_names else 1.0
+                    )
                 )
                 ref.append(float(np.abs(tpl[:, i]).max()) ** 2 / max(abs(t1), 1e-12) ** 3)
             scale = max(ref)

@@ -251,4 +251,3 @@ def _no_steady_state(result, residual: float) -> str:
         "(templatedesign simulate --param NAME=VALUE ...) to see the motion, or hold it closer to "
         "the template (a larger dy weight)"
     )
-

@@ -81,7 +81,7 @@ def _config(tmp_path: Path) -> Path:
     cfg = tmp_path / "two.toml"
     cfg.write_text(
         f'model_factory = "{HERE}:two_resonators"\n'
-        f"[template]\nkind = \"sinusoid\"\nknots = {N}\n"
+        f'[template]\nkind = "sinusoid"\nknots = {N}\n'
         f"amplitudes = [{X['x1']}, {X['x2']}]\nphases_deg = [0.0, 90.0]\n",
         encoding="utf-8",
     )

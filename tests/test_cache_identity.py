@@ -98,8 +98,10 @@ def test_every_declared_field_enters_the_hash():
         b = ModelBuilder("identity_check")
         x = b.coordinate("x", unit="mm", actuated=True)
         b.parameter("tau1", initial=1.0, lower=0.2, upper=5.0, unit="mm/mm", scale=1.0)
-        k = b.parameter("k", **{**dict(initial=50.0, lower=1.0, upper=500.0, unit="mN/mm",
-                                       scale=50.0), **change})
+        k = b.parameter(
+            "k",
+            **{**dict(initial=50.0, lower=1.0, upper=500.0, unit="mN/mm", scale=50.0), **change},
+        )
         b.parameter("delta", initial=0.025, lower=0.005, upper=0.2, unit="ms", scale=0.025)
         m = b.constant("m", 10.0, unit="mg", positive=True)
         c = b.constant("c", 2.0, unit="mN ms/mm", positive=True)
@@ -112,8 +114,16 @@ def test_every_declared_field_enters_the_hash():
         b.output("spring_energy", k * x.q**2 / 2, unit="uJ")
         b.constraint("k_small", k, lower=0.0, upper=400.0)
         b.constraint("k_large", k, lower=2.0, upper=1e6)
-        b.actuator("x", Actuator(mass="m_act", stiffness="k_act", max_displacement=100.0,
-                                 force_scale=10.0, transmission=CubicTransmission("tau1", 0.0)))
+        b.actuator(
+            "x",
+            Actuator(
+                mass="m_act",
+                stiffness="k_act",
+                max_displacement=100.0,
+                force_scale=10.0,
+                transmission=CubicTransmission("tau1", 0.0),
+            ),
+        )
         b.time_scale("delta")
         return b.build()
 
@@ -137,9 +147,7 @@ def test_swapped_outputs_with_the_cache_kept(private_cache):
             assert got[name] == pytest.approx(direct, rel=1e-12), name
     # both entries are on disk, each recorded under its own model's hash
     records = [json.loads(p.read_text()) for p in private_cache.glob("templatedesign-*/meta.json")]
-    assert sorted(r["key"] for r in records) == sorted(
-        [first.content_hash, swapped.content_hash]
-    )
+    assert sorted(r["key"] for r in records) == sorted([first.content_hash, swapped.content_hash])
 
 
 def test_swapped_folder_is_not_trusted(private_cache):

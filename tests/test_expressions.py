@@ -167,9 +167,7 @@ def test_ratio_cap_and_weight(problem):
     k_cap = 300.0
     r_max = k_cap * X**2 / 4 / d_mean
     # maximising the ratio is maximising the mean spring energy: one objective, two spellings
-    by_ratio = _solve(
-        problem, weights=Weights(ratios={"stored": -20.0}), ratios=_ratio(max=r_max)
-    )
+    by_ratio = _solve(problem, weights=Weights(ratios={"stored": -20.0}), ratios=_ratio(max=r_max))
     by_output = _solve(problem, weights=Weights(outputs=W_MAX), bounds={"k": (1.0, k_cap)})
     assert by_ratio.success and by_output.success
     np.testing.assert_allclose(by_ratio.params["k"], k_cap, rtol=1e-6)
@@ -357,9 +355,7 @@ def test_outputs_in_accelerations_and_the_actuator_force():
     assert res.success
     tr = res.trajectory
     # the output equal to the actuator force is the NLP's actuator force at every knot
-    np.testing.assert_allclose(
-        tr["outputs"]["actuator_force"], tr["u"][:, 0], rtol=1e-9, atol=1e-9
-    )
+    np.testing.assert_allclose(tr["outputs"]["actuator_force"], tr["u"][:, 0], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(
         res.constraints["output:actuator_force:max_value"]["value"], tr["u"][:, 0].max()
     )
@@ -367,9 +363,7 @@ def test_outputs_in_accelerations_and_the_actuator_force():
     q = tr["q"][:, 0]
     delta = res.params["delta"]
     qpp = (np.roll(q, -1) - 2 * q + np.roll(q, 1)) / delta**2
-    np.testing.assert_allclose(
-        tr["outputs"]["inertial_force"], 10.0 * qpp, rtol=1e-9, atol=1e-9
-    )
+    np.testing.assert_allclose(tr["outputs"]["inertial_force"], 10.0 * qpp, rtol=1e-9, atol=1e-9)
     # Model.output with the same accelerations, and a clear error without them
     direct = model.output("inertial_force", tr["q"], tr["dq"], res.params, ddq=qpp[:, None])
     np.testing.assert_allclose(direct, 10.0 * qpp, rtol=1e-12)
@@ -387,9 +381,7 @@ def test_outputs_in_accelerations_and_the_actuator_force():
     )
     acc = np.array([model.forward_dynamics(a, b_, u_, res.params) for a, b_, u_ in
                     zip(ss.q, ss.dq, ss.u, strict=True)])  # fmt: skip
-    np.testing.assert_allclose(
-        ss.outputs["inertial_force"], 10.0 * acc[:, 0], rtol=1e-9, atol=1e-9
-    )
+    np.testing.assert_allclose(ss.outputs["inertial_force"], 10.0 * acc[:, 0], rtol=1e-9, atol=1e-9)
 
 
 def test_actuator_force_of_a_passive_coordinate_is_refused():

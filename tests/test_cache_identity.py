@@ -19,13 +19,17 @@ from templatedesign.model import Actuator, CubicTransmission
 from templatedesign.template import sinusoid_template
 
 
-def _oscillator(*, outputs_swapped=False, constraints_swapped=False, params_swapped=False):
-    """A driven spring-mass-damper with two outputs, two design constraints, two parameters."""
+def _oscillator(
+    *, outputs_swapped=False, constraints_swapped=False, params_swapped=False, k_change=None
+):
+    """A driven spring-mass-damper with two outputs, two design constraints, two parameters
+    (``k_change`` replaces fields of the declaration of k)."""
     b = ModelBuilder("identity_check")
     x = b.coordinate("x", unit="mm", actuated=True)
+    k_decl = dict(initial=50.0, lower=1.0, upper=500.0, unit="mN/mm", scale=50.0)
     specs = [
         ("tau1", dict(initial=1.0, lower=0.2, upper=5.0, unit="mm/mm", scale=1.0)),
-        ("k", dict(initial=50.0, lower=1.0, upper=500.0, unit="mN/mm", scale=50.0)),
+        ("k", {**k_decl, **(k_change or {})}),
     ]
     if params_swapped:
         specs.reverse()
@@ -95,37 +99,7 @@ def test_every_declared_field_enters_the_hash():
     base = _oscillator()
 
     def variant(**change):
-        b = ModelBuilder("identity_check")
-        x = b.coordinate("x", unit="mm", actuated=True)
-        b.parameter("tau1", initial=1.0, lower=0.2, upper=5.0, unit="mm/mm", scale=1.0)
-        k = b.parameter(
-            "k",
-            **{**dict(initial=50.0, lower=1.0, upper=500.0, unit="mN/mm", scale=50.0), **change},
-        )
-        b.parameter("delta", initial=0.025, lower=0.005, upper=0.2, unit="ms", scale=0.025)
-        m = b.constant("m", 10.0, unit="mg", positive=True)
-        c = b.constant("c", 2.0, unit="mN ms/mm", positive=True)
-        b.constant("m_act", 1.0, unit="mg")
-        b.constant("k_act", 0.0, unit="mN/mm")
-        b.kinetic_energy(m * x.dq**2 / 2)
-        b.potential_energy(k * x.q**2 / 2)
-        b.dissipation(c * x.dq**2 / 2)
-        b.output("damping_power", c * x.dq**2, unit="mW")
-        b.output("spring_energy", k * x.q**2 / 2, unit="uJ")
-        b.constraint("k_small", k, lower=0.0, upper=400.0)
-        b.constraint("k_large", k, lower=2.0, upper=1e6)
-        b.actuator(
-            "x",
-            Actuator(
-                mass="m_act",
-                stiffness="k_act",
-                max_displacement=100.0,
-                force_scale=10.0,
-                transmission=CubicTransmission("tau1", 0.0),
-            ),
-        )
-        b.time_scale("delta")
-        return b.build()
+        return _oscillator(k_change=change)
 
     assert variant().content_hash == base.content_hash  # the same declarations: the same hash
     for change in ({"scale": 10.0}, {"upper": 600.0}, {"initial": 60.0}, {"unit": "N/m"}):

@@ -406,21 +406,9 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
                     fix=did_you_mean(name, model.output_exprs)
                     + f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
                 )
-    for name, r in cfg.ratios.items():
-        for side in ("numerator", "denominator"):
-            if getattr(r, side) not in model.output_exprs:
-                raise ConfigError(
-                    f"model {model.name!r} has no output {getattr(r, side)!r}",
-                    where=f"{source}: ratios.{name}.{side}",
-                    fix=f"use one of {list(model.output_exprs) or 'none'}",
-                )
-    for name in cfg.weights.ratios:
-        if name not in cfg.ratios:
-            raise ConfigError(
-                f"weight on ratio {name!r}, which is not defined",
-                where=f"{source}: weights.ratios.{name}",
-                fix="define it under [ratios." + name + "] with numerator and denominator",
-            )
+    from .spec_inputs import check_ratios
+
+    check_ratios(model, cfg.ratios, cfg.weights.ratios, where=source)
     return model, structure
 
 

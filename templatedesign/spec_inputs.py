@@ -24,7 +24,14 @@ from .problem import DesignNLP, Structure, data_declarations, family_options
 from .results import DesignSpec, PreparedSolve
 from .template import Template
 
-__all__ = ["SpecInputs", "EXTRA_DATA", "TAU2_EPSILON_DEFAULT", "check_data", "known_data"]
+__all__ = [
+    "SpecInputs",
+    "EXTRA_DATA",
+    "TAU2_EPSILON_DEFAULT",
+    "check_data",
+    "check_ratios",
+    "known_data",
+]
 
 #: Default limit of the transmission's relative stiffening tau2 x^2 / tau1 at full actuator stroke
 #: (dimensionless), used unless a model or spec gives ``tau2_max_ratio`` [1/mm^2] itself; the
@@ -328,23 +335,7 @@ class SpecInputs:
 
     def _ratios(self, spec: DesignSpec) -> tuple[set, set]:
         """The (name, numerator, denominator) of the spec's ratios and the weighted ones."""
-        m = self.model
-        for name, r in spec.ratios.items():
-            for side in ("numerator", "denominator"):
-                if getattr(r, side) not in m.output_exprs:
-                    raise ConfigError(
-                        f"ratio {name!r}: model {m.name!r} has no output {getattr(r, side)!r}",
-                        where=f"ratios.{name}.{side}",
-                        fix=f"use one of {list(m.output_exprs)}",
-                    )
-        unknown = sorted(set(spec.weights.ratios) - set(spec.ratios))
-        if unknown:
-            raise ConfigError(
-                f"weight on ratio {unknown[0]!r}, which is not defined",
-                where=f"weights.ratios.{unknown[0]}",
-                fix="define it under [ratios] (numerator, denominator)"
-                + (f"; defined: {sorted(spec.ratios)}" if spec.ratios else ""),
-            )
+        check_ratios(self.model, spec.ratios, spec.weights.ratios)
         defs = {(n, r.numerator, r.denominator) for n, r in spec.ratios.items()}
         return defs, {k for k, w in spec.weights.ratios.items() if w}
 
@@ -445,6 +436,46 @@ def known_data(model: Model, structure: Structure) -> dict[str, ConstraintData]:
     """Constraint data a solve accepts, by name (data the family computes are not given)."""
     decl = [*data_declarations(model, family_options(model, structure)), *EXTRA_DATA]
     return {d.name: d for d in decl if not d.computed}
+
+
+def check_ratios(
+    model: Model,
+    ratios: Mapping[str, Any],
+    weights: Mapping[str, float],
+    *,
+    where: str = "",
+) -> None:
+    """Raise :class:`ConfigError` for a ratio of an output the model does not have, or a weight on
+    a ratio that is not defined.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    ratios : mapping
+        Ratio name -> object with ``numerator`` and ``denominator`` (output names).
+    weights : mapping
+        Ratio name -> objective weight.
+    where : str
+        Prefix of the locations in messages (e.g. the config file).
+    """
+    pre = f"{where}: " if where else ""
+    for name, r in ratios.items():
+        for side in ("numerator", "denominator"):
+            if getattr(r, side) not in model.output_exprs:
+                raise ConfigError(
+                    f"ratio {name!r}: model {model.name!r} has no output {getattr(r, side)!r}",
+                    where=f"{pre}ratios.{name}.{side}",
+                    fix=f"use one of {list(model.output_exprs) or 'none'}",
+                )
+    unknown = sorted(set(weights) - set(ratios))
+    if unknown:
+        raise ConfigError(
+            f"weight on ratio {unknown[0]!r}, which is not defined",
+            where=f"{pre}weights.ratios.{unknown[0]}",
+            fix="define it under [ratios] (numerator, denominator)"
+            + (f"; defined: {sorted(ratios)}" if ratios else ""),
+        )
 
 
 def check_data(

@@ -22,7 +22,7 @@ import sympy as sp
 
 from .model import Model
 
-__all__ = ["ENERGY_TOLERANCE", "EnergyBalance", "energy_balance", "loss_power"]
+__all__ = ["ENERGY_TOLERANCE", "EnergyBalance", "energy_balance", "loss_power", "series_departure"]
 
 #: Largest relative mismatch of the mean actuator power and the mean power lost, as a fraction of
 #: the power lost (or of the actuator's power for a model that loses next to none).
@@ -132,3 +132,22 @@ def energy_balance(
         scale = abs(d) if abs(d) > floor else max(abs(a), floor, 1e-300)
         err = abs(a - d) / scale
     return EnergyBalance(a, d, err if math.isfinite(err) else math.inf, tolerance)
+
+
+def series_departure(metrics: dict) -> str:
+    """A sentence when the transmission's truncated series puts the actuator stroke more than 5 %
+    away from the exact inverse of the cubic (the series used outside its range), else ``""``.
+
+    Parameters
+    ----------
+    metrics : dict
+        A result's metrics (``peak_actuator_displacement_mm`` and ``..._series_mm``).
+    """
+    exact = metrics.get("peak_actuator_displacement_mm")
+    series = metrics.get("peak_actuator_displacement_series_mm")
+    if exact and series and abs(series - exact) > 0.05 * abs(exact):
+        return (
+            f"the cubic transmission is used outside the range of its series (actuator stroke "
+            f"{exact:.4g} mm exactly, {series:.4g} mm by the series the model uses)"
+        )
+    return ""

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from .departure import departure_note, departure_parts
-from .energy import energy_balance
+from .energy import energy_balance, series_departure
 from .metrics import actuator_metrics, cycle_metrics
 from .problem import DesignNLP, family_options
 from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, SolveStatus, versions
@@ -72,7 +72,7 @@ class ResultAssembly:
         balance = energy_balance(
             m, params, traj["q"], traj["dq"], np.sum(traj["u"] * traj["v"], axis=1)
         )
-        best = _energy_checked(best, balance, metrics, constraints)
+        best = _energy_checked(best, balance, metrics)
         if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
             constraints.pop("transmission_nonlinearity_min", None)
             active = [a for a in active if a != "transmission_nonlinearity_min"]
@@ -390,27 +390,18 @@ class ResultAssembly:
         }
 
 
-def _energy_checked(best: dict, balance, metrics: dict, constraints: dict) -> dict:
+def _energy_checked(best: dict, balance, metrics: dict) -> dict:
     """``best`` unchanged when the predicted cycle balances its energy; else a copy marked failed
     (``Energy_Balance_Violated``) with a message that names the cause and the fix."""
     if not best["success"] or balance.ok:
         return best
-    cause = ""
-    disp = constraints.get("actuator_displacement", {})
-    exact, series = (
-        metrics.get("peak_actuator_displacement_mm"),
-        metrics.get("peak_actuator_displacement_series_mm"),
+    cause = (
+        series_departure(metrics)
+        or "the transmission series or a model term does not conserve energy here"
     )
-    if exact and series and abs(series - exact) > 0.05 * abs(exact):
-        cause = (
-            f" The cubic transmission is used outside the range of its series: the actuator "
-            f"stroke is {exact:.4g} mm exactly but {series:.4g} mm by the series the model uses."
-        )
-    elif disp:
-        cause = " The transmission series or a model term does not conserve energy here."
     message = (
         f"{best['status']} but the predicted cycle gets energy from nowhere: "
-        f"{balance.describe()}.{cause} Not a usable design; "
+        f"{balance.describe()}. Cause: {cause}. Not a usable design; "
         f"{SolveStatus.ENERGY.fix}."
     )
     return {

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .energy import series_departure
 from .fourier import FourierSeries, phase_difference_deg
 from .metrics import cycle_metrics, verification_keys
 from .model import Model
@@ -221,27 +222,21 @@ def _no_steady_state(result, residual: float) -> str:
     msg = f"the simulation found no periodic steady state (residual {residual:.2e})"
     extra = getattr(result.solver, "extra", {}) or {}
     bal = extra.get("energy_balance") or {}
-    exact = result.metrics.get("peak_actuator_displacement_mm")
-    series = result.metrics.get("peak_actuator_displacement_series_mm")
     causes = []
     if bal and not bal.get("ok", True):
         causes.append(
             f"the predicted cycle breaks the energy balance (actuator {bal['actuator_mW']:.4g} mW "
             f"against {bal['lost_mW']:.4g} mW lost)"
         )
-    if exact and series and abs(series - exact) > 0.05 * abs(exact):
-        causes.append(
-            f"the transmission is used outside its series (stroke {exact:.4g} mm exactly, "
-            f"{series:.4g} mm by the series): lower constraints.tau2_max_epsilon"
-        )
-    if causes:
-        pass
-    elif not np.isfinite(residual):
+    series = series_departure(result.metrics)
+    if series:
+        causes.append(f"{series}: lower constraints.tau2_max_epsilon")
+    if not causes and not np.isfinite(residual):
         causes.append(
             "the motion diverged: the drive pushes a coordinate the model does not restore, or "
             "the design is far from the one the prediction describes"
         )
-    else:
+    elif not causes:
         causes.append(
             "the motion did not settle: a weakly damped or non-attracting orbit (check the "
             "passive coordinates' damping and restoring forces)"

@@ -64,8 +64,9 @@ PROBLEMS = [
 def rootfinder_candidate(repeats: int = 3) -> dict:
     import casadi as ca
 
-    from templatedesign.config import build, validate
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
 
     built = build(validate({"preset": "sdab"}))
     problem = DesignProblem(built.model, built.structure)
@@ -120,10 +121,11 @@ def rootfinder_candidate(repeats: int = 3) -> dict:
 
 
 def barrier_candidates() -> dict:
-    from templatedesign.config import build, validate
-    from templatedesign.ipm import IPMOptions
-    from templatedesign.reduced import ReducedSpace, solve_reduced
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
+    from templatedesign.solvers.ipm import IPMOptions
+    from templatedesign.solvers.reduced import ReducedSpace, solve_reduced
 
     variants = {"monotone": IPMOptions(mu_strategy="monotone")}
     for v in (0.0, 1e-3, 1e-2, 0.1):
@@ -158,10 +160,11 @@ def barrier_candidates() -> dict:
 def warm_candidates() -> dict:
     from dataclasses import replace
 
-    import templatedesign.reduced as reduced
-    from templatedesign.config import build, validate
-    from templatedesign.ipm import IPMOptions
-    from templatedesign.solve import DesignProblem
+    import templatedesign.solvers.reduced as reduced
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
+    from templatedesign.solvers.ipm import IPMOptions
 
     b0 = build(validate({"preset": "sdab"}))
     seq = [(lift, k) for lift in np.linspace(150, 210, 4) for k in np.linspace(24, 36, 5)]

@@ -96,8 +96,9 @@ def profile_fast(problem, spec) -> dict:
 
 
 def bench_fast_solve(repeats: int = 25) -> dict:
-    from templatedesign.config import build, validate
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
 
     built = build(validate({"preset": "sdab"}))
     model, structure, spec = built.model, built.structure, built.spec

@@ -54,7 +54,7 @@ import casadi as ca
 from swimmer import swimmer
 from templatedesign import Structure
 from templatedesign.lumped import lumped_form
-from templatedesign.problem import DesignNLP
+from templatedesign.design.problem import DesignNLP
 out["import_s"] = time.perf_counter() - t
 t = time.perf_counter(); m = swimmer(actuators=2); out["model_s"] = time.perf_counter() - t
 t = time.perf_counter(); m.effort; m.output_exprs; out["lagrange_s"] = time.perf_counter() - t

@@ -97,7 +97,7 @@ def _sweep(solver: str | dict, grid: dict, cases: list, out: Path, workers: int)
 
 
 def _iteration_limit(tab: pd.DataFrame) -> pd.Series:
-    from templatedesign.results import SolveStatus
+    from templatedesign.design.results import SolveStatus
 
     return tab["status"].map(
         lambda s: SolveStatus.from_ipopt(str(s)) is SolveStatus.ITERATION_LIMIT

@@ -100,7 +100,7 @@ import json, sys, time
 t0 = time.perf_counter()
 from templatedesign.config import build, validate
 from templatedesign.models import flapping_wing
-from templatedesign.solve import DesignProblem
+from templatedesign.design.solve import DesignProblem
 t1 = time.perf_counter()
 structure = build(validate({"preset": "sdab"})).structure
 t2 = time.perf_counter()
@@ -262,8 +262,9 @@ class ScipyNLP:
 
 # ---------------------------------------------------------------------------------------- solve
 def _setup():
-    from templatedesign.config import build, validate
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
 
     built = build(validate({"preset": "sdab"}))
     return built, DesignProblem
@@ -375,7 +376,7 @@ def profile_solve(problem, spec) -> dict:
 
 # ---------------------------------------------------------------------------------------- simulate
 def bench_simulate(model, result, repeats: int) -> dict:
-    from templatedesign.solve import verify_design
+    from templatedesign.verify.verification import verify_design
 
     verify_design(model, result)  # first call builds the period map
     ts = []
@@ -436,8 +437,9 @@ def bench_sweep(n: int, workers: int, solver: dict | None = None) -> dict:
 
 
 def _own_case_chunk(cases):
-    from templatedesign.config import build, validate
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
 
     built = build(validate({"preset": "sdab"}))
     problem = DesignProblem(built.model, built.structure)
@@ -476,7 +478,7 @@ def _own_sweep(grid, workers):
 
 # ---------------------------------------------------------------------------------------- report
 def machine() -> dict:
-    from templatedesign.solve import versions
+    from templatedesign.design.results import versions
 
     cpu = platform.processor()
     try:
@@ -506,8 +508,9 @@ def bench_multipoint(repeats: int) -> dict:
     """Four SDAB operating points against one: solve time and build time (same process)."""
     from dataclasses import replace
 
-    from templatedesign.config import build, validate
-    from templatedesign.multipoint import MultiPointProblem, OperatingPoint
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.multipoint import MultiPointProblem, OperatingPoint
 
     built = build(validate({"preset": "sdab"}))
     problem = built.problem()

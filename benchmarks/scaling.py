@@ -26,8 +26,9 @@ import numpy as np
 
 
 def measure(knots: int, repeats: int) -> dict:
-    from templatedesign.config import build, validate
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
 
     built = build(validate({"preset": "sdab", "template": {"knots": knots}}))
     problems = {

@@ -373,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from templatedesign.plots import plot_cycle, save_figure
+        from templatedesign.present.plots import plot_cycle, save_figure
 
         doc["figures"] = [
             str(p) for p in save_figure(plot_cycle(model, result), args.plot, "arm2link_cycle")

@@ -7,6 +7,10 @@ The public surface: write a model with :class:`ModelBuilder` (or take one from
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .cycle.template import Template, measured_template, simulated_template, sinusoid_template
+from .design.results import DesignResult, DesignSpec, SolverStats, SolveStatus, Verification
+from .design.settings import Structure, Weights
+from .design.solve import DesignProblem, optimize_design
 from .errors import (
     ConfigError,
     DataFormatError,
@@ -16,21 +20,19 @@ from .errors import (
     NonSeparableTermError,
     UserInputError,
 )
-from .family import ModelFamily, OutputBounds, RatioBounds
-from .lumped import LumpedForm, lumped_form
-from .model import Actuator, Constant, Coordinate, CubicTransmission, Model, ModelBuilder, Parameter
-from .problem import Structure, Weights
-from .results import SolverStats, SolveStatus
-from .simulate import PeriodicDrive, SimulationResult, SteadyState, periodic_steady_state, simulate
-from .solve import (
-    DesignProblem,
-    DesignResult,
-    DesignSpec,
-    Verification,
-    optimize_design,
-    verify_design,
+from .lumped.form import LumpedForm, lumped_form
+from .model.builder import ModelBuilder
+from .model.declarations import Actuator, Constant, Coordinate, CubicTransmission, Parameter
+from .model.family import ModelFamily, OutputBounds, RatioBounds
+from .model.model import Model
+from .verify.simulate import (
+    PeriodicDrive,
+    SimulationResult,
+    SteadyState,
+    periodic_steady_state,
+    simulate,
 )
-from .template import Template, measured_template, simulated_template, sinusoid_template
+from .verify.verification import verify_design
 
 _LAZY = {"SweepResult": "sweep", "read_results": "sweep", "run_sweep": "sweep"}
 

@@ -17,7 +17,7 @@ def sdab():
 
 @pytest.fixture(scope="session")
 def sdab_template(sdab):
-    from templatedesign.template import simulated_template
+    from templatedesign.cycle.template import simulated_template
 
     return simulated_template(
         sdab,
@@ -31,14 +31,14 @@ def sdab_template(sdab):
 
 @pytest.fixture(scope="session")
 def sdab_problem(sdab):
-    from templatedesign.problem import Structure
-    from templatedesign.solve import DesignProblem
+    from templatedesign.design.settings import Structure
+    from templatedesign.design.solve import DesignProblem
 
     return DesignProblem(sdab, Structure())
 
 
 @pytest.fixture(scope="session")
 def sdab_result(sdab_problem, sdab_template):
-    from templatedesign.solve import DesignSpec
+    from templatedesign.design.results import DesignSpec
 
     return sdab_problem.solve(DesignSpec(template=sdab_template))

@@ -158,8 +158,9 @@ def test_table_shows_one_line_per_actuator_with_its_own_limit(runs):
 
 def test_result_display_report_and_sweep_row_carry_each_actuator(runs, tmp_path):
     from templatedesign.cli.optimize import result_table
-    from templatedesign.config import build, load_config, validate
-    from templatedesign.report import design_report
+    from templatedesign.config.files import build, load_config
+    from templatedesign.config.schema import validate
+    from templatedesign.present.report import design_report
     from templatedesign.sweep.worker import result_row
 
     cfg, _out = runs

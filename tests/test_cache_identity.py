@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from templatedesign import DesignProblem, DesignSpec, ModelBuilder, OutputBounds, Structure
-from templatedesign import lumped as lumped_mod
-from templatedesign.model import Actuator, CubicTransmission
-from templatedesign.template import sinusoid_template
+from templatedesign.cycle.template import sinusoid_template
+from templatedesign.lumped import form as lumped_mod
+from templatedesign.model.declarations import Actuator, CubicTransmission
 
 
 def _oscillator(

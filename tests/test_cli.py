@@ -141,7 +141,8 @@ def test_readme_configuration_block_builds():
     import re
     import tomllib
 
-    from templatedesign.config import build, validate
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     block = next(b for b in re.findall(r"```toml\n(.*?)```", text, re.S) if "[verify]" in b)

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from templatedesign.data import load_markers, load_poke, load_stroke_frequency
 from templatedesign.errors import DataFormatError, UserInputError
+from templatedesign.models.robobee.data import load_markers, load_poke, load_stroke_frequency
 
 DATA = Path(__file__).parent / "data"
 

@@ -71,8 +71,8 @@ def test_springless_passive_coordinate_is_named_at_build():
 
 
 def test_a_failed_solve_names_the_coordinate_without_a_restoring_force():
-    from templatedesign.model_checks import unrestored
-    from templatedesign.result_assembly import _unrestored_hint
+    from templatedesign.design.assemble import _unrestored_hint
+    from templatedesign.model.checks import unrestored
 
     loose = _model_quietly()
     assert unrestored(_two_dof()) == () and unrestored(loose) == ("y",)
@@ -182,7 +182,8 @@ def test_model_entries_unknown_to_the_default_preset_mention_model_factory(tmp_p
 
 
 def test_empty_config_still_runs_the_default_preset():
-    from templatedesign.config import check, validate
+    from templatedesign.config.files import check
+    from templatedesign.config.schema import validate
 
     model, _ = check(validate({}))
     assert model.name == "flapping_wing[sdab]"
@@ -214,8 +215,8 @@ def test_multiplier_per_unit_is_the_objectives_slope_in_the_bound():
     from test_outputs import X, _resonator
 
     from templatedesign import DesignProblem, DesignSpec, Structure, sinusoid_template
-    from templatedesign.display import multiplier_text
-    from templatedesign.family import OutputBounds
+    from templatedesign.model.family import OutputBounds
+    from templatedesign.present.display import multiplier_text
 
     problem = DesignProblem(_resonator(), Structure(knots=40))
 
@@ -256,7 +257,7 @@ def test_multiplier_per_unit_is_the_objectives_slope_in_the_bound():
 def test_departure_parts_of_a_known_signal():
     import numpy as np
 
-    from templatedesign.departure import departure_parts
+    from templatedesign.cycle.departure import departure_parts
 
     th = 2 * np.pi * np.arange(64) / 64
     y = np.sin(th - np.pi / 2)  # the template: unit amplitude, phase -90 deg
@@ -281,8 +282,9 @@ def test_fish_departure_note_names_the_phase_and_its_advice_works(monkeypatch):
     departure, while the template phase it proposes brings the fin within the note threshold."""
     import re
 
-    from templatedesign.config import build, load_config, validate
-    from templatedesign.results import TEMPLATE_DEVIATION_NOTE
+    from templatedesign.config.files import build, load_config
+    from templatedesign.config.schema import validate
+    from templatedesign.design.results import TEMPLATE_DEVIATION_NOTE
 
     monkeypatch.chdir(ROOT)
     raw = load_config(FISH)
@@ -373,7 +375,8 @@ def build(rho_default=1.0):
 
 
 def test_constants_given_in_a_config_are_unit_checked(tmp_path):
-    from templatedesign.config import check, validate
+    from templatedesign.config.files import check
+    from templatedesign.config.schema import validate
 
     (tmp_path / "drag.py").write_text(_RUNTIME_MODEL, encoding="utf-8")
     base = {"model_factory": f"{tmp_path / 'drag.py'}:build", "template": {"amplitudes": [0.5]}}
@@ -389,7 +392,8 @@ def test_constants_given_in_a_config_are_unit_checked(tmp_path):
 
 
 def test_operating_points_of_a_preset_keep_working_with_the_amplitude_checks():
-    from templatedesign.config import build, validate
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
 
     raw = {
         "template": {"knots": 40},

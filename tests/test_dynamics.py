@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from helpers import random_designs
 
-from templatedesign import transmission as tr
+from templatedesign.model import transmission as tr
 from templatedesign.models import flapping_wing, resonator
 
 
@@ -54,7 +54,7 @@ def test_paper_linearised_displacement_is_exact_cubic_limit():
 
 
 def test_linear_resonator_steady_state_matches_frequency_response():
-    from templatedesign.simulate import simulate
+    from templatedesign.verify.simulate import simulate
 
     m, b, k, ma, ka = 10.0, 2.0, 100.0, 2.0, 50.0
     model = resonator(m=m, b=b, k=k, m_act=ma, k_act=ka)

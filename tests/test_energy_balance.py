@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from templatedesign import DesignProblem, DesignSpec, SolveStatus, Structure, Weights
-from templatedesign.energy import ENERGY_TOLERANCE, energy_balance
+from templatedesign.cycle.energy import ENERGY_TOLERANCE, energy_balance
+from templatedesign.cycle.template import sinusoid_template
+from templatedesign.design.spec_inputs import TAU2_EPSILON_DEFAULT
 from templatedesign.models import resonator
-from templatedesign.spec_inputs import TAU2_EPSILON_DEFAULT
-from templatedesign.template import sinusoid_template
 
 AMPLITUDE = 5.0  # [mm]
 STROKE = 8.0  # actuator displacement limit [mm]

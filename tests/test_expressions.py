@@ -31,7 +31,7 @@ from templatedesign import (
     Weights,
     sinusoid_template,
 )
-from templatedesign.family import OutputBounds
+from templatedesign.model.family import OutputBounds
 
 X = 0.8  # template amplitude [mm]
 KNOTS = 40
@@ -189,7 +189,7 @@ def test_ratio_errors(problem):
 
 def test_config_load_with_signed_bounds_and_ratios(tmp_path):
     """``config.load`` returns the built problem; the config spellings of both bounds."""
-    from templatedesign.config import Built, load
+    from templatedesign.config.files import Built, load
 
     here = Path(__file__).resolve()
     cfg = tmp_path / "resonator.toml"
@@ -272,7 +272,7 @@ def _frequencies(res):
 
 
 def test_robust_share_frequency(robust_config):
-    from templatedesign.config import load
+    from templatedesign.config.files import load
 
     own = load(robust_config).solve_points(evaluate_initial=False)
     shared = load(robust_config, sets=['robust.share=["frequency"]']).solve_points(
@@ -297,7 +297,7 @@ def test_robust_share_frequency(robust_config):
 
 
 def test_robust_share_names_are_checked(robust_config):
-    from templatedesign.config import load
+    from templatedesign.config.files import load
 
     with pytest.raises(ConfigError, match="'k' is not an operational parameter"):
         load(robust_config, sets=['robust.share=["k"]'])
@@ -403,7 +403,7 @@ def test_optimize_json_trajectory_drives_a_simulation(capsys, tmp_path):
 
     from templatedesign import PeriodicDrive, periodic_steady_state
     from templatedesign.cli import main
-    from templatedesign.metrics import cycle_metrics
+    from templatedesign.cycle.metrics import cycle_metrics
 
     here = Path(__file__).resolve()
     cfg = tmp_path / "resonator.toml"

@@ -13,7 +13,7 @@ import sympy as sp
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from templatedesign.lumped import factorise
+from templatedesign.lumped.form import factorise
 
 m, k, c = sp.symbols("m k c", positive=True)
 q, dq = sp.symbols("q dq", real=True)

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from templatedesign import cache
+from templatedesign.lumped import cache
 
 needs_cc = pytest.mark.skipif(cache.c_compiler() is None, reason="no C compiler")
 
 _SCRIPT = """
 import casadi as ca
-from templatedesign.cache import compiled_external
+from templatedesign.lumped.cache import compiled_external
 x = ca.SX.sym("x")
 out = compiled_external("fault", [ca.Function("poly", [x], [3 * x**2 + 1])])
 print("compiled" if out is not None else "interpreted", float(out["poly"](2.0)) if out else 13.0)
@@ -148,7 +148,7 @@ def test_damaged_derivation_entry_is_rebuilt_and_replaced(tmp_path, monkeypatch,
 
 
 def test_lumped_form_heals_a_damaged_entry(tmp_path, monkeypatch):
-    from templatedesign import lumped
+    from templatedesign.lumped import form as lumped
     from templatedesign.models import resonator
 
     monkeypatch.setenv("TEMPLATEDESIGN_CACHE", str(tmp_path))

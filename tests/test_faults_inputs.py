@@ -13,7 +13,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from templatedesign.config import apply_overrides, load_config, validate
+from templatedesign.config.files import apply_overrides, load_config
+from templatedesign.config.schema import validate
 from templatedesign.errors import UserInputError
 
 _FUZZ = settings(
@@ -96,7 +97,7 @@ def wing():
     noise=st.binary(max_size=20),
 )
 def test_measured_template_loader_on_any_csv(tmp_path, wing, rows, header, noise):
-    from templatedesign.template_io import load_template_file
+    from templatedesign.cycle.template_io import load_template_file
 
     f = tmp_path / "t.csv"
     f.write_bytes(_csv(rows, header).encode() + noise)
@@ -117,7 +118,7 @@ def test_measured_template_loader_on_any_csv(tmp_path, wing, rows, header, noise
     noise=st.binary(max_size=20),
 )
 def test_marker_loaders_on_any_csv(tmp_path, rows, header, noise):
-    from templatedesign.data import load_markers, load_poke
+    from templatedesign.models.robobee.data import load_markers, load_poke
 
     f = tmp_path / "m.csv"
     f.write_bytes(_csv(rows, header).encode() + noise)
@@ -134,7 +135,7 @@ def test_marker_loaders_on_any_csv(tmp_path, rows, header, noise):
     noise=st.binary(max_size=20),
 )
 def test_wing_kinematics_loader_on_any_csv(tmp_path, rows, noise):
-    from templatedesign.kinematics import load_wing_kinematics
+    from templatedesign.models.robobee.kinematics.markers import load_wing_kinematics
 
     f = tmp_path / "k.csv"
     header = ["t", "x1", "y1", "x2", "y2", "x3", "y3"]

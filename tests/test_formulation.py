@@ -7,9 +7,9 @@ import json
 import pytest
 
 from templatedesign.cli import main
-from templatedesign.config import validate
+from templatedesign.config.schema import validate
+from templatedesign.design.formulation import apply_formulation, formulation_overrides
 from templatedesign.errors import ConfigError
-from templatedesign.formulation import apply_formulation, formulation_overrides
 
 
 def test_paper_overrides_are_the_authors_values():

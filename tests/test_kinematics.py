@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from templatedesign.data import load_markers
 from templatedesign.errors import ConfigError, DataFormatError
-from templatedesign.kinematics import (
-    WING_PRESETS,
+from templatedesign.models.robobee.data import load_markers
+from templatedesign.models.robobee.kinematics.lift_power import predict_lift_power
+from templatedesign.models.robobee.kinematics.markers import (
     load_wing_kinematics,
-    predict_lift_power,
     wing_kinematics_from_markers,
 )
+from templatedesign.models.robobee.kinematics.presets import WING_PRESETS
 
 DATA = Path(__file__).parent / "data"
 F_HZ = 160.0
@@ -240,7 +240,7 @@ def test_a_file_that_is_not_one_cycle_is_refused(tmp_path):
 
 def test_155hz_video_two_readings_the_spar_is_b_to_d():
     """B->C turns with half the wing's rotation (a linkage point); B->D is a rigid radial line."""
-    from templatedesign.data import load_markers
+    from templatedesign.models.robobee.data import load_markers
 
     B, C, D, _ = (load_markers(DATA / "mod1_static_155hz_180v.csv").point(i) for i in range(4))
 

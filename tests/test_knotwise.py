@@ -6,8 +6,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from templatedesign.design.problem import DesignNLP
+from templatedesign.design.settings import Structure
 from templatedesign.models import flapping_wing
-from templatedesign.problem import DesignNLP, Structure
 
 
 def _reference(nlp: DesignNLP) -> dict[str, ca.Function]:
@@ -34,7 +35,7 @@ def _point(nlp: DesignNLP, seed: int):
     N = nlp.structure.knots
     t = np.arange(N) / N * 2 * np.pi
     Y = np.column_stack([0.6 * np.cos(t), 0.8 * np.cos(t + 1.2)])
-    from templatedesign.problem import Weights
+    from templatedesign.design.settings import Weights
 
     th = nlp.theta(
         Y,
@@ -125,7 +126,7 @@ def test_limited_memory_builds_no_hessian():
 
 def test_knot_seeing_a_variable_twice_is_refused():
     """With N = 2 the neighbours k-1 and k+1 coincide: the Hessian map would count wrong."""
-    from templatedesign.knotwise import KnotSeparable
+    from templatedesign.lumped.knotwise import KnotSeparable
 
     xk, tk, th = ca.SX.sym("xk", 2), ca.SX.sym("tk", 0), ca.SX.sym("th", 0)
     knot = ca.Function("k", [xk, tk, th], [xk[0] * xk[1], ca.SX.zeros(0, 1), ca.SX.zeros(0, 1)])

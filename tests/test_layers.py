@@ -4,7 +4,7 @@ The core modules (the top-level modules of the package, except the application-l
 listed below) may import neither ``templatedesign.models``, ``templatedesign.reproduce`` nor
 ``templatedesign.cli``, not even inside a function, and none of them dispatches on a model's
 ``metadata["kind"]``: what a family of models adds reaches the core through
-:class:`templatedesign.family.ModelFamily` and the constraints a model declares. Presets are
+:class:`templatedesign.model.family.ModelFamily` and the constraints a model declares. Presets are
 named model factories (strings resolved at run time), like a user's ``model_factory``.
 """
 
@@ -16,10 +16,10 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "templatedesign"
-#: top-level modules that belong to applications (the RoboBee data, figures), not to the core
-APPLICATION = {"data", "transmission_data", "plots", "plots_mechanism"}
 FORBIDDEN = ("models", "reproduce", "cli")
-CORE = sorted(p for p in PKG.glob("*.py") if p.stem not in APPLICATION and p.stem != "__init__")
+#: the core subpackages (below the model families and the applications)
+CORE_PACKAGES = ("model", "lumped", "cycle", "verify", "solvers", "design", "present", "config")
+CORE = sorted(p for d in CORE_PACKAGES for p in (PKG / d).glob("*.py") if p.stem != "__init__")
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:
@@ -29,8 +29,15 @@ def _imports(path: Path) -> list[tuple[int, str]]:
         if isinstance(node, ast.Import):
             out += [(node.lineno, a.name) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
-            if node.level:  # relative to the package (top-level modules: level 1)
-                base = "templatedesign" + ("." + node.module if node.module else "")
+            if node.level:  # relative to the module's package
+                inside = path.is_relative_to(PKG)
+                pkg = (
+                    ".".join(path.relative_to(PKG.parent).parent.parts)
+                    if inside
+                    else "templatedesign"
+                ).split(".")
+                base = ".".join(pkg[: len(pkg) - node.level + 1])
+                base += "." + node.module if node.module else ""
                 names = [base] if node.module else [f"{base}.{a.name}" for a in node.names]
             else:
                 names = [node.module or ""]
@@ -40,8 +47,8 @@ def _imports(path: Path) -> list[tuple[int, str]]:
 
 def test_core_modules_are_found():
     names = {p.stem for p in CORE}
-    assert {"solve", "problem", "constraints", "metrics", "config", "simulate"} <= names
-    assert {"lumped", "template", "model", "family"} <= names
+    assert {"solve", "problem", "constraints", "metrics", "build", "simulate"} <= names
+    assert {"form", "template", "model", "family"} <= names
 
 
 @pytest.mark.parametrize("path", CORE, ids=lambda p: p.stem)

@@ -6,8 +6,9 @@ import sympy as sp
 from helpers import random_designs
 
 from templatedesign.errors import NonSeparableTermError
-from templatedesign.lumped import factorise, lumped_form
-from templatedesign.model import Actuator, ModelBuilder
+from templatedesign.lumped.form import factorise, lumped_form
+from templatedesign.model.builder import ModelBuilder
+from templatedesign.model.declarations import Actuator
 from templatedesign.models import flapping_wing, resonator
 
 
@@ -106,7 +107,7 @@ def test_dependent_design_factors_are_folded():
 
 
 def test_disk_cache_round_trip(tmp_path, monkeypatch):
-    from templatedesign import lumped as lmod
+    from templatedesign.lumped import form as lmod
 
     monkeypatch.setenv("TEMPLATEDESIGN_CACHE", str(tmp_path))
     model = resonator(m=3.0)

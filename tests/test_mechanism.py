@@ -9,17 +9,19 @@ import numpy as np
 import pytest
 
 from templatedesign.errors import ConfigError, ModelError, UserInputError
-from templatedesign.mechanism import (
+from templatedesign.models.robobee.mechanism.linkage import (
     PAPER_LINKAGE,
     Linkage,
-    analyse_linkage,
-    fit_cubic,
     linkage_dtau_dx,
     linkage_ema,
     linkage_pose,
     linkage_tau,
-    synthesize_linkage,
     taylor_coefficients,
+)
+from templatedesign.models.robobee.mechanism.synthesis import (
+    analyse_linkage,
+    fit_cubic,
+    synthesize_linkage,
 )
 
 X = np.linspace(-0.3, 0.3, 61)
@@ -164,7 +166,7 @@ def test_plots_return_artists(monkeypatch):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from templatedesign.plots_mechanism import plot_linkage_poses, plot_transmission_ratio
+    from templatedesign.models.robobee.plots import plot_linkage_poses, plot_transmission_ratio
 
     r = analyse_linkage(PAPER_LINKAGE, tau1=1.8, tau2=3.6)
     fig, (a, b) = plt.subplots(1, 2)

@@ -5,9 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from templatedesign.config import build, validate
+from templatedesign.config.files import build
+from templatedesign.config.schema import validate
+from templatedesign.design.solve import DesignProblem
 from templatedesign.errors import ConfigError
-from templatedesign.solve import DesignProblem
 
 ARM = str(Path(__file__).resolve().parents[1] / "examples" / "arm2link.py")
 BASE = {

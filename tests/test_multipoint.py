@@ -1,4 +1,4 @@
-"""One hardware design for several operating points (templatedesign.multipoint).
+"""One hardware design for several operating points (templatedesign.design.multipoint).
 
 Known answers: a single point gives exactly the plain optimum; a second point whose constraints
 the first point's optimum already meets, with a negligible weight, leaves the hardware at the
@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 from templatedesign import ConfigError
-from templatedesign.config import build, load_config, validate
-from templatedesign.multipoint import MultiPointProblem, OperatingPoint
+from templatedesign.config.files import build, load_config
+from templatedesign.config.schema import validate
+from templatedesign.design.multipoint import MultiPointProblem, OperatingPoint
 
 HOVER_CLIMB = """
 preset = "sdab"
@@ -157,7 +158,7 @@ def test_robust_k_phi_scenarios_each_verified_and_meeting_the_floor(tmp_path):
 
 def test_a_scenario_equal_to_the_nominal_model_changes_nothing(sdab):
     built, problem, single = sdab
-    from templatedesign.multipoint import Scenario
+    from templatedesign.design.multipoint import Scenario
 
     same = Scenario({"model.k_phi": 30.0}, constants={"k_phi": 30.0})
     res = MultiPointProblem(problem).solve(
@@ -223,7 +224,7 @@ def test_bad_robust_tables_are_named(robust, expect):
 def test_worst_case_objective(sdab):
     """Epigraph form: with one scenario it is the plain optimum; with k_phi +-10 % it lowers the
     worst scenario's objective below the mean design's, the worst scenarios tied."""
-    from templatedesign.multipoint import Scenario
+    from templatedesign.design.multipoint import Scenario
 
     built, problem, single = sdab
     mp = MultiPointProblem(problem)

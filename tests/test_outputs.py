@@ -30,7 +30,7 @@ from templatedesign import (
     Weights,
     sinusoid_template,
 )
-from templatedesign.family import OutputBounds
+from templatedesign.model.family import OutputBounds
 
 ROOT = Path(__file__).resolve().parents[1]
 X = 0.8  # template amplitude [mm]
@@ -249,7 +249,7 @@ def test_symbolic_factor_times_a_parameter_is_factorised():
     )
     b.time_scale("delta")
     model = b.build()
-    from templatedesign.lumped import lumped_form
+    from templatedesign.lumped.form import lumped_form
 
     L = lumped_form(model, use_cache=False)
     rng = np.random.default_rng(1)
@@ -278,7 +278,8 @@ def test_a_loose_peak_bound_does_not_loosen_the_mean_floor(problem):
 
 
 def test_crossed_limits_are_refused_before_any_work(tmp_path):
-    from templatedesign.config import check, validate
+    from templatedesign.config.files import check
+    from templatedesign.config.schema import validate
 
     for key, lo, hi in (("tau2_{}_ratio", 3.0, 1.0), ("frequency_{}_hz", 200.0, 100.0)):
         raw = {"preset": "sdab", "constraints": {key.format("min"): lo, key.format("max"): hi}}
@@ -288,7 +289,8 @@ def test_crossed_limits_are_refused_before_any_work(tmp_path):
 
 def test_two_bounded_outputs_in_one_solve():
     """The wing's lift floor and a cap on its mean drag: both rows, both reported active."""
-    from templatedesign.config import build, validate
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
 
     built = build(validate({"preset": "sdab", "outputs": {"drag": {"max_mean": 1.5}}}))
     r = built.solve(evaluate_initial=False)

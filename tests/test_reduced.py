@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from templatedesign.banded import CyclicBanded
+from templatedesign.design.results import DesignSpec
+from templatedesign.design.settings import Structure
+from templatedesign.design.solve import DesignProblem
 from templatedesign.errors import ConfigError
-from templatedesign.ipm import IPMOptions, interior_point
-from templatedesign.problem import Structure
-from templatedesign.solve import DesignProblem, DesignSpec
+from templatedesign.solvers.banded import CyclicBanded
+from templatedesign.solvers.ipm import IPMOptions, interior_point
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -144,7 +145,7 @@ def test_interior_point_fixed_variable_and_bound_multiplier():
 # ------------------------------------------------------------------ reduced derivatives
 @pytest.fixture(scope="module")
 def reduced_sdab(sdab_problem, sdab_template):
-    from templatedesign.reduced import ReducedSpace
+    from templatedesign.solvers.reduced import ReducedSpace
 
     start = sdab_problem.default_start(DesignSpec(template=sdab_template))
     nlp = start["nlp"]
@@ -219,7 +220,7 @@ def test_reduced_sdab_equals_ipopt(sdab, sdab_problem, sdab_template, sdab_resul
     assert w.solver["objective"] == pytest.approx(b.solver["objective"], rel=1e-7)
     assert w.solver["iterations"] < b.solver["iterations"]
     # the monotone barrier strategy reaches the same optimum
-    from templatedesign.reduced import solve_reduced
+    from templatedesign.solvers.reduced import solve_reduced
 
     start = reduced.default_start(spec)
     mono = solve_reduced(
@@ -268,7 +269,8 @@ def test_pinned_row_pair_becomes_one_equality():
 
 
 def test_reduced_bigbee_equals_ipopt():
-    from templatedesign.config import build, validate
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
 
     built = build(validate({"preset": "bigbee"}))
     a_p, b_p = _pair(built.model, built.structure)
@@ -293,7 +295,7 @@ def test_reduced_two_link_arm_equals_ipopt():
 def test_reduced_failure_falls_back_to_ipopt(
     sdab, sdab_problem, sdab_template, sdab_result, monkeypatch
 ):
-    import templatedesign.reduced as reduced_mod
+    import templatedesign.solvers.reduced as reduced_mod
 
     real = reduced_mod.interior_point
 
@@ -326,7 +328,7 @@ def test_structure_refuses_unsupported_backends(kw, match):
 
 def test_reduced_needs_passive_rows():
     from templatedesign.models import resonator
-    from templatedesign.reduced import ReducedSpace
+    from templatedesign.solvers.reduced import ReducedSpace
 
     problem = DesignProblem(resonator(), Structure(knots=40))
     with pytest.raises(ConfigError, match="passive coordinates"):

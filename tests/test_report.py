@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from templatedesign.cli import main
-from templatedesign.metrics import flat_metrics
+from templatedesign.cycle.metrics import flat_metrics
 
 
 class _Page(HTMLParser):
@@ -130,7 +130,7 @@ def test_report_parses_and_holds_the_numbers_of_the_json_document(design_run):
 
 
 def test_report_config_reads_back_to_the_run_config(design_run):
-    from templatedesign.config import validate
+    from templatedesign.config.schema import validate
 
     _, _, text = design_run
     toml = _parse(text).text_by_id["config-toml"]
@@ -157,7 +157,7 @@ def test_report_has_no_external_resource(design_run):
 def test_gif_frames_and_size(design_run):
     from PIL import Image
 
-    from templatedesign.animate import DEFAULT_FRAMES
+    from templatedesign.present.animate import DEFAULT_FRAMES
 
     out, doc, _ = design_run
     with Image.open(doc["animation"]) as im:
@@ -176,8 +176,8 @@ def test_gif_frames_and_size(design_run):
 
 
 def test_wing_section_is_the_chord_at_the_centre_of_pressure(sdab, sdab_result):
-    from templatedesign.animate import draw_hook
-    from templatedesign.models.flapping_draw import WingSection
+    from templatedesign.models.robobee.draw import WingSection
+    from templatedesign.present.animate import draw_hook
 
     assert draw_hook(sdab) is WingSection
     r = sdab_result
@@ -197,9 +197,10 @@ def test_wing_section_is_the_chord_at_the_centre_of_pressure(sdab, sdab_result):
 def test_user_model_is_animated_by_its_coordinates_or_its_own_artist(tmp_path, monkeypatch):
     from PIL import Image
 
-    from templatedesign import animate
-    from templatedesign.config import build, validate
-    from templatedesign.solve import DesignProblem
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.design.solve import DesignProblem
+    from templatedesign.present import animate
 
     b = build(validate({"preset": "resonator"}))
     r = DesignProblem(b.model, b.structure).solve(b.spec)
@@ -307,7 +308,7 @@ def test_terminal_table_lists_parameters_with_units(sdab, sdab_result):
 
 
 def test_toml_writer_round_trips():
-    from templatedesign.toml_out import dumps
+    from templatedesign.config.toml_out import dumps
 
     doc = {
         "name": 'a "quoted"\nline',

@@ -78,7 +78,7 @@ def test_manifest_pairing_and_authors_names():
 
 
 def test_181_volts_is_the_right_wing_at_180(tmp_path):
-    from templatedesign.data import load_stroke_frequency
+    from templatedesign.models.robobee.data import load_stroke_frequency
 
     raw = raw_rows(DATA / SDAB1)
     n181 = sum(1 for r in raw if r[0] == 181)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from templatedesign.cycle.template import sinusoid_template
+from templatedesign.design.settings import Structure, Weights
+from templatedesign.design.solve import optimize_design
 from templatedesign.models import resonator, resonator_optimum
-from templatedesign.problem import Structure, Weights
-from templatedesign.solve import optimize_design
-from templatedesign.template import sinusoid_template
 
 M, B, K, MA, KA = 10.0, 2.0, 100.0, 2.0, 50.0
 N = 80
@@ -63,7 +63,8 @@ def test_free_spring_tunes_the_system_to_resonance():
 
 def _two_resonators():
     """Two uncoupled resonators, each driven by its own actuator and transmission."""
-    from templatedesign.model import Actuator, CubicTransmission, ModelBuilder
+    from templatedesign.model.builder import ModelBuilder
+    from templatedesign.model.declarations import Actuator, CubicTransmission
 
     d0 = 1000.0 / (F_HZ * N)
     bld = ModelBuilder("two_resonators")
@@ -121,7 +122,7 @@ def test_two_actuators_each_match_their_closed_form():
         )
         np.testing.assert_allclose(r.params[f"tau1{n}"], opt["tau1"], rtol=1e-6)
 
-    from templatedesign.plots import plot_cycle
+    from templatedesign.present.plots import plot_cycle
 
     labels = [ax.get_ylabel() for ax in plot_cycle(model, r).axes]
     assert labels == [

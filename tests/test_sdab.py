@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from templatedesign.problem import Structure
-from templatedesign.solve import DesignProblem, DesignSpec
+from templatedesign.design.results import DesignSpec
+from templatedesign.design.settings import Structure
+from templatedesign.design.solve import DesignProblem
 
 PAPER_CONSTRAINTS = {
     "wing_density_min",
@@ -102,7 +103,8 @@ def test_epigraph_and_logsumexp_peaks_are_close(sdab, sdab_template, sdab_result
 
 
 def test_bigbee_solves_and_verifies():
-    from templatedesign.config import build, validate
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
 
     built = build(validate({"preset": "bigbee"}))
     r = DesignProblem(built.model, built.structure).solve(built.spec, evaluate_initial=False)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from templatedesign.cycle.template import Template
+from templatedesign.design.results import DesignSpec
+from templatedesign.design.settings import Weights
 from templatedesign.errors import ConfigError
-from templatedesign.problem import Weights
-from templatedesign.solve import DesignSpec
-from templatedesign.template import Template
 
 
 def test_unknown_constraint_data_is_an_error(sdab_problem, sdab_template):
@@ -43,7 +43,7 @@ def test_template_deviation_is_reported_and_noted(
     assert dev["psi"] == pytest.approx(np.abs(q - y).max() / (np.ptp(y) / 2), rel=1e-9)
     # A weak hold on the template (tiny dy weight) lets the hinge drift (18 % here); with the
     # note threshold below that, the message says so.
-    import templatedesign.result_assembly as assembly
+    import templatedesign.design.assemble as assembly
 
     spec = DesignSpec(template=sdab_template, weights=Weights(dy=1e-4))
     res = sdab_problem.solve(spec, verify=False)

@@ -8,10 +8,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from templatedesign import lumped
+from templatedesign.lumped import form as lumped
 from templatedesign.models import resonator
 
-sim = importlib.import_module("templatedesign.simulate")
+sim = importlib.import_module("templatedesign.verify.simulate")
 
 needs_cc = pytest.mark.skipif(lumped.c_compiler() is None, reason="no C compiler")
 
@@ -100,8 +100,9 @@ def test_compiled_library_is_cached_on_disk_by_content(monkeypatch, tmp_path):
 def test_warm_start_from_multipliers_gives_the_cold_solution(sdab, sdab_template):
     from dataclasses import replace
 
-    from templatedesign.problem import Structure
-    from templatedesign.solve import DesignProblem, DesignSpec
+    from templatedesign.design.results import DesignSpec
+    from templatedesign.design.settings import Structure
+    from templatedesign.design.solve import DesignProblem
 
     problem = DesignProblem(sdab, Structure())
     spec = DesignSpec(template=sdab_template)
@@ -119,8 +120,9 @@ def test_warm_start_from_multipliers_gives_the_cold_solution(sdab, sdab_template
 @needs_cc
 def test_design_solve_is_the_same_with_interpreted_derivatives(monkeypatch, sdab, sdab_template):
     """The NLP's derivative functions compiled to C and run by CasADi's VM give one design."""
-    from templatedesign.problem import Structure
-    from templatedesign.solve import DesignProblem, DesignSpec
+    from templatedesign.design.results import DesignSpec
+    from templatedesign.design.settings import Structure
+    from templatedesign.design.solve import DesignProblem
 
     spec = DesignSpec(template=sdab_template)
     fast = DesignProblem(sdab, Structure())

@@ -4,11 +4,12 @@ import math
 
 import pytest
 
+from templatedesign.cycle.template import sinusoid_template
+from templatedesign.design.results import DesignSpec
+from templatedesign.design.settings import Structure
+from templatedesign.design.solve import DesignProblem
 from templatedesign.models import resonator
-from templatedesign.problem import Structure
-from templatedesign.simulate import simulate
-from templatedesign.solve import DesignProblem, DesignSpec
-from templatedesign.template import sinusoid_template
+from templatedesign.verify.simulate import simulate
 
 
 @pytest.mark.parametrize("b", [0.5, 2.0, 8.0])
@@ -34,7 +35,7 @@ def test_verification_refuses_an_orbit_that_does_not_attract():
     spec = DesignSpec(template=template, fixed={"k": 1000.0, "tau1": 1.0, "tau2": 0.0})
     res = DesignProblem(model, Structure()).solve(spec, verify=False)
     assert res.success
-    from templatedesign.solve import verify_design
+    from templatedesign.verify.verification import verify_design
 
     v = verify_design(model, res)
     assert v.converged and max(v.relative_errors.values()) < 0.05  # the prediction is matched

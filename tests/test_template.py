@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from templatedesign.template import (
+from templatedesign.cycle.template import (
     central_difference,
     measured_template,
     periodic_resample,

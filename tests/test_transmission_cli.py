@@ -10,8 +10,12 @@ import pytest
 from test_transmission_data import cubic, sweeps, write_poke
 
 from templatedesign.cli import main
-from templatedesign.data import load_poke
-from templatedesign.transmission_data import check_poke, count_reversals, fit_transmission
+from templatedesign.models.robobee.data import load_poke
+from templatedesign.models.robobee.transmission_data import (
+    check_poke,
+    count_reversals,
+    fit_transmission,
+)
 
 DATA = Path(__file__).parent / "data"
 POKES = [str(DATA / f"poke{k}.csv") for k in (1, 2, 3)]
@@ -47,7 +51,7 @@ def test_real_pokes_are_quasi_static_and_tau2_is_not_identified(capsys):
     assert hi - lo > 5 * (2 * 1.96 * doc["tau2_se_frames"])
     # independent recomputation of the pooled fit with one offset per file
     xs, ys, src = [], [], []
-    from templatedesign.transmission_data import poke_curve
+    from templatedesign.models.robobee.transmission_data import poke_curve
 
     for i, p in enumerate(POKES):
         x, a = poke_curve(load_poke(p))

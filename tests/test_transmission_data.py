@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from templatedesign.data import load_poke
-from templatedesign.transmission_data import (
+from templatedesign.models.robobee.data import load_poke
+from templatedesign.models.robobee.transmission_data import (
     load_transmission_measurement,
     poke_curve,
     transmission_from_poke,
@@ -135,7 +135,7 @@ def test_plot_returns_artists():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from templatedesign.plots_mechanism import plot_transmission_measurement
+    from templatedesign.models.robobee.plots import plot_transmission_measurement
 
     m = load_transmission_measurement(POKES)
     fig, axes = plt.subplots(1, 2)

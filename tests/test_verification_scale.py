@@ -29,7 +29,7 @@ from templatedesign import (
     Structure,
     sinusoid_template,
 )
-from templatedesign.solve import verify_design
+from templatedesign.verify.verification import verify_design
 
 N = 40
 TAU1 = 0.5

@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config import PRESET_NAMES, apply_overrides, build, load_config, set_dotted, validate
+from ..config.files import apply_overrides, build, load_config, set_dotted
+from ..config.schema import PRESET_NAMES, validate
 
 __all__ = [
     "add_config_options",
@@ -56,7 +57,7 @@ def add_formulation_option(
     help: str = "problem formulation: ours (default) or the paper's (docs/reproduce.md)",  # noqa: A002
 ) -> None:
     """``--formulation ours|paper`` (DESIGN §7)."""
-    from ..formulation import FORMULATIONS
+    from ..design.formulation import FORMULATIONS
 
     p.add_argument("--formulation", choices=list(FORMULATIONS), default=default, help=help)
 

@@ -8,8 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from templatedesign.errors import ConfigError, DataFormatError
-
+from ..errors import ConfigError, DataFormatError
 from .common import check_output_folder, jsonable, print_json
 
 __all__ = ["register", "run"]
@@ -30,7 +29,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     argparse.ArgumentParser
         The subcommand's parser (``func=run`` is set).
     """
-    from templatedesign.kinematics import WING_PRESETS
+    from ..models.robobee.kinematics.presets import WING_PRESETS
 
     p = subparsers.add_parser(
         "kinematics",
@@ -100,7 +99,7 @@ def analyse(
     frequency_hz : float
         Drive frequency [Hz].
     preset_name : str
-        Key of :data:`templatedesign.kinematics.WING_PRESETS`.
+        Key of :data:`templatedesign.models.robobee.kinematics.WING_PRESETS`.
     spar_distances_mm : str, optional
         ``"DC,DD"`` [mm]; default the preset's.
 
@@ -109,7 +108,7 @@ def analyse(
     tuple
         ``(WingKinematics, LiftPowerEstimate, dict)``.
     """
-    from templatedesign import kinematics as kin
+    from ..models.robobee import kinematics as kin
 
     if not (math.isfinite(frequency_hz) and frequency_hz > 0):
         raise ConfigError(
@@ -208,7 +207,7 @@ def _write_outputs(k: Any, doc: dict[str, Any], out: Path) -> list[str]:
     import numpy as np
     from matplotlib.figure import Figure
 
-    from templatedesign.plots_mechanism import plot_wing_kinematics
+    from ..models.robobee.plots import plot_wing_kinematics
 
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -8,8 +8,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from templatedesign.errors import ConfigError, ModelError
-
+from ..errors import ConfigError, ModelError
 from .common import check_output_folder, jsonable, print_json, stderr_console
 
 __all__ = ["register", "run"]
@@ -106,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     ModelError
         For links that do not assemble over the stroke.
     """
-    from templatedesign import mechanism
+    from ..models.robobee import mechanism
 
     if args.out is not None:
         check_output_folder(args.out, "--out")  # before the work, not after it
@@ -174,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
 def _write_outputs(result: Any, doc: dict[str, Any], out: Path) -> list[str]:
     from matplotlib.figure import Figure
 
-    from templatedesign.plots_mechanism import plot_mechanism
+    from ..models.robobee.plots import plot_mechanism
 
     try:
         out.mkdir(parents=True, exist_ok=True)

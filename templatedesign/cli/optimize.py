@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..display import multiplier_text
-from ..metrics import flat_metrics, metric_rows
+from ..cycle.metrics import flat_metrics, metric_rows
+from ..present.display import multiplier_text
 from .common import (
     add_config_options,
     check_output_folder,
@@ -276,7 +276,7 @@ def _figures(model, result, out: str) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..plots import plot_cycle, save_figure
+    from ..present.plots import plot_cycle, save_figure
 
     fig = plot_cycle(model, result)
     paths = save_figure(fig, Path(out), "cycle")

@@ -42,13 +42,13 @@ def design_outputs(args, model, result, doc: dict[str, Any], config, timings) ->
     out: dict[str, str] = {}
     folder = Path(args.out)
     if getattr(args, "animate", False):
-        from ..animate import write_gif
+        from ..present.animate import write_gif
 
         out["animation"] = str(write_gif(model, result, folder / ANIMATION_NAME))
         doc["animation"] = out["animation"]
     if getattr(args, "report", False):
-        from ..report import REPORT_NAME, design_report, write_report
-        from ..toml_out import dumps
+        from ..config.toml_out import dumps
+        from ..present.report import REPORT_NAME, design_report, write_report
 
         path = folder / REPORT_NAME
         doc["report"] = str(path)

@@ -116,7 +116,7 @@ def run(args) -> int:
     else:
         doc = {"figure": names[0], "formulation": args.formulation, "summary": summaries[names[0]]}
     if args.report:
-        from ..report import reproduce_report, write_report
+        from ..present.report import reproduce_report, write_report
 
         doc = jsonable(doc)
         path = write_report(reproduce_report(doc, outputs), Path(args.out))

@@ -6,9 +6,9 @@ import argparse
 import math
 from typing import Any
 
+from ..cycle.metrics import nested_metrics
 from ..errors import ConfigError
-from ..metrics import nested_metrics
-from ..simulate import simulate
+from ..verify.simulate import simulate
 from .common import add_config_options, config_from_args, print_json
 
 __all__ = ["register", "run"]

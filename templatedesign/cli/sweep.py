@@ -191,7 +191,7 @@ def _report(df, args, console, extra: dict[str, Any]) -> None:
     if getattr(args, "report", False):
         from pathlib import Path
 
-        from ..report import sweep_report, write_report
+        from ..present.report import sweep_report, write_report
 
         doc["report"] = str(Path(extra["path"]).with_suffix(".html"))
         doc = jsonable(doc)

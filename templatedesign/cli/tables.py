@@ -10,8 +10,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from ..metrics import flat_metrics, metric_rows
-from ..report_html import METRIC_LABELS, metric_label
+from ..cycle.metrics import flat_metrics, metric_rows
+from ..present.html import METRIC_LABELS, metric_label
 from .formatting import fmt_number as _fmt
 
 __all__ = ["design_table", "print_design_table", "progress_bar"]

@@ -1,7 +1,7 @@
 """``templatedesign transmission FILE... [--json]``: tau1, tau2 of the cubic from poke recordings.
 
 Fits ``angle = offset_file + tau1 x + tau2 x^3 / 3`` to quasi-static poke recordings (actuator tip
-and two spar points, :func:`templatedesign.data.load_poke`) pooled with one offset per file, and
+and two spar points, :func:`templatedesign.models.robobee.data.load_poke`) pooled with one offset per file, and
 gives 95 % intervals from a bootstrap over the files (whole recordings resampled; with a single
 file, blocks of consecutive frames), so that they reflect how much the recordings disagree.
 Each file is also fitted on its own. A recording that is not a slow poke (the actuator reverses
@@ -46,9 +46,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run the subcommand; returns the exit code."""
-    from ..data import load_poke
     from ..errors import ConfigError, DataFormatError
-    from ..transmission_data import fit_transmission
+    from ..models.robobee.data import load_poke
+    from ..models.robobee.transmission_data import fit_transmission
 
     if not args.x_limit > 0:
         raise ConfigError(f"--x-limit {args.x_limit}: need a positive value", where="--x-limit")

@@ -1,8 +1,9 @@
 """Ready-made models: the RoboBee flapping wing and a resonator."""
 
-from .aero import AeroModel, SinusoidalCoefficients
-from .flapping import MG_PER_MN, PRESETS, flapping_wing
 from .resonator import resonator, resonator_optimum
+from .robobee.aero import AeroModel, SinusoidalCoefficients
+from .robobee.family import MG_PER_MN
+from .robobee.wing import PRESETS, flapping_wing
 
 __all__ = [
     "AeroModel",

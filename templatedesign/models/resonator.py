@@ -36,7 +36,7 @@ reflected actuator) to resonance, k* = m w^2 - K_a / tau1^2, and only damping is
 u* = X tau1 b w.
 
 On the discrete template (N knots per cycle, h = 2 pi / N) the difference operators of
-:mod:`templatedesign.template` see a slightly different frequency: the central first difference
+:mod:`templatedesign.cycle.template` see a slightly different frequency: the central first difference
 gives velocity amplitude w sin(h)/h, and the compact second difference acceleration amplitude
 w^2 (sin(h/2)/(h/2))^2. :func:`resonator_optimum` evaluates the closed form with either.
 """
@@ -45,7 +45,9 @@ from __future__ import annotations
 
 import math
 
-from ..model import Actuator, CubicTransmission, Model, ModelBuilder
+from ..model.builder import ModelBuilder
+from ..model.declarations import Actuator, CubicTransmission
+from ..model.model import Model
 
 __all__ = ["resonator", "resonator_optimum"]
 

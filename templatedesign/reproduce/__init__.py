@@ -51,7 +51,7 @@ def reproduce(
     workers : int, optional
         Worker processes for sweeps (default: all cores).
     formulation : {"ours", "paper"}
-        Problem formulation of every design solved (:mod:`templatedesign.formulation`).
+        Problem formulation of every design solved (:mod:`templatedesign.design.formulation`).
     sets : tuple of str
         ``KEY=VALUE`` config overrides applied to every design the figure solves (a sweep's grid
         keys keep the grid's values).

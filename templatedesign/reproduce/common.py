@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..config import build, validate
+from ..config.files import build
+from ..config.schema import validate
 
 __all__ = [
     "SDAB_180",
@@ -42,8 +43,8 @@ def current_formulation() -> str:
 def use_formulation(name: str, sets: Sequence[str] = ()) -> Iterator[None]:
     """Solve every config of the figures computed inside under formulation ``name``, with the
     ``KEY=VALUE`` overrides ``sets`` applied to each (as ``--set`` does)."""
-    from ..config import apply_overrides
-    from ..formulation import formulation_overrides
+    from ..config.files import apply_overrides
+    from ..design.formulation import formulation_overrides
 
     formulation_overrides(name, None)  # unknown names fail here
     apply_overrides({}, list(sets))  # so do malformed overrides
@@ -55,7 +56,7 @@ def use_formulation(name: str, sets: Sequence[str] = ()) -> Iterator[None]:
 
 
 def _with_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
-    from ..config import apply_overrides
+    from ..config.files import apply_overrides
 
     name, sets = _SETTINGS[-1]
     out = apply_overrides(dict(raw), list(sets)) if sets else dict(raw)
@@ -69,7 +70,7 @@ def original_design(preset: str) -> dict[str, float]:
     delta = 1 / (knots f_drive) [ms]: the original design flaps at the frequency its template was
     recorded at (SDAB 160 Hz; its preset start delta = 0.0758 ms would be 164.9 Hz).
     """
-    from ..models.flapping import PRESETS
+    from ..models.robobee.wing import PRESETS
 
     spec = PRESETS[preset]
     delta = 1000.0 / (spec["template"]["knots"] * spec["drive_frequency_hz"])

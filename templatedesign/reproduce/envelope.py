@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..plots import save_figure
+from ..present.plots import save_figure
 from .base import FigureOutput, write_table
 from .common import solve_config
 
@@ -84,7 +84,8 @@ def _scenarios() -> list[dict[str, float]]:
 
 
 def _hardware(name: str, raw: dict) -> tuple[dict[str, float], dict[str, Any]]:
-    from ..config import build, validate
+    from ..config.files import build
+    from ..config.schema import validate
 
     built = build(validate(raw, source=f"envelope {name}"), source=f"envelope {name}")
     with warnings.catch_warnings():

@@ -17,8 +17,8 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from ..plots import save_figure
-from ..transmission import actuator_displacement, actuator_displacement_series
+from ..model.transmission import actuator_displacement, actuator_displacement_series
+from ..present.plots import save_figure
 from .base import FigureOutput, write_table
 from .common import SDAB_180, solve_config
 

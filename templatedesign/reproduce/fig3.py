@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plots import save_figure
+from ..present.plots import save_figure
 from .base import FigureOutput, write_table
 from .common import add_scaling_columns, power_fit, sweep_table
 
@@ -40,7 +40,7 @@ def grid(quick: bool) -> dict[str, list[float]]:
 
 def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOutput:
     """Compute, plot and summarise Fig. 3 (see the module docstring)."""
-    from ..models.flapping import PRESETS
+    from ..models.robobee.wing import PRESETS
 
     out_dir = Path(out_dir)
     base = {"preset": "sdab", "weights": {"frequency_target_hz": FREQUENCY_TARGET_HZ}}

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..plots import save_figure
+from ..present.plots import save_figure
 from .base import FigureOutput, write_table
 from .common import add_scaling_columns, sweep_table
 
@@ -74,7 +74,7 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     """Compute, plot and summarise Fig. 4C (see the module docstring)."""
     import time
 
-    from ..models.flapping import PRESETS
+    from ..models.robobee.wing import PRESETS
 
     out_dir = Path(out_dir)
     t0 = time.perf_counter()

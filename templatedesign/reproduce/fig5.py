@@ -19,9 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from templatedesign.data import load_stroke_frequency
-
 from ..errors import DataFormatError
+from ..models.robobee.data import load_stroke_frequency
 from .base import FigureOutput, write_table
 from .manifest import TableEntry, load_manifest
 from .measured import REFERENCE_VOLTAGE_V, VARIANTS, force_per_volt, robobee_data_dir
@@ -73,8 +72,8 @@ def model_sweep(variant: str, voltages, frequencies) -> pd.DataFrame:
         One row per (voltage, frequency): force [mN], stroke and hinge peak-to-peak [deg],
         normalised stroke [deg/V], whether the steady state converged.
     """
-    from templatedesign.models import flapping_wing
-    from templatedesign.simulate import PeriodicDrive, periodic_steady_state
+    from ..models import flapping_wing
+    from ..verify.simulate import PeriodicDrive, periodic_steady_state
 
     var = VARIANTS[variant]
     model = flapping_wing(var.preset)
@@ -270,7 +269,7 @@ def _figure(meas: pd.DataFrame, model: pd.DataFrame, infos: dict, out: Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from templatedesign.plots import save_figure
+    from ..present.plots import save_figure
 
     order = sorted(infos, key=lambda n: (infos[n].platform != "SDAB", infos[n].variant is None, n))
     ncols = min(5, len(order))

@@ -1,6 +1,6 @@
 """Fig. 6: model-predicted lift against power, from measured motion and for optimised designs.
 
-The paper's method (Sec. IV-C.3 and its footnote 12), :func:`templatedesign.kinematics.predict_lift_power`:
+The paper's method (Sec. IV-C.3 and its footnote 12), :func:`templatedesign.models.robobee.kinematics.predict_lift_power`:
 quasi-steady lift from the stroke ``phi(t)``, its rate and the hinge ``psi(t)`` with the wing
 geometry (A_w, L_w), and the resonance power estimate of eq. (28), ``P = u_act q_act f`` with
 ``q_act`` the actuator amplitude that gives the measured stroke through the transmission.
@@ -8,7 +8,7 @@ geometry (A_w, L_w), and the resonance power estimate of eq. (28), ``P = u_act q
 Points:
 
 - **tracked kinematics** (one cycle of markers): the Fourier-smoothed ``phi, psi`` of
-  :func:`templatedesign.kinematics.load_wing_kinematics`;
+  :func:`templatedesign.models.robobee.kinematics.load_wing_kinematics`;
 - **stroke-vs-frequency rows with a measured pitch** (the paper's Fig. 6 points): ideal
   kinematics with the measured amplitudes, ``phi = (S/2) sin wt`` and ``psi = -P cos wt``
   (pitch at its extreme at mid-stroke, "zero pitch phase"), with ``S`` the peak-to-peak stroke
@@ -28,9 +28,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from templatedesign.data import load_stroke_frequency
-from templatedesign.kinematics import WING_PRESETS, load_wing_kinematics, predict_lift_power
-
+from ..models.robobee.data import load_stroke_frequency
+from ..models.robobee.kinematics.lift_power import predict_lift_power
+from ..models.robobee.kinematics.markers import load_wing_kinematics
+from ..models.robobee.kinematics.presets import WING_PRESETS
 from .base import FigureOutput, write_table
 from .manifest import FoundData, Manifest, load_manifest
 from .measured import VARIANTS, force_per_volt, robobee_data_dir
@@ -137,11 +138,11 @@ def lift_comparison(man: Manifest, found: FoundData) -> dict:
 
 
 def _design_rows(notes: list[str]) -> list[dict]:
-    from templatedesign.config import build, validate
-    from templatedesign.models import PRESETS, flapping_wing
-    from templatedesign.simulate import simulate
-    from templatedesign.solve import DesignProblem
-
+    from ..config.files import build
+    from ..config.schema import validate
+    from ..design.solve import DesignProblem
+    from ..models import PRESETS, flapping_wing
+    from ..verify.simulate import simulate
     from .common import _with_formulation
 
     rows = []
@@ -174,7 +175,7 @@ def _design_rows(notes: list[str]) -> list[dict]:
 
 
 def _design_row(kind, preset, params, q, dq, u, period, kf, **extra):
-    from templatedesign.models import MG_PER_MN
+    from ..models import MG_PER_MN
 
     f = 1000.0 / period
     force = float(np.max(np.abs(u)))
@@ -315,7 +316,7 @@ def _figure(df: pd.DataFrame, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from templatedesign.plots import save_figure
+    from ..present.plots import save_figure
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 8), squeeze=False)
     markers = {"tracked": "*", "table": "o", "initial design, open loop": "s",

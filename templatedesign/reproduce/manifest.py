@@ -50,7 +50,14 @@ __all__ = [
 ]
 
 #: The manifest of the data shipped with the package.
-PACKAGED_MANIFEST = Path(__file__).resolve().parents[1] / "datasets" / "robobee" / "manifest.toml"
+PACKAGED_MANIFEST = (
+    Path(__file__).resolve().parents[1]
+    / "models"
+    / "robobee"
+    / "datasets"
+    / "robobee"
+    / "manifest.toml"
+)
 
 _TABLE_KEYS = {
     "files", "description", "vehicle", "actuator", "transmission", "wing", "model",

@@ -33,8 +33,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from templatedesign.errors import DataFormatError
-from templatedesign.models import PRESETS
+from ..errors import DataFormatError
+from ..models import PRESETS
 
 __all__ = [
     "REFERENCE_VOLTAGE_V",
@@ -110,7 +110,7 @@ def force_per_volt(preset: str) -> float:
 
 
 #: The copy of the measured data shipped with the package.
-PACKAGED = Path(__file__).resolve().parents[1] / "datasets" / "robobee"
+PACKAGED = Path(__file__).resolve().parents[1] / "models" / "robobee" / "datasets" / "robobee"
 
 
 def robobee_data_dir(data_dir: str | Path | None = None) -> Path:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..plots import save_figure
+from ..present.plots import save_figure
 from .base import FigureOutput, write_table
 from .common import original_design, solve_config
 

@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import check, flatten_dotted, load_config, set_dotted, validate
+from ..config.files import check, flatten_dotted, load_config, set_dotted
+from ..config.schema import validate
 from ..errors import ConfigError
 
 __all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
@@ -154,7 +155,7 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
     -------
     SweepFile
     """
-    from ..config import apply_overrides
+    from ..config.files import apply_overrides
 
     raw = load_config(path)
     source = str(path)

@@ -69,12 +69,12 @@ class SweepResult:
         return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
 
     def __repr__(self) -> str:
-        from ..display import sweep_repr
+        from ..present.display import sweep_repr
 
         return sweep_repr(self)
 
     def _repr_html_(self) -> str:
-        from ..display import sweep_html
+        from ..present.display import sweep_html
 
         return sweep_html(self)
 

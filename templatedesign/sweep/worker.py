@@ -1,7 +1,7 @@
 """Running sweep cases in a worker: one compiled solver per (model, structure), re-used.
 
 A worker (a local process or a Dask worker) keeps, per thread, the models, templates and compiled
-:class:`~templatedesign.solve.DesignProblem` objects it has built; every case that shares a model
+:class:`~templatedesign.design.solve.DesignProblem` objects it has built; every case that shares a model
 and solver structure re-solves the same compiled solver with new parameters and bounds, warm-started
 from the previous case of its chunk.
 """
@@ -19,9 +19,10 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
-from ..config import build, validate
+from ..config.files import build
+from ..config.schema import validate
+from ..cycle.metrics import flat_metrics
 from ..errors import UserInputError
-from ..metrics import flat_metrics
 
 __all__ = ["run_chunk", "iter_chunk", "run_case", "result_row", "failure_row", "set_reporting"]
 
@@ -45,7 +46,7 @@ def _base_row(case: Mapping[str, Any]) -> dict[str, Any]:
 
 def failure_row(case: Mapping[str, Any], status: str, message: str, **extra: Any) -> dict[str, Any]:
     """The row of a case that produced no design (infeasible, invalid, exception)."""
-    from ..solve import versions
+    from ..design.results import versions
 
     row = _base_row(case)
     row.update(status=status, success=False, ok=False, message=message)
@@ -57,12 +58,12 @@ def failure_row(case: Mapping[str, Any], status: str, message: str, **extra: Any
 
 
 def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) -> dict[str, Any]:
-    """Flatten a :class:`~templatedesign.solve.DesignResult` into one table row.
+    """Flatten a :class:`~templatedesign.design.solve.DesignResult` into one table row.
 
     Metrics are ``metric.KEY``; the per-actuator ones ``metric.actuators.NAME.FIELD`` (e.g.
-    ``metric.actuators.x1.peak_force_mN``, :func:`~templatedesign.metrics.flat_metrics`).
+    ``metric.actuators.x1.peak_force_mN``, :func:`~templatedesign.cycle.metrics.flat_metrics`).
     """
-    from ..solve import versions
+    from ..design.results import versions
 
     row = _base_row(case)
     v = result.verification
@@ -91,13 +92,13 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
 
 
 def multipoint_row(case: Mapping[str, Any], res, timings: Mapping[str, float]) -> dict[str, Any]:
-    """Flatten a :class:`~templatedesign.multipoint.MultiPointResult` into one table row.
+    """Flatten a :class:`~templatedesign.design.multipoint.MultiPointResult` into one table row.
 
     Shared hardware as ``param.*``; per point ``point.NAME.param.*`` (operational),
     ``point.NAME.metric.*`` and ``point.NAME.verify.ok``; per scenario the same under
     ``scenario.K.point.NAME.*`` (K counts the scenarios besides the nominal one from 1).
     """
-    from ..solve import versions
+    from ..design.results import versions
 
     row = _base_row(case)
     row.update(
@@ -149,7 +150,7 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
     dict
         The case's table row.
     """
-    from ..solve import InfeasibleDesignError
+    from ..errors import InfeasibleDesignError
 
     st = _state()
     t0 = time.perf_counter()

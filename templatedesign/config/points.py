@@ -1,0 +1,147 @@
+"""Configs of several operating points (``[[operating_points]]``) and scenarios (``[robust]``).
+
+Each point is the config with the point's overrides; each scenario the config with other values
+of model constants. Both are built like any config (:func:`templatedesign.config.build`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..errors import ConfigError
+from .schema import Config, validate
+
+
+def _config():
+    from . import files as config  # imported on use: no cycle at import
+
+    return config
+
+
+__all__ = ["POINT_PREFIXES", "build_points", "build_scenarios"]
+
+#: What an operating point may override.
+POINT_PREFIXES = ("template.", "constraints.", "outputs.")
+
+
+def build_points(cfg: Config, source: str, cache: dict, structure) -> tuple:
+    """(name, weight, DesignSpec) of each operating point: the config with the point's overrides."""
+    base = cfg.model_dump(exclude={"operating_points"})
+    out, names = [], set()
+    for i, entry in enumerate(cfg.operating_points):
+        name = entry.get("name")
+        where = f"{source}: operating_points[{i}]"
+        if not isinstance(name, str) or not name:
+            raise ConfigError("an operating point needs a name", where=where, fix='name = "hover"')
+        where = f"{source}: operating_points.{name}"
+        if name in names:
+            raise ConfigError(f"the name {name!r} is used by two operating points", where=where)
+        names.add(name)
+        weight = entry.get("weight", 1.0)
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, (int, float))
+            or not (math.isfinite(weight) and weight >= 0)
+        ):
+            raise ConfigError(f"weight = {weight!r}: need a number >= 0", where=f"{where}.weight")
+        raw = _config()._deepcopy(base)
+        for key, value in (
+            _config()
+            .flatten_dotted({k: v for k, v in entry.items() if k not in ("name", "weight")})
+            .items()
+        ):
+            if not key.startswith(POINT_PREFIXES):
+                raise ConfigError(
+                    f"{key!r} cannot differ between operating points",
+                    where=f"{where}.{key}",
+                    fix=f"override keys under {', '.join(p.rstrip('.') for p in POINT_PREFIXES)}",
+                )
+            _config().set_dotted(raw, key, value, where=f"{where}.{key}")
+        built = _config().build(validate(raw, source=where), source=where, cache=cache)
+        if built.structure != structure:
+            raise ConfigError(
+                "an operating point changes the problem's structure (e.g. template.knots)",
+                where=where,
+                fix="keep the knots and solver settings the same for every point",
+            )
+        out.append((name, float(weight), built.spec))
+    if not out:
+        raise ConfigError("operating_points is empty", where=f"{source}: operating_points")
+    return tuple(out)
+
+
+def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
+    """(values, Built) of every combination of the ``[robust]`` model values.
+
+    ``objective`` and ``share`` (operational parameters shared by the scenarios, e.g.
+    ``["frequency"]``) are read by :meth:`~templatedesign.config.Built.solve_points`.
+    """
+    import itertools
+
+    from ..design.multipoint import ROBUST_OBJECTIVES
+
+    where = f"{source}: robust"
+    table = dict(cfg.robust or {})
+    objective = table.pop("objective", "nominal")
+    if objective not in ROBUST_OBJECTIVES:
+        raise ConfigError(
+            f"objective = {objective!r} is not one of {list(ROBUST_OBJECTIVES)}",
+            where=f"{where}.objective",
+        )
+    share = table.pop("share", [])
+    if not (isinstance(share, list) and all(isinstance(s, str) for s in share)):
+        raise ConfigError(
+            f"share = {share!r}: need a list of names",
+            where=f"{where}.share",
+            fix='write e.g. share = ["frequency"]',
+        )
+    model = _config()._model(cfg, source, cache)
+    ops = [p.name for p in model.parameters if p.operational or p.name == model.time_scale]
+    for name in share:
+        if name != "frequency" and name not in ops:
+            raise ConfigError(
+                f"share: {name!r} is not an operational parameter of model {model.name!r}",
+                where=f"{where}.share",
+                fix=f"use 'frequency' or one of {ops} (hardware is always shared)",
+            )
+    table = _config().flatten_dotted(table)
+    if not table:
+        raise ConfigError("[robust] lists no model values", where=where,
+                          fix='write e.g. "model.k_phi" = [27.0, 33.0]')  # fmt: skip
+    for key, values in table.items():
+        if not key.startswith("model."):
+            raise ConfigError(
+                f"{key!r}: scenarios vary model constants only",
+                where=f"{where}.{key}",
+                fix='write "model.NAME" = [values]',
+            )
+        ok = (
+            isinstance(values, list)
+            and values
+            and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in values
+            )
+        )
+        if not ok:
+            raise ConfigError(
+                f"{key} = {values!r}: need a non-empty list of finite numbers",
+                where=f"{where}.{key}",
+            )
+    base = cfg.model_dump(exclude={"operating_points", "robust"}, exclude_unset=True)
+    out = []
+    for combo in itertools.product(*table.values()):
+        values = dict(zip(table, (float(v) for v in combo), strict=True))
+        raw = _config()._deepcopy(base)
+        for key, value in values.items():
+            _config().set_dotted(raw, key, value, where=f"{where}.{key}")
+        label = ", ".join(f"{k}={v:g}" for k, v in values.items())
+        built = _config().build(validate(raw, source=f"{where} ({label})"), source=f"{where} ({label})",
+                      cache=cache)  # fmt: skip
+        if (
+            built.structure != structure
+            or built.model.param_names != _config()._model(cfg, source, cache).param_names
+        ):
+            raise ConfigError("a scenario changes the problem's structure", where=where)
+        out.append((values, built))
+    return tuple(out)

@@ -1,0 +1,248 @@
+"""The schema of a config file (pydantic models) and its validation with precise messages.
+
+Keys of ``[template]`` and string keys of ``[solver]`` that the core does not know belong to the
+model's family; they are collected here and checked against the family once the model is built
+(:func:`templatedesign.config.check`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
+
+from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
+from ..design.settings import Structure, Weights
+from ..errors import ConfigError
+
+# the config's defaults are the library's: one place for each
+_W, _S = Weights(), Structure()
+
+__all__ = [
+    "Config",
+    "OutputConfig",
+    "PRESETS",
+    "PRESET_NAMES",
+    "RatioConfig",
+    "SolverConfig",
+    "TEMPLATE_KEYS",
+    "TemplateConfig",
+    "VerifyConfig",
+    "WeightsConfig",
+    "validate",
+]
+
+PRESETS: dict[str, str] = {
+    "sdab": "templatedesign.models.robobee.wing:sdab",
+    "bigbee": "templatedesign.models.robobee.wing:bigbee",
+    "resonator": "templatedesign.models.resonator:resonator",
+}
+PRESET_NAMES = tuple(PRESETS)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Pull(_Strict):
+    """Quadratic pull of a parameter towards a target: weight (p / target - 1)^2."""
+
+    target: float
+    weight: float = Field(ge=0)
+
+
+class WeightsConfig(_Strict):
+    """Objective weights (dimensionless; see :class:`templatedesign.design.problem.Weights`)."""
+
+    power: float = Field(_W.power, ge=0)
+    force: float = Field(_W.force, ge=0)
+    rms: float = Field(_W.rms, ge=0)
+    peak: float = Field(_W.peak, ge=0)
+    dy: float = Field(_W.dy, ge=0)
+    frequency_target_hz: PositiveFloat | None = None
+    frequency_weight: float = Field(0.0, ge=0)
+    pull: dict[str, Pull] = Field(default_factory=dict)
+    outputs: dict[str, float] = Field(default_factory=dict)
+    #: ratio name (of ``[ratios]``) -> weight on the ratio / its magnitude at the start
+    ratios: dict[str, float] = Field(default_factory=dict)
+
+
+class OutputConfig(_Strict):
+    """Bounds on one model output over the cycle, in the output's own unit."""
+
+    min_mean: float | None = None
+    max_mean: float | None = None
+    max_peak: PositiveFloat | None = None
+    #: signed bounds on the value at every knot of the cycle
+    min_value: float | None = None
+    max_value: float | None = None
+
+    @model_validator(mode="after")
+    def _ordered(self) -> OutputConfig:
+        for lo, hi in (("min_mean", "max_mean"), ("min_value", "max_value")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and a > b:
+                raise ValueError(f"{lo} = {a} is above {hi} = {b}")
+        return self
+
+
+class RatioConfig(_Strict):
+    """A ratio of two outputs' cycle means (e.g. thrust per hydrodynamic power) and its bounds."""
+
+    numerator: str
+    denominator: str
+    min: float | None = None
+    max: float | None = None
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RatioConfig:
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min = {self.min} is above max = {self.max}")
+        if self.numerator == self.denominator:
+            raise ValueError(f"numerator and denominator are both {self.numerator!r}")
+        return self
+
+
+class TemplateConfig(_Strict):
+    """The template: the model family's recipe, a sinusoid, or a measured cycle.
+
+    Keys other than these are the family's (the flapping wing's ``stroke_pp_deg``,
+    ``hinge_pp_deg``, ``drive_frequency_hz``, ``force_amplitude_mN``); they are collected in
+    ``family`` and checked against what the model's family understands.
+    """
+
+    kind: Literal["simulated", "sinusoid", "measured"] = "simulated"
+    knots: int = Field(_S.knots, ge=8, le=2000)
+    amplitudes: list[float] | None = None
+    phases_deg: list[float] | None = None
+    file: str | None = None
+    frequency_hz: PositiveFloat | None = None
+    family: dict[str, PositiveFloat] = Field(default_factory=dict)
+
+
+class SolverConfig(_Strict):
+    """Solver options (structural choices rebuild the solver)."""
+
+    hessian: Literal["exact", "limited-memory"] = _S.hessian
+    peak: Literal["epigraph", "logsumexp"] = _S.peak
+    displacement: Literal["linearized", "series"] = _S.displacement
+    perturb: Literal["passive", "all"] = _S.perturb
+    backend: Literal["ipopt", "reduced"] = _S.backend
+    #: the model family's structural options (the flapping wing's ``lift``); any other
+    #: string-valued key of ``[solver]`` is collected here and checked against the family
+    options: dict[str, str] = Field(default_factory=dict)
+    dy_step_max: PositiveFloat = _S.dy_step_max
+    dy_max: PositiveFloat = _S.dy_max
+    starts: int = Field(1, ge=1, le=1000)
+    ipopt: dict[str, float | int | str] = Field(default_factory=dict)
+
+
+class VerifyConfig(_Strict):
+    """Verification by simulation."""
+
+    enabled: bool = True
+    tolerance: PositiveFloat = VERIFY_TOLERANCE
+    phase_tolerance_deg: PositiveFloat = PHASE_TOLERANCE_DEG
+
+
+class Config(_Strict):
+    """A whole design run.
+
+    ``model_factory`` (``"package.module:function"`` or ``"path/to/file.py:function"``) names a
+    function returning your own :class:`~templatedesign.model.Model`; it is called with the
+    ``[model]`` entries as keyword arguments (and ``knots`` if it takes one), and ``preset`` is
+    then ignored. Such a model takes a sinusoidal template (``template.amplitudes``, one per
+    coordinate [unit], and ``template.phases_deg``) or a measured one (``template.kind =
+    "measured"``).
+    """
+
+    preset: Literal[PRESET_NAMES] = "sdab"  # type: ignore[valid-type]
+    formulation: Literal["ours", "paper"] = "ours"  # templatedesign.design.formulation
+    model_factory: str | None = None
+    model: dict[str, float] = Field(default_factory=dict)
+    template: TemplateConfig = Field(default_factory=TemplateConfig)
+    constraints: dict[str, float] = Field(default_factory=dict)
+    outputs: dict[str, OutputConfig] = Field(default_factory=dict)
+    #: ratios of two outputs' cycle means: ``numerator``, ``denominator``, ``min``, ``max``
+    ratios: dict[str, RatioConfig] = Field(default_factory=dict)
+    weights: WeightsConfig = Field(default_factory=WeightsConfig)
+    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    fixed: dict[str, float] = Field(default_factory=dict)
+    initial: dict[str, float] = Field(default_factory=dict)
+    solver: SolverConfig = Field(default_factory=SolverConfig)
+    verify: VerifyConfig = Field(default_factory=VerifyConfig)
+    #: several operating points of one hardware design: each a table with ``name``, optional
+    #: ``weight`` and dotted overrides of ``template.*``, ``constraints.*``, ``outputs.*``
+    operating_points: list[dict[str, Any]] | None = None
+    #: robust design: dotted model-constant keys -> lists of values (their combinations are the
+    #: scenarios, besides the nominal model), ``objective`` ("nominal", "worst", "mean") and
+    #: ``share`` (operational parameters shared by the scenarios, e.g. ["frequency"])
+    robust: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> Config:
+        for name, (lo, hi) in self.bounds.items():
+            if lo > hi:
+                raise ValueError(f"bounds.{name}: lower bound {lo} is above upper bound {hi}")
+        return self
+
+
+def _where(source: str, loc: Sequence[Any]) -> str:
+    key = ".".join(str(x) for x in loc)
+    return f"{source}: {key}" if key else source
+
+
+TEMPLATE_KEYS = set(TemplateConfig.model_fields) - {"family"}
+_SOLVER_KEYS = set(SolverConfig.model_fields) - {"options"}
+
+
+def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Move keys of ``[template]`` and string keys of ``[solver]`` the core does not know into
+    their ``family`` / ``options`` tables (checked against the model's family in :func:`build`)."""
+    raw = dict(raw)
+    t = raw.get("template")
+    if isinstance(t, Mapping) and set(t) - TEMPLATE_KEYS - {"family"}:
+        t = dict(t)
+        fam = dict(t.get("family", {}))
+        for k in set(t) - TEMPLATE_KEYS - {"family"}:
+            fam[k] = t.pop(k)
+        t["family"] = fam
+        raw["template"] = t
+    so = raw.get("solver")
+    if isinstance(so, Mapping):
+        extra = {
+            k: v
+            for k, v in so.items()
+            if k not in _SOLVER_KEYS and k != "options" and isinstance(v, str)
+        }  # each string key on its own: a mistyped number still reads "unknown key"
+        if extra:
+            so = {k: v for k, v in so.items() if k not in extra}
+            so["options"] = {**dict(so.get("options", {})), **extra}
+            raw["solver"] = so
+    return raw
+
+
+def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
+    """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`."""
+    from ..design.formulation import apply_formulation
+
+    try:
+        return Config.model_validate(_family_keys(apply_formulation(raw)))
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = list(err.get("loc", ()))
+        if loc[:2] in (["template", "family"], ["solver", "options"]):
+            loc = [loc[0], *loc[2:]]  # the family's keys are written where the user wrote them
+        msg = err.get("msg", "invalid value")
+        if err.get("type") == "extra_forbidden":
+            msg = "unknown key"
+            fix = "remove it or check its spelling (see the README's configuration section)"
+        elif err.get("type") in ("finite_number",):
+            fix = "give a finite number"
+        else:
+            fix = "correct the value"
+        value = err.get("input")
+        detail = f"{msg} (got {value!r})" if err.get("type") != "extra_forbidden" else msg
+        more = f" [and {len(exc.errors()) - 1} more problem(s)]" if len(exc.errors()) > 1 else ""
+        raise ConfigError(detail + more, where=_where(source, loc), fix=fix) from None

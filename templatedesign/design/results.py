@@ -1,0 +1,518 @@
+"""Inputs and results of a design solve: :class:`DesignSpec`, :class:`DesignResult`, :class:`Verification`."""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from ..cycle.metrics import actuator_metrics, nested_metrics
+from ..cycle.template import Template
+from ..errors import ConfigError
+from ..model.family import OutputBounds, RatioBounds
+from .problem import DesignNLP
+from .settings import Weights
+
+__all__ = [
+    "ATTRACTING",
+    "SolveStatus",
+    "SolverStats",
+    "DesignResult",
+    "DesignSpec",
+    "PHASE_TOLERANCE_DEG",
+    "PreparedSolve",
+    "TEMPLATE_DEVIATION_NOTE",
+    "VERIFY_TOLERANCE",
+    "Verification",
+    "versions",
+]
+
+VERIFY_TOLERANCE = 0.05
+#: Largest phase error of a coordinate's fundamental in a verified design [deg].
+PHASE_TOLERANCE_DEG = 3.0
+#: Constraint data that bound the time scale instead of building rows, and the dimensionless
+TEMPLATE_DEVIATION_NOTE = 0.25
+#: An orbit counts as attracting when its largest Floquet multiplier is below this (1 minus a
+#: margin for the integrator's own numerical damping, so an undamped orbit is not passed).
+ATTRACTING = 1.0 - 1e-3
+
+
+class SolveStatus(enum.Enum):
+    """How a solve ended, from IPOPT's return status; each member says what to try.
+
+    ``SolveStatus.from_ipopt(status)`` maps IPOPT's status string; ``.ok`` is True for a usable
+    design and ``.fix`` is the advice for the others.
+    """
+
+    SOLVED = "optimal design found"
+    ACCEPTABLE = "solved to IPOPT's acceptable (looser) tolerance"
+    INFEASIBLE = "the constraints admit no design the solver could find"
+    ITERATION_LIMIT = "the iteration limit was reached"
+    RESTORATION_FAILED = "the solver could not restore feasibility"
+    NUMERICAL = "numerical trouble in the solver"
+    ENERGY = "the predicted cycle breaks the energy balance (energy from nowhere)"
+    FAILED = "the solver failed"
+
+    @classmethod
+    def from_ipopt(cls, status: str) -> SolveStatus:
+        """The member of IPOPT's return status ``status``.
+
+        Parameters
+        ----------
+        status : str
+            IPOPT's ``return_status``.
+        """
+        table = {
+            "Solve_Succeeded": cls.SOLVED,
+            "Solved_To_Acceptable_Level": cls.ACCEPTABLE,
+            "Infeasible_Problem_Detected": cls.INFEASIBLE,
+            "Maximum_Iterations_Exceeded": cls.ITERATION_LIMIT,
+            "Restoration_Failed": cls.RESTORATION_FAILED,
+            "Error_In_Step_Computation": cls.NUMERICAL,
+            "Invalid_Number_Detected": cls.NUMERICAL,
+            "Energy_Balance_Violated": cls.ENERGY,
+        }
+        return table.get(status, cls.FAILED)
+
+    @property
+    def ok(self) -> bool:
+        """A usable design."""
+        return self in (SolveStatus.SOLVED, SolveStatus.ACCEPTABLE)
+
+    @property
+    def fix(self) -> str:
+        """What to try."""
+        return {
+            SolveStatus.SOLVED: "",
+            SolveStatus.ACCEPTABLE: "tighten nothing; check the verification",
+            SolveStatus.INFEASIBLE: "relax the constraints named in the message, or widen bounds",
+            SolveStatus.ITERATION_LIMIT: "more starts, or solver.ipopt.max_iter, or the "
+            "limited-memory Hessian",
+            SolveStatus.RESTORATION_FAILED: "more starts, or a start closer to a feasible design",
+            SolveStatus.NUMERICAL: "check the model for non-finite values at the bounds",
+            SolveStatus.ENERGY: "keep the cubic transmission in the range of its series "
+            "(constraints.tau2_max_epsilon, default 0.2, or a smaller tau2_max_ratio) and check "
+            "the model's dissipation and external forces",
+            SolveStatus.FAILED: "more starts (--starts 5)",
+        }[self]
+
+
+@dataclass(frozen=True)
+class SolverStats(Mapping):
+    """What the solver did, typed; reads like the JSON ``solver`` object (``stats["iterations"]``).
+
+    Attributes
+    ----------
+    iterations : int
+        IPOPT iterations of the kept start.
+    time_s, wall_time_s, build_time_s : float
+        IPOPT's time for the kept start, all starts, building the problem [s].
+    objective : float
+        Objective at the solution.
+    hessian : str
+        ``"exact"`` or ``"limited-memory"``.
+    return_status : str
+        IPOPT's return status.
+    starts, succeeded_starts : int
+        Starts run and those that converged.
+    knots : int
+        Template knots.
+    peak_formulation, displacement_constraint : str
+        Structural choices.
+    backend : str
+        What solved the kept start: ``"ipopt"``, ``"reduced"`` (the reduced-space
+        interior-point method), or IPOPT after a reduced solve that failed (named with its
+        status).
+    options : dict
+        The family's structural options.
+    output_scales : dict
+        Objective scale of each output [unit].
+    constants : dict
+        Runtime constants of the solve.
+    ipopt_options : dict
+        IPOPT options.
+    versions : dict
+        Library versions.
+    template_deviation : dict
+        Per perturbed coordinate: largest departure from the template / its amplitude.
+    extra : dict
+        Multi-start details (``start_objectives``, ``agreeing_starts``) and other keys.
+    """
+
+    iterations: int
+    time_s: float
+    wall_time_s: float
+    objective: float
+    hessian: str
+    return_status: str
+    starts: int
+    succeeded_starts: int
+    build_time_s: float
+    peak_formulation: str
+    displacement_constraint: str
+    knots: int
+    backend: str = "ipopt"
+    options: dict = field(default_factory=dict)
+    output_scales: dict = field(default_factory=dict)
+    constants: dict = field(default_factory=dict)
+    ipopt_options: dict = field(default_factory=dict)
+    versions: dict = field(default_factory=dict)
+    template_deviation: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON ``solver`` object."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
+        out.update(self.extra)
+        return out
+
+    def __getitem__(self, key: str) -> Any:
+        return self.to_dict()[key]
+
+    def __iter__(self):
+        return iter(self.to_dict())
+
+    def __len__(self) -> int:
+        return len(self.to_dict())
+
+
+def versions() -> dict[str, str]:
+    """Library, CasADi, IPOPT (as bundled with CasADi) and NumPy versions of this run."""
+    import platform
+
+    import casadi
+
+    from .. import __version__
+
+    return {
+        "templatedesign": __version__,
+        "casadi": casadi.__version__,
+        "ipopt": f"bundled with casadi {casadi.__version__} (linear solver mumps)",
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """Everything one solve needs besides the compiled structure.
+
+    Parameters
+    ----------
+    template : Template
+        Target cycle; its columns are matched to the model's coordinates by name, and a template
+        with another number of knots is resampled periodically to the structure's.
+    weights : Weights
+        Objective weights.
+    data : mapping
+        Constraint data by name (``min_lift_mg``, ``tau2_max_ratio``, ``density_min``,
+        ``density_max``, ``ar_min``, ``ar_max``, ``frequency_min_hz``, ``frequency_max_hz``).
+    bounds : mapping
+        Parameter name -> (lower, upper) overriding the model's bounds [unit].
+    fixed : mapping
+        Parameter name -> value held fixed [unit].
+    constants : mapping
+        Runtime constant name -> value (e.g. ``k_phi``).
+    initial : mapping
+        Parameter name -> starting value (default: the model's initial design); a value outside
+        the bounds is moved onto the nearest bound.
+    outputs : mapping
+        Output name -> :class:`~templatedesign.model.family.OutputBounds` (``min_mean``, ``max_mean``,
+        ``max_peak``, ``min_value``, ``max_value`` in the output's unit), exact rows of the NLP.
+    ratios : mapping
+        Ratio name -> :class:`~templatedesign.model.family.RatioBounds`: a ratio of two outputs'
+        cycle means, bounded (``min``, ``max``) and reported as ``ratio_NAME`` in the metrics;
+        ``Weights.ratios`` can weight it in the objective.
+    """
+
+    template: Template
+    weights: Weights = field(default_factory=Weights)
+    data: Mapping[str, float] = field(default_factory=dict)
+    bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    constants: Mapping[str, float] = field(default_factory=dict)
+    initial: Mapping[str, float] = field(default_factory=dict)
+    outputs: Mapping[str, OutputBounds] = field(default_factory=dict)
+    ratios: Mapping[str, RatioBounds] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, r in self.ratios.items():
+            if not isinstance(r, RatioBounds):
+                raise ConfigError(
+                    f"ratios[{name!r}] is a {type(r).__name__}, not RatioBounds",
+                    where=f"ratios.{name}",
+                    fix="write DesignSpec(ratios={'eff': RatioBounds('thrust', 'power', min=1)})",
+                )
+        for name, b in self.outputs.items():
+            if not isinstance(b, OutputBounds):
+                raise ConfigError(
+                    f"outputs[{name!r}] is a {type(b).__name__}, not OutputBounds",
+                    where=f"outputs.{name}",
+                    fix="write DesignSpec(outputs={'thrust': OutputBounds(min_mean=20.0)})",
+                )
+
+
+@dataclass(frozen=True)
+class PreparedSolve:
+    """A specification made ready for one solve (:meth:`DesignProblem.prepare`).
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The specification, resampled to the structure's knots.
+    nlp : DesignNLP
+        The compiled NLP with the rows the output bounds need.
+    data : dict
+        Constraint data of the solve.
+    outputs : dict
+        Output bounds (the family's spellings translated).
+    theta : ndarray
+        Solver parameters.
+    lbg, ubg : ndarray
+        Constraint bounds of the solve.
+    output_scale : ndarray
+        Objective scale of each output [unit].
+    """
+
+    spec: DesignSpec
+    nlp: DesignNLP
+    data: dict[str, float]
+    outputs: dict[str, OutputBounds]
+    theta: np.ndarray | None
+    lbg: np.ndarray | None
+    ubg: np.ndarray | None
+    output_scale: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Simulation of the optimal actuator force against the optimiser's prediction.
+
+    Attributes
+    ----------
+    ok : bool
+        The simulation converged to a periodic orbit that attracts nearby motions and every
+        compared metric is within its tolerance (``tolerances``).
+    converged : bool
+        The shooting method found a periodic orbit.
+    tolerance : float
+        Largest acceptable relative error.
+    relative_errors : dict
+        |simulated - predicted| / scale per compared metric (``scales``).
+    predicted, simulated : dict
+        The compared metrics.
+    residual : float
+        Periodicity residual max |x(T) - x(0)| of the simulated orbit.
+    message : str
+        What the comparison found and, on failure, what to try.
+    simulated_metrics : dict
+        All cycle metrics of the simulated steady state (same names as ``DesignResult.metrics``).
+    trajectory : dict of ndarray
+        The simulated cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``outputs``.
+    floquet_multiplier : float
+        Largest modulus of the orbit's Floquet multipliers (below 1: the orbit is attracting).
+    phase_errors_deg : dict
+        Per coordinate: phase of the simulated fundamental minus the predicted one [deg].
+    phases_deg : dict
+        Per coordinate: phase of the fundamental of the ``template``, the ``predicted`` and the
+        ``simulated`` motion [deg] (sine convention, A sin(2 pi t / T + phase)).
+    phase_tolerance_deg : float
+        Largest acceptable phase error [deg].
+    scales : dict
+        Per compared metric, the denominator of its relative error: |predicted|, and for the
+        mean of a declared output the larger of that and the output's scale (declared
+        ``scale=``, else the predicted cycle amplitude), so a zero-mean output is compared
+        with its size (:func:`~templatedesign.verify.verification.comparison_scales`).
+    tolerances : dict
+        Per compared metric, the largest acceptable |simulated - predicted| [its unit]:
+        ``tolerance * scale``, or the output's ``verify_atol``.
+    """
+
+    ok: bool
+    converged: bool
+    tolerance: float
+    relative_errors: dict[str, float]
+    predicted: dict[str, float]
+    simulated: dict[str, float]
+    residual: float
+    message: str
+    simulated_metrics: dict[str, float] = field(default_factory=dict)
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    floquet_multiplier: float = float("nan")
+    phase_errors_deg: dict[str, float] = field(default_factory=dict)
+    phases_deg: dict[str, dict[str, float]] = field(default_factory=dict)
+    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG
+    scales: dict[str, float] = field(default_factory=dict)
+    tolerances: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "ok": self.ok,
+            "converged": self.converged,
+            "floquet_multiplier": self.floquet_multiplier,
+            "tolerance": self.tolerance,
+            "relative_errors": self.relative_errors,
+            "scales": self.scales,
+            "tolerances": self.tolerances,
+            "phase_errors_deg": self.phase_errors_deg,
+            "phase_tolerance_deg": self.phase_tolerance_deg,
+            "phases_deg": self.phases_deg,
+            "predicted": self.predicted,
+            "simulated": self.simulated,
+            "periodicity_residual": self.residual,
+            "message": self.message,
+        }
+
+    def __repr__(self) -> str:
+        from ..present.display import verification_repr
+
+        return verification_repr(self)
+
+    def _repr_html_(self) -> str:
+        from ..present.display import verification_html
+
+        return verification_html(self)
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """Outcome of a design optimisation.
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT converged (to tolerance or acceptable level).
+    status : str
+        IPOPT's return status.
+    message : str
+        What happened and, on failure, what to try.
+    params : dict
+        Optimal design, name -> value [unit].
+    metrics : dict
+        Predicted cycle metrics of the optimal design, name -> number (see
+        :func:`~.metrics.cycle_metrics`); each actuator's are ``actuators.NAME.FIELD``
+        (``peak_force_mN``, ``peak_displacement_mm``, ``displacement_limit_mm``,
+        ``mean_power_mW``, ``peak_displacement_series_mm``, ``net_power_mW``), nested as
+        ``metrics.actuators.NAME.FIELD`` in :meth:`to_dict` and by :attr:`actuators`.
+    initial_params, initial_metrics : dict
+        The reference design and its metrics on the same template.
+    active_constraints : list of str
+        Names of active constraints and bounds (``bound:<name>_min|max``).
+    constraints : dict
+        Per named constraint: ``active``, ``slack`` (distance to the nearest bound) and
+        ``multiplier``; ``actuator_displacement`` also has ``exact_mm``, ``series_mm``,
+        ``limit_mm`` and ``form``; with several actuators these are the actuator's nearest its
+        limit (named in ``actuator``), and ``actuators`` maps each actuator's name to its own
+        ``exact_mm``, ``series_mm``, ``limit_mm``, ``active``, ``slack``, ``multiplier``.
+    solver : SolverStats
+        ``iterations``, ``time_s``, ``objective``, ``hessian``, ``starts`` and multi-start info
+        (typed; also read as a mapping, ``result.solver["iterations"]``).
+    verification : Verification or None
+    trajectory : dict of ndarray
+        Predicted cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``v`` [mm/ms], ``outputs``.
+    initial_trajectory : dict of ndarray
+        The same for the reference design.
+    x : ndarray
+        The solver's (scaled) decision vector at the solution: design / scale, perturbation
+        Delta / 0.1, peak-force slacks.
+    model : Model or None
+        The model that was solved (for plots, animations and notebook display).
+    """
+
+    success: bool
+    status: str
+    message: str
+    params: dict[str, float]
+    metrics: dict[str, float]
+    initial_params: dict[str, float]
+    initial_metrics: dict[str, float]
+    active_constraints: list[str]
+    constraints: dict[str, dict[str, Any]]
+    solver: SolverStats
+    verification: Verification | None
+    trajectory: dict[str, Any] = field(repr=False)
+    initial_trajectory: dict[str, Any] = field(repr=False)
+    x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    model: Any = field(default=None, repr=False, compare=False)
+
+    @property
+    def outcome(self) -> SolveStatus:
+        """How the solve ended (:class:`SolveStatus`, with advice in ``.fix``)."""
+        return SolveStatus.from_ipopt(self.status)
+
+    @property
+    def ok(self) -> bool:
+        """Solved and, if verified, verified."""
+        return self.success and (self.verification is None or self.verification.ok)
+
+    @property
+    def actuators(self) -> dict[str, dict[str, float]]:
+        """Each actuator's predicted metrics by name (``metrics.actuators`` of the JSON)."""
+        return actuator_metrics(self.metrics)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The DESIGN §5 JSON document (per-actuator metrics nested as ``metrics.actuators``)."""
+        return {
+            "status": self.status,
+            "success": self.success,
+            "message": self.message,
+            "params": self.params,
+            "metrics": nested_metrics(self.metrics),
+            "initial_params": self.initial_params,
+            "initial_metrics": nested_metrics(self.initial_metrics),
+            "active_constraints": self.active_constraints,
+            "constraints": self.constraints,
+            "solver": self.solver.to_dict()
+            if isinstance(self.solver, SolverStats)
+            else self.solver,
+            "verification": None if self.verification is None else self.verification.to_dict(),
+        }
+
+    def __repr__(self) -> str:
+        from ..present.display import design_repr
+
+        return design_repr(self)
+
+    def _repr_html_(self) -> str:
+        from ..present.display import design_html
+
+        return design_html(self)
+
+    def plot(self, ax=None):
+        """The coordinates over the cycle: original (dashed), optimised, simulated (dotted).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; created when omitted.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            (:func:`templatedesign.present.plots.plot_cycle` draws every panel of the cycle.)
+        """
+        from ..present.display import plot_coordinates
+
+        return plot_coordinates(self, ax=ax)
+
+    def animate(self, frames: int = 40):
+        """The original and the optimised motion side by side, with the coordinates' traces.
+
+        Parameters
+        ----------
+        frames : int
+            Frames over one cycle.
+
+        Returns
+        -------
+        matplotlib.animation.FuncAnimation
+            In a notebook, ``IPython.display.HTML(anim.to_jshtml())`` plays it;
+            :func:`templatedesign.present.animate.write_gif` writes it as a GIF.
+        """
+        from ..present.display import animate_result
+
+        return animate_result(self, frames=frames)

@@ -1,0 +1,179 @@
+"""What the flapping wing adds to the core (:class:`~templatedesign.model.family.ModelFamily`).
+
+- ``constraints.min_lift_mg``: the wing's spelling of a floor on the mean of its ``lift`` output
+  [mg]. With the structural option ``lift = "exact"`` (default) it is the core's output bound
+  ``outputs.lift.min_mean`` (in mN); with ``lift = "linear"`` it is the paper's approximate form
+  A_w >= alpha delta (Sec. III-A.3.e), alpha calibrated per solve at the initial design; with
+  ``lift = "off"`` it is ignored.
+- Derived metrics with the DESIGN §5 names (``mean_lift_mg``, ``specific_lift``, ``aspect_ratio``,
+  ``wing_length_mm``, ``stroke_amplitude_deg``, ``hinge_amplitude_deg``) and the verification's
+  compared quantities (stroke and hinge amplitude, mean lift).
+- The template recipe of the paper: the initial design driven open loop, one steady cycle scaled to
+  the requested peak-to-peak stroke and hinge (``template.stroke_pp_deg``, ``hinge_pp_deg``).
+
+The wing's areal density and aspect-ratio limits are constraints the model itself declares
+(:func:`templatedesign.models.robobee.wing.flapping_wing`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from ...design.constraints import Constraint, ConstraintContext
+from ...model.declarations import ConstraintData
+from ...model.family import ModelFamily, OutputBounds
+
+__all__ = ["FlappingWingFamily", "MG_PER_MN"]
+
+MG_PER_MN = 1000.0 / 9.81
+"""Weight in mg of a force of 1 mN (g = 9.81 m/s^2)."""
+
+
+def _linear_lift(ctx: ConstraintContext):
+    # A_w >= alpha delta (paper III-A.3.e), alpha calibrated per solve from the template
+    return ctx.P["Aw"] - ctx.data["min_lift_alpha"] * ctx.P["delta"], 0.0, math.inf
+
+
+class FlappingWingFamily(ModelFamily):
+    """The 2-DOF passive-rotation flapping wing of :func:`~templatedesign.models.flapping_wing`."""
+
+    name = "flapping_wing"
+    options = {"lift": ("exact", "linear", "off")}
+    template_keys = ("stroke_pp_deg", "hinge_pp_deg", "drive_frequency_hz", "force_amplitude_mN")
+
+    def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
+        floor = ConstraintData("min_lift_mg", 0.0, "mg", lower=0.0, description="mean lift floor")
+        if options.get("lift") == "linear":
+            alpha = ConstraintData("min_lift_alpha", 0.0, "mm^2/ms", lower=0.0, computed=True)
+            return (floor, alpha)
+        return (floor,)
+
+    def translate(self, model, data, outputs, options):
+        data, outputs = dict(data), dict(outputs)
+        mode = options.get("lift", "exact")
+        if mode == "exact":
+            mg = data.pop("min_lift_mg", None)
+            if mg is not None and mg > 0:
+                floor = OutputBounds(min_mean=float(mg) / MG_PER_MN)
+                outputs["lift"] = floor.merged(outputs["lift"]) if "lift" in outputs else floor
+        elif mode == "off":
+            data.pop("min_lift_mg", None)
+        return data, outputs
+
+    def constraints(self, model, options) -> list[Constraint]:
+        if options.get("lift") != "linear":
+            return []
+        return [
+            Constraint(
+                "min_lift",
+                _linear_lift,
+                description="lift >= min_lift_mg in the paper's linear form A_w >= alpha delta",
+            )
+        ]
+
+    def prepare(
+        self,
+        model,
+        data: Mapping[str, float],
+        *,
+        initial: Mapping[str, float],
+        initial_output_means: Callable[[], Mapping[str, float]],
+        options: Mapping[str, str],
+    ) -> dict[str, float]:
+        """alpha of A_w >= alpha delta (linear lift form only).
+
+        At fixed kinematics the quasi-steady lift grows as (A_w / delta)^2 AR, so
+        alpha = (A_w0 / delta0) sqrt(min_lift / lift0 * AR0 / AR_min): calibrated at the initial
+        design and made conservative for the smallest admissible aspect ratio (as the authors did).
+        """
+        if options.get("lift") != "linear":
+            return {}
+        want = float(data.get("min_lift_mg", 0.0))
+        if want <= 0:
+            return {"min_lift_alpha": 0.0}
+        lift0 = float(initial_output_means()["lift"]) * MG_PER_MN
+        if lift0 <= 0:
+            return {"min_lift_alpha": 0.0}
+        ar0 = initial["Aw"] / initial["cbar2"]
+        ar_min = float(data.get("ar_min", 0.0)) or ar0
+        alpha = initial["Aw"] / initial["delta"] * math.sqrt(want / lift0 * max(ar0 / ar_min, 1.0))
+        return {"min_lift_alpha": alpha}
+
+    def metrics(self, model, params, base) -> dict[str, float]:
+        """Flapping-wing metrics (DESIGN §5 names) from a design and the generic cycle metrics.
+
+        ``specific_lift`` is the force-specific mean lift of the paper's Fig. 4C, mean lift [mg]
+        per peak actuator force [mN].
+        """
+        cbar = math.sqrt(params["cbar2"])
+        lift_mg = base.get("mean_lift", float("nan")) * MG_PER_MN
+        peak = base["peak_actuator_force_mN"]
+        return {
+            "mean_lift_mg": lift_mg,
+            "specific_lift": lift_mg / peak if peak > 0 else float("nan"),
+            "aspect_ratio": params["Aw"] / params["cbar2"],
+            "wing_length_mm": params["Aw"] / cbar,
+            "stroke_amplitude_deg": math.degrees(base["amplitude_phi"]),
+            "hinge_amplitude_deg": math.degrees(base["amplitude_psi"]),
+        }
+
+    def metric_rows(self, model) -> list[tuple[str, str]]:
+        return [
+            ("frequency_hz", "frequency [Hz]"),
+            ("mean_lift_mg", "mean lift [mg]"),
+            ("peak_actuator_force_mN", "peak actuator force [mN]"),
+            ("peak_actuator_displacement_mm", "peak actuator displacement [mm]"),
+            ("mean_mech_power_mW", "mean mech. power [mW]"),
+            ("specific_lift", "specific lift [mg/mN]"),
+            ("aspect_ratio", "aspect ratio [-]"),
+            ("wing_length_mm", "wing length L_w [mm]"),
+            ("stroke_amplitude_deg", "stroke amplitude [deg]"),
+            ("hinge_amplitude_deg", "hinge amplitude [deg]"),
+        ]
+
+    def requested_lines(self, model, requested, metrics) -> list[str]:
+        """The lift floor in mg, as the wing's users spell it (other output bounds as usual)."""
+        lines = []
+        mg = requested.get("min_lift_mg")
+        if mg:
+            lines.append(f"lift requested {mg:.1f} mg, attained {metrics['mean_lift_mg']:.1f} mg")
+        others = {k: v for k, v in requested.get("outputs", {}).items() if not (mg and k == "lift")}
+        return lines + super().requested_lines(model, {"outputs": others}, metrics)
+
+    def verification_keys(self, model) -> tuple[str, ...]:
+        return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
+
+    def geometry_artist(self, model):
+        """The chord section at the centre of pressure, seen from the tip."""
+        from .draw import WingSection
+
+        return WingSection
+
+    def _peak_to_peak(self, model, settings: Mapping[str, Any]) -> list[float]:
+        rec = model.metadata["template"]
+        return [
+            math.radians(settings.get("stroke_pp_deg") or rec["stroke_pp_deg"]),
+            math.radians(settings.get("hinge_pp_deg") or rec["hinge_pp_deg"]),
+        ]
+
+    def template(self, model, settings, *, knots: int):
+        """The paper's recipe: the initial design driven open loop, one cycle scaled."""
+        from ...cycle.template import simulated_template
+
+        pp = self._peak_to_peak(model, settings)
+        meta = model.metadata
+        return simulated_template(
+            model,
+            model.initial_params(),
+            frequency_hz=settings.get("drive_frequency_hz") or meta["drive_frequency_hz"],
+            force_amplitude=settings.get("force_amplitude_mN") or meta["force_amplitude"],
+            knots=knots,
+            peak_to_peak=dict(zip(model.coordinate_names, pp, strict=True)),
+        )
+
+    def sinusoid_defaults(self, model, settings):
+        """Stroke and hinge amplitudes of the preset; the hinge leads by a quarter cycle."""
+        amps = [v / 2 for v in self._peak_to_peak(model, settings)]
+        return amps, [0.0, math.pi / 2]

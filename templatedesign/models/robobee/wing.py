@@ -1,0 +1,294 @@
+"""The 7-parameter 2-DOF passive-rotation flapping wing (paper Sec. III, DESIGN §3).
+
+Units: mm, mg, ms, mN (1 mN = 1 mg mm / ms^2), rad. Coordinates q = (phi, psi): stroke (actuated
+through the cubic transmission) and passive hinge pitch. Design vector, in order::
+
+    cbar2 [mm^2]  tau1 [rad/mm]  mw [mg]  w_hinge [mm]  tau2 [rad/mm^3]  Aw [mm^2]  delta [ms]
+
+Geometry: span along y, chord hanging down -z in the stroke frame; a point at chordwise distance d
+below the spar and span position y is at R_z(phi) (-d sin psi, y, -d cos psi). The lumped wing mass
+sits at (y_cp, r_m cbar) with pitch inertia I_xx = m_w (r_m cbar)^2 (eq. 24); the centre of
+pressure at (y_cp, r_cp cbar), y_cp = r1 L_w, L_w = A_w / cbar. Hinge stiffness and damping are
+linear in the hinge width. Aerodynamics are quasi-steady blade-element forces at the centre of
+pressure (replaceable, :mod:`templatedesign.models.robobee.aero`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import sympy as sp
+
+from ...errors import ModelError
+from ...model.builder import ModelBuilder
+from ...model.declarations import Actuator, CubicTransmission
+from ...model.model import Model
+from .aero import AeroModel, SinusoidalCoefficients
+from .family import MG_PER_MN, FlappingWingFamily
+
+__all__ = ["flapping_wing", "PRESETS", "MG_PER_MN"]
+
+_COMMON: dict[str, float] = {
+    "r1": 0.49,  # spanwise centre of pressure / L_w (DESIGN §3)
+    "r2": 0.551,  # second moment of area, dimensionless (DESIGN §3)
+    "r_m": 0.5,  # chordwise position of the lumped mass / cbar (paper III-A.1)
+    "r_cp": 0.25,  # chordwise centre of pressure / cbar (paper footnote 9)
+    "rho_air": 1.225e-3,  # air density [mg/mm^3]
+    "k_psi_per_width": 3.0,  # hinge stiffness per width [mN mm / rad / mm]
+    "b_psi_per_width": 1.8,  # hinge damping per width [mN mm ms / rad / mm]
+}
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "sdab": {
+        "description": "split dual-actuator bee (SDAB), one wing and its actuator",
+        "initial": {
+            "cbar2": 3.2**2,
+            "tau1": 2.6666,
+            "mw": 0.55,
+            "w_hinge": 2.5,
+            "tau2": 0.0,
+            "Aw": 54.4,
+            "delta": 0.0758,
+        },
+        "constants": {
+            "k_phi": 30.0,  # stroke stiffness [mN mm/rad]
+            "m_act": 6.0,  # actuator effective mass [mg]
+            "k_act": 240.0,  # actuator stiffness [mN/mm]
+        },
+        "qact_max": 0.3,  # actuator displacement limit [mm]
+        "force_amplitude": 75.0,  # open-loop drive amplitude used for the template [mN]
+        "drive_frequency_hz": 160.0,
+        "template": {"stroke_pp_deg": 90.0, "hinge_pp_deg": 140.0, "knots": 80},
+        "constraints": {
+            "density_min": 0.009,  # wing areal density [mg/mm^2]
+            "density_max": 0.02,
+            "ar_min": 4.0,
+            "ar_max": 6.0,
+            "tau2_max_ratio": 2.0,
+            "frequency_min_hz": 50.0,
+            "frequency_max_hz": 300.0,
+            "min_lift_mg": 180.0,
+        },
+        "sources": "DESIGN §3 (values of the authors' code and paper Sec. III, Table I)",
+    },
+    "bigbee": {
+        "description": "BigBee, one wing and its actuator (paper Table I)",
+        "initial": {
+            # L_w = 25.5 mm, A_w = 179 mm^2 (Table I): cbar = A_w / L_w = 7.02 mm
+            "cbar2": (179.0 / 25.5) ** 2,
+            "tau1": 3.28,
+            "mw": 179.0 * 0.0145,  # mid-range areal density 0.0145 mg/mm^2
+            "w_hinge": 10.0,  # hinge resonance above the stroke's (positive lift), docs/models.md
+            "tau2": 0.0,
+            "Aw": 179.0,
+            "delta": 1000.0 / (80.0 * 80),  # 80 Hz, near the measured BigBee resonance
+        },
+        # actuator: 4x the SDAB stiffness, mass for a ~1 kHz actuator resonance (docs/models.md)
+        "constants": {"k_phi": 30.0, "m_act": 24.0, "k_act": 960.0},
+        "qact_max": 0.3,
+        "force_amplitude": 250.0,
+        "drive_frequency_hz": 80.0,
+        "template": {"stroke_pp_deg": 90.0, "hinge_pp_deg": 140.0, "knots": 80},
+        "constraints": {
+            "density_min": 0.009,
+            "density_max": 0.02,
+            "ar_min": 3.0,
+            "ar_max": 6.0,
+            "tau2_max_ratio": 2.0,
+            "frequency_min_hz": 50.0,
+            "frequency_max_hz": 300.0,
+            "min_lift_mg": 250.0,
+        },
+        "sources": "Table I geometry and tau1; actuator and hinge: docs/models.md",
+    },
+}
+
+_BOUNDS: dict[str, tuple[float, float, str, float, str]] = {
+    # name: (lower, upper, unit, scale, description)
+    "cbar2": (1.0, 150.0, "mm^2", 10.0, "squared mean chord"),
+    "tau1": (0.3, 15.0, "rad/mm", 2.0, "linear transmission coefficient"),
+    "mw": (0.05, 10.0, "mg", 0.5, "lumped wing mass"),
+    "w_hinge": (0.1, 30.0, "mm", 2.0, "hinge flexure width"),
+    "tau2": (0.0, 100.0, "rad/mm^3", 2.0, "cubic transmission coefficient"),
+    "Aw": (5.0, 600.0, "mm^2", 50.0, "wing area"),
+    "delta": (0.01, 1.0, "ms", 0.08, "time per template knot"),
+}
+
+
+def flapping_wing(
+    preset: str = "sdab",
+    *,
+    aero: AeroModel | None = None,
+    **overrides: float,
+) -> Model:
+    """Build the 2-DOF flapping-wing model of a preset.
+
+    Parameters
+    ----------
+    preset : {"sdab", "bigbee"}
+        Vehicle preset (initial design, actuator, constraint data).
+    aero : AeroModel, optional
+        Aerodynamic coefficient model (default :class:`SinusoidalCoefficients`).
+    **overrides : float
+        Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
+        ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``) or
+        any initial parameter value by name (``cbar2``, ``tau1``, ...).
+
+    Returns
+    -------
+    Model
+        With outputs ``lift`` and ``drag`` [mN] and the preset's data in ``model.metadata``.
+    """
+    if preset not in PRESETS:
+        raise ModelError(f"unknown preset {preset!r}", fix=f"use one of {sorted(PRESETS)}")
+    spec = PRESETS[preset]
+    consts: dict[str, float] = {**_COMMON, **spec["constants"]}
+    initial = dict(spec["initial"])
+    qact_max = float(overrides.pop("qact_max", spec["qact_max"]))
+    force_amp = float(overrides.pop("force_amplitude", spec["force_amplitude"]))
+    for key, value in overrides.items():
+        if key in consts:
+            consts[key] = float(value)
+        elif key in initial:
+            initial[key] = float(value)
+        else:
+            raise ModelError(
+                f"unknown flapping-wing override {key!r}",
+                fix=f"use one of {sorted([*consts, *initial, 'qact_max', 'force_amplitude'])}",
+            )
+    for key, value in (("qact_max", qact_max), ("force_amplitude", force_amp)):
+        if not value > 0 or value == float("inf"):
+            raise ModelError(
+                f"{key} = {value} must be a positive number",
+                where=f"model.{key}",
+                fix="give a value > 0",
+            )
+    aero = aero or SinusoidalCoefficients()
+    return _build(preset, spec, consts, initial, qact_max, force_amp, aero)
+
+
+def _build(
+    preset: str,
+    spec: Mapping[str, Any],
+    consts: Mapping[str, float],
+    initial: Mapping[str, float],
+    qact_max: float,
+    force_amp: float,
+    aero: AeroModel,
+) -> Model:
+    b = ModelBuilder(f"flapping_wing[{preset}]")
+    phi = b.coordinate("phi", unit="rad", actuated=True)
+    psi = b.coordinate("psi", unit="rad")
+    P = {}
+    for name in ("cbar2", "tau1", "mw", "w_hinge", "tau2", "Aw", "delta"):
+        lo, hi, unit, scale, desc = _BOUNDS[name]
+        P[name] = b.parameter(
+            name,
+            initial=initial[name],
+            lower=lo,
+            upper=hi,
+            unit=unit,
+            scale=scale,
+            description=desc,
+        )
+    units = {"k_phi": "mN mm/rad", "m_act": "mg", "k_act": "mN/mm", "rho_air": "mg/mm^3"}
+    C = {
+        k: b.constant(k, v, unit=units.get(k, ""), runtime=(k == "k_phi"), positive=True)
+        for k, v in consts.items()
+    }
+    cbar = sp.sqrt(P["cbar2"])
+    Lw = P["Aw"] / cbar
+    ycp = C["r1"] * Lw
+
+    def point(d: sp.Expr) -> sp.Matrix:
+        local = sp.Matrix([-d * sp.sin(psi.q), ycp, -d * sp.cos(psi.q)])
+        Rz = sp.Matrix(
+            [
+                [sp.cos(phi.q), -sp.sin(phi.q), 0],
+                [sp.sin(phi.q), sp.cos(phi.q), 0],
+                [0, 0, 1],
+            ]
+        )
+        return Rz * local
+
+    q = sp.Matrix([phi.q, psi.q])
+    dq = sp.Matrix([phi.dq, psi.dq])
+    p_w = point(C["r_m"] * cbar)
+    v_w = p_w.jacobian(q) * dq
+    I_xx = P["mw"] * (C["r_m"] * cbar) ** 2
+    b.kinetic_energy(P["mw"] * (v_w.T * v_w)[0] / 2 + I_xx * psi.dq**2 / 2)
+    k_psi = C["k_psi_per_width"] * P["w_hinge"]
+    b_psi = C["b_psi_per_width"] * P["w_hinge"]
+    b.potential_energy(C["k_phi"] * phi.q**2 / 2 + k_psi * psi.q**2 / 2)
+    b.dissipation(b_psi * psi.dq**2 / 2)
+
+    alpha = sp.pi / 2 - psi.q
+    CL, CD = aero.coefficients(alpha)
+    mag = C["rho_air"] * phi.dq**2 * P["Aw"] * Lw**2 * C["r2"] ** 2 / 2
+    drag_dir = sp.Matrix([sp.cos(phi.q), sp.sin(phi.q), 0])
+    lift = mag * CL * sp.sign(-phi.dq)
+    force = mag * CD * sp.sign(phi.dq) * drag_dir + sp.Matrix([0, 0, lift])
+    b.point_force(point(C["r_cp"] * cbar), force)
+    b.output("lift", lift, unit="mN")
+    b.output("drag", mag * CD, unit="mN")
+
+    b.actuator(
+        "phi",
+        Actuator(
+            mass="m_act",
+            stiffness="k_act",
+            max_displacement=qact_max,
+            force_scale=force_amp,
+            transmission=CubicTransmission("tau1", "tau2"),
+        ),
+    )
+    b.time_scale("delta")
+    # the wing's own design constraints (paper III-A.3 (b), (c)): areal density and aspect ratio,
+    # with limits that solves and sweeps may change (constraints.density_min etc.)
+    lim = spec["constraints"]
+    rho_min = b.constraint_data(
+        "density_min",
+        lim["density_min"],
+        unit="mg/mm^2",
+        lower=0.0,
+        description="min areal density",
+    )
+    rho_max = b.constraint_data(
+        "density_max",
+        lim["density_max"],
+        unit="mg/mm^2",
+        lower=0.0,
+        description="max areal density",
+    )
+    ar_min = b.constraint_data("ar_min", lim["ar_min"], lower=0.0, description="min aspect ratio")
+    ar_max = b.constraint_data("ar_max", lim["ar_max"], lower=0.0, description="max aspect ratio")
+    b.constraint("wing_density_min", P["mw"] - rho_min * P["Aw"], lower=0.0,
+                 description="m_w >= rho_min A_w")  # fmt: skip
+    b.constraint("wing_density_max", rho_max * P["Aw"] - P["mw"], lower=0.0,
+                 description="m_w <= rho_max A_w")  # fmt: skip
+    b.constraint("aspect_ratio_min", P["Aw"] - ar_min * P["cbar2"], lower=0.0,
+                 description="A_w >= AR_min cbar^2")  # fmt: skip
+    b.constraint("aspect_ratio_max", ar_max * P["cbar2"] - P["Aw"], lower=0.0,
+                 description="A_w <= AR_max cbar^2")  # fmt: skip
+    b.family(FlappingWingFamily())
+    b.metadata(
+        preset=preset,
+        description=spec["description"],
+        force_amplitude=force_amp,
+        drive_frequency_hz=spec["drive_frequency_hz"],
+        template=dict(spec["template"]),
+        constraints=dict(spec["constraints"]),
+        sources=spec["sources"],
+    )
+    return b.build()
+
+
+def sdab(**overrides: float) -> Model:
+    """The SDAB preset (:func:`flapping_wing` with ``preset="sdab"``)."""
+    return flapping_wing("sdab", **overrides)
+
+
+def bigbee(**overrides: float) -> Model:
+    """The BigBee preset (:func:`flapping_wing` with ``preset="bigbee"``)."""
+    return flapping_wing("bigbee", **overrides)

@@ -1,0 +1,246 @@
+"""IPOPT's own option list, and a check of ``solver.ipopt.*`` entries against it.
+
+The list is IPOPT's documentation of its registered options (name, type, range, allowed values),
+asked of the IPOPT bundled with CasADi once and kept in the cache folder (one file per CasADi
+version). :func:`check_ipopt_options` then refuses an unknown option (suggesting near names), a
+value of the wrong type, out of range or not among the allowed values, before any solver is built.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import html
+import io
+import json
+import math
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Mapping
+from typing import Any
+
+__all__ = ["ipopt_option_table", "check_ipopt_options"]
+
+_SCHEMA = 1
+_table: dict[str, dict[str, Any]] = {}
+
+
+def _number(text: str) -> float:
+    t = html.unescape(re.sub(r"</?sup>", "", text)).replace("\u00b7", "*").replace(" ", "")
+    if t in ("+inf", "inf"):
+        return math.inf
+    if t == "-inf":
+        return -math.inf
+    if "*10" in t:  # 1.81899*10-12
+        mant, exp = t.split("*10")
+        return float(mant) * 10.0 ** float(exp)
+    if t.startswith(("10+", "10-", "-10+", "-10-")):
+        sign = -1.0 if t.startswith("-") else 1.0
+        return sign * 10.0 ** float(t.lstrip("-")[2:])
+    return float(t)
+
+
+def _parse(doc: str) -> dict[str, dict[str, Any]]:
+    """Options from IPOPT's doxygen-mode documentation."""
+    table: dict[str, dict[str, Any]] = {}
+    blocks = re.split(r"^\\anchor OPT_", doc, flags=re.M)[1:]
+    for block in blocks:
+        name = block.split("\n", 1)[0].strip()
+        body = block.split("</blockquote>", 1)[0]
+        m = re.search(
+            r"The valid range for this (real|integer) option is (.*?) and its default", body
+        )
+        if m:
+            kind, rng = m.group(1), html.unescape(m.group(2))
+            spec: dict[str, Any] = {"type": kind, "lower": None, "upper": None}
+            if rng.strip() != "unrestricted":
+                left, _, right = rng.partition(name)
+                if left.strip():
+                    lo, op = left.strip().rsplit(" ", 1)
+                    spec["lower"], spec["lower_strict"] = _number(lo), op == "<"
+                if right.strip():
+                    op, hi = right.strip().split(" ", 1)
+                    spec["upper"], spec["upper_strict"] = _number(hi), op == "<"
+            table[name] = spec
+        elif "this string option" in body:
+            values = []
+            if "Possible values:" in body:
+                for line in body.split("Possible values:", 1)[1].splitlines():
+                    v = re.match(r"^ - ([^:]+):", line)
+                    if v:
+                        values.append(v.group(1).strip())
+            table[name] = {"type": "string", "values": values}
+    return table
+
+
+@contextlib.contextmanager
+def _stdout_into(fh):
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(fh.fileno(), 1)
+        yield
+    finally:
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            ctypes.CDLL(None).fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _ask_ipopt() -> dict[str, dict[str, Any]]:
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    opts = {
+        "print_time": False,
+        "ipopt.sb": "yes",
+        "ipopt.print_options_documentation": "yes",
+        "ipopt.print_options_mode": "doxygen",
+        "ipopt.print_advanced_options": "yes",
+    }
+    text = io.StringIO()  # CasADi prints through Python's sys.stdout when it can
+    with tempfile.TemporaryFile("w+b") as fh:
+        with _stdout_into(fh), contextlib.redirect_stdout(text):
+            ca.nlpsol("options", "ipopt", {"x": x, "f": x**2}, opts)(x0=1.0)
+        fh.seek(0)
+        doc = fh.read().decode("utf-8", errors="replace")
+    return _parse(doc + "\n" + text.getvalue())
+
+
+def _valid(table: Any) -> bool:
+    return (
+        isinstance(table, dict)
+        and len(table) > 50
+        and all(
+            isinstance(v, dict) and v.get("type") in ("real", "integer", "string")
+            for v in table.values()
+        )
+    )
+
+
+def ipopt_option_table() -> dict[str, dict[str, Any]]:
+    """IPOPT's options: name -> ``{"type", "lower", "upper", ...}`` or ``{"type", "values"}``.
+
+    Returns
+    -------
+    dict
+        Read from the cache folder, else asked of IPOPT (and stored there). Empty if IPOPT cannot
+        be asked (then nothing is checked).
+    """
+    if _table:
+        return _table
+    import casadi as ca
+
+    from ..lumped.cache import cache_dir
+
+    path = cache_dir() / f"ipopt-options-{ca.__version__}.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        if doc.get("schema") == _SCHEMA and _valid(doc.get("options")):
+            _table.update(doc["options"])
+            return _table
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        table = _ask_ipopt()
+    except Exception:  # pragma: no cover - IPOPT unavailable: no check rather than no solve
+        return {}
+    if not _valid(table):  # pragma: no cover - an IPOPT whose documentation we cannot read
+        return {}
+    _table.update(table)
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".ipopt-options-")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump({"schema": _SCHEMA, "options": table}, fh)
+        os.replace(tmp, path)
+    return _table
+
+
+def _range_text(spec: Mapping[str, Any]) -> str:
+    lo, hi = spec.get("lower"), spec.get("upper")
+    parts = []
+    if lo is not None:
+        parts.append(f"{lo:g} {'<' if spec.get('lower_strict') else '<='} value")
+    if hi is not None:
+        parts.append(f"value {'<' if spec.get('upper_strict') else '<='} {hi:g}")
+    return " and ".join(parts) or "any value"
+
+
+def check_ipopt_options(options: Mapping[str, Any], where: str = "solver.ipopt") -> None:
+    """Refuse unknown options and values IPOPT would reject.
+
+    Parameters
+    ----------
+    options : mapping
+        IPOPT option name -> value (``solver.ipopt`` of a config).
+    where : str
+        Where the options came from (prefix of the message's location).
+
+    Raises
+    ------
+    ConfigError
+        An unknown option, or a value of the wrong type, out of range or not allowed.
+    """
+    from ..errors import ConfigError
+
+    if not options:
+        return
+    table = ipopt_option_table()
+    if not table:
+        return
+    for name, value in options.items():
+        at = f"{where}.{name}"
+        spec = table.get(name)
+        if spec is None:
+            near = difflib.get_close_matches(name, table, n=3, cutoff=0.6)
+            raise ConfigError(
+                f"IPOPT has no option {name!r}",
+                where=at,
+                fix=f"did you mean {', '.join(near)}?" if near else "see IPOPT's option list",
+            )
+        kind = spec["type"]
+        if kind == "string":
+            values = [v for v in spec.get("values") or [] if v != "*"]  # "*": any string
+            if not isinstance(value, str):
+                raise ConfigError(
+                    f"{value!r}: IPOPT option {name!r} takes a string",
+                    where=at,
+                    fix=f"one of {', '.join(values)}" if values else "give a quoted string",
+                )
+            if values and value not in values:
+                raise ConfigError(
+                    f"{value!r} is not a value of IPOPT option {name!r}",
+                    where=at,
+                    fix=f"use one of {', '.join(values)}",
+                )
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(
+                f"{value!r}: IPOPT option {name!r} takes a{'n integer' if kind == 'integer' else ' number'}",
+                where=at,
+                fix=f"give a number ({_range_text(spec)})",
+            )
+        if kind == "integer" and not (isinstance(value, int) or float(value).is_integer()):
+            raise ConfigError(
+                f"{value!r}: IPOPT option {name!r} takes an integer",
+                where=at,
+                fix="drop the fraction",
+            )
+        v = float(value)
+        lo, hi = spec.get("lower"), spec.get("upper")
+        bad = not math.isfinite(v) and kind == "integer"
+        if lo is not None and (v < lo or (spec.get("lower_strict") and v == lo)):
+            bad = True
+        if hi is not None and (v > hi or (spec.get("upper_strict") and v == hi)):
+            bad = True
+        if bad or math.isnan(v):
+            raise ConfigError(
+                f"{value!r} is out of range for IPOPT option {name!r}",
+                where=at,
+                fix=f"give {_range_text(spec)}",
+            )

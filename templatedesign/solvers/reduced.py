@@ -1,0 +1,382 @@
+"""The design NLP in reduced space: the passive rows solved for the perturbation per design.
+
+The full-space NLP (:mod:`templatedesign.design.problem`) has the design p, the perturbation Delta of
+the passive coordinates at every knot and the peak slack s as variables, and the underactuation
+rows ``g_u(p, Delta) = 0`` as equality constraints. For a given design these rows are a periodic
+banded system in Delta (knot k couples its neighbours through the central differences): solving
+it by Newton's method gives Delta(p), and the optimiser sees the design and the slack only
+(8 variables for the SDAB instead of 88). By the implicit function theorem, with
+``A = dg_u/dDelta`` and ``B = dg_u/d(p, s)``, ``dDelta/d(p, s) = Z = -A^-1 B``; the reduced
+gradient and row Jacobians are the full ones times ``[I; Z]``, and the exact reduced Hessian
+of the Lagrangian is ``[I; Z]' H [I; Z]`` with H the full-space Hessian of the Lagrangian whose
+underactuation multipliers solve the adjoint system ``A' lam = -(df/dDelta + sum mu dc/dDelta)``.
+
+Everything is evaluated by the full NLP's compiled functions (gradient, row Jacobian, Hessian of
+the Lagrangian) through zero-copy buffers; A is sparse (cyclic banded) and factorised by a sparse
+LU, so the work of an iteration grows linearly with the knots. The perturbation bounds
+``|Delta| <= dy_max`` become rows of the reduced problem. The reduced problem is solved by the
+dense interior-point method of :mod:`templatedesign.solvers.ipm`.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+
+from ..errors import ConfigError
+from ..lumped.cache import compiled_external
+from .banded import CyclicBanded
+from .ipm import IPMOptions, interior_point
+
+__all__ = ["WARM", "ReducedSpace", "solve_reduced"]
+
+#: interior-point settings of a warm start: the cold start's pushes off the bounds (over a
+#: sequence of 20 neighbouring SDAB designs the IPOPT path's warm pushes, 1e-5, cost 75 % more
+#: iterations; ``python benchmarks/candidates.py``, key ``warm``)
+WARM = IPMOptions()
+
+
+class _Buffered:
+    """Zero-copy evaluation of a CasADi function into preallocated arrays."""
+
+    def __init__(self, f: ca.Function):
+        self.buf, self._eval = f.buffer()
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        for i, a in enumerate(self.args):
+            self.buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self.buf.set_res(i, memoryview(r))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for a, v in zip(self.args, args, strict=True):
+            a[:] = v
+        self._eval()
+        return self.res
+
+
+def _block(sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray):
+    """Nonzero positions of ``sp`` inside the block (rows x cols), and their block coordinates."""
+    colind, row = (np.asarray(v) for v in sp.get_ccs())
+    col = np.repeat(np.arange(sp.size2()), np.diff(colind))
+    rpos = np.full(sp.size1(), -1)
+    rpos[rows] = np.arange(rows.size)
+    cpos = np.full(sp.size2(), -1)
+    cpos[cols] = np.arange(cols.size)
+    keep = (rpos[row] >= 0) & (cpos[col] >= 0)
+    return np.flatnonzero(keep), rpos[row[keep]], cpos[col[keep]]
+
+
+class _Triplets:
+    """A sparse block gathered from a CasADi function's nonzeros, as SciPy CSR matrices (the
+    block and its transpose) whose values are refreshed in place."""
+
+    def __init__(self, sp, rows, cols, symmetric_upper: bool = False):
+        k, r, c = _block(sp, rows, cols)
+        if symmetric_upper:  # an upper triangle: add the mirrored off-diagonal entries
+            off = r != c
+            k, r, c = (
+                np.concatenate([k, k[off]]),
+                np.concatenate([r, c[off]]),
+                np.concatenate([c, r[off]]),
+            )
+        shape = (rows.size, cols.size)
+        self.M, self._g = self._pattern(k, r, c, shape)
+        self.MT, self._gt = self._pattern(k, c, r, shape[::-1])
+
+    @staticmethod
+    def _pattern(k, r, c, shape):
+        pos = np.arange(1, k.size + 1, dtype=float)
+        M = sps.csr_matrix((pos, (r, c)), shape=shape)
+        M.sort_indices()
+        gather = k[M.data.astype(int) - 1]
+        M.data = np.zeros(k.size)
+        return M, gather
+
+    def fill(self, nz: np.ndarray) -> None:
+        """Take the block's values from a function's nonzeros."""
+        self.M.data[:] = nz[self._g]
+        self.MT.data[:] = nz[self._gt]
+
+    def matmat(self, Z: np.ndarray) -> np.ndarray:
+        """This block (with the values last filled) times the dense ``Z``."""
+        return self.M @ Z
+
+    def rmatvec(self, v: np.ndarray) -> np.ndarray:
+        """This block's transpose times ``v``."""
+        return self.MT @ v
+
+
+class _Dense:
+    """A dense block gathered from a CasADi function's nonzeros."""
+
+    def __init__(self, sp, rows, cols):
+        self.k, r, c = _block(sp, rows, cols)
+        self.lin = r * cols.size + c
+        self.shape = (rows.size, cols.size)
+
+    def fill(self, nz: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out.flat[self.lin] = nz[self.k]
+        return out
+
+
+class ReducedSpace:
+    """The reduced problem of a :class:`~templatedesign.design.problem.DesignNLP` at one theta.
+
+    Implements :class:`templatedesign.solvers.ipm.DenseNLP` over the reduced variables (design and
+    slacks, scaled as in the full NLP); its rows are the full NLP's rows other than the
+    underactuation rows, followed by the perturbation at every knot (to carry its bounds).
+
+    Parameters
+    ----------
+    nlp : DesignNLP
+        A compiled design NLP whose perturbed coordinates are exactly the passive ones.
+    newton_tol : float
+        Largest scaled underactuation residual of a solved perturbation.
+    newton_max_iter : int
+        Newton iterations allowed per design.
+    """
+
+    def __init__(self, nlp, *, newton_tol: float = 1e-10, newton_max_iter: int = 60) -> None:
+        m = nlp.model
+        ua = nlp.g_rows.get("underactuation", np.zeros(0, int))
+        if tuple(nlp.perturbed) != tuple(m.passive_indices) or ua.size != nlp.n_dy or not ua.size:
+            raise ConfigError(
+                "the reduced-space solver needs a model with passive coordinates, perturbed "
+                "alone (structure.perturb = 'passive')",
+                where="solver.backend",
+                fix='use solver.backend = "ipopt" for this problem',
+            )
+        self.nlp = nlp
+        self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
+        self.step_tol = 1e-10  # Newton step [scaled perturbation] that ends the iteration
+        n_p, n_dy, n_x = nlp.n_p, nlp.n_dy, nlp.n_x
+        self.ua = ua
+        self.rest = np.setdiff1d(np.arange(len(nlp.g_names)), ua)
+        self.i_dy = np.arange(n_p, n_p + n_dy)
+        self.i_r = np.concatenate([np.arange(n_p), np.arange(n_p + n_dy, n_x)])
+        d = nlp.derivatives
+        self._grad = _Buffered(d["grad_f"])
+        self._jac = _Buffered(d["jac_g"])
+        self._hess = _Buffered(d["hess_lag"]) if "hess_lag" in d else None
+        sj = d["jac_g"].sparsity_out(1)
+        self._B = _Dense(sj, ua, self.i_r)
+        self._Jr = _Dense(sj, self.rest, self.i_r)
+        self._Jd = _Triplets(sj, self.rest, self.i_dy)
+        if self._hess is not None:  # the symmetric Hessian from its upper triangle
+            sh = d["hess_lag"].sparsity_out(0)
+            all_x = np.arange(n_x)
+            self._H = _Triplets(sh, all_x, all_x, symmetric_upper=True)
+        self._Zf = np.zeros((n_x, self.i_r.size))
+        self._Zf[self.i_r, np.arange(self.i_r.size)] = 1.0
+        # the underactuation rows and their Jacobian in the perturbation, for Newton's method
+        f_ua = _passive_function(nlp, ua)
+        self._ua_sparsity = f_ua.sparsity_out(1)
+        self._ua = _Buffered(f_ua)
+        N, n = nlp.structure.knots, len(nlp.perturbed)
+        rows, cols = (np.asarray(v) for v in self._ua_sparsity.get_triplet())
+        # rows come knot-major (knot k, coordinate j at k n + j), columns coordinate-major
+        self._km_to_cm = (np.arange(N * n) % n) * N + np.arange(N * n) // n
+        self._ua_perm = np.argsort(self._km_to_cm)  # cm row order -> position in ua
+        self._band = CyclicBanded(self._km_to_cm[rows], cols, N, n)
+        self.n_r, self.n_c = self.i_r.size, self.rest.size + n_dy
+        self.theta = np.zeros(nlp.n_theta)
+        self.x = np.zeros(n_x)
+        self.newton_iterations = 0
+        self.lam_ua = np.zeros(n_dy)
+        self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------ setup
+    def start(self, x0: np.ndarray, theta: np.ndarray) -> None:
+        """Set the solver parameters and the first guess of the perturbation."""
+        self.theta = np.asarray(theta, float)
+        self.x = np.asarray(x0, float).copy()
+        self._ref = None
+        self.newton_iterations = 0
+
+    def bounds(self, lbx, ubx, lbg, ubg):
+        """Bounds of the reduced variables and rows from the full NLP's bounds."""
+        lbc = np.concatenate([np.asarray(lbg)[self.rest], np.asarray(lbx)[self.i_dy]])
+        ubc = np.concatenate([np.asarray(ubg)[self.rest], np.asarray(ubx)[self.i_dy]])
+        return np.asarray(lbx)[self.i_r], np.asarray(ubx)[self.i_r], lbc, ubc
+
+    # ------------------------------------------------------------------ DenseNLP
+    def point(self, r: np.ndarray) -> bool:
+        """Move to reduced point ``r``: solve the underactuation rows for the perturbation."""
+        x = self.x.copy()
+        x[self.i_r] = r
+        if self._ref is not None:  # first-order prediction from the last point with derivatives
+            r_ref, dy_ref, Z_ref = self._ref
+            x[self.i_dy] = dy_ref + Z_ref @ (r - r_ref)
+        if not self._newton(x):
+            if self._ref is None:
+                return False
+            x[self.i_dy] = self._ref[1]  # retry from the last solved perturbation
+            if not self._newton(x):
+                return False
+        g, jnz = self._jac(x, self.theta)
+        if not np.abs(g[self.ua]).max() <= self.newton_tol:  # finish a step-converged Newton
+            if not self._newton(x, step_tol=0.0):
+                return False
+            g, jnz = self._jac(x, self.theta)
+        self.x = x
+        f, grad = self._grad(x, self.theta)
+        self._f, self._gradx = float(f[0]), grad.copy()
+        self._Z = -self._lu.solve(self._B.fill(jnz)[self._ua_perm])
+        self._Jd.fill(jnz)
+        self._g_rest = g[self.rest]
+        self._Jr_now = self._Jr.fill(jnz)
+        self._ref = (r.copy(), x[self.i_dy].copy(), self._Z)
+        return bool(np.isfinite(self._f) and np.all(np.isfinite(self._Z)))
+
+    def values(self):
+        """f, reduced gradient, rows and their reduced Jacobian at the current point."""
+        Z, gx = self._Z, self._gradx
+        grad = gx[self.i_r] + Z.T @ gx[self.i_dy]
+        c = np.concatenate([self._g_rest, self.x[self.i_dy]])
+        jc = np.vstack([self._Jr_now + self._Jd.matmat(Z), Z])
+        return self._f, grad, c, jc
+
+    def hessian(self, lam_c: np.ndarray) -> np.ndarray:
+        """Exact reduced Hessian of ``f + lam_c' c`` (second-order adjoint)."""
+        n_rest = self.rest.size
+        mu_rest, mu_box = lam_c[:n_rest], lam_c[n_rest:]
+        rhs = self._gradx[self.i_dy] + self._Jd.rmatvec(mu_rest) + mu_box
+        self.lam_ua = -self._lu.solve(rhs, trans="T")[self._km_to_cm]
+        lam_g = np.zeros(self.rest.size + self.ua.size)
+        lam_g[self.rest], lam_g[self.ua] = mu_rest, self.lam_ua
+        (tnz,) = self._hess(self.x, self.theta, 1.0, lam_g)
+        Zf = self._Zf
+        Zf[self.i_dy] = self._Z
+        self._H.fill(tnz)
+        HZ = self._H.matmat(Zf)
+        return Zf.T @ HZ
+
+    # ------------------------------------------------------------------ inner solve
+    def _newton(self, x: np.ndarray, step_tol: float | None = None) -> bool:
+        """Solve the underactuation rows for the perturbation in ``x`` (in place).
+
+        Newton's method with a backtracking line search on the residual's 2-norm (a full step
+        that does not lower it is halved, up to 30 times); converged when the largest residual
+        is below ``newton_tol`` or a full step is below ``step_tol`` (default
+        :attr:`step_tol`).
+        """
+        step_tol = self.step_tol if step_tol is None else step_tol
+        merit_prev, step, t = np.inf, None, 1.0
+        for _ in range(self.newton_max_iter):
+            res, jnz = self._ua(x, self.theta)
+            merit = float(res @ res)
+            if not np.isfinite(merit):
+                merit = np.inf
+            if step is not None and merit >= merit_prev:  # backtrack along the last step
+                if t < 1e-9:
+                    return False
+                t /= 2
+                x[self.i_dy] += t * step  # from x_prev - 2t step to x_prev - t step
+                continue
+            lu = self._band.factor(jnz)
+            if lu is None:  # singular
+                return False
+            self.newton_iterations += 1
+            if np.abs(res).max() <= self.newton_tol:
+                self._lu = lu
+                return True
+            step, t = lu.solve(res[self._ua_perm]), 1.0
+            if not np.all(np.isfinite(step)):
+                return False
+            x[self.i_dy] -= step
+            if np.abs(step).max() <= step_tol:
+                # converged (quadratically: the residual left is of the order of the step
+                # squared); the factorisation a step this small away serves the derivatives,
+                # and point() checks the residual at the new x
+                self._lu = lu
+                return True
+            merit_prev = merit
+        return False
+
+
+def _passive_function(nlp, ua: np.ndarray) -> ca.Function:
+    """The underactuation rows and their Jacobian in the perturbation, compiled where possible."""
+    x, th = nlp.nlp_sx["x"], nlp.nlp_sx["p"]
+    g = nlp.nlp_sx["g"][ua.tolist()]
+    jac = ca.jacobian(g, x[nlp.n_p : nlp.n_p + nlp.n_dy])
+    f = ca.Function("passive_rows", [x, th], [g, jac])
+    tag = re.sub(r"[^A-Za-z0-9_.-]+", "_", nlp.model.name)
+    compiled = compiled_external(f"passive-{tag}", [f])
+    return f if compiled is None else compiled[f.name()]
+
+
+def solve_reduced(
+    nlp,
+    x0: np.ndarray,
+    theta: np.ndarray,
+    lbx: np.ndarray,
+    ubx: np.ndarray,
+    lbg: np.ndarray,
+    ubg: np.ndarray,
+    *,
+    options: IPMOptions | None = None,
+    space: ReducedSpace | None = None,
+    lam_g0: np.ndarray | None = None,
+    lam_x0: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """Solve the design NLP in reduced space from a full-space start.
+
+    Parameters
+    ----------
+    nlp : DesignNLP
+        The compiled design NLP.
+    x0, theta, lbx, ubx, lbg, ubg : ndarray
+        Start, solver parameters and bounds of the full-space NLP.
+    options : IPMOptions, optional
+        Interior-point settings.
+    space : ReducedSpace, optional
+        A reduced space of ``nlp`` to reuse.
+    lam_g0, lam_x0 : ndarray, optional
+        Multipliers of a neighbouring solution (full space): a warm start (with :data:`WARM`
+        unless ``options`` are given).
+
+    Returns
+    -------
+    dict
+        As the full-space solve: ``x``, ``lam_g``, ``lam_x`` (full space), ``objective``,
+        ``status``, ``success``, ``iterations``, ``time_s``; and ``newton_iterations``,
+        ``evaluations`` (designs at which the reduced functions were evaluated).
+    """
+    t0 = time.perf_counter()
+    space = space or ReducedSpace(nlp)
+    space.start(x0, theta)
+    lo, hi, lbc, ubc = space.bounds(lbx, ubx, lbg, ubg)
+    lam_c0 = lam_r0 = None
+    if lam_g0 is not None:
+        lam_c0 = np.concatenate([np.asarray(lam_g0)[space.rest], np.asarray(lam_x0)[space.i_dy]])
+        lam_r0 = np.asarray(lam_x0)[space.i_r]
+        options = options or WARM
+    r0 = np.asarray(x0, float)[space.i_r]
+    res = interior_point(space, r0, lo, hi, lbc, ubc, options, lam_c0=lam_c0, lam_x0=lam_r0)
+    if res.success:
+        space.hessian(res.lam_c)  # the underactuation multipliers at the solution
+    n_rest = space.rest.size
+    lam_g = np.zeros(len(nlp.g_names))
+    lam_g[space.rest], lam_g[space.ua] = res.lam_c[:n_rest], space.lam_ua
+    lam_x = np.zeros(nlp.n_x)
+    lam_x[space.i_r] = res.lam_x
+    lam_x[space.i_dy] = res.lam_c[n_rest:]
+    return {
+        "x": space.x.copy(),
+        "lam_g": lam_g,
+        "lam_x": lam_x,
+        "objective": res.f,
+        "status": res.status,
+        "success": res.success,
+        "iterations": res.iterations,
+        "time_s": time.perf_counter() - t0,
+        "newton_iterations": space.newton_iterations,
+        "evaluations": res.evaluations,
+    }

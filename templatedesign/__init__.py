@@ -5,9 +5,8 @@ The public surface: write a model with :class:`ModelBuilder` (or take one from
 :class:`DesignProblem` once and solve it many times).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-from .cycle.template import Template, measured_template, simulated_template, sinusoid_template
+from ._version import __version__
+from .cycle.template import Template, measured_template, sinusoid_template
 from .design.results import DesignResult, DesignSpec, SolverStats, SolveStatus, Verification
 from .design.settings import Structure, Weights
 from .design.solve import DesignProblem, optimize_design
@@ -31,6 +30,7 @@ from .verify.simulate import (
     SteadyState,
     periodic_steady_state,
     simulate,
+    simulated_template,
 )
 from .verify.verification import verify_design
 
@@ -45,11 +45,6 @@ def __getattr__(name: str):
         return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-
-try:
-    __version__ = version("templatedesign")
-except PackageNotFoundError:  # pragma: no cover
-    __version__ = "0+unknown"
 
 __all__ = [
     "Actuator",

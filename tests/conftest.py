@@ -17,7 +17,7 @@ def sdab():
 
 @pytest.fixture(scope="session")
 def sdab_template(sdab):
-    from templatedesign.cycle.template import simulated_template
+    from templatedesign import simulated_template
 
     return simulated_template(
         sdab,

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from helpers import random_designs
 
+from templatedesign.lumped import forward_dynamics
 from templatedesign.model import transmission as tr
 from templatedesign.models import flapping_wing, resonator
 
@@ -16,7 +17,7 @@ def test_forward_inverts_inverse_dynamics(make):
         q = rng.uniform(-1, 1, model.n)
         dq = rng.normal(0, 2, model.n)
         u = rng.normal(0, 50, len(model.actuated_indices))
-        ddq = model.forward_dynamics(q, dq, u, d)
+        ddq = forward_dynamics(model, q, dq, u, d)
         e = model.actuator_effort(q, dq, ddq, d)
         expect = np.zeros(model.n)
         expect[list(model.actuated_indices)] = u

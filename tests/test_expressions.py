@@ -31,6 +31,7 @@ from templatedesign import (
     Weights,
     sinusoid_template,
 )
+from templatedesign.lumped import forward_dynamics
 from templatedesign.model.family import OutputBounds
 
 X = 0.8  # template amplitude [mm]
@@ -379,7 +380,7 @@ def test_outputs_in_accelerations_and_the_actuator_force():
     np.testing.assert_allclose(
         ss.outputs["actuator_power"].mean(), ss.outputs["damper_power"].mean(), rtol=1e-6
     )
-    acc = np.array([model.forward_dynamics(a, b_, u_, res.params) for a, b_, u_ in
+    acc = np.array([forward_dynamics(model, a, b_, u_, res.params) for a, b_, u_ in
                     zip(ss.q, ss.dq, ss.u, strict=True)])  # fmt: skip
     np.testing.assert_allclose(ss.outputs["inertial_force"], 10.0 * acc[:, 0], rtol=1e-9, atol=1e-9)
 

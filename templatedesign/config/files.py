@@ -33,6 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, did_you_mean
+from .dotted import copy_tables, flatten_dotted, set_dotted
+from .points import build_points, build_scenarios
 from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate
 
 __all__ = [
@@ -128,25 +130,9 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-def set_dotted(raw: dict[str, Any], key: str, value: Any, *, where: str = "--set") -> None:
-    """Set ``raw[a][b][c] = value`` for ``key = "a.b.c"``, creating tables on the way."""
-    parts = key.strip().split(".")
-    if not all(parts):
-        raise ConfigError(
-            f"{key!r}: empty key part", where=where, fix="write e.g. constraints.min_lift_mg"
-        )
-    node = raw
-    for part in parts[:-1]:
-        nxt = node.setdefault(part, {})
-        if not isinstance(nxt, dict):
-            raise ConfigError(f"{key!r}: {part!r} is not a table", where=where)
-        node = nxt
-    node[parts[-1]] = value
-
-
 def apply_overrides(raw: Mapping[str, Any], sets: Sequence[str]) -> dict[str, Any]:
     """Apply ``--set dotted.key=value`` overrides (values parsed as TOML, else strings)."""
-    out: dict[str, Any] = _deepcopy(raw)
+    out: dict[str, Any] = copy_tables(raw)
     for item in sets:
         if "=" not in item:
             raise ConfigError(
@@ -157,10 +143,6 @@ def apply_overrides(raw: Mapping[str, Any], sets: Sequence[str]) -> dict[str, An
         key, text = item.split("=", 1)
         set_dotted(out, key, _parse_value(text.strip()), where=f"--set {item}")
     return out
-
-
-def _deepcopy(d: Mapping[str, Any]) -> dict[str, Any]:
-    return {k: _deepcopy(v) if isinstance(v, Mapping) else v for k, v in d.items()}
 
 
 @dataclass(frozen=True)
@@ -473,7 +455,6 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         outputs=outputs,
         ratios={k: RatioBounds(**v.model_dump()) for k, v in cfg.ratios.items()},
     )
-    from .points import build_points, build_scenarios
 
     if structure.backend != "ipopt" and (cfg.operating_points is not None or cfg.robust):
         raise ConfigError(
@@ -482,29 +463,17 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
             where=f"{source}: solver.backend",
             fix='drop solver.backend (the default "ipopt") for this config',
         )
-    points = build_points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
-    scenarios = build_scenarios(cfg, source, cache, structure) if cfg.robust is not None else ()
+    points = (
+        build_points(cfg, source, cache, structure, build)
+        if cfg.operating_points is not None
+        else ()
+    )
+    scenarios = (
+        build_scenarios(cfg, source, cache, structure, build, _model)
+        if cfg.robust is not None
+        else ()
+    )
     return Built(cfg, model, structure, spec, points, scenarios)
-
-
-def flatten_dotted(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables -> dotted keys (TOML writes ``{a.b = 1}`` as nested tables).
-
-    Parameters
-    ----------
-    d : mapping
-        Nested tables.
-    prefix : str
-        Prefix of every key.
-    """
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(flatten_dotted(v, key + "."))
-        else:
-            out[key] = v
-    return out
 
 
 def _as_config_error(fn):

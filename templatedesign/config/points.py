@@ -7,16 +7,12 @@ of model constants. Both are built like any config (:func:`templatedesign.config
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 from ..errors import ConfigError
+from .dotted import copy_tables, flatten_dotted, set_dotted
 from .schema import Config, validate
-
-
-def _config():
-    from . import files as config  # imported on use: no cycle at import
-
-    return config
-
 
 __all__ = ["POINT_PREFIXES", "build_points", "build_scenarios"]
 
@@ -24,8 +20,15 @@ __all__ = ["POINT_PREFIXES", "build_points", "build_scenarios"]
 POINT_PREFIXES = ("template.", "constraints.", "outputs.")
 
 
-def build_points(cfg: Config, source: str, cache: dict, structure) -> tuple:
-    """(name, weight, DesignSpec) of each operating point: the config with the point's overrides."""
+#: builds one validated config: ``build(cfg, source=..., cache=...) -> Built``
+Builder = Callable[..., Any]
+
+
+def build_points(cfg: Config, source: str, cache: dict, structure, build: Builder) -> tuple:
+    """(name, weight, DesignSpec) of each operating point: the config with the point's overrides.
+
+    ``build`` builds each point's config (:func:`templatedesign.config.build`).
+    """
     base = cfg.model_dump(exclude={"operating_points"})
     out, names = [], set()
     for i, entry in enumerate(cfg.operating_points):
@@ -44,20 +47,18 @@ def build_points(cfg: Config, source: str, cache: dict, structure) -> tuple:
             or not (math.isfinite(weight) and weight >= 0)
         ):
             raise ConfigError(f"weight = {weight!r}: need a number >= 0", where=f"{where}.weight")
-        raw = _config()._deepcopy(base)
-        for key, value in (
-            _config()
-            .flatten_dotted({k: v for k, v in entry.items() if k not in ("name", "weight")})
-            .items()
-        ):
+        raw = copy_tables(base)
+        for key, value in flatten_dotted(
+            {k: v for k, v in entry.items() if k not in ("name", "weight")}
+        ).items():
             if not key.startswith(POINT_PREFIXES):
                 raise ConfigError(
                     f"{key!r} cannot differ between operating points",
                     where=f"{where}.{key}",
                     fix=f"override keys under {', '.join(p.rstrip('.') for p in POINT_PREFIXES)}",
                 )
-            _config().set_dotted(raw, key, value, where=f"{where}.{key}")
-        built = _config().build(validate(raw, source=where), source=where, cache=cache)
+            set_dotted(raw, key, value, where=f"{where}.{key}")
+        built = build(validate(raw, source=where), source=where, cache=cache)
         if built.structure != structure:
             raise ConfigError(
                 "an operating point changes the problem's structure (e.g. template.knots)",
@@ -70,11 +71,15 @@ def build_points(cfg: Config, source: str, cache: dict, structure) -> tuple:
     return tuple(out)
 
 
-def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
+def build_scenarios(
+    cfg: Config, source: str, cache: dict, structure, build: Builder, model_of: Builder
+) -> tuple:
     """(values, Built) of every combination of the ``[robust]`` model values.
 
     ``objective`` and ``share`` (operational parameters shared by the scenarios, e.g.
     ``["frequency"]``) are read by :meth:`~templatedesign.config.Built.solve_points`.
+    ``build`` builds each scenario's config and ``model_of(cfg, source, cache)`` gives the
+    config's model (:mod:`templatedesign.config.files`).
     """
     import itertools
 
@@ -95,7 +100,7 @@ def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
             where=f"{where}.share",
             fix='write e.g. share = ["frequency"]',
         )
-    model = _config()._model(cfg, source, cache)
+    model = model_of(cfg, source, cache)
     ops = [p.name for p in model.parameters if p.operational or p.name == model.time_scale]
     for name in share:
         if name != "frequency" and name not in ops:
@@ -104,7 +109,7 @@ def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
                 where=f"{where}.share",
                 fix=f"use 'frequency' or one of {ops} (hardware is always shared)",
             )
-    table = _config().flatten_dotted(table)
+    table = flatten_dotted(table)
     if not table:
         raise ConfigError("[robust] lists no model values", where=where,
                           fix='write e.g. "model.k_phi" = [27.0, 33.0]')  # fmt: skip
@@ -132,15 +137,15 @@ def build_scenarios(cfg: Config, source: str, cache: dict, structure) -> tuple:
     out = []
     for combo in itertools.product(*table.values()):
         values = dict(zip(table, (float(v) for v in combo), strict=True))
-        raw = _config()._deepcopy(base)
+        raw = copy_tables(base)
         for key, value in values.items():
-            _config().set_dotted(raw, key, value, where=f"{where}.{key}")
+            set_dotted(raw, key, value, where=f"{where}.{key}")
         label = ", ".join(f"{k}={v:g}" for k, v in values.items())
-        built = _config().build(validate(raw, source=f"{where} ({label})"), source=f"{where} ({label})",
+        built = build(validate(raw, source=f"{where} ({label})"), source=f"{where} ({label})",
                       cache=cache)  # fmt: skip
         if (
             built.structure != structure
-            or built.model.param_names != _config()._model(cfg, source, cache).param_names
+            or built.model.param_names != model_of(cfg, source, cache).param_names
         ):
             raise ConfigError("a scenario changes the problem's structure", where=where)
         out.append((values, built))

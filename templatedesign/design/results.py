@@ -9,10 +9,17 @@ from typing import Any
 
 import numpy as np
 
+from .._version import versions
 from ..cycle.metrics import actuator_metrics, nested_metrics
 from ..cycle.template import Template
 from ..errors import ConfigError
 from ..model.family import OutputBounds, RatioBounds
+from ..verify.verification import (
+    ATTRACTING,
+    PHASE_TOLERANCE_DEG,
+    VERIFY_TOLERANCE,
+    Verification,
+)
 from .problem import DesignNLP
 from .settings import Weights
 
@@ -30,14 +37,9 @@ __all__ = [
     "versions",
 ]
 
-VERIFY_TOLERANCE = 0.05
-#: Largest phase error of a coordinate's fundamental in a verified design [deg].
-PHASE_TOLERANCE_DEG = 3.0
-#: Constraint data that bound the time scale instead of building rows, and the dimensionless
+#: A passive coordinate whose cycle departs from its template by more than this share (of its
+#: template amplitude) gets the harmonics of the departure in the result's message.
 TEMPLATE_DEVIATION_NOTE = 0.25
-#: An orbit counts as attracting when its largest Floquet multiplier is below this (1 minus a
-#: margin for the integrator's own numerical damping, so an undamped orbit is not passed).
-ATTRACTING = 1.0 - 1e-3
 
 
 class SolveStatus(enum.Enum):
@@ -179,23 +181,6 @@ class SolverStats(Mapping):
         return len(self.to_dict())
 
 
-def versions() -> dict[str, str]:
-    """Library, CasADi, IPOPT (as bundled with CasADi) and NumPy versions of this run."""
-    import platform
-
-    import casadi
-
-    from .. import __version__
-
-    return {
-        "templatedesign": __version__,
-        "casadi": casadi.__version__,
-        "ipopt": f"bundled with casadi {casadi.__version__} (linear solver mumps)",
-        "numpy": np.__version__,
-        "python": platform.python_version(),
-    }
-
-
 @dataclass(frozen=True)
 class DesignSpec:
     """Everything one solve needs besides the compiled structure.
@@ -285,97 +270,6 @@ class PreparedSolve:
     lbg: np.ndarray | None
     ubg: np.ndarray | None
     output_scale: np.ndarray | None
-
-
-@dataclass(frozen=True)
-class Verification:
-    """Simulation of the optimal actuator force against the optimiser's prediction.
-
-    Attributes
-    ----------
-    ok : bool
-        The simulation converged to a periodic orbit that attracts nearby motions and every
-        compared metric is within its tolerance (``tolerances``).
-    converged : bool
-        The shooting method found a periodic orbit.
-    tolerance : float
-        Largest acceptable relative error.
-    relative_errors : dict
-        |simulated - predicted| / scale per compared metric (``scales``).
-    predicted, simulated : dict
-        The compared metrics.
-    residual : float
-        Periodicity residual max |x(T) - x(0)| of the simulated orbit.
-    message : str
-        What the comparison found and, on failure, what to try.
-    simulated_metrics : dict
-        All cycle metrics of the simulated steady state (same names as ``DesignResult.metrics``).
-    trajectory : dict of ndarray
-        The simulated cycle: ``t`` [ms], ``q``, ``dq``, ``u`` [mN], ``outputs``.
-    floquet_multiplier : float
-        Largest modulus of the orbit's Floquet multipliers (below 1: the orbit is attracting).
-    phase_errors_deg : dict
-        Per coordinate: phase of the simulated fundamental minus the predicted one [deg].
-    phases_deg : dict
-        Per coordinate: phase of the fundamental of the ``template``, the ``predicted`` and the
-        ``simulated`` motion [deg] (sine convention, A sin(2 pi t / T + phase)).
-    phase_tolerance_deg : float
-        Largest acceptable phase error [deg].
-    scales : dict
-        Per compared metric, the denominator of its relative error: |predicted|, and for the
-        mean of a declared output the larger of that and the output's scale (declared
-        ``scale=``, else the predicted cycle amplitude), so a zero-mean output is compared
-        with its size (:func:`~templatedesign.verify.verification.comparison_scales`).
-    tolerances : dict
-        Per compared metric, the largest acceptable |simulated - predicted| [its unit]:
-        ``tolerance * scale``, or the output's ``verify_atol``.
-    """
-
-    ok: bool
-    converged: bool
-    tolerance: float
-    relative_errors: dict[str, float]
-    predicted: dict[str, float]
-    simulated: dict[str, float]
-    residual: float
-    message: str
-    simulated_metrics: dict[str, float] = field(default_factory=dict)
-    trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
-    floquet_multiplier: float = float("nan")
-    phase_errors_deg: dict[str, float] = field(default_factory=dict)
-    phases_deg: dict[str, dict[str, float]] = field(default_factory=dict)
-    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG
-    scales: dict[str, float] = field(default_factory=dict)
-    tolerances: dict[str, float] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form."""
-        return {
-            "ok": self.ok,
-            "converged": self.converged,
-            "floquet_multiplier": self.floquet_multiplier,
-            "tolerance": self.tolerance,
-            "relative_errors": self.relative_errors,
-            "scales": self.scales,
-            "tolerances": self.tolerances,
-            "phase_errors_deg": self.phase_errors_deg,
-            "phase_tolerance_deg": self.phase_tolerance_deg,
-            "phases_deg": self.phases_deg,
-            "predicted": self.predicted,
-            "simulated": self.simulated,
-            "periodicity_residual": self.residual,
-            "message": self.message,
-        }
-
-    def __repr__(self) -> str:
-        from ..present.display import verification_repr
-
-        return verification_repr(self)
-
-    def _repr_html_(self) -> str:
-        from ..present.display import verification_html
-
-        return verification_html(self)
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,14 @@
 the on-disk cache of derived and compiled functions."""
 
 from .cache import c_compiler, cache_dir, compiled_external
-from .form import LumpedForm, clear_memory_cache, compiled_functions, factorise, lumped_form
+from .form import (
+    LumpedForm,
+    clear_memory_cache,
+    compiled_functions,
+    factorise,
+    forward_dynamics,
+    lumped_form,
+)
 
 __all__ = [
     "LumpedForm",
@@ -12,5 +19,6 @@ __all__ = [
     "compiled_external",
     "compiled_functions",
     "factorise",
+    "forward_dynamics",
     "lumped_form",
 ]

@@ -27,6 +27,7 @@ them into a shared library cached on disk and loads them back; where no compiler
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -46,6 +47,7 @@ __all__ = [
     "compiled_external",
     "compiled_functions",
     "factorise",
+    "forward_dynamics",
     "lumped_form",
     "cache_dir",
     "c_compiler",
@@ -349,3 +351,31 @@ def compiled_functions(model: Model) -> dict[str, ca.Function]:
 def clear_memory_cache() -> None:
     """Forget the in-process memo (the on-disk cache is untouched)."""
     _memory.clear()
+
+
+def forward_dynamics(model: Model, q, dq, u_act, params: Mapping[str, float]) -> np.ndarray:
+    """Accelerations d^2q/dt^2 [unit/ms^2] of ``model`` from state and actuator forces (one state).
+
+    The model's compiled ``ddq`` function (the mass matrix solved against the actuator and
+    passive forces), the one the simulator integrates.
+
+    Parameters
+    ----------
+    model : Model
+        The robot model.
+    q, dq : array_like, shape (n,)
+        Position [unit] and velocity [unit/ms].
+    u_act : array_like, shape (n_actuated,)
+        Actuator force per actuated coordinate [mN].
+    params : mapping
+        Design parameter name -> value (and runtime constants).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+    """
+    fns = compiled_functions(model)
+    p = model.param_vector({k: v for k, v in params.items() if k in model.param_names})
+    c = model.constant_vector(params)
+    out = fns["ddq"](np.asarray(q, float), np.asarray(dq, float), np.atleast_1d(u_act), p, c)
+    return np.asarray(out, dtype=float).ravel()

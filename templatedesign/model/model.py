@@ -55,7 +55,6 @@ __all__ = [
     "CubicTransmission",
     "DesignConstraint",
     "Model",
-    "ModelBuilder",
     "Output",
     "Parameter",
 ]
@@ -436,30 +435,6 @@ class Model:
         args, shape = self._args(q, dq, ddq, params)
         return np.broadcast_to(np.asarray(self._lambdas["outputs"][name](*args), float), shape)
 
-    def forward_dynamics(self, q, dq, u_act, params: Mapping[str, float]) -> np.ndarray:
-        """Accelerations d^2q/dt^2 [unit/ms^2] from state and actuator forces (one state).
-
-        Parameters
-        ----------
-        q, dq : array_like, shape (n,)
-            Position [unit] and velocity [unit/ms].
-        u_act : array_like, shape (n_actuated,)
-            Actuator force per actuated coordinate [mN].
-        params : mapping
-            Design parameter name -> value.
-
-        Returns
-        -------
-        numpy.ndarray, shape (n,)
-        """
-        from ..lumped.form import compiled_functions
-
-        fns = compiled_functions(self)
-        p = self.param_vector({k: v for k, v in params.items() if k in self.param_names})
-        c = self.constant_vector(params)
-        out = fns["ddq"](np.asarray(q, float), np.asarray(dq, float), np.atleast_1d(u_act), p, c)
-        return np.asarray(out, dtype=float).ravel()
-
     # ------------------------------------------------------------------ identity
     @cached_property
     def content_hash(self) -> str:
@@ -602,6 +577,3 @@ def _declared(obj: Any) -> str:
     if isinstance(obj, sp.Basic):
         return sp.srepr(obj)
     return repr(obj)
-
-
-from .builder import ModelBuilder  # noqa: E402  (the builder returns Models; re-exported here)

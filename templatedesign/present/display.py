@@ -269,17 +269,25 @@ def sweep_repr(res) -> str:
     )
 
 
-def sweep_html(res, *, top: int = 5) -> str:
-    """Notebook HTML of a sweep: counts by status, the best designs, a small scatter plot."""
-    from ..sweep import best_designs, summarise
+def sweep_html(res, summary: dict, best) -> str:
+    """Notebook HTML of a sweep: counts by status, the best designs, a small scatter plot.
+
+    Parameters
+    ----------
+    res : SweepResult
+        The sweep (its ``table``, counts and wall time).
+    summary : dict
+        :func:`~templatedesign.sweep.summarise` of its table.
+    best : pandas.DataFrame
+        :func:`~templatedesign.sweep.best_designs` of its table.
+    """
     from .plots import plot_sweep_scatter
 
     df = res.table
-    s = summarise(df)
+    s = summary
     rows = ["<table><tr><th>status</th><th>cases</th></tr>"]
     rows += [f"<tr><td>{esc(k)}</td>{num_cell(n)}</tr>" for k, n in s["by_status"].items()]
     rows.append("</table>")
-    best = best_designs(df, top)
     if len(best):
         shown = best.drop(columns=["case_id"]).dropna(axis=1, how="all")
         rows.append("<table><tr>")

@@ -451,7 +451,7 @@ def reproduce_report(
     -------
     str
     """
-    from ..design.results import versions
+    from .._version import versions
     from .html import clean_svg
 
     summaries = doc.get("summary", {})

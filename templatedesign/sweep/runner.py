@@ -75,8 +75,9 @@ class SweepResult:
 
     def _repr_html_(self) -> str:
         from ..present.display import sweep_html
+        from .summary import best_designs, summarise
 
-        return sweep_html(self)
+        return sweep_html(self, summarise(self.table), best_designs(self.table, 5))
 
 
 def _chunks(cases: Sequence[Case], size: int) -> list[list[dict[str, Any]]]:

@@ -46,7 +46,7 @@ def _base_row(case: Mapping[str, Any]) -> dict[str, Any]:
 
 def failure_row(case: Mapping[str, Any], status: str, message: str, **extra: Any) -> dict[str, Any]:
     """The row of a case that produced no design (infeasible, invalid, exception)."""
-    from ..design.results import versions
+    from .._version import versions
 
     row = _base_row(case)
     row.update(status=status, success=False, ok=False, message=message)
@@ -63,7 +63,7 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
     Metrics are ``metric.KEY``; the per-actuator ones ``metric.actuators.NAME.FIELD`` (e.g.
     ``metric.actuators.x1.peak_force_mN``, :func:`~templatedesign.cycle.metrics.flat_metrics`).
     """
-    from ..design.results import versions
+    from .._version import versions
 
     row = _base_row(case)
     v = result.verification
@@ -98,7 +98,7 @@ def multipoint_row(case: Mapping[str, Any], res, timings: Mapping[str, float]) -
     ``point.NAME.metric.*`` and ``point.NAME.verify.ok``; per scenario the same under
     ``scenario.K.point.NAME.*`` (K counts the scenarios besides the nominal one from 1).
     """
-    from ..design.results import versions
+    from .._version import versions
 
     row = _base_row(case)
     row.update(

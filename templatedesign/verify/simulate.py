@@ -19,10 +19,19 @@ import numpy as np
 
 from ..cycle.fourier import FourierSeries
 from ..cycle.metrics import cycle_metrics
+from ..cycle.template import Template, periodic_resample
+from ..errors import ConfigError
 from ..lumped.form import compiled_functions
 from ..model.model import Model
 
-__all__ = ["PeriodicDrive", "SimulationResult", "SteadyState", "periodic_steady_state", "simulate"]
+__all__ = [
+    "PeriodicDrive",
+    "SimulationResult",
+    "SteadyState",
+    "periodic_steady_state",
+    "simulate",
+    "simulated_template",
+]
 
 
 @dataclass(frozen=True)
@@ -442,3 +451,55 @@ def simulate(
     drive = PeriodicDrive.sinusoid(amplitude, frequency_hz, phase)
     ss = periodic_steady_state(model, params, drive)
     return SimulationResult(ss, steady_state_metrics(model, params, ss))
+
+
+def simulated_template(
+    model,
+    params: Mapping[str, float],
+    *,
+    frequency_hz: float,
+    force_amplitude: float,
+    knots: int = 80,
+    peak_to_peak: Mapping[str, float] | None = None,
+) -> Template:
+    """One steady cycle of an open-loop simulation, resampled to N knots and scaled.
+
+    The model is driven by u(t) = force_amplitude sin(2 pi f t) [mN]; its periodic steady state
+    is resampled to ``knots`` knots and each named coordinate scaled to the requested
+    peak-to-peak value (the SDAB recipe of the paper: 160 Hz, 75 mN, N = 80, 90 deg stroke,
+    140 deg hinge).
+
+    Parameters
+    ----------
+    model : Model
+        Model to simulate.
+    params : mapping
+        Design to simulate, by name.
+    frequency_hz : float
+        Drive frequency [Hz].
+    force_amplitude : float
+        Drive amplitude [mN].
+    knots : int
+        Template knots N.
+    peak_to_peak : mapping, optional
+        Coordinate name -> peak-to-peak value [unit].
+
+    Returns
+    -------
+    Template
+    """
+    ss, _ = simulate(model, params, frequency_hz=frequency_hz, amplitude=force_amplitude)
+    if not ss.converged:
+        raise ConfigError(
+            f"the open-loop simulation for the template did not reach a periodic steady state "
+            f"(residual {ss.residual:.2e})",
+            fix="check the drive frequency and amplitude, or give a template explicitly",
+        )
+    q = periodic_resample(ss.q, knots)
+    t = Template(
+        q,
+        tuple(model.coordinate_names),
+        source=f"open-loop simulation, {frequency_hz:g} Hz, {force_amplitude:g} mN",
+        delta=ss.period / knots,
+    )
+    return t.scaled(peak_to_peak) if peak_to_peak else t

@@ -160,7 +160,7 @@ class FlappingWingFamily(ModelFamily):
 
     def template(self, model, settings, *, knots: int):
         """The paper's recipe: the initial design driven open loop, one cycle scaled."""
-        from ...cycle.template import simulated_template
+        from ...verify.simulate import simulated_template
 
         pp = self._peak_to_peak(model, settings)
         meta = model.metadata

@@ -1,6 +1,7 @@
 """Write docs/api.md, the reference of the public API, from the numpydoc docstrings.
 
-The public API is ``templatedesign.__all__``. For every function: its signature and docstring;
+The public API is ``templatedesign.__all__``, and the entry points of other modules that the README
+and the guide use (:data:`MODULES`). For every function: its signature and docstring;
 for every class: its constructor signature, docstring, properties and public methods. Numpydoc
 sections with entries (Parameters, Attributes, Returns, Raises) become lists; free text (Notes,
 Examples, the extended summary) is kept as written.
@@ -12,6 +13,7 @@ docs/api.md is out of date, without writing it).
 from __future__ import annotations
 
 import argparse
+import importlib
 import inspect
 import re
 import sys
@@ -44,6 +46,22 @@ GROUPS = [
         "Errors",
         ["UserInputError", "ConfigError", "DataFormatError", "ModelError",
          "NonSeparableTermError", "InfeasibleDesignError"],
+    ),
+]  # fmt: skip
+
+#: Public entry points outside ``templatedesign.__all__`` that the README and the guide use, by
+#: the module they are imported from.
+MODULES = [
+    (
+        "Models, plots, reports and more",
+        [("templatedesign.models", "flapping_wing"), ("templatedesign.models", "resonator"),
+         ("templatedesign.present.plots", "plot_cycle"),
+         ("templatedesign.present.animate", "write_gif"),
+         ("templatedesign.present.report", "design_report"),
+         ("templatedesign.present.report", "write_report"),
+         ("templatedesign.design.multipoint", "MultiPointProblem"),
+         ("templatedesign.design.multipoint", "OperatingPoint"),
+         ("templatedesign.config", "load")],
     ),
 ]  # fmt: skip
 
@@ -163,19 +181,29 @@ def render() -> str:
         "# API reference",
         "",
         "Generated from the docstrings by `python docs/build_api.py`; do not edit by hand.",
-        "Everything here is importable from `templatedesign` (`templatedesign.__all__`). Units are",
+        "Everything up to the last section is importable from `templatedesign`",
+        "(`templatedesign.__all__`); the last section names the module of each entry. Units are",
         "in brackets: mm, mg, ms, mN (1 mN = 1 mg mm / ms^2), rad. The guide is",
         "[guide.md](guide.md).",
         "",
     ]
     for title, names in groups:
         lines.append(f"- {title}: " + ", ".join(f"[`{n}`](#{n.lower()})" for n in names))
+    for title, entries in MODULES:
+        lines.append(f"- {title}: " + ", ".join(f"[`{n}`](#{n.lower()})" for _, n in entries))
     for title, names in groups:
         lines += ["", f"## {title}", ""]
         for n in names:
             obj = getattr(templatedesign, n)
             md = _class_md(n, obj) if inspect.isclass(obj) else _function_md(n, obj)
             lines += [md, ""]
+    for title, entries in MODULES:
+        lines += ["", f"## {title}", ""]
+        for module, n in entries:
+            obj = getattr(importlib.import_module(module), n)
+            md = _class_md(n, obj) if inspect.isclass(obj) else _function_md(n, obj)
+            head, _, body = md.partition("\n\n")
+            lines += [f"{head}\n\n`from {module} import {n}`\n\n{body}", ""]
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -2,7 +2,7 @@
 
 **Where.** ``data_dir`` argument, else the ``TEMPLATEDESIGN_ROBOBEE_DATA`` environment variable,
 else ``../shared/data/robobee`` next to the checkout, else the copy shipped with the package
-(``templatedesign/datasets/robobee``).
+(``templatedesign/models/robobee/datasets/robobee``).
 A folder may hold ``normstroke/`` and ``kinematics/`` subfolders (the shared layout) or the files
 directly (the test data layout: tables are recognised by their ``Voltage`` column, tracked
 kinematics by a ``<f>hz_<V>v`` file name).

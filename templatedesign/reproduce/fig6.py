@@ -28,13 +28,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..models import MG_PER_MN
+from ..models.robobee.aero import DEFAULT_AERO, AeroModel
 from ..models.robobee.data import load_stroke_frequency
 from ..models.robobee.kinematics.lift_power import predict_lift_power
 from ..models.robobee.kinematics.markers import load_wing_kinematics
 from ..models.robobee.kinematics.presets import WING_PRESETS
+from ..models.robobee.wing import WING_CONSTANTS
 from .base import FigureOutput, write_table
 from .manifest import FoundData, Manifest, load_manifest
-from .measured import VARIANTS, force_per_volt, robobee_data_dir
+from .measured import REFERENCE_VOLTAGE_V, VARIANTS, force_per_volt, robobee_data_dir
 
 __all__ = ["run", "ideal_kinematics", "measured_rows", "lift_comparison"]
 
@@ -59,21 +62,24 @@ def _row(source, name, variant, voltage, frequency, stroke, hinge, est, **extra)
     }  # fmt: skip
 
 
-def _estimate(phi, dphi, psi, f, variant, force):
+def _estimate(phi, dphi, psi, f, variant, force, aero):
     var = VARIANTS[variant]
     p = var.params()
     return predict_lift_power(
         phi, dphi, psi, frequency_hz=f, wing_area_mm2=var.wing_area_mm2,
         wing_length_mm=var.wing_length_mm, tau1=p["tau1"], tau2=p["tau2"],
-        actuator_force_amplitude_mN=force,
+        actuator_force_amplitude_mN=force, aero=aero,
     )  # fmt: skip
 
 
-def measured_rows(found: FoundData) -> tuple[list[dict], list[str]]:
+def measured_rows(found: FoundData, aero: AeroModel | None = None) -> tuple[list[dict], list[str]]:
     """Fig. 6 points from the tracked cycles and the tables' rows with a measured pitch.
 
-    Returns the rows and the ids of tables with a pitch but no model (wing unknown).
+    Returns the rows and the ids of tables with a pitch but no model (wing unknown). The lift is
+    the wing model's quasi-steady lift with its aerodynamic model ``aero`` (default
+    :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the one the presets are built with).
     """
+    aero = aero or DEFAULT_AERO
     rows, skipped = [], []
     for entry, path in found.kinematics:
         preset = WING_PRESETS[entry.model]
@@ -82,7 +88,7 @@ def measured_rows(found: FoundData) -> tuple[list[dict], list[str]]:
         k = load_wing_kinematics(path, frequency_hz=f, spar_distances_mm=spar)
         kn = k.resample(_N)
         est = _estimate(kn.q[:, 0], kn.dq_dt[:, 0], kn.q[:, 1], f, entry.model,
-                        force_per_volt(VARIANTS[entry.model].preset) * v)  # fmt: skip
+                        force_per_volt(VARIANTS[entry.model].preset) * v, aero)  # fmt: skip
         rows.append(_row("tracked", entry.id, entry.model, v, f, k.stroke_pp_deg, k.hinge_pp_deg,
                          est, wing_side=""))  # fmt: skip
     for entry, path in found.tables:
@@ -97,7 +103,7 @@ def measured_rows(found: FoundData) -> tuple[list[dict], list[str]]:
         for i in np.flatnonzero(have):
             pitch = float(np.nanmean([t.pitch1_deg[i], t.pitch2_deg[i]]))
             v, f, s = float(t.voltage_V[i]), float(t.frequency_hz[i]), float(t.stroke_pp_deg[i])
-            est = _estimate(*ideal_kinematics(s, pitch, f), f, entry.model, kf * v)
+            est = _estimate(*ideal_kinematics(s, pitch, f), f, entry.model, kf * v, aero)
             rows.append(_row("table", entry.id, entry.model, v, f, s, 2 * pitch, est,
                              line=int(t.lines[i]), wing_side=str(t.sides[i])))  # fmt: skip
     return rows, skipped
@@ -137,7 +143,8 @@ def lift_comparison(man: Manifest, found: FoundData) -> dict:
     return out
 
 
-def _design_rows(notes: list[str]) -> list[dict]:
+def _design_rows(notes: list[str], aero: AeroModel | None = None) -> list[dict]:
+    """The presets' initial designs (built with ``aero``) and their optimised designs."""
     from ..config.files import build
     from ..config.schema import validate
     from ..design.solve import DesignProblem
@@ -148,12 +155,12 @@ def _design_rows(notes: list[str]) -> list[dict]:
     rows = []
     for preset in ("sdab", "bigbee"):
         kf = force_per_volt(preset)
-        model = flapping_wing(preset)
+        model = flapping_wing(preset, aero=aero)
         spec = PRESETS[preset]
         p0 = model.initial_params()
         ss, _ = simulate(model, p0, frequency_hz=spec["drive_frequency_hz"],
                          amplitude=spec["force_amplitude"])  # fmt: skip
-        rows.append(_design_row("initial design, open loop", preset, p0, ss.q, ss.dq, ss.u,
+        rows.append(_design_row("initial design, open loop", preset, model, p0, ss.q, ss.dq, ss.u,
                                 ss.period, kf, model_lift=float(np.mean(ss.outputs["lift"]))))  # fmt: skip
         try:
             raw = _with_formulation({"preset": preset})
@@ -164,7 +171,7 @@ def _design_rows(notes: list[str]) -> list[dict]:
             continue
         tr = res.trajectory
         rows.append(_design_row(
-            "optimised design", preset, res.params, np.asarray(tr["q"]), np.asarray(tr["dq"]),
+            "optimised design", preset, built.model, res.params, np.asarray(tr["q"]), np.asarray(tr["dq"]),
             np.asarray(tr["u"]), float(tr["period"]), kf,
             model_lift=float(res.metrics["mean_lift"]),
             model_power_mW=float(res.metrics["mean_mech_power_mW"]),
@@ -174,15 +181,16 @@ def _design_rows(notes: list[str]) -> list[dict]:
     return rows
 
 
-def _design_row(kind, preset, params, q, dq, u, period, kf, **extra):
-    from ..models import MG_PER_MN
-
+def _design_row(kind, preset, model, params, q, dq, u, period, kf, **extra):
+    """A design's Fig. 6 point: the model's own aerodynamics and constants on its own cycle."""
     f = 1000.0 / period
     force = float(np.max(np.abs(u)))
     lw = params["Aw"] / np.sqrt(params["cbar2"])
+    c = model.constant_values()
     est = predict_lift_power(
         q[:, 0], dq[:, 0], q[:, 1], frequency_hz=f, wing_area_mm2=params["Aw"], wing_length_mm=lw,
         tau1=params["tau1"], tau2=params["tau2"], actuator_force_amplitude_mN=force,
+        air_density_mg_mm3=c["rho_air"], r2=c["r2"], aero=model.family.aero,
     )  # fmt: skip
     extra["model_lift_mg"] = extra.pop("model_lift") * MG_PER_MN
     return _row(
@@ -284,10 +292,11 @@ def _comparisons(man: Manifest, per_file: dict) -> dict:
 
 def _notes(per_file: dict, summary: dict) -> list[str]:
     notes = [
-        "Assumptions: force amplitude k V (SDAB 0.417 mN/V, BigBee 1.39 mN/V, preset force at "
-        "180 V); the table's pitch columns are pitch amplitudes (data README) with ideal "
-        "zero-phase timing; wing geometry per model variant (Table I); quasi-steady lift "
-        "C_L = 1.8 sin 2 alpha, r2 = 0.551.",
+        f"Assumptions: force amplitude k V (SDAB {force_per_volt('sdab'):.3g} mN/V, BigBee "
+        f"{force_per_volt('bigbee'):.3g} mN/V, preset force at {REFERENCE_VOLTAGE_V:g} V); the "
+        "table's pitch columns are pitch amplitudes (data README) with ideal zero-phase timing; "
+        "wing geometry per model variant (Table I); the wing model's quasi-steady lift "
+        f"{DEFAULT_AERO.describe()}, r2 = {WING_CONSTANTS['r2']:g}.",
         "Eq. (28) P = u_act q_act f is the mean power of an in-phase sinusoid divided by pi "
         "(mean = pi u_act q_act f): compare the designs' model_power_mW with power_mW x pi.",
         "Paper (footnote 12): its model under-predicts the 135 mg measured per SDAB wing by "

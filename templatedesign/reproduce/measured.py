@@ -15,9 +15,8 @@ the original SDAB at its best recorded performance is ``sdab1``; Fig. 5 pairs it
 ``mod1_a1_redo`` (wing 1A1) and ``halfbee1_4b1`` with ``mod4_b_h2`` (high-AR wing 4B1); Fig. 6
 compares ``sdab1`` with ``mod4_b_h2``.
 
-**Which model.** :data:`VARIANTS` are the flapping-wing presets with the Table I changes. The
-high-AR wing keeps the SDAB area with L_w = 18.4 mm (Table I); its mass and hinge are the SDAB
-preset's (the thicker spar is not modelled). The BigBee wings other than the original have no
+**Which model.** :data:`VARIANTS` (:mod:`templatedesign.models.robobee.variants`) are the
+flapping-wing presets with the Table I changes. The BigBee wings other than the original have no
 known geometry per file, so they get no model.
 
 **Voltage.** The model is driven by a force, the vehicle by a voltage. We assume the actuator
@@ -30,11 +29,11 @@ BigBee actuator force is itself an assumption, docs/models.md).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import DataFormatError
 from ..models import PRESETS
+from ..models.robobee.variants import VARIANTS, ModelVariant
 
 __all__ = [
     "REFERENCE_VOLTAGE_V",
@@ -48,60 +47,6 @@ __all__ = [
 REFERENCE_VOLTAGE_V = 180.0
 
 _ROOT = Path(__file__).resolve().parents[2]
-
-
-@dataclass(frozen=True)
-class ModelVariant:
-    """A flapping-wing preset with changed design values.
-
-    Attributes
-    ----------
-    name, preset : str
-        Variant name; flapping-wing preset it starts from.
-    overrides : dict
-        Design values replaced (``tau1``, ``tau2``, ``cbar2``, ``Aw``).
-    description : str
-        What it stands for.
-    """
-
-    name: str
-    preset: str
-    overrides: dict[str, float] = field(default_factory=dict)
-    description: str = ""
-
-    @property
-    def wing_area_mm2(self) -> float:
-        """A_w [mm^2]."""
-        return float(self.params()["Aw"])
-
-    @property
-    def wing_length_mm(self) -> float:
-        """L_w = A_w / cbar [mm]."""
-        p = self.params()
-        return float(p["Aw"] / p["cbar2"] ** 0.5)
-
-    def params(self) -> dict[str, float]:
-        """Initial design of the preset with the overrides."""
-        return {**PRESETS[self.preset]["initial"], **self.overrides}
-
-
-_HIGH_AR = {"Aw": 54.4, "cbar2": (54.4 / 18.4) ** 2}
-VARIANTS: dict[str, ModelVariant] = {
-    "sdab": ModelVariant("sdab", "sdab", {}, "SDAB preset: SDAB wing, linear transmission"),
-    "sdab-nonlinear": ModelVariant(
-        "sdab-nonlinear", "sdab", {"tau1": 1.8, "tau2": 3.6},
-        "modified SDAB (Table I): SDAB wing, tau1 = 1.8 rad/mm, tau2 = 3.6 rad/mm^3",
-    ),
-    "sdab-highar": ModelVariant(
-        "sdab-highar", "sdab", dict(_HIGH_AR),
-        "SDAB, high-AR wing (Table I: A_w = 54.4 mm^2, L_w = 18.4 mm; mass, hinge as SDAB)",
-    ),
-    "sdab-nonlinear-highar": ModelVariant(
-        "sdab-nonlinear-highar", "sdab", {"tau1": 1.8, "tau2": 3.6, **_HIGH_AR},
-        "modified SDAB, high-AR wing (Table I; mass, hinge as SDAB)",
-    ),
-    "bigbee": ModelVariant("bigbee", "bigbee", {}, "BigBee preset: original wing (Table I)"),
-}  # fmt: skip
 
 
 def force_per_volt(preset: str) -> float:

@@ -24,6 +24,7 @@ from typing import Any
 from ...design.constraints import Constraint, ConstraintContext
 from ...model.declarations import ConstraintData
 from ...model.family import ModelFamily, OutputBounds
+from .aero import DEFAULT_AERO, AeroModel
 
 __all__ = ["FlappingWingFamily", "MG_PER_MN"]
 
@@ -37,11 +38,23 @@ def _linear_lift(ctx: ConstraintContext):
 
 
 class FlappingWingFamily(ModelFamily):
-    """The 2-DOF passive-rotation flapping wing of :func:`~templatedesign.models.flapping_wing`."""
+    """The 2-DOF passive-rotation flapping wing of :func:`~templatedesign.models.flapping_wing`.
+
+    Parameters
+    ----------
+    aero : AeroModel, optional
+        The aerodynamic model the wing's forces and ``lift`` output are built with (default
+        :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`), kept for the estimates that
+        use the same quasi-steady lift (the paper's Fig. 6). It enters the model's content hash
+        through the forces it builds, so the fingerprint need not name it.
+    """
 
     name = "flapping_wing"
     options = {"lift": ("exact", "linear", "off")}
     template_keys = ("stroke_pp_deg", "hinge_pp_deg", "drive_frequency_hz", "force_amplitude_mN")
+
+    def __init__(self, aero: AeroModel | None = None) -> None:
+        self.aero: AeroModel = aero or DEFAULT_AERO
 
     def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
         floor = ConstraintData("min_lift_mg", 0.0, "mg", lower=0.0, description="mean lift floor")

@@ -24,12 +24,13 @@ from ...errors import ModelError
 from ...model.builder import ModelBuilder
 from ...model.declarations import Actuator, CubicTransmission
 from ...model.model import Model
-from .aero import AeroModel, SinusoidalCoefficients
+from .aero import DEFAULT_AERO, AeroModel, quasi_steady_forces
 from .family import MG_PER_MN, FlappingWingFamily
 
-__all__ = ["flapping_wing", "PRESETS", "MG_PER_MN"]
+__all__ = ["flapping_wing", "PRESETS", "WING_CONSTANTS", "MG_PER_MN"]
 
-_COMMON: dict[str, float] = {
+#: Constants of every preset's wing (each may be overridden by name in :func:`flapping_wing`).
+WING_CONSTANTS: dict[str, float] = {
     "r1": 0.49,  # spanwise centre of pressure / L_w (DESIGN §3)
     "r2": 0.551,  # second moment of area, dimensionless (DESIGN §3)
     "r_m": 0.5,  # chordwise position of the lumped mass / cbar (paper III-A.1)
@@ -129,7 +130,10 @@ def flapping_wing(
     preset : {"sdab", "bigbee"}
         Vehicle preset (initial design, actuator, constraint data).
     aero : AeroModel, optional
-        Aerodynamic coefficient model (default :class:`SinusoidalCoefficients`).
+        Aerodynamic coefficient model (default
+        :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the paper's
+        :class:`~templatedesign.models.robobee.aero.SinusoidalCoefficients`); the model's family
+        keeps it (``model.family.aero``) for the estimates that use the same lift.
     **overrides : float
         Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
         ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``) or
@@ -143,7 +147,7 @@ def flapping_wing(
     if preset not in PRESETS:
         raise ModelError(f"unknown preset {preset!r}", fix=f"use one of {sorted(PRESETS)}")
     spec = PRESETS[preset]
-    consts: dict[str, float] = {**_COMMON, **spec["constants"]}
+    consts: dict[str, float] = {**WING_CONSTANTS, **spec["constants"]}
     initial = dict(spec["initial"])
     qact_max = float(overrides.pop("qact_max", spec["qact_max"]))
     force_amp = float(overrides.pop("force_amplitude", spec["force_amplitude"]))
@@ -164,7 +168,7 @@ def flapping_wing(
                 where=f"model.{key}",
                 fix="give a value > 0",
             )
-    aero = aero or SinusoidalCoefficients()
+    aero = aero or DEFAULT_AERO
     return _build(preset, spec, consts, initial, qact_max, force_amp, aero)
 
 
@@ -223,15 +227,15 @@ def _build(
     b.potential_energy(C["k_phi"] * phi.q**2 / 2 + k_psi * psi.q**2 / 2)
     b.dissipation(b_psi * psi.dq**2 / 2)
 
-    alpha = sp.pi / 2 - psi.q
-    CL, CD = aero.coefficients(alpha)
-    mag = C["rho_air"] * phi.dq**2 * P["Aw"] * Lw**2 * C["r2"] ** 2 / 2
+    lift, drag = quasi_steady_forces(
+        phi.dq, psi.q, wing_area=P["Aw"], wing_length=Lw, air_density=C["rho_air"], r2=C["r2"],
+        aero=aero,
+    )  # fmt: skip
     drag_dir = sp.Matrix([sp.cos(phi.q), sp.sin(phi.q), 0])
-    lift = mag * CL * sp.sign(-phi.dq)
-    force = mag * CD * sp.sign(phi.dq) * drag_dir + sp.Matrix([0, 0, lift])
+    force = drag * sp.sign(phi.dq) * drag_dir + sp.Matrix([0, 0, lift])
     b.point_force(point(C["r_cp"] * cbar), force)
     b.output("lift", lift, unit="mN")
-    b.output("drag", mag * CD, unit="mN")
+    b.output("drag", drag, unit="mN")
 
     b.actuator(
         "phi",
@@ -271,7 +275,7 @@ def _build(
                  description="A_w >= AR_min cbar^2")  # fmt: skip
     b.constraint("aspect_ratio_max", ar_max * P["cbar2"] - P["Aw"], lower=0.0,
                  description="A_w <= AR_max cbar^2")  # fmt: skip
-    b.family(FlappingWingFamily())
+    b.family(FlappingWingFamily(aero))
     b.metadata(
         preset=preset,
         description=spec["description"],

@@ -7,6 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ....model.transmission import actuator_displacement, tau
+from ..aero import DEFAULT_AERO, AeroModel, SinusoidalCoefficients, quasi_steady_forces
+from ..family import MG_PER_MN
+from ..wing import WING_CONSTANTS
+
 __all__ = ["LiftPowerEstimate", "predict_lift_power"]
 
 
@@ -17,7 +22,7 @@ class LiftPowerEstimate:
     Attributes
     ----------
     predicted_lift_mN, predicted_lift_mg : float
-        Cycle-mean quasi-steady lift [mN] and the same in mg (x 1000/9.81).
+        Cycle-mean quasi-steady lift [mN] and the same in mg (x :data:`~templatedesign.models.robobee.family.MG_PER_MN`).
     stroke_amplitude_rad : float
         Half the peak-to-peak stroke [rad].
     actuator_amplitude_mm : float
@@ -40,15 +45,20 @@ class LiftPowerEstimate:
 
 
 def _inverse_cubic(q: float, tau1: float, tau2: float) -> float:
-    """x >= 0 with tau1 x + tau2 x^3 / 3 = q >= 0."""
-    if tau2 == 0:
-        return q / tau1
-    roots = np.roots([tau2 / 3.0, 0.0, tau1, -q])
-    real = roots[np.abs(roots.imag) < 1e-9].real
-    real = real[real >= 0]
-    if real.size == 0:
+    """The smallest x >= 0 with tau1 x + tau2 x^3 / 3 = q >= 0 (the transmission's exact inverse).
+
+    Newton from the linear guess (:func:`templatedesign.model.transmission.actuator_displacement`)
+    rises monotonically to the smallest root; with tau2 < 0 the stroke has a largest value
+    ``tau(sqrt(-tau1/tau2))``, beyond which no displacement realises it.
+    """
+    x = float(actuator_displacement(q, tau1, tau2))
+    if tau2 < 0:
+        x_top = float(np.sqrt(-tau1 / tau2))
+        if q > float(tau(x_top, tau1, tau2)) or not 0 <= x <= x_top:
+            raise ValueError(f"no actuator displacement realises {q:g} rad with tau2 = {tau2:g}")
+    if not (x >= 0 and abs(float(tau(x, tau1, tau2)) - q) <= 1e-12 * max(1.0, abs(q))):
         raise ValueError(f"no actuator displacement realises {q:g} rad with tau2 = {tau2:g}")
-    return float(real.min())
+    return x
 
 
 def predict_lift_power(
@@ -62,16 +72,18 @@ def predict_lift_power(
     tau1: float,
     tau2: float = 0.0,
     actuator_force_amplitude_mN: float | None = None,
-    air_density_mg_mm3: float = 1.225e-3,
-    r2: float = 0.551,
-    cl_max: float = 1.8,
+    air_density_mg_mm3: float | None = None,
+    r2: float | None = None,
+    cl_max: float | None = None,
+    aero: AeroModel | None = None,
 ) -> LiftPowerEstimate:
     """Quasi-steady lift and resonance power from one cycle of kinematics.
 
-    Lift (DESIGN.md 3, blade element, quasi-steady, no wind), averaged over the samples:
+    Lift (DESIGN.md 3, blade element, quasi-steady, no wind), averaged over the samples: the wing
+    model's own lift, :func:`~templatedesign.models.robobee.aero.quasi_steady_forces`,
     ``F_z = (1/2) rho dphi^2 A_w L_w^2 r2^2 C_L(alpha) sign(-dphi)`` with ``alpha = pi/2 - psi``
-    and ``C_L = cl_max sin(2 alpha)``. The ``sign(-dphi)`` makes the lift positive when the
-    membrane trails the spar.
+    and ``C_L`` of the model's aerodynamic model (the paper's ``1.8 sin(2 alpha)`` by default).
+    The ``sign(-dphi)`` makes the lift positive when the membrane trails the spar.
 
     Power, eq. (28), at resonance: ``P = u_act q_act f``, with ``u_act`` the actuator force
     amplitude and ``q_act = tau^-1(phi_amp)`` the actuator amplitude that produces the measured
@@ -94,11 +106,14 @@ def predict_lift_power(
     actuator_force_amplitude_mN : float, optional
         Actuator force amplitude [mN]; without it no power is estimated.
     air_density_mg_mm3 : float, optional
-        Air density [mg/mm^3].
+        Air density [mg/mm^3] (default: the wing model's ``rho_air``).
     r2 : float, optional
-        Dimensionless second moment of wing area.
+        Dimensionless second moment of wing area (default: the wing model's ``r2``).
     cl_max : float, optional
-        Lift coefficient amplitude.
+        Shorthand for ``aero=SinusoidalCoefficients(CLmax=cl_max)`` (not with ``aero``).
+    aero : AeroModel, optional
+        Aerodynamic model (default :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the
+        wing model's; a model's own is ``model.family.aero``).
 
     Returns
     -------
@@ -110,9 +125,18 @@ def predict_lift_power(
         raise ValueError("phi, dphi_dt and psi must be 1-D arrays of the same length >= 3")
     if not (frequency_hz > 0 and wing_area_mm2 > 0 and wing_length_mm > 0 and tau1 > 0):
         raise ValueError("frequency, wing area, wing length and tau1 must be positive")
-    k = 0.5 * air_density_mg_mm3 * wing_area_mm2 * wing_length_mm**2 * r2**2
-    alpha = np.pi / 2 - psi
-    lift_mN = float(np.mean(k * dphi**2 * cl_max * np.sin(2 * alpha) * np.sign(-dphi)))
+    if cl_max is not None:
+        if aero is not None:
+            raise ValueError("give cl_max or aero, not both")
+        aero = SinusoidalCoefficients(CLmax=cl_max)
+    aero = aero or DEFAULT_AERO
+    rho = WING_CONSTANTS["rho_air"] if air_density_mg_mm3 is None else air_density_mg_mm3
+    r2 = WING_CONSTANTS["r2"] if r2 is None else r2
+    lift, _ = quasi_steady_forces(
+        dphi, psi, wing_area=wing_area_mm2, wing_length=wing_length_mm, air_density=rho, r2=r2,
+        aero=aero,
+    )  # fmt: skip
+    lift_mN = float(np.mean(lift))
     amp = 0.5 * float(np.ptp(phi))
     q_act = _inverse_cubic(amp, tau1, tau2)
     f_khz = frequency_hz / 1000.0
@@ -120,8 +144,8 @@ def predict_lift_power(
         None if actuator_force_amplitude_mN is None else actuator_force_amplitude_mN * q_act * f_khz
     )
     assumptions = [
-        f"quasi-steady blade element: rho = {air_density_mg_mm3:g} mg/mm^3, r2 = {r2:g}, "
-        f"C_L = {cl_max:g} sin 2 alpha, A_w = {wing_area_mm2:g} mm^2, L_w = {wing_length_mm:g} mm",
+        f"quasi-steady blade element: rho = {rho:g} mg/mm^3, r2 = {r2:g}, "
+        f"{aero.describe()}, A_w = {wing_area_mm2:g} mm^2, L_w = {wing_length_mm:g} mm",
         f"actuator amplitude tau^-1({amp:.4g} rad) = {q_act:.4g} mm with tau1 = {tau1:g}, "
         f"tau2 = {tau2:g}",
     ]
@@ -134,7 +158,7 @@ def predict_lift_power(
         )
     return LiftPowerEstimate(
         predicted_lift_mN=lift_mN,
-        predicted_lift_mg=lift_mN * 1000.0 / 9.81,
+        predicted_lift_mg=lift_mN * MG_PER_MN,
         stroke_amplitude_rad=amp,
         actuator_amplitude_mm=q_act,
         predicted_power_mW=power,

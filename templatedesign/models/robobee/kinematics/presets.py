@@ -1,8 +1,14 @@
-"""Wing geometry and drive of the vehicles, for the lift and power estimates."""
+"""Wing geometry and drive of the vehicles, for the lift and power estimates.
+
+Read from the model's own presets (:data:`~templatedesign.models.robobee.variants.VARIANTS`, which
+start from :data:`~templatedesign.models.robobee.wing.PRESETS`): one source of the numbers.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from ..variants import VARIANTS, ModelVariant
 
 __all__ = ["SDAB_SPAR_DISTANCES_MM", "WingPreset", "WING_PRESETS"]
 
@@ -44,23 +50,45 @@ class WingPreset:
         """Mean chord A_w / L_w [mm]."""
         return self.wing_area_mm2 / self.wing_length_mm
 
+    @classmethod
+    def from_variant(
+        cls, variant: ModelVariant, spar_distances_mm: tuple[float, ...] | None, source: str
+    ) -> WingPreset:
+        """The wing of a model variant (its initial design and the preset's force amplitude).
+
+        ``source`` is a format string; it may name the fields (``{wing_area_mm2:g}`` etc.).
+        """
+        p = variant.params()
+        values = dict(
+            wing_area_mm2=variant.wing_area_mm2,
+            wing_length_mm=variant.wing_length_mm,
+            tau1=float(p["tau1"]),
+            tau2=float(p["tau2"]),
+            actuator_force_amplitude_mN=variant.force_amplitude_mN,
+        )
+        text = source.format(mean_chord_mm=values["wing_area_mm2"] / values["wing_length_mm"],
+                             **values)  # fmt: skip
+        return cls(variant.name, **values, spar_distances_mm=spar_distances_mm, source=text)
+
 
 WING_PRESETS: dict[str, WingPreset] = {
-    "sdab": WingPreset(
-        "sdab", 54.4, 54.4 / 3.2, 2.6666, 0.0, 75.0, SDAB_SPAR_DISTANCES_MM,
-        "SDAB (paper Table I, DESIGN.md 3): A_w = 54.4 mm^2, cbar = 3.2 mm, "
-        "L_w = A_w/cbar = 17 mm; linear transmission tau1 = 2.666 rad/mm; "
-        "actuator force amplitude about 75 mN",
+    "sdab": WingPreset.from_variant(
+        VARIANTS["sdab"], SDAB_SPAR_DISTANCES_MM,
+        "SDAB (paper Table I, DESIGN.md 3): A_w = {wing_area_mm2:g} mm^2, "
+        "cbar = {mean_chord_mm:g} mm, L_w = A_w/cbar = {wing_length_mm:g} mm; linear transmission "
+        "tau1 = {tau1:g} rad/mm; actuator force amplitude about {actuator_force_amplitude_mN:g} mN",
     ),
-    "sdab-nonlinear": WingPreset(
-        "sdab-nonlinear", 54.4, 54.4 / 3.2, 1.8, 3.6, 75.0, SDAB_SPAR_DISTANCES_MM,
+    "sdab-nonlinear": WingPreset.from_variant(
+        VARIANTS["sdab-nonlinear"], SDAB_SPAR_DISTANCES_MM,
         "modified SDAB (paper Table I, 'Modified'): SDAB wing, nonlinear transmission "
-        "tau1 = 1.8 rad/mm, tau2 = 3.6 rad/mm^3; actuator force amplitude about 75 mN (as SDAB)",
+        "tau1 = {tau1:g} rad/mm, tau2 = {tau2:g} rad/mm^3; actuator force amplitude about "
+        "{actuator_force_amplitude_mN:g} mN (as SDAB)",
     ),
-    "bigbee": WingPreset(
-        "bigbee", 179.0, 25.5, 3.28, 0.0, 250.0, None,
-        "BigBee (paper Table I): L_w = 25.5 mm, A_w = 179 mm^2, tau1 = 3.28 rad/mm; the paper "
-        "gives no actuator force amplitude: 250 mN is the assumption of the project's BigBee "
-        "model (docs/models.md); no membrane-point distances are known",
+    "bigbee": WingPreset.from_variant(
+        VARIANTS["bigbee"], None,
+        "BigBee (paper Table I): L_w = {wing_length_mm:g} mm, A_w = {wing_area_mm2:g} mm^2, "
+        "tau1 = {tau1:g} rad/mm; the paper gives no actuator force amplitude: "
+        "{actuator_force_amplitude_mN:g} mN is the assumption of the project's BigBee model "
+        "(docs/models.md); no membrane-point distances are known",
     ),
 }  # fmt: skip

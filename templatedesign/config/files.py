@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..design.dotted import flatten_dotted, set_dotted
 from ..errors import ConfigError, did_you_mean
 from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate
 
@@ -126,22 +127,6 @@ def _parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except (tomllib.TOMLDecodeError, RecursionError):
         return text
-
-
-def set_dotted(raw: dict[str, Any], key: str, value: Any, *, where: str = "--set") -> None:
-    """Set ``raw[a][b][c] = value`` for ``key = "a.b.c"``, creating tables on the way."""
-    parts = key.strip().split(".")
-    if not all(parts):
-        raise ConfigError(
-            f"{key!r}: empty key part", where=where, fix="write e.g. constraints.min_lift_mg"
-        )
-    node = raw
-    for part in parts[:-1]:
-        nxt = node.setdefault(part, {})
-        if not isinstance(nxt, dict):
-            raise ConfigError(f"{key!r}: {part!r} is not a table", where=where)
-        node = nxt
-    node[parts[-1]] = value
 
 
 def apply_overrides(raw: Mapping[str, Any], sets: Sequence[str]) -> dict[str, Any]:
@@ -485,26 +470,6 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     points = build_points(cfg, source, cache, structure) if cfg.operating_points is not None else ()
     scenarios = build_scenarios(cfg, source, cache, structure) if cfg.robust is not None else ()
     return Built(cfg, model, structure, spec, points, scenarios)
-
-
-def flatten_dotted(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables -> dotted keys (TOML writes ``{a.b = 1}`` as nested tables).
-
-    Parameters
-    ----------
-    d : mapping
-        Nested tables.
-    prefix : str
-        Prefix of every key.
-    """
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(flatten_dotted(v, key + "."))
-        else:
-            out[key] = v
-    return out
 
 
 def _as_config_error(fn):

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import ConfigError
+from .dotted import has_dotted, set_dotted
 
 __all__ = [
     "FORMULATIONS",
@@ -91,15 +92,6 @@ def formulation_overrides(name: str, model_key: str | None) -> dict[str, Any]:
     return out
 
 
-def _has(raw: Mapping[str, Any], dotted: str) -> bool:
-    node: Any = raw
-    for part in dotted.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return False
-        node = node[part]
-    return True
-
-
 def apply_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
     """The raw config with its formulation's overrides filled in where it sets nothing.
 
@@ -118,11 +110,6 @@ def apply_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
         )  # fmt: skip
     key = None if out.get("model_factory") else str(out.get("preset", "sdab"))
     for dotted, value in formulation_overrides(name, key).items():
-        if _has(out, dotted):
-            continue
-        node = out
-        *parents, leaf = dotted.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = copy.deepcopy(value)
+        if not has_dotted(out, dotted):
+            set_dotted(out, dotted, copy.deepcopy(value), where=f"formulation {name}")
     return out

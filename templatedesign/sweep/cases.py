@@ -26,8 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config.files import check, flatten_dotted, load_config, set_dotted
+from ..config.files import check, load_config
 from ..config.schema import validate
+from ..design.dotted import flatten_dotted, set_dotted
 from ..errors import ConfigError
 
 __all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]

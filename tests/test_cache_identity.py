@@ -164,3 +164,11 @@ def test_solve_after_a_swap_reports_the_right_outputs(private_cache, swap):
     # the design is the same whatever the order of the declarations
     for name, value in results[False].params.items():
         assert results[True].params[name] == pytest.approx(value, rel=1e-6, abs=1e-9), name
+
+
+def test_file_tag_is_the_one_file_name_sanitiser():
+    from templatedesign.lumped.cache import file_tag
+
+    assert file_tag("flapping_wing[sdab]") == "flapping_wing_sdab_"
+    assert file_tag("nlp-a b/c:d.e") == "nlp-a_b_c_d.e"
+    assert file_tag(file_tag("x [y]")) == file_tag("x [y]") == "x_y_"

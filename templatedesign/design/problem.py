@@ -29,7 +29,6 @@ such as k_phi, bounds) is a solver parameter or a bound, so one compiled solver 
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -194,8 +193,7 @@ class DesignNLP:
         # compiled to C where a compiler is available (once per model and structure, cached on
         # disk), else evaluated by CasADi's virtual machine
         self.derivatives = self.knotwise.functions(hessian=st.hessian == "exact")
-        tag = re.sub(r"[^A-Za-z0-9_.-]+", "_", m.name)  # part of a file name
-        compiled = compiled_external(f"nlp-{tag}", list(self.derivatives.values()))
+        compiled = compiled_external(f"nlp-{m.name}", list(self.derivatives.values()))
         self.compiled = compiled is not None
         if compiled is not None:
             self.derivatives = {k: compiled[f.name()] for k, f in self.derivatives.items()}

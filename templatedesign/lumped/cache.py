@@ -34,6 +34,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -57,6 +58,7 @@ __all__ = [
     "load_functions",
     "store_functions",
     "file_record",
+    "file_tag",
     "compile_settings",
     "CompileSettings",
     "COMPILE_FLAGS",
@@ -75,6 +77,18 @@ _externals: dict[str, dict[str, ca.Function]] = {}
 _compile_failed: set[str] = set()
 _noticed: set[str] = set()
 _scratch: list[Path] = []
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+def file_tag(text: str) -> str:
+    """``text`` made safe as part of a file name (runs of other characters become ``_``).
+
+    Parameters
+    ----------
+    text : str
+        E.g. a model name (``flapping_wing[sdab]`` -> ``flapping_wing_sdab_``).
+    """
+    return _UNSAFE.sub("_", text)
 
 
 def cache_dir() -> Path:
@@ -338,7 +352,7 @@ def compiled_external(
     Parameters
     ----------
     name : str
-        Prefix of the libraries' file names.
+        Prefix of the libraries' file names (made safe with :func:`file_tag`).
     functions : list of casadi.Function
         Functions to compile (their names become the loaded functions' names).
     key : str, optional
@@ -359,6 +373,7 @@ def compiled_external(
     cc = c_compiler()
     if cc is None:
         return None
+    name = file_tag(name)
     settings = compile_settings()
     if timeout_s is not None:
         settings = CompileSettings(timeout_s=timeout_s, jobs=settings.jobs, opt=settings.opt)

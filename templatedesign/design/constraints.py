@@ -31,7 +31,6 @@ __all__ = [
     "Constraint",
     "ConstraintContext",
     "constraint_set",
-    "CORE_DATA",
     "CORE_DATA_DECL",
     "is_linear_in",
 ]
@@ -56,8 +55,6 @@ CORE_DATA_DECL: tuple[ConstraintData, ...] = (
     # peak actuator force limit (epigraph peak form); none by default
     ConstraintData("max_force_mN", 1e12, "mN", positive=True, description="peak actuator force"),
 )
-#: Their defaults.
-CORE_DATA: dict[str, float] = {d.name: d.default for d in CORE_DATA_DECL}
 
 
 @dataclass

@@ -366,11 +366,6 @@ class Model:
         """
         return self.outputs[name].unit
 
-    @property
-    def data_defaults(self) -> dict[str, float]:
-        """Default values of the model-declared constraint data."""
-        return {d.name: d.default for d in self.constraint_data}
-
     # ------------------------------------------------------------------ numerical evaluation
     @cached_property
     def _lambdas(self) -> dict[str, Any]:

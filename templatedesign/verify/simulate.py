@@ -83,25 +83,6 @@ class PeriodicDrive:
         """Force at times ``t`` [ms], shape (len(t), n_actuated) [mN]."""
         return FourierSeries(self.cos, self.sin, self.period)(t)
 
-    def padded(self, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
-        """Coefficients padded with zeros to ``harmonics``.
-
-        Parameters
-        ----------
-        harmonics : int
-            Highest harmonic of the padded coefficients (at least :attr:`harmonics`).
-
-        Returns
-        -------
-        (ndarray, ndarray)
-            ``cos`` and ``sin`` coefficients, shape (harmonics + 1, n_actuated) [mN].
-        """
-        c = np.zeros((harmonics + 1, self.cos.shape[1]))
-        s = np.zeros_like(c)
-        c[: self.cos.shape[0]] = self.cos
-        s[: self.sin.shape[0]] = self.sin
-        return c, s
-
 
 @dataclass(frozen=True)
 class SteadyState:

@@ -108,8 +108,10 @@ def test_model_lift_output_equals_fig6_prediction(aero):
     dq = np.stack([dphi, np.gradient(psi)], axis=1)  # the lift does not depend on dpsi
     model_lift = float(np.mean(model.output("lift", q, dq, p)))
     area, length = p["Aw"], p["Aw"] / np.sqrt(p["cbar2"])
-    est = predict_lift_power(phi, dphi, psi, frequency_hz=f, wing_area_mm2=area,
-                             wing_length_mm=length, tau1=p["tau1"], aero=model.family.aero)  # fmt: skip
+    est = predict_lift_power(
+        phi, dphi, psi, frequency_hz=f, wing_area_mm2=area, wing_length_mm=length,
+        tau1=p["tau1"], aero=model.family.aero,
+    )  # fmt: skip
     assert est.predicted_lift_mN == pytest.approx(model_lift, rel=1e-12)
     if aero is None:
         assert model_lift == pytest.approx(np.mean(hand_lift(dphi, psi, area, length, 1.8)))

@@ -1,4 +1,4 @@
-"""The one spelling of dotted config keys (design.dotted), shared by formulations, config, sweeps."""
+"""The one spelling of dotted config keys (design.dotted): formulations, config and sweeps."""
 
 from __future__ import annotations
 

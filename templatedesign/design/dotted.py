@@ -1,4 +1,4 @@
-"""Dotted keys of nested tables: ``"constraints.min_lift_mg"`` names ``raw["constraints"]["min_lift_mg"]``.
+"""Dotted keys of nested tables: ``"a.b.c"`` names ``raw["a"]["b"]["c"]``.
 
 The one spelling of the config's dotted keys, used by the formulations' overrides (here, in the
 design layer), ``--set`` and the config's points (:mod:`templatedesign.config`) and the sweeps'

@@ -160,8 +160,10 @@ def _design_rows(notes: list[str], aero: AeroModel | None = None) -> list[dict]:
         p0 = model.initial_params()
         ss, _ = simulate(model, p0, frequency_hz=spec["drive_frequency_hz"],
                          amplitude=spec["force_amplitude"])  # fmt: skip
-        rows.append(_design_row("initial design, open loop", preset, model, p0, ss.q, ss.dq, ss.u,
-                                ss.period, kf, model_lift=float(np.mean(ss.outputs["lift"]))))  # fmt: skip
+        rows.append(_design_row(
+            "initial design, open loop", preset, model, p0, ss.q, ss.dq, ss.u, ss.period, kf,
+            model_lift=float(np.mean(ss.outputs["lift"])),
+        ))  # fmt: skip
         try:
             raw = _with_formulation({"preset": preset})
             built = build(validate(raw, source=f"preset {preset}"), source=f"preset {preset}")
@@ -171,8 +173,8 @@ def _design_rows(notes: list[str], aero: AeroModel | None = None) -> list[dict]:
             continue
         tr = res.trajectory
         rows.append(_design_row(
-            "optimised design", preset, built.model, res.params, np.asarray(tr["q"]), np.asarray(tr["dq"]),
-            np.asarray(tr["u"]), float(tr["period"]), kf,
+            "optimised design", preset, built.model, res.params, np.asarray(tr["q"]),
+            np.asarray(tr["dq"]), np.asarray(tr["u"]), float(tr["period"]), kf,
             model_lift=float(res.metrics["mean_lift"]),
             model_power_mW=float(res.metrics["mean_mech_power_mW"]),
             success=bool(res.success),

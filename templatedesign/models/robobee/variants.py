@@ -1,7 +1,7 @@
 """The vehicles of the paper's Table I as changes of the flapping-wing presets.
 
-One source of the numbers: a variant is a preset of :data:`~templatedesign.models.robobee.wing.PRESETS`
-with some design values replaced (the modified SDAB's nonlinear transmission, the high-AR wing).
+One source of the numbers: a variant is a preset of
+:data:`~templatedesign.models.robobee.wing.PRESETS` with some design values replaced (the modified SDAB's nonlinear transmission, the high-AR wing).
 The measured-data figures (5, 6) draw each data file against one of them, and the wing presets of
 the kinematics estimate (:data:`~templatedesign.models.robobee.kinematics.WING_PRESETS`) are
 read from them.

@@ -29,13 +29,14 @@ from it, membrane points moving along the spar). The default reading is kept unl
 membrane points or scores more than twice worse than another; a change is reported. Pass
 ``spar_points`` and ``membrane_points`` to choose the roles yourself.
 
-**Lift and power** (paper Fig. 6, :func:`predict_lift_power`): quasi-steady blade-element lift from
-the measured ``phi, dphi/dt, psi`` and the wing geometry (DESIGN.md §3), and the resonance power
-estimate of eq. (28).
+**Lift and power** (paper Fig. 6, :func:`predict_lift_power`): the wing model's quasi-steady
+blade-element lift (:func:`templatedesign.models.robobee.aero.quasi_steady_forces`, with the
+model's aerodynamic model) from the measured ``phi, dphi/dt, psi`` and the wing geometry
+(DESIGN.md §3), and the resonance power estimate of eq. (28).
 
-Layout: :mod:`.presets` (wing geometry and drive per vehicle), :mod:`.cycle` (the smoothed cycle
-and its Fourier series), :mod:`.markers` (steps 1-4 from tracked points), :mod:`.lift_power`
-(the Fig. 6 estimate).
+Layout: :mod:`.presets` (wing geometry and drive per vehicle, read from the model's presets),
+:mod:`.cycle` (the smoothed cycle and its Fourier series), :mod:`.markers` (steps 1-4 from
+tracked points), :mod:`.lift_power` (the Fig. 6 estimate).
 """
 
 from __future__ import annotations

@@ -22,7 +22,8 @@ class LiftPowerEstimate:
     Attributes
     ----------
     predicted_lift_mN, predicted_lift_mg : float
-        Cycle-mean quasi-steady lift [mN] and the same in mg (x :data:`~templatedesign.models.robobee.family.MG_PER_MN`).
+        Cycle-mean quasi-steady lift [mN] and the same in mg
+        (x :data:`~templatedesign.models.robobee.family.MG_PER_MN`).
     stroke_amplitude_rad : float
         Half the peak-to-peak stroke [rad].
     actuator_amplitude_mm : float

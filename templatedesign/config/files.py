@@ -32,8 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..design.dotted import copy_tables, flatten_dotted, set_dotted
 from ..errors import ConfigError, did_you_mean
-from .dotted import copy_tables, flatten_dotted, set_dotted
 from .points import build_points, build_scenarios
 from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate
 

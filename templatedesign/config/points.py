@@ -10,8 +10,8 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from ..design.dotted import copy_tables, flatten_dotted, set_dotted
 from ..errors import ConfigError
-from .dotted import copy_tables, flatten_dotted, set_dotted
 from .schema import Config, validate
 
 __all__ = ["POINT_PREFIXES", "build_points", "build_scenarios"]

@@ -94,5 +94,5 @@ def fish_tail(*, knots: int = 80, rho: float = 1.0, c_n: float = 1.8) -> Model:
         ),
     )
     b.time_scale("delta")
-    b.metadata(template={"amplitudes": [0.35, 0.5], "phases_deg": [0.0, -90.0]})
+    b.template_defaults(amplitudes=[0.35, 0.5], phases_deg=[0.0, -90.0])
     return b.build()

@@ -161,11 +161,8 @@ def swimmer(*, actuators: int = 1, knots: int = 80, rho: float = 1.0) -> Model:
                      transmission=CubicTransmission("tau1_b", "tau2_b")),
         )  # fmt: skip
     b.time_scale("delta")
-    b.metadata(
-        kind="swimmer",
-        actuators=actuators,
-        template={"amplitudes": [0.3, 0.25, 0.45], "phases_deg": [0.0, -135.0, -140.0]},
-    )
+    b.metadata(kind="swimmer", actuators=actuators)
+    b.template_defaults(amplitudes=[0.3, 0.25, 0.45], phases_deg=[0.0, -135.0, -140.0])
     return b.build()
 
 

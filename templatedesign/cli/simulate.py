@@ -60,7 +60,7 @@ def run(args) -> int:
         if not math.isfinite(value):
             raise ConfigError(f"{name} = {value} is not finite", where="--param")
         params[name] = value
-    meta = model.metadata
+    drive = model.template_defaults
     for label, v in (("--frequency-hz", args.frequency_hz), ("--amplitude", args.amplitude)):
         if v is not None and not (math.isfinite(v) and v > 0):  # 0 is not "the default"
             raise ConfigError(
@@ -70,10 +70,10 @@ def run(args) -> int:
             )
     f = args.frequency_hz
     if f is None:
-        f = meta.get("drive_frequency_hz") or meta.get("frequency_hz")
+        f = drive.get("drive_frequency_hz")
     a = args.amplitude
     if a is None:
-        a = meta.get("force_amplitude") or 1.0
+        a = drive.get("force_amplitude_mN") or 1.0
     if f is None:
         raise ConfigError(
             f"model {model.name!r} has no default drive frequency",

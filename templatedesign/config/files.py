@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, did_you_mean
-from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate
+from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate, with_defaults
 
 __all__ = [
     "Config",
@@ -301,6 +301,12 @@ def check(cfg: Config, *, source: str = "config", cache: dict | None = None):
     runtime constants: each wrong entry is a :class:`ConfigError` naming the key. A sweep runs it
     on every case before any case starts.
     """
+    _, model, structure = _checked(cfg, source=source, cache=cache)
+    return model, structure
+
+
+def _checked(cfg: Config, *, source: str, cache: dict | None):
+    """:func:`check`, returning (config under its formulation, model, structure)."""
     if {"preset", "model_factory"} & cfg.model_fields_set:
         return _check(cfg, source=source, cache=cache)
     _check_own_model_entries(cfg, source)
@@ -335,12 +341,22 @@ def _check_own_model_entries(cfg: Config, source: str) -> None:
             )
 
 
+def _formulated(cfg: Config, source: str, cache: dict) -> Config:
+    """The config under its formulation: the generic overrides and those of the model's family
+    (:meth:`~templatedesign.model.ModelFamily.formulation`), where the config sets nothing."""
+    from ..design.formulation import formulation_overrides
+
+    overrides = formulation_overrides(cfg.formulation, _model(cfg, source, cache))
+    return with_defaults(cfg, overrides, source=source) if overrides else cfg
+
+
 def _check(cfg: Config, *, source: str, cache: dict | None):
     from ..design.settings import Structure
     from ..design.spec_inputs import check_data
     from ..model.checks import warn_unit
 
     cache = {} if cache is None else cache
+    cfg = _formulated(cfg, source, cache)
     t = cfg.template
     if cfg.constraints.get("max_force_mN") is not None and cfg.solver.peak != "epigraph":
         raise ConfigError(
@@ -409,7 +425,7 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
     from ..design.spec_inputs import check_ratios
 
     check_ratios(model, cfg.ratios, cfg.weights.ratios, where=source)
-    return model, structure
+    return cfg, model, structure
 
 
 def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> Built:
@@ -428,6 +444,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     Returns
     -------
     Built
+        Its ``config`` is ``cfg`` under its formulation (:func:`with_defaults`).
 
     Notes
     -----
@@ -441,7 +458,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
 
     cache = {} if cache is None else cache
     t = cfg.template
-    model, structure = check(cfg, source=source, cache=cache)
+    cfg, model, structure = _checked(cfg, source=source, cache=cache)
     key = ("template", model.content_hash, t.model_dump_json())
     if key not in cache:
         cache[key] = _template(cfg, model, source)
@@ -553,13 +570,13 @@ def _load_factory(spec: str, source: str):
     return fn
 
 
-def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory: str):
+def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory):
     import inspect
 
     from ..errors import UserInputError
     from ..model.model import Model
 
-    fn = _load_factory(factory, source)
+    fn = factory if callable(factory) else _load_factory(factory, source)
     kwargs = dict(overrides)
     try:
         if "knots" in inspect.signature(fn).parameters and "knots" not in kwargs:
@@ -575,7 +592,7 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
         raise ConfigError(exc.what, where=f"{source}: {where}", fix=exc.fix) from None
     if not isinstance(model, Model):
         raise ConfigError(
-            f"{factory} returned {type(model).__name__}, not a Model",
+            f"{getattr(factory, '__name__', factory)} returned {type(model).__name__}, not a Model",
             where=f"{source}: model_factory",
             fix="return builder.build() of a ModelBuilder",
         )

@@ -7,7 +7,7 @@ model's family; they are collected here and checked against the family once the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationErro
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import Structure, Weights
 from ..errors import ConfigError
+from ..models import PRESET_FACTORIES
 
 # the config's defaults are the library's: one place for each
 _W, _S = Weights(), Structure()
@@ -31,13 +32,12 @@ __all__ = [
     "VerifyConfig",
     "WeightsConfig",
     "validate",
+    "with_defaults",
 ]
 
-PRESETS: dict[str, str] = {
-    "sdab": "templatedesign.models.robobee.wing:sdab",
-    "bigbee": "templatedesign.models.robobee.wing:bigbee",
-    "resonator": "templatedesign.models.resonator:resonator",
-}
+#: Preset name -> model factory: the named models of the built-in families
+#: (:data:`templatedesign.models.PRESET_FACTORIES`), built like a config's ``model_factory``.
+PRESETS: dict[str, Callable[..., Any]] = dict(PRESET_FACTORIES)
 PRESET_NAMES = tuple(PRESETS)
 
 
@@ -223,12 +223,71 @@ def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
     return raw
 
 
-def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
-    """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`."""
-    from ..design.formulation import apply_formulation
+def _has(raw: Mapping[str, Any], dotted: str) -> bool:
+    node: Any = raw
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return False
+        node = node[part]
+    return True
 
+
+def with_defaults(cfg: Config, overrides: Mapping[str, Any], source: str = "config") -> Config:
+    """The config with dotted ``overrides`` filled in where it sets nothing explicitly.
+
+    How a formulation's overrides (:func:`templatedesign.design.formulation.formulation_overrides`)
+    apply: a key the config (or ``--set``) gives keeps its value, also when the config spells a
+    family's key in its own table (``solver.lift`` is ``solver.options.lift``).
+
+    Parameters
+    ----------
+    cfg : Config
+    overrides : mapping
+        Dotted key -> value.
+    source : str
+        Where the config came from (for messages).
+    """
+    import copy
+
+    raw = cfg.model_dump(exclude_unset=True)
+    extra: dict[str, Any] = {}
+    for dotted, value in overrides.items():
+        node = extra
+        *parents, leaf = dotted.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = copy.deepcopy(value)
+    changed = False
+    for dotted, value in _leaves(_family_keys(extra)):
+        if _has(raw, dotted):
+            continue
+        node = raw
+        *parents, leaf = dotted.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+        changed = True
+    return validate(raw, source=source) if changed else cfg
+
+
+def _leaves(d: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    out: list[tuple[str, Any]] = []
+    for k, v in d.items():
+        if isinstance(v, Mapping) and v:
+            out += _leaves(v, f"{prefix}{k}.")
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
+    """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`.
+
+    The formulation named by ``formulation`` is applied when the config is built (its overrides
+    depend on the model's family; :func:`with_defaults`).
+    """
     try:
-        return Config.model_validate(_family_keys(apply_formulation(raw)))
+        return Config.model_validate(_family_keys(raw))
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = list(err.get("loc", ()))

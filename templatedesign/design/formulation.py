@@ -3,30 +3,26 @@
 ``ours`` is the default problem. ``paper`` is the authors' published formulation as far as the
 paper and their public code define it. Its generic part, which any model shares, is here: every
 coordinate of the template is perturbed (``solver.perturb = "all"``; the paper's Delta y of (21)
-perturbs the whole state trajectory), where ``ours`` perturbs only the passive coordinates. A model
-adds its own values (the wing: the paper's constraint data and its linear minimum-lift form) by
-registering them with :func:`register_overrides`.
+perturbs the whole state trajectory), where ``ours`` perturbs only the passive coordinates. A
+model's family adds its own values (the wing: the paper's constraint data and its linear
+minimum-lift form) with :meth:`~templatedesign.model.ModelFamily.formulation`, for every model of
+the family — a preset or a model built through ``model_factory`` alike.
 
 A config selects one with its top-level ``formulation`` key. The overrides are applied under the
-config: a key the config (or ``--set``) gives explicitly keeps its value.
+config once its model is built (:func:`templatedesign.config.build`): a key the config (or
+``--set``) gives explicitly keeps its value.
 """
 
 from __future__ import annotations
 
-import copy
-import importlib
-from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError
 
-__all__ = [
-    "FORMULATIONS",
-    "GENERIC_OVERRIDES",
-    "register_overrides",
-    "formulation_overrides",
-    "apply_formulation",
-]
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model.model import Model
+
+__all__ = ["FORMULATIONS", "GENERIC_OVERRIDES", "formulation_overrides"]
 
 #: The formulations known to the command line.
 FORMULATIONS = ("ours", "paper")
@@ -37,41 +33,23 @@ GENERIC_OVERRIDES: dict[str, dict[str, Any]] = {
     "paper": {"solver.perturb": "all"},
 }
 
-#: formulation -> model key (a preset name) -> dotted overrides; filled by model modules.
-_MODEL_OVERRIDES: dict[str, dict[str, dict[str, Any]]] = {}
 
-#: Modules that register model-specific values when first needed.
-_PROVIDERS = ("templatedesign.models.robobee.paper",)
-_loaded = False
-
-
-def register_overrides(formulation: str, model_key: str, overrides: Mapping[str, Any]) -> None:
-    """Add a model's dotted overrides to a formulation.
+def formulation_overrides(name: str, model: Model | None = None) -> dict[str, Any]:
+    """The dotted overrides of formulation ``name`` for a model.
 
     Parameters
     ----------
-    formulation : str
+    name : str
         One of :data:`FORMULATIONS`.
-    model_key : str
-        The model they apply to (its preset name).
-    overrides : mapping
-        Dotted config keys and values, e.g. ``{"solver.lift": "linear"}``.
-    """
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"unknown formulation {formulation!r} (use {', '.join(FORMULATIONS)})")
-    _MODEL_OVERRIDES.setdefault(formulation, {})[model_key] = dict(overrides)
+    model : Model, optional
+        The model solved: its family's part
+        (:meth:`~templatedesign.model.ModelFamily.formulation`) is added over the generic part.
+        ``None``: the generic part only.
 
-
-def _load_providers() -> None:
-    global _loaded
-    if not _loaded:
-        _loaded = True
-        for name in _PROVIDERS:
-            importlib.import_module(name)
-
-
-def formulation_overrides(name: str, model_key: str | None) -> dict[str, Any]:
-    """The dotted overrides of formulation ``name`` for a model (None: the generic part only).
+    Returns
+    -------
+    dict
+        Dotted config key -> value.
 
     Raises
     ------
@@ -84,45 +62,7 @@ def formulation_overrides(name: str, model_key: str | None) -> dict[str, Any]:
             where="formulation",
             fix=f"use one of {', '.join(FORMULATIONS)}",
         )
-    _load_providers()
     out = dict(GENERIC_OVERRIDES[name])
-    if model_key is not None:
-        out.update(_MODEL_OVERRIDES.get(name, {}).get(model_key, {}))
-    return out
-
-
-def _has(raw: Mapping[str, Any], dotted: str) -> bool:
-    node: Any = raw
-    for part in dotted.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return False
-        node = node[part]
-    return True
-
-
-def apply_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
-    """The raw config with its formulation's overrides filled in where it sets nothing.
-
-    The model key is the config's ``preset`` (default ``"sdab"``); a config with a
-    ``model_factory`` gets the generic overrides only. A config without ``formulation`` is
-    returned unchanged (as a copy).
-    """
-    out = copy.deepcopy(dict(raw))
-    name = out.get("formulation")
-    if name is None:
-        return out
-    if not isinstance(name, str):
-        raise ConfigError(
-            f"formulation = {name!r}: expected text", where="formulation",
-            fix=f"use one of {', '.join(FORMULATIONS)}",
-        )  # fmt: skip
-    key = None if out.get("model_factory") else str(out.get("preset", "sdab"))
-    for dotted, value in formulation_overrides(name, key).items():
-        if _has(out, dotted):
-            continue
-        node = out
-        *parents, leaf = dotted.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = copy.deepcopy(value)
+    if model is not None:
+        out.update(model.family.formulation(name, model))
     return out

@@ -61,7 +61,7 @@ class SpecInputs:
 
     def _data(self, spec: DesignSpec) -> dict[str, float]:
         check_data(self.model, self.structure, spec.data)
-        data = dict(self.model.metadata.get("constraints", {}))
+        data = dict(self.model.constraint_defaults)
         data.update(spec.data)
         return data
 
@@ -497,7 +497,7 @@ def check_data(
             raise ConfigError(exc.what, where=exc.where, fix=exc.fix) from None
     # lower and upper limits of one quantity (names that differ by min <-> max), with the model's
     # defaults for the side that is not given
-    merged = {**dict(model.metadata.get("constraints", {})), **dict(data)}
+    merged = {**model.constraint_defaults, **dict(data)}
     for lo_key, lo in merged.items():
         parts = lo_key.split("_")
         if "min" not in parts:

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
-from ..errors import ModelError
+from ..errors import ModelError, ModelWarning
 from .declarations import (
     Actuator,
     Constant,
@@ -64,6 +65,8 @@ class ModelBuilder:
         self._time_scale: str | None = None
         self._outputs: dict[str, Output] = {}
         self._metadata: dict[str, Any] = {}
+        self._constraint_defaults: dict[str, float] = {}
+        self._template_defaults: dict[str, Any] = {}
         self._data: list[ConstraintData] = []
         self._constraints: list[DesignConstraint] = []
         self._family: ModelFamily = GENERIC
@@ -454,15 +457,63 @@ class ModelBuilder:
         self._family = family
 
     def metadata(self, **items: Any) -> None:
-        """Attach free-form metadata (preset name, constraint data, sources).
+        """Attach free-form metadata (preset name, description, sources).
 
         Parameters
         ----------
         **items : Any
-            Stored in :attr:`Model.metadata`; ``constraints`` (a dict) gives default constraint
-            data for every solve of the model.
+            Stored in :attr:`Model.metadata`. The core reads none of it: default constraint data
+            are :meth:`constraint_defaults`, default template settings :meth:`template_defaults`.
+
+        Warns
+        -----
+        ModelWarning
+            For the keys ``constraints`` and ``template``, which earlier versions read.
         """
+        for key, method in (
+            ("constraints", "constraint_defaults"),
+            ("template", "template_defaults"),
+        ):
+            if key in items:
+                warnings.warn(
+                    f"metadata[{key!r}] is free-form and not read by a solve: declare it with "
+                    f"builder.{method}(...)",
+                    ModelWarning,
+                    stacklevel=2,
+                )
         self._metadata.update(items)
+
+    def constraint_defaults(self, **values: float) -> None:
+        """Default constraint data of every solve of the model (a solve's own data win).
+
+        Parameters
+        ----------
+        **values : float
+            Constraint data name -> value [unit of the datum], e.g. the wing's
+            ``min_lift_mg=180.0`` or the core's ``frequency_min_hz=50.0``.
+        """
+        for name, value in values.items():
+            v = float(value)
+            if not math.isfinite(v):
+                raise ModelError(
+                    f"constraint default {name} = {value!r} is not a finite number",
+                    where=f"constraint_defaults.{name}",
+                )
+            self._constraint_defaults[name] = v
+
+    def template_defaults(self, **settings: Any) -> None:
+        """Defaults of the model's template settings (the ``[template]`` keys of a config).
+
+        Parameters
+        ----------
+        **settings : Any
+            ``amplitudes`` (one per coordinate [unit]) and ``phases_deg`` [deg] of a sinusoidal
+            template, the open-loop drive ``drive_frequency_hz`` [Hz] and
+            ``force_amplitude_mN`` [mN], and the keys of the family's recipe
+            (:attr:`~templatedesign.model.ModelFamily.template_keys`, e.g. the wing's
+            ``stroke_pp_deg``). Unknown keys are refused when the model is built.
+        """
+        self._template_defaults.update(settings)
 
     def build(self) -> Model:
         """Validate the declarations and return the immutable :class:`Model`.
@@ -499,6 +550,8 @@ class ModelBuilder:
             constraint_data=tuple(self._data),
             design_constraints=tuple(self._constraints),
             family=self._family,
+            constraint_defaults=dict(self._constraint_defaults),
+            template_defaults=dict(self._template_defaults),
         )
         check_model(model)
         return model

@@ -6,9 +6,14 @@ parameters, constants, outputs, actuators and the constraints a model declares w
 friendlier names for its constraint data (the wing's ``min_lift_mg``), alternative constraint forms
 chosen by a structural option (the paper's linear lift form), derived metrics (aspect ratio, wing
 length), the quantities its verification compares, a default template recipe, a drawing of its
-geometry — is a method of a :class:`ModelFamily` attached with
-:meth:`~templatedesign.model.ModelBuilder.family`. Every method has a default that is right for a
-model without a family, so a family overrides only what it adds.
+geometry, its part of a named formulation (``--formulation paper``), its named models (presets) —
+is a method of a :class:`ModelFamily` attached with :meth:`~templatedesign.model.ModelBuilder.family`.
+Every method has a default that is right for a model without a family, so a family overrides only
+what it adds. What differs between the models of one family (a preset's default constraint data,
+its template settings) are declared fields of the model
+(:meth:`~templatedesign.model.ModelBuilder.constraint_defaults`,
+:meth:`~templatedesign.model.ModelBuilder.template_defaults`), never keys of its free-form
+``metadata``.
 
 Example
 -------
@@ -41,9 +46,22 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..design.constraints import Constraint
     from .model import Model
 
-__all__ = ["ModelFamily", "OutputBounds", "OUTPUT_BOUND_KINDS", "RatioBounds"]
+__all__ = [
+    "ModelFamily",
+    "OutputBounds",
+    "OUTPUT_BOUND_KINDS",
+    "RatioBounds",
+    "TEMPLATE_DEFAULT_KEYS",
+]
 
 OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak", "min_value", "max_value")
+
+#: Template settings any model may declare defaults of
+#: (:meth:`~templatedesign.model.ModelBuilder.template_defaults`), besides its family's
+#: :attr:`ModelFamily.template_keys`: a sinusoid's ``amplitudes`` [unit of each coordinate] and
+#: ``phases_deg`` [deg], and the open-loop drive (``drive_frequency_hz`` [Hz],
+#: ``force_amplitude_mN`` [mN]) of ``templatedesign simulate`` and of a family's recipe.
+TEMPLATE_DEFAULT_KEYS = ("amplitudes", "phases_deg", "drive_frequency_hz", "force_amplitude_mN")
 
 
 @dataclass(frozen=True)
@@ -343,6 +361,38 @@ class ModelFamily:
         """
         return None
 
+    def formulation(self, name: str, model: Model) -> dict[str, Any]:
+        """This family's part of a named problem formulation (``--formulation NAME``).
+
+        Parameters
+        ----------
+        name : str
+            The formulation (one of :data:`templatedesign.design.formulation.FORMULATIONS`).
+        model : Model
+            The model solved.
+
+        Returns
+        -------
+        dict
+            Dotted config keys and values (e.g. ``{"solver.lift": "linear"}``), applied under the
+            config where it sets nothing and over the formulation's generic part
+            (:func:`templatedesign.design.formulation.formulation_overrides`). Default: none.
+        """
+        return {}
+
+    def presets(self) -> dict[str, Callable[..., Model]]:
+        """Named model factories of this family (``preset = "NAME"`` of a config).
+
+        Returns
+        -------
+        dict
+            Preset name -> a function returning a :class:`~templatedesign.model.Model` of this
+            family (called like a config's ``model_factory``, with the ``[model]`` entries as
+            keyword arguments). The built-in families' presets are collected in
+            :data:`templatedesign.models.PRESET_FACTORIES`. Default: none.
+        """
+        return {}
+
     def geometry_artist(self, model: Model) -> Callable[..., Any] | None:
         """What draws a design of this family in animations and reports, or ``None``.
 
@@ -365,8 +415,8 @@ class ModelFamily:
     ) -> tuple[list[float], list[float]] | None:
         """Default (amplitudes [unit], phases [rad]) of a sinusoidal template, or ``None``.
 
-        The default reads ``model.metadata["template"]["amplitudes"]`` (and ``phases_deg``) when
-        the model gives them.
+        The default reads ``amplitudes`` (and ``phases_deg`` [deg]) of the model's
+        :attr:`~templatedesign.model.Model.template_defaults` when it declares them.
 
         Parameters
         ----------
@@ -376,7 +426,7 @@ class ModelFamily:
         """
         import math
 
-        rec = model.metadata.get("template", {})
+        rec = model.template_defaults
         if "amplitudes" not in rec:
             return None
         amps = [float(a) for a in rec["amplitudes"]]

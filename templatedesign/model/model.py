@@ -44,7 +44,7 @@ from .declarations import (
     Output,
     Parameter,
 )
-from .family import GENERIC, ModelFamily
+from .family import GENERIC, TEMPLATE_DEFAULT_KEYS, ModelFamily
 from .transmission import series_expressions
 
 __all__ = [
@@ -92,13 +92,20 @@ class Model:
     outputs : dict
         Output name -> :class:`Output`.
     metadata : dict
-        Free-form metadata.
+        Free-form metadata (preset name, description, sources); the core reads none of it.
     constraint_data : tuple of ConstraintData
         Named data used by the design constraints.
     design_constraints : tuple of DesignConstraint
         Model-declared algebraic constraints on the design.
     family : ModelFamily
         The model family (its constraints, metrics, template recipe; :mod:`.family`).
+    constraint_defaults : dict
+        Default constraint data of every solve of the model, name -> value (a solve's own data
+        take precedence; :meth:`ModelBuilder.constraint_defaults`).
+    template_defaults : dict
+        Defaults of the model's template settings, key -> value (the ``[template]`` keys of a
+        config: :data:`~.family.TEMPLATE_DEFAULT_KEYS` and the family's ``template_keys``;
+        :meth:`ModelBuilder.template_defaults`).
     """
 
     def __init__(
@@ -120,6 +127,8 @@ class Model:
         constraint_data: tuple[ConstraintData, ...] = (),
         design_constraints: tuple[DesignConstraint, ...] = (),
         family: ModelFamily = GENERIC,
+        constraint_defaults: dict[str, float] | None = None,
+        template_defaults: dict[str, Any] | None = None,
     ) -> None:
         self.name = name
         self.coordinates = coordinates
@@ -137,6 +146,8 @@ class Model:
         self.constraint_data = constraint_data
         self.design_constraints = design_constraints
         self.family = family
+        self.constraint_defaults = dict(constraint_defaults or {})
+        self.template_defaults = dict(template_defaults or {})
         self._validate()
 
     # ------------------------------------------------------------------ names and symbols
@@ -469,8 +480,8 @@ class Model:
         declaration order, every field of every declaration (coordinates, parameters with their
         bounds and scales, constants, actuators, outputs with their names, units and scales,
         constraint data and design constraints), the energies and forces, the family's
-        fingerprint and the metadata: two models with the same hash compute the same things under
-        the same names.
+        fingerprint, the default constraint data and template settings and the metadata: two
+        models with the same hash compute the same things under the same names.
         """
         h = hashlib.sha256()
         parts = [
@@ -490,6 +501,8 @@ class Model:
             _declared(self.constraint_data),
             _declared(self.design_constraints),
             self.family.fingerprint(),
+            _declared(tuple(sorted(self.constraint_defaults.items()))),
+            _declared(tuple(sorted(self.template_defaults.items()))),
             repr(sorted((k, repr(v)) for k, v in self.metadata.items())),
         ]
         for part in parts:
@@ -587,6 +600,14 @@ class Model:
                     else "declare them with builder.parameter, builder.constant or "
                     "builder.constraint_data",
                 )
+        known = set(TEMPLATE_DEFAULT_KEYS) | set(self.family.template_keys)
+        bad = sorted(set(self.template_defaults) - known)
+        if bad:
+            raise ModelError(
+                f"model {self.name!r}: unknown template setting(s) {bad}",
+                where="template_defaults",
+                fix=f"use {sorted(known)} (a family adds keys with its template_keys)",
+            )
 
 
 def _declared(obj: Any) -> str:

@@ -44,12 +44,24 @@ w^2 (sin(h/2)/(h/2))^2. :func:`resonator_optimum` evaluates the closed form with
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from ..model.builder import ModelBuilder
 from ..model.declarations import Actuator, CubicTransmission
+from ..model.family import ModelFamily
 from ..model.model import Model
 
-__all__ = ["resonator", "resonator_optimum"]
+__all__ = ["ResonatorFamily", "resonator", "resonator_optimum"]
+
+
+class ResonatorFamily(ModelFamily):
+    """The resonator's family: the core's defaults and one preset, ``resonator``."""
+
+    name = "resonator"
+
+    def presets(self) -> dict[str, Callable[..., Model]]:
+        """``resonator`` (:func:`resonator`)."""
+        return {"resonator": resonator}
 
 
 def resonator(
@@ -114,7 +126,8 @@ def resonator(
         ),
     )
     bld.time_scale("delta")
-    bld.metadata(frequency_hz=frequency_hz, template={"amplitudes": [1.0]})
+    bld.template_defaults(amplitudes=[1.0], drive_frequency_hz=frequency_hz)
+    bld.family(ResonatorFamily())
     return bld.build()
 
 

@@ -21,9 +21,7 @@ import numpy as np
 __all__ = [
     "GeometryArtist",
     "CoordinateGauge",
-    "register_geometry",
     "draw_hook",
-    "family_key",
     "animate_design",
     "frame_strip",
     "write_gif",
@@ -34,8 +32,6 @@ __all__ = [
 DEFAULT_FRAMES = 40
 
 GeometryFactory = Callable[[Any, Mapping[str, float], Mapping[str, Any]], "GeometryArtist"]
-
-_REGISTRY: dict[str, GeometryFactory] = {}
 
 
 class GeometryArtist(ABC):
@@ -125,45 +121,13 @@ class CoordinateGauge(GeometryArtist):
         return list(self._marks)
 
 
-def register_geometry(family: str, factory: GeometryFactory) -> None:
-    """Register a geometry artist for the models of a family that does not provide one.
-
-    A family normally provides its artist itself
-    (:meth:`~templatedesign.model.family.ModelFamily.geometry_artist`); the registry serves families
-    one cannot change.
-
-    Parameters
-    ----------
-    family : str
-        The family's key (see :func:`family_key`).
-    factory : callable
-        ``factory(model, params, trajectory) -> GeometryArtist`` (a :class:`GeometryArtist`
-        subclass is such a callable).
-    """
-    _REGISTRY[family] = factory
-
-
-def family_key(model) -> str:
-    """The name of the model's family (``generic`` for a model without one)."""
-    fam = getattr(model, "family", None)
-    if fam is None:
-        return "generic"
-    return str(getattr(fam, "name", fam))
-
-
 def draw_hook(model) -> GeometryFactory | None:
     """The geometry artist of ``model``, or None when there is none.
 
-    The model's family gives it (:meth:`~templatedesign.model.family.ModelFamily.geometry_artist`);
-    otherwise the registry (:func:`register_geometry`) is consulted by :func:`family_key`.
+    The model's family gives it (:meth:`~templatedesign.model.family.ModelFamily.geometry_artist`;
+    a family of one's own overrides that method).
     """
-    fam = getattr(model, "family", None)
-    own = getattr(fam, "geometry_artist", None)
-    if callable(own):
-        art = own(model)
-        if art is not None:
-            return art
-    return _REGISTRY.get(family_key(model))
+    return model.family.geometry_artist(model)
 
 
 def _artists(model, result) -> list[tuple[str, GeometryArtist]]:

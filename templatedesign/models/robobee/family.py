@@ -11,8 +11,14 @@
 - The template recipe of the paper: the initial design driven open loop, one steady cycle scaled to
   the requested peak-to-peak stroke and hinge (``template.stroke_pp_deg``, ``hinge_pp_deg``).
 
+- Its part of the ``paper`` formulation (:mod:`templatedesign.models.robobee.paper`), its drawing
+  (:class:`~templatedesign.models.robobee.draw.WingSection`) and its presets, the named models
+  ``sdab`` and ``bigbee`` of :func:`flapping_wing`.
+
 The wing's areal density and aspect-ratio limits are constraints the model itself declares
-(:func:`templatedesign.models.robobee.wing.flapping_wing`).
+(:func:`templatedesign.models.robobee.wing.wing_builder`); a preset's default constraint data and
+template settings are declared fields of its model (``constraint_defaults``,
+``template_defaults``).
 """
 
 from __future__ import annotations
@@ -24,8 +30,12 @@ from typing import Any
 from ...design.constraints import Constraint, ConstraintContext
 from ...model.declarations import ConstraintData
 from ...model.family import ModelFamily, OutputBounds
+from ...model.model import Model
+from .aero import AeroModel
+from .paper import PAPER_WING_OVERRIDES
+from .wing import wing_builder
 
-__all__ = ["FlappingWingFamily", "MG_PER_MN"]
+__all__ = ["FlappingWingFamily", "MG_PER_MN", "bigbee", "flapping_wing", "sdab"]
 
 MG_PER_MN = 1000.0 / 9.81
 """Weight in mg of a force of 1 mN (g = 9.81 m/s^2)."""
@@ -145,6 +155,14 @@ class FlappingWingFamily(ModelFamily):
     def verification_keys(self, model) -> tuple[str, ...]:
         return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
 
+    def formulation(self, name: str, model) -> dict[str, Any]:
+        """The wing's part of the ``paper`` formulation (:data:`.paper.PAPER_WING_OVERRIDES`)."""
+        return dict(PAPER_WING_OVERRIDES) if name == "paper" else {}
+
+    def presets(self) -> dict[str, Callable[..., Model]]:
+        """``sdab`` and ``bigbee`` (:func:`flapping_wing` of each preset)."""
+        return {"sdab": sdab, "bigbee": bigbee}
+
     def geometry_artist(self, model):
         """The chord section at the centre of pressure, seen from the tip."""
         from .draw import WingSection
@@ -152,7 +170,7 @@ class FlappingWingFamily(ModelFamily):
         return WingSection
 
     def _peak_to_peak(self, model, settings: Mapping[str, Any]) -> list[float]:
-        rec = model.metadata["template"]
+        rec = model.template_defaults
         return [
             math.radians(settings.get("stroke_pp_deg") or rec["stroke_pp_deg"]),
             math.radians(settings.get("hinge_pp_deg") or rec["hinge_pp_deg"]),
@@ -163,12 +181,12 @@ class FlappingWingFamily(ModelFamily):
         from ...cycle.template import simulated_template
 
         pp = self._peak_to_peak(model, settings)
-        meta = model.metadata
+        rec = model.template_defaults
         return simulated_template(
             model,
             model.initial_params(),
-            frequency_hz=settings.get("drive_frequency_hz") or meta["drive_frequency_hz"],
-            force_amplitude=settings.get("force_amplitude_mN") or meta["force_amplitude"],
+            frequency_hz=settings.get("drive_frequency_hz") or rec["drive_frequency_hz"],
+            force_amplitude=settings.get("force_amplitude_mN") or rec["force_amplitude_mN"],
             knots=knots,
             peak_to_peak=dict(zip(model.coordinate_names, pp, strict=True)),
         )
@@ -177,3 +195,44 @@ class FlappingWingFamily(ModelFamily):
         """Stroke and hinge amplitudes of the preset; the hinge leads by a quarter cycle."""
         amps = [v / 2 for v in self._peak_to_peak(model, settings)]
         return amps, [0.0, math.pi / 2]
+
+
+def flapping_wing(
+    preset: str = "sdab",
+    *,
+    aero: AeroModel | None = None,
+    **overrides: float,
+) -> Model:
+    """Build the 2-DOF flapping-wing model of a preset, of the :class:`FlappingWingFamily`.
+
+    Parameters
+    ----------
+    preset : {"sdab", "bigbee"}
+        Vehicle preset (initial design, actuator, constraint data).
+    aero : AeroModel, optional
+        Aerodynamic coefficient model (default
+        :class:`~templatedesign.models.robobee.aero.SinusoidalCoefficients`).
+    **overrides : float
+        Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
+        ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``) or
+        any initial parameter value by name (``cbar2``, ``tau1``, ...).
+
+    Returns
+    -------
+    Model
+        With outputs ``lift`` and ``drag`` [mN] and the preset's default constraint data and
+        template settings (:func:`~templatedesign.models.robobee.wing.wing_builder`).
+    """
+    b = wing_builder(preset, aero=aero, **overrides)
+    b.family(FlappingWingFamily())
+    return b.build()
+
+
+def sdab(**overrides: float) -> Model:
+    """The SDAB preset (:func:`flapping_wing` with ``preset="sdab"``)."""
+    return flapping_wing("sdab", **overrides)
+
+
+def bigbee(**overrides: float) -> Model:
+    """The BigBee preset (:func:`flapping_wing` with ``preset="bigbee"``)."""
+    return flapping_wing("bigbee", **overrides)

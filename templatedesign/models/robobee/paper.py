@@ -13,19 +13,19 @@ code (repository avikde/robobee3d, ``flapopt/w2d_paramopt.jl``, function ``opt1`
 - **Aspect ratio** 4 <= A_w / cbar^2 <= 6 (``wingARconstraintLin(maxAR=6, minAR=4)``).
 - **Transmission nonlinearity** 0 <= tau2 <= 2 tau1 (``opt1``'s ``τ21ratiolim = 2.0``).
 
-The generic part (every coordinate perturbed) is in the formulation module. The values are
-registered for both wing presets; the BigBee runs the same ``opt1`` in the authors' code.
+The generic part (every coordinate perturbed) is in the formulation module. The wing's family
+gives these values for every model of the family
+(:meth:`~templatedesign.models.robobee.family.FlappingWingFamily.formulation`): both presets (the
+BigBee runs the same ``opt1`` in the authors' code) and a wing built through ``model_factory``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from ...design.formulation import register_overrides
-
 __all__ = ["PAPER_WING_OVERRIDES"]
 
-#: Dotted config overrides of the ``paper`` formulation for the flapping-wing presets.
+#: Dotted config overrides of the ``paper`` formulation for the flapping wing.
 PAPER_WING_OVERRIDES: dict[str, Any] = {
     "solver.lift": "linear",
     "constraints.density_min": 0.01,
@@ -34,6 +34,3 @@ PAPER_WING_OVERRIDES: dict[str, Any] = {
     "constraints.ar_max": 6.0,
     "constraints.tau2_max_ratio": 2.0,
 }
-
-for _preset in ("sdab", "bigbee"):
-    register_overrides("paper", _preset, PAPER_WING_OVERRIDES)

@@ -11,6 +11,10 @@ sits at (y_cp, r_m cbar) with pitch inertia I_xx = m_w (r_m cbar)^2 (eq. 24); th
 pressure at (y_cp, r_cp cbar), y_cp = r1 L_w, L_w = A_w / cbar. Hinge stiffness and damping are
 linear in the hinge width. Aerodynamics are quasi-steady blade-element forces at the centre of
 pressure (replaceable, :mod:`templatedesign.models.robobee.aero`).
+
+:func:`wing_builder` declares the model of a preset; the wing's family
+(:mod:`templatedesign.models.robobee.family`) attaches itself and builds it
+(:func:`~templatedesign.models.robobee.family.flapping_wing`).
 """
 
 from __future__ import annotations
@@ -23,11 +27,9 @@ import sympy as sp
 from ...errors import ModelError
 from ...model.builder import ModelBuilder
 from ...model.declarations import Actuator, CubicTransmission
-from ...model.model import Model
 from .aero import AeroModel, SinusoidalCoefficients
-from .family import MG_PER_MN, FlappingWingFamily
 
-__all__ = ["flapping_wing", "PRESETS", "MG_PER_MN"]
+__all__ = ["wing_builder", "PRESETS"]
 
 _COMMON: dict[str, float] = {
     "r1": 0.49,  # spanwise centre of pressure / L_w (DESIGN §3)
@@ -116,13 +118,13 @@ _BOUNDS: dict[str, tuple[float, float, str, float, str]] = {
 }
 
 
-def flapping_wing(
+def wing_builder(
     preset: str = "sdab",
     *,
     aero: AeroModel | None = None,
     **overrides: float,
-) -> Model:
-    """Build the 2-DOF flapping-wing model of a preset.
+) -> ModelBuilder:
+    """Declare the 2-DOF flapping-wing model of a preset (everything but its family).
 
     Parameters
     ----------
@@ -137,8 +139,9 @@ def flapping_wing(
 
     Returns
     -------
-    Model
-        With outputs ``lift`` and ``drag`` [mN] and the preset's data in ``model.metadata``.
+    ModelBuilder
+        With outputs ``lift`` and ``drag`` [mN], the preset's default constraint data
+        (``constraint_defaults``) and template settings (``template_defaults``).
     """
     if preset not in PRESETS:
         raise ModelError(f"unknown preset {preset!r}", fix=f"use one of {sorted(PRESETS)}")
@@ -176,7 +179,7 @@ def _build(
     qact_max: float,
     force_amp: float,
     aero: AeroModel,
-) -> Model:
+) -> ModelBuilder:
     b = ModelBuilder(f"flapping_wing[{preset}]")
     phi = b.coordinate("phi", unit="rad", actuated=True)
     psi = b.coordinate("psi", unit="rad")
@@ -271,24 +274,12 @@ def _build(
                  description="A_w >= AR_min cbar^2")  # fmt: skip
     b.constraint("aspect_ratio_max", ar_max * P["cbar2"] - P["Aw"], lower=0.0,
                  description="A_w <= AR_max cbar^2")  # fmt: skip
-    b.family(FlappingWingFamily())
-    b.metadata(
-        preset=preset,
-        description=spec["description"],
-        force_amplitude=force_amp,
+    b.constraint_defaults(**spec["constraints"])
+    b.template_defaults(
+        stroke_pp_deg=spec["template"]["stroke_pp_deg"],
+        hinge_pp_deg=spec["template"]["hinge_pp_deg"],
         drive_frequency_hz=spec["drive_frequency_hz"],
-        template=dict(spec["template"]),
-        constraints=dict(spec["constraints"]),
-        sources=spec["sources"],
+        force_amplitude_mN=force_amp,
     )
-    return b.build()
-
-
-def sdab(**overrides: float) -> Model:
-    """The SDAB preset (:func:`flapping_wing` with ``preset="sdab"``)."""
-    return flapping_wing("sdab", **overrides)
-
-
-def bigbee(**overrides: float) -> Model:
-    """The BigBee preset (:func:`flapping_wing` with ``preset="bigbee"``)."""
-    return flapping_wing("bigbee", **overrides)
+    b.metadata(preset=preset, description=spec["description"], sources=spec["sources"])
+    return b

@@ -7,38 +7,50 @@ import json
 import pytest
 
 from templatedesign.cli import main
-from templatedesign.config.schema import validate
-from templatedesign.design.formulation import apply_formulation, formulation_overrides
+from templatedesign.config.files import build
+from templatedesign.config.schema import validate, with_defaults
+from templatedesign.design.formulation import formulation_overrides
 from templatedesign.errors import ConfigError
+from templatedesign.models import flapping_wing, resonator
 
 
 def test_paper_overrides_are_the_authors_values():
-    ours = formulation_overrides("ours", "sdab")
-    paper = formulation_overrides("paper", "sdab")
+    wing = flapping_wing("sdab")
+    ours = formulation_overrides("ours", wing)
+    paper = formulation_overrides("paper", wing)
     assert ours == {}
     assert paper["solver.perturb"] == "all" and paper["solver.lift"] == "linear"
     assert paper["constraints.density_min"] == 0.01 and paper["constraints.density_max"] == 0.02
     assert (paper["constraints.ar_min"], paper["constraints.ar_max"]) == (4.0, 6.0)
     assert paper["constraints.tau2_max_ratio"] == 2.0
-    assert formulation_overrides("paper", None) == {"solver.perturb": "all"}  # generic part
+    assert formulation_overrides("paper", flapping_wing("bigbee")) == paper  # the family's values
+    assert formulation_overrides("paper") == {"solver.perturb": "all"}  # generic part
+    assert formulation_overrides("paper", resonator()) == {"solver.perturb": "all"}
     with pytest.raises(ConfigError, match="unknown formulation"):
-        formulation_overrides("theirs", "sdab")
+        formulation_overrides("theirs", wing)
 
 
 def test_config_values_win_over_the_formulation():
     raw = {"formulation": "paper", "solver": {"perturb": "passive"}}
-    out = apply_formulation(raw)
-    assert out["solver"] == {"perturb": "passive", "lift": "linear"}
-    assert out["constraints"]["density_min"] == 0.01 and raw == {
+    cfg = validate(raw)
+    out = with_defaults(cfg, formulation_overrides("paper", flapping_wing("sdab")))
+    assert out.solver.perturb == "passive" and out.solver.options == {"lift": "linear"}
+    assert out.constraints["density_min"] == 0.01 and raw == {
         "formulation": "paper",
         "solver": {"perturb": "passive"},
     }  # the input is not changed
-    cfg = validate({"formulation": "paper"})
-    assert cfg.formulation == "paper" and cfg.solver.perturb == "all"
-    assert cfg.solver.options["lift"] == "linear" and cfg.constraints["density_min"] == 0.01
-    plain = validate({})
+    assert cfg.solver.options == {} and "density_min" not in cfg.constraints
+    built = build(validate({"formulation": "paper"}))
+    assert built.config.formulation == "paper" and built.config.solver.perturb == "all"
+    assert built.config.solver.options["lift"] == "linear"
+    assert built.config.constraints["density_min"] == 0.01
+    # a family key given in the config's own spelling (solver.lift) keeps its value too
+    own = build(validate({"formulation": "paper", "solver": {"lift": "exact"}})).config
+    assert own.solver.options == {"lift": "exact"} and own.solver.perturb == "all"
+    plain = build(validate({})).config
     assert plain.formulation == "ours" and plain.solver.perturb == "passive"
-    assert "lift" not in validate({"formulation": "paper", "preset": "resonator"}).solver.options
+    res = build(validate({"formulation": "paper", "preset": "resonator"})).config
+    assert "lift" not in res.solver.options and res.solver.perturb == "all"
     with pytest.raises(ConfigError, match="formulation"):
         validate({"formulation": "theirs"})
 

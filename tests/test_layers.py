@@ -1,16 +1,20 @@
 """The import layers of the package: the core knows no application.
 
-The core modules (the top-level modules of the package, except the application-level ones
-listed below) may import neither ``templatedesign.models``, ``templatedesign.reproduce`` nor
-``templatedesign.cli``, not even inside a function, and none of them dispatches on a model's
-``metadata["kind"]``: what a family of models adds reaches the core through
-:class:`templatedesign.model.family.ModelFamily` and the constraints a model declares. Presets are
-named model factories (strings resolved at run time), like a user's ``model_factory``.
+The core modules (the modules of the core subpackages listed below, below the model families)
+may import neither ``templatedesign.models``, ``templatedesign.reproduce`` nor
+``templatedesign.cli``, not even inside a function, nor name a model module in a string (an
+``import_module("templatedesign.models...")``, a dotted path resolved at run time), and none of
+them dispatches on a model's ``metadata["kind"]``: what a family of models adds reaches the core
+through :class:`templatedesign.model.family.ModelFamily`, the constraints a model declares and its
+declared fields. Presets are the families' named model factories
+(:data:`templatedesign.models.PRESET_FACTORIES`), which the config layer (above the families)
+imports.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -18,7 +22,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "templatedesign"
 FORBIDDEN = ("models", "reproduce", "cli")
 #: the core subpackages (below the model families and the applications)
-CORE_PACKAGES = ("model", "lumped", "cycle", "verify", "solvers", "design", "present", "config")
+CORE_PACKAGES = ("model", "lumped", "cycle", "verify", "solvers", "design", "present")
 CORE = sorted(p for d in CORE_PACKAGES for p in (PKG / d).glob("*.py") if p.stem != "__init__")
 
 
@@ -47,7 +51,7 @@ def _imports(path: Path) -> list[tuple[int, str]]:
 
 def test_core_modules_are_found():
     names = {p.stem for p in CORE}
-    assert {"solve", "problem", "constraints", "metrics", "build", "simulate"} <= names
+    assert {"solve", "problem", "constraints", "metrics", "builder", "simulate"} <= names
     assert {"form", "template", "model", "family"} <= names
 
 
@@ -88,3 +92,62 @@ def test_the_checker_sees_a_lazy_import(tmp_path):
     f = tmp_path / "probe.py"
     f.write_text("def f():\n    from .models import flapping_wing\n    return flapping_wing\n")
     assert (2, "templatedesign.models") in _imports(f)
+
+
+#: a dotted path into the model families: "templatedesign.models.x", "..models.x:f"
+_MODEL_PATH = re.compile(r"(templatedesign\.|\.+)models(\.\w+)*(:\w+)?")
+_IMPORTERS = ("import_module", "__import__")
+
+
+def _string_imports(path: Path) -> list[str]:
+    """Lines of ``path`` that import by name or spell a dotted path to a model module.
+
+    Every ``import_module(...)`` / ``__import__(...)`` call counts (a core module has no name to
+    import at run time), and every string constant that is such a path, docstrings excepted.
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                docstrings.add(id(body[0].value))
+    hits = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+            if name in _IMPORTERS:
+                hits.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+        elif (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and id(node) not in docstrings
+            and _MODEL_PATH.fullmatch(node.value.strip())
+        ):
+            hits.append(f"{path.name}:{node.lineno}: {node.value!r}")
+    return hits
+
+
+def test_the_core_imports_no_model_module_by_name():
+    """No string registry of model modules below the families (``formulation._PROVIDERS``, the
+    presets as import paths): the core reaches a family through the model's ``family``."""
+    hits = [h for path in CORE for h in _string_imports(path)]
+    assert not hits, "the core imports a model module by name:\n" + "\n".join(hits)
+
+
+def test_the_string_import_check_sees_the_old_registries(tmp_path):
+    f = tmp_path / "probe.py"
+    f.write_text(
+        '"""Docs may name :mod:`templatedesign.models.robobee.paper`."""\n'
+        "import importlib\n"
+        '_PROVIDERS = ("templatedesign.models.robobee.paper",)\n'
+        'PRESETS = {"sdab": "templatedesign.models.robobee.wing:sdab"}\n'
+        "def load(name):\n"
+        '    """From templatedesign.models."""\n'
+        "    importlib.import_module(name)\n"
+        '    return __import__("..models.resonator")\n',
+        encoding="utf-8",
+    )
+    lines = sorted(int(h.split(":")[1]) for h in _string_imports(f))
+    assert lines == [3, 4, 7, 8, 8]

@@ -130,3 +130,118 @@ def test_simulate_command_asks_for_a_frequency_for_own_models(tmp_path, capsys):
         )
         == 0
     )
+
+
+def test_a_wing_of_ones_own_gets_the_whole_paper_formulation(tmp_path):
+    """The family, not the preset name, gives the formulation: a flapping wing built through
+    ``model_factory`` solves the same ``--formulation paper`` problem as ``preset = "sdab"``."""
+    f = tmp_path / "mywing.py"
+    f.write_text(
+        "from templatedesign.models import flapping_wing\n\n\n"
+        "def wing(**overrides):\n"
+        '    return flapping_wing(preset="sdab", **overrides)\n',
+        encoding="utf-8",
+    )
+    own = build(validate({"model_factory": f"{f}:wing", "formulation": "paper"}))
+    preset = build(validate({"preset": "sdab", "formulation": "paper"}))
+    # the module:function form of the preset's own factory gets it too
+    named = build(
+        validate(
+            {"model_factory": "templatedesign.models.robobee.family:sdab", "formulation": "paper"}
+        )
+    )
+    for b in (own, named):
+        assert b.config.solver.options == {"lift": "linear"} == preset.config.solver.options
+        assert b.config.constraints == preset.config.constraints
+        assert b.config.constraints["density_min"] == 0.01 and b.config.solver.perturb == "all"
+        assert b.structure == preset.structure
+    a = own.solve(DesignProblem(own.model, own.structure), verify=False)
+    p = preset.solve(DesignProblem(preset.model, preset.structure), verify=False)
+    assert a.success and p.success
+    assert "min_lift" in a.active_constraints  # the paper's linear lift form is in the problem
+    for name, value in p.params.items():
+        assert a.params[name] == pytest.approx(value, rel=1e-9, abs=1e-12)
+
+
+OWN_FAMILY = """
+from templatedesign import Actuator, CubicTransmission, ModelBuilder, ModelFamily
+from templatedesign.present.animate import GeometryArtist
+
+DRAWN = []
+
+
+class Dot(GeometryArtist):
+    def extent(self):
+        return -2.0, 2.0, -1.0, 1.0
+
+    def draw(self, ax):
+        (self.dot,) = ax.plot([self.q[0, 0]], [0.0], "o")
+        return [self.dot]
+
+    def update(self, k):
+        DRAWN.append(k)
+        self.dot.set_data([self.q[k, 0]], [0.0])
+        return [self.dot]
+
+
+class Spring(ModelFamily):
+    name = "spring"
+
+    def formulation(self, name, model):
+        if name != "paper":
+            return {}
+        return {"weights.peak": 2.0, "solver.perturb": "passive", "constraints.tau2_max_ratio": 0.5}
+
+    def geometry_artist(self, model):
+        return Dot
+
+
+def spring(k=100.0, knots=80):
+    b = ModelBuilder("spring")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    b.parameter("tau1", initial=1.0, lower=0.02, upper=50.0, unit="-", scale=1.0)
+    b.parameter("tau2", initial=0.0, lower=0.0, upper=10.0, unit="1/mm^2", scale=1.0)
+    ks = b.parameter("k", initial=k, lower=1e-3, upper=1e5, unit="mN/mm", scale=k)
+    d0 = 1000.0 / (500.0 * knots)
+    b.parameter("delta", initial=d0, lower=d0, upper=d0, unit="ms", scale=d0)
+    m = b.constant("m", 10.0, unit="mg", positive=True)
+    c = b.constant("b", 2.0, unit="mN ms/mm", lower=0.0)
+    b.constant("m_act", 2.0, unit="mg", lower=0.0)
+    b.constant("k_act", 50.0, unit="mN/mm", lower=0.0)
+    b.kinetic_energy(m * x.dq**2 / 2)
+    b.potential_energy(ks * x.q**2 / 2)
+    b.dissipation(c * x.dq**2 / 2)
+    b.actuator("x", Actuator(mass="m_act", stiffness="k_act", max_displacement=100.0,
+                             force_scale=50.0, transmission=CubicTransmission("tau1", "tau2")))
+    b.time_scale("delta")
+    b.family(Spring())
+    b.template_defaults(amplitudes=[1.0])
+    return b.build()
+"""
+
+
+def test_a_family_of_ones_own_gives_its_formulation_and_its_drawing(tmp_path):
+    import sys
+
+    from templatedesign.present import animate
+
+    f = tmp_path / "myspring.py"
+    f.write_text(OWN_FAMILY, encoding="utf-8")
+    raw = {"model_factory": f"{f}:spring", "formulation": "paper"}
+    cfg = build(validate(raw)).config
+    assert cfg.weights.peak == 2.0 and cfg.constraints == {"tau2_max_ratio": 0.5}
+    assert cfg.solver.perturb == "passive"  # the family's value over the generic part ("all")
+    given = build(validate({**raw, "weights": {"peak": 3.0}})).config
+    assert given.weights.peak == 3.0  # the config's own value wins
+    ours = build(validate({**raw, "formulation": "ours"}))
+    assert ours.config.weights.peak == 1.0 and ours.config.constraints == {}
+
+    model = ours.model
+    assert model.template_defaults == {"amplitudes": [1.0]}
+    dot = animate.draw_hook(model)
+    assert dot is not None and dot.__name__ == "Dot"
+    drawn = sys.modules[dot.__module__].DRAWN
+    r = ours.solve(verify=False)
+    assert r.success
+    fig = animate.frame_strip(model, r, frames=4)
+    assert len(fig.axes) == 8 and sorted(set(drawn)) == [0, 20, 40, 60]

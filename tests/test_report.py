@@ -194,7 +194,9 @@ def test_wing_section_is_the_chord_at_the_centre_of_pressure(sdab, sdab_result):
     np.testing.assert_allclose(np.arctan2(d[:, 0], -d[:, 1]), psi, atol=1e-12)
 
 
-def test_user_model_is_animated_by_its_coordinates_or_its_own_artist(tmp_path, monkeypatch):
+def test_user_model_is_animated_by_its_coordinates(tmp_path):
+    """A model whose family draws nothing is drawn coordinate by coordinate; a family's own
+    artist: tests/test_model_factory.py::test_a_family_of_ones_own_gives_its_formulation_and_its_drawing."""
     from PIL import Image
 
     from templatedesign.config.files import build
@@ -208,27 +210,6 @@ def test_user_model_is_animated_by_its_coordinates_or_its_own_artist(tmp_path, m
     path = animate.write_gif(b.model, r, tmp_path / "m.gif", frames=20)
     with Image.open(path) as im:
         assert im.n_frames == 20
-
-    drawn = []
-
-    class Dot(animate.GeometryArtist):
-        def extent(self):
-            return -2.0, 2.0, -1.0, 1.0
-
-        def draw(self, ax):
-            (self.dot,) = ax.plot([self.q[0, 0]], [0.0], "o")
-            return [self.dot]
-
-        def update(self, k):
-            drawn.append(k)
-            self.dot.set_data([self.q[k, 0]], [0.0])
-            return [self.dot]
-
-    monkeypatch.setattr(animate, "_REGISTRY", {})
-    animate.register_geometry(animate.family_key(b.model), Dot)
-    assert animate.draw_hook(b.model) is Dot
-    fig = animate.frame_strip(b.model, r, frames=4)
-    assert len(fig.axes) == 8 and sorted(set(drawn)) == [0, 20, 40, 60]
 
 
 def test_reprs_are_short_and_html_is_small(sdab_result):

@@ -245,3 +245,48 @@ def test_a_family_of_ones_own_gives_its_formulation_and_its_drawing(tmp_path):
     assert r.success
     fig = animate.frame_strip(model, r, frames=4)
     assert len(fig.axes) == 8 and sorted(set(drawn)) == [0, 20, 40, 60]
+
+
+def _oscillator():
+    from templatedesign import Actuator, CubicTransmission, ModelBuilder
+
+    b = ModelBuilder("osc")
+    x = b.coordinate("x", unit="mm", actuated=True)
+    b.parameter("tau1", initial=1.0, lower=0.1, upper=10.0, unit="-")
+    k = b.parameter("k", initial=100.0, lower=1.0, upper=1e4, unit="mN/mm")
+    b.parameter("delta", initial=0.025, lower=0.01, upper=0.1, unit="ms")
+    b.kinetic_energy(10.0 * x.dq**2 / 2)
+    b.potential_energy(k * x.q**2 / 2)
+    b.actuator(
+        "x",
+        Actuator(mass=2.0, stiffness=50.0, max_displacement=100.0, force_scale=50.0,
+                 transmission=CubicTransmission("tau1", 0.0)),
+    )  # fmt: skip
+    b.time_scale("delta")
+    return b
+
+
+def test_declared_defaults_are_part_of_the_model_and_checked():
+    from templatedesign.errors import ModelError, ModelWarning
+
+    plain = _oscillator().build()
+    assert plain.constraint_defaults == {} and plain.template_defaults == {}
+    b = _oscillator()
+    b.constraint_defaults(frequency_min_hz=20.0)
+    b.template_defaults(amplitudes=[0.5])
+    own = b.build()
+    assert own.constraint_defaults == {"frequency_min_hz": 20.0}
+    assert own.family.sinusoid_defaults(own, {}) == ([0.5], [0.0])
+    assert plain.family.sinusoid_defaults(plain, {}) is None
+    # they change what a solve does, so they are part of the identity of the model
+    hashes = {plain.content_hash, own.content_hash}
+    b = _oscillator()
+    b.template_defaults(amplitudes=[0.6])
+    hashes.add(b.build().content_hash)
+    assert len(hashes) == 3
+    b = _oscillator()
+    b.template_defaults(stroke_pp_deg=90.0)  # a key of the wing's family, not of this model
+    with pytest.raises(ModelError, match="stroke_pp_deg"):
+        b.build()
+    with pytest.warns(ModelWarning, match="template_defaults"):
+        _oscillator().metadata(template={"amplitudes": [0.5]})

@@ -1,20 +1,16 @@
 """The import layers of the package: the core knows no application.
 
-The core modules (the modules of the core subpackages listed below, below the model families)
-may import neither ``templatedesign.models``, ``templatedesign.reproduce`` nor
-``templatedesign.cli``, not even inside a function, nor name a model module in a string (an
-``import_module("templatedesign.models...")``, a dotted path resolved at run time), and none of
-them dispatches on a model's ``metadata["kind"]``: what a family of models adds reaches the core
-through :class:`templatedesign.model.family.ModelFamily`, the constraints a model declares and its
-declared fields. Presets are the families' named model factories
-(:data:`templatedesign.models.PRESET_FACTORIES`), which the config layer (above the families)
-imports.
+The core modules (the top-level modules of the package, except the application-level ones
+listed below) may import neither ``templatedesign.models``, ``templatedesign.reproduce`` nor
+``templatedesign.cli``, not even inside a function, and none of them dispatches on a model's
+``metadata["kind"]``: what a family of models adds reaches the core through
+:class:`templatedesign.model.family.ModelFamily` and the constraints a model declares. Presets are
+named model factories (strings resolved at run time), like a user's ``model_factory``.
 """
 
 from __future__ import annotations
 
 import ast
-import re
 from pathlib import Path
 
 import pytest
@@ -94,17 +90,16 @@ def test_the_checker_sees_a_lazy_import(tmp_path):
     assert (2, "templatedesign.models") in _imports(f)
 
 
-#: a dotted path into the model families: "templatedesign.models.x", "..models.x:f"
-_MODEL_PATH = re.compile(r"(templatedesign\.|\.+)models(\.\w+)*(:\w+)?")
-_IMPORTERS = ("import_module", "__import__")
-
-
 def _string_imports(path: Path) -> list[str]:
     """Lines of ``path`` that import by name or spell a dotted path to a model module.
 
     Every ``import_module(...)`` / ``__import__(...)`` call counts (a core module has no name to
-    import at run time), and every string constant that is such a path, docstrings excepted.
+    import at run time), and every string constant that is a dotted path into the model families
+    (``"templatedesign.models.x"``, ``"..models.x:f"``), docstrings excepted.
     """
+    import re
+
+    model_path = re.compile(r"(templatedesign\.|\.+)models(\.\w+)*(:\w+)?")
     tree = ast.parse(path.read_text(encoding="utf-8"))
     docstrings = set()
     for node in ast.walk(tree):
@@ -117,13 +112,13 @@ def _string_imports(path: Path) -> list[str]:
         if isinstance(node, ast.Call):
             func = node.func
             name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
-            if name in _IMPORTERS:
+            if name in ("import_module", "__import__"):
                 hits.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
         elif (
             isinstance(node, ast.Constant)
             and isinstance(node.value, str)
             and id(node) not in docstrings
-            and _MODEL_PATH.fullmatch(node.value.strip())
+            and model_path.fullmatch(node.value.strip())
         ):
             hits.append(f"{path.name}:{node.lineno}: {node.value!r}")
     return hits

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from templatedesign import config
+from templatedesign.config import schema
 from templatedesign.design import formulation
 from templatedesign.design.dotted import flatten_dotted, has_dotted, set_dotted
 from templatedesign.errors import ConfigError
@@ -35,14 +36,12 @@ def test_set_has_flatten_round_trip():
 def test_one_place():
     assert config.set_dotted is set_dotted and config.flatten_dotted is flatten_dotted
     assert cases.set_dotted is set_dotted and cases.flatten_dotted is flatten_dotted
-    assert formulation.set_dotted is set_dotted and formulation.has_dotted is has_dotted
+    assert schema.set_dotted is set_dotted and schema.has_dotted is has_dotted
 
 
 def test_formulation_fills_only_what_the_config_leaves_out():
-    raw = {"formulation": "paper", "solver": {"perturb": "passive"}}
-    assert formulation.apply_formulation(raw)["solver"]["perturb"] == "passive"
-    out = formulation.apply_formulation({"formulation": "paper", "model_factory": "x:y"})
-    assert out["solver"] == {"perturb": "all"}
-    with pytest.raises(ConfigError, match="not a table"):
-        formulation.apply_formulation({"formulation": "paper", "model_factory": "x:y",
-                                       "solver": 3})  # fmt: skip
+    overrides = formulation.formulation_overrides("paper")
+    kept = schema.with_defaults(schema.validate({"solver": {"perturb": "passive"}}), overrides)
+    assert kept.solver.perturb == "passive"
+    filled = schema.with_defaults(schema.validate({"model_factory": "x:y"}), overrides)
+    assert filled.solver.perturb == "all"

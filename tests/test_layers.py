@@ -194,3 +194,61 @@ def test_the_scan_sees_lazy_and_skips_typing_imports(tmp_path):
     found = _imports(f, "templatedesign.design.probe")
     assert (5, "templatedesign.models") in found
     assert not [m for _, m in found if m.startswith("templatedesign.design.cli")]
+
+
+def _string_imports(path: Path) -> list[str]:
+    """Lines of ``path`` that import by name or spell a dotted path to a model module.
+
+    Every ``import_module(...)`` / ``__import__(...)`` call counts (a core module has no name to
+    import at run time), and every string constant that is a dotted path into the model families
+    (``"templatedesign.models.x"``, ``"..models.x:f"``), docstrings excepted.
+    """
+    import re
+
+    model_path = re.compile(r"(templatedesign\.|\.+)models(\.\w+)*(:\w+)?")
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                docstrings.add(id(body[0].value))
+    hits = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+            if name in ("import_module", "__import__"):
+                hits.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+        elif (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and id(node) not in docstrings
+            and model_path.fullmatch(node.value.strip())
+        ):
+            hits.append(f"{path.name}:{node.lineno}: {node.value!r}")
+    return hits
+
+
+def test_the_core_imports_no_model_module_by_name():
+    """No string registry of model modules below the families (``formulation._PROVIDERS``, the
+    presets as import paths): the core reaches a family through the model's ``family``."""
+    hits = [h for path in CORE for h in _string_imports(path)]
+    assert not hits, "the core imports a model module by name:\n" + "\n".join(hits)
+
+
+def test_the_string_import_check_sees_the_old_registries(tmp_path):
+    f = tmp_path / "probe.py"
+    f.write_text(
+        '"""Docs may name :mod:`templatedesign.models.robobee.paper`."""\n'
+        "import importlib\n"
+        '_PROVIDERS = ("templatedesign.models.robobee.paper",)\n'
+        'PRESETS = {"sdab": "templatedesign.models.robobee.wing:sdab"}\n'
+        "def load(name):\n"
+        '    """From templatedesign.models."""\n'
+        "    importlib.import_module(name)\n"
+        '    return __import__("..models.resonator")\n',
+        encoding="utf-8",
+    )
+    lines = sorted(int(h.split(":")[1]) for h in _string_imports(f))
+    assert lines == [3, 4, 7, 8, 8]

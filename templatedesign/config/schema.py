@@ -7,14 +7,16 @@ model's family; they are collected here and checked against the family once the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
+from ..design.dotted import has_dotted, set_dotted
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import Structure, Weights
 from ..errors import ConfigError
+from ..models import PRESET_FACTORIES
 
 # the config's defaults are the library's: one place for each
 _W, _S = Weights(), Structure()
@@ -31,13 +33,12 @@ __all__ = [
     "VerifyConfig",
     "WeightsConfig",
     "validate",
+    "with_defaults",
 ]
 
-PRESETS: dict[str, str] = {
-    "sdab": "templatedesign.models.robobee.wing:sdab",
-    "bigbee": "templatedesign.models.robobee.wing:bigbee",
-    "resonator": "templatedesign.models.resonator:resonator",
-}
+#: Preset name -> model factory: the named models of the built-in families
+#: (:data:`templatedesign.models.PRESET_FACTORIES`), built like a config's ``model_factory``.
+PRESETS: dict[str, Callable[..., Any]] = dict(PRESET_FACTORIES)
 PRESET_NAMES = tuple(PRESETS)
 
 
@@ -223,12 +224,53 @@ def _family_keys(raw: Mapping[str, Any]) -> dict[str, Any]:
     return raw
 
 
-def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
-    """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`."""
-    from ..design.formulation import apply_formulation
+def with_defaults(cfg: Config, overrides: Mapping[str, Any], source: str = "config") -> Config:
+    """The config with dotted ``overrides`` filled in where it sets nothing explicitly.
 
+    How a formulation's overrides (:func:`templatedesign.design.formulation.formulation_overrides`)
+    apply: a key the config (or ``--set``) gives keeps its value, also when the config spells a
+    family's key in its own table (``solver.lift`` is ``solver.options.lift``).
+
+    Parameters
+    ----------
+    cfg : Config
+    overrides : mapping
+        Dotted key -> value.
+    source : str
+        Where the config came from (for messages).
+    """
+    import copy
+
+    raw = cfg.model_dump(exclude_unset=True)
+    extra: dict[str, Any] = {}
+    for dotted, value in overrides.items():
+        set_dotted(extra, dotted, copy.deepcopy(value), where=source)
+    changed = False
+    for dotted, value in _leaves(_family_keys(extra)):
+        if not has_dotted(raw, dotted):
+            set_dotted(raw, dotted, value, where=source)
+            changed = True
+    return validate(raw, source=source) if changed else cfg
+
+
+def _leaves(d: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    out: list[tuple[str, Any]] = []
+    for k, v in d.items():
+        if isinstance(v, Mapping) and v:
+            out += _leaves(v, f"{prefix}{k}.")
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
+    """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`.
+
+    The formulation named by ``formulation`` is applied when the config is built (its overrides
+    depend on the model's family; :func:`with_defaults`).
+    """
     try:
-        return Config.model_validate(_family_keys(apply_formulation(raw)))
+        return Config.model_validate(_family_keys(raw))
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = list(err.get("loc", ()))

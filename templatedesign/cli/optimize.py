@@ -8,7 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from ..cycle.metrics import flat_metrics, metric_rows
+from ..design.constraints import ACTUATOR_DISPLACEMENT
 from ..present.display import multiplier_text
+from ..solvers.backends import BACKEND_HELP, BACKEND_NAMES, HESSIANS
 from .common import (
     add_config_options,
     check_output_folder,
@@ -36,12 +38,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.add_argument("--out", default="templatedesign-out", metavar="DIR", help="figure folder")
     p.add_argument("--no-plots", action="store_true", help="do not write figures")
-    p.add_argument("--hessian", choices=["exact", "limited-memory"], help="Hessian of IPOPT")
+    p.add_argument("--hessian", choices=list(HESSIANS), help="Hessian of IPOPT")
     p.add_argument(
         "--backend",
-        choices=["ipopt", "reduced"],
-        help="solve path (solver.backend): IPOPT on the full NLP, or the reduced-space "
-        "interior-point method",
+        choices=list(BACKEND_NAMES),
+        help="solve path (solver.backend): "
+        + "; ".join(f"{k}: {v}" for k, v in BACKEND_HELP.items()),
     )
     p.add_argument("--starts", type=int, help="multi-start count")
     p.add_argument(
@@ -304,7 +306,7 @@ def _print_human(model, result, requested, figures) -> None:
         entry = result.constraints.get(name, {})
         if entry.get("multiplier_per_unit") is not None and entry.get("multiplier", 0) > 0:
             print(f"  {name}: multiplier {multiplier_text(entry)}")
-    disp = result.constraints.get("actuator_displacement")
+    disp = result.constraints.get(ACTUATOR_DISPLACEMENT)
     per = (disp or {}).get("actuators") or {}
     if len(per) > 1:  # one line per actuator, each stroke with its own limit
         for name, a in per.items():

@@ -12,9 +12,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
+from ..design.formulation import FORMULATIONS
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import Structure, Weights
 from ..errors import ConfigError
+from ..solvers.backends import BACKEND_NAMES, HESSIANS
 
 # the config's defaults are the library's: one place for each
 _W, _S = Weights(), Structure()
@@ -124,11 +126,11 @@ class TemplateConfig(_Strict):
 class SolverConfig(_Strict):
     """Solver options (structural choices rebuild the solver)."""
 
-    hessian: Literal["exact", "limited-memory"] = _S.hessian
+    hessian: Literal[HESSIANS] = _S.hessian  # type: ignore[valid-type]
     peak: Literal["epigraph", "logsumexp"] = _S.peak
     displacement: Literal["linearized", "series"] = _S.displacement
     perturb: Literal["passive", "all"] = _S.perturb
-    backend: Literal["ipopt", "reduced"] = _S.backend
+    backend: Literal[BACKEND_NAMES] = _S.backend  # type: ignore[valid-type]
     #: the model family's structural options (the flapping wing's ``lift``); any other
     #: string-valued key of ``[solver]`` is collected here and checked against the family
     options: dict[str, str] = Field(default_factory=dict)
@@ -158,7 +160,7 @@ class Config(_Strict):
     """
 
     preset: Literal[PRESET_NAMES] = "sdab"  # type: ignore[valid-type]
-    formulation: Literal["ours", "paper"] = "ours"  # templatedesign.design.formulation
+    formulation: Literal[FORMULATIONS] = FORMULATIONS[0]  # type: ignore[valid-type]
     model_factory: str | None = None
     model: dict[str, float] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)

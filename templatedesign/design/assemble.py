@@ -1,11 +1,13 @@
 """What a solve gives back: trajectories, metrics, active and violated constraints.
 
-:class:`ResultAssembly` turns IPOPT's solution into a :class:`~.results.DesignResult`; it is a
-part of :class:`~templatedesign.design.solve.DesignProblem`.
+:class:`ResultAssembly` turns a prepared solve and a backend's run into a
+:class:`~.results.DesignResult` (:meth:`ResultAssembly.assemble`); it is a part of
+:class:`~templatedesign.design.solve.DesignProblem`.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -14,21 +16,43 @@ from ..cycle.departure import departure_note, departure_parts
 from ..cycle.energy import energy_balance, series_departure
 from ..cycle.metrics import actuator_metrics, cycle_metrics
 from ..cycle.template import central_difference
+from ..solvers.ipopt import IpoptBackend
+from ..solvers.run import SolverRun
+from .constraints import (
+    ACTUATOR_DISPLACEMENT,
+    DY_STEP,
+    DYNAMICS_ROWS,
+    PEAK_FORCE,
+    TRANSMISSION_NONLINEARITY_MIN,
+    UNDERACTUATION,
+)
 from .problem import DesignNLP
-from .results import TEMPLATE_DEVIATION_NOTE, DesignResult, SolverStats, SolveStatus, versions
+from .results import (
+    ENERGY_STATUS,
+    TEMPLATE_DEVIATION_NOTE,
+    DesignResult,
+    PreparedSolve,
+    SolverStats,
+    SolveStatus,
+    versions,
+)
 from .settings import family_options
 
 __all__ = ["ResultAssembly", "th_output_scale"]
 
-_HIDDEN_CONSTRAINTS = {"underactuation", "peak_force"}
+#: The rows that hold when a fixed design is evaluated on the template (the initial design's
+#: table): the dynamics and the perturbation's smoothness.
+_EVALUATION_ROWS = (UNDERACTUATION, PEAK_FORCE, DY_STEP)
 
 
 class ResultAssembly:
     """The results half of :class:`~templatedesign.design.solve.DesignProblem` (a mixin)."""
 
-    def _trajectory(self, x: np.ndarray, th: np.ndarray) -> tuple[dict, np.ndarray, float]:
+    def _trajectory(
+        self, nlp: DesignNLP, x: np.ndarray, th: np.ndarray
+    ) -> tuple[dict, np.ndarray, float]:
         m, N = self.model, self.structure.knots
-        p, Q, U, V, outs, J, G = (np.array(v) for v in self.nlp.evaluate(x, th))
+        p, Q, U, V, outs, J, G = (np.array(v) for v in nlp.evaluate(x, th))
         p = p.ravel()
         delta = p[m.param_names.index(m.time_scale)]
         Qp = central_difference(Q)
@@ -54,12 +78,43 @@ class ResultAssembly:
             period=traj["period"],
         )
 
-    def _result(self, prep, best, runs, wall, lbx, ubx, evaluate_initial):
-        m, nlp = self.model, self.nlp
+    def assemble(
+        self,
+        prep: PreparedSolve,
+        best: SolverRun,
+        runs: list[SolverRun] | None = None,
+        wall_time_s: float | None = None,
+        *,
+        evaluate_initial: bool = True,
+    ) -> DesignResult:
+        """The result of a solve: the kept run's design, cycle, metrics and constraints.
+
+        Parameters
+        ----------
+        prep : PreparedSolve
+            The prepared solve (its NLP, solver parameters and bounds).
+        best : SolverRun
+            The run kept.
+        runs : list of SolverRun, optional
+            Every run of the solve (default: ``[best]``).
+        wall_time_s : float, optional
+            Time of all runs [s] (default: ``best.time_s``).
+        evaluate_initial : bool
+            Also evaluate the reference design on the template (for tables).
+
+        Returns
+        -------
+        DesignResult
+            Without verification.
+        """
+        runs = [best] if runs is None else runs
+        wall = best.time_s if wall_time_s is None else wall_time_s
+        m, nlp = self.model, prep.nlp
         spec, th, data = prep.spec, prep.theta, prep.data
-        traj, G, J = self._trajectory(best["x"], th)
+        lbx, ubx = prep.lbx, prep.ubx
+        traj, G, J = self._trajectory(nlp, best.x, th)
         traj["template"] = self._template_q(spec.template)
-        xp = np.clip(best["x"][: nlp.n_p], lbx[: nlp.n_p], ubx[: nlp.n_p])  # IPOPT relaxes bounds
+        xp = np.clip(best.x[: nlp.n_p], lbx[: nlp.n_p], ubx[: nlp.n_p])  # IPOPT relaxes bounds
         params = dict(zip(m.param_names, (xp * nlp.p_scale).tolist(), strict=True))
         consts = th[nlp.theta_slices["constants"]]
         constants = {k: float(v) for k, v in zip(m.runtime_constant_names, consts, strict=True)}
@@ -73,28 +128,26 @@ class ResultAssembly:
         balance = energy_balance(
             m, params, traj["q"], traj["dq"], np.sum(traj["u"] * traj["v"], axis=1)
         )
-        best = _energy_checked(best, balance, metrics)
+        warm_start = best.warm_start(nlp.structure) if best.success else None
+        best, energy_message = _energy_checked(best, balance, metrics)
         if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
-            constraints.pop("transmission_nonlinearity_min", None)
-            active = [a for a in active if a != "transmission_nonlinearity_min"]
+            constraints.pop(TRANSMISSION_NONLINEARITY_MIN, None)
+            active = [a for a in active if a != TRANSMISSION_NONLINEARITY_MIN]
         p0 = self._initial(spec)
         init_params = dict(zip(m.param_names, p0.tolist(), strict=True))
         init_traj: dict[str, Any] = {}
         init_metrics: dict[str, float] = {}
         if evaluate_initial:
-            x_init = self._start(p0, th)
-            lbf, ubf = lbx.copy(), ubx.copy()
-            lbf[: nlp.n_p] = ubf[: nlp.n_p] = x_init[: nlp.n_p]
-            r0 = self._ipopt(x_init, th, lbf, ubf, prep.lbg, prep.ubg, relax_design=True)
-            init_traj, _, _ = self._trajectory(r0["x"], th)
+            r0 = _evaluate_design(prep, prep.start(p0))
+            init_traj, _, _ = self._trajectory(nlp, r0.x, th)
             ip = dict(init_params)
             ip.update({k: params[k] for k in m.runtime_constant_names})
             init_metrics = self._metrics(ip, init_traj)
-            init_metrics["feasible_template_fit"] = float(r0["success"])
-        ok = [r for r in runs if r["success"]]
+            init_metrics["feasible_template_fit"] = float(r0.success)
+        ok = [r for r in runs if r.success]
         extra: dict[str, Any] = {}
         if len(runs) > 1 and ok:
-            objs = np.array([r["objective"] for r in ok])
+            objs = np.array([r.objective for r in ok])
             extra["start_objectives"] = objs.tolist()
             extra["agreeing_starts"] = int(
                 np.sum(objs <= objs.min() + 1e-6 * max(1, abs(objs.min())))
@@ -113,29 +166,29 @@ class ResultAssembly:
             "ok": balance.ok,
         }
         solver = SolverStats(
-            iterations=best["iterations"],
-            time_s=best["time_s"],
+            iterations=best.iterations,
+            time_s=best.time_s,
             wall_time_s=wall,
             objective=J,
             hessian=self.structure.hessian,
-            return_status=best.get("return_status", best["status"]),
+            return_status=best.return_status or best.status,
             starts=len(runs),
             succeeded_starts=len(ok),
             build_time_s=self.build_time_s,
             peak_formulation=self.structure.peak,
             displacement_constraint=self.structure.displacement,
             knots=self.structure.knots,
-            backend=best.get("backend", self.structure.backend),
+            backend=best.backend,
             options=family_options(m, self.structure),
             output_scales=dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
             constants=constants,
-            ipopt_options=dict(self.nlp.ipopt_options),
+            ipopt_options=dict(nlp.ipopt_options),
             versions=versions(),
             template_deviation=deviation,
             extra=extra,  # (filled further below too: the template departure)
         )
-        if best["success"]:
-            msg = f"optimal design found ({best['status']}, {best['iterations']} iterations)"
+        if best.success:
+            msg = f"optimal design found ({best.status}, {best.iterations} iterations)"
             for name, r in prep.spec.ratios.items():  # the rows bound the ratio for mean(den) > 0
                 if (r.min is not None or r.max is not None) and not (
                     metrics[f"mean_{r.denominator}"] > 0
@@ -154,18 +207,18 @@ class ResultAssembly:
                 held = [
                     a
                     for a in active
-                    if a != "dy_step" and constraints.get(a, {}).get("multiplier", 0.0) > 1e-6
+                    if a != DY_STEP and constraints.get(a, {}).get("multiplier", 0.0) > 1e-6
                 ]
                 msg += "; " + departure_note(
-                    name, dev, parts, held=held, dy_step_active="dy_step" in active
+                    name, dev, parts, held=held, dy_step_active=DY_STEP in active
                 )
-        elif best.get("energy_message"):
-            msg = best["energy_message"]
+        elif energy_message:
+            msg = energy_message
         else:
             hints = [a for a in active if not a.startswith("bound:")][:4]
             violated = self._violated(G, prep, metrics)
             msg = (
-                f"IPOPT did not converge: {best['status']}. "
+                f"IPOPT did not converge: {best.status}. "
                 + (f"Violated at the last iterate: {'; '.join(violated)}. " if violated else "")
                 + "Try more starts (starts=5, --starts 5)"
                 + (
@@ -175,15 +228,15 @@ class ResultAssembly:
                 )
                 + (
                     ", a larger knot-to-knot perturbation bound (solver.dy_step_max)"
-                    if "dy_step" in active
+                    if DY_STEP in active
                     else ""
                 )
                 + ", or the limited-memory Hessian"
                 + _unrestored_hint(m)
             )
         return DesignResult(
-            success=best["success"],
-            status=best["status"],
+            success=best.success,
+            status=best.status,
             message=msg,
             params=design,
             metrics=metrics,
@@ -195,13 +248,14 @@ class ResultAssembly:
             verification=None,
             trajectory=traj,
             initial_trajectory=init_traj,
-            x=best["x"],
+            x=best.x,
             model=m,
+            warm_start=warm_start,
         )
 
     def _violated(self, G, prep, metrics) -> list[str]:
         """Named constraints the last iterate violates (output bounds with their values)."""
-        nlp, m = self.nlp, self.model
+        nlp, m = prep.nlp, self.model
         tol = 1e-6
         with np.errstate(invalid="ignore"):
             below = np.isfinite(prep.lbg) & (G < prep.lbg - tol * (1 + np.abs(prep.lbg)))
@@ -209,7 +263,7 @@ class ResultAssembly:
         out = []
         for name, rows in nlp.g_rows.items():
             lo, hi = bool(below[rows].any()), bool(above[rows].any())
-            if not (lo or hi) or name in ("peak_force",):
+            if not (lo or hi) or name == PEAK_FORCE:
                 continue
             if name in nlp.output_rows:
                 oname, kind = nlp.output_rows[name]
@@ -250,8 +304,8 @@ class ResultAssembly:
         return out
 
     def _active(self, best, G, lbx, ubx, metrics, prep) -> tuple[dict, list[str]]:
-        m, nlp = self.model, self.nlp
-        lam = best["lam_g"]
+        m, nlp = self.model, prep.nlp
+        lam = best.lam_g
         lbg, ubg = prep.lbg, prep.ubg
         out: dict[str, dict[str, Any]] = {}
         with np.errstate(invalid="ignore"):
@@ -260,7 +314,7 @@ class ResultAssembly:
         gap = np.minimum(gap_lo, gap_hi)
         names = list(m.output_exprs)
         for name, rows in nlp.g_rows.items():
-            if name in _HIDDEN_CONSTRAINTS:
+            if name in DYNAMICS_ROWS:
                 continue
             slack = float(gap[rows].min())
             if not np.isfinite(slack):  # an output row without bounds in this solve
@@ -322,8 +376,8 @@ class ResultAssembly:
                     **_per_unit(mult, sc, unit),
                 )
             out[name] = entry
-        x = best["x"][: nlp.n_p]
-        lamx = best["lam_x"][: nlp.n_p]
+        x = best.x[: nlp.n_p]
+        lamx = best.lam_x[: nlp.n_p]
         for j, name in enumerate(m.param_names):
             if lbx[j] == ubx[j]:
                 continue
@@ -337,9 +391,9 @@ class ResultAssembly:
                             float(abs(lamx[j])), float(nlp.p_scale[j]), m.parameters[j].unit
                         ),
                     }
-        if "actuator_displacement" in out:
-            rows = nlp.g_rows["actuator_displacement"]
-            out["actuator_displacement"].update(
+        if ACTUATOR_DISPLACEMENT in out:
+            rows = nlp.g_rows[ACTUATOR_DISPLACEMENT]
+            out[ACTUATOR_DISPLACEMENT].update(
                 self._displacement_entries(metrics, G, gap, lam, rows)
             )
         active = [k for k, v in out.items() if v["active"]]
@@ -391,27 +445,34 @@ class ResultAssembly:
         }
 
 
-def _energy_checked(best: dict, balance, metrics: dict) -> dict:
-    """``best`` unchanged when the predicted cycle balances its energy; else a copy marked failed
-    (``Energy_Balance_Violated``) with a message that names the cause and the fix."""
-    if not best["success"] or balance.ok:
-        return best
+def _evaluate_design(prep: PreparedSolve, x0: np.ndarray) -> SolverRun:
+    """IPOPT on the fixed design of ``x0``: only the dynamics and the perturbation's rows hold
+    (how closely that design can follow the template)."""
+    nlp = prep.nlp
+    lbx, ubx = prep.lbx.copy(), prep.ubx.copy()
+    lbx[: nlp.n_p] = ubx[: nlp.n_p] = x0[: nlp.n_p]
+    keep = np.isin(np.asarray(nlp.g_names, dtype=object), _EVALUATION_ROWS)
+    lbg = np.where(keep, prep.lbg, -np.inf)
+    ubg = np.where(keep, prep.ubg, np.inf)
+    return IpoptBackend().solve(replace(prep, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg), x0)
+
+
+def _energy_checked(best: SolverRun, balance, metrics: dict) -> tuple[SolverRun, str]:
+    """``best`` unchanged (and no message) when the predicted cycle balances its energy; else a
+    copy marked failed (:data:`~.results.ENERGY_STATUS`) and a message that names the cause and
+    the fix."""
+    if not best.success or balance.ok:
+        return best, ""
     cause = (
         series_departure(metrics)
         or "the transmission series or a model term does not conserve energy here"
     )
     message = (
-        f"{best['status']} but the predicted cycle gets energy from nowhere: "
+        f"{best.status} but the predicted cycle gets energy from nowhere: "
         f"{balance.describe()}. Cause: {cause}. Not a usable design; "
         f"{SolveStatus.ENERGY.fix}."
     )
-    return {
-        **best,
-        "success": False,
-        "status": "Energy_Balance_Violated",
-        "return_status": best["status"],
-        "energy_message": message,
-    }
+    return replace(best, success=False, status=ENERGY_STATUS, return_status=best.status), message
 
 
 def _unrestored_hint(model) -> str:

@@ -28,6 +28,14 @@ from ..model.symbolic import to_casadi
 from ..model.transmission import series_expressions
 
 __all__ = [
+    "ACTUATOR_DISPLACEMENT",
+    "DYNAMICS_ROWS",
+    "DY_STEP",
+    "MAX_FORCE",
+    "PEAK_FORCE",
+    "TRANSMISSION_NONLINEARITY",
+    "TRANSMISSION_NONLINEARITY_MIN",
+    "UNDERACTUATION",
     "Constraint",
     "ConstraintContext",
     "constraint_set",
@@ -37,6 +45,24 @@ __all__ = [
 ]
 
 INF = float("inf")
+
+# Names of the row groups the core writes (keys of ``DesignNLP.g_rows`` and of a result's
+# ``constraints``); every module spells them through these.
+#: The passive rows of the dynamics (paper eq. 18, right): zero generalised force.
+UNDERACTUATION = "underactuation"
+#: The epigraph rows of the peak actuator force, -s <= u_k <= s.
+PEAK_FORCE = "peak_force"
+#: The actuator force limit s <= max_force_mN.
+MAX_FORCE = "max_force"
+#: The knot-to-knot bound on the perturbation, |Delta_{k+1} - Delta_k| <= dy_step_max.
+DY_STEP = "dy_step"
+#: The actuator displacement limit (paper eq. 25, or per knot in the series form).
+ACTUATOR_DISPLACEMENT = "actuator_displacement"
+#: The transmission's nonlinearity limits, tau2 <= ratio tau1 and tau2 >= ratio tau1.
+TRANSMISSION_NONLINEARITY = "transmission_nonlinearity"
+TRANSMISSION_NONLINEARITY_MIN = "transmission_nonlinearity_min"
+#: Row groups of the dynamics, not reported as constraints.
+DYNAMICS_ROWS = (UNDERACTUATION, PEAK_FORCE)
 
 #: Constraint data of the core (the transmission and the actuator force).
 CORE_DATA_DECL: tuple[ConstraintData, ...] = (
@@ -141,9 +167,7 @@ def _displacement(i: int) -> Constraint:
         tau10 = ctx.qa_max_template[i] / xm
         return t2 - 3 * (tau10 - t1) / xm**2, 0.0, INF
 
-    return Constraint(
-        "actuator_displacement", build, linear=True, description="|q_act| <= qact_max"
-    )
+    return Constraint(ACTUATOR_DISPLACEMENT, build, linear=True, description="|q_act| <= qact_max")
 
 
 def _nonlinearity(i: int) -> list[Constraint]:
@@ -164,13 +188,13 @@ def _nonlinearity(i: int) -> list[Constraint]:
 
     return [
         Constraint(
-            "transmission_nonlinearity",
+            TRANSMISSION_NONLINEARITY,
             upper,
             linear=False,
             description="tau2 <= tau2_max_ratio * tau1, or tau2 x^2 / tau1 <= tau2_max_epsilon",
         ),
         Constraint(
-            "transmission_nonlinearity_min",
+            TRANSMISSION_NONLINEARITY_MIN,
             lower,
             description="tau2 >= tau2_min_ratio * tau1 (with the default ratio 0: the bound tau2 >= 0)",
         ),

@@ -21,7 +21,6 @@ template) are kept for every point.
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -32,6 +31,8 @@ import numpy as np
 
 from ..cycle.metrics import nested_metrics
 from ..errors import ConfigError
+from ..solvers.ipopt import ipopt_run, ipopt_solver
+from ..solvers.run import SolverRun
 from ..verify.verification import verify_design
 from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, DesignSpec
 
@@ -80,6 +81,15 @@ class Scenario:
 
 
 ROBUST_OBJECTIVES = ("nominal", "worst", "mean")
+
+#: IPOPT settings of a multi-point solve started from a solution and its multipliers (on its
+#: central path; they replace the problem's own ``ipopt.*`` values of these options).
+MULTIPOINT_WARM_OPTIONS: dict[str, Any] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+}
 
 
 @dataclass(frozen=True)
@@ -228,9 +238,10 @@ class MultiPointProblem:
         variable t (the last entry of X) with rows t - sum_{j in s} w_j f_j >= 0 per scenario s.
         """
         layout = b"".join(ix.tobytes() for ix in idx)  # shared parameters change the layout
+        # the compiled NLPs by identity: the cache holds them, so that no identity is reused
         key = (tuple(id(n) for n in nlps), layout, tuple(weights), tuple(groups), worst, warm)
         if key in self._solvers:
-            return self._solvers[key]
+            return self._solvers[key][1]
         n_th = [n.n_theta for n in nlps]
         n_gs = [len(n.g_names) for n in nlps]
         th_off = np.concatenate([[0], np.cumsum(n_th)])
@@ -303,18 +314,15 @@ class MultiPointProblem:
             )
         opts = {k: v for k, v in nlps[0].solver_options.items() if k not in nlps[0].derivatives}
         opts.update(fns)
-        if warm:  # start on a solution's central path, with its multipliers
-            opts.update(
-                {
-                    "ipopt.warm_start_init_point": "yes",
-                    "ipopt.mu_init": 1e-6,
-                    "ipopt.warm_start_bound_push": 1e-6,
-                    "ipopt.warm_start_mult_bound_push": 1e-6,
-                }
-            )
         nlp_mp = {"x": X, "p": TH, "f": sum(Fs), "g": ca.vertcat(*Gs)}
-        solver = ca.nlpsol("multipoint", "ipopt", nlp_mp, opts)
-        self._solvers[key] = solver
+        solver = ipopt_solver(  # warm: start on a solution's central path, with its multipliers
+            "multipoint",
+            nlp_mp,
+            opts,
+            warm=MULTIPOINT_WARM_OPTIONS if warm else None,
+            warm_overrides=True,
+        )
+        self._solvers[key] = (tuple(nlps), solver)
         #: the last composed NLP and its derivative functions (for checks against AD)
         self.composed = (nlp_mp, fns)
         return solver
@@ -436,14 +444,10 @@ class MultiPointProblem:
         groups = [k for k, _pt, _pb, _s in copies]
         lbx, ubx = np.full(n_X, -np.inf), np.full(n_X, np.inf)
         X0 = np.zeros(n_X)
-        local_bounds = []
         hw = np.zeros(nlp.n_x, bool)
         hw[self.hardware] = True
-        for j, ((k, _pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
-            lo, hi = pb._bounds(prep.spec, prep.data)
-            lb, ub = prep.nlp.bounds(lo, hi)
-            local_bounds.append((lb, ub))
-            x0 = pb._start(np.clip(pb._initial(prep.spec), lo, hi), prep.theta)
+        for j, ((k, _pt, _pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
+            lb, ub, x0 = prep.lbx, prep.ubx, prep.x0
             ix = idx[j]
             own = ~hw.copy()
             if k:
@@ -511,33 +515,28 @@ class MultiPointProblem:
             # cold: t a little above every scenario's objective; warm: on the worst one (the
             # epigraph row of the worst scenario active, as its multiplier says)
             X0[-1] = float(f0.max()) * (1 + 1e-8 if warm_from is not None else 1.01) + 1e-9
-        t0 = time.perf_counter()
-        sol = solver(x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_args)
-        dt = time.perf_counter() - t0
-        stats = solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
-        X = np.array(sol["x"]).ravel()
-        lam_g, lam_x = np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel()
+        run = ipopt_run(solver, x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_args)
+        status, success, iters, dt = run.status, run.success, run.iterations, run.time_s
+        X, lam_g, lam_x = run.x, run.lam_g, run.lam_x
         g_off = np.concatenate([[0], np.cumsum([len(n.g_names) for n in nlps])])
         per_copy = []
-        iters = int(stats.get("iter_count", -1))
         for j, ((k, pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
             ix, sl = idx[j], slice(int(g_off[j]), int(g_off[j + 1]))
-            best = {
-                "x": X[ix],
-                "lam_g": lam_g[sl],
-                "lam_x": lam_x[ix],
-                "objective": float("nan"),
-                "status": status,
-                "success": success,
-                "iterations": iters,
-                "time_s": dt,
-            }
-            lb, ub = local_bounds[j]
-            pb.nlp = prep.nlp
-            r = pb._result(replace(prep, lbg=lbg[sl], ubg=ubg[sl]), best, [best], dt, lb, ub,
-                           evaluate_initial and k == 0)  # fmt: skip
+            best = SolverRun(
+                x=X[ix],
+                lam_g=lam_g[sl],
+                lam_x=lam_x[ix],
+                objective=float("nan"),
+                status=status,
+                success=success,
+                iterations=iters,
+                time_s=dt,
+            )
+            r = pb.assemble(  # the point's rows as the multi-point solve bounded them
+                replace(prep, lbg=lbg[sl], ubg=ubg[sl]),
+                best,
+                evaluate_initial=evaluate_initial and k == 0,
+            )
             if verify:
                 v = verify_design(
                     pb.model, r, tolerance=verify_tolerance, phase_tolerance_deg=phase_tolerance_deg
@@ -576,7 +575,7 @@ class MultiPointProblem:
             {
                 "iterations": iters,
                 "time_s": dt,
-                "objective": float(sol["f"]),
+                "objective": run.objective,
                 "robust_objective": objective,
                 "shared": [m.param_names[a] for a in shared] if len(scen) > 1 else [],
                 "points": len(points),

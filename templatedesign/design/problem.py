@@ -29,6 +29,7 @@ such as k_phi, bounds) is a solver parameter or a bound, so one compiled solver 
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -41,7 +42,15 @@ from ..lumped.cache import compiled_external
 from ..lumped.form import lumped_form
 from ..lumped.knotwise import KnotSeparable
 from ..model.model import Model
-from .constraints import ConstraintContext, constraint_set
+from ..solvers.ipopt import WARM_OPTIONS, ipopt_solver
+from .constraints import (
+    DY_STEP,
+    MAX_FORCE,
+    PEAK_FORCE,
+    UNDERACTUATION,
+    ConstraintContext,
+    constraint_set,
+)
 from .settings import (
     OUTPUT_ROW_KINDS,
     WEIGHT_NAMES,
@@ -200,7 +209,7 @@ class DesignNLP:
         if compiled is not None:
             self.derivatives = {k: compiled[f.name()] for k, f in self.derivatives.items()}
         self.nlp_sx, self.solver_options = nlp, {**opts, **self.derivatives}
-        self.solver = ca.nlpsol("design", "ipopt", nlp, self.solver_options)
+        self.solver = ipopt_solver("design", nlp, self.solver_options)
         # evaluation of everything a result needs, at a solution
         p = x[: self.n_p] * self.p_scale
         self.evaluate = ca.Function(
@@ -210,6 +219,13 @@ class DesignNLP:
             ["x", "theta"],
             ["p", "Q", "U", "V", "outputs", "J", "g"],
         )
+
+    @functools.cached_property
+    def warm_solver(self) -> ca.Function:
+        """IPOPT started from a neighbouring solution's point and multipliers
+        (:data:`~templatedesign.solvers.ipopt.WARM_OPTIONS`), sharing the derivative functions of
+        :attr:`solver`; built on first use."""
+        return ipopt_solver("design_warm", self.nlp_sx, self.solver_options, warm=WARM_OPTIONS)
 
     def _knot_functions(self):
         """The NLP written for one knot and for the global part (see :mod:`.knotwise`).
@@ -313,10 +329,10 @@ class DesignNLP:
 
         if pas:
             scale = np.array([self._passive_scale(i) for i in pas])
-            add(knot_rows, knot_bounds, E[pas] / scale, 0.0, 0.0, "underactuation")
+            add(knot_rows, knot_bounds, E[pas] / scale, 0.0, 0.0, UNDERACTUATION)
         if st.peak == "epigraph":
-            add(knot_rows, knot_bounds, s - Un, 0.0, np.inf, "peak_force")
-            add(knot_rows, knot_bounds, s + Un, 0.0, np.inf, "peak_force")
+            add(knot_rows, knot_bounds, s - Un, 0.0, np.inf, PEAK_FORCE)
+            add(knot_rows, knot_bounds, s + Un, 0.0, np.inf, PEAK_FORCE)
             # actuator force limit (data ``max_force_mN``; the default 1e12 is no limit), as
             # s u_ref / max_force - 1 <= 0 so that the row stays O(1) for any limit (written as
             # s - max_force / u_ref <= 0 the default limit gives a row of -1e10, and IPOPT needs
@@ -327,7 +343,7 @@ class DesignNLP:
                 s * u_ref / data["max_force_mN"] - 1.0,
                 -np.inf,
                 0.0,
-                "max_force",
+                MAX_FORCE,
             )
         if self.perturbed:
             add(
@@ -336,7 +352,7 @@ class DesignNLP:
                 dy3[2, :] - dy3[1, :],
                 -st.dy_step_max,
                 st.dy_step_max,
-                "dy_step",
+                DY_STEP,
             )
         Y = ca.reshape(th[ts["template"]], m.n, N).T
         ctx = ConstraintContext(
@@ -400,6 +416,8 @@ class DesignNLP:
         names = np.array(self.g_names, dtype=object)
         #: row indices of each named group of constraints, in order of first appearance
         self.g_rows = {n: np.flatnonzero(names == n) for n in dict.fromkeys(self.g_names)}
+        #: rows of the passive dynamics (empty for a fully actuated model)
+        self.underactuation_rows = self.g_rows.get(UNDERACTUATION, np.zeros(0, dtype=np.int64))
         self.lbg = np.array([b[0] for b in bounds], dtype=float)
         self.ubg = np.array([b[1] for b in bounds], dtype=float)
         self.linear_lb = np.array(lin_lb, dtype=float)
@@ -557,6 +575,23 @@ class DesignNLP:
             )
         if s is not None and self.n_s:
             x[self.n_p + self.n_dy :] = s
+        return x
+
+    def start(self, params: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The decision vector of a design with no perturbation and the peak slacks just above
+        its peak forces (the cold start of a solve).
+
+        Parameters
+        ----------
+        params : ndarray
+            Physical design [unit].
+        theta : ndarray
+            Solver parameters.
+        """
+        x = self.x_from(params)
+        if self.n_s:
+            U = np.array(self.evaluate(x, theta)[2])
+            x[-self.n_s :] = np.abs(U / self.u_ref[:, None]).max(axis=1) * 1.01
         return x
 
     def bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -13,11 +14,14 @@ from ..cycle.metrics import actuator_metrics, nested_metrics
 from ..cycle.template import Template
 from ..errors import ConfigError
 from ..model.family import OutputBounds, RatioBounds
+from ..solvers import run as runs
+from ..solvers.run import ACCEPTABLE, SOLVED, WarmStart
 from .problem import DesignNLP
 from .settings import Weights
 
 __all__ = [
     "ATTRACTING",
+    "ENERGY_STATUS",
     "SolveStatus",
     "SolverStats",
     "DesignResult",
@@ -40,42 +44,60 @@ TEMPLATE_DEVIATION_NOTE = 0.25
 ATTRACTING = 1.0 - 1e-3
 
 
-class SolveStatus(enum.Enum):
-    """How a solve ended, from IPOPT's return status; each member says what to try.
+#: The status of a solve whose predicted cycle breaks the energy balance (set by the result's
+#: energy check over the solver's own status).
+ENERGY_STATUS = "Energy_Balance_Violated"
 
-    ``SolveStatus.from_ipopt(status)`` maps IPOPT's status string; ``.ok`` is True for a usable
-    design and ``.fix`` is the advice for the others.
+
+class SolveStatus(enum.Enum):
+    """How a solve ended, from the backend's return status; each member says what to try.
+
+    ``SolveStatus.from_status(status)`` (also ``from_ipopt``) maps a status string of IPOPT or
+    of the reduced path; ``.ok`` is True for a usable design and ``.fix`` is the advice for the
+    others. The reduced path (experimental) has its own members: it has no restoration phase
+    and no infeasibility detection, so its failures are named for what happened.
     """
 
     SOLVED = "optimal design found"
-    ACCEPTABLE = "solved to IPOPT's acceptable (looser) tolerance"
+    ACCEPTABLE = "solved to the acceptable (looser) tolerance"
     INFEASIBLE = "the constraints admit no design the solver could find"
     ITERATION_LIMIT = "the iteration limit was reached"
     RESTORATION_FAILED = "the solver could not restore feasibility"
     NUMERICAL = "numerical trouble in the solver"
     ENERGY = "the predicted cycle breaks the energy balance (energy from nowhere)"
     FAILED = "the solver failed"
+    REDUCED_ITERATION_LIMIT = "the reduced path's interior point reached its iteration limit"
+    REDUCED_LINE_SEARCH = "the reduced path's line search found no acceptable step"
+    REDUCED_SINGULAR_KKT = "the reduced path's Newton (KKT) matrix is singular"
+    REDUCED_PASSIVE_SINGULAR = (
+        "the passive rows' Jacobian in the perturbation is singular at the start design"
+    )
+    REDUCED_PASSIVE_UNSOLVED = (
+        "Newton's method does not solve the passive rows for the perturbation at the start design"
+    )
 
     @classmethod
-    def from_ipopt(cls, status: str) -> SolveStatus:
-        """The member of IPOPT's return status ``status``.
+    def from_status(cls, status: str) -> SolveStatus:
+        """The member of a backend's return status ``status``.
 
         Parameters
         ----------
         status : str
-            IPOPT's ``return_status``.
+            IPOPT's ``return_status``, or a status of the reduced path
+            (:data:`templatedesign.solvers.reduced.STATUSES`).
         """
-        table = {
-            "Solve_Succeeded": cls.SOLVED,
-            "Solved_To_Acceptable_Level": cls.ACCEPTABLE,
-            "Infeasible_Problem_Detected": cls.INFEASIBLE,
-            "Maximum_Iterations_Exceeded": cls.ITERATION_LIMIT,
-            "Restoration_Failed": cls.RESTORATION_FAILED,
-            "Error_In_Step_Computation": cls.NUMERICAL,
-            "Invalid_Number_Detected": cls.NUMERICAL,
-            "Energy_Balance_Violated": cls.ENERGY,
-        }
-        return table.get(status, cls.FAILED)
+        return _STATUS_TABLE.get(status, cls.FAILED)
+
+    @classmethod
+    def from_ipopt(cls, status: str) -> SolveStatus:
+        """The member of ``status`` (as :meth:`from_status`).
+
+        Parameters
+        ----------
+        status : str
+            IPOPT's ``return_status`` (or a status of the reduced path).
+        """
+        return cls.from_status(status)
 
     @property
     def ok(self) -> bool:
@@ -97,7 +119,36 @@ class SolveStatus(enum.Enum):
             "(constraints.tau2_max_epsilon, default 0.2, or a smaller tau2_max_ratio) and check "
             "the model's dissipation and external forces",
             SolveStatus.FAILED: "more starts (--starts 5)",
+            SolveStatus.REDUCED_ITERATION_LIMIT: "more starts, a start closer to the optimum, or "
+            'solver.backend = "ipopt" (whose limit is solver.ipopt.max_iter)',
+            SolveStatus.REDUCED_LINE_SEARCH: "the rows may admit no design near the start (the "
+            "reduced path cannot tell, having no restoration phase): relax the constraints, "
+            'try more starts, or solver.backend = "ipopt"',
+            SolveStatus.REDUCED_SINGULAR_KKT: "check for rows that repeat or contradict each "
+            'other and for parameters that do not enter the problem, or solver.backend = "ipopt"',
+            SolveStatus.REDUCED_PASSIVE_SINGULAR: "give the passive coordinates a restoring force "
+            "or inertia at the start design (a spring, a mass), start from another design, or "
+            'solver.backend = "ipopt"',
+            SolveStatus.REDUCED_PASSIVE_UNSOLVED: "start from another design (the template may "
+            'ask more than the passive dynamics can follow there), or solver.backend = "ipopt"',
         }[self]
+
+
+_STATUS_TABLE: dict[str, SolveStatus] = {
+    SOLVED: SolveStatus.SOLVED,
+    ACCEPTABLE: SolveStatus.ACCEPTABLE,
+    "Infeasible_Problem_Detected": SolveStatus.INFEASIBLE,
+    "Maximum_Iterations_Exceeded": SolveStatus.ITERATION_LIMIT,
+    "Restoration_Failed": SolveStatus.RESTORATION_FAILED,
+    "Error_In_Step_Computation": SolveStatus.NUMERICAL,
+    "Invalid_Number_Detected": SolveStatus.NUMERICAL,
+    ENERGY_STATUS: SolveStatus.ENERGY,
+    runs.IPM_ITERATION_LIMIT: SolveStatus.REDUCED_ITERATION_LIMIT,
+    runs.IPM_LINE_SEARCH_FAILED: SolveStatus.REDUCED_LINE_SEARCH,
+    runs.IPM_SINGULAR_KKT: SolveStatus.REDUCED_SINGULAR_KKT,
+    runs.PASSIVE_SINGULAR: SolveStatus.REDUCED_PASSIVE_SINGULAR,
+    runs.PASSIVE_UNSOLVED: SolveStatus.REDUCED_PASSIVE_UNSOLVED,
+}
 
 
 @dataclass(frozen=True)
@@ -257,7 +308,8 @@ class DesignSpec:
 
 @dataclass(frozen=True)
 class PreparedSolve:
-    """A specification made ready for one solve (:meth:`DesignProblem.prepare`).
+    """A specification made ready for one solve (:meth:`DesignProblem.prepare`): what a backend
+    solves (:class:`templatedesign.solvers.run.Prepared`).
 
     Attributes
     ----------
@@ -275,6 +327,14 @@ class PreparedSolve:
         Constraint bounds of the solve.
     output_scale : ndarray
         Objective scale of each output [unit].
+    lower, upper : ndarray
+        Bounds of the physical design [unit] (the spec's, the frequency limits, fixed values).
+    lbx, ubx : ndarray
+        Bounds of the decision vector (scaled).
+    initial : ndarray
+        The start design [unit]: the spec's initial design moved into its bounds.
+    x0 : ndarray
+        The cold start (property): :attr:`initial` with no perturbation (computed on first use).
     """
 
     spec: DesignSpec
@@ -285,6 +345,20 @@ class PreparedSolve:
     lbg: np.ndarray | None
     ubg: np.ndarray | None
     output_scale: np.ndarray | None
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    lbx: np.ndarray | None = None
+    ubx: np.ndarray | None = None
+    initial: np.ndarray | None = None
+
+    @functools.cached_property
+    def x0(self) -> np.ndarray:
+        """The cold start: :attr:`initial` with no perturbation, slacks above its peak forces."""
+        return self.nlp.start(self.initial, self.theta)
+
+    def start(self, params: np.ndarray) -> np.ndarray:
+        """The cold start from the design ``params`` [unit] (e.g. a random one of a multi-start)."""
+        return self.nlp.start(params, self.theta)
 
 
 @dataclass(frozen=True)
@@ -421,6 +495,9 @@ class DesignResult:
         Delta / 0.1, peak-force slacks.
     model : Model or None
         The model that was solved (for plots, animations and notebook display).
+    warm_start : WarmStart or None
+        The solution with its multipliers, to start a neighbouring solve from
+        (``problem.solve(spec, warm=result)``); None where the solver gave none.
     """
 
     success: bool
@@ -438,11 +515,12 @@ class DesignResult:
     initial_trajectory: dict[str, Any] = field(repr=False)
     x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     model: Any = field(default=None, repr=False, compare=False)
+    warm_start: WarmStart | None = field(default=None, repr=False, compare=False)
 
     @property
     def outcome(self) -> SolveStatus:
         """How the solve ended (:class:`SolveStatus`, with advice in ``.fix``)."""
-        return SolveStatus.from_ipopt(self.status)
+        return SolveStatus.from_status(self.status)
 
     @property
     def ok(self) -> bool:

@@ -12,6 +12,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..model.model import Model
+from ..solvers.backends import BACKEND_NAMES, HESSIANS
 from .constraints import CORE_DATA_DECL
 
 __all__ = [
@@ -68,8 +69,9 @@ class Weights:
     ratios: Mapping[str, float] = field(default_factory=dict)
 
 
-#: solve paths of :attr:`Structure.backend`
-BACKENDS = ("ipopt", "reduced")
+#: solve paths of :attr:`Structure.backend` (the registry's names,
+#: :data:`templatedesign.solvers.backends.BACKEND_NAMES`)
+BACKENDS = BACKEND_NAMES
 
 
 @dataclass(frozen=True)
@@ -114,8 +116,8 @@ class Structure:
     ipopt : tuple of (str, value)
         Extra IPOPT options.
     backend : {"ipopt", "reduced"}
-        How the NLP is solved: IPOPT on the full NLP, or the reduced-space interior-point
-        method (:mod:`templatedesign.solvers.reduced`: the underactuation rows solved for the
+        How the NLP is solved (:data:`templatedesign.solvers.backends.BACKENDS`): IPOPT on the
+        full NLP, or (experimental) the reduced-space interior-point method (:mod:`templatedesign.solvers.reduced`: the underactuation rows solved for the
         perturbation per design by a periodic banded Newton solve, exact derivatives through
         the implicit function; needs ``perturb = "passive"`` and the exact Hessian). A reduced
         solve that fails falls back to IPOPT from the same start.
@@ -139,7 +141,7 @@ class Structure:
 
     def __post_init__(self) -> None:
         choices = {
-            "hessian": ("exact", "limited-memory"),
+            "hessian": HESSIANS,
             "peak": ("epigraph", "logsumexp"),
             "displacement": ("linearized", "series"),
             "perturb": ("passive", "all"),

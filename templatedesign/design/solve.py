@@ -1,8 +1,11 @@
-"""Solving the design problem: IPOPT via CasADi.
+"""Solving the design problem: prepare, run, assemble.
 
 :class:`DesignProblem` compiles the NLP once for a model and a :class:`~.problem.Structure` and
 solves it for any :class:`DesignSpec` (template, weights, constraint data, bounds, runtime
-constants) without rebuilding. :func:`optimize_design` is the one-call entry point.
+constants) without rebuilding: :meth:`~DesignProblem.prepare` makes a :class:`PreparedSolve` of
+the spec, :func:`run_starts` runs its starts on a backend (:mod:`templatedesign.solvers`) and
+:meth:`~DesignProblem.assemble` makes the :class:`DesignResult`. :func:`optimize_design` is the
+one-call entry point.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import numpy as np
 from ..cycle.template import Template
 from ..errors import ConfigError, InfeasibleDesignError
 from ..model.model import Model
+from ..solvers.backends import make_backend
+from ..solvers.run import Backend, SolverRun, WarmStart
 from ..verify.verification import verify_design
 from .assemble import ResultAssembly
 from .feasibility import check_linear_feasibility
@@ -43,8 +48,11 @@ __all__ = [
     "DesignSpec",
     "InfeasibleDesignError",
     "PreparedSolve",
+    "SolverRun",
     "Verification",
+    "WarmStart",
     "optimize_design",
+    "run_starts",
     "verify_design",
     "versions",
     "VERIFY_TOLERANCE",
@@ -54,27 +62,38 @@ __all__ = [
 class DesignProblem(SpecInputs, ResultAssembly):
     """A compiled design problem, solved many times with different specifications.
 
+    A solve is a pipeline of values: :meth:`prepare` (spec -> :class:`PreparedSolve`: the NLP
+    with the rows the spec needs, its bounds, start and solver parameters), the backend
+    (:attr:`backend`, prepared solve and start -> :class:`~templatedesign.solvers.run.SolverRun`)
+    and :meth:`assemble` (-> :class:`DesignResult`). What the problem keeps between solves is
+    compiled (its NLPs by structure, the backend's per-structure caches) and the warm start of
+    ``solve(spec, warm=True)``, :attr:`last_warm_start` (a value).
+
     Parameters
     ----------
     model : Model
         The robot model.
     structure : Structure
-        Structural options (knots, Hessian, formulations).
+        Structural options (knots, Hessian, formulations, backend).
     """
 
     def __init__(self, model: Model, structure: Structure | None = None) -> None:
         t0 = time.perf_counter()
         self.model = model
         self.structure = structure or Structure()
-        self.nlp = DesignNLP(model, self.structure)
         #: compiled NLPs by structure (a solve that bounds another output adds its rows)
-        self._nlps: dict[Structure, DesignNLP] = {self.structure: self.nlp}
+        self._nlps: dict[Structure, DesignNLP] = {self.structure: DesignNLP(model, self.structure)}
         self.build_time_s = time.perf_counter() - t0
-        self._last: np.ndarray | None = None
-        # multipliers of recent solutions (by identity of their x), for warm starts
-        self._duals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, DesignNLP]] = {}
-        self._warm: dict[int, Any] = {}  # IPOPT warm-start solvers by NLP (built on demand)
-        self._reduced: dict[int, Any] = {}  # reduced spaces by NLP (built on demand)
+        #: the backend of ``structure.backend`` (from the registry of :mod:`..solvers.backends`)
+        self.backend: Backend = make_backend(self.structure.backend)
+        #: the last successful solution with its multipliers: the start of ``warm=True``
+        self.last_warm_start: WarmStart | None = None
+
+    @property
+    def nlp(self) -> DesignNLP:
+        """The NLP of the problem's own structure (a spec whose output bounds need more rows is
+        solved with another one: the ``nlp`` of its :class:`PreparedSolve`)."""
+        return self._nlps[self.structure]
 
     # ------------------------------------------------------------------ inputs
     def solve(
@@ -83,7 +102,7 @@ class DesignProblem(SpecInputs, ResultAssembly):
         *,
         starts: int = 1,
         verify: bool = True,
-        warm: bool = False,
+        warm: bool | WarmStart | DesignResult = False,
         seed: int = 0,
         evaluate_initial: bool = True,
         verify_tolerance: float = VERIFY_TOLERANCE,
@@ -100,8 +119,11 @@ class DesignProblem(SpecInputs, ResultAssembly):
             Number of starts (the initial design, then random designs in the bounds).
         verify : bool
             Simulate the optimal actuator force and compare with the prediction.
-        warm : bool
-            Start from the previous solution of this problem (sweeps).
+        warm : bool, WarmStart or DesignResult
+            Start from a neighbouring solution first (sweeps): ``True`` the last successful
+            solution of this problem (:attr:`last_warm_start`), or the given warm start or
+            result (its ``warm_start``). Its multipliers are used when it solved an NLP of the
+            same structure; a warm start that fails is followed by the cold start.
         seed : int
             Seed of the multi-start sampler.
         evaluate_initial : bool
@@ -125,44 +147,24 @@ class DesignProblem(SpecInputs, ResultAssembly):
         if starts < 1:
             raise ConfigError(f"starts = {starts}: need at least 1", where="--starts")
         prep = self.prepare(spec)
-        spec, data, th = prep.spec, prep.data, prep.theta
-        nlp = self.nlp = prep.nlp
-        lo, hi = self._bounds(spec, data)
-        bad = [self.model.param_names[j] for j in np.flatnonzero(lo > hi)]
+        bad = [self.model.param_names[j] for j in np.flatnonzero(prep.lower > prep.upper)]
         if bad:
             raise ConfigError(
                 f"lower bound above upper bound for {bad}",
                 where="bounds",
                 fix="correct the bounds (the frequency limits also bound the time scale)",
             )
-        lbx, ubx = nlp.bounds(lo, hi)
-        p0 = np.clip(self._initial(spec), lo, hi)
-        rng = np.random.default_rng(seed)
-        x_starts = []
-        if warm and self._last is not None:
-            x_starts.append(lambda: self._last)
-        x_starts.append(lambda: self._start(p0, th))
-        for _ in range(starts - 1):
-            p_random = self._random_design(rng, lo, hi)
-            x_starts.append(lambda p_random=p_random: self._start(p_random, th))
-        runs = []
-        t0 = time.perf_counter()
-        for start in x_starts:  # built when needed: a warm solve that succeeds needs no other
-            runs.append(self._run(start(), th, lbx, ubx, prep.lbg, prep.ubg))
-            if on_start is not None:
-                on_start(len(runs), len(x_starts))
-            if warm and runs[-1]["success"] and starts == 1:
-                break
-        wall = time.perf_counter() - t0
-        ok_runs = [r for r in runs if r["success"]]
-        if not ok_runs:
+        first = self._warm_start(warm)
+        best, runs, wall = run_starts(
+            self.backend, prep, starts=starts, warm=first, seed=seed, on_start=on_start
+        )
+        if not any(r.success for r in runs):
             # Only now, so that a successful solve never pays for it: if the linear constraints
             # and bounds admit no design at all, say which ones conflict.
-            check_linear_feasibility(nlp, th, lo, hi)
-        best = min(ok_runs or runs, key=lambda r: r["objective"])
-        if best["success"]:
-            self._last = best["x"]
-        result = self._result(prep, best, runs, wall, lbx, ubx, evaluate_initial)
+            check_linear_feasibility(prep.nlp, prep.theta, prep.lower, prep.upper)
+        if best.success:
+            self.last_warm_start = best.warm_start(prep.nlp.structure)
+        result = self.assemble(prep, best, runs, wall, evaluate_initial=evaluate_initial)
         if verify:
             result = replace(
                 result,
@@ -183,8 +185,21 @@ class DesignProblem(SpecInputs, ResultAssembly):
             warnings.warn(result.message, RuntimeWarning, stacklevel=2)
         return result
 
+    def _warm_start(self, warm: bool | WarmStart | DesignResult) -> WarmStart | None:
+        if isinstance(warm, WarmStart):
+            return warm
+        if isinstance(warm, DesignResult):
+            if warm.warm_start is None:
+                raise ConfigError(
+                    "the result given as a warm start carries no solution with multipliers",
+                    where="warm",
+                    fix="pass a result of DesignProblem.solve (not one read from JSON), or warm=True",
+                )
+            return warm.warm_start
+        return self.last_warm_start if warm else None
+
     def default_start(self, spec: DesignSpec) -> dict[str, Any]:
-        """The cold start a solve of ``spec`` uses: what IPOPT is called with.
+        """The cold start a solve of ``spec`` uses: what the backend is called with.
 
         Parameters
         ----------
@@ -195,131 +210,85 @@ class DesignProblem(SpecInputs, ResultAssembly):
         -------
         dict
             ``nlp`` (the NLP the spec selects), ``x0``, ``theta``, ``lbx``, ``ubx``, ``lbg``,
-            ``ubg``.
+            ``ubg`` (of :meth:`prepare`).
         """
         prep = self.prepare(spec)
-        self.nlp = prep.nlp
-        lo, hi = self._bounds(prep.spec, prep.data)
-        lbx, ubx = prep.nlp.bounds(lo, hi)
-        x0 = self._start(np.clip(self._initial(prep.spec), lo, hi), prep.theta)
         return {
             "nlp": prep.nlp,
-            "x0": x0,
+            "x0": prep.x0,
             "theta": prep.theta,
-            "lbx": lbx,
-            "ubx": ubx,
+            "lbx": prep.lbx,
+            "ubx": prep.ubx,
             "lbg": prep.lbg,
             "ubg": prep.ubg,
         }
 
-    def _random_design(self, rng, lo, hi) -> np.ndarray:
-        lo_f = np.where(np.isfinite(lo), lo, -1e3)
-        hi_f = np.where(np.isfinite(hi), hi, 1e3)
-        pos = lo_f > 0
-        out = rng.uniform(lo_f, hi_f)
-        out[pos] = np.exp(rng.uniform(np.log(lo_f[pos]), np.log(hi_f[pos])))
-        return out
 
-    def _start(self, p: np.ndarray, th: np.ndarray) -> np.ndarray:
-        x = self.nlp.x_from(p)
-        if self.nlp.n_s:
-            U = np.array(self.nlp.evaluate(x, th)[2])
-            x[-self.nlp.n_s :] = np.abs(U / self.nlp.u_ref[:, None]).max(axis=1) * 1.01
-        return x
+def run_starts(
+    backend: Backend,
+    prep: PreparedSolve,
+    *,
+    starts: int = 1,
+    warm: WarmStart | None = None,
+    seed: int = 0,
+    on_start: Callable[[int, int], None] | None = None,
+) -> tuple[SolverRun, list[SolverRun], float]:
+    """Run the starts of a solve: the warm start (if any), the cold start, random designs.
 
-    def _run(self, x0, th, lbx, ubx, lbg, ubg) -> dict[str, Any]:
-        """One start on the structure's backend (a failed reduced solve falls back to IPOPT)."""
-        if self.structure.backend != "reduced":
-            return {**self._ipopt(x0, th, lbx, ubx, lbg, ubg), "backend": "ipopt"}
-        from ..solvers.reduced import ReducedSpace, solve_reduced
+    Parameters
+    ----------
+    backend : Backend
+        What solves each start.
+    prep : PreparedSolve
+        The prepared solve.
+    starts : int
+        Cold starts: the initial design, then ``starts - 1`` random designs in the bounds.
+    warm : WarmStart, optional
+        Tried first; with ``starts == 1`` a warm start that succeeds is the only run.
+    seed : int
+        Seed of the random designs.
+    on_start : callable, optional
+        Called as ``on_start(done, total)`` after each start.
 
-        nlp = self.nlp
-        if id(nlp) not in self._reduced:
-            self._reduced[id(nlp)] = (nlp, ReducedSpace(nlp))
-        space = self._reduced[id(nlp)][1]
-        duals = self._duals.get(id(x0))
-        warm = duals is not None and duals[0] is x0 and duals[3] is nlp
-        run = solve_reduced(
-            nlp,
-            x0,
-            th,
-            lbx,
-            ubx,
-            lbg,
-            ubg,
-            space=space,
-            lam_g0=duals[1] if warm else None,
-            lam_x0=duals[2] if warm else None,
-        )
-        if not run["success"] and warm:  # a warm start that fails: the cold one from x0
-            run = solve_reduced(nlp, x0, th, lbx, ubx, lbg, ubg, space=space)
-        if run["success"]:
-            self._remember_duals(run["x"], run["lam_g"], run["lam_x"])
-            return {**run, "backend": "reduced"}
-        fallback = self._ipopt(x0, th, lbx, ubx, lbg, ubg)
-        return {
-            **fallback,
-            "time_s": fallback["time_s"] + run["time_s"],
-            "backend": "ipopt (after the reduced solve ended with " + run["status"] + ")",
-        }
+    Returns
+    -------
+    best : SolverRun
+        The successful run of least objective (of all runs when none succeeded).
+    runs : list of SolverRun
+        Every run, in order.
+    wall_time_s : float
+        Time of all runs [s].
+    """
+    rng = np.random.default_rng(seed)
+    lo, hi = prep.lower, prep.upper
+    x_starts: list[Callable[[], np.ndarray | WarmStart]] = []
+    if warm is not None:
+        x_starts.append(lambda: warm)
+    x_starts.append(lambda: prep.x0)
+    for _ in range(starts - 1):
+        p_random = _random_design(rng, lo, hi)
+        x_starts.append(lambda p_random=p_random: prep.start(p_random))
+    runs: list[SolverRun] = []
+    t0 = time.perf_counter()
+    for start in x_starts:  # built when needed: a warm solve that succeeds needs no other
+        runs.append(backend.solve(prep, start()))
+        if on_start is not None:
+            on_start(len(runs), len(x_starts))
+        if warm is not None and runs[-1].success and starts == 1:
+            break
+    wall = time.perf_counter() - t0
+    ok_runs = [r for r in runs if r.success]
+    best = min(ok_runs or runs, key=lambda r: r.objective)
+    return best, runs, wall
 
-    def _remember_duals(self, x, lam_g, lam_x) -> None:
-        if len(self._duals) >= 8:
-            self._duals.pop(next(iter(self._duals)))
-        self._duals[id(x)] = (x, lam_g, lam_x, self.nlp)
 
-    def _ipopt(self, x0, th, lbx, ubx, lbg, ubg, relax_design: bool = False) -> dict[str, Any]:
-        nlp = self.nlp
-        if relax_design:  # evaluate a fixed design: keep only the dynamics and the perturbation
-            keep = np.array([n in ("underactuation", "peak_force", "dy_step") for n in nlp.g_names])
-            lbg = np.where(keep, lbg, -np.inf)
-            ubg = np.where(keep, ubg, np.inf)
-        duals = None if relax_design else self._duals.get(id(x0))
-        solver = nlp.solver
-        args = {"x0": x0, "p": th, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
-        if duals is not None and duals[0] is x0 and duals[3] is nlp:  # start from its multipliers
-            solver = self._warm_solver()
-            args.update(lam_g0=duals[1], lam_x0=duals[2])
-        t0 = time.perf_counter()
-        sol = solver(**args)
-        dt = time.perf_counter() - t0
-        stats = solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
-        x = np.array(sol["x"]).ravel()
-        lam_g = np.array(sol["lam_g"]).ravel()
-        lam_x = np.array(sol["lam_x"]).ravel()
-        if success and not relax_design:
-            self._remember_duals(x, lam_g, lam_x)
-        return {
-            "x": x,
-            "lam_g": lam_g,
-            "lam_x": lam_x,
-            "objective": float(sol["f"]),
-            "status": status,
-            "success": success,
-            "iterations": int(stats.get("iter_count", -1)),
-            "time_s": dt,
-        }
-
-    def _warm_solver(self):
-        """IPOPT with ``warm_start_init_point``, sharing the derivative functions of the cold one."""
-        nlp = self.nlp
-        if id(nlp) not in self._warm:
-            import casadi as ca
-
-            opts = dict(nlp.solver_options)  # includes the derivative functions (grad, jac, hess)
-            opts["ipopt.warm_start_init_point"] = "yes"
-            # Start close to the previous solution's central path: a small barrier parameter and
-            # small pushes off the bounds (6 iterations instead of 7-8 for a neighbouring design,
-            # the same objective to 1e-10; a failed warm solve falls back to the cold start).
-            opts.setdefault("ipopt.mu_init", 1e-4)
-            opts.setdefault("ipopt.warm_start_bound_push", 1e-5)
-            opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-5)
-            self._warm[id(nlp)] = ca.nlpsol("design_warm", "ipopt", nlp.nlp_sx, opts)
-        return self._warm[id(nlp)]
-
-    # ------------------------------------------------------------------ result
+def _random_design(rng, lo, hi) -> np.ndarray:
+    lo_f = np.where(np.isfinite(lo), lo, -1e3)
+    hi_f = np.where(np.isfinite(hi), hi, 1e3)
+    pos = lo_f > 0
+    out = rng.uniform(lo_f, hi_f)
+    out[pos] = np.exp(rng.uniform(np.log(lo_f[pos]), np.log(hi_f[pos])))
+    return out
 
 
 def optimize_design(

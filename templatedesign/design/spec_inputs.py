@@ -51,7 +51,6 @@ class SpecInputs:
 
     model: Model
     structure: Structure
-    nlp: DesignNLP
     _nlps: dict
     build_time_s: float
 
@@ -227,6 +226,8 @@ class SpecInputs:
         Returns
         -------
         PreparedSolve
+            With the bounds of the design and of the decision vector and the start design
+            (and, on first use, the cold start ``x0``).
         """
         m = self.model
         if spec.template.knots != self.structure.knots:
@@ -275,7 +276,8 @@ class SpecInputs:
         ts = nlp.theta_slices
         # the outputs at the initial design depend on it, the template and the constants only: a
         # sweep that keeps them evaluates them once
-        key = (p0.tobytes(), th[ts["template"]].tobytes(), th[ts["constants"]].tobytes(), id(nlp))
+        key = (p0.tobytes(), th[ts["template"]].tobytes(), th[ts["constants"]].tobytes())
+        key += (nlp.structure,)
         cache = self.__dict__.setdefault("_initial_outputs", {})
 
         def initial_means() -> dict[str, float]:
@@ -332,7 +334,11 @@ class SpecInputs:
                 r_scales[name] = (a, r0 if r0 > 0 and np.isfinite(r0) else 1.0)
             nlp.set_ratios(th, spec.ratios, r_scales, spec.weights.ratios)
         lbg, ubg = nlp.row_bounds(outputs, row_scale, spec.ratios)
-        return PreparedSolve(spec, nlp, data, outputs, th, lbg, ubg, obj_scale)
+        lo, hi = self._bounds(spec, data)
+        lbx, ubx = nlp.bounds(lo, hi)
+        return PreparedSolve(
+            spec, nlp, data, outputs, th, lbg, ubg, obj_scale, lo, hi, lbx, ubx, np.clip(p0, lo, hi)
+        )
 
     def _ratios(self, spec: DesignSpec) -> tuple[set, set]:
         """The (name, numerator, denominator) of the spec's ratios and the weighted ones."""

@@ -17,8 +17,17 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from ..design.constraints import (
+    ACTUATOR_DISPLACEMENT,
+    DY_STEP,
+    MAX_FORCE,
+    PEAK_FORCE,
+    TRANSMISSION_NONLINEARITY,
+    UNDERACTUATION,
+)
 from ..model.transmission import actuator_displacement, actuator_displacement_series
 from ..present.plots import save_figure
+from ..solvers.ipopt import ipopt_solver
 from .base import FigureOutput, write_table
 from .common import SDAB_180, solve_config
 
@@ -27,13 +36,13 @@ __all__ = ["run", "SLICES"]
 #: The two slices: (x parameter, y parameter, x range, y range) relative to the optimum.
 SLICES = (("Aw", "mw"), ("tau1", "tau2"))
 
-_INNER_ROWS = ("underactuation", "peak_force", "dy_step", "max_force")
+_INNER_ROWS = (UNDERACTUATION, PEAK_FORCE, DY_STEP, MAX_FORCE)
 #: Iteration cap of a slice point: a point whose trajectory problem does not converge in this many
 #: iterations is left blank (converging points take tens of iterations, warm-started).
 _MAX_ITER = 200
 _LABELS = {
-    "actuator_displacement": "actuator displacement (25)",
-    "transmission_nonlinearity": "tau2 <= 2 tau1",
+    ACTUATOR_DISPLACEMENT: "actuator displacement (25)",
+    TRANSMISSION_NONLINEARITY: "tau2 <= 2 tau1",
     "wing_density_min": "min density",
     "wing_density_max": "max density",
     "aspect_ratio_min": "min AR",
@@ -59,9 +68,8 @@ class _Slicer:
         J, g, Q = out[5], out[6], out[1]
         rows = [i for i, n in enumerate(nlp.g_names) if n in _INNER_ROWS]
         self.rows = rows
-        self.solver = ca.nlpsol(
+        self.solver = ipopt_solver(
             "slice",
-            "ipopt",
             {"x": xi, "p": ca.vertcat(pp, th), "f": J, "g": g[rows]},
             {
                 "ipopt.print_level": 0,

@@ -6,6 +6,10 @@ block tridiagonal with two corner blocks. Ordered knot-major it is a band matrix
 corners, ``A = A_band + U V'``, and :class:`CyclicBanded` factorises the band with LAPACK's
 banded LU (``dgbtrf``) and adds the corners by the Sherman-Morrison-Woodbury formula, so a
 factorisation and a solve cost O(N) instead of a dense LU's O(N^3).
+
+A singular matrix is refused with :class:`SingularBandError` (a zero pivot of the band LU, or a
+reciprocal condition number of the band or of the Woodbury capacitance matrix below
+:data:`RCOND_MIN`), never answered with a solution made of round-off.
 """
 
 from __future__ import annotations
@@ -13,7 +17,14 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["CyclicBanded"]
+__all__ = ["CyclicBanded", "RCOND_MIN", "SingularBandError"]
+
+#: Smallest reciprocal condition number (1-norm estimate) of a factorisation that is used.
+RCOND_MIN = 1e-14
+
+
+class SingularBandError(np.linalg.LinAlgError):
+    """The cyclic banded matrix is singular (to working precision)."""
 
 
 class CyclicBanded:
@@ -65,19 +76,51 @@ class CyclicBanded:
         self._U[:n, :n] = np.eye(n)
         self._U[-n:, n:] = np.eye(n)
 
-    def factor(self, values: np.ndarray) -> _Factor | None:
-        """Factorise the matrix with these nonzero values; None if it is singular."""
+    def factor(self, values: np.ndarray) -> _Factor:
+        """Factorise the matrix with these nonzero values.
+
+        Parameters
+        ----------
+        values : ndarray
+            The nonzeros, in the order of ``rows`` and ``cols``.
+
+        Returns
+        -------
+        _Factor
+            With ``solve(b, trans="N")``.
+
+        Raises
+        ------
+        SingularBandError
+            If the matrix is singular to working precision (the band part has a zero pivot or a
+            reciprocal condition number below :data:`RCOND_MIN`, or so has the capacitance
+            matrix of the corners).
+        """
         ab = np.zeros(self._ab_shape)
         ab.flat[self._band_pos] = values[self._band_k]
+        if not np.all(np.isfinite(ab)):
+            raise SingularBandError("the cyclic banded matrix has non-finite entries")
+        anorm = float(np.abs(ab).sum(axis=0).max())
         lub, piv, info = lapack.dgbtrf(ab, self.kl, self.ku)
-        if info != 0:
-            return None
+        if info != 0 or anorm == 0.0:
+            raise SingularBandError(
+                f"the cyclic banded matrix ({self.size} x {self.size}) is singular: zero pivot "
+                f"in column {info} of its band LU"
+            )
+        rcond, _ = lapack.dgbcon(self.kl, self.ku, lub, piv, anorm)
+        if not rcond >= RCOND_MIN:
+            raise SingularBandError(
+                f"the cyclic banded matrix ({self.size} x {self.size}) is singular to working "
+                f"precision: reciprocal condition number of its band {rcond:.3g} < {RCOND_MIN:g}"
+            )
         n = self.n
         tr = np.zeros(n * n)
         tr[self._tr_pos] = values[self._tr_k]
         bl = np.zeros(n * n)
         bl[self._bl_pos] = values[self._bl_k]
-        return _Factor(self, lub, piv, tr.reshape(n, n), bl.reshape(n, n))
+        fac = _Factor(self, lub, piv, tr.reshape(n, n), bl.reshape(n, n))
+        fac.check()
+        return fac
 
 
 class _Factor:
@@ -97,8 +140,22 @@ class _Factor:
     def _correction(self, trans: int, Y: np.ndarray):
         """Store Y = A_band^-1 U and the inverse capacitance (I + V' Y)^-1 (Woodbury)."""
         cap = np.eye(2 * self.p.n) + self._vt(Y, trans)
-        lu, piv, _ = lapack.dgetrf(cap)
+        lu, piv, info = lapack.dgetrf(cap)
+        rcond = lapack.dgecon(lu, float(np.abs(cap).sum(axis=0).max()))[0] if info == 0 else 0.0
+        if not rcond >= RCOND_MIN:  # det A = det A_band det(cap): A is singular
+            raise SingularBandError(
+                f"the cyclic banded matrix ({self.p.size} x {self.p.size}) is singular to "
+                f"working precision: its corners make it so (reciprocal condition number of "
+                f"the capacitance matrix {rcond:.3g} < {RCOND_MIN:g})"
+            )
         self._corr[trans] = (Y, lapack.dgetri(lu, piv)[0])
+
+    def check(self) -> None:
+        """Raise :class:`SingularBandError` if the corners make the matrix singular."""
+        if 0 not in self._corr:
+            p = self.p
+            Y = lapack.dgbtrs(self.lub, p.kl, p.ku, p._U, self.piv, trans=0)[0]
+            self._correction(0, Y)
 
     def solve(self, b: np.ndarray, trans: str = "N") -> np.ndarray:
         """Solve ``A x = b`` (``trans="T"``: ``A' x = b``); b in the caller's variable order."""

@@ -1,5 +1,7 @@
 """A primal-dual interior-point method for small dense NLPs (few variables, many rows).
 
+Experimental: used by the opt-in reduced path (``solver.backend = "reduced"``).
+
 Solves::
 
     min f(x)  subject to  lbc <= c(x) <= ubc,  lbx <= x <= ubx
@@ -7,13 +9,23 @@ Solves::
 with exact first and second derivatives supplied by the caller, in the form IPOPT uses
 (Wächter & Biegler 2006): every one-sided inequality row gets a slack, the barrier problem
 ``min f - mu sum log(slack)`` is solved by Newton steps on its primal-dual optimality conditions,
-and the barrier parameter falls monotonically (Fiacco-McCormick). The Newton system is condensed
+and the barrier parameter follows LOQO's adaptive rule (from the spread of the
+complementarities), switching to the monotone Fiacco-McCormick decrease when the optimality error
+stalls or a line search fails (``mu_strategy = "monotone"``: monotone from the start). The Newton
+system is condensed
 onto the variables, so every iteration factorises one n x n matrix (n = number of free variables)
 whatever the number of rows; that is what makes it fast for a design space of a handful of
 parameters with hundreds of per-knot rows. Steps keep slacks and multipliers positive by the
-fraction-to-the-boundary rule and are accepted by a backtracking line search on an exact-penalty
-merit function; the Hessian is regularised until the condensed matrix is positive definite (with
+fraction-to-the-boundary rule and are accepted by a backtracking filter line search on
+(infeasibility, barrier objective) as IPOPT's; a step rejected at every length is retried with a
+stronger regularisation; the Hessian is regularised until the condensed matrix is positive definite (with
 equality rows: until the KKT matrix has the right inertia).
+
+It has no restoration phase and no infeasibility detection: a step that no length makes
+acceptable ends the solve (:data:`LINE_SEARCH_FAILED`), and so does a Newton matrix that no
+regularisation makes right (:data:`SINGULAR_KKT`). Its outcomes have their own status names
+(:data:`STATUSES`); only convergence is spelled as IPOPT spells it (:data:`~.run.SOLVED`,
+:data:`~.run.ACCEPTABLE`), since it means the same.
 
 Multipliers follow CasADi's sign convention (Lagrangian ``f + lam_c' c + lam_x' x``: negative at
 an active lower bound, positive at an active upper bound).
@@ -27,7 +39,26 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["DenseNLP", "IPMOptions", "IPMResult", "interior_point"]
+from .run import ACCEPTABLE, SOLVED, converged
+from .run import IPM_ITERATION_LIMIT as ITERATION_LIMIT
+from .run import IPM_LINE_SEARCH_FAILED as LINE_SEARCH_FAILED
+from .run import IPM_SINGULAR_KKT as SINGULAR_KKT
+from .run import IPM_UNDEFINED_START as UNDEFINED_START
+
+__all__ = [
+    "DenseNLP",
+    "IPMOptions",
+    "IPMResult",
+    "ITERATION_LIMIT",
+    "LINE_SEARCH_FAILED",
+    "SINGULAR_KKT",
+    "STATUSES",
+    "UNDEFINED_START",
+    "interior_point",
+]
+
+#: Every status :func:`interior_point` returns.
+STATUSES = (SOLVED, ACCEPTABLE, ITERATION_LIMIT, LINE_SEARCH_FAILED, SINGULAR_KKT, UNDEFINED_START)
 
 
 class DenseNLP(Protocol):
@@ -70,7 +101,7 @@ class IPMOptions:
 class IPMResult:
     """Outcome of :func:`interior_point`.
 
-    ``status`` uses IPOPT's return-status names.
+    ``status`` is one of :data:`STATUSES`.
     """
 
     x: np.ndarray
@@ -85,7 +116,7 @@ class IPMResult:
     @property
     def success(self) -> bool:
         """Converged to the tolerance (or the acceptable one)."""
-        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        return converged(self.status == SOLVED, self.status)
 
 
 class _Rows:
@@ -241,7 +272,7 @@ def interior_point(
     n_x, n_c = x.size, np.asarray(lbc).size
     evals = 1
     if not nlp.point(x):
-        return _fail(x, n_c, "Invalid_Number_Detected", 0, evals)
+        return _fail(x, n_c, UNDEFINED_START, 0, evals)
     f, g, c, jc = nlp.values()
     rows = _Rows(lbc, ubc, lbx, ubx, free, c, jc)
     mu = o.mu_init
@@ -262,7 +293,7 @@ def interior_point(
     theta_max = theta_min = None
     delta_last = 0.0
     acceptable = 0
-    status = "Maximum_Iterations_Exceeded"
+    status = ITERATION_LIMIT
     it = 0
     for it in range(o.max_iter + 1):
         gf, jcf = (g, jc) if all_free else (g[free], jc[:, free])
@@ -286,11 +317,11 @@ def interior_point(
 
         err = error(0.0)
         if err <= o.tol:
-            status = "Solve_Succeeded"
+            status = SOLVED
             break
         acceptable = acceptable + 1 if err <= o.acceptable_tol else 0
         if acceptable >= o.acceptable_iter:
-            status = "Solved_To_Acceptable_Level"
+            status = ACCEPTABLE
             break
         if it == o.max_iter:
             break
@@ -318,14 +349,14 @@ def interior_point(
                 filt = []
         # A step the line search rejects at every length is retried with a stronger
         # regularisation of the Hessian (a shorter step, closer to steepest descent).
-        accepted, failure, delta_min, delta_used = False, "Restoration_Failed", 0.0, 0.0
+        accepted, failure, delta_min, delta_used = False, LINE_SEARCH_FAILED, 0.0, 0.0
         for attempt in range(o.step_retries + 1):
             if attempt:
                 nlp.point(x)
                 delta_min = max(1e-2, 100 * max(delta_used, delta_min))
             factor = _factorise(K, je, delta_last, delta_min)
             if factor is None:
-                failure = "Error_In_Step_Computation"
+                failure = SINGULAR_KKT
                 break
             solve, delta_used = factor
             w = mu / t - z

@@ -1,27 +1,36 @@
 """The design NLP in reduced space: the passive rows solved for the perturbation per design.
 
+Experimental and opt-in (``solver.backend = "reduced"``, ``--backend reduced``); a reduced solve
+that fails falls back to IPOPT from the same start (:class:`ReducedBackend`).
+
 The full-space NLP (:mod:`templatedesign.design.problem`) has the design p, the perturbation Delta of
 the passive coordinates at every knot and the peak slack s as variables, and the underactuation
 rows ``g_u(p, Delta) = 0`` as equality constraints. For a given design these rows are a periodic
 banded system in Delta (knot k couples its neighbours through the central differences): solving
-it by Newton's method gives Delta(p), and the optimiser sees the design and the slack only
-(8 variables for the SDAB instead of 88). By the implicit function theorem, with
-``A = dg_u/dDelta`` and ``B = dg_u/d(p, s)``, ``dDelta/d(p, s) = Z = -A^-1 B``; the reduced
-gradient and row Jacobians are the full ones times ``[I; Z]``, and the exact reduced Hessian
-of the Lagrangian is ``[I; Z]' H [I; Z]`` with H the full-space Hessian of the Lagrangian whose
-underactuation multipliers solve the adjoint system ``A' lam = -(df/dDelta + sum mu dc/dDelta)``.
+it by Newton's method (with a backtracking line search on the residual) gives Delta(p), and the
+optimiser sees the design and the slack only (8 variables for the SDAB instead of 88). By the
+implicit function theorem, with ``A = dg_u/dDelta`` and ``B = dg_u/d(p, s)``,
+``dDelta/d(p, s) = Z = -A^-1 B``; the reduced gradient and row Jacobians are the full ones times
+``[I; Z]``, and the exact reduced Hessian of the Lagrangian is ``[I; Z]' H [I; Z]`` with H the
+full-space Hessian of the Lagrangian whose underactuation multipliers solve the adjoint system
+``A' lam = -(df/dDelta + sum mu dc/dDelta)``.
 
 Everything is evaluated by the full NLP's compiled functions (gradient, row Jacobian, Hessian of
-the Lagrangian) through zero-copy buffers; A is sparse (cyclic banded) and factorised by a sparse
-LU, so the work of an iteration grows linearly with the knots. The perturbation bounds
-``|Delta| <= dy_max`` become rows of the reduced problem. The reduced problem is solved by the
-dense interior-point method of :mod:`templatedesign.solvers.ipm`.
+the Lagrangian) through zero-copy buffers; A is cyclic block-tridiagonal and factorised by
+LAPACK's band LU with the corners added by the Woodbury formula
+(:class:`~templatedesign.solvers.banded.CyclicBanded`), so the work of an iteration grows
+linearly with the knots. The perturbation bounds ``|Delta| <= dy_max`` become rows of the reduced
+problem. The reduced problem is solved by the dense interior-point method of
+:mod:`templatedesign.solvers.ipm`; its outcomes keep their own status names
+(:data:`~templatedesign.solvers.ipm.STATUSES`), and a start design at which the passive rows
+cannot be solved ends with :data:`PASSIVE_SINGULAR` or :data:`PASSIVE_UNSOLVED`.
 """
 
 from __future__ import annotations
 
 import re
 import time
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -30,10 +39,27 @@ import scipy.sparse as sps
 
 from ..errors import ConfigError
 from ..lumped.cache import compiled_external
-from .banded import CyclicBanded
-from .ipm import IPMOptions, interior_point
+from .banded import CyclicBanded, SingularBandError
+from .ipm import STATUSES as IPM_STATUSES
+from .ipm import UNDEFINED_START, IPMOptions, interior_point
+from .ipopt import IpoptBackend
+from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, SolverRun, WarmStart
 
-__all__ = ["WARM", "ReducedSpace", "solve_reduced"]
+__all__ = [
+    "PASSIVE_SINGULAR",
+    "PASSIVE_UNSOLVED",
+    "STATUSES",
+    "WARM",
+    "ReducedBackend",
+    "ReducedSpace",
+    "solve_reduced",
+]
+
+#: Every status :func:`solve_reduced` returns.
+STATUSES = tuple(s for s in IPM_STATUSES if s != UNDEFINED_START) + (
+    PASSIVE_SINGULAR,
+    PASSIVE_UNSOLVED,
+)
 
 #: interior-point settings of a warm start: the cold start's pushes off the bounds (over a
 #: sequence of 20 neighbouring SDAB designs the IPOPT path's warm pushes, 1e-5, cost 75 % more
@@ -145,7 +171,7 @@ class ReducedSpace:
 
     def __init__(self, nlp, *, newton_tol: float = 1e-10, newton_max_iter: int = 60) -> None:
         m = nlp.model
-        ua = nlp.g_rows.get("underactuation", np.zeros(0, int))
+        ua = np.asarray(nlp.underactuation_rows, int)
         if tuple(nlp.perturbed) != tuple(m.passive_indices) or ua.size != nlp.n_dy or not ua.size:
             raise ConfigError(
                 "the reduced-space solver needs a model with passive coordinates, perturbed "
@@ -191,6 +217,8 @@ class ReducedSpace:
         self.newton_iterations = 0
         self.lam_ua = np.zeros(n_dy)
         self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: why the last Newton solve failed: ``"singular"``, ``"unsolved"`` (or ``""``)
+        self.failure = ""
 
     # ------------------------------------------------------------------ setup
     def start(self, x0: np.ndarray, theta: np.ndarray) -> None:
@@ -199,6 +227,7 @@ class ReducedSpace:
         self.x = np.asarray(x0, float).copy()
         self._ref = None
         self.newton_iterations = 0
+        self.failure = ""
 
     def bounds(self, lbx, ubx, lbg, ubg):
         """Bounds of the reduced variables and rows from the full NLP's bounds."""
@@ -265,9 +294,16 @@ class ReducedSpace:
         Newton's method with a backtracking line search on the residual's 2-norm (a full step
         that does not lower it is halved, up to 30 times); converged when the largest residual
         is below ``newton_tol`` or a full step is below ``step_tol`` (default
-        :attr:`step_tol`).
+        :attr:`step_tol`). On failure :attr:`failure` says why (a singular Jacobian or no
+        convergence).
         """
-        step_tol = self.step_tol if step_tol is None else step_tol
+        ok = self._newton_steps(x, self.step_tol if step_tol is None else step_tol)
+        if not ok and not self.failure:
+            self.failure = "unsolved"
+        return ok
+
+    def _newton_steps(self, x: np.ndarray, step_tol: float) -> bool:
+        self.failure = ""
         merit_prev, step, t = np.inf, None, 1.0
         for _ in range(self.newton_max_iter):
             res, jnz = self._ua(x, self.theta)
@@ -280,8 +316,10 @@ class ReducedSpace:
                 t /= 2
                 x[self.i_dy] += t * step  # from x_prev - 2t step to x_prev - t step
                 continue
-            lu = self._band.factor(jnz)
-            if lu is None:  # singular
+            try:
+                lu = self._band.factor(jnz)
+            except SingularBandError:
+                self.failure = "singular"
                 return False
             self.newton_iterations += 1
             if np.abs(res).max() <= self.newton_tol:
@@ -325,7 +363,7 @@ def solve_reduced(
     space: ReducedSpace | None = None,
     lam_g0: np.ndarray | None = None,
     lam_x0: np.ndarray | None = None,
-) -> dict[str, Any]:
+) -> SolverRun:
     """Solve the design NLP in reduced space from a full-space start.
 
     Parameters
@@ -344,10 +382,10 @@ def solve_reduced(
 
     Returns
     -------
-    dict
-        As the full-space solve: ``x``, ``lam_g``, ``lam_x`` (full space), ``objective``,
-        ``status``, ``success``, ``iterations``, ``time_s``; and ``newton_iterations``,
-        ``evaluations`` (designs at which the reduced functions were evaluated).
+    SolverRun
+        ``x``, ``lam_g``, ``lam_x`` in the full space; ``status`` one of :data:`STATUSES`;
+        ``details``: ``newton_iterations``, ``evaluations`` (designs at which the reduced
+        functions were evaluated).
     """
     t0 = time.perf_counter()
     space = space or ReducedSpace(nlp)
@@ -368,15 +406,60 @@ def solve_reduced(
     lam_x = np.zeros(nlp.n_x)
     lam_x[space.i_r] = res.lam_x
     lam_x[space.i_dy] = res.lam_c[n_rest:]
-    return {
-        "x": space.x.copy(),
-        "lam_g": lam_g,
-        "lam_x": lam_x,
-        "objective": res.f,
-        "status": res.status,
-        "success": res.success,
-        "iterations": res.iterations,
-        "time_s": time.perf_counter() - t0,
-        "newton_iterations": space.newton_iterations,
-        "evaluations": res.evaluations,
-    }
+    status = res.status
+    if status == UNDEFINED_START:  # the passive rows could not be solved at the start design
+        status = PASSIVE_SINGULAR if space.failure == "singular" else PASSIVE_UNSOLVED
+    return SolverRun(
+        x=space.x.copy(),
+        lam_g=lam_g,
+        lam_x=lam_x,
+        objective=res.f,
+        status=status,
+        success=res.success,
+        iterations=res.iterations,
+        time_s=time.perf_counter() - t0,
+        backend="reduced",
+        details={"newton_iterations": space.newton_iterations, "evaluations": res.evaluations},
+    )
+
+
+class ReducedBackend:
+    """The reduced-space interior point (experimental); a start it does not solve is solved by
+    IPOPT from the same start, and the run is named so (``"ipopt (after the reduced solve ended
+    with STATUS)"``).
+
+    Keeps one :class:`ReducedSpace` per NLP structure it has solved (built on first use).
+    """
+
+    name = "reduced"
+
+    def __init__(self) -> None:
+        self._spaces: dict[Any, ReducedSpace] = {}
+        self._fallback = IpoptBackend()
+
+    def space(self, nlp) -> ReducedSpace:
+        """The reduced space of ``nlp`` (built once per structure)."""
+        space = self._spaces.get(nlp.structure)
+        if space is None or space.nlp is not nlp:
+            space = self._spaces[nlp.structure] = ReducedSpace(nlp)
+        return space
+
+    def solve(self, problem, start: np.ndarray | WarmStart) -> SolverRun:
+        """Solve ``problem`` (:class:`~.run.Prepared`) from ``start``."""
+        nlp = problem.nlp
+        space = self.space(nlp)
+        bounds = (problem.lbx, problem.ubx, problem.lbg, problem.ubg)
+        warm = isinstance(start, WarmStart) and start.fits(nlp.structure, nlp.n_x, len(nlp.g_names))
+        x0 = start.x if isinstance(start, WarmStart) else start
+        kw = {"lam_g0": start.lam_g, "lam_x0": start.lam_x} if warm else {}
+        run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space, **kw)
+        if not run.success and warm:  # a warm start that fails: the cold one from x0
+            run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space)
+        if run.success:
+            return run
+        fallback = self._fallback.solve(problem, start)
+        return replace(
+            fallback,
+            time_s=fallback.time_s + run.time_s,
+            backend=f"ipopt (after the reduced solve ended with {run.status})",
+        )

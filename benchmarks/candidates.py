@@ -148,9 +148,9 @@ def barrier_candidates() -> dict:
                 options=opts,
                 space=space,
             )
-            out[name]["iterations"].append(r["iterations"])
-            out[name]["evaluations"].append(r["evaluations"])
-            out[name]["success"] += int(r["success"])
+            out[name]["iterations"].append(r.iterations)
+            out[name]["evaluations"].append(r.details["evaluations"])
+            out[name]["success"] += int(r.success)
     for v in out.values():
         v["iterations_total"] = int(sum(v["iterations"]))
         v["evaluations_total"] = int(sum(v["evaluations"]))

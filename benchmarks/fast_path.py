@@ -50,7 +50,7 @@ def _solve(problem, spec, warm=False):
 def profile_fast(problem, spec) -> dict:
     """Time split of one cold reduced-space solve (wrappers around the reduced space)."""
     problem.solve(spec, verify=False, evaluate_initial=False)
-    space = next(iter(problem._reduced.values()))[1]
+    space = problem.backend.space(problem.prepare(spec).nlp)
     acc: dict[str, float] = {}
 
     def wrap(obj, name, key):

@@ -31,6 +31,9 @@ def sdab_template(sdab):
 
 @pytest.fixture(scope="session")
 def sdab_problem(sdab):
+    """One compiled SDAB problem shared by the session's cold solves (a cold solve's result
+    depends on its spec alone: tests/test_pipeline.py); a test that warm-starts
+    (``warm=True``) or changes a problem builds its own."""
     from templatedesign.design.settings import Structure
     from templatedesign.design.solve import DesignProblem
 

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from templatedesign.design.results import DesignSpec
 from templatedesign.design.settings import Structure
@@ -143,8 +145,8 @@ def test_interior_point_fixed_variable_and_bound_multiplier():
 
 
 # ------------------------------------------------------------------ reduced derivatives
-@pytest.fixture(scope="module")
-def reduced_sdab(sdab_problem, sdab_template):
+@pytest.fixture
+def reduced_sdab(sdab_problem, sdab_template):  # a space of its own: the test moves it
     from templatedesign.solvers.reduced import ReducedSpace
 
     start = sdab_problem.default_start(DesignSpec(template=sdab_template))
@@ -233,8 +235,8 @@ def test_reduced_sdab_equals_ipopt(sdab, sdab_problem, sdab_template, sdab_resul
         start["ubg"],
         options=IPMOptions(mu_strategy="monotone"),
     )
-    assert mono["success"]
-    assert mono["objective"] == pytest.approx(b.solver["objective"], rel=1e-7)
+    assert mono.success and mono.backend == "reduced"
+    assert mono.objective == pytest.approx(b.solver["objective"], rel=1e-7)
 
 
 def test_pinned_row_pair_becomes_one_equality():
@@ -308,7 +310,7 @@ def test_reduced_failure_falls_back_to_ipopt(
     problem = DesignProblem(sdab, replace(sdab_problem.structure, backend="reduced"))
     r = problem.solve(DesignSpec(template=sdab_template), verify=False)
     assert r.success
-    assert r.solver["backend"].startswith("ipopt (after the reduced solve ended with Maximum_")
+    assert r.solver["backend"] == "ipopt (after the reduced solve ended with IPM_Iteration_Limit)"
     assert r.solver["objective"] == pytest.approx(sdab_result.solver["objective"], rel=1e-9)
 
 
@@ -353,3 +355,162 @@ def test_cli_backend(capsys, tmp_path):
     code = main(["optimize", "--config", str(cfg)])
     err = capsys.readouterr().err
     assert code == 2 and "solver.backend" in err and "mp.toml" in err
+
+
+# ------------------------------------------------------------------ honest statuses
+class _Quadratic:
+    """min x'x (or ``f``) with rows ``c(x) = J x``: a DenseNLP for the interior point."""
+
+    def __init__(self, J, f=None, grad=None):
+        self.J = np.asarray(J, float)
+        self.f = f or (lambda x: float(x @ x))
+        self.grad = grad or (lambda x: 2 * x)
+        self.hess = np.zeros((2, 2)) if f else 2 * np.eye(2)
+
+    def point(self, x):
+        self.x = np.array(x, float)
+        return True
+
+    def values(self):
+        return self.f(self.x), self.grad(self.x), self.J @ self.x, self.J
+
+    def hessian(self, lam):
+        return self.hess
+
+
+_INF2 = np.full(2, np.inf)
+
+
+def _ipm_status(problem, lbc, ubc):
+    from templatedesign.solvers import ipm
+
+    res = interior_point(problem, np.zeros(2), -_INF2, _INF2, np.asarray(lbc), np.asarray(ubc))
+    assert res.status in ipm.STATUSES
+    return res
+
+
+def test_interior_point_reports_an_infeasible_problem_as_a_failed_line_search():
+    from templatedesign.design.results import SolveStatus
+    from templatedesign.solvers import ipm
+
+    # x0 + x1 >= 2 and x0 + x1 <= 1: no point satisfies both, and the method has no
+    # restoration phase: it says that no step was acceptable, not that a restoration failed
+    res = _ipm_status(_Quadratic([[1, 1], [1, 1]]), [2.0, -np.inf], [np.inf, 1.0])
+    assert not res.success
+    assert res.status == ipm.LINE_SEARCH_FAILED
+    outcome = SolveStatus.from_status(res.status)
+    assert outcome is SolveStatus.REDUCED_LINE_SEARCH and not outcome.ok
+    assert "restoration" in outcome.fix and "ipopt" in outcome.fix
+
+
+def test_interior_point_degenerate_rows():
+    from templatedesign.design.results import SolveStatus
+    from templatedesign.solvers import ipm
+
+    twice = _Quadratic([[1, 1], [1, 1]])
+    # the same equality row twice (no unique multipliers): still the optimum (0.5, 0.5), with
+    # multipliers that make the Lagrangian stationary
+    res = _ipm_status(twice, [1.0, 1.0], [1.0, 1.0])
+    assert res.success, res.status
+    np.testing.assert_allclose(res.x, [0.5, 0.5], atol=1e-7)
+    np.testing.assert_allclose(2 * res.x + twice.J.T @ res.lam_c, 0, atol=1e-6)
+    # contradictory equality rows x0 + x1 = 1 and = 2
+    res = _ipm_status(twice, [1.0, 2.0], [1.0, 2.0])
+    assert not res.success and res.status == ipm.LINE_SEARCH_FAILED
+    # unbounded below (min -x0, no bounds): the iteration limit, with its own advice
+    down = _Quadratic(
+        np.zeros((0, 2)), f=lambda x: float(-x[0]), grad=lambda x: np.array([-1.0, 0])
+    )
+    res = _ipm_status(down, np.zeros(0), np.zeros(0))
+    assert not res.success and res.status == ipm.ITERATION_LIMIT
+    outcome = SolveStatus.from_status(res.status)
+    assert outcome is SolveStatus.REDUCED_ITERATION_LIMIT
+    assert "max_iter" not in outcome.fix.split("(")[0]  # not IPOPT's option as the remedy
+
+
+def test_reduced_sdab_infeasible_and_singular_statuses(sdab, sdab_template, monkeypatch):
+    """A lift no SDAB design reaches, and a singular passive Jacobian: the reduced path's own
+    statuses (never IPOPT's restoration), mapped to their own advice; the backend then solves
+    the start with IPOPT and names why."""
+    from templatedesign.design.results import SolveStatus
+    from templatedesign.solvers import reduced as reduced_mod
+    from templatedesign.solvers.banded import SingularBandError
+
+    problem = DesignProblem(sdab, Structure(backend="reduced"))
+    prep = problem.prepare(DesignSpec(template=sdab_template, data={"min_lift_mg": 3000.0}))
+    run = reduced_mod.solve_reduced(
+        prep.nlp, prep.x0, prep.theta, prep.lbx, prep.ubx, prep.lbg, prep.ubg
+    )
+    assert not run.success
+    assert run.status in reduced_mod.STATUSES and run.status != "Restoration_Failed"
+    assert SolveStatus.from_status(run.status).name.startswith("REDUCED_")
+
+    def singular(self, values):
+        raise SingularBandError("singular (test)")
+
+    monkeypatch.setattr(reduced_mod.CyclicBanded, "factor", singular)
+    prep = problem.prepare(DesignSpec(template=sdab_template))
+    run = reduced_mod.solve_reduced(
+        prep.nlp, prep.x0, prep.theta, prep.lbx, prep.ubx, prep.lbg, prep.ubg
+    )
+    assert run.status == reduced_mod.PASSIVE_SINGULAR and run.iterations == 0
+    assert SolveStatus.from_status(run.status) is SolveStatus.REDUCED_PASSIVE_SINGULAR
+    fallback = problem.backend.solve(prep, prep.x0)
+    assert fallback.success
+    assert fallback.backend == f"ipopt (after the reduced solve ended with {run.status})"
+
+
+# ------------------------------------------------------------------ band matrices
+def _dense(rows, cols, vals, size):
+    A = np.zeros((size, size))
+    np.add.at(A, (rows, cols), vals)
+    return A
+
+
+def test_a_singular_cyclic_band_matrix_is_refused():
+    from templatedesign.solvers.banded import SingularBandError
+
+    for N, n in [(10, 1), (8, 2), (3, 1)]:
+        rows, cols = _cyclic_pattern(N, n)
+        same = rows // N == cols // N  # the periodic second difference of each coordinate
+        vals = np.where(rows == cols, 2.0, np.where(same, -1.0, 0.0))  # constants: its null space
+        assert np.linalg.matrix_rank(_dense(rows, cols, vals, N * n)) < N * n
+        with pytest.raises(SingularBandError, match="singular"):
+            CyclicBanded(rows, cols, N, n).factor(vals)
+    rows, cols = _cyclic_pattern(6, 1)
+    with pytest.raises(SingularBandError, match="non-finite"):
+        CyclicBanded(rows, cols, 6, 1).factor(np.full(rows.size, np.nan))
+
+
+@st.composite
+def _band_problems(draw):
+    N = draw(st.integers(3, 12))
+    n = draw(st.integers(1, 3))
+    rows, cols = _cyclic_pattern(N, n)
+    keep = np.array(draw(st.lists(st.booleans(), min_size=rows.size, max_size=rows.size)))
+    keep |= rows == cols  # the diagonal always
+    rows, cols = rows[keep], cols[keep]
+    vals = np.array(draw(st.lists(st.floats(-1, 1), min_size=rows.size, max_size=rows.size)))
+    shift = draw(st.floats(0.0, 2.0))  # diagonally dominant for shift > 0
+    vals = vals + np.where(rows == cols, 3.0 * n + shift, 0.0)
+    seed = draw(st.integers(0, 2**16))
+    zero_row = draw(st.integers(0, N * n - 1))
+    return N, n, rows, cols, vals, seed, zero_row
+
+
+@settings(max_examples=60, deadline=None)
+@given(_band_problems())
+def test_random_band_patterns_solve_as_a_dense_solve(problem):
+    from templatedesign.solvers.banded import SingularBandError
+
+    N, n, rows, cols, vals, seed, zero_row = problem
+    A = _dense(rows, cols, vals, N * n)
+    b = np.random.default_rng(seed).normal(size=(N * n, 2))
+    fac = CyclicBanded(rows, cols, N, n).factor(vals)
+    scale = np.abs(np.linalg.solve(A, b)).max()
+    np.testing.assert_allclose(fac.solve(b), np.linalg.solve(A, b), atol=1e-10 * scale)
+    np.testing.assert_allclose(fac.solve(b, "T"), np.linalg.solve(A.T, b), atol=1e-10 * scale)
+    # the same pattern with one row of zeros is singular: refused, not solved
+    singular = np.where(rows == zero_row, 0.0, vals)
+    with pytest.raises(SingularBandError):
+        CyclicBanded(rows, cols, N, n).factor(singular)

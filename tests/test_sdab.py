@@ -70,21 +70,21 @@ def test_multistart_keeps_the_best(sdab_problem, sdab_template, sdab_result):
     assert r.solver["objective"] <= sdab_result.solver["objective"] * (1 + 1e-7)
 
 
-def test_sweep_quantities_change_without_rebuild(sdab_problem, sdab_template):
-    solver = sdab_problem.nlp.solver
+def test_sweep_quantities_change_without_rebuild(sdab, sdab_template):
+    problem = DesignProblem(sdab, Structure())  # its own: it warm-starts
+    specs = [
+        DesignSpec(template=sdab_template, data={"min_lift_mg": lift}, constants={"k_phi": 40.0})
+        for lift in (160.0, 200.0)
+    ]
+    nlp = problem.prepare(specs[0]).nlp
+    solver = nlp.solver
     lifts = []
-    for lift in (160.0, 200.0):
-        r = sdab_problem.solve(
-            DesignSpec(
-                template=sdab_template, data={"min_lift_mg": lift}, constants={"k_phi": 40.0}
-            ),
-            verify=False,
-            evaluate_initial=False,
-            warm=True,
-        )
+    for spec in specs:
+        r = problem.solve(spec, verify=False, evaluate_initial=False, warm=True)
         assert r.success
+        assert problem.prepare(spec).nlp is nlp  # one compiled NLP for the sweep
         lifts.append(r.metrics["mean_lift_mg"])
-    assert sdab_problem.nlp.solver is solver
+    assert nlp.solver is solver
     assert lifts[0] == pytest.approx(160.0, rel=1e-5) or lifts[0] > 160.0
     assert lifts[1] == pytest.approx(200.0, rel=1e-5)
 

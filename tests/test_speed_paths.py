@@ -110,7 +110,8 @@ def test_warm_start_from_multipliers_gives_the_cold_solution(sdab, sdab_template
     near = replace(spec, data={"min_lift_mg": 175.0}, constants={"k_phi": 31.0})
     problem.solve(near, verify=False, evaluate_initial=False)
     warm = problem.solve(spec, verify=False, evaluate_initial=False, warm=True)
-    assert problem._warm is not None  # the multiplier warm start was used
+    # the multiplier warm start was used: the NLP of the spec built its warm solver
+    assert "warm_solver" in problem.prepare(spec).nlp.__dict__
     assert cold.success and warm.success
     np.testing.assert_allclose(warm.solver["objective"], cold.solver["objective"], rtol=1e-7)
     for name in sdab.param_names:

@@ -23,64 +23,27 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..cycle.metrics import nested_metrics
 from ..errors import ConfigError
 from ..solvers.ipopt import ipopt_run, ipopt_solver
 from ..solvers.run import SolverRun
 from ..verify.verification import verify_design
-from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, DesignSpec
+from .operating_points import ROBUST_OBJECTIVES, MultiPointResult, OperatingPoint, Scenario
+from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 
-__all__ = ["MultiPointProblem", "MultiPointResult", "OperatingPoint"]
+__all__ = [
+    "MultiPointProblem",
+    "MultiPointResult",
+    "OperatingPoint",
+    "ROBUST_OBJECTIVES",
+    "Scenario",
+]
 
-
-@dataclass(frozen=True)
-class OperatingPoint:
-    """One operating point of a multi-point design.
-
-    Parameters
-    ----------
-    name : str
-        Name in results and tables.
-    spec : DesignSpec
-        What the point asks for (template, constraint data, output bounds, weights).
-    weight : float
-        Weight of the point's objective in the sum (>= 0).
-    """
-
-    name: str
-    spec: DesignSpec
-    weight: float = 1.0
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A spread of the model: other values of its constants (manufacturing variance, wear).
-
-    Parameters
-    ----------
-    values : dict
-        What differs from the nominal model, dotted config key -> value (for reports), e.g.
-        ``{"model.k_phi": 27.0}``.
-    problem : DesignProblem, optional
-        The compiled problem of the scenario's model, when a constant baked into the model
-        differs (the same parameters and structure as the nominal one); ``None``: the nominal
-        problem.
-    constants : dict
-        Runtime constants of the scenario (changed per solve without a new model).
-    """
-
-    values: dict[str, float] = field(default_factory=dict)
-    problem: Any = None
-    constants: dict[str, float] = field(default_factory=dict)
-
-
-ROBUST_OBJECTIVES = ("nominal", "worst", "mean")
 
 #: IPOPT settings of a multi-point solve started from a solution and its multipliers (on its
 #: central path; they replace the problem's own ``ipopt.*`` values of these options).
@@ -90,107 +53,6 @@ MULTIPOINT_WARM_OPTIONS: dict[str, Any] = {
     "ipopt.warm_start_bound_push": 1e-6,
     "ipopt.warm_start_mult_bound_push": 1e-6,
 }
-
-
-@dataclass(frozen=True)
-class MultiPointResult:
-    """Outcome of a multi-point design.
-
-    Attributes
-    ----------
-    success : bool
-        IPOPT converged.
-    status : str
-        IPOPT's return status.
-    message : str
-        What happened.
-    params : dict
-        The shared hardware, name -> value [unit].
-    points : list of (str, float, DesignResult)
-        Per point its name, weight and result (operational parameters, metrics, active
-        constraints and verification of that point).
-    solver : dict
-        ``iterations``, ``time_s``, ``objective`` (weighted sum), ``points``.
-    scenarios : list of (dict, list of (str, DesignResult))
-        Per model scenario other than the nominal one (robust design): its values and the result
-        of every point in it.
-    """
-
-    success: bool
-    status: str
-    message: str
-    params: dict[str, float]
-    points: list[tuple[str, float, DesignResult]]
-    solver: dict[str, Any] = field(default_factory=dict)
-    scenarios: list[tuple[dict, list[tuple[str, DesignResult]]]] = field(default_factory=list)
-    x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-
-    @property
-    def ok(self) -> bool:
-        """Solved, and every point of every scenario verified (when verified)."""
-        rs = [r for _n, _w, r in self.points] + [r for _v, pr in self.scenarios for _n, r in pr]
-        return self.success and all(r.ok for r in rs)
-
-    def point(self, name: str) -> DesignResult:
-        """The result of the point called ``name``.
-
-        Parameters
-        ----------
-        name : str
-        """
-        for n, _w, r in self.points:
-            if n == name:
-                return r
-        raise KeyError(name)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON document: top-level hardware ``params`` and ``operating_points``."""
-        pts = []
-        for name, w, r in self.points:
-            ops = {k: v for k, v in r.params.items() if k not in self.params}
-            pts.append(
-                {
-                    "name": name,
-                    "weight": w,
-                    "params_operational": ops,
-                    "metrics": nested_metrics(r.metrics),
-                    "active_constraints": r.active_constraints,
-                    "constraints": r.constraints,
-                    "verification": None if r.verification is None else r.verification.to_dict(),
-                }
-            )
-        doc = {
-            "status": self.status,
-            "success": self.success,
-            "message": self.message,
-            "params": self.params,
-            "operating_points": pts,
-            "solver": self.solver,
-        }
-        if self.scenarios:
-            doc["scenarios"] = [
-                {
-                    "values": values,
-                    "points": [
-                        {
-                            "name": name,
-                            "params_operational": {
-                                k: v for k, v in r.params.items() if k not in self.params
-                            },
-                            "metrics": nested_metrics(r.metrics),
-                            "active_constraints": r.active_constraints,
-                            "verification": None
-                            if r.verification is None
-                            else r.verification.to_dict(),
-                        }
-                        for name, r in results
-                    ],
-                }
-                for values, results in self.scenarios
-            ]
-        return doc
 
 
 class MultiPointProblem:

@@ -181,3 +181,29 @@ def test_the_success_rule():
     assert converged(False, "Solved_To_Acceptable_Level")
     assert not converged(False, "Maximum_Iterations_Exceeded")
     assert SolveStatus.from_status("Solved_To_Acceptable_Level").ok
+
+
+def test_a_sweep_chunk_keeps_its_warm_start():
+    """Consecutive sweep cases warm-start from their predecessor: far fewer iterations than a
+    cold start, the same optima."""
+    from templatedesign.sweep.worker import run_chunk
+
+    cases = [
+        {
+            "case_id": f"c{i}",
+            "index": i,
+            "inputs": {"template.amplitudes": [a]},
+            "raw": {
+                "preset": "resonator",
+                "verify": {"enabled": False},
+                "template": {"kind": "sinusoid", "amplitudes": [a]},
+            },
+        }
+        for i, a in enumerate((1.0, 1.05, 1.1, 1.15))
+    ]
+    cold, warm = run_chunk(cases, warm=False), run_chunk(cases, warm=True)
+    assert all(r["success"] for r in cold + warm)
+    assert warm[0]["iterations"] == cold[0]["iterations"]  # the first case of a chunk is cold
+    for c, w in zip(cold[1:], warm[1:], strict=True):
+        assert w["iterations"] < c["iterations"] / 2
+        assert w["objective"] == pytest.approx(c["objective"], rel=1e-9)

@@ -91,8 +91,11 @@ class DesignProblem(SpecInputs, ResultAssembly):
 
     @property
     def nlp(self) -> DesignNLP:
-        """The NLP of the problem's own structure (a spec whose output bounds need more rows is
-        solved with another one: the ``nlp`` of its :class:`PreparedSolve`)."""
+        """The compiled NLP of the problem's own structure.
+
+        A spec whose output bounds need more rows is solved with another one, the ``nlp`` of its
+        :class:`PreparedSolve` (``problem.prepare(spec).nlp``).
+        """
         return self._nlps[self.structure]
 
     # ------------------------------------------------------------------ inputs

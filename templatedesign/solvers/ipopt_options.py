@@ -94,6 +94,8 @@ def _stdout_into(fh):
 def _ask_ipopt() -> dict[str, dict[str, Any]]:
     import casadi as ca
 
+    from .ipopt import ipopt_solver
+
     x = ca.SX.sym("x")
     opts = {
         "print_time": False,
@@ -105,7 +107,7 @@ def _ask_ipopt() -> dict[str, dict[str, Any]]:
     text = io.StringIO()  # CasADi prints through Python's sys.stdout when it can
     with tempfile.TemporaryFile("w+b") as fh:
         with _stdout_into(fh), contextlib.redirect_stdout(text):
-            ca.nlpsol("options", "ipopt", {"x": x, "f": x**2}, opts)(x0=1.0)
+            ipopt_solver("options", {"x": x, "f": x**2}, opts)(x0=1.0)
         fh.seek(0)
         doc = fh.read().decode("utf-8", errors="replace")
     return _parse(doc + "\n" + text.getvalue())

@@ -21,166 +21,38 @@ template) are kept for every point.
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..cycle.metrics import nested_metrics
 from ..errors import ConfigError
+from ..solvers.ipopt import ipopt_run, ipopt_solver
+from ..solvers.run import SolverRun
 from ..verify.verification import verify_design
-from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, DesignSpec
+from .operating_points import ROBUST_OBJECTIVES, MultiPointResult, OperatingPoint, Scenario
+from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 
-__all__ = ["MultiPointProblem", "MultiPointResult", "OperatingPoint"]
-
-
-@dataclass(frozen=True)
-class OperatingPoint:
-    """One operating point of a multi-point design.
-
-    Parameters
-    ----------
-    name : str
-        Name in results and tables.
-    spec : DesignSpec
-        What the point asks for (template, constraint data, output bounds, weights).
-    weight : float
-        Weight of the point's objective in the sum (>= 0).
-    """
-
-    name: str
-    spec: DesignSpec
-    weight: float = 1.0
+__all__ = [
+    "MultiPointProblem",
+    "MultiPointResult",
+    "OperatingPoint",
+    "ROBUST_OBJECTIVES",
+    "Scenario",
+]
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """A spread of the model: other values of its constants (manufacturing variance, wear).
-
-    Parameters
-    ----------
-    values : dict
-        What differs from the nominal model, dotted config key -> value (for reports), e.g.
-        ``{"model.k_phi": 27.0}``.
-    problem : DesignProblem, optional
-        The compiled problem of the scenario's model, when a constant baked into the model
-        differs (the same parameters and structure as the nominal one); ``None``: the nominal
-        problem.
-    constants : dict
-        Runtime constants of the scenario (changed per solve without a new model).
-    """
-
-    values: dict[str, float] = field(default_factory=dict)
-    problem: Any = None
-    constants: dict[str, float] = field(default_factory=dict)
-
-
-ROBUST_OBJECTIVES = ("nominal", "worst", "mean")
-
-
-@dataclass(frozen=True)
-class MultiPointResult:
-    """Outcome of a multi-point design.
-
-    Attributes
-    ----------
-    success : bool
-        IPOPT converged.
-    status : str
-        IPOPT's return status.
-    message : str
-        What happened.
-    params : dict
-        The shared hardware, name -> value [unit].
-    points : list of (str, float, DesignResult)
-        Per point its name, weight and result (operational parameters, metrics, active
-        constraints and verification of that point).
-    solver : dict
-        ``iterations``, ``time_s``, ``objective`` (weighted sum), ``points``.
-    scenarios : list of (dict, list of (str, DesignResult))
-        Per model scenario other than the nominal one (robust design): its values and the result
-        of every point in it.
-    """
-
-    success: bool
-    status: str
-    message: str
-    params: dict[str, float]
-    points: list[tuple[str, float, DesignResult]]
-    solver: dict[str, Any] = field(default_factory=dict)
-    scenarios: list[tuple[dict, list[tuple[str, DesignResult]]]] = field(default_factory=list)
-    x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-
-    @property
-    def ok(self) -> bool:
-        """Solved, and every point of every scenario verified (when verified)."""
-        rs = [r for _n, _w, r in self.points] + [r for _v, pr in self.scenarios for _n, r in pr]
-        return self.success and all(r.ok for r in rs)
-
-    def point(self, name: str) -> DesignResult:
-        """The result of the point called ``name``.
-
-        Parameters
-        ----------
-        name : str
-        """
-        for n, _w, r in self.points:
-            if n == name:
-                return r
-        raise KeyError(name)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON document: top-level hardware ``params`` and ``operating_points``."""
-        pts = []
-        for name, w, r in self.points:
-            ops = {k: v for k, v in r.params.items() if k not in self.params}
-            pts.append(
-                {
-                    "name": name,
-                    "weight": w,
-                    "params_operational": ops,
-                    "metrics": nested_metrics(r.metrics),
-                    "active_constraints": r.active_constraints,
-                    "constraints": r.constraints,
-                    "verification": None if r.verification is None else r.verification.to_dict(),
-                }
-            )
-        doc = {
-            "status": self.status,
-            "success": self.success,
-            "message": self.message,
-            "params": self.params,
-            "operating_points": pts,
-            "solver": self.solver,
-        }
-        if self.scenarios:
-            doc["scenarios"] = [
-                {
-                    "values": values,
-                    "points": [
-                        {
-                            "name": name,
-                            "params_operational": {
-                                k: v for k, v in r.params.items() if k not in self.params
-                            },
-                            "metrics": nested_metrics(r.metrics),
-                            "active_constraints": r.active_constraints,
-                            "verification": None
-                            if r.verification is None
-                            else r.verification.to_dict(),
-                        }
-                        for name, r in results
-                    ],
-                }
-                for values, results in self.scenarios
-            ]
-        return doc
+#: IPOPT settings of a multi-point solve started from a solution and its multipliers (on its
+#: central path; they replace the problem's own ``ipopt.*`` values of these options).
+MULTIPOINT_WARM_OPTIONS: dict[str, Any] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+}
 
 
 class MultiPointProblem:
@@ -228,9 +100,10 @@ class MultiPointProblem:
         variable t (the last entry of X) with rows t - sum_{j in s} w_j f_j >= 0 per scenario s.
         """
         layout = b"".join(ix.tobytes() for ix in idx)  # shared parameters change the layout
+        # the compiled NLPs by identity: the cache holds them, so that no identity is reused
         key = (tuple(id(n) for n in nlps), layout, tuple(weights), tuple(groups), worst, warm)
         if key in self._solvers:
-            return self._solvers[key]
+            return self._solvers[key][1]
         n_th = [n.n_theta for n in nlps]
         n_gs = [len(n.g_names) for n in nlps]
         th_off = np.concatenate([[0], np.cumsum(n_th)])
@@ -303,18 +176,15 @@ class MultiPointProblem:
             )
         opts = {k: v for k, v in nlps[0].solver_options.items() if k not in nlps[0].derivatives}
         opts.update(fns)
-        if warm:  # start on a solution's central path, with its multipliers
-            opts.update(
-                {
-                    "ipopt.warm_start_init_point": "yes",
-                    "ipopt.mu_init": 1e-6,
-                    "ipopt.warm_start_bound_push": 1e-6,
-                    "ipopt.warm_start_mult_bound_push": 1e-6,
-                }
-            )
         nlp_mp = {"x": X, "p": TH, "f": sum(Fs), "g": ca.vertcat(*Gs)}
-        solver = ca.nlpsol("multipoint", "ipopt", nlp_mp, opts)
-        self._solvers[key] = solver
+        solver = ipopt_solver(  # warm: start on a solution's central path, with its multipliers
+            "multipoint",
+            nlp_mp,
+            opts,
+            warm=MULTIPOINT_WARM_OPTIONS if warm else None,
+            warm_overrides=True,
+        )
+        self._solvers[key] = (tuple(nlps), solver)
         #: the last composed NLP and its derivative functions (for checks against AD)
         self.composed = (nlp_mp, fns)
         return solver
@@ -436,14 +306,10 @@ class MultiPointProblem:
         groups = [k for k, _pt, _pb, _s in copies]
         lbx, ubx = np.full(n_X, -np.inf), np.full(n_X, np.inf)
         X0 = np.zeros(n_X)
-        local_bounds = []
         hw = np.zeros(nlp.n_x, bool)
         hw[self.hardware] = True
-        for j, ((k, _pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
-            lo, hi = pb._bounds(prep.spec, prep.data)
-            lb, ub = prep.nlp.bounds(lo, hi)
-            local_bounds.append((lb, ub))
-            x0 = pb._start(np.clip(pb._initial(prep.spec), lo, hi), prep.theta)
+        for j, ((k, _pt, _pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
+            lb, ub, x0 = prep.lbx, prep.ubx, prep.x0
             ix = idx[j]
             own = ~hw.copy()
             if k:
@@ -511,33 +377,28 @@ class MultiPointProblem:
             # cold: t a little above every scenario's objective; warm: on the worst one (the
             # epigraph row of the worst scenario active, as its multiplier says)
             X0[-1] = float(f0.max()) * (1 + 1e-8 if warm_from is not None else 1.01) + 1e-9
-        t0 = time.perf_counter()
-        sol = solver(x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_args)
-        dt = time.perf_counter() - t0
-        stats = solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
-        X = np.array(sol["x"]).ravel()
-        lam_g, lam_x = np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel()
+        run = ipopt_run(solver, x0=X0, p=TH, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_args)
+        status, success, iters, dt = run.status, run.success, run.iterations, run.time_s
+        X, lam_g, lam_x = run.x, run.lam_g, run.lam_x
         g_off = np.concatenate([[0], np.cumsum([len(n.g_names) for n in nlps])])
         per_copy = []
-        iters = int(stats.get("iter_count", -1))
         for j, ((k, pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
             ix, sl = idx[j], slice(int(g_off[j]), int(g_off[j + 1]))
-            best = {
-                "x": X[ix],
-                "lam_g": lam_g[sl],
-                "lam_x": lam_x[ix],
-                "objective": float("nan"),
-                "status": status,
-                "success": success,
-                "iterations": iters,
-                "time_s": dt,
-            }
-            lb, ub = local_bounds[j]
-            pb.nlp = prep.nlp
-            r = pb._result(replace(prep, lbg=lbg[sl], ubg=ubg[sl]), best, [best], dt, lb, ub,
-                           evaluate_initial and k == 0)  # fmt: skip
+            best = SolverRun(
+                x=X[ix],
+                lam_g=lam_g[sl],
+                lam_x=lam_x[ix],
+                objective=float("nan"),
+                status=status,
+                success=success,
+                iterations=iters,
+                time_s=dt,
+            )
+            r = pb.assemble(  # the point's rows as the multi-point solve bounded them
+                replace(prep, lbg=lbg[sl], ubg=ubg[sl]),
+                best,
+                evaluate_initial=evaluate_initial and k == 0,
+            )
             if verify:
                 v = verify_design(
                     pb.model, r, tolerance=verify_tolerance, phase_tolerance_deg=phase_tolerance_deg
@@ -576,7 +437,7 @@ class MultiPointProblem:
             {
                 "iterations": iters,
                 "time_s": dt,
-                "objective": float(sol["f"]),
+                "objective": run.objective,
                 "robust_objective": objective,
                 "shared": [m.param_names[a] for a in shared] if len(scen) > 1 else [],
                 "points": len(points),

@@ -271,9 +271,9 @@ def _setup():
 
 
 def _default_start(problem, spec):
-    """Decision vector, theta and bounds of the default start (what solve() uses, cold)."""
+    """NLP, decision vector, theta and bounds of the default start (what solve() uses, cold)."""
     s = problem.default_start(spec)
-    return s["x0"], s["theta"], s["lbx"], s["ubx"], s["lbg"], s["ubg"]
+    return s["nlp"], s["x0"], s["theta"], s["lbx"], s["ubx"], s["lbg"], s["ubg"]
 
 
 def bench_solve(repeats: int, scipy_repeats: int, trust_constr: bool) -> tuple[dict, object]:
@@ -289,8 +289,8 @@ def bench_solve(repeats: int, scipy_repeats: int, trust_constr: bool) -> tuple[d
 
     for p in (ours, lm):  # first calls (lazy loading)
         solve(p)
-    x0, th, lbx, ubx, lbg, ubg = _default_start(ours, spec)
-    sp = ScipyNLP(ours.nlp, th, lbx, ubx, lbg, ubg)
+    nlp, x0, th, lbx, ubx, lbg, ubg = _default_start(ours, spec)
+    sp = ScipyNLP(nlp, th, lbx, ubx, lbg, ubg)
 
     t_ours, t_lm, t_slsqp, t_ipopt = [], [], [], []
     r_ours = r_lm = slsqp = None
@@ -357,7 +357,7 @@ def profile_solve(problem, spec) -> dict:
     t = time.perf_counter()
     r = problem.solve(spec, verify=False, evaluate_initial=False)
     total = time.perf_counter() - t
-    st = problem.nlp.solver.stats()
+    st = problem.prepare(spec).nlp.solver.stats()  # the NLP the spec was solved with
     evals = {k[len("t_wall_") :]: v for k, v in st.items() if k.startswith("t_wall_nlp") and v}
     calls = {k[len("n_call_") :]: v for k, v in st.items() if k.startswith("n_call_nlp") and v}
     t_solver = float(st.get("t_wall_total", r.solver["time_s"]))

@@ -51,7 +51,6 @@ from .constraints import (
     constraint_set,
 )
 from .settings import (
-    OUTPUT_ROW_KINDS,
     WEIGHT_NAMES,
     Structure,
     Weights,
@@ -62,17 +61,7 @@ from .settings import (
     ratio_row_name,
 )
 
-__all__ = [
-    "DesignNLP",
-    "OUTPUT_ROW_KINDS",
-    "Structure",
-    "WEIGHT_NAMES",
-    "Weights",
-    "data_declarations",
-    "data_names",
-    "family_options",
-    "output_row_name",
-]
+__all__ = ["DesignNLP"]
 
 
 class DesignNLP:

@@ -39,7 +39,6 @@ from .declarations import (
     Constant,
     ConstraintData,
     Coordinate,
-    CubicTransmission,
     DesignConstraint,
     Output,
     Parameter,
@@ -47,17 +46,7 @@ from .declarations import (
 from .family import GENERIC, TEMPLATE_DEFAULT_KEYS, ModelFamily
 from .transmission import series_expressions
 
-__all__ = [
-    "Actuator",
-    "Constant",
-    "ConstraintData",
-    "Coordinate",
-    "CubicTransmission",
-    "DesignConstraint",
-    "Model",
-    "Output",
-    "Parameter",
-]
+__all__ = ["Model"]
 
 MODEL_FORMAT_VERSION = "3"
 

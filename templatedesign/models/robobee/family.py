@@ -219,23 +219,17 @@ def flapping_wing(
 
     Parameters
     ----------
-    preset : {"sdab", "bigbee"}
-        Vehicle preset (initial design, actuator, constraint data).
-    aero : AeroModel, optional
-        Aerodynamic coefficient model (default
-        :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the paper's
-        :class:`~templatedesign.models.robobee.aero.SinusoidalCoefficients`); the family keeps
-        it (``model.family.aero``) for the estimates that use the same lift (Fig. 6).
-    **overrides : float
-        Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
-        ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``) or
-        any initial parameter value by name (``cbar2``, ``tau1``, ...).
+    preset, aero, **overrides
+        As :func:`~templatedesign.models.robobee.wing.wing_builder`: the preset's name, the
+        aerodynamic model (default :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`; the
+        family keeps it as ``model.family.aero`` for the estimates that use the same lift), and
+        constants or initial parameter values by name.
 
     Returns
     -------
     Model
         With outputs ``lift`` and ``drag`` [mN] and the preset's default constraint data and
-        template settings (:func:`~templatedesign.models.robobee.wing.wing_builder`).
+        template settings.
     """
     aero = aero or DEFAULT_AERO
     b = wing_builder(preset, aero=aero, **overrides)

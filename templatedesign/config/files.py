@@ -32,8 +32,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..cycle.template import sinusoid_template
+from ..cycle.template_io import load_template_file
 from ..design.dotted import copy_tables, flatten_dotted, set_dotted
-from ..errors import ConfigError, did_you_mean
+from ..design.formulation import formulation_overrides
+from ..design.multipoint import MultiPointProblem, OperatingPoint, Scenario
+from ..design.results import DesignSpec
+from ..design.settings import Structure, Weights
+from ..design.solve import DesignProblem
+from ..design.spec_inputs import check_data, check_ratios
+from ..errors import ConfigError, ModelError, UserInputError, did_you_mean
+from ..model.checks import warn_unit
+from ..model.family import OutputBounds, RatioBounds
+from ..model.model import Model
+from ..solvers.ipopt_options import check_ipopt_options
+from ..verify.verification import verify_design
 from .points import build_points, build_scenarios
 from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate, with_defaults
 
@@ -175,7 +188,6 @@ class Built:
             Compiled problems by (model content hash, structure), shared by the configs of a
             sweep worker or a figure.
         """
-        from ..design.solve import DesignProblem
 
         problems = {} if problems is None else problems
         key = (self.model.content_hash, self.structure)
@@ -230,7 +242,6 @@ class Built:
         -------
         MultiPointResult
         """
-        from ..design.multipoint import MultiPointProblem, OperatingPoint, Scenario
 
         cfg = self.config
         problems: dict = {}
@@ -266,7 +277,6 @@ class Built:
         ----------
         result : DesignResult
         """
-        from ..verify.verification import verify_design
 
         return verify_design(
             self.model,
@@ -326,16 +336,12 @@ def _check_own_model_entries(cfg: Config, source: str) -> None:
 def _formulated(cfg: Config, source: str, cache: dict) -> Config:
     """The config under its formulation: the generic overrides and those of the model's family
     (:meth:`~templatedesign.model.ModelFamily.formulation`), where the config sets nothing."""
-    from ..design.formulation import formulation_overrides
 
     overrides = formulation_overrides(cfg.formulation, _model(cfg, source, cache))
     return with_defaults(cfg, overrides, source=source) if overrides else cfg
 
 
 def _check(cfg: Config, *, source: str, cache: dict | None):
-    from ..design.settings import Structure
-    from ..design.spec_inputs import check_data
-    from ..model.checks import warn_unit
 
     cache = {} if cache is None else cache
     cfg = _formulated(cfg, source, cache)
@@ -346,7 +352,6 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
             where=f"{source}: solver.peak",
             fix='set solver.peak = "epigraph" (the default) or drop max_force_mN',
         )
-    from ..solvers.ipopt_options import check_ipopt_options
 
     check_ipopt_options(cfg.solver.ipopt, where=f"{source}: solver.ipopt")
     model = _model(cfg, source, cache)
@@ -404,7 +409,6 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
                     fix=did_you_mean(name, model.output_exprs)
                     + f"use one of {list(model.output_exprs) or 'none (declare one with builder.output)'}",
                 )
-    from ..design.spec_inputs import check_ratios
 
     check_ratios(model, cfg.ratios, cfg.weights.ratios, where=source)
     return cfg, model, structure
@@ -434,9 +438,6 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
     specification only: the model, its compiled solver and the template (the target behaviour,
     from the preset's original design) do not depend on them.
     """
-    from ..design.results import DesignSpec
-    from ..design.settings import Weights
-    from ..model.family import OutputBounds, RatioBounds
 
     cache = {} if cache is None else cache
     t = cfg.template
@@ -495,7 +496,6 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
 
 def _as_config_error(fn):
     """Run ``fn``, turning a :class:`~.errors.ModelError` into a :class:`ConfigError`."""
-    from ..errors import ModelError
 
     try:
         return fn()
@@ -542,9 +542,6 @@ def _load_factory(spec: str, source: str):
 def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory):
     import inspect
 
-    from ..errors import UserInputError
-    from ..model.model import Model
-
     fn = factory if callable(factory) else _load_factory(factory, source)
     kwargs = dict(overrides)
     try:
@@ -587,7 +584,6 @@ def _model(cfg: Config, source: str, cache: dict):
 
 def _template(cfg: Config, model, source: str):
     """The template of a config: measured, a sinusoid, or the model family's recipe."""
-    from ..cycle.template import sinusoid_template
 
     t = cfg.template
     fam = model.family
@@ -596,7 +592,6 @@ def _template(cfg: Config, model, source: str):
             raise ConfigError(
                 "template.kind = 'measured' needs template.file", where=f"{source}: template"
             )
-        from ..cycle.template_io import load_template_file
 
         return load_template_file(t.file, model, knots=t.knots, frequency_hz=t.frequency_hz)
     if t.kind != "sinusoid":

@@ -192,15 +192,11 @@ def warm_candidates() -> dict:
         "bound_push 1e-3": IPMOptions(bound_push=1e-3),
         "monotone, mu_init 1e-3": IPMOptions(mu_strategy="monotone", mu_init=1e-3),
     }
-    saved = reduced.WARM
-    try:
-        for name, opts in settings.items():
-            reduced.WARM = opts
-            problem = DesignProblem(b0.model, replace(b0.structure, backend="reduced"))
-            its, own = total(problem)
-            out[name] = {"iterations": its, "solved_by_the_reduced_path": own}
-    finally:
-        reduced.WARM = saved
+    for name, opts in settings.items():
+        problem = DesignProblem(b0.model, replace(b0.structure, backend="reduced"))
+        problem.backend = reduced.ReducedBackend(warm_options=opts)
+        its, own = total(problem)
+        out[name] = {"iterations": its, "solved_by_the_reduced_path": own}
     return out
 
 

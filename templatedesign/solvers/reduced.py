@@ -48,7 +48,6 @@ __all__ = [
     "PASSIVE_SINGULAR",
     "PASSIVE_UNSOLVED",
     "STATUSES",
-    "WARM",
     "ReducedBackend",
     "ReducedSpace",
     "solve_reduced",
@@ -59,11 +58,6 @@ STATUSES = tuple(s for s in IPM_STATUSES if s != UNDEFINED_START) + (
     PASSIVE_SINGULAR,
     PASSIVE_UNSOLVED,
 )
-
-#: interior-point settings of a warm start: the cold start's pushes off the bounds (over a
-#: sequence of 20 neighbouring SDAB designs the IPOPT path's warm pushes, 1e-5, cost 75 % more
-#: iterations; ``python benchmarks/candidates.py``, key ``warm``)
-WARM = IPMOptions()
 
 
 class _Buffered:
@@ -375,8 +369,7 @@ def solve_reduced(
     space : ReducedSpace, optional
         A reduced space of ``nlp`` to reuse.
     lam_g0, lam_x0 : ndarray, optional
-        Multipliers of a neighbouring solution (full space): a warm start (with :data:`WARM`
-        unless ``options`` are given).
+        Multipliers of a neighbouring solution (full space): a warm start.
 
     Returns
     -------
@@ -393,7 +386,6 @@ def solve_reduced(
     if lam_g0 is not None:
         lam_c0 = np.concatenate([np.asarray(lam_g0)[space.rest], np.asarray(lam_x0)[space.i_dy]])
         lam_r0 = np.asarray(lam_x0)[space.i_r]
-        options = options or WARM
     r0 = np.asarray(x0, float)[space.i_r]
     res = interior_point(space, r0, lo, hi, lbc, ubc, options, lam_c0=lam_c0, lam_x0=lam_r0)
     if res.success:
@@ -427,11 +419,20 @@ class ReducedBackend:
     with STATUS)"``).
 
     Keeps one :class:`ReducedSpace` per NLP structure it has solved (built on first use).
+
+    Parameters
+    ----------
+    warm_options : IPMOptions, optional
+        Interior-point settings of a warm start (default: those of a cold start, the same pushes
+        off the bounds; over a sequence of 20 neighbouring SDAB designs the IPOPT path's warm
+        pushes, 1e-5, cost 75 % more iterations: ``python benchmarks/candidates.py``, key
+        ``warm``).
     """
 
     name = "reduced"
 
-    def __init__(self) -> None:
+    def __init__(self, warm_options: IPMOptions | None = None) -> None:
+        self.warm_options = warm_options
         self._spaces: dict[Any, ReducedSpace] = {}
         self._fallback = IpoptBackend()
 
@@ -449,7 +450,9 @@ class ReducedBackend:
         bounds = (problem.lbx, problem.ubx, problem.lbg, problem.ubg)
         warm = isinstance(start, WarmStart) and start.fits(nlp.structure, nlp.n_x, len(nlp.g_names))
         x0 = start.x if isinstance(start, WarmStart) else start
-        kw = {"lam_g0": start.lam_g, "lam_x0": start.lam_x} if warm else {}
+        kw = {}
+        if warm:
+            kw = {"lam_g0": start.lam_g, "lam_x0": start.lam_x, "options": self.warm_options}
         run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space, **kw)
         if not run.success and warm:  # a warm start that fails: the cold one from x0
             run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space)

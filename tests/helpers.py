@@ -18,3 +18,24 @@ def random_designs(model, rng, count):
                 d[p.name] = float(rng.uniform(lo, hi))
         out.append(d)
     return out
+
+
+def drive_through_cubic(b, coordinate="x", *, force_scale=50.0, max_displacement=100.0):
+    """Declare the test oscillators' actuator on ``coordinate`` and the time scale ``delta``.
+
+    The actuator's mass and stiffness are the constants ``m_act``, ``k_act``, its transmission
+    the cubic one of the parameters ``tau1``, ``tau2`` (all declared by the caller).
+    """
+    from templatedesign import Actuator, CubicTransmission
+
+    b.actuator(
+        coordinate,
+        Actuator(
+            mass="m_act",
+            stiffness="k_act",
+            max_displacement=max_displacement,
+            force_scale=force_scale,
+            transmission=CubicTransmission("tau1", "tau2"),
+        ),
+    )
+    b.time_scale("delta")

@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import drive_through_cubic
 
 from templatedesign import (
-    Actuator,
     ConfigError,
-    CubicTransmission,
     DesignProblem,
     DesignSpec,
     ModelBuilder,
@@ -57,17 +56,7 @@ def _resonator():
     b.output("spring_energy", k * x.q**2 / 2, unit="mN mm")
     b.output("offset_force", k * (x.q + X / 2), unit="mN")
     b.output("damper_power", c * x.dq**2, unit="mW")
-    b.actuator(
-        "x",
-        Actuator(
-            mass="m_act",
-            stiffness="k_act",
-            max_displacement=100.0,
-            force_scale=50.0,
-            transmission=CubicTransmission("tau1", "tau2"),
-        ),
-    )
-    b.time_scale("delta")
+    drive_through_cubic(b)
     return b.build()
 
 
@@ -236,17 +225,7 @@ def _tunable():
     b.potential_energy(k * x.q**2 / 2)
     b.dissipation(c * x.dq**2 / 2)
     b.output("damper_power", c * x.dq**2, unit="mW")
-    b.actuator(
-        "x",
-        Actuator(
-            mass="m_act",
-            stiffness="k_act",
-            max_displacement=100.0,
-            force_scale=50.0,
-            transmission=CubicTransmission("tau1", "tau2"),
-        ),
-    )
-    b.time_scale("delta")
+    drive_through_cubic(b)
     return b.build()
 
 
@@ -327,17 +306,7 @@ def _forced():
     # the actuator's power (its velocity dx / tau1 for the linear transmission, tau2 = 0)
     b.output("actuator_power", u * x.dq / tau1, unit="mW")
     b.output("damper_power", c * x.dq**2, unit="mW")
-    b.actuator(
-        "x",
-        Actuator(
-            mass="m_act",
-            stiffness="k_act",
-            max_displacement=100.0,
-            force_scale=50.0,
-            transmission=CubicTransmission("tau1", "tau2"),
-        ),
-    )
-    b.time_scale("delta")
+    drive_through_cubic(b)
     return b.build()
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+from helpers import drive_through_cubic
 
 from templatedesign import (
     Actuator,
@@ -55,17 +56,7 @@ def _resonator(with_constraint: bool = False):
     if with_constraint:
         kmin = b.constraint_data("k_floor", 1.0, unit="mN/mm", lower=0.0)
         b.constraint("stiffness_floor", k - kmin, lower=0.0, description="k >= k_floor")
-    b.actuator(
-        "x",
-        Actuator(
-            mass="m_act",
-            stiffness="k_act",
-            max_displacement=100.0,
-            force_scale=50.0,
-            transmission=CubicTransmission("tau1", "tau2"),
-        ),
-    )
-    b.time_scale("delta")
+    drive_through_cubic(b)
     return b.build()
 
 

@@ -31,25 +31,25 @@ def test_paper_overrides_are_the_authors_values():
 
 
 def test_config_values_win_over_the_formulation():
-    raw = {"formulation": "paper", "solver": {"perturb": "passive"}}
+    raw = {"formulation": "authors", "solver": {"perturb": "passive"}}
     cfg = validate(raw)
     out = with_defaults(cfg, formulation_overrides("paper", flapping_wing("sdab")))
     assert out.solver.perturb == "passive" and out.solver.options == {"lift": "linear"}
     assert out.constraints["density_min"] == 0.01 and raw == {
-        "formulation": "paper",
+        "formulation": "authors",
         "solver": {"perturb": "passive"},
     }  # the input is not changed
     assert cfg.solver.options == {} and "density_min" not in cfg.constraints
-    built = build(validate({"formulation": "paper"}))
-    assert built.config.formulation == "paper" and built.config.solver.perturb == "all"
+    built = build(validate({"formulation": "authors"}))
+    assert built.config.formulation == "authors" and built.config.solver.perturb == "all"
     assert built.config.solver.options["lift"] == "linear"
     assert built.config.constraints["density_min"] == 0.01
     # a family key given in the config's own spelling (solver.lift) keeps its value too
-    own = build(validate({"formulation": "paper", "solver": {"lift": "exact"}})).config
+    own = build(validate({"formulation": "authors", "solver": {"lift": "exact"}})).config
     assert own.solver.options == {"lift": "exact"} and own.solver.perturb == "all"
     plain = build(validate({})).config
     assert plain.formulation == "ours" and plain.solver.perturb == "passive"
-    res = build(validate({"formulation": "paper", "preset": "resonator"})).config
+    res = build(validate({"formulation": "authors", "preset": "resonator"})).config
     assert "lift" not in res.solver.options and res.solver.perturb == "all"
     with pytest.raises(ConfigError, match="formulation"):
         validate({"formulation": "theirs"})
@@ -59,7 +59,7 @@ def test_optimize_paper_formulation_verifies_with_the_papers_active_set(capsys):
     """Paper Fig. 2: density, minimum lift, nonlinearity and displacement are active."""
     code = main(["optimize", "--preset", "sdab", "--formulation", "paper", "--json", "--no-plots"])
     doc = json.loads(capsys.readouterr().out)
-    assert code == 0 and doc["formulation"] == "paper" and doc["verification"]["ok"]
+    assert code == 0 and doc["formulation"]["name"] == "authors" and doc["verification"]["ok"]
     active = set(doc["active_constraints"])
     assert {"wing_density_min", "min_lift", "transmission_nonlinearity"} <= active
     assert "actuator_displacement" in active
@@ -78,10 +78,10 @@ def test_sweep_records_the_formulation(tmp_path, capsys):
     out = tmp_path / "r.parquet"
     argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress", "--json"]
     assert main([*argv, "--formulation", "paper"]) == 0
-    assert json.loads(capsys.readouterr().out)["formulation"] == ["paper"]
+    assert json.loads(capsys.readouterr().out)["formulation"] == ["authors"]
     df = pd.read_parquet(out)
-    assert list(df["formulation"]) == ["paper", "paper"] and df["ok"].all()
+    assert list(df["formulation"]) == ["authors", "authors"] and df["ok"].all()
     assert main(argv) == 0  # the same grid under ours: new cases, not skipped
     capsys.readouterr()
     df = pd.read_parquet(out)
-    assert sorted(df["formulation"]) == ["ours", "ours", "paper", "paper"]
+    assert sorted(df["formulation"]) == ["authors", "authors", "ours", "ours"]

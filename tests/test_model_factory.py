@@ -188,7 +188,7 @@ class Spring(ModelFamily):
     name = "spring"
 
     def formulation(self, name, model):
-        if name != "paper":
+        if name != "authors":
             return {}
         return {"weights.peak": 2.0, "solver.perturb": "passive", "constraints.tau2_max_ratio": 0.5}
 

@@ -256,7 +256,7 @@ def test_reproduce_under_the_paper_formulation(tmp_path, capsys):
     code = main(["reproduce", "table1", "--formulation", "paper", "--json", "--out", str(tmp_path)])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["formulation"] == "paper" == doc["summary"]["formulation"]
+    assert doc["formulation"] == "authors" == doc["summary"]["formulation"]
     sd = doc["summary"]["sdab"]["optimised"]
     assert sd["tau2"] == pytest.approx(2 * sd["tau1"], rel=1e-6)  # the paper's nonlinear optimum
     code = main(["reproduce", "table1", "--set", "constraints.nope=1", "--out", str(tmp_path)])

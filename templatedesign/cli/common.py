@@ -54,12 +54,18 @@ def add_formulation_option(
     p,
     *,
     default: str | None = None,
-    help: str = "problem formulation: ours (default) or the paper's (docs/reproduce.md)",  # noqa: A002
+    help: str = (  # noqa: A002
+        "problem formulation: ours (default) or the authors' code's, point by point "
+        "(paper is an alias of authors; docs/reproduce.md)"
+    ),
+    choices: tuple[str, ...] | None = None,
 ) -> None:
-    """``--formulation ours|paper`` (DESIGN §7)."""
-    from ..design.formulation import FORMULATIONS
+    """``--formulation ours|authors`` (``paper`` an alias; DESIGN §8)."""
+    from ..design.formulation import FORMULATION_CHOICES
 
-    p.add_argument("--formulation", choices=list(FORMULATIONS), default=default, help=help)
+    p.add_argument(
+        "--formulation", choices=list(choices or FORMULATION_CHOICES), default=default, help=help
+    )
 
 
 def config_from_args(args, extra: dict[str, Any] | None = None):

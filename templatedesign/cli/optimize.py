@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..config.files import formulation_record
 from ..cycle.metrics import flat_metrics, metric_rows
 from ..design.constraints import ACTUATOR_DISPLACEMENT
 from ..present.display import multiplier_text
@@ -158,7 +159,7 @@ def run(args) -> int:
             )
     doc = result.to_dict()
     doc["model"] = model.name
-    doc["formulation"] = built.config.formulation
+    doc["formulation"] = formulation_record(built)
     doc["requested"] = {
         k: v for k, v in requested.items() if isinstance(v, (int, float, dict)) and k != "outputs"
     }

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..design.formulation import canonical_formulation
 from .common import (
     add_formulation_option,
     check_output_folder,
@@ -112,9 +113,17 @@ def run(args) -> int:
         for note in res.notes:
             console.print(f"  {note}", style="dim", markup=False)
     if args.figure == "all":
-        doc = {"figure": "all", "formulation": args.formulation, "summary": summaries}
+        doc = {
+            "figure": "all",
+            "formulation": canonical_formulation(args.formulation),
+            "summary": summaries,
+        }
     else:
-        doc = {"figure": names[0], "formulation": args.formulation, "summary": summaries[names[0]]}
+        doc = {
+            "figure": names[0],
+            "formulation": canonical_formulation(args.formulation),
+            "summary": summaries[names[0]],
+        }
     if args.report:
         from ..present.report import reproduce_report, write_report
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ..design.formulation import canonical_formulation
 from .common import (
     add_formulation_option,
     check_output_file,
@@ -155,7 +156,9 @@ def run(args) -> int:
         console,
         extra={
             "path": args.out,
-            "formulation": sorted({str(c.raw.get("formulation", "ours")) for c in sf.cases}),
+            "formulation": sorted(
+                {canonical_formulation(str(c.raw.get("formulation", "ours"))) for c in sf.cases}
+            ),
             "ran": res.ran,
             "skipped": res.skipped,
             "wall_s": res.wall_s,

@@ -59,6 +59,7 @@ __all__ = [
     "build",
     "check",
     "flatten_dotted",
+    "formulation_record",
     "Built",
     "PRESETS",
     "PRESET_NAMES",
@@ -339,6 +340,29 @@ def _formulated(cfg: Config, source: str, cache: dict) -> Config:
 
     overrides = formulation_overrides(cfg.formulation, _model(cfg, source, cache))
     return with_defaults(cfg, overrides, source=source) if overrides else cfg
+
+
+def formulation_record(built: Built) -> dict[str, Any]:
+    """What the JSON document records of a built config's formulation (DESIGN §8).
+
+    Returns
+    -------
+    dict
+        ``name`` (canonical: ``ours`` or ``authors``), ``settings`` (each dotted key the
+        formulation sets -> the value the solve used) and ``kept`` (the keys among them whose
+        value the config or ``--set`` gave otherwise, so the formulation's was not applied).
+    """
+    cfg = built.config
+    overrides = formulation_overrides(cfg.formulation, built.model)
+    used = flatten_dotted(cfg.model_dump())
+    settings, kept = {}, []
+    for key, value in overrides.items():
+        alt = ".".join(["solver", "options", *key.split(".")[1:]])
+        name = key if key in used else alt if alt in used else key
+        settings[key] = used.get(name, value)
+        if settings[key] != value:
+            kept.append(key)
+    return {"name": cfg.formulation, "settings": settings, "kept": sorted(kept)}
 
 
 def _check(cfg: Config, *, source: str, cache: dict | None):

@@ -13,7 +13,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
 from ..design.dotted import has_dotted, set_dotted
-from ..design.formulation import FORMULATIONS
+from ..design.formulation import FORMULATION_CHOICES, FORMULATIONS, canonical_formulation
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import Structure, Weights
 from ..errors import ConfigError
@@ -161,7 +161,8 @@ class Config(_Strict):
     """
 
     preset: Literal[PRESET_NAMES] = "sdab"  # type: ignore[valid-type]
-    formulation: Literal[FORMULATIONS] = FORMULATIONS[0]  # type: ignore[valid-type]
+    #: ``ours`` or ``authors`` (``paper`` is read as ``authors``)
+    formulation: Literal[FORMULATION_CHOICES] = FORMULATIONS[0]  # type: ignore[valid-type]
     model_factory: str | None = None
     model: dict[str, float] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)
@@ -185,6 +186,7 @@ class Config(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Config:
+        object.__setattr__(self, "formulation", canonical_formulation(self.formulation))
         for name, (lo, hi) in self.bounds.items():
             if lo > hi:
                 raise ValueError(f"bounds.{name}: lower bound {lo} is above upper bound {hi}")

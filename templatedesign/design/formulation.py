@@ -1,7 +1,7 @@
-"""Formulations: named sets of dotted config overrides (DESIGN §7, ``--formulation ours|paper``).
+"""Formulations: named sets of dotted config overrides (DESIGN §8, ``--formulation ours|authors``).
 
-``ours`` is the default problem. ``paper`` is the authors' published formulation as far as the
-paper and their public code define it. Its generic part, which any model shares, is here: every
+``ours`` is the default problem. ``authors`` (alias ``paper``) is the formulation of the authors'
+public code, point by point (docs/reproduce.md lists each difference and its effect). Its generic part, which any model shares, is here: every
 coordinate of the template is perturbed (``solver.perturb = "all"``; the paper's Delta y of (21)
 perturbs the whole state trajectory), where ``ours`` perturbs only the passive coordinates. A
 model's family adds its own values (the wing: the paper's constraint data and its linear
@@ -22,16 +22,48 @@ from ..errors import ConfigError
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.model import Model
 
-__all__ = ["FORMULATIONS", "GENERIC_OVERRIDES", "formulation_overrides"]
+__all__ = [
+    "ALIASES",
+    "FORMULATIONS",
+    "FORMULATION_CHOICES",
+    "GENERIC_OVERRIDES",
+    "canonical_formulation",
+    "formulation_overrides",
+]
 
-#: The formulations known to the command line.
-FORMULATIONS = ("ours", "paper")
+#: The formulations (canonical names).
+FORMULATIONS = ("ours", "authors")
+
+#: Other spellings -> canonical name (``paper`` was the name of ``authors`` before it followed
+#: the authors' code point by point).
+ALIASES: dict[str, str] = {"paper": "authors"}
+
+#: Every name a config or the command line accepts.
+FORMULATION_CHOICES = (*FORMULATIONS, *ALIASES)
 
 #: Overrides every model shares, per formulation.
 GENERIC_OVERRIDES: dict[str, dict[str, Any]] = {
     "ours": {},
-    "paper": {"solver.perturb": "all"},
+    "authors": {"solver.perturb": "all"},
 }
+
+
+def canonical_formulation(name: str) -> str:
+    """The canonical name of formulation ``name`` (``paper`` -> ``authors``).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown formulation.
+    """
+    name = ALIASES.get(name, name)
+    if name not in FORMULATIONS:
+        raise ConfigError(
+            f"unknown formulation {name!r}",
+            where="formulation",
+            fix=f"use one of {', '.join(FORMULATION_CHOICES)}",
+        )
+    return name
 
 
 def formulation_overrides(name: str, model: Model | None = None) -> dict[str, Any]:
@@ -40,7 +72,7 @@ def formulation_overrides(name: str, model: Model | None = None) -> dict[str, An
     Parameters
     ----------
     name : str
-        One of :data:`FORMULATIONS`.
+        One of :data:`FORMULATION_CHOICES`.
     model : Model, optional
         The model solved: its family's part
         (:meth:`~templatedesign.model.ModelFamily.formulation`) is added over the generic part.
@@ -56,12 +88,7 @@ def formulation_overrides(name: str, model: Model | None = None) -> dict[str, An
     ConfigError
         For an unknown formulation.
     """
-    if name not in FORMULATIONS:
-        raise ConfigError(
-            f"unknown formulation {name!r}",
-            where="formulation",
-            fix=f"use one of {', '.join(FORMULATIONS)}",
-        )
+    name = canonical_formulation(name)
     out = dict(GENERIC_OVERRIDES[name])
     if model is not None:
         out.update(model.family.formulation(name, model))

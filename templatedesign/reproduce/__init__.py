@@ -50,7 +50,7 @@ def reproduce(
         Small grid (seconds to a minute) instead of the paper's scale.
     workers : int, optional
         Worker processes for sweeps (default: all cores).
-    formulation : {"ours", "paper"}
+    formulation : {"ours", "authors"}
         Problem formulation of every design solved (:mod:`templatedesign.design.formulation`).
     sets : tuple of str
         ``KEY=VALUE`` config overrides applied to every design the figure solves (a sweep's grid
@@ -65,8 +65,10 @@ def reproduce(
     """
     from dataclasses import replace
 
+    from ..design.formulation import canonical_formulation
     from .common import use_formulation
 
+    formulation = canonical_formulation(formulation)
     module = importlib.import_module(f".{FIGURES[name]}", __name__)
     data = {"data_dir": data_dir, "manifest": manifest} if name in ("fig5", "fig6") else {}
     with use_formulation(formulation, sets):

@@ -44,9 +44,9 @@ def use_formulation(name: str, sets: Sequence[str] = ()) -> Iterator[None]:
     """Solve every config of the figures computed inside under formulation ``name``, with the
     ``KEY=VALUE`` overrides ``sets`` applied to each (as ``--set`` does)."""
     from ..config.files import apply_overrides
-    from ..design.formulation import formulation_overrides
+    from ..design.formulation import canonical_formulation
 
-    formulation_overrides(name, None)  # unknown names fail here
+    name = canonical_formulation(name)  # unknown names fail here
     apply_overrides({}, list(sets))  # so do malformed overrides
     _SETTINGS.append((name, tuple(sets)))
     try:
@@ -129,7 +129,7 @@ def sweep_table(
     ``cases`` (explicit entries, each combined with every grid point) may set several keys
     together. Every case starts cold from the preset's initial design, so a figure's numbers do
     not depend on the number of workers or on how a resumed sweep is cut into chunks. Under the
-    ``paper`` formulation the file is ``name_paper.parquet``.
+    ``authors`` formulation the file is ``name_authors.parquet``.
     """
     from ..sweep import expand_cases, run_sweep
 

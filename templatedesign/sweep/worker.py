@@ -22,6 +22,7 @@ from typing import Any
 from ..config.files import build
 from ..config.schema import validate
 from ..cycle.metrics import flat_metrics
+from ..design.formulation import ALIASES
 from ..errors import UserInputError
 
 __all__ = ["run_chunk", "iter_chunk", "run_case", "result_row", "failure_row", "set_reporting"]
@@ -38,7 +39,8 @@ def _state() -> dict[str, Any]:
 
 def _base_row(case: Mapping[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {"case_id": case["case_id"], "case_index": int(case["index"])}
-    row["formulation"] = str(case.get("raw", {}).get("formulation", "ours"))
+    name = str(case.get("raw", {}).get("formulation", "ours"))
+    row["formulation"] = ALIASES.get(name, name)
     for key, value in case["inputs"].items():
         row[f"input.{key}"] = value
     return row

@@ -169,7 +169,7 @@ class FlappingWingFamily(ModelFamily):
 
     def formulation(self, name: str, model) -> dict[str, Any]:
         """The wing's part of the ``paper`` formulation (:data:`.paper.PAPER_WING_OVERRIDES`)."""
-        return dict(PAPER_WING_OVERRIDES) if name == "paper" else {}
+        return dict(PAPER_WING_OVERRIDES) if name == "authors" else {}
 
     def presets(self) -> dict[str, Callable[..., Model]]:
         """``sdab`` and ``bigbee`` (:func:`flapping_wing` of each preset)."""

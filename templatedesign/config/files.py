@@ -396,6 +396,10 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
         options=tuple(cfg.solver.options.items()),
         dy_step_max=cfg.solver.dy_step_max,
         dy_max=cfg.solver.dy_max,
+        lse_sharpness=cfg.solver.lse_sharpness,
+        objective=cfg.solver.objective,
+        power_smoothing=cfg.solver.power_smoothing,
+        underactuation_tol=cfg.solver.underactuation_tol,
         ipopt=tuple(sorted(cfg.solver.ipopt.items())),
     )
     _as_config_error(

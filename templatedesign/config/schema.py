@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationErro
 from ..design.dotted import has_dotted, set_dotted
 from ..design.formulation import FORMULATION_CHOICES, FORMULATIONS, canonical_formulation
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
-from ..design.settings import Structure, Weights
+from ..design.settings import OBJECTIVES, PEAKS, PERTURBATIONS, Structure, Weights
 from ..errors import ConfigError
 from ..models import PRESET_FACTORIES
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
@@ -49,7 +49,8 @@ class _Strict(BaseModel):
 
 
 class Pull(_Strict):
-    """Quadratic pull of a parameter towards a target: weight (p / target - 1)^2."""
+    """Quadratic pull of a parameter towards a target: weight (p / target - 1)^2, or weight p^2
+    [p in its unit] for target 0."""
 
     target: float
     weight: float = Field(ge=0)
@@ -128,9 +129,17 @@ class SolverConfig(_Strict):
     """Solver options (structural choices rebuild the solver)."""
 
     hessian: Literal[HESSIANS] = _S.hessian  # type: ignore[valid-type]
-    peak: Literal["epigraph", "logsumexp"] = _S.peak
+    peak: Literal[PEAKS] = _S.peak  # type: ignore[valid-type]
     displacement: Literal["linearized", "series"] = _S.displacement
-    perturb: Literal["passive", "all"] = _S.perturb
+    perturb: Literal[PERTURBATIONS] = _S.perturb  # type: ignore[valid-type]
+    #: "normalised" (each term over its nominal value) or "raw" (the model's units)
+    objective: Literal[OBJECTIVES] = _S.objective  # type: ignore[valid-type]
+    #: eps of the power's smooth ramp [unit of power]; 0: 1e-3 of the nominal power
+    power_smoothing: float = Field(_S.power_smoothing, ge=0)
+    #: the passive rows hold within +- this [their unit, e.g. mN mm]; 0: exactly
+    underactuation_tol: float = Field(_S.underactuation_tol, ge=0)
+    #: beta of the log-sum-exp peak [1 / nominal force, or 1/mN with objective = "raw"]
+    lse_sharpness: PositiveFloat = _S.lse_sharpness
     backend: Literal[BACKEND_NAMES] = _S.backend  # type: ignore[valid-type]
     #: the model family's structural options (the flapping wing's ``lift``); any other
     #: string-valued key of ``[solver]`` is collected here and checked against the family

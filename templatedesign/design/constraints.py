@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import sympy as sp
 
 from ..model.declarations import ConstraintData
@@ -106,6 +107,9 @@ class ConstraintContext:
         ``"linearized"`` (paper eq. 25) or ``"series"`` (per knot, truncated series).
     options : mapping
         The family's structural options.
+    perturbed : frozenset of int
+        Coordinates the perturbation moves: a limit on one of them holds at every knot of the
+        perturbed trajectory (``qa``), not on the template's (``qa_max_template``).
     """
 
     model: Model
@@ -117,6 +121,7 @@ class ConstraintContext:
     C: dict[str, Any] = field(default_factory=dict)
     displacement_mode: str = "linearized"
     options: Mapping[str, str] = field(default_factory=dict)
+    perturbed: frozenset[int] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -161,6 +166,13 @@ def _displacement(i: int) -> Constraint:
             return series_expressions(ctx.qa[i], t1, t2)["tau_inv"], -xm, xm
         # paper eq. (25): linearisation at (tau1_0, 0) of the series inverse at max |q_a|;
         # for an odd cubic it coincides with tau(x_max) >= max|q_a| (exact for tau2 >= 0)
+        if i in ctx.perturbed:
+            # the actuated coordinate is perturbed: the same condition at every knot of the
+            # perturbed trajectory, tau(x_max) >= +-q_a,k (two rows per knot), so that the limit
+            # holds on the trajectory the design flaps, not only on the template
+            qa = ctx.qa[i]
+            rows = [t2 - 3 * (sign * qa / xm - t1) / xm**2 for sign in (1.0, -1.0)]
+            return ca.vertcat(*rows), 0.0, INF
         tau10 = ctx.qa_max_template[i] / xm
         return t2 - 3 * (tau10 - t1) / xm**2, 0.0, INF
 

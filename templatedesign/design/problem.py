@@ -51,6 +51,7 @@ from .constraints import (
     constraint_set,
 )
 from .settings import (
+    LSE_PEAKS,
     WEIGHT_NAMES,
     Structure,
     Weights,
@@ -118,11 +119,18 @@ class DesignNLP:
             ("weights", len(WEIGHT_NAMES)),
             ("pull_target", len(m.param_names)),
             ("pull_weight", len(m.param_names)),
+            ("pull_zero_weight", len(m.param_names)),  # pulls towards 0: weight p^2
             ("data", len(self.data_names)),
             ("output_scale", 2 * len(m.output_exprs)),  # mean rows, then peak rows
             ("output_weight", len(m.output_exprs)),
             # per ratio: min, max, row divisor, objective weight / objective scale
             ("ratios", 4 * len(self.structure.ratios)),
+            # per actuator: the shift c of the log-sum-exp peak, sum exp(beta u - c) (set per
+            # solve from the start design, so that no exponential overflows)
+            ("lse_shift", len(m.actuated_indices)),
+            # the constants 0 and 1, read by the knots that differ (first and last knot of the
+            # non-periodic state perturbation)
+            ("knot_flags", 2),
         ]
         self.theta_slices: dict[str, slice] = {}
         start = 0
@@ -130,11 +138,16 @@ class DesignNLP:
             self.theta_slices[name] = slice(start, start + size)
             start += size
         self.n_theta = start
+        #: whole-state perturbation on N + 1 non-periodic knots (``perturb = "state"``)
+        self.state = self.structure.perturb == "state"
         self.perturbed = (
-            tuple(range(m.n)) if self.structure.perturb == "all" else tuple(m.passive_indices)
+            tuple(range(m.n)) if self.structure.perturb != "passive" else tuple(m.passive_indices)
         )
+        #: perturbation knots and components: N x (perturbed positions), or (N + 1) x (all
+        #: positions and velocities) for the state perturbation
+        self.dy_shape = (N + 1, 2 * m.n) if self.state else (N, len(self.perturbed))
         self.n_p = len(m.param_names)
-        self.n_dy = N * len(self.perturbed)
+        self.n_dy = self.dy_shape[0] * self.dy_shape[1]
         self.n_s = len(m.actuated_indices) if self.structure.peak == "epigraph" else 0
         self.n_x = self.n_p + self.n_dy + self.n_s
         self.p_scale = np.array([p.scale for p in m.parameters])
@@ -149,11 +162,22 @@ class DesignNLP:
         s0 = self.n_p + self.n_dy
         t0 = self.theta_slices["template"].start
         knot_index, knot_theta = [], []
+        f0 = self.theta_slices["knot_flags"].start  # theta index of the constant 0 (then 1)
         for k in range(N):
-            dy_idx = [self.n_p + j * N + (k + r) % N for j in range(n_pert) for r in (-1, 0, 1)]
+            if self.state:
+                # the state at knots k-1, k, k+1 of N + 1 (not periodic); knot 0 has no
+                # predecessor: its slot reads knot N, weighted by 0 (see _knot_functions)
+                rows = (N if k == 0 else k - 1, k, k + 1)
+                nk = N + 1
+                dy_idx = [self.n_p + j * nk + r for j in range(2 * m.n) for r in rows]
+                window = (-2, -1, 0, 1, 2)
+                flags = [f0 + (k == 0), f0 + (k == N - 1)]
+            else:
+                dy_idx = [self.n_p + j * N + (k + r) % N for j in range(n_pert) for r in (-1, 0, 1)]
+                window, flags = (-1, 0, 1), []
             knot_index.append(list(range(self.n_p)) + list(range(s0, s0 + self.n_s)) + dy_idx)
             knot_theta.append(
-                [t0 + ((k + r) % N) * m.n + j for j in range(m.n) for r in (-1, 0, 1)]
+                [t0 + ((k + r) % N) * m.n + j for j in range(m.n) for r in window] + flags
             )
         glob_index = list(range(self.n_p)) + list(range(s0, s0 + self.n_s))
         self.knotwise = KnotSeparable(
@@ -230,8 +254,12 @@ class DesignNLP:
         th = ca.SX.sym("theta", self.n_theta)
         ts = self.theta_slices
         pz, s = ca.SX.sym("p", self.n_p), ca.SX.sym("s", self.n_s)
-        z = ca.SX.sym("dy", 3, n_pert)  # perturbation at knots k-1, k, k+1 (scaled)
-        Y3 = ca.SX.sym("y", 3, m.n)  # template at knots k-1, k, k+1
+        # perturbation at knots k-1, k, k+1 (scaled): of the perturbed positions, or of the whole
+        # state (positions, then velocities)
+        z = ca.SX.sym("dy", 3, 2 * m.n if self.state else n_pert)
+        # template at knots k-1, k, k+1 (k-2 ... k+2 for the state perturbation's velocities)
+        Y3 = ca.SX.sym("y", 5 if self.state else 3, m.n)
+        flags = ca.SX.sym("flags", 2 if self.state else 0)  # (first knot, last knot)
         p = pz * self.p_scale
         c = th[ts["constants"]]
         w = dict(zip(WEIGHT_NAMES, ca.vertsplit(th[ts["weights"]]), strict=True))
@@ -240,16 +268,21 @@ class DesignNLP:
         delta = P[m.time_scale]
 
         dy3 = z * self.dy_scale
-        cols = []
-        for j in range(m.n):
-            col = Y3[:, j]
-            if j in self.perturbed:
-                col = col + dy3[:, self.perturbed.index(j)]
-            cols.append(col)
-        Q3 = ca.horzcat(*cols)
-        q = Q3[1, :].T
-        qp = (Q3[2, :] - Q3[0, :]).T / 2  # periodic central differences
-        qpp = (Q3[2, :] - 2 * Q3[1, :] + Q3[0, :]).T
+        if self.state:
+            q, qp, qpp = self._state_kinematics(Y3, dy3, flags)
+            dy_k = dy3[1, :]
+        else:
+            cols = []
+            for j in range(m.n):
+                col = Y3[:, j]
+                if j in self.perturbed:
+                    col = col + dy3[:, self.perturbed.index(j)]
+                cols.append(col)
+            Q3 = ca.horzcat(*cols)
+            q = Q3[1, :].T
+            qp = (Q3[2, :] - Q3[0, :]).T / 2  # periodic central differences
+            qpp = (Q3[2, :] - 2 * Q3[1, :] + Q3[0, :]).T
+            dy_k = dy3[1, :]
 
         # The lumped vectors f(p) are the same at every knot: the knot function takes them as
         # an input (``shared``), so that the whole-cycle expressions compute them once; the
@@ -273,36 +306,54 @@ class DesignNLP:
         d0 = m.parameter(m.time_scale).initial
         P_ref = float(np.sum(u_ref * x_ref) * 2 * np.pi / (N * d0))
         self.u_ref, self.P_ref = u_ref, P_ref
-        eps_u, eps_p = 1e-3, 1e-3 * P_ref
-        Un = U / u_ref
+        Un = U / u_ref  # the rows' force, over its nominal value
         power = U * V
-        ramp = (power + ca.sqrt(power**2 + eps_p**2)) / 2
-        absu = ca.sqrt(Un**2 + eps_u**2)
-        f_k = w["power"] * ca.sum1(ramp) / N / P_ref
+        if st.objective == "raw":
+            # the terms in the model's own units ([mW], [mN]); the smooth ramp
+            # x/2 (1 + x / sqrt(x^2 + eps^2)), which is 0 at 0 (the authors' code)
+            Uo = U
+            eps_p = st.power_smoothing or 1e-3 * P_ref
+            ramp = power / 2 * (1 + power / ca.sqrt(power**2 + eps_p**2))
+            absu = ca.sqrt(U**2 + (1e-3 * u_ref) ** 2)
+            f_k = w["power"] * ca.sum1(ramp) / N
+        else:
+            Uo = Un
+            eps_u, eps_p = 1e-3, st.power_smoothing or 1e-3 * P_ref
+            ramp = (power + ca.sqrt(power**2 + eps_p**2)) / 2
+            absu = ca.sqrt(Un**2 + eps_u**2)
+            f_k = w["power"] * ca.sum1(ramp) / N / P_ref
         f_k += w["force"] * ca.sum1(absu) / N
-        f_k += w["rms"] * ca.sum1(Un**2) / N
-        f_k += w["dy"] * ca.sumsqr(dy3[1, :]) / N
+        f_k += w["rms"] * ca.sum1(Uo**2) / N
+        f_k += w["dy"] * ca.sumsqr(dy_k) / N
+        if self.state:  # the last knot's state is only knot N-1's successor: count it there
+            f_k += w["dy"] * flags[1] * ca.sumsqr(dy3[2, :]) / N
 
-        # sums over the cycle: mean outputs, then (log-sum-exp peak) sum of exp(+-beta u)
+        # sums over the cycle: mean outputs, then (log-sum-exp peak) sum of exp(+-beta u - c),
+        # shifted by c (solver parameter, beta max|u| at the start) so that no term overflows
         sums = [outs / N]
-        if st.peak == "logsumexp":
+        lse_c = th[ts["lse_shift"]]
+        if st.peak in LSE_PEAKS:
             beta = st.lse_sharpness
-            sums.append(ca.exp(beta * Un) + ca.exp(-beta * Un))
+            terms = ca.exp(beta * Uo - lse_c)
+            if st.peak == "logsumexp":
+                terms += ca.exp(-beta * Uo - lse_c)
+            sums.append(terms)
         m_k = ca.vertcat(*sums)
         Msym = ca.SX.sym("M", m_k.numel())
         n_out = len(m.output_exprs)
         mean_outputs = {name: Msym[i] for i, name in enumerate(m.output_exprs)}
 
         f_G = ca.sum1(th[ts["pull_weight"]] * (p / th[ts["pull_target"]] - 1) ** 2)
+        f_G += ca.sum1(th[ts["pull_zero_weight"]] * p**2)
         if n_out:
             o_scale, o_weight = th[ts["output_scale"]], th[ts["output_weight"]]
             for name in st.weighted:  # weights come divided by their scale
                 j = list(m.output_exprs).index(name)
                 f_G += o_weight[j] * Msym[j]
         if st.peak == "epigraph":
-            f_G += w["peak"] * ca.sum1(s)
+            f_G += w["peak"] * ca.sum1(s * u_ref if st.objective == "raw" else s)
         else:
-            f_G += w["peak"] * ca.sum1(ca.log(Msym[n_out:])) / st.lse_sharpness
+            f_G += w["peak"] * ca.sum1(ca.log(Msym[n_out:]) + lse_c) / st.lse_sharpness
 
         knot_rows: list = []
         glob_rows: list = []
@@ -316,7 +367,17 @@ class DesignNLP:
 
         if pas:
             scale = np.array([self._passive_scale(i) for i in pas])
-            add(knot_rows, knot_bounds, E[pas] / scale, 0.0, 0.0, UNDERACTUATION)
+            # zero passive force, or within +-eps (``underactuation_tol``, the rows' unit)
+            eps = st.underactuation_tol
+            for r, i in enumerate(pas):
+                add(
+                    knot_rows,
+                    knot_bounds,
+                    E[i] / scale[r],
+                    -eps / scale[r],
+                    eps / scale[r],
+                    UNDERACTUATION,
+                )
         if st.peak == "epigraph":
             add(knot_rows, knot_bounds, s - Un, 0.0, np.inf, PEAK_FORCE)
             add(knot_rows, knot_bounds, s + Un, 0.0, np.inf, PEAK_FORCE)
@@ -352,6 +413,7 @@ class DesignNLP:
             mean_outputs=mean_outputs,
             displacement_mode=st.displacement,
             options=self.options,
+            perturbed=frozenset(self.perturbed),
         )
         local = ca.vertcat(ca.vec(z), ca.vec(Y3))
         lin_exprs, self.linear_names, lin_lb, lin_ub = [], [], [], []
@@ -411,17 +473,44 @@ class DesignNLP:
         self.linear_ub = np.array(lin_ub, dtype=float)
 
         xk = ca.vertcat(pz, s, ca.vec(z))
-        tk = ca.vec(Y3)
+        tk = ca.vertcat(ca.vec(Y3), flags)
         g_k = ca.vertcat(*knot_rows) if knot_rows else ca.SX.zeros(0, 1)
         g_G = ca.vertcat(*glob_rows) if glob_rows else ca.SX.zeros(0, 1)
         xg = ca.vertcat(pz, s)
         shared = ca.Function("shared", [xg, th], [ca.vertcat(*[L[f"f_{g}"](p, c) for g in groups])])
         # the last four outputs (coordinates, force, velocity, outputs) are for results only
-        knot = ca.Function("knot", [xk, tk, th, phi], [f_k, g_k, m_k, Q3[1, :].T, U, V, outs])
+        knot = ca.Function("knot", [xk, tk, th, phi], [f_k, g_k, m_k, q, U, V, outs])
         glob = ca.Function("glob", [xg, Msym, th], [f_G, g_G])
         G_lin = ca.vertcat(*lin_exprs) if lin_exprs else ca.SX.zeros(0, 1)
         linear = ca.Function("linear", [pz, th], [G_lin, ca.jacobian(G_lin, pz)])
         return knot, glob, shared, linear
+
+    def _state_kinematics(self, Y5, dy3, flags):
+        """Position, velocity and acceleration [per knot] at knot k of the state perturbation.
+
+        The authors' discretisation: the state (q, dq/dt) at N + 1 knots, not periodic, its
+        positions and velocities perturbed independently; the velocity perturbation is in
+        [unit/ms] at the initial time scale delta_0 (a velocity per knot is ``(template velocity
+        + Delta_v) delta_0``); the acceleration at knot k is the central difference of the
+        velocities at k-1 and k+1, and at knot 0 (no predecessor) half the forward difference,
+        as in their code. The template's own velocities are its periodic central differences.
+
+        Parameters
+        ----------
+        Y5 : casadi.SX
+            Template positions at knots k-2 ... k+2 (5 x n).
+        dy3 : casadi.SX
+            State perturbation at knots k-1, k, k+1 (3 x 2n: positions, then velocities).
+        flags : casadi.SX
+            (1 at the first knot else 0, 1 at the last knot else 0).
+        """
+        n = self.model.n
+        d0 = self.model.parameter(self.model.time_scale).initial
+        vt = [(Y5[r + 1, :] - Y5[r - 1, :]).T / 2 for r in (1, 2, 3)]  # template at k-1, k, k+1
+        v_prev, v_k, v_next = (vt[r] + d0 * dy3[r, n:].T for r in range(3))
+        v_prev = (1 - flags[0]) * v_prev + flags[0] * v_k  # knot 0: its predecessor is itself
+        q = Y5[2, :].T + dy3[1, :n].T
+        return q, v_k, (v_next - v_prev) / 2
 
     def _passive_scale(self, i: int) -> float:
         """Nominal generalised force of a passive row, so the equality rows are O(1)."""
@@ -454,16 +543,19 @@ class DesignNLP:
         th[ts["constants"]] = np.asarray(constants, float)
         th[ts["weights"]] = [float(getattr(weights, k)) for k in WEIGHT_NAMES]
         tgt = np.array([p.initial if p.initial != 0 else p.scale for p in m.parameters])
-        pw = np.zeros(len(m.param_names))
+        pw, pw0 = np.zeros(len(m.param_names)), np.zeros(len(m.param_names))
         for name, (target, weight) in weights.pulls.items():
             if name not in m.param_names:
                 raise ConfigError(f"pull on unknown parameter {name!r}", where="weights.pull")
             j = m.param_names.index(name)
-            if target == 0:
-                raise ConfigError(f"pull target of {name!r} is 0", fix="give a nonzero target")
-            tgt[j], pw[j] = float(target), float(weight)
+            if target == 0:  # towards 0: weight p^2, p in its unit
+                pw0[j] = float(weight)
+            else:
+                tgt[j], pw[j] = float(target), float(weight)
         th[ts["pull_target"]] = tgt
         th[ts["pull_weight"]] = pw
+        th[ts["pull_zero_weight"]] = pw0
+        th[ts["knot_flags"]] = [0.0, 1.0]
         defaults = {d.name: d.default for d in data_declarations(m, self.options)}
         th[ts["data"]] = [float(data.get(k, defaults.get(k, 0.0))) for k in self.data_names]
         names = list(m.output_exprs)
@@ -552,8 +644,27 @@ class DesignNLP:
             lbg[rows], ubg[rows] = lo, hi
         return lbg, ubg
 
+    def set_lse_shift(self, th: np.ndarray, params: np.ndarray) -> None:
+        """Write the log-sum-exp peak's shift into ``th`` (in place): c = beta max_k |u_k| of
+        the design ``params`` (its force on the template), per actuator.
+
+        The log-sum-exp (1/beta) log sum_k exp(beta u_k) is computed as (1/beta) (c + log sum_k
+        exp(beta u_k - c)), which is the same number for every c; with c near beta max|u| no
+        exponential overflows (at beta = 75 the unshifted sum is inf for a force of 10 u_ref).
+        """
+        if self.structure.peak not in LSE_PEAKS:
+            return
+        th[self.theta_slices["lse_shift"]] = 0.0
+        U = np.array(self.evaluate(self.x_from(params), th)[2])
+        scale = 1.0 if self.structure.objective == "raw" else self.u_ref[:, None]
+        top = np.abs(U / scale).max(axis=1) * self.structure.lse_sharpness
+        th[self.theta_slices["lse_shift"]] = np.where(np.isfinite(top), top, 0.0)
+
     def x_from(self, params: np.ndarray, dy: np.ndarray | None = None, s: np.ndarray | None = None):
-        """Pack a physical design (and optional perturbation, slack) into a decision vector."""
+        """Pack a physical design (and optional perturbation, slack) into a decision vector.
+
+        ``dy`` has shape :attr:`dy_shape` (knots x perturbed components) [unit].
+        """
         x = np.zeros(self.n_x)
         x[: self.n_p] = np.asarray(params, float) / self.p_scale
         if dy is not None:

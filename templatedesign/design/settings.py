@@ -16,7 +16,11 @@ from ..solvers.backends import BACKEND_NAMES, HESSIANS
 from .constraints import CORE_DATA_DECL
 
 __all__ = [
+    "LSE_PEAKS",
+    "OBJECTIVES",
     "OUTPUT_ROW_KINDS",
+    "PEAKS",
+    "PERTURBATIONS",
     "Structure",
     "WEIGHT_NAMES",
     "Weights",
@@ -32,6 +36,14 @@ __all__ = [
 OUTPUT_ROW_KINDS = ("mean", "peak", "value")
 
 WEIGHT_NAMES = ("power", "force", "rms", "peak", "dy")
+
+#: Peak-force formulations, and those of them that are a log-sum-exp.
+PEAKS = ("epigraph", "logsumexp", "logsumexp-signed")
+LSE_PEAKS = ("logsumexp", "logsumexp-signed")
+#: What the perturbation moves (:attr:`Structure.perturb`).
+PERTURBATIONS = ("passive", "all", "state")
+#: Objective scalings (:attr:`Structure.objective`).
+OBJECTIVES = ("normalised", "raw")
 
 
 @dataclass(frozen=True)
@@ -84,12 +96,16 @@ class Structure:
         Template knots N.
     hessian : {"exact", "limited-memory"}
         Exact second derivatives or IPOPT's L-BFGS approximation.
-    peak : {"epigraph", "logsumexp"}
-        Peak-force formulation.
+    peak : {"epigraph", "logsumexp", "logsumexp-signed"}
+        Peak-force formulation: a slack above |u_k| (epigraph), the log-sum-exp of +-u_k, or
+        the log-sum-exp of the signed u_k (the authors' code: it approximates max u_k).
     displacement : {"linearized", "series"}
         Actuator displacement constraint: paper eq. (25), or per knot with the series inverse.
-    perturb : {"passive", "all"}
-        Coordinates perturbed by Delta.
+    perturb : {"passive", "all", "state"}
+        What Delta perturbs: the passive coordinates' positions, every coordinate's position
+        (both at N periodic knots; velocities and accelerations follow by central differences),
+        or the whole state, positions and velocities independently, at N + 1 non-periodic knots
+        (the authors' code; :meth:`DesignNLP._state_kinematics`).
     outputs : tuple of (str, str)
         Output rows the NLP has: (output name, ``"mean"``, ``"peak"`` or ``"value"``). Their
         bounds are given
@@ -115,6 +131,15 @@ class Structure:
         beta of the log-sum-exp peak, in units of 1/u_ref.
     ipopt : tuple of (str, value)
         Extra IPOPT options.
+    objective : {"normalised", "raw"}
+        Each objective term divided by its nominal value (power by P_ref, force by u_ref), or
+        in the model's own units ([mW], [mN]; the authors' code, with its smooth ramp
+        x/2 (1 + x / sqrt(x^2 + eps^2)) of the power).
+    power_smoothing : float
+        eps of the smooth ramp of the power [unit of power]; 0: 1e-3 P_ref.
+    underactuation_tol : float
+        The passive rows hold within +-this [unit of the passive generalised force, e.g.
+        mN mm]; 0: exactly (the authors' code relaxes them by 1).
     backend : {"ipopt", "reduced"}
         How the NLP is solved (:data:`templatedesign.solvers.backends.BACKENDS`): IPOPT on the
         full NLP, or (experimental) the reduced-space interior-point method (:mod:`templatedesign.solvers.reduced`: the underactuation rows solved for the
@@ -137,14 +162,18 @@ class Structure:
     dy_max: float = 1.5
     lse_sharpness: float = 20.0
     ipopt: tuple[tuple[str, Any], ...] = ()
+    objective: str = "normalised"
+    power_smoothing: float = 0.0
+    underactuation_tol: float = 0.0
     backend: str = "ipopt"
 
     def __post_init__(self) -> None:
         choices = {
             "hessian": HESSIANS,
-            "peak": ("epigraph", "logsumexp"),
+            "peak": PEAKS,
             "displacement": ("linearized", "series"),
-            "perturb": ("passive", "all"),
+            "perturb": PERTURBATIONS,
+            "objective": OBJECTIVES,
             "backend": BACKENDS,
         }
         for key, allowed in choices.items():
@@ -161,6 +190,18 @@ class Structure:
                 f"solver.hessian = {self.hessian!r} is only available with IPOPT",
                 where="solver.hessian",
                 fix='use solver.hessian = "exact" or solver.backend = "ipopt"',
+            )
+        for key in ("power_smoothing", "underactuation_tol"):
+            if not getattr(self, key) >= 0:
+                raise ConfigError(
+                    f"{key} = {getattr(self, key)!r}: give a value >= 0", where=f"solver.{key}"
+                )
+        if self.backend == "reduced" and self.underactuation_tol:
+            raise ConfigError(
+                "solver.backend = 'reduced' solves the passive rows exactly; "
+                f"solver.underactuation_tol = {self.underactuation_tol} relaxes them",
+                where="solver.underactuation_tol",
+                fix='use solver.underactuation_tol = 0 or solver.backend = "ipopt"',
             )
         if self.backend == "reduced" and self.perturb != "passive":
             raise ConfigError(

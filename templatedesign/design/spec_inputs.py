@@ -272,6 +272,7 @@ class SpecInputs:
             self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
         )
         p0 = self._initial(spec)
+        nlp.set_lse_shift(th, p0)
         memo: dict[str, np.ndarray] = {}
         ts = nlp.theta_slices
         # the outputs at the initial design depend on it, the template and the constants only: a

@@ -78,6 +78,17 @@ STRUCTURES = {
     "series_all": Structure(
         knots=24, displacement="series", perturb="all", options=(("lift", "linear"),)
     ),
+    # the authors' formulation: whole-state perturbation on N + 1 non-periodic knots, relaxed
+    # passive rows, the objective in the model's units with the signed log-sum-exp peak
+    "state_raw": Structure(
+        knots=24,
+        perturb="state",
+        objective="raw",
+        peak="logsumexp-signed",
+        lse_sharpness=0.02,  # [1/mN]: no overflow at the unshifted random points
+        power_smoothing=10.0,
+        underactuation_tol=1.0,
+    ),
     # output bounds: a cycle-mean row (lift) and per-knot peak rows (drag), weighted outputs
     "outputs": Structure(
         knots=24,
@@ -98,7 +109,7 @@ def test_knotwise_derivatives_equal_whole_graph_derivation(name):
         _compare(mx, ref, args)
         if nlp.compiled:  # the functions the solver uses (compiled C where a compiler exists)
             _compare(nlp.derivatives, {k: ref[k] for k in nlp.derivatives}, args)
-    assert nlp.knotwise.affine_in_M == (name != "logsumexp")
+    assert nlp.knotwise.affine_in_M == (name not in ("logsumexp", "state_raw"))
 
 
 def test_knot_rows_and_names_line_up():

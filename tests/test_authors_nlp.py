@@ -15,10 +15,10 @@ from templatedesign.design.settings import Structure, Weights
 from templatedesign.models import flapping_wing, resonator
 
 
-def _theta(nlp, Y, weights=Weights()):
+def _theta(nlp, Y, weights=None):
     m = nlp.model
     consts = [m.constant_values()[k] for k in m.runtime_constant_names]
-    return nlp.theta(Y, constants=consts, weights=weights, data={})
+    return nlp.theta(Y, constants=consts, weights=weights or Weights(), data={})
 
 
 def _template(N):

@@ -500,6 +500,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         initial=dict(cfg.initial),
         outputs=outputs,
         ratios={k: RatioBounds(**v.model_dump()) for k, v in cfg.ratios.items()},
+        prefit=cfg.template.prefit,
     )
 
     if structure.backend != "ipopt" and (cfg.operating_points is not None or cfg.robust):

@@ -122,6 +122,9 @@ class TemplateConfig(_Strict):
     phases_deg: list[float] | None = None
     file: str | None = None
     frequency_hz: PositiveFloat | None = None
+    #: first fit the template to the start design's dynamics (the authors' start;
+    #: :attr:`templatedesign.design.results.DesignSpec.prefit`)
+    prefit: bool = False
     family: dict[str, PositiveFloat] = Field(default_factory=dict)
 
 

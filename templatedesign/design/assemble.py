@@ -38,7 +38,7 @@ from .results import (
 )
 from .settings import family_options
 
-__all__ = ["ResultAssembly", "th_output_scale"]
+__all__ = ["ResultAssembly", "evaluate_fixed_design", "th_output_scale"]
 
 #: The rows that hold when a fixed design is evaluated on the template (the initial design's
 #: table): the dynamics and the perturbation's smoothness.
@@ -138,7 +138,7 @@ class ResultAssembly:
         init_traj: dict[str, Any] = {}
         init_metrics: dict[str, float] = {}
         if evaluate_initial:
-            r0 = _evaluate_design(prep, prep.start(p0))
+            r0 = evaluate_fixed_design(prep, prep.start(p0))
             init_traj, _, _ = self._trajectory(nlp, r0.x, th)
             ip = dict(init_params)
             ip.update({k: params[k] for k in m.runtime_constant_names})
@@ -445,7 +445,7 @@ class ResultAssembly:
         }
 
 
-def _evaluate_design(prep: PreparedSolve, x0: np.ndarray) -> SolverRun:
+def evaluate_fixed_design(prep: PreparedSolve, x0: np.ndarray) -> SolverRun:
     """IPOPT on the fixed design of ``x0``: only the dynamics and the perturbation's rows hold
     (how closely that design can follow the template)."""
     nlp = prep.nlp

@@ -65,6 +65,19 @@ from .settings import (
 __all__ = ["DesignNLP"]
 
 
+#: Exponents of the log-sum-exp terms are smoothly capped at this value: exp of it (and its square,
+#: in the Hessian) is finite, and
+#: a term so far above the shift c (beta max|u| at the start) is never near a solution.
+LSE_EXPONENT_CAP = 300.0
+
+
+def _capped(a):
+    """``a`` for ``a`` well below :data:`LSE_EXPONENT_CAP`, smoothly at most the cap above it:
+    a - softplus(a - cap), softplus written without overflow (max(z, 0) + log1p(exp(-|z|)))."""
+    z = a - LSE_EXPONENT_CAP
+    return a - (ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z))))
+
+
 class DesignNLP:
     """The compiled design problem of a model for one :class:`Structure`.
 
@@ -334,9 +347,9 @@ class DesignNLP:
         lse_c = th[ts["lse_shift"]]
         if st.peak in LSE_PEAKS:
             beta = st.lse_sharpness
-            terms = ca.exp(beta * Uo - lse_c)
+            terms = ca.exp(_capped(beta * Uo - lse_c))
             if st.peak == "logsumexp":
-                terms += ca.exp(-beta * Uo - lse_c)
+                terms += ca.exp(_capped(-beta * Uo - lse_c))
             sums.append(terms)
         m_k = ca.vertcat(*sums)
         Msym = ca.SX.sym("M", m_k.numel())

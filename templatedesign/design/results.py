@@ -262,6 +262,11 @@ class DesignSpec:
         Ratio name -> :class:`~templatedesign.model.family.RatioBounds`: a ratio of two outputs'
         cycle means, bounded (``min``, ``max``) and reported as ``ratio_NAME`` in the metrics;
         ``Weights.ratios`` can weight it in the objective.
+    prefit : bool
+        First fit the template to the start design's dynamics (the authors' ``opt1`` start): a
+        solve with the design held at its start value (the perturbation alone), whose
+        perturbation of the positions, low-pass filtered (:data:`PREFIT_CUTOFF_KHZ`), is added
+        to the template; the design is then solved on that template.
     """
 
     template: Template
@@ -273,6 +278,7 @@ class DesignSpec:
     initial: Mapping[str, float] = field(default_factory=dict)
     outputs: Mapping[str, OutputBounds] = field(default_factory=dict)
     ratios: Mapping[str, RatioBounds] = field(default_factory=dict)
+    prefit: bool = False
 
     def __post_init__(self) -> None:
         for name, r in self.ratios.items():

@@ -24,7 +24,7 @@ from ..model.model import Model
 from ..solvers.backends import make_backend
 from ..solvers.run import Backend, SolverRun, WarmStart
 from ..verify.verification import verify_design
-from .assemble import ResultAssembly
+from .assemble import ResultAssembly, evaluate_fixed_design
 from .feasibility import check_linear_feasibility
 from .problem import DesignNLP
 from .results import (
@@ -59,6 +59,11 @@ __all__ = [
 ]
 
 
+#: Cutoff of the low-pass filter of a prefitted template's perturbation [kHz] (the authors'
+#: ``smoothDelta y``: 0.5 at a sampling rate of 1 / delta).
+PREFIT_CUTOFF_KHZ = 0.5
+
+
 class DesignProblem(SpecInputs, ResultAssembly):
     """A compiled design problem, solved many times with different specifications.
 
@@ -88,6 +93,51 @@ class DesignProblem(SpecInputs, ResultAssembly):
         self.backend: Backend = make_backend(self.structure.backend)
         #: the last successful solution with its multipliers: the start of ``warm=True``
         self.last_warm_start: WarmStart | None = None
+
+    def prepare(self, spec: DesignSpec, **kwargs: Any) -> PreparedSolve:
+        """:meth:`SpecInputs.prepare <templatedesign.design.spec_inputs.SpecInputs.prepare>`,
+        on the template fitted to the start design first where ``spec.prefit`` asks for it
+        (:func:`prefitted_template`)."""
+        if spec.prefit:
+            spec = replace(spec, template=self.prefitted_template(spec), prefit=False)
+        return super().prepare(spec, **kwargs)
+
+    def prefitted_template(self, spec: DesignSpec) -> Template:
+        """The template of ``spec`` fitted to its start design's dynamics (:attr:`DesignSpec.prefit`).
+
+        A solve with the design fixed at the start (only the dynamics and the perturbation's
+        rows hold: how closely that design can follow the template), its perturbation of the
+        positions filtered forward and backward by a 2nd-order Butterworth low-pass of cutoff
+        :data:`PREFIT_CUTOFF_KHZ` (sampled at 1 / delta_0), added to the template. Memoised per
+        template, start and solver parameters (a sweep's cases that share them fit once).
+        """
+        from scipy.signal import butter, filtfilt
+
+        prep = super().prepare(replace(spec, prefit=False))
+        key = (
+            prep.spec.template.q.tobytes(),
+            prep.x0.tobytes(),
+            prep.theta.tobytes(),
+            prep.nlp.structure,
+        )
+        memo = self.__dict__.setdefault("_prefits", {})
+        if key in memo:
+            return memo[key]
+        nlp, m = prep.nlp, self.model
+        run = evaluate_fixed_design(prep, prep.x0)
+        N = nlp.structure.knots
+        dy = run.x[nlp.n_p : nlp.n_p + nlp.n_dy].reshape(nlp.dy_shape, order="F") * nlp.dy_scale
+        d0 = float(prep.initial[m.param_names.index(m.time_scale)])
+        b, a = butter(2, min(PREFIT_CUTOFF_KHZ * 2 * d0, 0.99))
+        Y = np.array(prep.spec.template.q, dtype=float)
+        for c, j in enumerate(range(m.n) if nlp.state else nlp.perturbed):
+            Y[:, j] += filtfilt(b, a, dy[:, c])[:N]
+        source = f"{prep.spec.template.source}, fitted to the start design ({run.status})"
+        out = replace(prep.spec.template, q=Y, source=source)
+        if len(memo) >= 16:
+            memo.pop(next(iter(memo)))
+        memo[key] = out
+        return out
 
     @property
     def nlp(self) -> DesignNLP:

@@ -13,6 +13,8 @@ nothing is inferred from a file name. Layout::
     transmission = "linear"             # or "cubic"
     wing = "1A1 (SDAB wing)"
     model = "sdab"                      # a key of measured.VARIANTS; omit if the wing is unknown
+    spar_rest_angles_deg = [45.45, 45.8]  # the pitch columns' spars on the flat wing [deg]
+    authors_wing_length_mm = 18.0       # L_w the authors' code gives this wing [mm] (optional)
     [tables.sdab1.voltage_codes]        # table voltage -> drive voltage and wing side
     181 = { voltage_V = 180.0, side = "right" }
 
@@ -61,7 +63,7 @@ PACKAGED_MANIFEST = (
 
 _TABLE_KEYS = {
     "files", "description", "vehicle", "actuator", "transmission", "wing", "model",
-    "voltage_codes",
+    "voltage_codes", "spar_rest_angles_deg", "authors_wing_length_mm",
 }  # fmt: skip
 _KIN_KEYS = {
     "files", "description", "vehicle", "transmission", "wing", "model", "frequency_hz",
@@ -87,6 +89,14 @@ class TableEntry:
         Model variant drawn against it (None: wing geometry not known).
     voltage_codes : dict
         Table voltage [V] -> (drive voltage [V], wing side).
+    spar_rest_angles_deg : tuple of float or None
+        The angles of the spars of the pitch columns (``spar1``, ``spar2``) on the flat wing
+        [deg], for the authors' pitch reading
+        (:func:`~templatedesign.models.robobee.kinematics.pitch.pitch_from_spar_projection`);
+        None: 45 deg each (the authors' default).
+    authors_wing_length_mm : float or None
+        The wing length L_w the authors' code gives this wing [mm] (Fig. 6 reports the lift gain
+        with it as a one-change variant); None: not known.
     """
 
     id: str
@@ -98,6 +108,8 @@ class TableEntry:
     wing: str = "unknown"
     model: str | None = None
     voltage_codes: dict[float, tuple[float, str]] = field(default_factory=dict)
+    spar_rest_angles_deg: tuple[float, float] | None = None
+    authors_wing_length_mm: float | None = None
 
     @property
     def variant(self) -> str | None:
@@ -254,6 +266,19 @@ def _voltage_codes(d: Any, path: str, where: str) -> dict[float, tuple[float, st
     return out
 
 
+def _rest_angles(d: Mapping[str, Any], path: str, where: str) -> tuple[float, float] | None:
+    v = d.get("spar_rest_angles_deg")
+    if v is None:
+        return None
+    ok = isinstance(v, list) and len(v) == 2
+    ok = ok and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in v)
+    if not ok or not all(0 < x < 90 for x in v):
+        raise _err(path, f"{where}.spar_rest_angles_deg",
+                   f"expected two angles in (0, 90) deg, got {v!r}",
+                   "give spar_rest_angles_deg = [spar1, spar2] in degrees")  # fmt: skip
+    return float(v[0]), float(v[1])
+
+
 def _check_model(model: str | None, path: str, where: str) -> None:
     from .measured import VARIANTS
 
@@ -293,6 +318,11 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
             transmission=_str(d, "transmission", p, w, "unknown"),
             wing=_str(d, "wing", p, w, "unknown"), model=model,
             voltage_codes=_voltage_codes(d.get("voltage_codes"), p, f"{w}.voltage_codes"),
+            spar_rest_angles_deg=_rest_angles(d, p, w),
+            authors_wing_length_mm=(
+                _number(d, "authors_wing_length_mm", p, w)
+                if "authors_wing_length_mm" in d else None
+            ),
         )  # fmt: skip
     kinematics: dict[str, KinematicsEntry] = {}
     for k, d in raw.get("kinematics", {}).items():

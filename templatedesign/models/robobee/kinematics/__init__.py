@@ -36,7 +36,8 @@ model's aerodynamic model) from the measured ``phi, dphi/dt, psi`` and the wing 
 
 Layout: :mod:`.presets` (wing geometry and drive per vehicle, read from the model's presets),
 :mod:`.cycle` (the smoothed cycle and its Fourier series), :mod:`.markers` (steps 1-4 from
-tracked points), :mod:`.lift_power` (the Fig. 6 estimate).
+tracked points), :mod:`.lift_power` (the Fig. 6 estimate), :mod:`.pitch` (the pitch amplitude
+from the tables' projected spar angles, under the authors' reading and the projected one).
 """
 
 from __future__ import annotations
@@ -44,6 +45,13 @@ from __future__ import annotations
 from .cycle import PeriodicKnots, WingKinematics
 from .lift_power import LiftPowerEstimate, predict_lift_power
 from .markers import load_wing_kinematics, wing_kinematics_from_markers
+from .pitch import (
+    DEFAULT_PITCH_READING,
+    PITCH_READINGS,
+    pitch_as_projected,
+    pitch_from_spar_projection,
+    table_pitch_amplitude,
+)
 from .presets import SDAB_SPAR_DISTANCES_MM, WING_PRESETS, WingPreset
 
 __all__ = [
@@ -56,4 +64,9 @@ __all__ = [
     "wing_kinematics_from_markers",
     "load_wing_kinematics",
     "predict_lift_power",
+    "PITCH_READINGS",
+    "DEFAULT_PITCH_READING",
+    "pitch_from_spar_projection",
+    "pitch_as_projected",
+    "table_pitch_amplitude",
 ]

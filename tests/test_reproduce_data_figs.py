@@ -98,8 +98,10 @@ def test_user_manifest_replaces_the_shipped_one(tmp_path):
     man = tmp_path / "m.toml"
     man.write_text(
         '[tables.base]\nfiles = ["my run 3.csv"]\nmodel = "sdab"\n'
+        "spar_rest_angles_deg = [45.45, 45.8]\n"
         '[tables.base.voltage_codes]\n181 = { voltage_V = 180.0, side = "right" }\n'
         '[tables.mine]\nfiles = ["new.csv"]\nmodel = "sdab-nonlinear-highar"\n'
+        "spar_rest_angles_deg = [45.0, 46.0]\n"
         '[pairs.p]\noriginal = "base"\nmodified = "mine"\nfigure = "fig6"\n'
     )
     out = fig6.run(tmp_path / "o", data_dir=tmp_path, manifest=man)
@@ -211,5 +213,91 @@ def test_fig6_paper_pairing_and_lift_gain(fig6):
     assert s["lift_gain"] == pytest.approx(m["lift_mg"].max() / o["lift_mg"].max() - 1, rel=1e-9)
     v2 = (m["lift_mg"] / m["voltage_V"] ** 2).mean() / (o["lift_mg"] / o["voltage_V"] ** 2).mean()
     assert s["normalised_lift_gain"] == pytest.approx(v2 - 1, rel=1e-9)
-    # the paper: about 30-35 % more lift and voltage-normalised lift
-    assert 0.25 < s["lift_gain"] < 0.40 and 0.2 < s["normalised_lift_gain"] < 0.40
+    # the points and lift_gain are under the default pitch reading, the authors'
+    assert s["pitch_reading"] == "authors" and set(o["pitch_reading"]) == {"authors"}
+    assert s["lift_gain"] == s["lift_gain_authors_pitch"]
+    assert s["normalised_lift_gain"] == s["normalised_lift_gain_authors_pitch"]
+    # the paper: about 30-35 % more lift and voltage-normalised lift; the authors' reading gives
+    # about +20 % largest lift, the projected one about +33 %
+    assert 0.12 < s["lift_gain"] < 0.28 and 0.2 < s["normalised_lift_gain"] < 0.40
+    assert 0.25 < s["lift_gain_projected_pitch"] < 0.40
+
+
+#: The authors' spar rest angles [deg] and wing lengths [mm] of the Fig. 6 pair's wings (their
+#: wing table: membrane length + hinge offset + 3.28 mm root offset).
+AUTHORS_WINGS = {"sdab1": ((45.45, 45.8), 12.42 + 2.3 + 3.28),
+                 "mod4_b_h2": ((45.0, 46.0), 13.8 + 2.3 + 3.28)}  # fmt: skip
+
+
+def _authors_pitch(spars, rest):
+    """Mean over the recorded columns of acos(1 - tan a / tan a0) [deg] (written out here)."""
+    vals = [np.degrees(np.arccos(1 - np.tan(np.radians(a)) / np.tan(np.radians(a0))))
+            for a, a0 in zip(spars, rest) if a != 0]  # fmt: skip
+    return float(np.mean(vals))
+
+
+def _ideal_lift_mg(stroke_pp_deg, pitch_deg, f_hz, wing_area, wing_length, n=4000):
+    """Mean of (1/2) rho dphi^2 A_w L_w^2 r2^2 1.8 sin(2 alpha) sign(-dphi), alpha = 90 - psi,
+    over phi = (S/2) sin wt, psi = -P cos wt (an independent quadrature of the Fig. 6 lift)."""
+    th = 2 * np.pi * np.arange(n) / n
+    w = 2 * np.pi * f_hz / 1000.0
+    dphi = np.radians(stroke_pp_deg) / 2 * w * np.cos(th)
+    alpha = np.pi / 2 + np.radians(pitch_deg) * np.cos(th)
+    lift = 0.5 * 1.225e-3 * dphi**2 * wing_area * wing_length**2 * 0.551**2
+    lift = lift * 1.8 * np.sin(2 * alpha) * np.sign(-dphi)
+    return float(np.mean(lift)) * 1000.0 / 9.81
+
+
+def test_fig6_pitch_readings_and_footnote12(fig6):
+    """Both readings of the pitch columns: gains, footnote-12 lift, one-change variants."""
+    import pandas as pd
+
+    from templatedesign.reproduce.measured import VARIANTS
+
+    s = fig6.summary
+    pts = pd.read_csv(next(p for p in fig6.files if p.name == "fig6_points.csv"))
+    # the pitch column of the points is the authors' conversion of the raw table columns
+    for name, (rest, _) in AUTHORS_WINGS.items():
+        raw = [r for r in raw_rows(DATA / (SDAB1 if name == "sdab1" else f"{name}.csv"))
+               if r[3] != 0]  # fmt: skip
+        got = pts[pts["name"] == name].sort_values("line")
+        want = [_authors_pitch(r[3:5], rest) for r in raw]
+        np.testing.assert_allclose(got["pitch_deg"], want, rtol=1e-12)
+        # lift of every point by an independent quadrature of the quasi-steady lift
+        var = VARIANTS[got["variant"].iloc[0]]
+        lift = [_ideal_lift_mg(r[2], p, r[1], var.wing_area_mm2, var.wing_length_mm)
+                for r, p in zip(raw, want)]  # fmt: skip
+        np.testing.assert_allclose(got["lift_mg"], lift, rtol=1e-6)
+    # the two readings: both gains positive, different by more than 5 points
+    ga, gp = s["lift_gain_authors_pitch"], s["lift_gain_projected_pitch"]
+    assert ga > 0 and gp > 0 and gp - ga > 0.05
+    # footnote 12: the paper's model under-predicts the 135 mg measured per SDAB wing; the
+    # authors' reading does (by some 10-30 %), the projected reading over-predicts
+    assert s["footnote12_measured_lift_mg"] == 135.0 and s["footnote12_dataset"] == "sdab1"
+    assert 0.7 * 135 < s["predicted_lift_mg_authors_pitch"] < 0.9 * 135
+    assert s["predicted_lift_mg_projected_pitch"] > 135
+    assert s["predicted_lift_mg_authors_pitch"] == pytest.approx(s["original_max_lift_mg"])
+    # the authors' wing lengths: every lift scales by (L_w / L_w,variant)^2
+    lo, lm = (
+        AUTHORS_WINGS[n][1] / VARIANTS[m].wing_length_mm
+        for n, m in (("sdab1", "sdab"), ("mod4_b_h2", "sdab-nonlinear-highar"))
+    )
+    assert s["predicted_lift_mg_authors_pitch_authors_wing_length"] == pytest.approx(
+        s["predicted_lift_mg_authors_pitch"] * lo**2, rel=1e-9
+    )
+    assert 1 + s["lift_gain_authors_pitch_authors_wing_length"] == pytest.approx(
+        (1 + ga) * (lm / lo) ** 2, rel=1e-9
+    )
+    # the authors' tau changes the power (q_act = tau^-1(stroke)), not the lift
+    assert s["lift_gain_authors_pitch_authors_tau"] == pytest.approx(ga, rel=1e-12)
+    assert s["power_at_max_lift_ratio_authors_pitch_authors_tau"] != pytest.approx(
+        s["power_at_max_lift_ratio_authors_pitch"], rel=1e-3
+    )
+    assert any("Pitch readings" in n for n in fig6.notes)
+
+
+def test_fig6_unknown_pitch_reading():
+    from templatedesign.reproduce import fig6
+
+    with pytest.raises(ValueError, match="unknown pitch reading"):
+        fig6.measured_rows(load_manifest().find(DATA), pitch_reading="mean")

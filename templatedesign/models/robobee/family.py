@@ -3,8 +3,9 @@
 - ``constraints.min_lift_mg``: the wing's spelling of a floor on the mean of its ``lift`` output
   [mg]. With the structural option ``lift = "exact"`` (default) it is the core's output bound
   ``outputs.lift.min_mean`` (in mN); with ``lift = "linear"`` it is the paper's approximate form
-  A_w >= alpha delta (Sec. III-A.3.e), alpha calibrated per solve at the initial design; with
-  ``lift = "off"`` it is ignored.
+  A_w >= alpha delta (Sec. III-A.3.e), alpha calibrated per solve at the initial design (the lift
+  of the template at the knot time ``constraints.min_lift_calibration_delta`` if given, else at
+  the initial design's own); with ``lift = "off"`` it is ignored.
 - Derived metrics with the DESIGN §5 names (``mean_lift_mg``, ``specific_lift``, ``aspect_ratio``,
   ``wing_length_mm``, ``stroke_amplitude_deg``, ``hinge_amplitude_deg``) and the verification's
   compared quantities (stroke and hinge amplitude, mean lift).
@@ -32,7 +33,7 @@ from ...model.declarations import ConstraintData
 from ...model.family import ModelFamily, OutputBounds
 from ...model.model import Model
 from .aero import DEFAULT_AERO, AeroModel
-from .paper import PAPER_WING_OVERRIDES
+from .paper import paper_wing_overrides
 from .wing import wing_builder
 
 __all__ = ["FlappingWingFamily", "MG_PER_MN", "bigbee", "flapping_wing", "sdab"]
@@ -67,10 +68,19 @@ class FlappingWingFamily(ModelFamily):
 
     def data(self, options: Mapping[str, str]) -> tuple[ConstraintData, ...]:
         floor = ConstraintData("min_lift_mg", 0.0, "mg", lower=0.0, description="mean lift floor")
+        # read by the linear form only; accepted with every form, so that a formulation giving it
+        # holds when a config chooses another lift form
+        calibration = ConstraintData(
+            "min_lift_calibration_delta",
+            0.0,
+            "ms",
+            lower=0.0,
+            description="knot time of the template lift that calibrates alpha (0: delta0)",
+        )
         if options.get("lift") == "linear":
             alpha = ConstraintData("min_lift_alpha", 0.0, "mm^2/ms", lower=0.0, computed=True)
-            return (floor, alpha)
-        return (floor,)
+            return (floor, alpha, calibration)
+        return (floor, calibration)
 
     def translate(self, model, data, outputs, options):
         data, outputs = dict(data), dict(outputs)
@@ -109,6 +119,14 @@ class FlappingWingFamily(ModelFamily):
         At fixed kinematics the quasi-steady lift grows as (A_w / delta)^2 AR, so
         alpha = (A_w0 / delta0) sqrt(min_lift / lift0 * AR0 / AR_min): calibrated at the initial
         design and made conservative for the smallest admissible aspect ratio (as the authors did).
+
+        ``lift0`` is the mean lift of the template at the initial design. By default the template
+        is played at the initial design's knot time delta0, so lift0 and A_w0 / delta0 belong to
+        one cycle. With ``min_lift_calibration_delta`` = delta_L > 0 [ms] the lift is the one at
+        knot time delta_L, lift0 (delta0 / delta_L)^2 (exact: the quasi-steady lift is quadratic
+        in the rates), while A_w0 / delta0 keeps delta0. That is the authors' calibration
+        (:mod:`.paper`): their ``avgLift0`` is the lift of their 160 Hz template, their ``dt`` the
+        0.0758 ms (164.9 Hz) of the initial design, which makes alpha larger by delta_L / delta0.
         """
         if options.get("lift") != "linear":
             return {}
@@ -118,6 +136,9 @@ class FlappingWingFamily(ModelFamily):
         lift0 = float(initial_output_means()["lift"]) * MG_PER_MN
         if lift0 <= 0:
             return {"min_lift_alpha": 0.0}
+        delta_l = float(data.get("min_lift_calibration_delta", 0.0))
+        if delta_l > 0:
+            lift0 *= (initial["delta"] / delta_l) ** 2
         ar0 = initial["Aw"] / initial["cbar2"]
         ar_min = float(data.get("ar_min", 0.0)) or ar0
         alpha = initial["Aw"] / initial["delta"] * math.sqrt(want / lift0 * max(ar0 / ar_min, 1.0))
@@ -168,8 +189,8 @@ class FlappingWingFamily(ModelFamily):
         return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
 
     def formulation(self, name: str, model) -> dict[str, Any]:
-        """The wing's part of the ``paper`` formulation (:data:`.paper.PAPER_WING_OVERRIDES`)."""
-        return dict(PAPER_WING_OVERRIDES) if name == "authors" else {}
+        """The wing's part of the ``authors`` formulation (:func:`.paper.paper_wing_overrides`)."""
+        return paper_wing_overrides(model) if name == "authors" else {}
 
     def presets(self) -> dict[str, Callable[..., Model]]:
         """``sdab`` and ``bigbee`` (:func:`flapping_wing` of each preset)."""

@@ -12,6 +12,14 @@ pressure at (y_cp, r_cp cbar), y_cp = r1 L_w, L_w = A_w / cbar. Hinge stiffness 
 linear in the hinge width. Aerodynamics are quasi-steady blade-element forces at the centre of
 pressure (replaceable, :mod:`templatedesign.models.robobee.aero`).
 
+With the model key ``frozen_aero_arms = 1`` the aerodynamic force acts through the moment arms of the
+initial design, as in the authors' code (``flapopt/w2d_model.jl``: the aerodynamic torque
+``Jaero' Faero`` is evaluated at the initial parameters and scaled by ``A_w^2 AR``): the force
+magnitude (1/2) rho dphi^2 A_w L_w^2 r2^2 is still that of the design, but the point it acts at
+(spanwise r1 L_w0, chordwise r_cp cbar0) is the initial design's, so the stroke torque scales as
+A_w L_w^2 and the hinge torque likewise, not as A_w L_w^3 and A_w L_w^2 cbar. Default 0: the centre
+of pressure moves with the design.
+
 :func:`wing_builder` declares the model of a preset; the wing's family
 (:mod:`templatedesign.models.robobee.family`) attaches itself and builds it
 (:func:`~templatedesign.models.robobee.family.flapping_wing`).
@@ -138,8 +146,10 @@ def wing_builder(
         keeps it (``model.family.aero``) for the estimates that use the same lift.
     **overrides : float
         Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
-        ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``) or
-        any initial parameter value by name (``cbar2``, ``tau1``, ...).
+        ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``),
+        any initial parameter value by name (``cbar2``, ``tau1``, ...), or ``frozen_aero_arms``
+        (1: the aerodynamic moment arms of the initial design, as the authors' code; 0, the
+        default: those of the design; see the module docstring).
 
     Returns
     -------
@@ -154,6 +164,13 @@ def wing_builder(
     initial = dict(spec["initial"])
     qact_max = float(overrides.pop("qact_max", spec["qact_max"]))
     force_amp = float(overrides.pop("force_amplitude", spec["force_amplitude"]))
+    frozen = overrides.pop("frozen_aero_arms", 0.0)
+    if frozen not in (0, 1):
+        raise ModelError(
+            f"frozen_aero_arms = {frozen} is neither 0 nor 1",
+            where="model.frozen_aero_arms",
+            fix="give 1 (moment arms of the initial design) or 0 (of the design, the default)",
+        )
     for key, value in overrides.items():
         if key in consts:
             consts[key] = float(value)
@@ -162,7 +179,8 @@ def wing_builder(
         else:
             raise ModelError(
                 f"unknown flapping-wing override {key!r}",
-                fix=f"use one of {sorted([*consts, *initial, 'qact_max', 'force_amplitude'])}",
+                fix="use one of "
+                + f"{sorted([*consts, *initial, 'qact_max', 'force_amplitude', 'frozen_aero_arms'])}",
             )
     for key, value in (("qact_max", qact_max), ("force_amplitude", force_amp)):
         if not value > 0 or value == float("inf"):
@@ -172,7 +190,7 @@ def wing_builder(
                 fix="give a value > 0",
             )
     aero = aero or DEFAULT_AERO
-    return _build(preset, spec, consts, initial, qact_max, force_amp, aero)
+    return _build(preset, spec, consts, initial, qact_max, force_amp, aero, frozen=bool(frozen))
 
 
 def _build(
@@ -183,6 +201,8 @@ def _build(
     qact_max: float,
     force_amp: float,
     aero: AeroModel,
+    *,
+    frozen: bool = False,
 ) -> ModelBuilder:
     b = ModelBuilder(f"flapping_wing[{preset}]")
     phi = b.coordinate("phi", unit="rad", actuated=True)
@@ -208,8 +228,8 @@ def _build(
     Lw = P["Aw"] / cbar
     ycp = C["r1"] * Lw
 
-    def point(d: sp.Expr) -> sp.Matrix:
-        local = sp.Matrix([-d * sp.sin(psi.q), ycp, -d * sp.cos(psi.q)])
+    def point(d: sp.Expr, span: sp.Expr = ycp) -> sp.Matrix:
+        local = sp.Matrix([-d * sp.sin(psi.q), span, -d * sp.cos(psi.q)])
         Rz = sp.Matrix(
             [
                 [sp.cos(phi.q), -sp.sin(phi.q), 0],
@@ -236,7 +256,11 @@ def _build(
     )  # fmt: skip
     drag_dir = sp.Matrix([sp.cos(phi.q), sp.sin(phi.q), 0])
     force = drag * sp.sign(phi.dq) * drag_dir + sp.Matrix([0, 0, lift])
-    b.point_force(point(C["r_cp"] * cbar), force)
+    if frozen:  # the moment arms of the initial design (numbers), the force of the design
+        cbar0 = sp.Float(initial["cbar2"]) ** sp.Rational(1, 2)
+        b.point_force(point(C["r_cp"] * cbar0, C["r1"] * sp.Float(initial["Aw"]) / cbar0), force)
+    else:
+        b.point_force(point(C["r_cp"] * cbar), force)
     b.output("lift", lift, unit="mN")
     b.output("drag", drag, unit="mN")
 
@@ -285,5 +309,6 @@ def _build(
         drive_frequency_hz=spec["drive_frequency_hz"],
         force_amplitude_mN=force_amp,
     )
-    b.metadata(preset=preset, description=spec["description"], sources=spec["sources"])
+    extra = {"frozen_aero_arms": True} if frozen else {}
+    b.metadata(preset=preset, description=spec["description"], sources=spec["sources"], **extra)
     return b

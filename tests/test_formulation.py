@@ -7,7 +7,7 @@ import json
 import pytest
 
 from templatedesign.cli import main
-from templatedesign.config.files import build
+from templatedesign.config.files import build, formulation_record
 from templatedesign.config.schema import validate, with_defaults
 from templatedesign.design.formulation import formulation_overrides
 from templatedesign.errors import ConfigError
@@ -15,19 +15,65 @@ from templatedesign.models import flapping_wing, resonator
 
 
 def test_paper_overrides_are_the_authors_values():
+    """The values of the authors' code (flapopt/: w2d_paramopt.jl opt1, w2d_model.jl, run_w2d.jl)."""
     wing = flapping_wing("sdab")
     ours = formulation_overrides("ours", wing)
     paper = formulation_overrides("paper", wing)
     assert ours == {}
     assert paper["solver.perturb"] == "all" and paper["solver.lift"] == "linear"
-    assert paper["constraints.density_min"] == 0.01 and paper["constraints.density_max"] == 0.02
+    # estimateWingDensity: rholims = [0.009, 0.02]
+    assert paper["constraints.density_min"] == 0.009 and paper["constraints.density_max"] == 0.02
     assert (paper["constraints.ar_min"], paper["constraints.ar_max"]) == (4.0, 6.0)
     assert paper["constraints.tau2_max_ratio"] == 2.0
-    assert formulation_overrides("paper", flapping_wing("bigbee")) == paper  # the family's values
+    # POPTS.plimsL / plimsU; the knot time through cycleFreqLims = [0.3, 0.05] kHz
+    bounds = {k.split(".")[1]: v for k, v in paper.items() if k.startswith("bounds.")}
+    assert bounds == {
+        "cbar2": (0.1, 50.0),
+        "tau1": (1.0, 3.5),
+        "mw": (0.1, 100.0),
+        "w_hinge": (0.5, 20.0),
+        "tau2": (0.0, 100.0),
+        "Aw": (20.0, 500.0),
+    }
+    assert (paper["constraints.frequency_min_hz"], paper["constraints.frequency_max_hz"]) == (
+        50.0,
+        300.0,
+    )
+    # rcopnondim = 0.4; the aerodynamic torque at the initial design scaled by Aw^2 AR
+    assert paper["model.r_cp"] == 0.4 and paper["model.frozen_aero_arms"] == 1.0
+    # avgLift0 of the 160 Hz template (knot time 1 / (80 x 0.16 kHz)) with param0's dt
+    assert paper["constraints.min_lift_calibration_delta"] == pytest.approx(1000 / (80 * 160))
+    big = formulation_overrides("paper", flapping_wing("bigbee"))  # the family's values
+    assert big["constraints.min_lift_calibration_delta"] == pytest.approx(1000 / (80 * 80))
+    key = "constraints.min_lift_calibration_delta"
+    assert {k: v for k, v in big.items() if k != key} == {
+        k: v for k, v in paper.items() if k != key
+    }
     assert formulation_overrides("paper") == {"solver.perturb": "all"}  # generic part
     assert formulation_overrides("paper", resonator()) == {"solver.perturb": "all"}
     with pytest.raises(ConfigError, match="unknown formulation"):
         formulation_overrides("theirs", wing)
+
+
+def test_model_keys_of_the_formulation_rebuild_the_model():
+    """``model.r_cp`` and ``model.frozen_aero_arms`` reach the model the problem is built on; a
+    model key the config gives keeps its value (and is reported as kept)."""
+    built = build(validate({"formulation": "authors"}))
+    assert built.model.constant_values()["r_cp"] == 0.4
+    assert built.model.metadata.get("frozen_aero_arms") is True
+    assert (
+        built.model.content_hash == flapping_wing("sdab", r_cp=0.4, frozen_aero_arms=1).content_hash
+    )
+    rec = formulation_record(built)
+    assert rec["settings"]["model.r_cp"] == 0.4 and rec["kept"] == []
+    own = build(validate({"formulation": "authors", "model": {"r_cp": 0.3}}))
+    assert own.model.constant_values()["r_cp"] == 0.3 and own.config.model["frozen_aero_arms"] == 1
+    assert formulation_record(own)["kept"] == ["model.r_cp"]
+    assert formulation_record(own)["settings"]["model.r_cp"] == 0.3
+    plain = build(validate({}))
+    assert plain.model.constant_values()["r_cp"] == 0.25 and "frozen_aero_arms" not in (
+        plain.model.metadata
+    )
 
 
 def test_config_values_win_over_the_formulation():
@@ -35,7 +81,7 @@ def test_config_values_win_over_the_formulation():
     cfg = validate(raw)
     out = with_defaults(cfg, formulation_overrides("paper", flapping_wing("sdab")))
     assert out.solver.perturb == "passive" and out.solver.options == {"lift": "linear"}
-    assert out.constraints["density_min"] == 0.01 and raw == {
+    assert out.constraints["density_min"] == 0.009 and raw == {
         "formulation": "authors",
         "solver": {"perturb": "passive"},
     }  # the input is not changed
@@ -43,7 +89,7 @@ def test_config_values_win_over_the_formulation():
     built = build(validate({"formulation": "authors"}))
     assert built.config.formulation == "authors" and built.config.solver.perturb == "all"
     assert built.config.solver.options["lift"] == "linear"
-    assert built.config.constraints["density_min"] == 0.01
+    assert built.config.constraints["density_min"] == 0.009
     # a family key given in the config's own spelling (solver.lift) keeps its value too
     own = build(validate({"formulation": "authors", "solver": {"lift": "exact"}})).config
     assert own.solver.options == {"lift": "exact"} and own.solver.perturb == "all"
@@ -65,7 +111,7 @@ def test_optimize_paper_formulation_verifies_with_the_papers_active_set(capsys):
     assert "actuator_displacement" in active
     p = doc["params"]
     assert p["tau2"] == pytest.approx(2 * p["tau1"], rel=1e-6)
-    assert p["mw"] == pytest.approx(0.01 * p["Aw"], rel=1e-6)
+    assert p["mw"] == pytest.approx(0.009 * p["Aw"], rel=1e-6)
     # the linear lift form holds A_w >= alpha delta, not the lift itself: the attained lift is short
     assert doc["metrics"]["mean_lift_mg"] < 0.9 * doc["requested"]["min_lift_mg"]
 

@@ -336,7 +336,12 @@ def _check_own_model_entries(cfg: Config, source: str) -> None:
 
 def _formulated(cfg: Config, source: str, cache: dict) -> Config:
     """The config under its formulation: the generic overrides and those of the model's family
-    (:meth:`~templatedesign.model.ModelFamily.formulation`), where the config sets nothing."""
+    (:meth:`~templatedesign.model.ModelFamily.formulation`), where the config sets nothing.
+
+    The family is asked with the model of the config as given; a ``model.*`` override (the wing's
+    ``model.r_cp``, ``model.frozen_aero_arms``) lands in the returned config's ``[model]`` table,
+    so the model the problem is built on (:func:`_model` of the returned config) has it.
+    """
 
     overrides = formulation_overrides(cfg.formulation, _model(cfg, source, cache))
     return with_defaults(cfg, overrides, source=source) if overrides else cfg

@@ -12,7 +12,7 @@
 - The template recipe of the paper: the initial design driven open loop, one steady cycle scaled to
   the requested peak-to-peak stroke and hinge (``template.stroke_pp_deg``, ``hinge_pp_deg``).
 
-- Its part of the ``paper`` formulation (:mod:`templatedesign.models.robobee.paper`), its drawing
+- Its part of the ``authors`` formulation (:mod:`templatedesign.models.robobee.paper`), its drawing
   (:class:`~templatedesign.models.robobee.draw.WingSection`) and its presets, the named models
   ``sdab`` and ``bigbee`` of :func:`flapping_wing`.
 

@@ -1,4 +1,4 @@
-"""The flapping wing's part of the ``authors`` formulation (:mod:`templatedesign.design.formulation`).
+"""The wing's part of the ``authors`` formulation (:mod:`templatedesign.design.formulation`).
 
 The authors' formulation of the wing problem as their public code computes it (repository
 avikde/robobee3d, folder ``flapopt/``: ``w2d_model.jl`` the model, ``w2d_paramopt.jl`` the
@@ -18,7 +18,7 @@ override (:func:`paper_wing_overrides`; a key the config gives keeps its value):
 - **Wing density** ``rho_min A_w <= m_w <= rho_max A_w`` with ``rho_min = 0.009`` and
   ``rho_max = 0.02`` mg/mm^2: ``estimateWingDensity`` returns ``rholims = [0.009, 0.02]`` ("from
   param0 = 0.5/54.4"), which ``opt1`` uses unless its argument ``wingdens1`` is given; only their
-  Fig. 4C sweep gives it (``wdens = 0.01 ... 0.013``).
+  Fig. 4C sweep gives it (``nonlinBenefit`` of ``w2d_nlbenefit.jl``, ``wdens = 0.01 ... 0.013``).
 - **Aspect ratio** 4 <= A_w / cbar^2 <= 6 (``wingARconstraintLin(maxAR=6, minAR=4)``).
 - **Transmission nonlinearity** 0 <= tau2 <= 2 tau1 (``opt1``'s ``τ21ratiolim = 2.0``).
 - **Parameter bounds** (``POPTS.plimsL`` / ``plimsU`` of ``run_w2d.jl``, "These are the actual

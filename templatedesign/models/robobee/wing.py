@@ -12,13 +12,14 @@ pressure at (y_cp, r_cp cbar), y_cp = r1 L_w, L_w = A_w / cbar. Hinge stiffness 
 linear in the hinge width. Aerodynamics are quasi-steady blade-element forces at the centre of
 pressure (replaceable, :mod:`templatedesign.models.robobee.aero`).
 
-With the model key ``frozen_aero_arms = 1`` the aerodynamic force acts through the moment arms of the
-initial design, as in the authors' code (``flapopt/w2d_model.jl``: the aerodynamic torque
+With the model key ``frozen_aero_arms = 1`` the aerodynamic force acts through the moment arms of
+the initial design, as in the authors' code (``flapopt/w2d_model.jl``: the aerodynamic torque
 ``Jaero' Faero`` is evaluated at the initial parameters and scaled by ``A_w^2 AR``): the force
 magnitude (1/2) rho dphi^2 A_w L_w^2 r2^2 is still that of the design, but the point it acts at
-(spanwise r1 L_w0, chordwise r_cp cbar0) is the initial design's, so the stroke torque scales as
-A_w L_w^2 and the hinge torque likewise, not as A_w L_w^3 and A_w L_w^2 cbar. Default 0: the centre
-of pressure moves with the design.
+(spanwise r1 L_w0, chordwise r_cp cbar0) is the initial design's, so both torques scale as
+A_w L_w^2 (= A_w^2 AR), not as A_w L_w^3 (stroke) and A_w L_w^2 cbar (hinge). The initial design
+is the model's (its declared initial values, ``cbar2`` and ``Aw`` overrides included), not a
+solve's ``initial`` table. Default 0: the centre of pressure moves with the design.
 
 :func:`wing_builder` declares the model of a preset; the wing's family
 (:mod:`templatedesign.models.robobee.family`) attaches itself and builds it
@@ -177,10 +178,9 @@ def wing_builder(
         elif key in initial:
             initial[key] = float(value)
         else:
+            known = [*consts, *initial, "qact_max", "force_amplitude", "frozen_aero_arms"]
             raise ModelError(
-                f"unknown flapping-wing override {key!r}",
-                fix="use one of "
-                + f"{sorted([*consts, *initial, 'qact_max', 'force_amplitude', 'frozen_aero_arms'])}",
+                f"unknown flapping-wing override {key!r}", fix=f"use one of {sorted(known)}"
             )
     for key, value in (("qact_max", qact_max), ("force_amplitude", force_amp)):
         if not value > 0 or value == float("inf"):

@@ -82,6 +82,11 @@ class Template:
         Physical time per knot of the source motion [ms], when it has one.
     info : mapping
         Free-form numbers about the source (for reports).
+    velocities : ndarray, shape (N + 1, n), optional
+        Velocities at N + 1 knots [unit per knot], for the whole-state perturbation (its
+        positions and velocities are independent); a template fitted to a design under it
+        carries them. Default: the positions' periodic central differences. Dropped by
+        :meth:`scaled` and :meth:`resampled`.
     """
 
     q: np.ndarray
@@ -89,6 +94,7 @@ class Template:
     source: str = "user"
     delta: float | None = None
     info: Mapping[str, float] = field(default_factory=dict)
+    velocities: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=float)
@@ -102,6 +108,14 @@ class Template:
         if not np.all(np.isfinite(q)):
             raise ConfigError("template positions contain NaN or infinite values")
         object.__setattr__(self, "q", q)
+        if self.velocities is not None:
+            v = np.asarray(self.velocities, dtype=float)
+            if v.shape != (q.shape[0] + 1, q.shape[1]) or not np.all(np.isfinite(v)):
+                raise ConfigError(
+                    f"template velocities have shape {v.shape}, expected finite values of shape "
+                    f"({q.shape[0] + 1}, {q.shape[1]}) (knots + 1, coordinates)"
+                )
+            object.__setattr__(self, "velocities", v)
 
     @property
     def knots(self) -> int:
@@ -144,7 +158,7 @@ class Template:
                 raise ConfigError(f"cannot scale coordinate {name!r}: it does not move")
             mean = q[:, j].mean()
             q[:, j] = mean + (q[:, j] - mean) * (pp / cur)
-        return replace(self, q=q, source=f"{self.source}, scaled")
+        return replace(self, q=q, source=f"{self.source}, scaled", velocities=None)
 
     def resampled(self, knots: int) -> Template:
         """The same cycle at a different number of knots (Fourier resampling).
@@ -159,7 +173,7 @@ class Template:
         Template
         """
         d = None if self.delta is None else self.delta * self.knots / knots
-        return replace(self, q=periodic_resample(self.q, knots), delta=d)
+        return replace(self, q=periodic_resample(self.q, knots), delta=d, velocities=None)
 
 
 def sinusoid_template(

@@ -129,7 +129,20 @@ class ResultAssembly:
             m, params, traj["q"], traj["dq"], np.sum(traj["u"] * traj["v"], axis=1)
         )
         warm_start = best.warm_start(nlp.structure) if best.success else None
-        best, energy_message = _energy_checked(best, balance, metrics)
+        energy_note = ""
+        if nlp.state:
+            # positions and velocities perturbed independently: the predicted cycle is not a
+            # motion, so its energy need not balance; the simulation judges the design
+            if not balance.ok:
+                energy_note = (
+                    f"; note: the predicted cycle's energy does not balance ({balance.describe()})"
+                    ": under the whole-state perturbation (solver.perturb = 'state') its "
+                    "positions and velocities are independent, so the prediction is not a "
+                    "motion; the verification by simulation judges the design"
+                )
+            energy_message = ""
+        else:
+            best, energy_message = _energy_checked(best, balance, metrics)
         if not data.get("tau2_min_ratio"):  # with ratio 0 it is the bound tau2 >= 0, shown as such
             constraints.pop(TRANSMISSION_NONLINEARITY_MIN, None)
             active = [a for a in active if a != TRANSMISSION_NONLINEARITY_MIN]
@@ -189,6 +202,7 @@ class ResultAssembly:
         )
         if best.success:
             msg = f"optimal design found ({best.status}, {best.iterations} iterations)"
+            msg += energy_note
             for name, r in prep.spec.ratios.items():  # the rows bound the ratio for mean(den) > 0
                 if (r.min is not None or r.max is not None) and not (
                     metrics[f"mean_{r.denominator}"] > 0

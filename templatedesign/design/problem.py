@@ -128,6 +128,8 @@ class DesignNLP:
         m, N = self.model, self.structure.knots
         sizes = [
             ("template", N * m.n),
+            # the state perturbation's template velocities at N + 1 knots [unit per knot]
+            ("template_velocity", (N + 1) * m.n if self.structure.perturb == "state" else 0),
             ("constants", len(m.runtime_constant_names)),
             ("weights", len(WEIGHT_NAMES)),
             ("pull_target", len(m.param_names)),
@@ -183,8 +185,10 @@ class DesignNLP:
                 rows = (N if k == 0 else k - 1, k, k + 1)
                 nk = N + 1
                 dy_idx = [self.n_p + j * nk + r for j in range(2 * m.n) for r in rows]
-                window = (-2, -1, 0, 1, 2)
-                flags = [f0 + (k == 0), f0 + (k == N - 1)]
+                window = (0,)
+                v0 = self.theta_slices["template_velocity"].start
+                flags = [v0 + j * nk + r for j in range(m.n) for r in rows]
+                flags += [f0 + (k == 0), f0 + (k == N - 1)]
             else:
                 dy_idx = [self.n_p + j * N + (k + r) % N for j in range(n_pert) for r in (-1, 0, 1)]
                 window, flags = (-1, 0, 1), []
@@ -270,8 +274,10 @@ class DesignNLP:
         # perturbation at knots k-1, k, k+1 (scaled): of the perturbed positions, or of the whole
         # state (positions, then velocities)
         z = ca.SX.sym("dy", 3, 2 * m.n if self.state else n_pert)
-        # template at knots k-1, k, k+1 (k-2 ... k+2 for the state perturbation's velocities)
-        Y3 = ca.SX.sym("y", 5 if self.state else 3, m.n)
+        # template positions at knots k-1, k, k+1 (at k, and its velocities at k-1, k, k+1, for
+        # the state perturbation)
+        Y3 = ca.SX.sym("y", 1 if self.state else 3, m.n)
+        V3 = ca.SX.sym("v", 3 if self.state else 0, m.n)
         flags = ca.SX.sym("flags", 2 if self.state else 0)  # (first knot, last knot)
         p = pz * self.p_scale
         c = th[ts["constants"]]
@@ -282,7 +288,7 @@ class DesignNLP:
 
         dy3 = z * self.dy_scale
         if self.state:
-            q, qp, qpp = self._state_kinematics(Y3, dy3, flags)
+            q, qp, qpp = self._state_kinematics(Y3, V3, dy3, flags)
             dy_k = dy3[1, :]
         else:
             cols = []
@@ -428,7 +434,7 @@ class DesignNLP:
             options=self.options,
             perturbed=frozenset(self.perturbed),
         )
-        local = ca.vertcat(ca.vec(z), ca.vec(Y3))
+        local = ca.vertcat(ca.vec(z), ca.vec(Y3), ca.vec(V3))
         lin_exprs, self.linear_names, lin_lb, lin_ub = [], [], [], []
         for con in self.constraints:
             expr, lb, ub = con.build(ctx)
@@ -486,7 +492,7 @@ class DesignNLP:
         self.linear_ub = np.array(lin_ub, dtype=float)
 
         xk = ca.vertcat(pz, s, ca.vec(z))
-        tk = ca.vertcat(ca.vec(Y3), flags)
+        tk = ca.vertcat(ca.vec(Y3), ca.vec(V3), flags)
         g_k = ca.vertcat(*knot_rows) if knot_rows else ca.SX.zeros(0, 1)
         g_G = ca.vertcat(*glob_rows) if glob_rows else ca.SX.zeros(0, 1)
         xg = ca.vertcat(pz, s)
@@ -498,20 +504,24 @@ class DesignNLP:
         linear = ca.Function("linear", [pz, th], [G_lin, ca.jacobian(G_lin, pz)])
         return knot, glob, shared, linear
 
-    def _state_kinematics(self, Y5, dy3, flags):
+    def _state_kinematics(self, Y1, V3, dy3, flags):
         """Position, velocity and acceleration [per knot] at knot k of the state perturbation.
 
         The authors' discretisation: the state (q, dq/dt) at N + 1 knots, not periodic, its
         positions and velocities perturbed independently; the velocity perturbation is in
-        [unit/ms] at the initial time scale delta_0 (a velocity per knot is ``(template velocity
-        + Delta_v) delta_0``); the acceleration at knot k is the central difference of the
+        [unit/ms] at the initial time scale delta_0 (a velocity per knot is ``template velocity
+        + delta_0 Delta_v``); the acceleration at knot k is the central difference of the
         velocities at k-1 and k+1, and at knot 0 (no predecessor) half the forward difference,
-        as in their code. The template's own velocities are its periodic central differences.
+        as in their code. The template's velocities are solver parameters
+        (:attr:`templatedesign.cycle.template.Template.velocities`, by default its positions'
+        periodic central differences).
 
         Parameters
         ----------
-        Y5 : casadi.SX
-            Template positions at knots k-2 ... k+2 (5 x n).
+        Y1 : casadi.SX
+            Template position at knot k (1 x n).
+        V3 : casadi.SX
+            Template velocities at knots k-1, k, k+1 (3 x n) [unit per knot].
         dy3 : casadi.SX
             State perturbation at knots k-1, k, k+1 (3 x 2n: positions, then velocities).
         flags : casadi.SX
@@ -519,10 +529,9 @@ class DesignNLP:
         """
         n = self.model.n
         d0 = self.model.parameter(self.model.time_scale).initial
-        vt = [(Y5[r + 1, :] - Y5[r - 1, :]).T / 2 for r in (1, 2, 3)]  # template at k-1, k, k+1
-        v_prev, v_k, v_next = (vt[r] + d0 * dy3[r, n:].T for r in range(3))
+        v_prev, v_k, v_next = (V3[r, :].T + d0 * dy3[r, n:].T for r in range(3))
         v_prev = (1 - flags[0]) * v_prev + flags[0] * v_k  # knot 0: its predecessor is itself
-        q = Y5[2, :].T + dy3[1, :n].T
+        q = Y1[0, :].T + dy3[1, :n].T
         return q, v_k, (v_next - v_prev) / 2
 
     def _passive_scale(self, i: int) -> float:
@@ -542,8 +551,12 @@ class DesignNLP:
         weights: Weights,
         data: Mapping[str, float],
         output_scale: Sequence[float] | None = None,
+        template_velocity: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Assemble the solver parameter vector."""
+        """Assemble the solver parameter vector.
+
+        ``template_velocity`` (N + 1, n) [unit per knot]: the state perturbation's template
+        velocities (default :meth:`template_velocity`'s)."""
         m = self.model
         th = np.zeros(self.n_theta)
         ts = self.theta_slices
@@ -553,6 +566,8 @@ class DesignNLP:
                 f"({self.structure.knots}, {m.n})"
             )
         th[ts["template"]] = np.asarray(template_q, float).ravel()
+        if self.state:
+            th[ts["template_velocity"]] = self.template_velocity(template_q, template_velocity)
         th[ts["constants"]] = np.asarray(constants, float)
         th[ts["weights"]] = [float(getattr(weights, k)) for k in WEIGHT_NAMES]
         tgt = np.array([p.initial if p.initial != 0 else p.scale for p in m.parameters])
@@ -656,6 +671,18 @@ class DesignNLP:
                 lo = -hi
             lbg[rows], ubg[rows] = lo, hi
         return lbg, ubg
+
+    def template_velocity(
+        self, template_q: np.ndarray, given: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The state perturbation's template velocities, flattened as the solver parameters
+        hold them: ``given`` (N + 1, n) [unit per knot], else the positions' periodic central
+        differences (knot N repeating knot 0)."""
+        if given is None:
+            Y = np.asarray(template_q, float)
+            v = (np.roll(Y, -1, axis=0) - np.roll(Y, 1, axis=0)) / 2
+            given = np.vstack([v, v[:1]])
+        return np.asarray(given, float).ravel(order="F")
 
     def set_lse_shift(self, th: np.ndarray, params: np.ndarray) -> None:
         """Write the log-sum-exp peak's shift into ``th`` (in place): c = beta max_k |u_k| of

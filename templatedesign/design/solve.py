@@ -129,11 +129,23 @@ class DesignProblem(SpecInputs, ResultAssembly):
         dy = run.x[nlp.n_p : nlp.n_p + nlp.n_dy].reshape(nlp.dy_shape, order="F") * nlp.dy_scale
         d0 = float(prep.initial[m.param_names.index(m.time_scale)])
         b, a = butter(2, min(PREFIT_CUTOFF_KHZ * 2 * d0, 0.99))
+        smooth = filtfilt(b, a, dy, axis=0)
+        names = list(prep.spec.template.coordinate_names)
         Y = np.array(prep.spec.template.q, dtype=float)
-        for c, j in enumerate(range(m.n) if nlp.state else nlp.perturbed):
-            Y[:, j] += filtfilt(b, a, dy[:, c])[:N]
+        cols = [names.index(m.coordinate_names[j]) for j in range(m.n)]
+        velocities = None
+        if nlp.state:  # positions and velocities (model order), N + 1 knots
+            V = prep.theta[nlp.theta_slices["template_velocity"]].reshape(N + 1, m.n, order="F")
+            V = V + m.parameter(m.time_scale).initial * smooth[:, m.n :]
+            velocities = np.zeros_like(V)
+            for j in range(m.n):
+                Y[:, cols[j]] += smooth[:N, j]
+                velocities[:, cols[j]] = V[:, j]
+        else:
+            for c, j in enumerate(nlp.perturbed):
+                Y[:, cols[j]] += smooth[:, c]
         source = f"{prep.spec.template.source}, fitted to the start design ({run.status})"
-        out = replace(prep.spec.template, q=Y, source=source)
+        out = replace(prep.spec.template, q=Y, source=source, velocities=velocities)
         if len(memo) >= 16:
             memo.pop(next(iter(memo)))
         memo[key] = out

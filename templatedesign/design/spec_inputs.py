@@ -269,7 +269,11 @@ class SpecInputs:
             )
         consts = m.constant_vector(spec.constants)
         th = nlp.theta(
-            self._template_q(spec.template), constants=consts, weights=spec.weights, data=data
+            self._template_q(spec.template),
+            constants=consts,
+            weights=spec.weights,
+            data=data,
+            template_velocity=self._template_v(spec.template),
         )
         p0 = self._initial(spec)
         nlp.set_lse_shift(th, p0)
@@ -413,6 +417,13 @@ class SpecInputs:
             the spec's output bounds select).
         """
         return self.prepare(spec).theta
+
+    def _template_v(self, template: Template) -> np.ndarray | None:
+        """The template's velocities (if it has them) in the model's coordinate order."""
+        if template.velocities is None:
+            return None
+        names = list(template.coordinate_names)
+        return template.velocities[:, [names.index(n) for n in self.model.coordinate_names]]
 
     def _template_q(self, template: Template) -> np.ndarray:
         """The template's samples in the model's coordinate order (matched by name)."""

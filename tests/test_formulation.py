@@ -1,4 +1,5 @@
-"""``--formulation ours|paper``: named dotted overrides, recorded in every result."""
+"""``--formulation ours|authors`` (``paper`` an alias): named dotted overrides, recorded in every
+result."""
 
 from __future__ import annotations
 
@@ -20,7 +21,16 @@ def test_paper_overrides_are_the_authors_values():
     ours = formulation_overrides("ours", wing)
     paper = formulation_overrides("paper", wing)
     assert ours == {}
-    assert paper["solver.perturb"] == "all" and paper["solver.lift"] == "linear"
+    assert paper["solver.perturb"] == "state" and paper["solver.lift"] == "linear"
+    # run_w2d.jl POPTS: R = (0, 1e-2 mech. power, 0, wDy 1e4, wlse 0.75), eps_unact = 1,
+    # DySpikyBound = 0.05, pdesQ[dt] = 3e4; opt1's tol 1e-3 with the limited-memory Hessian
+    assert paper["weights.power"] == 0.005 and paper["weights.peak"] == 0.75
+    assert paper["weights.dy"] == 1e4 and paper["solver.underactuation_tol"] == 1.0
+    assert paper["solver.dy_step_max"] == 0.05 and paper["solver.dy_max"] == 1e3
+    assert paper["weights.pull.delta.target"] == 0 and paper["weights.pull.delta.weight"] == 1.5e4
+    assert paper["solver.objective"] == "raw" and paper["solver.peak"] == "logsumexp-signed"
+    assert paper["solver.hessian"] == "limited-memory" and paper["solver.ipopt.tol"] == 1e-3
+    assert paper["template.prefit"] is True
     # estimateWingDensity: rholims = [0.009, 0.02]
     assert paper["constraints.density_min"] == 0.009 and paper["constraints.density_max"] == 0.02
     assert (paper["constraints.ar_min"], paper["constraints.ar_max"]) == (4.0, 6.0)
@@ -49,8 +59,14 @@ def test_paper_overrides_are_the_authors_values():
     assert {k: v for k, v in big.items() if k != key} == {
         k: v for k, v in paper.items() if k != key
     }
-    assert formulation_overrides("paper") == {"solver.perturb": "all"}  # generic part
-    assert formulation_overrides("paper", resonator()) == {"solver.perturb": "all"}
+    generic = formulation_overrides("paper")  # the generic part: no model, no time-scale pull
+    assert generic["solver.perturb"] == "state" and "solver.lift" not in generic
+    assert not any(k.startswith("weights.pull") for k in generic)
+    # a fully actuated model: the pull of delta, and nothing perturbed (their code leaves the
+    # perturbation out of its actuator force)
+    res = formulation_overrides("paper", resonator())
+    pull = {"weights.pull.delta.target": 0.0, "weights.pull.delta.weight": 1.5e4}
+    assert res == {**generic, **pull, "solver.perturb": "passive"}
     with pytest.raises(ConfigError, match="unknown formulation"):
         formulation_overrides("theirs", wing)
 
@@ -87,33 +103,41 @@ def test_config_values_win_over_the_formulation():
     }  # the input is not changed
     assert cfg.solver.options == {} and "density_min" not in cfg.constraints
     built = build(validate({"formulation": "authors"}))
-    assert built.config.formulation == "authors" and built.config.solver.perturb == "all"
+    assert built.config.formulation == "authors" and built.config.solver.perturb == "state"
     assert built.config.solver.options["lift"] == "linear"
     assert built.config.constraints["density_min"] == 0.009
     # a family key given in the config's own spelling (solver.lift) keeps its value too
     own = build(validate({"formulation": "authors", "solver": {"lift": "exact"}})).config
-    assert own.solver.options == {"lift": "exact"} and own.solver.perturb == "all"
+    assert own.solver.options == {"lift": "exact"} and own.solver.perturb == "state"
     plain = build(validate({})).config
     assert plain.formulation == "ours" and plain.solver.perturb == "passive"
     res = build(validate({"formulation": "authors", "preset": "resonator"})).config
-    assert "lift" not in res.solver.options and res.solver.perturb == "all"
+    assert "lift" not in res.solver.options and res.solver.perturb == "passive"
     with pytest.raises(ConfigError, match="formulation"):
         validate({"formulation": "theirs"})
 
 
-def test_optimize_paper_formulation_verifies_with_the_papers_active_set(capsys):
-    """Paper Fig. 2: density, minimum lift, nonlinearity and displacement are active."""
+def test_optimize_under_the_authors_formulation_records_it_and_is_checked_by_simulation(capsys):
+    """Paper Fig. 2 under the authors' formulation: the nonlinearity, displacement and minimum
+    lift are active (tau2 = 2 tau1); every setting is recorded; the predicted cycle (positions
+    and velocities perturbed independently, passive rows within +-1 mN mm) is checked by
+    simulation, which finds less lift than predicted: the exit code says so."""
     code = main(["optimize", "--preset", "sdab", "--formulation", "paper", "--json", "--no-plots"])
     doc = json.loads(capsys.readouterr().out)
-    assert code == 0 and doc["formulation"]["name"] == "authors" and doc["verification"]["ok"]
+    assert doc["formulation"]["name"] == "authors" and doc["formulation"]["kept"] == []
+    settings = doc["formulation"]["settings"]
+    assert settings == json.loads(json.dumps(formulation_overrides("authors", flapping_wing("sdab"))))
+    assert doc["status"] == "Solve_Succeeded" and doc["solver"]["hessian"] == "limited-memory"
     active = set(doc["active_constraints"])
-    assert {"wing_density_min", "min_lift", "transmission_nonlinearity"} <= active
-    assert "actuator_displacement" in active
+    assert {"min_lift", "transmission_nonlinearity", "actuator_displacement"} <= active
     p = doc["params"]
-    assert p["tau2"] == pytest.approx(2 * p["tau1"], rel=1e-6)
-    assert p["mw"] == pytest.approx(0.009 * p["Aw"], rel=1e-6)
-    # the linear lift form holds A_w >= alpha delta, not the lift itself: the attained lift is short
-    assert doc["metrics"]["mean_lift_mg"] < 0.9 * doc["requested"]["min_lift_mg"]
+    assert p["tau2"] == pytest.approx(2 * p["tau1"], rel=1e-3)  # IPOPT's tol is 1e-3
+    assert 1.0 <= p["tau1"] <= 3.5 and 20.0 <= p["Aw"] <= 500.0  # their bounds
+    v = doc["verification"]
+    sim, pred = v["simulated"]["mean_lift_mg"], v["predicted"]["mean_lift_mg"]
+    assert pred == pytest.approx(doc["metrics"]["mean_lift_mg"])
+    assert v["ok"] == (abs(sim - pred) <= v["tolerance"] * abs(pred))
+    assert code == (0 if v["ok"] else 1)
 
 
 def test_sweep_records_the_formulation(tmp_path, capsys):

@@ -153,7 +153,7 @@ def test_a_wing_of_ones_own_gets_the_whole_paper_formulation(tmp_path):
     for b in (own, named):
         assert b.config.solver.options == {"lift": "linear"} == preset.config.solver.options
         assert b.config.constraints == preset.config.constraints
-        assert b.config.constraints["density_min"] == 0.009 and b.config.solver.perturb == "all"
+        assert b.config.constraints["density_min"] == 0.009 and b.config.solver.perturb == "state"
         assert b.structure == preset.structure
     a = own.solve(DesignProblem(own.model, own.structure), verify=False)
     p = preset.solve(DesignProblem(preset.model, preset.structure), verify=False)

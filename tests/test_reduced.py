@@ -345,7 +345,7 @@ def test_cli_backend(capsys, tmp_path):
     assert code == 0 and doc["solver"]["backend"] == "reduced" and doc["verification"]["ok"]
     code = main(["optimize", "--preset", "sdab", "--backend", "reduced", "--formulation", "paper"])
     err = capsys.readouterr().err
-    assert code == 2 and "solver.perturb" in err and "Traceback" not in err
+    assert code == 2 and "solver.hessian" in err and "Traceback" not in err
     cfg = tmp_path / "mp.toml"
     cfg.write_text(
         'preset = "sdab"\n[solver]\nbackend = "reduced"\n'

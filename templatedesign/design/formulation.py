@@ -133,6 +133,10 @@ def formulation_overrides(name: str, model: Model | None = None) -> dict[str, An
     out = dict(GENERIC_OVERRIDES[name])
     if model is not None and name == "authors":
         out.update(_time_scale_pull(model))
+        if not model.passive_indices:
+            # their code leaves the perturbation out of the actuator force of a fully actuated
+            # model (OptParams.jl, HdepDy = false): nothing to perturb
+            out["solver.perturb"] = "passive"
     if model is not None:
         out.update(model.family.formulation(name, model))
     return out

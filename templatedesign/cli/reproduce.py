@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..design.formulation import canonical_formulation
+from ..design.formulation import FORMULATIONS, canonical_formulation
 from .common import (
     add_formulation_option,
     check_output_folder,
@@ -23,7 +23,7 @@ __all__ = ["register", "run"]
 
 def register(sub) -> None:
     """Add the ``reproduce`` subcommand."""
-    from ..reproduce import FIGURES
+    from ..reproduce import FIGURES, FORMULATION_CHOICES
 
     p = sub.add_parser(
         "reproduce",
@@ -49,7 +49,14 @@ def register(sub) -> None:
         metavar="FILE.toml",
         help="data manifest for fig5/fig6: which file is which design (default: the shipped one)",
     )
-    add_formulation_option(p, default="ours")
+    add_formulation_option(
+        p,
+        default="ours",
+        choices=FORMULATION_CHOICES,
+        help="problem formulation of every design solved: ours (default), the authors' code's "
+        "(paper is an alias of authors; docs/reproduce.md), or both: each into its own "
+        "subfolder of --out, the PNGs of the two side by side in NAME_both.png",
+    )
     p.add_argument(
         "--set",
         dest="sets",
@@ -108,22 +115,16 @@ def run(args) -> int:
         outputs.append(res)
         summaries[name] = dict(res.summary)
         console.print(f"[bold]{name}[/bold] ({wall:.1f} s): {len(res.files)} files in {out_dir}")
-        for key, value in res.summary.items():
-            console.print(f"  {key}: {_short(value)}", markup=False)
+        _print_summary(console, res.summary)
         for note in res.notes:
             console.print(f"  {note}", style="dim", markup=False)
+    form = (
+        args.formulation if args.formulation == "both" else canonical_formulation(args.formulation)
+    )
     if args.figure == "all":
-        doc = {
-            "figure": "all",
-            "formulation": canonical_formulation(args.formulation),
-            "summary": summaries,
-        }
+        doc = {"figure": "all", "formulation": form, "summary": summaries}
     else:
-        doc = {
-            "figure": names[0],
-            "formulation": canonical_formulation(args.formulation),
-            "summary": summaries[names[0]],
-        }
+        doc = {"figure": names[0], "formulation": form, "summary": summaries[names[0]]}
     if args.report:
         from ..present.report import reproduce_report, write_report
 
@@ -137,6 +138,16 @@ def run(args) -> int:
         console.print(f"failed: {', '.join(failed)} (the others are in {args.out})")
         return 1
     return 0
+
+
+def _print_summary(console, summary, indent: str = "  ") -> None:
+    """One line per summary entry; a formulation's summary (under ``both``) indented below it."""
+    for key, value in summary.items():
+        if isinstance(value, dict) and key in FORMULATIONS:
+            console.print(f"{indent}{key}:", markup=False)
+            _print_summary(console, value, indent + "  ")
+        else:
+            console.print(f"{indent}{key}: {_short(value)}", markup=False)
 
 
 def _short(value) -> str:

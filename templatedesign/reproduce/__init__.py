@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import importlib
 
+from ..design.formulation import FORMULATION_CHOICES as _SINGLE
 from .base import FigureOutput, write_table
 
-__all__ = ["FIGURES", "FigureOutput", "reproduce", "write_table"]
+__all__ = ["FIGURES", "FORMULATION_CHOICES", "FigureOutput", "reproduce", "write_table"]
+
+#: Every ``formulation`` :func:`reproduce` accepts: each formulation (and alias), and ``both``.
+FORMULATION_CHOICES = (*_SINGLE, "both")
 
 #: Figure name -> module (imported on demand).
 FIGURES = {
@@ -50,8 +54,11 @@ def reproduce(
         Small grid (seconds to a minute) instead of the paper's scale.
     workers : int, optional
         Worker processes for sweeps (default: all cores).
-    formulation : {"ours", "authors"}
-        Problem formulation of every design solved (:mod:`templatedesign.design.formulation`).
+    formulation : {"ours", "authors", "paper", "both"}
+        Problem formulation of every design solved (:mod:`templatedesign.design.formulation`;
+        ``paper`` is an alias of ``authors``). ``both`` runs the figure under each formulation,
+        each into its own subfolder of ``out_dir`` (``ours/``, ``authors/``), and puts every PNG
+        of the two side by side in ``out_dir/NAME_both.png`` (:mod:`.both`).
     sets : tuple of str
         ``KEY=VALUE`` config overrides applied to every design the figure solves (a sweep's grid
         keys keep the grid's values).
@@ -61,13 +68,24 @@ def reproduce(
     Returns
     -------
     FigureOutput
-        Its summary starts with ``formulation``.
+        Its summary starts with ``formulation``; under ``both`` it is ``{"formulation": "both",
+        "ours": {...}, "authors": {...}}``, each formulation's summary as its own run gives it.
     """
     from dataclasses import replace
 
     from ..design.formulation import canonical_formulation
+    from .both import BOTH, reproduce_both
     from .common import use_formulation
 
+    if formulation == BOTH:
+
+        def one(form, folder):
+            return reproduce(
+                name, folder, quick=quick, workers=workers, formulation=form, sets=sets,
+                data_dir=data_dir, manifest=manifest,
+            )  # fmt: skip
+
+        return reproduce_both(one, name, out_dir)
     formulation = canonical_formulation(formulation)
     module = importlib.import_module(f".{FIGURES[name]}", __name__)
     data = {"data_dir": data_dir, "manifest": manifest} if name in ("fig5", "fig6") else {}

@@ -44,7 +44,8 @@ def side_by_side(
     pixels = [mpimg.imread(str(p)) for p in images]
     widths = [float(a.shape[1]) for a in pixels]
     height = max(float(a.shape[0]) for a in pixels)
-    band = 0.06 * height * (2 if suptitle else 1)  # room for the titles [px]
+    band = 0.08 * height * (2 if suptitle else 1)  # room for the titles [px]
+    size = 0.45 * 0.08 * height * 72.0 / dpi  # title font [pt]: about half its band
     fig = plt.figure(figsize=(sum(widths) / dpi, (height + band) / dpi), dpi=dpi)
     left = 0.0
     top = height / (height + band)
@@ -55,11 +56,13 @@ def side_by_side(
         ax.imshow(a, interpolation="none")
         ax.set_axis_off()
         y = top + 0.5 * band / (height + band) / (2 if suptitle else 1)
-        fig.text(left + frac_w / 2, y, title, ha="center", va="center", fontsize=14, weight="bold")
+        fig.text(
+            left + frac_w / 2, y, title, ha="center", va="center", fontsize=size, weight="bold"
+        )
         left += frac_w
     if suptitle:
         y = 1.0 - 0.25 * band / (height + band)
-        fig.text(0.5, y, suptitle, ha="center", va="center", fontsize=14)
+        fig.text(0.5, y, suptitle, ha="center", va="center", fontsize=size)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)

@@ -7,6 +7,14 @@ functions are evaluated there. Objective contours are shaded (lighter is lower),
 boundaries are bold and labelled on their feasible side, and the optimum is marked. In the
 (tau1, tau2) slice the actuator-displacement limit is drawn three ways: the linearised constraint
 (25) used by the solver, the exact inverse of the cubic, and the truncated series (11).
+
+Beside it, the authors' landscape (their ``plotParams``: the objective at the optimum's decision
+vector with two parameters replaced): at every grid point the objective with the optimum's
+perturbation Delta y held, no re-optimisation, the peak slack set to the design's peak force
+(dashed contours at the same levels; CSV columns and summary keys ``..._dy_fixed``). Held, the
+perturbation no longer satisfies the passive dynamics away from the optimum
+(``underactuation_residual_dy_fixed``); where it still satisfies every row the re-optimisation
+keeps, re-optimising can only lower the objective.
 """
 
 from __future__ import annotations
@@ -103,6 +111,32 @@ class _Slicer:
         J, g, Q = self.g_all(pp, xi, self.theta)
         return float(J), np.asarray(g).ravel(), np.asarray(Q)
 
+    def fixed(self, params: np.ndarray, xi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """Evaluate the design ``params`` [unit] with the trajectory variables ``xi`` (scaled
+        perturbation and peak slacks, e.g. the optimum's) held: no re-optimisation. Each peak
+        slack is set to its actuator's peak |force| / force scale at this design (the smallest
+        feasible value, the peak term of the objective), the perturbation is kept.
+
+        Returns
+        -------
+        (J, g, Q)
+            Objective [-], constraint rows, coordinates over the cycle.
+        """
+        nlp = self.nlp
+        pp = np.asarray(params, float) / nlp.p_scale
+        xi = np.array(xi, float)
+        if nlp.n_s:
+            U = np.asarray(nlp.evaluate(np.concatenate([pp, xi]), self.theta)[2])
+            xi[-nlp.n_s :] = np.abs(U / nlp.u_ref[:, None]).max(axis=1)
+        J, g, Q = self.g_all(pp, xi, self.theta)
+        return float(J), np.asarray(g).ravel(), np.asarray(Q)
+
+    def inner_violation(self, g: np.ndarray) -> float:
+        """Largest violation of the rows the re-optimisation satisfies (underactuation, peak
+        force, perturbation step, force limit), in the rows' own scaled units; 0 if none."""
+        r = g[self.rows]
+        return float(max(0.0, np.max(self.lbg - r, initial=0.0), np.max(r - self.ubg, initial=0.0)))
+
 
 def _margins(slicer, g: np.ndarray) -> dict[str, float]:
     """Smallest distance to its bounds of each named constraint (positive: satisfied)."""
@@ -122,6 +156,35 @@ def _margins(slicer, g: np.ndarray) -> dict[str, float]:
     return out
 
 
+def _point(slicer, model, p, names, got) -> dict[str, float]:
+    """Objective and constraint margins of one evaluated slice point (``got`` = (J, g, Q))."""
+    J, g, Q = got
+    qmax = model.actuator_of(model.actuated_indices[0]).max_displacement
+    row = {"objective": J, **{f"margin.{k}": v for k, v in _margins(slicer, g).items()}}
+    qa = Q[:, model.actuated_indices[0]]
+    t1, t2 = p[names.index("tau1")], p[names.index("tau2")]
+    row["margin.displacement_exact"] = qmax - float(np.abs(actuator_displacement(qa, t1, t2)).max())
+    row["margin.displacement_series"] = qmax - float(
+        np.abs(actuator_displacement_series(qa, t1, t2)).max()
+    )
+    return row
+
+
+def _dy_fixed(slicer, model, p, names, xi_opt) -> dict[str, float]:
+    """The slice point with the optimum's perturbation held (the authors' landscape): its
+    objective, margins and the violation of the rows re-optimising would satisfy."""
+    got = slicer.fixed(p, xi_opt)
+    row = _point(slicer, model, p, names, got)
+    out = {"objective_dy_fixed": row.pop("objective")}
+    out.update({f"margin_dy_fixed.{k.removeprefix('margin.')}": v for k, v in row.items()})
+    out["inner_violation_dy_fixed"] = slicer.inner_violation(got[1])
+    under = slicer.nlp.g_rows.get(UNDERACTUATION, ())
+    out["underactuation_residual_dy_fixed"] = (
+        float(np.abs(got[1][under]).max()) if len(under) else 0.0
+    )
+    return out
+
+
 def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOutput:
     """Compute, plot and summarise Fig. 2 (see the module docstring)."""
     out_dir = Path(out_dir)
@@ -132,7 +195,8 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     slicer = _Slicer(problem, built.spec)
     names = list(model.param_names)
     p_opt = np.array([res.params[n] for n in names])
-    qmax = model.actuator_of(model.actuated_indices[0]).max_displacement
+    # the optimum's trajectory variables, held in the Delta-y-fixed slices (the authors' choice)
+    xi_opt = np.asarray(res.x, float)[slicer.nlp.n_p :]
     n = 9 if quick else 31
     ranges = {
         "Aw": (0.6, 1.4),
@@ -154,26 +218,74 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
                 got = slicer.at(p)
                 row = {"slice": f"{xname}-{yname}", "x": x, "y": y, "objective": np.nan}
                 if got is not None:
-                    J, g, Q = got
-                    row["objective"] = J
-                    row.update({f"margin.{k}": v for k, v in _margins(slicer, g).items()})
-                    qa = Q[:, model.actuated_indices[0]]
-                    t1, t2 = p[names.index("tau1")], p[names.index("tau2")]
-                    row["margin.displacement_exact"] = qmax - float(
-                        np.abs(actuator_displacement(qa, t1, t2)).max()
-                    )
-                    row["margin.displacement_series"] = qmax - float(
-                        np.abs(actuator_displacement_series(qa, t1, t2)).max()
-                    )
+                    row.update(_point(slicer, model, p, names, got))
+                row.update(_dy_fixed(slicer, model, p, names, xi_opt))
                 frames.append(row)
     df = pd.DataFrame(frames)
+    at_opt = slicer.at(p_opt)  # after the grid: its warm starts are those of the grid alone
+    at_opt_fixed = slicer.fixed(p_opt, xi_opt)
     files = [write_table(df, out_dir, "fig2")]
     opt = {k: float(v) for k, v in res.params.items()}
     files += save_figure(_plot(df, opt), out_dir, "fig2")
+    summary = {
+        **_summary(res, df),
+        "objective_at_optimum_reoptimised": None if at_opt is None else at_opt[0],
+        "objective_at_optimum_dy_fixed": at_opt_fixed[0],
+        **_dy_fixed_summary(df, float(res.solver["objective"])),
+    }
+    notes = [f"active constraints at the optimum: {', '.join(res.active_constraints)}"]
+    return FigureOutput("fig2", summary, files, notes)
+
+
+def _feasible(df: pd.DataFrame, prefix: str) -> pd.Series:
+    """Rows whose named constraints (not the exact and series displacement forms) all hold."""
+    cols = [
+        c
+        for c in df.columns
+        if c.startswith(prefix) and not c.endswith(("displacement_exact", "displacement_series"))
+    ]
+    return (df[cols].fillna(-1) >= -1e-7).all(axis=1)
+
+
+def _dy_fixed_summary(df: pd.DataFrame, objective: float) -> dict:
+    """Summary numbers of the Delta-y-fixed slices beside the re-optimised ones.
+
+    ``inner_feasible_dy_fixed``: points whose held trajectory satisfies the rows re-optimising
+    satisfies (to 1e-6); there re-optimising can only lower the objective, so
+    ``objective_excess_dy_fixed`` (min, max of (J fixed - J re-optimised) / J optimum) over
+    those points is >= 0. ``lowest_feasible_objective_dy_fixed``: the lowest Delta-y-fixed
+    objective where the named constraints hold (ignoring the passive dynamics, as the authors'
+    plot does), against the optimum's ``objective``.
+    """
+    both = df["objective"].notna() & df["objective_dy_fixed"].notna()
+    inner = both & (df["inner_violation_dy_fixed"] <= 1e-6)
+    excess = (df["objective_dy_fixed"] - df["objective"]) / abs(objective)
+    feas = _feasible(df, "margin_dy_fixed.") & df["objective_dy_fixed"].notna()
+    low = df.loc[feas, "objective_dy_fixed"]
+    return {
+        "evaluated_dy_fixed": int(df["objective_dy_fixed"].notna().sum()),
+        "inner_feasible_dy_fixed": int(inner.sum()),
+        "objective_excess_dy_fixed": [float(excess[both].min()), float(excess[both].max())]
+        if both.any()
+        else None,
+        "objective_excess_dy_fixed_inner_feasible": [
+            float(excess[inner].min()),
+            float(excess[inner].max()),
+        ]
+        if inner.any()
+        else None,
+        "max_underactuation_residual_dy_fixed": float(df["underactuation_residual_dy_fixed"].max()),
+        "feasible_points_dy_fixed": int(feas.sum()),
+        "lowest_feasible_objective_dy_fixed": float(low.min()) if len(low) else None,
+    }
+
+
+def _summary(res, df: pd.DataFrame) -> dict:
     tb = df[df["slice"] == "tau1-tau2"]
     lin_ok = tb["margin.actuator_displacement"] >= 0
     conservative = bool((tb.loc[lin_ok, "margin.displacement_exact"] >= -1e-9).all())
-    summary = {
+    opt = {k: float(v) for k, v in res.params.items()}
+    return {
         "active_constraints": list(res.active_constraints),
         "optimum": opt,
         "objective": float(res.solver["objective"]),
@@ -187,8 +299,6 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
             "actuator displacement",
         ],
     }
-    notes = [f"active constraints at the optimum: {', '.join(res.active_constraints)}"]
-    return FigureOutput("fig2", summary, files, notes)
 
 
 def _label_feasible_side(ax, cs, X, Y, M, text, color, where: float = 0.5):
@@ -233,7 +343,15 @@ def _plot(df: pd.DataFrame, opt: dict[str, float]):
             levels = np.unique(levels)
             if levels.size > 1:
                 cf = ax.contourf(X, Y, grid, levels=levels, cmap="Greys")
-                fig.colorbar(cf, ax=ax, label="objective (lighter is lower)")
+                fig.colorbar(cf, ax=ax, label="objective, re-optimised (lighter is lower)")
+                # the same levels with the optimum's Delta y held (the authors' landscape)
+                F = d.pivot_table(
+                    index="y", columns="x", values="objective_dy_fixed", dropna=False
+                ).to_numpy()
+                if np.isfinite(F).any():
+                    ax.contour(X, Y, F, levels=levels, colors="C0", linewidths=0.8,
+                               linestyles="--")  # fmt: skip
+                    ax.plot([], [], "--", color="C0", lw=0.8, label="objective, Δy fixed")
         margins = [c for c in d.columns if c.startswith("margin.")]
         extra = {
             "margin.displacement_exact": ("exact cubic inverse", "--"),
@@ -262,5 +380,8 @@ def _plot(df: pd.DataFrame, opt: dict[str, float]):
         ax.set_xlabel(xname)
         ax.set_ylabel(yname)
         ax.legend(loc="upper right", fontsize=8)
-    fig.suptitle("Fig. 2: slices of the parameter space around the SDAB 180 mg optimum")
+    fig.suptitle(
+        "Fig. 2: slices around the SDAB 180 mg optimum "
+        "(shaded: Δy re-optimised; dashed: Δy fixed at the optimum's)"
+    )
     return fig

@@ -112,3 +112,29 @@ def test_fig2_dy_fixed_slices_lie_above_the_reoptimised_ones(fig2_runs, form):
     assert aw.loc[k, "x"] == pytest.approx(s["optimum"]["Aw"], rel=1e-12)
     assert aw.loc[k, "y"] == pytest.approx(s["optimum"]["mw"], rel=1e-12)
     assert aw.loc[k, "objective_dy_fixed"] == pytest.approx(aw.loc[k, "objective"], rel=1e-6)
+
+
+def test_reproduce_all_under_both_formulations(tmp_path, monkeypatch, capsys):
+    import templatedesign.reproduce as rep
+    from templatedesign.cli import main
+
+    monkeypatch.setattr(rep, "FIGURES", {"table1": "table1"})
+    argv = [
+        "reproduce",
+        "all",
+        "--quick",
+        "--formulation",
+        "both",
+        "--json",
+        "--out",
+        str(tmp_path),
+    ]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["figure"] == "all" and doc["formulation"] == "both"
+    s = doc["summary"]["table1"]
+    assert s["formulation"] == "both"
+    assert s["ours"]["formulation"] == "ours" and s["authors"]["formulation"] == "authors"
+    assert s["ours"]["sdab"]["optimised"] != s["authors"]["sdab"]["optimised"]
+    for f in ("ours", "authors"):
+        assert (tmp_path / "table1" / f / "table1.csv").stat().st_size > 0

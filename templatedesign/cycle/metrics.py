@@ -99,7 +99,9 @@ def cycle_metrics(
         ``amplitude_<coordinate>`` [unit], ``phase_<coordinate>_deg`` (phase of the fundamental,
         :class:`~.fourier.FourierSeries`), ``mean_<output>``, ``peak_<output>`` (max |value|),
         and what the model's family derives (:meth:`.ModelFamily.metrics`; for the flapping
-        wing the DESIGN §5 names ``mean_lift_mg``, ``specific_lift``, ...).
+        wing the DESIGN §5 names ``mean_lift_mg``, ``specific_lift``, ...), also from the
+        cycle itself (:meth:`.ModelFamily.trajectory_metrics`; for the flapping wing
+        ``peak_aero_actuator_force_mN``).
     """
     q = np.asarray(q, float)
     u = np.asarray(u, float).reshape(q.shape[0], -1)
@@ -136,6 +138,7 @@ def cycle_metrics(
         out[f"mean_{name}"] = float(np.mean(v))
         out[f"peak_{name}"] = float(np.max(np.abs(v)))
     out.update(model.family.metrics(model, params, out))
+    out.update(model.family.trajectory_metrics(model, params, q=q, dq=dq, u=u, outputs=outputs))
     return out
 
 

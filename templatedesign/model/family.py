@@ -288,6 +288,35 @@ class ModelFamily:
         """
         return {}
 
+    def trajectory_metrics(
+        self,
+        model: Model,
+        params: Mapping[str, float],
+        *,
+        q: Any,
+        dq: Any,
+        u: Any,
+        outputs: Mapping[str, Any],
+    ) -> dict:
+        """Derived metrics that need the cycle itself, not only its summary numbers.
+
+        Called by :func:`~templatedesign.cycle.metrics.cycle_metrics` on the same samples as the
+        generic metrics (a prediction's knots, a simulation's cycle); default: none.
+
+        Parameters
+        ----------
+        model : Model
+        params : mapping
+            Design (and runtime constant) values by name.
+        q, dq : ndarray, shape (M, n)
+            Positions [unit] and physical velocities [unit/ms].
+        u : ndarray, shape (M, n_actuated)
+            Actuator forces [mN].
+        outputs : mapping
+            Model outputs along the cycle.
+        """
+        return {}
+
     def metric_rows(self, model: Model) -> list[tuple[str, str]]:
         """(metric key, label with unit) rows for tables, in order; default: generic ones.
 

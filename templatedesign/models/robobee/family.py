@@ -27,6 +27,9 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+import numpy as np
+import sympy as sp
+
 from ...design.constraints import Constraint, ConstraintContext
 from ...model.declarations import ConstraintData
 from ...model.family import ModelFamily, OutputBounds
@@ -35,10 +38,64 @@ from .aero import DEFAULT_AERO, AeroModel
 from .paper import PAPER_WING_OVERRIDES
 from .wing import wing_builder
 
-__all__ = ["FlappingWingFamily", "MG_PER_MN", "bigbee", "flapping_wing", "sdab"]
+__all__ = [
+    "FlappingWingFamily",
+    "MG_PER_MN",
+    "aero_actuator_force",
+    "bigbee",
+    "flapping_wing",
+    "sdab",
+]
 
 MG_PER_MN = 1000.0 / 9.81
 """Weight in mg of a force of 1 mN (g = 9.81 m/s^2)."""
+
+
+_AERO_FORCE: dict[str, Any] = {}
+
+
+def _aero_force_function(model: Model):
+    """``(q..., dq..., p..., c...) -> [-Dtau Q_a per actuated coordinate]``, compiled once."""
+    key = model.content_hash
+    if key not in _AERO_FORCE:
+        Q = model.generalised_force_vector
+        series = model.transmission_series
+        exprs = [-series[i]["Dtau"] * Q[i] for i in model.actuated_indices]
+        args = model.q_symbols + model.dq_symbols + model.p_symbols + model.c_symbols
+        _AERO_FORCE[key] = sp.lambdify(args, [model.bake(e) for e in exprs], modules="numpy")
+    return _AERO_FORCE[key]
+
+
+def aero_actuator_force(model: Model, params: Mapping[str, float], q, dq) -> np.ndarray:
+    """The aerodynamic part of each actuator's force along a motion [mN].
+
+    The wing's external forces are its aerodynamic forces (one point force at the centre of
+    pressure, :func:`~templatedesign.models.robobee.wing.wing_builder`); their generalised force
+    on the actuated stroke, Q_phi = J^T F, reaches the actuator through the transmission as
+    ``-D tau(phi) Q_phi`` (the model's series D tau = tau1 + tau2 phi^2 / tau1^2, as in its
+    dynamics, :attr:`~templatedesign.model.model.Model.effort`): the part of the actuator force
+    that balances aerodynamic drag. Its peak over the cycle is the authors' ``FD∞`` (their Fig. 3
+    actuator "mass" FD∞ x delta_act, their Fig. 4C specific lift lift / FD∞).
+
+    Parameters
+    ----------
+    model : Model
+        A flapping-wing model.
+    params : mapping
+        Design parameters (missing ones take their initial value) and runtime constants.
+    q, dq : array_like, shape (M, n)
+        Positions [rad] and physical velocities [rad/ms].
+
+    Returns
+    -------
+    ndarray, shape (M, n_actuated)
+    """
+    q, dq = np.asarray(q, float), np.asarray(dq, float)
+    p = model.param_vector({k: v for k, v in params.items() if k in model.param_names})
+    c = model.constant_vector(params)
+    cols = [q[:, i] for i in range(model.n)] + [dq[:, i] for i in range(model.n)]
+    rows = _aero_force_function(model)(*cols, *p, *c)
+    return np.stack([np.broadcast_to(np.asarray(r, float), (q.shape[0],)) for r in rows], axis=1)
 
 
 def _linear_lift(ctx: ConstraintContext):
@@ -140,6 +197,12 @@ class FlappingWingFamily(ModelFamily):
             "stroke_amplitude_deg": math.degrees(base["amplitude_phi"]),
             "hinge_amplitude_deg": math.degrees(base["amplitude_psi"]),
         }
+
+    def trajectory_metrics(self, model, params, *, q, dq, u, outputs) -> dict[str, float]:
+        """``peak_aero_actuator_force_mN``: the peak over the cycle of the aerodynamic part of
+        the actuator force [mN] (:func:`aero_actuator_force`; the authors' ``FD∞``)."""
+        fd = aero_actuator_force(model, params, q, dq)
+        return {"peak_aero_actuator_force_mN": float(np.abs(fd).max()) if fd.size else 0.0}
 
     def metric_rows(self, model) -> list[tuple[str, str]]:
         return [

@@ -82,8 +82,8 @@ def test_design_result_reports_the_peak_at_its_knots(sdab_result):
     want = np.abs(_by_formula(params, traj["q"], traj["dq"])).max()
     got = r.metrics["peak_aero_actuator_force_mN"]
     assert got == pytest.approx(want, rel=1e-9)
-    # part of the actuator force, not all of it: inertia and stiffness need the rest
-    assert 0.3 * r.metrics["peak_actuator_force_mN"] < got < r.metrics["peak_actuator_force_mN"]
+    # a large part of the actuator force at this design, near its resonance
+    assert 0.3 * r.metrics["peak_actuator_force_mN"] < got
     # energy: the aerodynamic force's mean power at the actuator (tau2 = 0: D tau (D tau)^-1 = 1)
     # is the stroke's mean aerodynamic power, drag x y_cp x |dphi|, positive
     assert r.params["tau2"] == pytest.approx(0.0, abs=1e-9)

@@ -23,6 +23,7 @@ __all__ = [
     "solve_config",
     "sweep_table",
     "add_scaling_columns",
+    "FD_COLUMN",
     "power_fit",
     "weights_for_ratio",
 ]
@@ -30,6 +31,9 @@ __all__ = [
 #: The SDAB problem of Fig. 2 and Fig. 4: 180 mg requested, the paper's default weights.
 SDAB_180: dict[str, Any] = {"preset": "sdab", "constraints": {"min_lift_mg": 180.0}}
 
+
+#: The sweep column of the authors' FD∞: the peak aerodynamic part of the actuator force [mN].
+FD_COLUMN = "metric.peak_aero_actuator_force_mN"
 
 _SETTINGS: list[tuple[str, tuple[str, ...]]] = [("ours", ())]
 
@@ -160,6 +164,13 @@ def add_scaling_columns(
     actuator (``force_ref_mN`` x ``qact_max_mm``; proportional to the piezo volume);
     ``arc_mm``: swept arc l = L_w x stroke amplitude [mm]; ``lift_per_mact``: F_L / m_act [mg];
     ``nonlinearity``: attained tau2 / tau1; ``k_tilde``: k_phi / (k_phi + k_act / tau1^2) (29).
+
+    The authors' metrics (their code, ``useFDasFact``: the peak of the aerodynamic part of the
+    actuator force, FD∞ = ``metric.peak_aero_actuator_force_mN``, in place of the peak force):
+    ``m_act_authors`` = FD∞ x peak displacement relative to the same reference,
+    ``lift_per_mact_authors`` = F_L / m_act_authors [mg] and ``specific_lift_authors`` = mean lift
+    / FD∞ [mg/mN] (their Fig. 4C). NaN where a row has no FD∞ (a table written before the metric
+    existed).
     """
     out = df.copy()
     F = out["metric.peak_actuator_force_mN"]
@@ -167,6 +178,10 @@ def add_scaling_columns(
     out["m_act"] = F * x / (force_ref_mN * qact_max_mm)
     out["arc_mm"] = out["metric.wing_length_mm"] * np.radians(out["metric.stroke_amplitude_deg"])
     out["lift_per_mact"] = out["metric.mean_lift_mg"] / out["m_act"]
+    fd = out[FD_COLUMN] if FD_COLUMN in out else pd.Series(np.nan, index=out.index)
+    out["m_act_authors"] = fd * x / (force_ref_mN * qact_max_mm)
+    out["lift_per_mact_authors"] = out["metric.mean_lift_mg"] / out["m_act_authors"]
+    out["specific_lift_authors"] = out["metric.mean_lift_mg"] / fd
     out["nonlinearity"] = out["param.tau2"] / out["param.tau1"]
     kp = out["input.model.k_phi"] if "input.model.k_phi" in out else k_phi
     out["k_tilde"] = kp / (kp + k_act / out["param.tau1"] ** 2)

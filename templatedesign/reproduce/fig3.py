@@ -6,6 +6,15 @@ displacement, relative to the SDAB actuator's 75 mN x 0.3 mm) grows in proportio
 l = L_w x stroke amplitude. We fit log(F_L / m_act) = c_lift + k log(l) (one intercept per
 requested lift) and report k, which (27) predicts to be -1; equivalently m_act ~ l^(-k) at fixed
 lift. The right panel is lift against mean mechanical power, eq. (28).
+
+**The authors' metric.** Their code (avikde/robobee3d, ``flapopt/w2d_scaling1.jl``,
+``scaling1disp(...; useFDasFact=true)``) takes m_act = FD∞ x delta_act: FD∞ is the peak over the
+cycle of the aerodynamic part of the actuator force (``getComponents``, the stroke row's
+aerodynamic term in actuator coordinates; here ``metric.peak_aero_actuator_force_mN``), not the
+peak of the whole actuator force, relative to the same 75 mN x 0.3 mm. Their figure shows contours
+of that m_act over (l, F_L) with the line m_act = const, i.e. F_L ~ 1 / l. The same fit on their
+metric is ``exponent_authors_metric`` (second panel); the current keys (``mact_vs_arc_exponent``,
+``exponent_ci``, ...) hold our metric, the whole peak force.
 """
 
 from __future__ import annotations
@@ -55,13 +64,20 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     )
     ok = df[df["ok"].astype(bool)]
     fit = power_fit(ok["lift_per_mact"], ok["arc_mm"], ok["input.constraints.min_lift_mg"])
-    per_lift = {}
-    for lift, g in ok.groupby("input.constraints.min_lift_mg"):
-        if len(g) >= 3:
-            per_lift[f"{lift:g}"] = power_fit(g["lift_per_mact"], g["arc_mm"])["exponent"]
+    per_lift = _by_lift(ok, "lift_per_mact")
+    authors = ok[np.isfinite(ok["lift_per_mact_authors"])]
+    fit_a = (
+        power_fit(
+            authors["lift_per_mact_authors"],
+            authors["arc_mm"],
+            authors["input.constraints.min_lift_mg"],
+        )
+        if len(authors) >= 3
+        else None
+    )
     pfit = power_fit(ok["metric.mean_lift_mg"], ok["metric.mean_mech_power_mW"])
     files = [write_table(df, out_dir, "fig3")]
-    files += save_figure(_plot(ok, fit), out_dir, "fig3")
+    files += save_figure(_plot(ok, fit, fit_a), out_dir, "fig3")
     summary = {
         "designs": int(len(df)),
         "succeeded": int(df["success"].astype(bool).sum()),
@@ -75,20 +91,67 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         "fit_r2": fit["r2"],
         "lift_vs_power_exponent": pfit["exponent"],
         "nonlinear_designs": int((ok["nonlinearity"] > 1e-3).sum()),
+        "exponent_metric": "m_act = peak actuator force x peak actuator displacement (ours)",
+        "exponent_authors_metric": fit_a["exponent"] if fit_a else None,
+        "exponent_authors_metric_ci": fit_a["ci"] if fit_a else None,
+        "exponent_authors_metric_meaning": "k in F_L / m_act ~ l^k at fixed requested lift, "
+        "m_act = FD∞ x peak actuator displacement, FD∞ the peak aerodynamic part of the actuator "
+        "force (the authors' useFDasFact; eq. 27: -1)",
+        "exponent_by_lift_authors_metric": _by_lift(authors, "lift_per_mact_authors"),
+        "fit_r2_authors_metric": fit_a["r2"] if fit_a else None,
+        "designs_authors_metric": int(len(authors)),
     }
     inside = fit["ci"][0] <= -1.0 <= fit["ci"][1]
     notes = [
         f"fitted k = {fit['exponent']:.3f} (95 % CI {fit['ci'][0]:.3f} .. {fit['ci'][1]:.3f}); "
         f"the scaling prediction -1 is {'inside' if inside else 'outside'} the interval",
     ]
+    if fit_a:
+        inside_a = fit_a["ci"][0] <= -1.0 <= fit_a["ci"][1]
+        notes.append(
+            f"on the authors' metric (m_act = FD∞ x delta_act): k = {fit_a['exponent']:.3f} "
+            f"(95 % CI {fit_a['ci'][0]:.3f} .. {fit_a['ci'][1]:.3f}); -1 is "
+            f"{'inside' if inside_a else 'outside'} the interval"
+        )
+    else:
+        notes.append("the authors' metric needs FD∞ (metric.peak_aero_actuator_force_mN): none")
     return FigureOutput("fig3", summary, files, notes)
 
 
-def _plot(ok, fit):
+def _by_lift(ok, column: str) -> dict[str, float]:
+    """The exponent fitted within each requested lift (groups of at least 3 designs)."""
+    out = {}
+    for lift, g in ok.groupby("input.constraints.min_lift_mg"):
+        if len(g) >= 3:
+            out[f"{lift:g}"] = power_fit(g[column], g["arc_mm"])["exponent"]
+    return out
+
+
+def _plot(ok, fit, fit_a):
     import matplotlib.pyplot as plt
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-    x, y, m = ok["arc_mm"], ok["metric.mean_lift_mg"], ok["m_act"]
+    fig, (a, a2, b) = plt.subplots(1, 3, figsize=(16, 4.2), constrained_layout=True)
+    _mact_panel(fig, a, ok, "m_act", "lift_per_mact", fit, r"$m_{act}$ = peak force x disp.")
+    if fit_a is not None:
+        sel = ok[np.isfinite(ok["m_act_authors"])]
+        _mact_panel(
+            fig, a2, sel, "m_act_authors", "lift_per_mact_authors", fit_a,
+            r"authors' $m_{act}$ = FD$_\infty$ x disp.",
+        )  # fmt: skip
+    else:
+        a2.text(0.5, 0.5, "no FD∞ in the table", ha="center", transform=a2.transAxes)
+    y = ok["metric.mean_lift_mg"]
+    sc2 = b.scatter(ok["metric.mean_mech_power_mW"], y, c=ok["lift_per_mact"], cmap="plasma", s=18)
+    fig.colorbar(sc2, ax=b, label=r"$F_L / m_{act}$ [mg]")
+    b.set_xlabel("mean mech. power [mW]")
+    b.set_ylabel("mean lift [mg]")
+    b.set_title("lift against power (28)")
+    fig.suptitle("Fig. 3: optimal designs against simplified scaling (ours | the authors' metric)")
+    return fig
+
+
+def _mact_panel(fig, a, ok, col: str, per: str, fit, label: str) -> None:
+    x, y, m = ok["arc_mm"], ok["metric.mean_lift_mg"], ok[col]
     if len(ok) >= 6 and x.nunique() > 2 and y.nunique() > 2:
         try:
             cs = a.tricontour(x, y, m, levels=8, cmap="viridis")
@@ -96,19 +159,12 @@ def _plot(ok, fit):
         except (ValueError, RuntimeError):
             pass  # degenerate triangulation: the scatter still shows the data
     sc = a.scatter(x, y, c=m, cmap="viridis", s=18, edgecolor="k", linewidth=0.3)
-    fig.colorbar(sc, ax=a, label=r"$m_{act}$ (relative to SDAB)")
+    fig.colorbar(sc, ax=a, label=label + " (relative to SDAB)")
     # Scaling prediction through m_act = 1: F_L = C / l, C from the data's m_act-specific lift.
-    C = float(np.exp(np.median(np.log(ok["lift_per_mact"] * x))))
+    C = float(np.exp(np.median(np.log(ok[per] * x))))
     ls = np.linspace(x.min(), x.max(), 50)
     a.plot(ls, C / ls, "k--", label=r"scaling (27): $F_L \propto m_{act}\,\ell^{-1}$, $m_{act}=1$")
     a.set_xlabel(r"swept arc $\ell = L_w \Phi$ [mm]")
     a.set_ylabel("mean lift [mg]")
-    a.set_title(f"fitted exponent k = {fit['exponent']:.2f} (predicted -1)")
+    a.set_title(f"{label}: k = {fit['exponent']:.2f} (predicted -1)", fontsize=10)
     a.legend(fontsize=8, loc="upper right")
-    sc2 = b.scatter(ok["metric.mean_mech_power_mW"], y, c=ok["lift_per_mact"], cmap="plasma", s=18)
-    fig.colorbar(sc2, ax=b, label=r"$F_L / m_{act}$ [mg]")
-    b.set_xlabel("mean mech. power [mW]")
-    b.set_ylabel("mean lift [mg]")
-    b.set_title("lift against power (28)")
-    fig.suptitle("Fig. 3: optimal designs against simplified scaling")
-    return fig

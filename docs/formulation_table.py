@@ -49,7 +49,11 @@ ROWS: list[tuple[str, str, list[str]]] = [
             "solver.power_smoothing=0",
         ],
     ),
-    ("(4) delta pull", "1/2 3e4 delta^2 -> none", ["weights.pull.delta.weight=0"]),
+    (
+        "(4) delta pull",
+        "1/2 3e4 delta^2 -> none",
+        ["weights.pull.delta.target=0.0758", "weights.pull.delta.weight=0"],
+    ),
     ("(4) Delta y weight", "1e4 / N -> 178 / N", ["weights.dy=178"]),
     ("(5) peak force", "0.75 LSE(u), signed -> 0.75 max|u| (epigraph)", ["solver.peak=epigraph"]),
     (

@@ -126,7 +126,9 @@ def test_optimize_under_the_authors_formulation_records_it_and_is_checked_by_sim
     doc = json.loads(capsys.readouterr().out)
     assert doc["formulation"]["name"] == "authors" and doc["formulation"]["kept"] == []
     settings = doc["formulation"]["settings"]
-    assert settings == json.loads(json.dumps(formulation_overrides("authors", flapping_wing("sdab"))))
+    assert settings == json.loads(
+        json.dumps(formulation_overrides("authors", flapping_wing("sdab")))
+    )
     assert doc["status"] == "Solve_Succeeded" and doc["solver"]["hessian"] == "limited-memory"
     active = set(doc["active_constraints"])
     assert {"min_lift", "transmission_nonlinearity", "actuator_displacement"} <= active

@@ -15,7 +15,7 @@ import pytest
 
 from templatedesign.config.files import build
 from templatedesign.config.schema import Config, SolverConfig, validate
-from templatedesign.design.formulation import FORMULATIONS
+from templatedesign.design.formulation import FORMULATION_CHOICES, FORMULATIONS
 from templatedesign.design.results import DesignSpec, SolveStatus
 from templatedesign.design.settings import Structure, Weights
 from templatedesign.design.solve import DesignProblem, run_starts
@@ -173,7 +173,8 @@ def test_hessian_and_formulation_choices_are_one_list_each():
     assert _cli_choices("--hessian")[0] == list(HESSIANS)
     for h in HESSIANS:
         assert Structure(hessian=h).hessian == h
-    assert _literal(Config, "formulation") == FORMULATIONS
+    assert _literal(Config, "formulation") == FORMULATION_CHOICES  # with the alias "paper"
+    assert FORMULATION_CHOICES[: len(FORMULATIONS)] == FORMULATIONS
 
 
 def test_the_success_rule():

@@ -258,6 +258,7 @@ def test_reproduce_under_the_paper_formulation(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["formulation"] == "authors" == doc["summary"]["formulation"]
     sd = doc["summary"]["sdab"]["optimised"]
-    assert sd["tau2"] == pytest.approx(2 * sd["tau1"], rel=1e-6)  # the paper's nonlinear optimum
+    # the paper's nonlinear optimum (to IPOPT's tolerance of the authors' code, 1e-3)
+    assert sd["tau2"] == pytest.approx(2 * sd["tau1"], rel=1e-3)
     code = main(["reproduce", "table1", "--set", "constraints.nope=1", "--out", str(tmp_path)])
     assert code == 2

@@ -97,7 +97,15 @@ class DesignProblem(SpecInputs, ResultAssembly):
     def prepare(self, spec: DesignSpec, **kwargs: Any) -> PreparedSolve:
         """:meth:`SpecInputs.prepare <templatedesign.design.spec_inputs.SpecInputs.prepare>`,
         on the template fitted to the start design first where ``spec.prefit`` asks for it
-        (:func:`prefitted_template`)."""
+        (:meth:`prefitted_template`).
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification of a solve.
+        **kwargs
+            Passed on (``with_theta``, ``rows``, ...).
+        """
         if spec.prefit:
             spec = replace(spec, template=self.prefitted_template(spec), prefit=False)
         return super().prepare(spec, **kwargs)
@@ -110,6 +118,11 @@ class DesignProblem(SpecInputs, ResultAssembly):
         positions filtered forward and backward by a 2nd-order Butterworth low-pass of cutoff
         :data:`PREFIT_CUTOFF_KHZ` (sampled at 1 / delta_0), added to the template. Memoised per
         template, start and solver parameters (a sweep's cases that share them fit once).
+
+        Parameters
+        ----------
+        spec : DesignSpec
+            The specification whose template is fitted (its ``prefit`` is ignored).
         """
         from scipy.signal import butter, filtfilt
 

@@ -75,6 +75,18 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         if len(authors) >= 3
         else None
     )
+    # the authors plot their optima without simulating them: the same fit over every design the
+    # solver found, verified or not (under ``authors`` no design verifies)
+    solved = df[df["success"].astype(bool) & np.isfinite(df["lift_per_mact_authors"])]
+    fit_s = (
+        power_fit(
+            solved["lift_per_mact_authors"],
+            solved["arc_mm"],
+            solved["input.constraints.min_lift_mg"],
+        )
+        if len(solved) >= 3
+        else None
+    )
     pfit = power_fit(ok["metric.mean_lift_mg"], ok["metric.mean_mech_power_mW"])
     files = [write_table(df, out_dir, "fig3")]
     files += save_figure(_plot(ok, fit, fit_a), out_dir, "fig3")
@@ -100,6 +112,9 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
         "exponent_by_lift_authors_metric": _by_lift(authors, "lift_per_mact_authors"),
         "fit_r2_authors_metric": fit_a["r2"] if fit_a else None,
         "designs_authors_metric": int(len(authors)),
+        "exponent_authors_metric_solved": fit_s["exponent"] if fit_s else None,
+        "exponent_authors_metric_solved_ci": fit_s["ci"] if fit_s else None,
+        "designs_authors_metric_solved": int(len(solved)),
     }
     inside = fit["ci"][0] <= -1.0 <= fit["ci"][1]
     notes = [

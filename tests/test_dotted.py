@@ -44,4 +44,4 @@ def test_formulation_fills_only_what_the_config_leaves_out():
     kept = schema.with_defaults(schema.validate({"solver": {"perturb": "passive"}}), overrides)
     assert kept.solver.perturb == "passive"
     filled = schema.with_defaults(schema.validate({"model_factory": "x:y"}), overrides)
-    assert filled.solver.perturb == "all"
+    assert filled.solver.perturb == "state"

@@ -66,27 +66,11 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     fit = power_fit(ok["lift_per_mact"], ok["arc_mm"], ok["input.constraints.min_lift_mg"])
     per_lift = _by_lift(ok, "lift_per_mact")
     authors = ok[np.isfinite(ok["lift_per_mact_authors"])]
-    fit_a = (
-        power_fit(
-            authors["lift_per_mact_authors"],
-            authors["arc_mm"],
-            authors["input.constraints.min_lift_mg"],
-        )
-        if len(authors) >= 3
-        else None
-    )
+    fit_a = _authors_fit(authors)
     # the authors plot their optima without simulating them: the same fit over every design the
     # solver found, verified or not (under ``authors`` no design verifies)
     solved = df[df["success"].astype(bool) & np.isfinite(df["lift_per_mact_authors"])]
-    fit_s = (
-        power_fit(
-            solved["lift_per_mact_authors"],
-            solved["arc_mm"],
-            solved["input.constraints.min_lift_mg"],
-        )
-        if len(solved) >= 3
-        else None
-    )
+    fit_s = _authors_fit(solved)
     pfit = power_fit(ok["metric.mean_lift_mg"], ok["metric.mean_mech_power_mW"])
     files = [write_table(df, out_dir, "fig3")]
     files += save_figure(_plot(ok, fit, fit_a), out_dir, "fig3")
@@ -131,6 +115,15 @@ def run(out_dir, *, quick: bool = False, workers: int | None = None) -> FigureOu
     else:
         notes.append("the authors' metric needs FD∞ (metric.peak_aero_actuator_force_mN): none")
     return FigureOutput("fig3", summary, files, notes)
+
+
+def _authors_fit(rows):
+    """The power fit of the authors' metric over ``rows`` (None for fewer than 3)."""
+    if len(rows) < 3:
+        return None
+    return power_fit(
+        rows["lift_per_mact_authors"], rows["arc_mm"], rows["input.constraints.min_lift_mg"]
+    )
 
 
 def _by_lift(ok, column: str) -> dict[str, float]:

@@ -93,7 +93,10 @@ def test_fig2_dy_fixed_slices_lie_above_the_reoptimised_ones(fig2_runs, form):
     s = doc["summary"][form]
     J = s["objective"]
     assert s["objective_at_optimum_dy_fixed"] == pytest.approx(J, rel=1e-6)
-    assert s["objective_at_optimum_reoptimised"] == pytest.approx(J, rel=1e-6)
+    if form == "ours":
+        # (under the authors' formulation the fixed-design re-optimisation, limited-memory
+        # Hessian and the slices' 200 iterations, does not converge at the optimum: left blank)
+        assert s["objective_at_optimum_reoptimised"] == pytest.approx(J, rel=1e-6)
     df = pd.read_csv(tmp / "both" / form / "fig2.csv")
     assert df["objective_dy_fixed"].notna().all() and s["evaluated_dy_fixed"] == len(df)
     held = df["objective"].notna() & (df["inner_violation_dy_fixed"] <= 1e-6)
@@ -112,7 +115,9 @@ def test_fig2_dy_fixed_slices_lie_above_the_reoptimised_ones(fig2_runs, form):
     ).idxmin()
     assert aw.loc[k, "x"] == pytest.approx(s["optimum"]["Aw"], rel=1e-12)
     assert aw.loc[k, "y"] == pytest.approx(s["optimum"]["mw"], rel=1e-12)
-    assert aw.loc[k, "objective_dy_fixed"] == pytest.approx(aw.loc[k, "objective"], rel=1e-6)
+    assert aw.loc[k, "objective_dy_fixed"] == pytest.approx(J, rel=1e-6)
+    if form == "ours":
+        assert aw.loc[k, "objective"] == pytest.approx(J, rel=1e-6)
 
 
 def test_reproduce_all_under_both_formulations(tmp_path, monkeypatch, capsys):

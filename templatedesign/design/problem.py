@@ -30,7 +30,6 @@ such as k_phi, bounds) is a solver parameter or a bound, so one compiled solver 
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping, Sequence
 from typing import Any
 
 import casadi as ca
@@ -50,12 +49,11 @@ from .constraints import (
     ConstraintContext,
     constraint_set,
 )
+from .nlp_vectors import NLPVectors
 from .settings import (
     LSE_PEAKS,
     WEIGHT_NAMES,
     Structure,
-    Weights,
-    data_declarations,
     data_names,
     family_options,
     output_row_name,
@@ -66,8 +64,8 @@ __all__ = ["DesignNLP"]
 
 
 #: Exponents of the log-sum-exp terms are smoothly capped at this value: exp of it (and its square,
-#: in the Hessian) is finite, and
-#: a term so far above the shift c (beta max|u| at the start) is never near a solution.
+#: in the Hessian) is finite, and a term so far above the shift c (beta max|u| at the start) is
+#: never near a solution.
 LSE_EXPONENT_CAP = 300.0
 
 
@@ -78,7 +76,7 @@ def _capped(a):
     return a - (ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z))))
 
 
-class DesignNLP:
+class DesignNLP(NLPVectors):
     """The compiled design problem of a model for one :class:`Structure`.
 
     Parameters
@@ -187,14 +185,14 @@ class DesignNLP:
                 dy_idx = [self.n_p + j * nk + r for j in range(2 * m.n) for r in rows]
                 window = (0,)
                 v0 = self.theta_slices["template_velocity"].start
-                flags = [v0 + j * nk + r for j in range(m.n) for r in rows]
-                flags += [f0 + (k == 0), f0 + (k == N - 1)]
+                extra = [v0 + j * nk + r for j in range(m.n) for r in rows]  # velocities
+                extra += [f0 + (k == 0), f0 + (k == N - 1)]  # first and last knot
             else:
                 dy_idx = [self.n_p + j * N + (k + r) % N for j in range(n_pert) for r in (-1, 0, 1)]
-                window, flags = (-1, 0, 1), []
+                window, extra = (-1, 0, 1), []
             knot_index.append(list(range(self.n_p)) + list(range(s0, s0 + self.n_s)) + dy_idx)
             knot_theta.append(
-                [t0 + ((k + r) % N) * m.n + j for j in range(m.n) for r in window] + flags
+                [t0 + ((k + r) % N) * m.n + j for j in range(m.n) for r in window] + extra
             )
         glob_index = list(range(self.n_p)) + list(range(s0, s0 + self.n_s))
         self.knotwise = KnotSeparable(
@@ -287,9 +285,9 @@ class DesignNLP:
         delta = P[m.time_scale]
 
         dy3 = z * self.dy_scale
+        dy_k = dy3[1, :]  # the perturbation at knot k
         if self.state:
             q, qp, qpp = self._state_kinematics(Y3, V3, dy3, flags)
-            dy_k = dy3[1, :]
         else:
             cols = []
             for j in range(m.n):
@@ -301,7 +299,6 @@ class DesignNLP:
             q = Q3[1, :].T
             qp = (Q3[2, :] - Q3[0, :]).T / 2  # periodic central differences
             qpp = (Q3[2, :] - 2 * Q3[1, :] + Q3[0, :]).T
-            dy_k = dy3[1, :]
 
         # The lumped vectors f(p) are the same at every knot: the knot function takes them as
         # an input (``shared``), so that the whole-cycle expressions compute them once; the
@@ -541,205 +538,3 @@ class DesignNLP:
         tr = m.actuator_of(a).transmission
         t1 = m.parameter(tr.tau1).initial if isinstance(tr.tau1, str) else float(tr.tau1)
         return float(m.actuator_of(a).force_scale / max(abs(t1), 1e-9)) * 0.1
-
-    # ------------------------------------------------------------------ numeric helpers
-    def theta(
-        self,
-        template_q: np.ndarray,
-        *,
-        constants: Sequence[float],
-        weights: Weights,
-        data: Mapping[str, float],
-        output_scale: Sequence[float] | None = None,
-        template_velocity: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """Assemble the solver parameter vector.
-
-        ``template_velocity`` (N + 1, n) [unit per knot]: the state perturbation's template
-        velocities (default :meth:`template_velocity`'s)."""
-        m = self.model
-        th = np.zeros(self.n_theta)
-        ts = self.theta_slices
-        if template_q.shape != (self.structure.knots, m.n):
-            raise ConfigError(
-                f"template has shape {template_q.shape}, the problem expects "
-                f"({self.structure.knots}, {m.n})"
-            )
-        th[ts["template"]] = np.asarray(template_q, float).ravel()
-        if self.state:
-            th[ts["template_velocity"]] = self.template_velocity(template_q, template_velocity)
-        th[ts["constants"]] = np.asarray(constants, float)
-        th[ts["weights"]] = [float(getattr(weights, k)) for k in WEIGHT_NAMES]
-        tgt = np.array([p.initial if p.initial != 0 else p.scale for p in m.parameters])
-        pw, pw0 = np.zeros(len(m.param_names)), np.zeros(len(m.param_names))
-        for name, (target, weight) in weights.pulls.items():
-            if name not in m.param_names:
-                raise ConfigError(f"pull on unknown parameter {name!r}", where="weights.pull")
-            j = m.param_names.index(name)
-            if target == 0:  # towards 0: weight p^2, p in its unit
-                pw0[j] = float(weight)
-            else:
-                tgt[j], pw[j] = float(target), float(weight)
-        th[ts["pull_target"]] = tgt
-        th[ts["pull_weight"]] = pw
-        th[ts["pull_zero_weight"]] = pw0
-        th[ts["knot_flags"]] = [0.0, 1.0]
-        defaults = {d.name: d.default for d in data_declarations(m, self.options)}
-        th[ts["data"]] = [float(data.get(k, defaults.get(k, 0.0))) for k in self.data_names]
-        names = list(m.output_exprs)
-        sc = np.ones(2 * len(names)) if output_scale is None else np.asarray(output_scale, float)
-        th[ts["output_scale"]] = np.tile(sc, 2) if sc.size == len(names) else sc
-        ow = np.zeros(len(names))
-        for name, w in weights.outputs.items():
-            if name not in names:
-                raise ConfigError(
-                    f"weight on unknown output {name!r}",
-                    where=f"weights.outputs.{name}",
-                    fix=f"use one of {names}",
-                )
-            ow[names.index(name)] = float(w)
-        th[ts["output_weight"]] = ow
-        # ratios: no bound, unit divisor, no weight (set per solve by DesignProblem.prepare)
-        th[ts["ratios"]] = np.tile([0.0, 0.0, 1.0, 0.0], len(self.structure.ratios))
-        return th
-
-    def set_ratios(
-        self,
-        th: np.ndarray,
-        ratios: Mapping[str, Any],
-        scales: Mapping[str, tuple[float, float]],
-        weights: Mapping[str, float],
-    ) -> None:
-        """Write the ratios' bounds, row divisors and objective weights into ``th`` (in place).
-
-        Parameters
-        ----------
-        th : ndarray
-            Solver parameters.
-        ratios : mapping
-            Ratio name -> :class:`~templatedesign.model.family.RatioBounds`.
-        scales : mapping
-            Ratio name -> (row divisor [unit of the numerator], objective scale [-]).
-        weights : mapping
-            Ratio name -> objective weight.
-        """
-        sl = th[self.theta_slices["ratios"]]
-        for r, (name, _num, _den) in enumerate(self.structure.ratios):
-            b = ratios.get(name)
-            row, obj = scales.get(name, (1.0, 1.0))
-            lo = 0.0 if b is None or b.min is None else float(b.min)
-            hi = 0.0 if b is None or b.max is None else float(b.max)
-            sl[4 * r : 4 * r + 4] = [lo, hi, row, float(weights.get(name, 0.0)) / obj]
-        th[self.theta_slices["ratios"]] = sl
-
-    def row_bounds(
-        self,
-        outputs: Mapping[str, Any],
-        output_scale: Sequence[float],
-        ratios: Mapping[str, Any] | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Constraint bounds (lbg, ubg) with the output and ratio bounds of a solve filled in.
-
-        Parameters
-        ----------
-        outputs : mapping
-            Output name -> :class:`~templatedesign.model.family.OutputBounds` [unit of the output].
-        output_scale : sequence of float
-            Scale of each output's mean row, then of its per-knot rows [unit].
-        ratios : mapping, optional
-            Ratio name -> :class:`~templatedesign.model.family.RatioBounds`.
-        """
-        lbg, ubg = self.lbg.copy(), self.ubg.copy()
-        for row, (name, side) in self.ratio_rows.items():
-            b = (ratios or {}).get(name)
-            given = b is not None and getattr(b, side) is not None
-            lbg[self.g_rows[row]] = 0.0 if given else -np.inf
-        names = list(self.model.output_exprs)
-        for row, (name, kind) in self.output_rows.items():
-            b = outputs.get(name)
-            j = names.index(name)
-            sc = float(output_scale[j] if kind == "mean" else output_scale[len(names) + j])
-            rows = self.g_rows[row]
-            if kind == "mean":
-                lo = -np.inf if b is None or b.min_mean is None else b.min_mean / sc
-                hi = np.inf if b is None or b.max_mean is None else b.max_mean / sc
-            elif kind == "value":
-                lo = -np.inf if b is None or b.min_value is None else b.min_value / sc
-                hi = np.inf if b is None or b.max_value is None else b.max_value / sc
-            else:
-                hi = np.inf if b is None or b.max_peak is None else b.max_peak / sc
-                lo = -hi
-            lbg[rows], ubg[rows] = lo, hi
-        return lbg, ubg
-
-    def template_velocity(
-        self, template_q: np.ndarray, given: np.ndarray | None = None
-    ) -> np.ndarray:
-        """The state perturbation's template velocities, flattened as the solver parameters
-        hold them: ``given`` (N + 1, n) [unit per knot], else the positions' periodic central
-        differences (knot N repeating knot 0)."""
-        if given is None:
-            Y = np.asarray(template_q, float)
-            v = (np.roll(Y, -1, axis=0) - np.roll(Y, 1, axis=0)) / 2
-            given = np.vstack([v, v[:1]])
-        return np.asarray(given, float).ravel(order="F")
-
-    def set_lse_shift(self, th: np.ndarray, params: np.ndarray) -> None:
-        """Write the log-sum-exp peak's shift into ``th`` (in place): c = beta max_k |u_k| of
-        the design ``params`` (its force on the template), per actuator.
-
-        The log-sum-exp (1/beta) log sum_k exp(beta u_k) is computed as (1/beta) (c + log sum_k
-        exp(beta u_k - c)), which is the same number for every c; with c near beta max|u| no
-        exponential overflows (at beta = 75 the unshifted sum is inf for a force of 10 u_ref).
-        """
-        if self.structure.peak not in LSE_PEAKS:
-            return
-        th[self.theta_slices["lse_shift"]] = 0.0
-        U = np.array(self.evaluate(self.x_from(params), th)[2])
-        scale = 1.0 if self.structure.objective == "raw" else self.u_ref[:, None]
-        top = np.abs(U / scale).max(axis=1) * self.structure.lse_sharpness
-        th[self.theta_slices["lse_shift"]] = np.where(np.isfinite(top), top, 0.0)
-
-    def x_from(self, params: np.ndarray, dy: np.ndarray | None = None, s: np.ndarray | None = None):
-        """Pack a physical design (and optional perturbation, slack) into a decision vector.
-
-        ``dy`` has shape :attr:`dy_shape` (knots x perturbed components) [unit].
-        """
-        x = np.zeros(self.n_x)
-        x[: self.n_p] = np.asarray(params, float) / self.p_scale
-        if dy is not None:
-            x[self.n_p : self.n_p + self.n_dy] = (
-                np.asarray(dy, float).ravel(order="F") / self.dy_scale
-            )
-        if s is not None and self.n_s:
-            x[self.n_p + self.n_dy :] = s
-        return x
-
-    def start(self, params: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """The decision vector of a design with no perturbation and the peak slacks just above
-        its peak forces (the cold start of a solve).
-
-        Parameters
-        ----------
-        params : ndarray
-            Physical design [unit].
-        theta : ndarray
-            Solver parameters.
-        """
-        x = self.x_from(params)
-        if self.n_s:
-            U = np.array(self.evaluate(x, theta)[2])
-            x[-self.n_s :] = np.abs(U / self.u_ref[:, None]).max(axis=1) * 1.01
-        return x
-
-    def bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Decision-vector bounds from physical parameter bounds."""
-        st = self.structure
-        lbx = np.full(self.n_x, -np.inf)
-        ubx = np.full(self.n_x, np.inf)
-        lbx[: self.n_p] = lower / self.p_scale
-        ubx[: self.n_p] = upper / self.p_scale
-        lbx[self.n_p : self.n_p + self.n_dy] = -st.dy_max / self.dy_scale
-        ubx[self.n_p : self.n_p + self.n_dy] = st.dy_max / self.dy_scale
-        lbx[self.n_p + self.n_dy :] = 0.0
-        return lbx, ubx

@@ -36,7 +36,7 @@ ROWS: list[tuple[str, str, list[str]]] = [
         ["solver.perturb=all"],
     ),
     ("(1) perturbation", "-> the hinge's position only (ours)", ["solver.perturb=passive"]),
-    ("(2) Delta y bounds", "|Delta y| <= 1e3 -> 1.5", ["solver.dy_max=1.5"]),
+    ("(2) Delta y bounds", "abs(Delta y) <= 1e3 -> 1.5", ["solver.dy_max=1.5"]),
     ("(3) passive rows", "within +-1 mN mm -> exact", ["solver.underactuation_tol=0"]),
     (
         "(4) objective",
@@ -55,7 +55,7 @@ ROWS: list[tuple[str, str, list[str]]] = [
         ["weights.pull.delta.target=0.0758", "weights.pull.delta.weight=0"],
     ),
     ("(4) Delta y weight", "1e4 / N -> 178 / N", ["weights.dy=178"]),
-    ("(5) peak force", "0.75 LSE(u), signed -> 0.75 max|u| (epigraph)", ["solver.peak=epigraph"]),
+    ("(5) peak force", "0.75 LSE(u), signed -> 0.75 max abs(u) (epigraph)", ["solver.peak=epigraph"]),
     (
         "(6) moment arms",
         "frozen at the initial design -> the design's",

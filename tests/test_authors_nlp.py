@@ -26,34 +26,50 @@ def _template(N):
     return np.column_stack([0.7 * np.cos(t), 0.9 * np.cos(t + 1.3)])
 
 
-def test_state_perturbation_kinematics_by_hand():
+def _swimmer():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "swimmer.py"
+    spec = importlib.util.spec_from_file_location("swimmer_state_example", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.swimmer()
+
+
+@pytest.mark.parametrize("which", ["sdab", "swimmer"])
+def test_state_perturbation_kinematics_by_hand(which):
     """Knot k's force from the state at k-1, k, k+1 of N + 1 non-periodic knots: velocities the
     template's central differences plus delta_0 Delta_v, the acceleration the central difference
     of the velocities (at knot 0 half the forward difference), evaluated here with the model's
-    lumped form directly."""
+    lumped form directly (the wing, and the three-link swimmer of the examples)."""
     N = 16
-    model = flapping_wing("sdab")
+    model = flapping_wing("sdab") if which == "sdab" else _swimmer()
+    n = model.n
     nlp = DesignNLP(model, Structure(knots=N, perturb="state"))
-    assert nlp.dy_shape == (N + 1, 4) and nlp.n_dy == 4 * (N + 1)
+    assert nlp.dy_shape == (N + 1, 2 * n) and nlp.n_dy == 2 * n * (N + 1)
     rng = np.random.default_rng(0)
-    Y = _template(N)
-    dy = rng.normal(0, 0.05, nlp.dy_shape)
+    t = np.arange(N) / N * 2 * np.pi
+    Y = _template(N) if n == 2 else np.column_stack([0.3 * np.cos(t + j) for j in range(n)])
+    dy = rng.normal(0, 0.05 if n == 2 else 0.01, nlp.dy_shape)
     p = np.array([par.initial for par in model.parameters])
     th = _theta(nlp, Y)
     out = nlp.evaluate(nlp.x_from(p, dy), th)
-    Q, U = np.array(out[1]), np.array(out[2]).ravel()
+    Q, U = np.array(out[1]), np.array(out[2])
     d0 = model.parameter(model.time_scale).initial
     vt = (np.roll(Y, -1, axis=0) - np.roll(Y, 1, axis=0)) / 2
-    v = np.vstack([vt, vt[:1]]) + d0 * dy[:, 2:]  # N + 1 knots; the last is knot 0's template
+    v = np.vstack([vt, vt[:1]]) + d0 * dy[:, n:]  # N + 1 knots; the last is knot 0's template
     L = nlp.lumped
     f = np.array(L["f_effort"](p, model.constant_vector({}))).ravel()
+    act = list(model.actuated_indices)
     for k in range(N):
-        q = Y[k] + dy[k, :2]
+        q = Y[k] + dy[k, :n]
         prev = v[k] if k == 0 else v[k - 1]
         qpp = (v[k + 1] - prev) / 2
         E = np.array(L["H_effort"](q, v[k], qpp)) @ f
         np.testing.assert_allclose(Q[k], q, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(U[k], E[0], rtol=1e-12, atol=1e-12)
+        scale = max(1.0, np.abs(E[act]).max())
+        np.testing.assert_allclose(U[:, k], E[act], rtol=1e-12, atol=1e-12 * scale)
 
 
 def test_state_perturbation_rows_steps_and_relaxed_passive_rows():

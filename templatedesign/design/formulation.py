@@ -1,12 +1,15 @@
 """Formulations: named sets of dotted config overrides (DESIGN §8, ``--formulation ours|authors``).
 
 ``ours`` is the default problem. ``authors`` (alias ``paper``) is the formulation of the authors'
-public code, point by point (docs/reproduce.md lists each difference and its effect). Its generic part, which any model shares, is here: every
-coordinate of the template is perturbed (``solver.perturb = "all"``; the paper's Delta y of (21)
-perturbs the whole state trajectory), where ``ours`` perturbs only the passive coordinates. A
-model's family adds its own values (the wing: the paper's constraint data and its linear
-minimum-lift form) with :meth:`~templatedesign.model.ModelFamily.formulation`, for every model of
-the family — a preset or a model built through ``model_factory`` alike.
+public code, point by point (docs/reproduce.md lists each item and measures its effect by a run
+that reverts it alone). Its generic part, which any model shares, is here
+(:data:`GENERIC_OVERRIDES`): the whole state perturbed at N + 1 non-periodic knots, the relaxed
+passive rows, the objective in the model's units with their weights and signed log-sum-exp peak,
+the pull of the time scale towards 0, IPOPT's settings and the prefitted template. A model's
+family adds its own values (the wing: its constraint data, bounds, centre of pressure, frozen
+moment arms and linear minimum-lift form) with
+:meth:`~templatedesign.model.ModelFamily.formulation`, for every model of the family — a preset
+or a model built through ``model_factory`` alike.
 
 A config selects one with its top-level ``formulation`` key. The overrides are applied under the
 config once its model is built (:func:`templatedesign.config.build`): a key the config (or

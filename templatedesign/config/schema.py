@@ -176,7 +176,7 @@ class Config(_Strict):
     #: ``ours`` or ``authors`` (``paper`` is read as ``authors``)
     formulation: Literal[FORMULATION_CHOICES] = FORMULATIONS[0]  # type: ignore[valid-type]
     model_factory: str | None = None
-    model: dict[str, float] = Field(default_factory=dict)
+    model: dict[str, float | str] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)
     constraints: dict[str, float] = Field(default_factory=dict)
     outputs: dict[str, OutputConfig] = Field(default_factory=dict)

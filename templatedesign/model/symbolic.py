@@ -3,7 +3,11 @@
 The model is written in SymPy (readable physics, exact algebra for the lumped-parameter
 factorisation); everything numerical runs on CasADi graphs (automatic differentiation, exact
 Hessians, code generation). :func:`to_casadi` walks a SymPy expression tree and rebuilds it from
-CasADi operations, sharing common sub-expressions.
+CasADi operations, sharing common sub-expressions. An applied SymPy function whose class has a
+``_casadi_`` class method (called with the translated arguments) translates through it: a model
+may keep a function of its parameters opaque to SymPy (one design factor of the lumped
+factorisation) and still give CasADi its exact graph (the wing planform's strip sums,
+:mod:`templatedesign.models.robobee.planform`).
 """
 
 from __future__ import annotations
@@ -106,6 +110,8 @@ def _convert(e: sp.Basic, symbols: Mapping[sp.Symbol, Any], memo: dict) -> Any:
         out = vals[0]
         for v in vals[1:]:
             out = f(out, v)
+    elif callable(getattr(e.func, "_casadi_", None)):
+        out = e.func._casadi_(*[_convert(a, symbols, memo) for a in e.args])
     else:
         raise TypeError(f"cannot translate {e.func.__name__} in {e} to CasADi")
     memo[e] = out

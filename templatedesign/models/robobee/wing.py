@@ -12,6 +12,16 @@ pressure at (y_cp, r_cp cbar), y_cp = r1 L_w, L_w = A_w / cbar. Hinge stiffness 
 linear in the hinge width. Aerodynamics are quasi-steady blade-element forces at the centre of
 pressure (replaceable, :mod:`templatedesign.models.robobee.aero`).
 
+That is the default planform, ``planform = "lumped"``. With ``planform = "beta"`` (design
+parameter ``rhat1``, Ellington's r^1, appended to the design vector) or ``"rectangle"`` the wing is
+a flat plate of areal density m_w / A_w with the planform's chord distribution
+(:mod:`templatedesign.models.robobee.planform`): its kinetic energy is the integral of
+(1/2) sigma |v|^2 over the plate (the velocity of :func:`point` at depth d and span r), the force
+magnitude takes the planform's r^2, and the force acts at span (r^3^3 / r^2^2) L_w and chordwise
+depth r_cp cbar int r^2 c^2 / int r^2 c (the point where a strip-distributed quasi-steady force
+has its resultant stroke and hinge torques). The constants r1, r2 and r_m belong to the lumped
+planform only.
+
 With the model key ``frozen_aero_arms = 1`` the aerodynamic force acts through the moment arms of
 the initial design, as in the authors' code (``flapopt/w2d_model.jl``: the aerodynamic torque
 ``Jaero' Faero`` is evaluated at the initial parameters and scaled by ``A_w^2 AR``): the force
@@ -37,6 +47,7 @@ from ...errors import ModelError
 from ...model.builder import ModelBuilder
 from ...model.declarations import Actuator, CubicTransmission
 from .aero import DEFAULT_AERO, AeroModel, quasi_steady_forces
+from .planform import PLANFORMS, RHAT1_BOUNDS, RHAT1_INITIAL, Planform, make_planform
 
 __all__ = ["wing_builder", "PRESETS", "WING_CONSTANTS"]
 
@@ -125,13 +136,19 @@ _BOUNDS: dict[str, tuple[float, float, str, float, str]] = {
     "tau2": (0.0, 100.0, "rad/mm^3", 2.0, "cubic transmission coefficient"),
     "Aw": (5.0, 600.0, "mm^2", 50.0, "wing area"),
     "delta": (0.01, 1.0, "ms", 0.08, "time per template knot"),
+    # the beta planform's design parameter (Ellington's r^1, appended to the design vector)
+    "rhat1": (*RHAT1_BOUNDS, "", 0.05, "non-dimensional radius of the first moment of area"),
 }
+
+#: Constants of the lumped planform only (the point mass and its centre of pressure).
+_LUMPED_CONSTANTS = ("r1", "r2", "r_m")
 
 
 def wing_builder(
     preset: str = "sdab",
     *,
     aero: AeroModel | None = None,
+    planform: str = "lumped",
     **overrides: float,
 ) -> ModelBuilder:
     """Declare the 2-DOF flapping-wing model of a preset (everything but its family).
@@ -145,6 +162,11 @@ def wing_builder(
         :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the paper's
         :class:`~templatedesign.models.robobee.aero.SinusoidalCoefficients`); the model's family
         keeps it (``model.family.aero``) for the estimates that use the same lift.
+    planform : {"lumped", "beta", "rectangle"}
+        The wing's planform (:mod:`templatedesign.models.robobee.planform`; config key
+        ``model.planform``). ``"lumped"`` (default) is the paper's point mass; ``"beta"`` adds
+        the design parameter ``rhat1`` (bounds [0.4, 0.6], initial 0.49; ``rhat1`` among the
+        overrides sets its initial value); ``"rectangle"`` is a uniform chord.
     **overrides : float
         Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
         ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``),
@@ -161,8 +183,20 @@ def wing_builder(
     if preset not in PRESETS:
         raise ModelError(f"unknown preset {preset!r}", fix=f"use one of {sorted(PRESETS)}")
     spec = PRESETS[preset]
+    shape = make_planform(planform) if planform in PLANFORMS else _unknown_planform(planform)
     consts: dict[str, float] = {**WING_CONSTANTS, **spec["constants"]}
     initial = dict(spec["initial"])
+    if not shape.lumped:
+        consts = {k: v for k, v in consts.items() if k not in _LUMPED_CONSTANTS}
+        lumped_only = sorted(set(overrides) & set(_LUMPED_CONSTANTS))
+        if lumped_only:
+            raise ModelError(
+                f"{lumped_only[0]} is a constant of the lumped planform, not of {planform!r}",
+                where=f"model.{lumped_only[0]}",
+                fix='drop it, or set model.planform = "lumped"',
+            )
+    if shape.name == "beta":
+        initial["rhat1"] = RHAT1_INITIAL
     qact_max = float(overrides.pop("qact_max", spec["qact_max"]))
     force_amp = float(overrides.pop("force_amplitude", spec["force_amplitude"]))
     frozen = overrides.pop("frozen_aero_arms", 0.0)
@@ -190,7 +224,15 @@ def wing_builder(
                 fix="give a value > 0",
             )
     aero = aero or DEFAULT_AERO
-    return _build(preset, spec, consts, initial, qact_max, force_amp, aero, frozen=bool(frozen))
+    return _build(
+        preset, spec, consts, initial, qact_max, force_amp, aero, frozen=bool(frozen), shape=shape
+    )
+
+
+def _unknown_planform(name: Any) -> Planform:
+    raise ModelError(
+        f"unknown planform {name!r}", where="model.planform", fix=f"use one of {list(PLANFORMS)}"
+    )
 
 
 def _build(
@@ -203,12 +245,15 @@ def _build(
     aero: AeroModel,
     *,
     frozen: bool = False,
+    shape: Planform | None = None,
 ) -> ModelBuilder:
     b = ModelBuilder(f"flapping_wing[{preset}]")
     phi = b.coordinate("phi", unit="rad", actuated=True)
     psi = b.coordinate("psi", unit="rad")
+    shape = shape or make_planform("lumped")
     P = {}
-    for name in ("cbar2", "tau1", "mw", "w_hinge", "tau2", "Aw", "delta"):
+    names = ("cbar2", "tau1", "mw", "w_hinge", "tau2", "Aw", "delta")
+    for name in (*names, "rhat1") if "rhat1" in initial else names:
         lo, hi, unit, scale, desc = _BOUNDS[name]
         P[name] = b.parameter(
             name,
@@ -226,7 +271,11 @@ def _build(
     }
     cbar = sp.sqrt(P["cbar2"])
     Lw = P["Aw"] / cbar
-    ycp = C["r1"] * Lw
+    if shape.lumped:  # the paper's point mass and centre of pressure
+        r2, ycp, dcp = C["r2"], C["r1"] * Lw, C["r_cp"] * cbar
+    else:
+        shape = make_planform(shape.name, rhat1=P.get("rhat1"), strips=shape.strips)
+        r2, ycp, dcp = shape.r2(), shape.span_cp() * Lw, C["r_cp"] * cbar * shape.chord_cp()
 
     def point(d: sp.Expr, span: sp.Expr = ycp) -> sp.Matrix:
         local = sp.Matrix([-d * sp.sin(psi.q), span, -d * sp.cos(psi.q)])
@@ -241,26 +290,34 @@ def _build(
 
     q = sp.Matrix([phi.q, psi.q])
     dq = sp.Matrix([phi.dq, psi.dq])
-    p_w = point(C["r_m"] * cbar)
-    v_w = p_w.jacobian(q) * dq
-    I_xx = P["mw"] * (C["r_m"] * cbar) ** 2
-    b.kinetic_energy(P["mw"] * (v_w.T * v_w)[0] / 2 + I_xx * psi.dq**2 / 2)
+    if shape.lumped:
+        p_w = point(C["r_m"] * cbar)
+        v_w = p_w.jacobian(q) * dq
+        I_xx = P["mw"] * (C["r_m"] * cbar) ** 2
+        b.kinetic_energy(P["mw"] * (v_w.T * v_w)[0] / 2 + I_xx * psi.dq**2 / 2)
+    else:
+        b.kinetic_energy(_plate_kinetic_energy(point, q, dq, P["mw"], cbar, Lw, shape))
     k_psi = C["k_psi_per_width"] * P["w_hinge"]
     b_psi = C["b_psi_per_width"] * P["w_hinge"]
     b.potential_energy(C["k_phi"] * phi.q**2 / 2 + k_psi * psi.q**2 / 2)
     b.dissipation(b_psi * psi.dq**2 / 2)
 
     lift, drag = quasi_steady_forces(
-        phi.dq, psi.q, wing_area=P["Aw"], wing_length=Lw, air_density=C["rho_air"], r2=C["r2"],
+        phi.dq, psi.q, wing_area=P["Aw"], wing_length=Lw, air_density=C["rho_air"], r2=r2,
         aero=aero,
     )  # fmt: skip
     drag_dir = sp.Matrix([sp.cos(phi.q), sp.sin(phi.q), 0])
     force = drag * sp.sign(phi.dq) * drag_dir + sp.Matrix([0, 0, lift])
     if frozen:  # the moment arms of the initial design (numbers), the force of the design
         cbar0 = sp.Float(initial["cbar2"]) ** sp.Rational(1, 2)
-        b.point_force(point(C["r_cp"] * cbar0, C["r1"] * sp.Float(initial["Aw"]) / cbar0), force)
+        Lw0 = sp.Float(initial["Aw"]) / cbar0
+        if shape.lumped:
+            b.point_force(point(C["r_cp"] * cbar0, C["r1"] * Lw0), force)
+        else:
+            s0 = shape.at(initial.get("rhat1", RHAT1_INITIAL))
+            b.point_force(point(C["r_cp"] * cbar0 * s0.chord_cp(), s0.span_cp() * Lw0), force)
     else:
-        b.point_force(point(C["r_cp"] * cbar), force)
+        b.point_force(point(dcp, ycp), force)
     b.output("lift", lift, unit="mN")
     b.output("drag", drag, unit="mN")
 
@@ -310,5 +367,23 @@ def _build(
         force_amplitude_mN=force_amp,
     )
     extra = {"frozen_aero_arms": True} if frozen else {}
+    if not shape.lumped:  # the lumped default's metadata (and content hash) stay as they were
+        extra["planform"] = shape.name
     b.metadata(preset=preset, description=spec["description"], sources=spec["sources"], **extra)
     return b
+
+
+def _plate_kinetic_energy(point, q, dq, mw, cbar, Lw, shape: Planform) -> sp.Expr:
+    """Kinetic energy of the flat-plate wing: (1/2) sigma |v|^2 over the planform [mg mm^2/ms^2].
+
+    The velocity of a point at span r and chordwise depth d is v = r a + d b (``point`` is linear
+    in both), so with sigma = m_w / A_w the integral over 0 <= d <= c(r), 0 <= r <= L_w is
+    (m_w / 2) [L_w^2 r^2^2 a.a + cbar L_w J_21 a.b + cbar^2 J_3 / 3 b.b]
+    (:meth:`~templatedesign.models.robobee.planform.Planform.inertia_moments`).
+    """
+    r, d = sp.symbols("r_span d_chord", real=True)
+    v = point(d, r).jacobian(q) * dq
+    a, bv = v.diff(r), v.diff(d)
+    aa, ab, bb = (sp.trigsimp(sp.expand(x.dot(y))) for x, y in ((a, a), (a, bv), (bv, bv)))
+    r2sq, j21, j3 = shape.inertia_moments()
+    return mw * (Lw**2 * r2sq * aa + cbar * Lw * j21 * ab + cbar**2 * j3 / 3 * bb) / 2

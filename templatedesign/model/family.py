@@ -48,11 +48,34 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "ModelFamily",
+    "Outline",
     "OutputBounds",
     "OUTPUT_BOUND_KINDS",
     "RatioBounds",
     "TEMPLATE_DEFAULT_KEYS",
 ]
+
+
+@dataclass(frozen=True)
+class Outline:
+    """A closed polygon of a design's shape (:meth:`ModelFamily.outline`), values only.
+
+    Parameters
+    ----------
+    x, y : tuple of float
+        Vertices [unit of ``xlabel`` / ``ylabel``], the last joined to the first.
+    xlabel, ylabel : str
+        Axis labels with units.
+    note : str
+        One line on what the outline shows (for the figure's caption).
+    """
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    xlabel: str = ""
+    ylabel: str = ""
+    note: str = ""
+
 
 OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak", "min_value", "max_value")
 
@@ -421,6 +444,22 @@ class ModelFamily:
             :data:`templatedesign.models.PRESET_FACTORIES`. Default: none.
         """
         return {}
+
+    def outline(self, model: Model, params: Mapping[str, float]) -> Outline | None:
+        """The outline of a design's shape, for the report's original-over-optimised figure.
+
+        Parameters
+        ----------
+        model : Model
+        params : mapping
+            A design [unit] (the result's original or optimised parameters).
+
+        Returns
+        -------
+        Outline or None
+            ``None`` (the default): the report has no outline figure.
+        """
+        return None
 
     def geometry_artist(self, model: Model) -> Callable[..., Any] | None:
         """What draws a design of this family in animations and reports, or ``None``.

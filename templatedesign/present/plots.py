@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_cycle", "plot_sweep_scatter", "save_figure"]
+__all__ = ["plot_cycle", "plot_outlines", "plot_sweep_scatter", "save_figure"]
 
 
 def save_figure(fig, out_dir: str | Path, name: str) -> list[Path]:
@@ -185,3 +185,43 @@ def _sweep_label(column: str) -> str:
 
     name = column.removeprefix("metric.").removeprefix("input.")
     return metric_label(name) if column.startswith("metric.") else name
+
+
+def plot_outlines(outlines: Any, *, ax=None):
+    """The optimised design's outline over the original's (values of the model's family).
+
+    Parameters
+    ----------
+    outlines : mapping
+        ``{"original": Outline, "optimised": Outline}``
+        (:class:`~templatedesign.model.family.Outline`: polygon vertices and axis labels).
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 2.8))
+    else:
+        fig = ax.figure
+    styles = {
+        "original": {"color": "0.45", "ls": "--", "lw": 1.4},
+        "optimised": {"color": "C0", "ls": "-", "lw": 2.0},
+    }
+    first = None
+    for name, o in outlines.items():
+        x, y = np.append(o.x, o.x[0]), np.append(o.y, o.y[0])
+        ax.plot(x, y, label=name, **styles.get(name, {}))
+        if name == "optimised":
+            ax.fill(x, y, color="C0", alpha=0.12, lw=0)
+        first = first or o
+    ax.set_aspect("equal")
+    if first is not None:
+        ax.set_xlabel(first.xlabel)
+        ax.set_ylabel(first.ylabel)
+    ax.legend(loc="lower right", fontsize="small", frameon=False)
+    fig.tight_layout()
+    return fig

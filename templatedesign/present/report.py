@@ -97,6 +97,9 @@ def design_report(
     extra = _extra_sections(doc)
     if extra:
         parts.append(extra)
+    outline = _outline_section(doc, model)
+    if outline:
+        parts.append(outline)
     if result is not None and model is not None:
         parts.append(_figures_section(model, result, frames))
     parts.append(_config_section(config_toml, command, doc))
@@ -260,6 +263,28 @@ def _extra_sections(doc) -> str:
         header = [label, *(metric_label(k) for k in metric_keys), "verified"]
         out.append(section(title, table(header, rows, css_id=f"{key}-table"), key))
     return "".join(out)
+
+
+def _outline_section(doc, model) -> str:
+    """The optimised shape over the original, where the model's family draws an outline."""
+    fam = getattr(model, "family", None)
+    if fam is None or not doc.get("params") or not doc.get("initial_params"):
+        return ""
+    outlines = {
+        "original": fam.outline(model, doc["initial_params"]),
+        "optimised": fam.outline(model, doc["params"]),
+    }
+    if any(o is None for o in outlines.values()):
+        return ""
+    from .plots import plot_outlines
+
+    svg = svg_of(plot_outlines(outlines))
+    body = (
+        f'<figure id="fig-outline">{svg}<figcaption>The optimised outline (solid) over the '
+        f"original (dashed). Original: {esc(outlines['original'].note)}. Optimised: "
+        f"{esc(outlines['optimised'].note)}.</figcaption></figure>"
+    )
+    return section("Outline", body, "outline")
 
 
 def _figures_section(model, result, frames: int) -> str:

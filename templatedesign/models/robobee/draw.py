@@ -1,6 +1,7 @@
 """The flapping wing's own drawing: the chord section seen from the wing tip.
 
-At the spanwise centre of pressure y_cp = r1 L_w (the radius of the model's blade element), the
+At the spanwise centre of pressure y_cp = r1 L_w (the radius of the model's blade element; with a
+planform other than the lumped one, (r^3^3 / r^2^2) L_w), the
 spar moves along the stroke arc s = y_cp phi [mm] and the chord of length cbar hangs below it,
 pitched by the hinge angle psi: with the geometry of :mod:`templatedesign.models.robobee.wing` (a
 point at chordwise distance d is at R_z(phi) (-d sin psi, y, -d cos psi)), seen from the tip
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ...present.animate import GeometryArtist
+from .planform import make_planform
 
 __all__ = ["WingSection"]
 
@@ -53,7 +55,7 @@ class WingSection(GeometryArtist):
         psi = self.q[:, names.index("psi")] if "psi" in names else _missing("psi")
         self.chord_mm = math.sqrt(float(params["cbar2"]))
         span = float(params["Aw"]) / self.chord_mm
-        self.radius_mm = float(model.constant_values()["r1"]) * span
+        self.radius_mm = _span_cp(model, params) * span
         s = self.radius_mm * phi
         self.le = np.column_stack([s, np.zeros_like(s)])
         self.te = np.column_stack([s + self.chord_mm * np.sin(psi), -self.chord_mm * np.cos(psi)])
@@ -80,6 +82,16 @@ class WingSection(GeometryArtist):
         self._chord.set_data([self.le[k, 0], self.te[k, 0]], [self.le[k, 1], self.te[k, 1]])
         self._edge.set_data([self.le[k, 0]], [self.le[k, 1]])
         return [self._chord, self._edge]
+
+
+def _span_cp(model, params: Mapping[str, float]) -> float:
+    """Spanwise centre of pressure / L_w: the constant r1 of the lumped wing, else the
+    planform's r^3^3 / r^2^2 at the design's ``rhat1``."""
+    name = model.metadata.get("planform", "lumped")
+    if name == "lumped":
+        return float(model.constant_values()["r1"])
+    rhat1 = params.get("rhat1")
+    return float(make_planform(name, rhat1=None if rhat1 is None else float(rhat1)).span_cp())
 
 
 def _missing(name: str):

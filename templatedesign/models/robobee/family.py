@@ -33,10 +33,11 @@ import sympy as sp
 
 from ...design.constraints import Constraint, ConstraintContext
 from ...model.declarations import ConstraintData
-from ...model.family import ModelFamily, OutputBounds
+from ...model.family import ModelFamily, Outline, OutputBounds
 from ...model.model import Model
 from .aero import DEFAULT_AERO, AeroModel
 from .paper import paper_wing_overrides
+from .planform import RHAT1_INITIAL, make_planform
 from .wing import wing_builder
 
 __all__ = [
@@ -258,6 +259,34 @@ class FlappingWingFamily(ModelFamily):
     def presets(self) -> dict[str, Callable[..., Model]]:
         """``sdab`` and ``bigbee`` (:func:`flapping_wing` of each preset)."""
         return {"sdab": sdab, "bigbee": bigbee}
+
+    def outline(self, model, params) -> Outline:
+        """The wing seen from above: spar (leading edge) along the span, the chord below it.
+
+        The planform of the model (``model.planform``; the lumped wing is drawn with the beta
+        chord at r^1 = 0.49, whose r^2 is the lumped model's 0.551) scaled to the design's span
+        L_w = A_w / cbar and mean chord cbar [mm].
+        """
+        name = model.metadata.get("planform", "lumped")
+        rhat1 = float(params.get("rhat1", RHAT1_INITIAL))
+        shape = make_planform(name, rhat1=rhat1)
+        cbar = math.sqrt(float(params["cbar2"]))
+        span = float(params["Aw"]) / cbar
+        r, c = shape.outline()
+        x = np.concatenate([r * span, r[::-1] * span])
+        y = np.concatenate([np.zeros_like(r), -c[::-1] * cbar])
+        note = {
+            "lumped": "lumped wing (drawn with the beta chord at r\u03021 = 0.49)",
+            "beta": f"beta planform, r\u03021 = {rhat1:.3f}, r\u03022 = {float(shape.r2()):.3f}",
+            "rectangle": "rectangular planform",
+        }[name]
+        return Outline(
+            tuple(float(v) for v in x),
+            tuple(float(v) for v in y),
+            xlabel="span from the stroke axis [mm]",
+            ylabel="chord below the spar [mm]",
+            note=f"{note}, A_w = {float(params['Aw']):.1f} mm^2, L_w = {span:.2f} mm",
+        )
 
     def geometry_artist(self, model):
         """The chord section at the centre of pressure, seen from the tip."""

@@ -1,0 +1,60 @@
+"""The planform as design: ``model.planform = "beta"`` with ``rhat1`` free, fixed or bounded."""
+
+import contextlib
+import io
+import json
+
+import pytest
+
+from templatedesign.cli import main
+
+
+def _optimize(*sets, out=None):
+    args = ["optimize", "--preset", "sdab", "--json", "--set", "model.planform=beta"]
+    for s in sets:
+        args += ["--set", s]
+    args += ["--out", str(out), "--report"] if out is not None else ["--no-plots"]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(args)
+    return code, json.loads(buf.getvalue())
+
+
+def test_sdab_with_rhat1_free_verifies_and_the_report_draws_the_outline(tmp_path):
+    code, doc = _optimize(out=tmp_path)
+    assert code == 0 and doc["success"] and doc["verification"]["ok"]
+    assert doc["initial_params"]["rhat1"] == 0.49
+    assert 0.4 <= doc["params"]["rhat1"] <= 0.6
+    assert doc["metrics"]["mean_lift_mg"] == pytest.approx(180.0, rel=1e-3)
+    text = (tmp_path / "report.html").read_text(encoding="utf-8")
+    start = text.index('<figure id="fig-outline">')
+    figure = text[start : text.index("</figure>", start)]
+    assert "<svg" in figure and "<path" in figure
+    assert f"r\u03021 = {doc['params']['rhat1']:.3f}" in figure  # the optimised outline's caption
+    assert "r\u03021 = 0.490" in figure  # the original's
+
+
+def test_fixed_rhat1_holds_and_verifies():
+    code, doc = _optimize("fixed.rhat1=0.45")
+    assert code == 0 and doc["verification"]["ok"]
+    assert doc["params"]["rhat1"] == 0.45
+
+
+def test_bounds_on_rhat1_hold():
+    code, doc = _optimize("bounds.rhat1=[0.55, 0.6]")
+    assert code == 0 and doc["verification"]["ok"]
+    assert 0.55 - 1e-9 <= doc["params"]["rhat1"] <= 0.6 + 1e-9
+
+
+def test_planform_config_errors_name_the_key():
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown planform") as err:
+        build(validate({"preset": "sdab", "model": {"planform": "ellipse"}}))
+    assert "model" in str(err.value)
+    with pytest.raises(ConfigError, match="lumped planform"):
+        build(validate({"preset": "sdab", "model": {"planform": "beta", "r2": 0.6}}))
+    with pytest.raises(ConfigError, match="rhat1"):
+        build(validate({"preset": "sdab", "fixed": {"rhat1": 0.45}}))  # lumped: no rhat1

@@ -58,3 +58,8 @@ def test_planform_config_errors_name_the_key():
         build(validate({"preset": "sdab", "model": {"planform": "beta", "r2": 0.6}}))
     with pytest.raises(ConfigError, match="rhat1"):
         build(validate({"preset": "sdab", "fixed": {"rhat1": 0.45}}))  # lumped: no rhat1
+    # a string where the model takes a number
+    for key in ("k_phi", "k_act"):
+        with pytest.raises(ConfigError, match="number") as err:
+            build(validate({"preset": "sdab", "model": {key: "stiff"}}))
+        assert f"model.{key}" in err.value.where

@@ -386,6 +386,12 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
     model = _model(cfg, source, cache)
     runtime = {c.name: c for c in model.constants if c.runtime}
     for name, v in cfg.model.items():
+        if name in runtime and isinstance(v, str):
+            raise ConfigError(
+                f"model.{name} = {v!r} is not a number",
+                where=f"{source}: model.{name}",
+                fix="give a number",
+            )
         if name in runtime:
             _as_config_error(
                 lambda c=runtime[name], v=v, n=name: c.check(v, f"{source}: model.{n}")
@@ -587,6 +593,14 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
         model = fn(**kwargs)
     except TypeError as exc:
         raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
+    except ValueError as exc:  # e.g. a string where the factory takes a number
+        bad = sorted(k for k, v in kwargs.items() if isinstance(v, str))
+        raise ConfigError(
+            f"bad model value: {exc}",
+            where=f"{source}: model" + (f".{bad[0]}" if bad else ""),
+            fix="give a number (string values only where the model takes a name, such as "
+            "model.planform)",
+        ) from None
     except UserInputError as exc:
         where = exc.where if exc.where and exc.where.startswith("model") else "model"
         raise ConfigError(exc.what, where=f"{source}: {where}", fix=exc.fix) from None

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ...present.animate import GeometryArtist
-from .planform import make_planform
+from .planform import model_planform
 
 __all__ = ["WingSection"]
 
@@ -87,11 +87,7 @@ class WingSection(GeometryArtist):
 def _span_cp(model, params: Mapping[str, float]) -> float:
     """Spanwise centre of pressure / L_w: the constant r1 of the lumped wing, else the
     planform's r^3^3 / r^2^2 at the design's ``rhat1``."""
-    name = model.metadata.get("planform", "lumped")
-    if name == "lumped":
-        return float(model.constant_values()["r1"])
-    rhat1 = params.get("rhat1")
-    return float(make_planform(name, rhat1=None if rhat1 is None else float(rhat1)).span_cp())
+    return float(model_planform(model, params).span_cp())
 
 
 def _missing(name: str):

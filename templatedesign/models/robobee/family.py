@@ -37,7 +37,7 @@ from ...model.family import ModelFamily, Outline, OutputBounds
 from ...model.model import Model
 from .aero import DEFAULT_AERO, AeroModel
 from .paper import paper_wing_overrides
-from .planform import RHAT1_INITIAL, make_planform
+from .planform import model_planform
 from .wing import wing_builder
 
 __all__ = [
@@ -267,9 +267,9 @@ class FlappingWingFamily(ModelFamily):
         chord at r^1 = 0.49, whose r^2 is the lumped model's 0.551) scaled to the design's span
         L_w = A_w / cbar and mean chord cbar [mm].
         """
-        name = model.metadata.get("planform", "lumped")
-        rhat1 = float(params.get("rhat1", RHAT1_INITIAL))
-        shape = make_planform(name, rhat1=rhat1)
+        shape = model_planform(model, params)
+        name = shape.name
+        rhat1 = float(shape.r1())
         cbar = math.sqrt(float(params["cbar2"]))
         span = float(params["Aw"]) / cbar
         r, c = shape.outline()

@@ -69,6 +69,7 @@ __all__ = [
     "BetaStripMoment",
     "BetaSpanCP",
     "make_planform",
+    "model_planform",
     "strip_edges",
 ]
 
@@ -444,3 +445,24 @@ def make_planform(name: str, *, rhat1: Any = None, strips: int = STRIPS) -> Plan
         where="model.planform",
         fix=f"use one of {list(PLANFORMS)}",
     )
+
+
+def model_planform(model: Any, params: Any = None) -> Planform:
+    """The planform of a flapping-wing model, read from its declarations.
+
+    ``"beta"`` if the model has the design parameter ``rhat1`` (at ``params["rhat1"]``, else its
+    initial value), ``"lumped"`` if it has the constant ``r1``, else ``"rectangle"``.
+
+    Parameters
+    ----------
+    model : Model
+        A flapping-wing model.
+    params : mapping, optional
+        A design [unit].
+    """
+    if "rhat1" in model.param_names:
+        value = (params or {}).get("rhat1", model.parameter("rhat1").initial)
+        return BetaPlanform(float(value))
+    if "r1" in model.constant_values():
+        return LumpedPlanform(float(model.constant_values()["r1"]), model.constant_values()["r2"])
+    return RectanglePlanform()

@@ -4,6 +4,7 @@ import contextlib
 import io
 import json
 
+import numpy as np
 import pytest
 
 from templatedesign.cli import main
@@ -63,3 +64,52 @@ def test_planform_config_errors_name_the_key():
         with pytest.raises(ConfigError, match="number") as err:
             build(validate({"preset": "sdab", "model": {key: "stiff"}}))
         assert f"model.{key}" in err.value.where
+
+
+@pytest.mark.slow
+def test_sweep_over_fixed_rhat1():
+    from templatedesign.sweep import run_sweep
+
+    res = run_sweep(
+        {"preset": "sdab", "model": {"planform": "beta"}},
+        grid={"fixed.rhat1": [0.44, 0.56]},
+        workers=1,
+    )
+    df = res.table
+    np.testing.assert_allclose(sorted(df["param.rhat1"]), [0.44, 0.56], rtol=1e-12)
+    assert df["verify.ok"].all()
+
+
+@pytest.mark.parametrize("planform", ["lumped", "beta", "rectangle"])
+def test_outline_figure_of_each_planform_from_result_values(planform):
+    """The report's outline is drawn from the document's values through the family's hook."""
+    from templatedesign.models.robobee.family import sdab
+    from templatedesign.models.robobee.planform import model_planform
+    from templatedesign.present.report import design_report
+
+    model = sdab(planform=planform)
+    initial = model.initial_params()
+    params = {**initial, "Aw": 60.0, "cbar2": 10.0}
+    if planform == "beta":
+        params["rhat1"] = 0.55
+    outline = model.family.outline(model, params)
+    x, y = outline.x, outline.y
+    span = 60.0 / 10.0**0.5
+    assert max(x) == pytest.approx(span) and min(x) == 0.0 and max(y) == 0.0
+    # the polygon's area is the wing area (trapezoid rule on the drawn stations)
+    area = 0.5 * abs(sum(x[i] * y[i - 1] - x[i - 1] * y[i] for i in range(len(x))))
+    assert area == pytest.approx(60.0, rel=2e-3)
+    assert model_planform(model, params).name == planform
+    doc = {"success": True, "params": params, "initial_params": initial, "model": model.name}
+    text = design_report(doc, model=model)
+    assert text.count('<figure id="fig-outline">') == 1
+
+
+def test_no_outline_without_the_family_hook():
+    from templatedesign.models.resonator import resonator
+    from templatedesign.present.report import design_report
+
+    model = resonator()
+    p = model.initial_params()
+    text = design_report({"success": True, "params": p, "initial_params": p}, model=model)
+    assert "fig-outline" not in text

@@ -40,7 +40,10 @@ that the strips' mean chord is cbar. With a symbolic ``rhat1`` every strip quant
 SymPy function of ``rhat1`` (:class:`BetaStripChord`, :class:`BetaStripMoment`,
 :class:`BetaSpanCP`) that evaluates numerically with NumPy (``lambdify``) and translates to CasADi
 (:func:`~templatedesign.model.symbolic.to_casadi`), so that the model's equations stay compact
-and separable (lumped factorisation) in ``rhat1``.
+and separable (lumped factorisation) in ``rhat1``. Their names and integer arguments (strip count)
+enter the model's content hash, their formulas do not: a change of the formulas here must come
+with a new ``MODEL_FORMAT_VERSION`` (:mod:`templatedesign.model.model`), so that compiled models
+cached on disk are rebuilt.
 """
 
 from __future__ import annotations

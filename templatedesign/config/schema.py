@@ -10,7 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PositiveFloat,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from ..design.dotted import has_dotted, set_dotted
 from ..design.formulation import FORMULATION_CHOICES, FORMULATIONS, canonical_formulation
@@ -18,6 +26,7 @@ from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import OBJECTIVES, PEAKS, PERTURBATIONS, Structure, Weights
 from ..errors import ConfigError
 from ..models import PRESET_FACTORIES
+from ..models.robobee.aero_choice import AERO_MODELS
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
 
 # the config's defaults are the library's: one place for each
@@ -176,7 +185,9 @@ class Config(_Strict):
     #: ``ours`` or ``authors`` (``paper`` is read as ``authors``)
     formulation: Literal[FORMULATION_CHOICES] = FORMULATIONS[0]  # type: ignore[valid-type]
     model_factory: str | None = None
-    model: dict[str, float] = Field(default_factory=dict)
+    #: the model's constants and options by name: numbers, and the wing's ``aero`` (a name of
+    #: :data:`~templatedesign.models.robobee.aero_choice.AERO_MODELS`)
+    model: dict[str, float | str] = Field(default_factory=dict)
     template: TemplateConfig = Field(default_factory=TemplateConfig)
     constraints: dict[str, float] = Field(default_factory=dict)
     outputs: dict[str, OutputConfig] = Field(default_factory=dict)
@@ -195,6 +206,20 @@ class Config(_Strict):
     #: scenarios, besides the nominal model), ``objective`` ("nominal", "worst", "mean") and
     #: ``share`` (operational parameters shared by the scenarios, e.g. ["frequency"])
     robust: dict[str, Any] | None = None
+
+    @field_validator("model")
+    @classmethod
+    def _model_values(cls, model: dict[str, float | str]) -> dict[str, float | str]:
+        for name, value in model.items():
+            if name == "aero":
+                if value not in AERO_MODELS:
+                    raise ValueError(
+                        f"model.aero = {value!r} is not an aerodynamic model: use one of "
+                        f"{list(AERO_MODELS)}"
+                    )
+            elif isinstance(value, str):
+                raise ValueError(f"model.{name} = {value!r} is not a number")
+        return model
 
     @model_validator(mode="after")
     def _check(self) -> Config:

@@ -215,6 +215,17 @@ class ModelBuilder:
         """
         self._T = sp.sympify(T)
 
+    def add_kinetic_energy(self, T: sp.Expr) -> None:
+        """Add a term to the kinetic energy [mN mm] (e.g. a fluid's added mass).
+
+        Parameters
+        ----------
+        T : sympy.Expr
+            Kinetic energy [mN mm] in ``q``, ``dq``, parameters and constants, added to what
+            :meth:`kinetic_energy` set (call that first: it replaces the whole).
+        """
+        self._T = self._T + sp.sympify(T)
+
     def potential_energy(self, V: sp.Expr) -> None:
         """Set the potential energy [mN mm] (the reflected actuator stiffness is added for you).
 

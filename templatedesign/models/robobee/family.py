@@ -36,6 +36,7 @@ from ...model.declarations import ConstraintData
 from ...model.family import ModelFamily, OutputBounds
 from ...model.model import Model
 from .aero import DEFAULT_AERO, AeroModel
+from .aero_choice import AERO_KEYS, aero_model
 from .paper import paper_wing_overrides
 from .wing import wing_builder
 
@@ -296,7 +297,7 @@ class FlappingWingFamily(ModelFamily):
 def flapping_wing(
     preset: str = "sdab",
     *,
-    aero: AeroModel | None = None,
+    aero: AeroModel | str | None = None,
     **overrides: float,
 ) -> Model:
     """Build the 2-DOF flapping-wing model of a preset, of the :class:`FlappingWingFamily`.
@@ -305,9 +306,11 @@ def flapping_wing(
     ----------
     preset, aero, **overrides
         As :func:`~templatedesign.models.robobee.wing.wing_builder`: the preset's name, the
-        aerodynamic model (default :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`; the
-        family keeps it as ``model.family.aero`` for the estimates that use the same lift), and
-        constants or initial parameter values by name.
+        aerodynamic model or its name (``"sinusoidal"``, the default
+        :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`; ``"dickinson1999"``;
+        ``"blade-element"`` with its ``aero_*`` keys; the family keeps the model as
+        ``model.family.aero`` for the estimates that use the same lift), and constants or
+        initial parameter values by name.
 
     Returns
     -------
@@ -315,7 +318,7 @@ def flapping_wing(
         With outputs ``lift`` and ``drag`` [mN] and the preset's default constraint data and
         template settings.
     """
-    aero = aero or DEFAULT_AERO
+    aero = aero_model(aero, **{k: overrides.pop(k) for k in AERO_KEYS if k in overrides})
     b = wing_builder(preset, aero=aero, **overrides)
     b.family(FlappingWingFamily(aero))
     return b.build()

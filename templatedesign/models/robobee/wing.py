@@ -10,7 +10,10 @@ below the spar and span position y is at R_z(phi) (-d sin psi, y, -d cos psi). T
 sits at (y_cp, r_m cbar) with pitch inertia I_xx = m_w (r_m cbar)^2 (eq. 24); the centre of
 pressure at (y_cp, r_cp cbar), y_cp = r1 L_w, L_w = A_w / cbar. Hinge stiffness and damping are
 linear in the hinge width. Aerodynamics are quasi-steady blade-element forces at the centre of
-pressure (replaceable, :mod:`templatedesign.models.robobee.aero`).
+pressure (replaceable, :mod:`templatedesign.models.robobee.aero`; by name ``aero =
+"sinusoidal" | "dickinson1999" | "blade-element"``, the last integrated over span strips with
+rotational lift, added mass and rotational damping,
+:mod:`templatedesign.models.robobee.blade_element`).
 
 With the model key ``frozen_aero_arms = 1`` the aerodynamic force acts through the moment arms of
 the initial design, as in the authors' code (``flapopt/w2d_model.jl``: the aerodynamic torque
@@ -36,7 +39,8 @@ import sympy as sp
 from ...errors import ModelError
 from ...model.builder import ModelBuilder
 from ...model.declarations import Actuator, CubicTransmission
-from .aero import DEFAULT_AERO, AeroModel, quasi_steady_forces
+from .aero import AeroModel, WingGeometry
+from .aero_choice import AERO_KEYS, aero_model
 
 __all__ = ["wing_builder", "PRESETS", "WING_CONSTANTS"]
 
@@ -131,7 +135,7 @@ _BOUNDS: dict[str, tuple[float, float, str, float, str]] = {
 def wing_builder(
     preset: str = "sdab",
     *,
-    aero: AeroModel | None = None,
+    aero: AeroModel | str | None = None,
     **overrides: float,
 ) -> ModelBuilder:
     """Declare the 2-DOF flapping-wing model of a preset (everything but its family).
@@ -140,17 +144,21 @@ def wing_builder(
     ----------
     preset : {"sdab", "bigbee"}
         Vehicle preset (initial design, actuator, constraint data).
-    aero : AeroModel, optional
-        Aerodynamic coefficient model (default
-        :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the paper's
-        :class:`~templatedesign.models.robobee.aero.SinusoidalCoefficients`); the model's family
-        keeps it (``model.family.aero``) for the estimates that use the same lift.
+    aero : AeroModel or str, optional
+        Aerodynamic model or its name in
+        :data:`~templatedesign.models.robobee.aero_choice.AERO_MODELS` (``"sinusoidal"``, the
+        default :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the paper's;
+        ``"dickinson1999"``; ``"blade-element"``); the model's family keeps it
+        (``model.family.aero``) for the estimates that use the same lift.
     **overrides : float
         Any constant by name (``k_phi``, ``m_act``, ``k_act``, ``r1``, ``r2``, ``r_m``, ``r_cp``,
         ``rho_air``, ``k_psi_per_width``, ``b_psi_per_width``, ``qact_max``, ``force_amplitude``),
         any initial parameter value by name (``cbar2``, ``tau1``, ...), or ``frozen_aero_arms``
         (1: the aerodynamic moment arms of the initial design, as the authors' code; 0, the
-        default: those of the design; see the module docstring).
+        default: those of the design; see the module docstring), or the blade-element model's
+        keys ``aero_strips``, ``aero_rotational``, ``aero_added_mass``,
+        ``aero_rotational_damping``, ``aero_moving_cop``, ``aero_x0`` (with ``aero =
+        "blade-element"``; :mod:`templatedesign.models.robobee.blade_element`).
 
     Returns
     -------
@@ -166,6 +174,7 @@ def wing_builder(
     qact_max = float(overrides.pop("qact_max", spec["qact_max"]))
     force_amp = float(overrides.pop("force_amplitude", spec["force_amplitude"]))
     frozen = overrides.pop("frozen_aero_arms", 0.0)
+    aero = aero_model(aero, **{k: overrides.pop(k) for k in AERO_KEYS if k in overrides})
     if frozen not in (0, 1):
         raise ModelError(
             f"frozen_aero_arms = {frozen} is neither 0 nor 1",
@@ -178,7 +187,8 @@ def wing_builder(
         elif key in initial:
             initial[key] = float(value)
         else:
-            known = [*consts, *initial, "qact_max", "force_amplitude", "frozen_aero_arms"]
+            known = [*consts, *initial, "qact_max", "force_amplitude", "frozen_aero_arms", "aero"]
+            known += AERO_KEYS
             raise ModelError(
                 f"unknown flapping-wing override {key!r}", fix=f"use one of {sorted(known)}"
             )
@@ -189,7 +199,6 @@ def wing_builder(
                 where=f"model.{key}",
                 fix="give a value > 0",
             )
-    aero = aero or DEFAULT_AERO
     return _build(preset, spec, consts, initial, qact_max, force_amp, aero, frozen=bool(frozen))
 
 
@@ -250,17 +259,13 @@ def _build(
     b.potential_energy(C["k_phi"] * phi.q**2 / 2 + k_psi * psi.q**2 / 2)
     b.dissipation(b_psi * psi.dq**2 / 2)
 
-    lift, drag = quasi_steady_forces(
-        phi.dq, psi.q, wing_area=P["Aw"], wing_length=Lw, air_density=C["rho_air"], r2=C["r2"],
-        aero=aero,
-    )  # fmt: skip
-    drag_dir = sp.Matrix([sp.cos(phi.q), sp.sin(phi.q), 0])
-    force = drag * sp.sign(phi.dq) * drag_dir + sp.Matrix([0, 0, lift])
+    frozen_point = None
     if frozen:  # the moment arms of the initial design (numbers), the force of the design
         cbar0 = sp.Float(initial["cbar2"]) ** sp.Rational(1, 2)
-        b.point_force(point(C["r_cp"] * cbar0, C["r1"] * sp.Float(initial["Aw"]) / cbar0), force)
-    else:
-        b.point_force(point(C["r_cp"] * cbar), force)
+        frozen_point = point(C["r_cp"] * cbar0, C["r1"] * sp.Float(initial["Aw"]) / cbar0)
+    wing = WingGeometry(phi=phi, psi=psi, cbar=cbar, wing_length=Lw, wing_area=P["Aw"],
+                        constants=C, values=consts, point=point, frozen_point=frozen_point)  # fmt: skip
+    lift, drag = aero.declare(b, wing)
     b.output("lift", lift, unit="mN")
     b.output("drag", drag, unit="mN")
 

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ....model.transmission import actuator_displacement, tau
-from ..aero import DEFAULT_AERO, AeroModel, SinusoidalCoefficients, quasi_steady_forces
+from ..aero import DEFAULT_AERO, AeroModel, SinusoidalCoefficients
 from ..family import MG_PER_MN
 from ..wing import WING_CONSTANTS
 
@@ -62,6 +62,16 @@ def _inverse_cubic(q: float, tau1: float, tau2: float) -> float:
     return x
 
 
+def _spectral_derivative(x: np.ndarray, period: float) -> np.ndarray:
+    """d/dt of evenly sampled periodic samples (one period [ms], endpoint excluded) by FFT."""
+    n = x.size
+    k = np.fft.rfftfreq(n, d=period / n) * 2 * np.pi
+    X = np.fft.rfft(x) * 1j * k
+    if n % 2 == 0:
+        X[-1] = 0.0  # the Nyquist term has no derivative of a real signal
+    return np.fft.irfft(X, n)
+
+
 def predict_lift_power(
     phi: ArrayLike,
     dphi_dt: ArrayLike,
@@ -77,6 +87,7 @@ def predict_lift_power(
     r2: float | None = None,
     cl_max: float | None = None,
     aero: AeroModel | None = None,
+    dpsi_dt: ArrayLike | None = None,
 ) -> LiftPowerEstimate:
     """Quasi-steady lift and resonance power from one cycle of kinematics.
 
@@ -84,7 +95,11 @@ def predict_lift_power(
     model's own lift, :func:`~templatedesign.models.robobee.aero.quasi_steady_forces`,
     ``F_z = (1/2) rho dphi^2 A_w L_w^2 r2^2 C_L(alpha) sign(-dphi)`` with ``alpha = pi/2 - psi``
     and ``C_L`` of the model's aerodynamic model (the paper's ``1.8 sin(2 alpha)`` by default).
-    The ``sign(-dphi)`` makes the lift positive when the membrane trails the spar.
+    The ``sign(-dphi)`` makes the lift positive when the membrane trails the spar. With another
+    aerodynamic model, its own lift (:meth:`~templatedesign.models.robobee.aero.AeroModel.cycle_lift`,
+    the expressions of the model's ``lift`` output): the blade-element model's strip sum, whose
+    rotational lift needs the hinge rate (``dpsi_dt``, else the spectral derivative of the
+    periodic ``psi``) and whose added mass has no mean lift (no accelerations needed).
 
     Power, eq. (28), at resonance: ``P = u_act q_act f``, with ``u_act`` the actuator force
     amplitude and ``q_act = tau^-1(phi_amp)`` the actuator amplitude that produces the measured
@@ -115,6 +130,9 @@ def predict_lift_power(
     aero : AeroModel, optional
         Aerodynamic model (default :data:`~templatedesign.models.robobee.aero.DEFAULT_AERO`, the
         wing model's; a model's own is ``model.family.aero``).
+    dpsi_dt : array_like, optional
+        Hinge rate [rad/ms] at the samples (default: the spectral derivative of ``psi`` over the
+        period ``1000 / frequency_hz`` ms); only models with rotational terms use it.
 
     Returns
     -------
@@ -133,9 +151,15 @@ def predict_lift_power(
     aero = aero or DEFAULT_AERO
     rho = WING_CONSTANTS["rho_air"] if air_density_mg_mm3 is None else air_density_mg_mm3
     r2 = WING_CONSTANTS["r2"] if r2 is None else r2
-    lift, _ = quasi_steady_forces(
-        dphi, psi, wing_area=wing_area_mm2, wing_length=wing_length_mm, air_density=rho, r2=r2,
-        aero=aero,
+    if dpsi_dt is None:
+        dpsi = _spectral_derivative(psi, 1000.0 / frequency_hz)
+    else:
+        dpsi = np.asarray(dpsi_dt, dtype=float)
+        if dpsi.shape != psi.shape:
+            raise ValueError("dpsi_dt must have the shape of psi")
+    lift = aero.cycle_lift(
+        dphi, psi, dpsi, wing_area=wing_area_mm2, wing_length=wing_length_mm, air_density=rho,
+        r2=r2, r1=WING_CONSTANTS["r1"],
     )  # fmt: skip
     lift_mN = float(np.mean(lift))
     amp = 0.5 * float(np.ptp(phi))

@@ -9,7 +9,9 @@ from collections.abc import Callable
 from ..model.family import ModelFamily
 from ..model.model import Model
 from .resonator import ResonatorFamily, resonator, resonator_optimum
-from .robobee.aero import AeroModel, SinusoidalCoefficients
+from .robobee.aero import AeroModel, Dickinson1999Coefficients, SinusoidalCoefficients
+from .robobee.aero_choice import AERO_MODELS
+from .robobee.blade_element import BladeElement
 from .robobee.family import MG_PER_MN, FlappingWingFamily, flapping_wing
 from .robobee.wing import PRESETS
 
@@ -22,7 +24,10 @@ PRESET_FACTORIES: dict[str, Callable[..., Model]] = {
 }
 
 __all__ = [
+    "AERO_MODELS",
     "AeroModel",
+    "BladeElement",
+    "Dickinson1999Coefficients",
     "FAMILIES",
     "FlappingWingFamily",
     "MG_PER_MN",

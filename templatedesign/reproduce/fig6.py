@@ -280,6 +280,7 @@ def _design_row(kind, preset, model, params, q, dq, u, period, kf, **extra):
         q[:, 0], dq[:, 0], q[:, 1], frequency_hz=f, wing_area_mm2=params["Aw"], wing_length_mm=lw,
         tau1=params["tau1"], tau2=params["tau2"], actuator_force_amplitude_mN=force,
         air_density_mg_mm3=c["rho_air"], r2=c["r2"], aero=model.family.aero, dpsi_dt=dq[:, 1],
+        r1=c["r1"],
     )  # fmt: skip
     extra["model_lift_mg"] = extra.pop("model_lift") * MG_PER_MN
     return _row(

@@ -237,7 +237,8 @@ class BladeElement(AeroModel):
                 "frozen_aero_arms = 1 is the lumped force of the authors' code; the blade-element "
                 "model integrates over the strips of the design",
                 where="model.frozen_aero_arms",
-                fix='drop frozen_aero_arms or choose model.aero = "sinusoidal"',
+                fix='set model.frozen_aero_arms = 0 (--formulation authors sets 1), or choose '
+                'model.aero = "sinusoidal"',
             )
         C, v = wing.constants, wing.values
         phi, psi = wing.phi, wing.psi

@@ -88,6 +88,7 @@ def predict_lift_power(
     cl_max: float | None = None,
     aero: AeroModel | None = None,
     dpsi_dt: ArrayLike | None = None,
+    r1: float | None = None,
 ) -> LiftPowerEstimate:
     """Quasi-steady lift and resonance power from one cycle of kinematics.
 
@@ -133,6 +134,9 @@ def predict_lift_power(
     dpsi_dt : array_like, optional
         Hinge rate [rad/ms] at the samples (default: the spectral derivative of ``psi`` over the
         period ``1000 / frequency_hz`` ms); only models with rotational terms use it.
+    r1 : float, optional
+        Dimensionless first moment of wing area (default: the wing model's ``r1``); only a strip
+        model's chord distribution uses it.
 
     Returns
     -------
@@ -159,7 +163,7 @@ def predict_lift_power(
             raise ValueError("dpsi_dt must have the shape of psi")
     lift = aero.cycle_lift(
         dphi, psi, dpsi, wing_area=wing_area_mm2, wing_length=wing_length_mm, air_density=rho,
-        r2=r2, r1=WING_CONSTANTS["r1"],
+        r2=r2, r1=WING_CONSTANTS["r1"] if r1 is None else r1,
     )  # fmt: skip
     lift_mN = float(np.mean(lift))
     amp = 0.5 * float(np.ptp(phi))

@@ -220,3 +220,39 @@ def test_sdab_optimum_solves_and_verifies(aero):
     assert res.success, res.message
     assert res.verification is not None and res.verification.ok, res.verification
     assert res.metrics["mean_lift_mg"] == pytest.approx(180.0, rel=1e-4)
+
+
+def test_moving_centre_of_pressure_and_rotational_damping_hinge_torques():
+    """Uniform chord: the hinge torque of the translational force moves with
+    x_cp = 0.82 (pi/2 - |psi|)/pi + 0.05 chords (from r_cp = 1/4 when fixed) by
+    (x_cp - 1/4) cbar (L sin psi - s D cos psi), with no term from the motion of the point itself;
+    the rotational damping adds -(1/2) rho C_rd dpsi |dpsi| cbar^4 L / 4."""
+    rho, strips = 1.225e-3, uniform(20)
+    s12 = sum(r**2 * dr for r, _, dr in strips)
+    fixed = flapping_wing("sdab", aero=BladeElement(chord_strips=strips, **OFF))
+    moving = flapping_wing(
+        "sdab", aero=BladeElement(chord_strips=strips, **{**OFF, "moving_cop": True})
+    )
+    damped = flapping_wing(
+        "sdab", aero=BladeElement(chord_strips=strips, **{**OFF, "rotational_damping": True})
+    )
+    p, cbar, L = state(fixed)
+    crd = 1.92 - 1.55 * math.cos(math.radians(2.04 * 90 - 9.82))
+    for q, dq in (((0.2, 0.7), (-2.0, 3.0)), ((-0.4, -0.5), (1.5, -6.0)), ((0.1, 0.3), (2.5, 1.0))):
+        psi, dphi, dpsi = q[1], dq[0], dq[1]
+        s = math.copysign(1.0, dphi)
+        alpha = math.degrees(math.pi / 2 + s * psi)
+        cl, cd = (0.225 + 1.58 * math.sin(math.radians(2.13 * alpha - 7.2)),
+                  1.92 - 1.55 * math.cos(math.radians(2.04 * alpha - 9.82)))  # fmt: skip
+        k = 0.5 * rho * dphi**2 * cbar * L**3 * s12
+        lift, drag = k * cl, k * cd
+        x_cp = 0.82 * (math.pi / 2 - abs(psi)) / math.pi + 0.05
+        base = fixed.actuator_effort(np.array(q), np.array(dq), np.zeros(2), p)
+        got = moving.actuator_effort(np.array(q), np.array(dq), np.zeros(2), p)[1] - base[1]
+        # effort = ... - Q: the hinge row changes by -(Q_moving - Q_fixed)
+        want = -(x_cp - 0.25) * cbar * (lift * math.sin(psi) - s * drag * math.cos(psi))
+        assert got == pytest.approx(want, rel=1e-10)
+        got_d = damped.actuator_effort(np.array(q), np.array(dq), np.zeros(2), p)[1] - base[1]
+        assert got_d == pytest.approx(
+            0.5 * rho * crd * dpsi * abs(dpsi) * cbar**4 * L / 4, rel=1e-10
+        )

@@ -145,9 +145,10 @@ def test_config_takes_the_name_and_refuses_a_wrong_one():
     cfg = validate({"preset": "sdab", "model": {"aero": "dickinson1999"}}, source="test")
     assert cfg.model["aero"] == "dickinson1999"
     with pytest.raises(ConfigError, match="sinusoidal.*dickinson1999.*blade-element"):
-        validate({"model": {"aero": "thin-airfoil"}}, source="test")
-    with pytest.raises(ConfigError, match="not a number"):
-        validate({"model": {"k_act": "stiff"}}, source="test")
+        build(validate({"model": {"aero": "thin-airfoil"}}, source="test"), source="test")
+    with pytest.raises(ConfigError, match="number") as err:
+        build(validate({"model": {"k_act": "stiff"}}, source="test"), source="test")
+    assert "model.k_act" in err.value.where
     bad = validate({"model": {"aero": "dickinson1999", "aero_strips": 8}}, source="test")
     with pytest.raises(ConfigError, match="blade-element"):
         build(bad, source="test")

@@ -16,7 +16,6 @@ from pydantic import (
     Field,
     PositiveFloat,
     ValidationError,
-    field_validator,
     model_validator,
 )
 
@@ -26,8 +25,6 @@ from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import OBJECTIVES, PEAKS, PERTURBATIONS, Structure, Weights
 from ..errors import ConfigError
 from ..models import PRESET_FACTORIES
-from ..models.robobee.aero_choice import AERO_MODELS
-from ..models.robobee.planform import PLANFORMS
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
 
 # the config's defaults are the library's: one place for each
@@ -207,26 +204,6 @@ class Config(_Strict):
     #: scenarios, besides the nominal model), ``objective`` ("nominal", "worst", "mean") and
     #: ``share`` (operational parameters shared by the scenarios, e.g. ["frequency"])
     robust: dict[str, Any] | None = None
-
-    @field_validator("model")
-    @classmethod
-    def _model_values(cls, model: dict[str, float | str]) -> dict[str, float | str]:
-        for name, value in model.items():
-            if name == "aero":
-                if value not in AERO_MODELS:
-                    raise ValueError(
-                        f"model.aero = {value!r} is not an aerodynamic model: use one of "
-                        f"{list(AERO_MODELS)}"
-                    )
-            elif name == "planform":
-                if value not in PLANFORMS:
-                    raise ValueError(
-                        f"model.planform = {value!r} is not a planform: use one of "
-                        f"{list(PLANFORMS)}"
-                    )
-            elif isinstance(value, str):
-                raise ValueError(f"model.{name} = {value!r} is not a number")
-        return model
 
     @model_validator(mode="after")
     def _check(self) -> Config:

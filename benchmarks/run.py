@@ -54,6 +54,10 @@ Keys of the JSON document:
     limited-memory Hessian, 2 workers, cold starts, each verified: wall time limited-memory /
     exact, successes, verified designs, iterations, iteration-limit cases, objective agreement
     and a per-region breakdown (``benchmarks/hard_sweep.py``, whose docstring defines them).
+``notebook_animation_s``, ``jshtml_animation_s``, ``jshtml_vs_notebook_animation``, ...
+    The SDAB motion as a notebook plays it: ``result.animation()`` against matplotlib's
+    ``result.animate().to_jshtml()`` in the same run, time and size of the HTML
+    (``benchmarks/animation.py``, whose docstring defines them).
 """
 
 from __future__ import annotations
@@ -93,6 +97,7 @@ TARGETS = {
     "multipoint_4_vs_1_solve": ("<=", 5.0),
     "multipoint_4_vs_1_build": ("<=", 2.0),
     "exact_vs_limited_memory_sweep": (">=", 2.0),
+    "notebook_animation_s": ("<=", 10.0),
 }
 
 _BUILD_SNIPPET = r"""
@@ -581,6 +586,10 @@ def table(doc: dict) -> str:
         ("multipoint_4_vs_1_build", "4 operating points / 1, build", "<= 2"),
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
         ("exact_vs_limited_memory_sweep", "hard sweep, limited-memory / ours", ">= 2"),
+        ("notebook_animation_s", "notebook animation, SDAB [s]", "<= 10"),
+        ("jshtml_animation_s", "  to_jshtml of the same [s]", ""),
+        ("notebook_animation_bytes", "  its HTML [bytes]", ""),
+        ("jshtml_animation_bytes", "  to_jshtml's HTML [bytes]", ""),
     ]
     ok = doc.get("targets_met", {})
     lines = [f"{'figure':36s} {'value':>12s}  {'target':10s} met"]
@@ -601,7 +610,7 @@ def main(argv=None) -> int:
         "--skip",
         default="",
         help="comma-separated parts to skip: "
-        "fast,build,multipoint,sweep,hardsweep,backendsweep,scaling",
+        "fast,build,multipoint,sweep,hardsweep,backendsweep,scaling,animation",
     )
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
@@ -652,6 +661,11 @@ def main(argv=None) -> int:
         doc["scaling"] = rows
         doc["slope_ipopt"] = slope(rows, "ipopt_s")
         doc["slope_reduced"] = slope(rows, "reduced_s")
+    if "animation" not in skip:
+        from animation import bench_animation, sdab_result
+
+        _log("notebook animation against to_jshtml ...")
+        doc.update(bench_animation(sdab_result(), 1 if args.quick else 3))
     doc["benchmark_wall_s"] = time.perf_counter() - t0
     doc["targets_met"] = check_targets(doc)
     _log(table(doc))

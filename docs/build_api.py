@@ -57,6 +57,7 @@ MODULES = [
         [("templatedesign.models", "flapping_wing"), ("templatedesign.models", "resonator"),
          ("templatedesign.present.plots", "plot_cycle"),
          ("templatedesign.present.animate", "write_gif"),
+         ("templatedesign.present.animate", "MotionAnimation"),
          ("templatedesign.present.report", "design_report"),
          ("templatedesign.present.report", "write_report"),
          ("templatedesign.design.multipoint", "MultiPointProblem"),

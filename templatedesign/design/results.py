@@ -488,9 +488,33 @@ class DesignResult:
         Returns
         -------
         matplotlib.animation.FuncAnimation
-            In a notebook, ``IPython.display.HTML(anim.to_jshtml())`` plays it;
+            A matplotlib animation, to change or to save with a matplotlib writer. To play the
+            motion in a notebook, :meth:`animation` is several times faster than
+            ``IPython.display.HTML(anim.to_jshtml())``;
             :func:`templatedesign.present.animate.write_gif` writes it as a GIF.
         """
         from ..present.display import animate_result
 
         return animate_result(self, frames=frames)
+
+    def animation(self, frames: int = 40, *, fps: float = 20.0, dpi: float = 80.0):
+        """The motion of :meth:`animate`, rendered once as a GIF that a notebook plays inline.
+
+        Parameters
+        ----------
+        frames : int
+            Frames over one cycle.
+        fps : float
+            Frames per second when played [1/s].
+        dpi : float
+            Resolution [dots per inch]; the figure is 8 inches (640 pixels at 80 dpi) wide.
+
+        Returns
+        -------
+        templatedesign.present.animate.MotionAnimation
+            The last expression of a notebook cell shows it (the GIF embedded as base64);
+            ``.save(path)`` writes the GIF. No figure is left open.
+        """
+        from ..present.display import notebook_animation_result
+
+        return notebook_animation_result(self, frames=frames, fps=fps, dpi=dpi)

@@ -5,14 +5,23 @@ that its :meth:`~templatedesign.model.family.ModelFamily.geometry_artist` return
 :class:`~templatedesign.models.robobee.draw.WingSection`); :func:`draw_hook` finds the artist of
 a model. A model without one is drawn by :class:`CoordinateGauge` (each coordinate as a marker on
 its own scale). :func:`animate_design` shows the original and the optimised design side by side
-with the coordinates' traces and a moving cursor; :func:`frame_strip` draws a few phases of the
-cycle as one static figure (for reports and print). Plots take results and never compute physics.
+with the coordinates' traces and a moving cursor; :func:`write_gif` renders it as an animated GIF
+and :func:`notebook_animation` as a :class:`MotionAnimation` that a notebook plays (the same GIF
+inline); :func:`frame_strip` draws a few phases of the cycle as one static figure (for reports and
+print). Plots take results and never compute physics.
+
+The figures drawn here are not registered with ``matplotlib.pyplot``: nothing is left open, and a
+notebook shows no static copy of the first frame below an animation.
 """
 
 from __future__ import annotations
 
+import base64
+import html
+import io
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +34,9 @@ __all__ = [
     "animate_design",
     "frame_strip",
     "write_gif",
+    "gif_bytes",
+    "notebook_animation",
+    "MotionAnimation",
     "DEFAULT_FRAMES",
 ]
 
@@ -164,7 +176,8 @@ class _Scene:
     """The animation's figure: the designs side by side above the traces with a cursor."""
 
     def __init__(self, model, result, frames: int) -> None:
-        import matplotlib.pyplot as plt
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         if frames < 2:
             raise ValueError(f"frames = {frames}: need at least 2")
@@ -173,7 +186,9 @@ class _Scene:
         self.pairs = _artists(model, result)
         limits = _shared_limits([a for _, a in self.pairs])
         top = _panel_height(self.pairs[-1][1], limits, 7.6 / len(self.pairs)) + 0.7
-        self.fig = fig = plt.figure(figsize=(8.0, top + 2.8), layout="constrained")
+        # not a pyplot figure: nothing stays open, and a notebook does not show it a second time
+        self.fig = fig = Figure(figsize=(8.0, top + 2.8), layout="constrained")
+        FigureCanvasAgg(fig)
         grid = fig.add_gridspec(2, len(self.pairs), height_ratios=[top, 2.8])
         self.moving: list = []
         for col, (label, art) in enumerate(self.pairs):
@@ -255,12 +270,93 @@ def animate_design(model, result, *, frames: int = DEFAULT_FRAMES, interval_ms: 
     Returns
     -------
     matplotlib.animation.FuncAnimation
-        The animation (in a notebook, ``HTML(anim.to_jshtml())`` plays it).
+        The animation, to change or to save with a matplotlib writer. Its figure is not a pyplot
+        figure (``plt.close`` is not needed). To play it in a notebook use
+        :func:`notebook_animation` instead: ``anim.to_jshtml()`` redraws the whole figure for
+        every frame and embeds each as a PNG (several times slower, ten times larger).
     """
     from matplotlib.animation import FuncAnimation
 
     scene = _Scene(model, result, frames)
     return FuncAnimation(scene.fig, scene.update, frames=frames, interval=interval_ms, blit=True)
+
+
+def _render_frames(model, result, frames: int, dpi: float) -> list:
+    """The animation's frames as RGB Pillow images.
+
+    The static parts of the figure are drawn once and only the moving artists are redrawn per
+    frame (blitting), several times faster than redrawing the whole figure.
+    """
+    from PIL import Image
+
+    scene = _Scene(model, result, frames)
+    fig = scene.fig
+    fig.set_dpi(dpi)
+    for a in scene.moving:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    size = canvas.get_width_height()
+    images = []
+    for i in range(frames):
+        canvas.restore_region(background)
+        for a in scene.update(i):
+            fig.draw_artist(a)
+        rgba = Image.frombuffer("RGBA", size, bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+        images.append(rgba.convert("RGB"))
+    return images
+
+
+def _encode_gif(images: list, fps: float) -> bytes:
+    """An animated GIF of ``images`` with one palette for all frames, looping.
+
+    The palette is taken from a few frames spread over the cycle (every frame holds the same
+    artists, so their colours are all there); mapping each frame to it without dithering is
+    faster than a palette per frame and gives a smaller file.
+    """
+    from PIL import Image
+
+    picks = images[:: max(1, len(images) // 4)][:4]
+    w, h = images[0].size
+    sample = Image.new("RGB", (w, h * len(picks)))
+    for k, im in enumerate(picks):
+        sample.paste(im, (0, k * h))
+    palette = sample.quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    indexed = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
+    buf = io.BytesIO()
+    indexed[0].save(
+        buf,
+        format="GIF",
+        save_all=True,
+        append_images=indexed[1:],
+        duration=round(1000 / fps),
+        loop=0,
+    )
+    return buf.getvalue()
+
+
+def gif_bytes(
+    model, result, *, frames: int = DEFAULT_FRAMES, fps: float = 20.0, dpi: float = 80.0
+) -> bytes:
+    """The animation of :func:`animate_design` as the bytes of an animated GIF.
+
+    Parameters
+    ----------
+    model : Model
+    result : DesignResult
+    frames : int
+        Frames over one cycle.
+    fps : float
+        Frames per second [1/s].
+    dpi : float
+        Resolution [dots per inch]; the figure is 8 inches (640 pixels at 80 dpi) wide.
+
+    Returns
+    -------
+    bytes
+    """
+    return _encode_gif(_render_frames(model, result, frames, dpi), fps)
 
 
 def write_gif(
@@ -295,34 +391,97 @@ def write_gif(
     -------
     Path
     """
-    import matplotlib.pyplot as plt
-    from PIL import Image
-
     path = Path(path)
+    data = gif_bytes(model, result, frames=frames, fps=fps, dpi=dpi)
     path.parent.mkdir(parents=True, exist_ok=True)
-    scene = _Scene(model, result, frames)
-    fig = scene.fig
-    try:
-        fig.set_dpi(dpi)
-        for a in scene.moving:
-            a.set_animated(True)
-        canvas = fig.canvas
-        canvas.draw()
-        background = canvas.copy_from_bbox(fig.bbox)
-        images = []
-        size = canvas.get_width_height()
-        for i in range(frames):
-            canvas.restore_region(background)
-            for a in scene.update(i):
-                fig.draw_artist(a)
-            rgba = Image.frombuffer("RGBA", size, bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
-            images.append(rgba.convert("RGB"))
-        images[0].save(
-            path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
-        )
-    finally:
-        plt.close(fig)
+    path.write_bytes(data)
     return path
+
+
+@dataclass(frozen=True, repr=False)
+class MotionAnimation:
+    """A rendered animation that a notebook plays: the GIF of :func:`write_gif`, inline.
+
+    The last expression of a notebook cell displays it (``_repr_html_``: an ``<img>`` holding the
+    GIF as base64, so the notebook file keeps it and needs nothing else to show it).
+
+    Attributes
+    ----------
+    gif : bytes
+        The animated GIF (looping).
+    frames : int
+        Frames over one cycle.
+    fps : float
+        Frames per second when played [1/s].
+    width, height : int
+        Size of a frame [pixels].
+    title : str
+        What it shows (the ``alt`` text of the image).
+    """
+
+    gif: bytes
+    frames: int
+    fps: float
+    width: int
+    height: int
+    title: str = ""
+
+    def _repr_html_(self) -> str:
+        data = base64.b64encode(self.gif).decode("ascii")
+        alt = html.escape(self.title or "animation", quote=True)
+        return (
+            f'<img src="data:image/gif;base64,{data}" width="{self.width}" '
+            f'height="{self.height}" alt="{alt}" style="max-width:100%;height:auto">'
+        )
+
+    def to_html(self) -> str:
+        """The HTML that a notebook shows (one ``<img>`` element, self-contained)."""
+        return self._repr_html_()
+
+    def save(self, path: str | Path) -> Path:
+        """Write the GIF to ``path`` (its folder is created) and return the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(self.gif)
+        return path
+
+    def __repr__(self) -> str:
+        return (
+            f"MotionAnimation({self.title!r}, frames={self.frames}, fps={self.fps:g}, "
+            f"{self.width}x{self.height} px, {len(self.gif) / 1024:.0f} KiB GIF)"
+        )
+
+
+def notebook_animation(
+    model, result, *, frames: int = DEFAULT_FRAMES, fps: float = 20.0, dpi: float = 80.0
+) -> MotionAnimation:
+    """The animation of :func:`animate_design`, rendered once, for a notebook to play.
+
+    Renders the frames as :func:`write_gif` does (the figure's static parts once, the moving
+    artists per frame) and closes the figure; the result shows itself as the GIF inline.
+
+    Parameters
+    ----------
+    model : Model
+        The model of ``result``.
+    result : DesignResult
+        A solved design.
+    frames : int
+        Frames over one cycle.
+    fps : float
+        Frames per second when played [1/s].
+    dpi : float
+        Resolution [dots per inch]; the figure is 8 inches (640 pixels at 80 dpi) wide.
+
+    Returns
+    -------
+    MotionAnimation
+    """
+    images = _render_frames(model, result, frames, dpi)
+    width, height = images[0].size
+    shown = " and the ".join(label for label, _ in _trajectories(result))
+    title = f"{model.name}: the {shown} motion over one cycle"
+    return MotionAnimation(_encode_gif(images, fps), frames, float(fps), width, height, title)
 
 
 def _panel_height(art: GeometryArtist, limits, width_in: float) -> float:

@@ -207,13 +207,33 @@ def animate_result(result, *, frames: int = 40):
     """
     from .animate import animate_design
 
+    return animate_design(_model_for_animation(result), result, frames=frames)
+
+
+def notebook_animation_result(result, *, frames: int = 40, fps: float = 20.0, dpi: float = 80.0):
+    """The :class:`~templatedesign.present.animate.MotionAnimation` of a result (a notebook
+    plays it).
+
+    Raises
+    ------
+    ValueError
+        If the result does not know its model.
+    """
+    from .animate import notebook_animation
+
+    model = _model_for_animation(result)
+    return notebook_animation(model, result, frames=frames, fps=fps, dpi=dpi)
+
+
+def _model_for_animation(result):
     model = _model_of(result)
     if model is None:
         raise ValueError(
             "this result does not know its model: call "
-            "templatedesign.present.animate.animate_design(model, result)"
+            "templatedesign.present.animate.notebook_animation(model, result) (or "
+            "animate_design(model, result))"
         )
-    return animate_design(model, result, frames=frames)
+    return model
 
 
 # ---------------------------------------------------------------------- verification

@@ -6,6 +6,11 @@ os.environ.setdefault("TEMPLATEDESIGN_CACHE", tempfile.mkdtemp(prefix="templated
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+# No test asserts wall-clock time: hypothesis's per-example deadline is off for every property test
+settings.register_profile("templatedesign", deadline=None)
+settings.load_profile("templatedesign")
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,13 @@
 
 import numpy as np
 
+#: Seconds after which a test gives up on a subprocess or on waiting for something to happen: a
+#: guard against a hang (a test that would otherwise never end), not a time limit. No test asserts
+#: how long anything takes (speed is measured in benchmarks/, against baselines run in the same
+#: process); this is far above any run on a loaded machine, and a wait ends as soon as what it
+#: waits for happens.
+HANG_GUARD_S = 1800.0
+
 
 def random_designs(model, rng, count):
     """Designs drawn log-uniformly inside the model's bounds (uniform when the bound is 0)."""

@@ -1,7 +1,7 @@
 """The examples run from the command line, and their designs pass physical checks.
 
-Each script is run as a user runs it (a subprocess, ``--json``), must finish in under a minute,
-solve, and verify by simulation. Their numbers are then checked against something independent of
+Each script is run as a user runs it (a subprocess, ``--json``), must solve and verify by
+simulation (how long it takes is no test's business: ``benchmarks/``). Their numbers are then checked against something independent of
 the optimiser: a closed form (resonator), the power a damped motion must dissipate, the phase the
 passive elbow must have, and the damping balance of the elbow (two-link arm).
 """
@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import HANG_GUARD_S
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -29,7 +30,7 @@ def _run(script: str, *args: str) -> dict:
         [sys.executable, str(EXAMPLES / script), "--json", *args],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=HANG_GUARD_S,
         env=dict(os.environ),
         cwd=ROOT,
     )

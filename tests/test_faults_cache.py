@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import HANG_GUARD_S
 
 from templatedesign.lumped import cache
 
@@ -28,7 +29,11 @@ print("compiled" if out is not None else "interpreted", float(out["poly"](2.0)) 
 def _run(cache_path: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(cache_path)}
     return subprocess.run(
-        [sys.executable, "-c", _SCRIPT], capture_output=True, text=True, env=env, timeout=300
+        [sys.executable, "-c", _SCRIPT],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=HANG_GUARD_S,
     )
 
 
@@ -107,7 +112,11 @@ def test_failing_compiler_says_so_once(tmp_path):
     env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(tmp_path), "TEMPLATEDESIGN_CC": "false"}
     script = _SCRIPT + "\nprint(compiled_external('fault', [ca.Function('p', [x], [x])]))\n"
     res = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=HANG_GUARD_S,
     )
     assert res.returncode == 0 and res.stdout.split()[:2] == ["interpreted", "13.0"]
     assert res.stderr.count("failed") == 2 and "interpreted functions" in res.stderr
@@ -170,13 +179,13 @@ def test_optimize_succeeds_after_its_compiled_library_is_truncated(tmp_path):
     env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(tmp_path), "MPLBACKEND": "Agg"}
     cmd = [sys.executable, "-m", "templatedesign.cli", "optimize", "--preset", "resonator",
            "--json", "--no-plots"]  # fmt: skip
-    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=HANG_GUARD_S)
     assert first.returncode == 0, first.stderr
     libs = sorted((tmp_path / "compiled").glob("*.so"))
     assert libs
     for lib in libs:  # every compiled library cut to a third (dlopen of these was SIGBUS)
         lib.write_bytes(lib.read_bytes()[: lib.stat().st_size // 3])
-    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=HANG_GUARD_S)
     assert again.returncode == 0, (again.returncode, again.stderr[-2000:])
     a, b = json.loads(first.stdout), json.loads(again.stdout)
     assert a["params"] == pytest.approx(b["params"], rel=1e-9)
@@ -199,7 +208,7 @@ def _optimize_resonator(cache_path: Path, cc: Path) -> subprocess.CompletedProce
     return subprocess.run(
         [sys.executable, "-m", "templatedesign.cli", "optimize", "--preset", "resonator",
          "--json", "--no-plots"],
-        capture_output=True, text=True, env=env, timeout=600,
+        capture_output=True, text=True, env=env, timeout=HANG_GUARD_S,
     )  # fmt: skip
 
 

@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import pytest
+from helpers import HANG_GUARD_S
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -151,7 +152,7 @@ def _cli(*args, **kw):
         [sys.executable, "-m", "templatedesign.cli", *args],
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=HANG_GUARD_S,
         **kw,
     )
 

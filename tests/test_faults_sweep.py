@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import HANG_GUARD_S
 
 from templatedesign.sweep import INFRASTRUCTURE_ERROR, database_path, read_results
 
@@ -45,7 +46,7 @@ def _workers(pid: int) -> list[int]:
     return sorted(out)
 
 
-def _wait_rows(out: Path, k: int, proc: subprocess.Popen, timeout: float = 180) -> int:
+def _wait_rows(out: Path, k: int, proc: subprocess.Popen, timeout: float = HANG_GUARD_S) -> int:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
         if database_path(out).exists():
@@ -62,7 +63,7 @@ def _clean_run(tmp_path: Path, f: Path):
         _cli("sweep", str(f), "--out", str(out), "--workers", "1", "--no-progress", "--json"),
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=HANG_GUARD_S,
     )
     assert done.returncode == 0, done.stderr
     return read_results(out)
@@ -81,7 +82,7 @@ def test_a_worker_killed_mid_sweep_is_replaced_and_every_case_is_solved(tmp_path
     victims = _workers(proc.pid)
     assert victims, "no worker processes found"
     os.kill(victims[0], signal.SIGKILL)  # e.g. the OOM killer
-    stdout, _ = proc.communicate(timeout=600)
+    stdout, _ = proc.communicate(timeout=HANG_GUARD_S)
     assert proc.returncode == 0, log.read_text()
     doc = json.loads(stdout)
     assert doc["requeued"] >= 1 and doc["infrastructure_errors"] == 0
@@ -111,7 +112,7 @@ def test_first_signal_with_two_workers_lets_running_cases_finish(tmp_path, sig):
         os.killpg(proc.pid, sig)
     else:
         proc.send_signal(sig)
-    proc.wait(timeout=300)
+    proc.wait(timeout=HANG_GUARD_S)
     text = log.read_text()
     assert proc.returncode == 130, text
     assert "stopping" in text and "Traceback" not in text
@@ -135,7 +136,7 @@ def test_two_different_sweeps_on_one_file_one_is_refused(tmp_path):
             _cli("sweep", str(b), "--out", str(out), "--workers", "1", "--no-progress", "--json"),
             capture_output=True,
             text=True,
-            timeout=120,
+            timeout=HANG_GUARD_S,
         )
         assert proc.poll() is None  # the first sweep is still running
         assert second.returncode == 2, second.stderr
@@ -164,7 +165,7 @@ def test_a_scheduler_without_workers_is_reported_and_wait_workers_gives_up(tmp_p
             ),
             capture_output=True,
             text=True,
-            timeout=120,
+            timeout=HANG_GUARD_S,
         )  # fmt: skip
         waited = time.monotonic() - t0
     assert res.returncode == 2, res.stderr
@@ -217,7 +218,7 @@ def test_a_lost_scheduler_records_infrastructure_errors_that_a_plain_rerun_solve
     )  # fmt: skip
     procs = [sched]
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + HANG_GUARD_S
         address = None
         while address is None and time.monotonic() < deadline:
             m = re.search(r"Scheduler at:\s+(tcp://\S+)", (tmp_path / "scheduler.log").read_text())
@@ -238,14 +239,14 @@ def test_a_lost_scheduler_records_infrastructure_errors_that_a_plain_rerun_solve
             cmd + ["--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE
         )
         db = None
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + HANG_GUARD_S
         while db is None and time.monotonic() < deadline and sweep.poll() is None:
             db = next(iter(tmp_path.glob(".*.db")), None)  # the store exists: cases are running
             time.sleep(0.2)
         time.sleep(2)
         assert sweep.poll() is None, "the sweep ended before the scheduler could be stopped"
         sched.kill()  # the scheduler's machine goes away
-        stdout, stderr = sweep.communicate(timeout=300)
+        stdout, stderr = sweep.communicate(timeout=HANG_GUARD_S)
         assert sweep.returncode == 1, stderr.decode()
         doc = json.loads(stdout)
         assert doc["infrastructure_errors"] >= 1
@@ -255,7 +256,9 @@ def test_a_lost_scheduler_records_infrastructure_errors_that_a_plain_rerun_solve
             p.kill()
             p.wait()
             p.log.close()
-    rerun = subprocess.run(cmd + ["--workers", "1"], capture_output=True, text=True, timeout=600)
+    rerun = subprocess.run(
+        cmd + ["--workers", "1"], capture_output=True, text=True, timeout=HANG_GUARD_S
+    )
     assert rerun.returncode == 0, rerun.stderr
     doc = json.loads(rerun.stdout)
     assert doc["by_status"] == {"Solve_Succeeded": n} and doc["infrastructure_errors"] == 0

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import HANG_GUARD_S
 
 from templatedesign import ConfigError
 from templatedesign.config.files import build, load_config
@@ -125,7 +126,7 @@ def test_cli_json_of_operating_points(tmp_path):
          "--no-plots"],
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=HANG_GUARD_S,
         cwd=Path(__file__).resolve().parents[1],
     )  # fmt: skip
     assert out.returncode == 0, out.stderr

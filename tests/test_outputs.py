@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
-from helpers import drive_through_cubic
+from helpers import HANG_GUARD_S, drive_through_cubic
 
 from templatedesign import (
     Actuator,
@@ -191,7 +191,7 @@ def _cli(*args):
         capture_output=True,
         text=True,
         cwd=ROOT,
-        timeout=600,
+        timeout=HANG_GUARD_S,
     )  # fmt: skip
     return out.returncode, json.loads(out.stdout), out.stderr
 

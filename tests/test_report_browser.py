@@ -10,6 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from helpers import HANG_GUARD_S
 
 from templatedesign.cli import main
 
@@ -63,7 +64,7 @@ def _chromium(tmp_path, *args):
         f"--user-data-dir={profile}",
         *args,
     ]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=HANG_GUARD_S, check=True)
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import HANG_GUARD_S
 
 from templatedesign.errors import ConfigError
 from templatedesign.sweep import (
@@ -203,6 +204,7 @@ def test_a_different_sweep_on_the_same_file_is_refused(tmp_path):
     path = tmp_path / "r.parquet"
     first = subprocess.Popen(
         [sys.executable, "-c", _HOLDER.format(path=str(path))],
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
     )
@@ -215,6 +217,7 @@ def test_a_different_sweep_on_the_same_file_is_refused(tmp_path):
     finally:
         first.kill()
         first.wait()
+        first.stdin.close()
         first.stdout.close()
     store = ResultStore(path, owner="sweep-B")  # the owner died: its record is stale
     store.add([_row(1)])
@@ -228,7 +231,7 @@ from templatedesign.sweep import ResultStore
 s = ResultStore({path!r}, owner="sweep-A")
 s.add([{{"case_id": "id0", "case_index": 0, "status": "ok"}}])
 print("owned", flush=True)
-time.sleep(120)
+sys.stdin.read()  # hold the file until the test closes the pipe or kills this process
 """
 
 
@@ -346,21 +349,21 @@ def test_killed_sweep_resumes_without_duplicates_or_losses(tmp_path, sig):
     log = tmp_path / "stderr.txt"
     with open(log, "wb") as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + HANG_GUARD_S
     while time.monotonic() < deadline and proc.poll() is None:
         if database_path(out).exists() and len(read_results(out)) >= 2:
             break
         time.sleep(0.05)
     assert proc.poll() is None, log.read_text()
     proc.send_signal(sig)
-    proc.wait(timeout=60)
+    proc.wait(timeout=HANG_GUARD_S)
     if sig != signal.SIGKILL:
         assert proc.returncode in (130, -sig, 128 + sig)
     partial = read_results(out)  # readable, whole rows only (from the database)
     pd.read_parquet(out) if out.exists() else None  # the Parquet file itself is always whole
     assert 2 <= len(partial) < n
     assert partial["case_id"].is_unique and partial["status"].notna().all()
-    done = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
+    done = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert done.returncode == 0, done.stderr
     doc = json.loads(done.stdout)
     assert doc["skipped"] == len(partial) and doc["ran"] == n - len(partial)
@@ -415,7 +418,7 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path):
     out = tmp_path / "r.parquet"
     cmd = _cli("sweep", str(f), "--out", str(out), "--workers", "2", "--no-progress")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + HANG_GUARD_S
     while time.monotonic() < deadline and proc.poll() is None:
         if database_path(out).exists() and len(read_results(out)) >= 1:  # workers are running
             break
@@ -423,8 +426,8 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path):
     workers = _children(proc.pid)
     assert proc.poll() is None and workers
     proc.kill()
-    proc.wait(timeout=30)
-    deadline = time.monotonic() + 20
+    proc.wait(timeout=HANG_GUARD_S)
+    deadline = time.monotonic() + HANG_GUARD_S
     while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
         time.sleep(0.1)
     alive = [w for w in workers if Path(f"/proc/{w}").exists() and "zombie" not in _state(w)]

@@ -21,6 +21,7 @@ __all__ = [
     "add_config_options",
     "config_from_args",
     "print_json",
+    "print_warnings",
     "jsonable",
     "stderr_console",
     "check_output_folder",
@@ -120,10 +121,39 @@ def record_warning(code: str, message: str) -> None:
         WARNINGS.append(entry)
 
 
+def print_warnings(command: str, warnings, *, banner: bool = False) -> None:
+    """Print a result's warnings on stderr, as a model's warnings are printed (code last).
+
+    Parameters
+    ----------
+    command : str
+        The subcommand (``optimize``).
+    warnings : sequence
+        :class:`~templatedesign.design.result_warnings.ResultWarning` values (``code``,
+        ``message``); they are in the result's JSON document already.
+    banner : bool
+        Frame them with lines of ``!`` (the human output, where they follow the tables).
+    """
+    if not warnings:
+        return
+    sys.stdout.flush()
+    if banner:
+        print("!" * 72, file=sys.stderr)
+    for w in warnings:
+        print(f"templatedesign {command}: warning: {w.message} [{w.code}]", file=sys.stderr)
+    if banner:
+        print("!" * 72, file=sys.stderr)
+    sys.stderr.flush()
+
+
 def print_json(doc: dict[str, Any]) -> None:
-    """One JSON document on stdout, with the ``warnings`` shown while it was made."""
+    """One JSON document on stdout, with the ``warnings`` shown while it was made (each once)."""
     if isinstance(doc, dict):
-        doc = {**doc, "warnings": [*doc.get("warnings", []), *WARNINGS]}
+        merged: list[dict[str, str]] = []
+        for entry in [*doc.get("warnings", []), *WARNINGS]:
+            if entry not in merged:
+                merged.append(entry)
+        doc = {**doc, "warnings": merged}
     json.dump(jsonable(doc), sys.stdout, indent=2)
     sys.stdout.write("\n")
     sys.stdout.flush()

@@ -18,6 +18,7 @@ from .common import (
     config_from_args,
     jsonable,
     print_json,
+    print_warnings,
     stdout_to_stderr,
 )
 from .formatting import fmt_number as _fmt
@@ -178,6 +179,7 @@ def run(args) -> int:
         files = design_outputs(args, model, result, doc, cfg, timings)
         figures = [*figures, *files.values()]
     if args.json:
+        print_warnings("optimize", result.warnings)
         print_json(doc)
     else:
         _print_human(model, result, requested, figures)
@@ -211,6 +213,7 @@ def _run_points(args, built) -> int:
         for entry, (_n, _w, r) in zip(doc["operating_points"], res.points, strict=True):
             entry["trajectory"] = trajectory_doc(model, r)
     if args.json:
+        print_warnings("optimize", res.warnings)
         print_json(doc)
     else:
         n_s = len(res.scenarios) + 1
@@ -240,6 +243,7 @@ def _run_points(args, built) -> int:
                       f"{', '.join(r.active_constraints) or 'none'}{state}")  # fmt: skip
         if figures:
             print("figures: " + ", ".join(figures))
+        print_warnings("optimize", res.warnings, banner=True)
     return 0 if res.ok else 1
 
 
@@ -323,22 +327,31 @@ def _print_human(model, result, requested, figures) -> None:
         )
     if result.success and "note:" in result.message:
         print(result.message[result.message.index("note:") :])
+    if not result.success:  # said first: nothing below reads as a success
+        sys.stdout.flush()
+        print(f"SOLVE FAILED: {result.message}", file=sys.stderr)
+        sys.stderr.flush()
     v = result.verification
     if v is not None:
         errs = ", ".join(f"{k} {e:.2%}" for k, e in v.relative_errors.items())
         errs += "".join(f", {k} phase {e:+.2f} deg" for k, e in v.phase_errors_deg.items())
-        if v.ok:
+        if v.ok and result.success:
             print(
                 f"verification: OK ({errs}; orbit attracting, "
                 f"largest Floquet multiplier {v.floquet_multiplier:.3f})"
             )
+        elif v.ok:  # the simulation follows the unsolved design: no design to trust
+            print(
+                f"verification of the unsolved design: the simulation agrees with its prediction "
+                f"({errs}), but the design does not meet the constraints (solve failed)"
+            )
         else:
             banner = "!" * 72
+            sys.stdout.flush()
             print(banner, file=sys.stderr)
             print(f"VERIFICATION FAILED: {v.message}", file=sys.stderr)
             print(f"errors: {errs}", file=sys.stderr)
             print(banner, file=sys.stderr)
-    if not result.success:
-        print(f"SOLVE FAILED: {result.message}", file=sys.stderr)
     if figures:
         print("figures: " + ", ".join(figures))
+    print_warnings("optimize", result.warnings, banner=True)

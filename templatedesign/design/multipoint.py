@@ -382,7 +382,7 @@ class MultiPointProblem:
         X, lam_g, lam_x = run.x, run.lam_g, run.lam_x
         g_off = np.concatenate([[0], np.cumsum([len(n.g_names) for n in nlps])])
         per_copy = []
-        for j, ((k, pt, pb, _spec), prep) in enumerate(zip(copies, preps, strict=True)):
+        for j, ((k, pt, pb, spec_k), prep) in enumerate(zip(copies, preps, strict=True)):
             ix, sl = idx[j], slice(int(g_off[j]), int(g_off[j + 1]))
             best = SolverRun(
                 x=X[ix],
@@ -409,6 +409,7 @@ class MultiPointProblem:
                     warnings.warn(
                         f"VERIFICATION FAILED at {where}: {v.message}", RuntimeWarning, stacklevel=2
                     )
+            r = replace(r, warnings=pb.result_warnings(prep, spec_k, r, verify_tolerance))
             per_copy.append((k, pt, r))
         results = [(pt.name, pt.weight, r) for k, pt, r in per_copy if k == 0]
         scen_results = [

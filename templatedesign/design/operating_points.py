@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..cycle.metrics import nested_metrics
+from .result_warnings import ResultWarning
 from .results import DesignResult, DesignSpec
 
 __all__ = ["MultiPointResult", "OperatingPoint", "ROBUST_OBJECTIVES", "Scenario"]
@@ -101,6 +102,23 @@ class MultiPointResult:
         rs = [r for _n, _w, r in self.points] + [r for _v, pr in self.scenarios for _n, r in pr]
         return self.success and all(r.ok for r in rs)
 
+    @property
+    def warnings(self) -> tuple[ResultWarning, ...]:
+        """Every point's warnings (of every scenario), each message led by where it arose."""
+        out = [
+            ResultWarning(w.code, f"operating point {n}: {w.message}")
+            for n, _w, r in self.points
+            for w in r.warnings
+        ]
+        for values, results in self.scenarios:
+            label = ", ".join(f"{k} = {v:g}" for k, v in values.items())
+            out += [
+                ResultWarning(w.code, f"scenario {label}, operating point {n}: {w.message}")
+                for n, r in results
+                for w in r.warnings
+            ]
+        return tuple(out)
+
     def point(self, name: str) -> DesignResult:
         """The result of the point called ``name``.
 
@@ -127,6 +145,7 @@ class MultiPointResult:
                     "active_constraints": r.active_constraints,
                     "constraints": r.constraints,
                     "verification": None if r.verification is None else r.verification.to_dict(),
+                    "warnings": [w.to_dict() for w in r.warnings],
                 }
             )
         doc = {
@@ -136,6 +155,7 @@ class MultiPointResult:
             "params": self.params,
             "operating_points": pts,
             "solver": self.solver,
+            "warnings": [w.to_dict() for w in self.warnings],
         }
         if self.scenarios:
             doc["scenarios"] = [
@@ -152,6 +172,7 @@ class MultiPointResult:
                             "verification": None
                             if r.verification is None
                             else r.verification.to_dict(),
+                            "warnings": [w.to_dict() for w in r.warnings],
                         }
                         for name, r in results
                     ],

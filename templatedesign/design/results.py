@@ -24,6 +24,7 @@ from ..verify.verification import (
     Verification,
 )
 from .problem import DesignNLP
+from .result_warnings import ResultWarning
 from .settings import Weights
 
 __all__ = [
@@ -398,6 +399,11 @@ class DesignResult:
     warm_start : WarmStart or None
         The solution with its multipliers, to start a neighbouring solve from
         (``problem.solve(spec, warm=result)``); None where the solver gave none.
+    warnings : tuple of ResultWarning
+        What the design attains that is not what was asked (a requested bound the simulated or
+        the predicted cycle misses beyond the verification tolerance, a quantity given in two
+        spellings); empty when none (:mod:`~templatedesign.design.result_warnings`). The JSON
+        document's ``warnings``.
     """
 
     success: bool
@@ -416,6 +422,7 @@ class DesignResult:
     x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     model: Any = field(default=None, repr=False, compare=False)
     warm_start: WarmStart | None = field(default=None, repr=False, compare=False)
+    warnings: tuple[ResultWarning, ...] = ()
 
     @property
     def outcome(self) -> SolveStatus:
@@ -448,6 +455,7 @@ class DesignResult:
             if isinstance(self.solver, SolverStats)
             else self.solver,
             "verification": None if self.verification is None else self.verification.to_dict(),
+            "warnings": [w.to_dict() for w in self.warnings],
         }
 
     def __repr__(self) -> str:

@@ -27,6 +27,7 @@ from ..verify.verification import verify_design
 from .assemble import ResultAssembly, evaluate_fixed_design
 from .feasibility import check_linear_feasibility
 from .problem import DesignNLP
+from .result_warnings import SPELLING_CONFLICT, ResultWarning, bound_warnings
 from .results import (
     PHASE_TOLERANCE_DEG,
     VERIFY_TOLERANCE,
@@ -36,7 +37,7 @@ from .results import (
     Verification,
     versions,
 )
-from .settings import Structure, Weights
+from .settings import Structure, Weights, family_options
 from .spec_inputs import EXTRA_DATA, SpecInputs, check_data, known_data
 
 __all__ = [
@@ -259,9 +260,46 @@ class DesignProblem(SpecInputs, ResultAssembly):
                     RuntimeWarning,
                     stacklevel=2,
                 )
+        result = replace(
+            result, warnings=self.result_warnings(prep, spec, result, verify_tolerance)
+        )
         if not result.success:
             warnings.warn(result.message, RuntimeWarning, stacklevel=2)
         return result
+
+    def result_warnings(
+        self, prep, spec: DesignSpec, result: DesignResult, tolerance: float = VERIFY_TOLERANCE
+    ) -> tuple[ResultWarning, ...]:
+        """The warnings of a result: two spellings of one quantity, missed requested bounds.
+
+        Parameters
+        ----------
+        prep : PreparedSolve
+            The prepared solve of ``spec`` (:meth:`prepare`).
+        spec : DesignSpec
+            The specification as given.
+        result : DesignResult
+            Its result (verified or not).
+        tolerance : float
+            Relative tolerance of a bound where the verification gives none.
+
+        Returns
+        -------
+        tuple of ResultWarning
+            (:mod:`~templatedesign.design.result_warnings`).
+        """
+        family = self.model.family
+        opts = family_options(self.model, self.structure)
+        conflicts = family.spelling_conflicts(self.model, spec.data, spec.outputs, opts)
+        bounds = family.metric_bounds(self.model, self._requested_of(prep))
+        missed = bound_warnings(
+            bounds,
+            result.metrics,
+            result.verification,
+            success=result.success,
+            tolerance=tolerance,
+        )
+        return (*(ResultWarning(SPELLING_CONFLICT, m) for m in conflicts), *missed)
 
     def _warm_start(self, warm: bool | WarmStart | DesignResult) -> WarmStart | None:
         if isinstance(warm, WarmStart):

@@ -153,7 +153,10 @@ class SpecInputs:
             Constraint data by name, ``outputs`` (name -> bounds) and ``ratios`` (name ->
             numerator, denominator, bounds) when any are set.
         """
-        prep = self.prepare(spec, with_theta=False)
+        return self._requested_of(self.prepare(spec, with_theta=False))
+
+    def _requested_of(self, prep) -> dict[str, Any]:
+        """:meth:`requested` of a prepared solve."""
         # the data as the user spells them (before the family translates them), then the bounds
         out: dict[str, Any] = self._data(prep.spec)
         if prep.outputs:

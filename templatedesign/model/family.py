@@ -48,6 +48,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "ModelFamily",
+    "MetricBound",
     "OutputBounds",
     "OUTPUT_BOUND_KINDS",
     "RatioBounds",
@@ -132,6 +133,41 @@ class OutputBounds:
             {k: getattr(other, k) for k in OUTPUT_BOUND_KINDS if getattr(other, k) is not None}
         )
         return OutputBounds(**vals)
+
+
+@dataclass(frozen=True)
+class MetricBound:
+    """A bound a user asked for, on one metric of the design's cycle, as the user spelt it.
+
+    The result's warnings (:mod:`~templatedesign.design.result_warnings`) hold the predicted and
+    the simulated metric to it.
+
+    Parameters
+    ----------
+    label : str
+        What is bounded, for messages (``"lift"``).
+    key : str
+        The metric (``mean_lift_mg``, ``mean_thrust``, ``peak_thrust``).
+    kind : str
+        ``"min"`` (the metric must not fall below ``value``) or ``"max"``.
+    value : float
+        The bound [unit].
+    unit : str
+        Unit of the metric and the bound.
+    source : str
+        The config key that set it (``constraints.min_lift_mg``, ``outputs.thrust.min_mean``).
+    """
+
+    label: str
+    key: str
+    kind: str
+    value: float
+    unit: str = ""
+    source: str = ""
+
+    def shortfall(self, x: float) -> float:
+        """How far ``x`` is on the wrong side of the bound (negative: it holds) [unit]."""
+        return self.value - x if self.kind == "min" else x - self.value
 
 
 @dataclass(frozen=True)
@@ -364,6 +400,60 @@ class ModelFamily:
                 + f"attained {value:.4g}"
             )
         return out
+
+    def metric_bounds(self, model: Model, requested: Mapping[str, Any]) -> list[MetricBound]:
+        """The requested bounds on cycle metrics, as the user spelt them (for the warnings).
+
+        The default: each output's ``min_mean``, ``max_mean`` (on ``mean_NAME``) and ``max_peak``
+        (on ``peak_NAME``), in the output's unit.
+
+        Parameters
+        ----------
+        model : Model
+        requested : mapping
+            :meth:`~templatedesign.design.solve.DesignProblem.requested` of the solve.
+        """
+        out = []
+        kinds = (
+            ("min_mean", "mean", "min"),
+            ("max_mean", "mean", "max"),
+            ("max_peak", "peak", "max"),
+        )
+        for name, bounds in requested.get("outputs", {}).items():
+            for field, stat, kind in kinds:
+                if bounds.get(field) is not None:
+                    out.append(
+                        MetricBound(
+                            name,
+                            f"{stat}_{name}",
+                            kind,
+                            float(bounds[field]),
+                            model.output_unit(name),
+                            f"outputs.{name}.{field}",
+                        )
+                    )
+        return out
+
+    def spelling_conflicts(
+        self,
+        model: Model,
+        data: Mapping[str, float],
+        outputs: Mapping[str, OutputBounds],
+        options: Mapping[str, str],
+    ) -> list[str]:
+        """Messages for quantities given in two spellings at once, each saying which one holds.
+
+        Parameters
+        ----------
+        model : Model
+        data : mapping
+            Constraint data as given (before :meth:`translate`).
+        outputs : mapping
+            Output bounds as given.
+        options : mapping
+            The structural options.
+        """
+        return []
 
     def verification_keys(self, model: Model) -> tuple[str, ...]:
         """Metrics compared between prediction and simulation.

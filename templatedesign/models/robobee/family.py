@@ -25,6 +25,7 @@ template settings are declared fields of its model (``constraint_defaults``,
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -32,8 +33,9 @@ import numpy as np
 import sympy as sp
 
 from ...design.constraints import Constraint, ConstraintContext
+from ...errors import SuspiciousUnitWarning
 from ...model.declarations import ConstraintData
-from ...model.family import ModelFamily, OutputBounds
+from ...model.family import MetricBound, ModelFamily, OutputBounds
 from ...model.model import Model
 from .aero import DEFAULT_AERO, AeroModel
 from .paper import paper_wing_overrides
@@ -248,6 +250,44 @@ class FlappingWingFamily(ModelFamily):
         others = {k: v for k, v in requested.get("outputs", {}).items() if not (mg and k == "lift")}
         return lines + super().requested_lines(model, {"outputs": others}, metrics)
 
+    def metric_bounds(self, model, requested) -> list[MetricBound]:
+        """The lift floor in mg (``constraints.min_lift_mg``), other output bounds as usual."""
+        mg = requested.get("min_lift_mg")
+        out = []
+        if mg:
+            out.append(
+                MetricBound(
+                    "lift", "mean_lift_mg", "min", float(mg), "mg", "constraints.min_lift_mg"
+                )
+            )
+        given = requested.get("outputs", {})
+        if mg and "lift" in given:  # the floor translated into outputs.lift.min_mean, not twice
+            given = {**given, "lift": {k: v for k, v in given["lift"].items() if k != "min_mean"}}
+        return out + super().metric_bounds(model, {"outputs": given})
+
+    def spelling_conflicts(self, model, data, outputs, options) -> list[str]:
+        """``constraints.min_lift_mg`` and ``outputs.lift.min_mean`` both given."""
+        mg = data.get("min_lift_mg")
+        lift = outputs.get("lift")
+        if not mg or lift is None or lift.min_mean is None:
+            return []
+        given = (
+            f"constraints.min_lift_mg = {mg:g} mg and outputs.lift.min_mean = "
+            f"{lift.min_mean:g} mN ({lift.min_mean * MG_PER_MN:.4g} mg) both bound the mean lift"
+        )
+        mode = options.get("lift", "exact")
+        if mode == "exact":
+            return [f"{given}: outputs.lift.min_mean wins; give only one of them"]
+        if mode == "off":
+            return [
+                f"{given}: lift = 'off' drops constraints.min_lift_mg, "
+                "outputs.lift.min_mean holds; give only one of them"
+            ]
+        return [
+            f"{given}: both hold (min_lift_mg in the linear lift form, outputs.lift.min_mean "
+            "on the predicted cycle); give only one of them"
+        ]
+
     def verification_keys(self, model) -> tuple[str, ...]:
         return ("stroke_amplitude_deg", "hinge_amplitude_deg", "mean_lift_mg")
 
@@ -267,6 +307,8 @@ class FlappingWingFamily(ModelFamily):
 
     def _peak_to_peak(self, model, settings: Mapping[str, Any]) -> list[float]:
         rec = model.template_defaults
+        for key in ("stroke_pp_deg", "hinge_pp_deg"):
+            _check_degrees(key, settings.get(key))
         return [
             math.radians(settings.get("stroke_pp_deg") or rec["stroke_pp_deg"]),
             math.radians(settings.get("hinge_pp_deg") or rec["hinge_pp_deg"]),
@@ -329,3 +371,20 @@ def sdab(**overrides: float) -> Model:
 def bigbee(**overrides: float) -> Model:
     """The BigBee preset (:func:`flapping_wing` with ``preset="bigbee"``)."""
     return flapping_wing("bigbee", **overrides)
+
+
+def _check_degrees(key: str, value: Any) -> None:
+    """Warn about a peak-to-peak angle [deg] that looks like radians or is beyond a full turn."""
+    if value is None or not isinstance(value, (int, float)) or value <= 0:
+        return
+    where = f"template.{key} = {value:g}"
+    if value <= 2 * math.pi:
+        msg = (
+            f"{where}: a swing of {value:g} deg peak to peak, which looks like radians "
+            f"({math.degrees(value):.4g} deg); the key is in degrees"
+        )
+    elif value > 360.0:
+        msg = f"{where}: more than a full turn peak to peak, not a wing's swing [deg]"
+    else:
+        return
+    warnings.warn(msg, SuspiciousUnitWarning, stacklevel=4)

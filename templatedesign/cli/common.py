@@ -22,6 +22,7 @@ __all__ = [
     "config_from_args",
     "print_json",
     "print_warnings",
+    "with_recorded_warnings",
     "jsonable",
     "stderr_console",
     "check_output_folder",
@@ -146,14 +147,25 @@ def print_warnings(command: str, warnings, *, banner: bool = False) -> None:
     sys.stderr.flush()
 
 
+def with_recorded_warnings(doc: dict[str, Any]) -> dict[str, Any]:
+    """``doc`` with the warnings shown so far added to its ``warnings`` list (each once).
+
+    Parameters
+    ----------
+    doc : dict
+        A JSON document (its own ``warnings``, e.g. a result's, come first).
+    """
+    merged: list[dict[str, str]] = []
+    for entry in [*doc.get("warnings", []), *WARNINGS]:
+        if entry not in merged:
+            merged.append(entry)
+    return {**doc, "warnings": merged}
+
+
 def print_json(doc: dict[str, Any]) -> None:
     """One JSON document on stdout, with the ``warnings`` shown while it was made (each once)."""
     if isinstance(doc, dict):
-        merged: list[dict[str, str]] = []
-        for entry in [*doc.get("warnings", []), *WARNINGS]:
-            if entry not in merged:
-                merged.append(entry)
-        doc = {**doc, "warnings": merged}
+        doc = with_recorded_warnings(doc)
     json.dump(jsonable(doc), sys.stdout, indent=2)
     sys.stdout.write("\n")
     sys.stdout.flush()

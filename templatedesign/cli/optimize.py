@@ -20,6 +20,7 @@ from .common import (
     print_json,
     print_warnings,
     stdout_to_stderr,
+    with_recorded_warnings,
 )
 from .formatting import fmt_number as _fmt
 from .outputs import add_animate_option, add_report_option, design_outputs
@@ -175,7 +176,7 @@ def run(args) -> int:
             "configuration and model": t_built - t_start,
             "problem build, solve and verification": t_solved - t_built,
         }
-        doc = jsonable(doc)
+        doc = jsonable(with_recorded_warnings(doc))  # the report lists them all
         files = design_outputs(args, model, result, doc, cfg, timings)
         figures = [*figures, *files.values()]
     if args.json:

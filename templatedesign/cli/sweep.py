@@ -224,6 +224,11 @@ def _report(df, args, console, extra: dict[str, Any]) -> None:
         for _, row in shown.iterrows():
             t.add_row(*(_fmt(v) for v in row))
         console.print(t)
+    if summary.get("with_warnings"):
+        console.print(
+            f"[yellow]{summary['with_warnings']} case(s) with warnings[/yellow] (a requested "
+            "bound missed, two spellings of one quantity): the results' 'warnings' column"
+        )
     failed = df[~df["ok"].fillna(False).astype(bool)] if "ok" in df else df.head(0)
     for _, row in failed.head(5).iterrows():
         console.print(f"[red]case {row['case_index']} {row['status']}[/red]: {row['message']}")

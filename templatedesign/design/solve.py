@@ -290,7 +290,8 @@ class DesignProblem(SpecInputs, ResultAssembly):
         """
         family = self.model.family
         opts = family_options(self.model, self.structure)
-        conflicts = family.spelling_conflicts(self.model, spec.data, spec.outputs, opts)
+        # the data in effect (a preset's defaults too: a floor it sets is overridden all the same)
+        conflicts = family.spelling_conflicts(self.model, self._data(spec), spec.outputs, opts)
         bounds = family.metric_bounds(self.model, self._requested_of(prep))
         missed = bound_warnings(
             bounds,

@@ -447,7 +447,8 @@ class ModelFamily:
         ----------
         model : Model
         data : mapping
-            Constraint data as given (before :meth:`translate`).
+            Constraint data in effect, the model's defaults with the user's on top (before
+            :meth:`translate`).
         outputs : mapping
             Output bounds as given.
         options : mapping

@@ -95,8 +95,10 @@ def design_repr(result) -> str:
     model = _model_of(result)
     name = f"{model.name}, " if model is not None else ""
     obj = result.solver.get("objective")
+    found = getattr(result, "warnings", ())
+    warned = f", {len(found)} WARNING{'S' if len(found) > 1 else ''}" if found else ""
     return (
-        f"DesignResult({name}{result.status}, {ver}, objective={_short(obj)}, "
+        f"DesignResult({name}{result.status}, {ver}{warned}, objective={_short(obj)}, "
         f"active={len(result.active_constraints)}, params={{{params}}})"
     )
 
@@ -111,6 +113,10 @@ def design_html(result) -> str:
         f"<span class='{'ok' if ok else 'bad'}'>{esc(result.status)}</span>"
         + ("" if v is None else f" · verification {'OK' if v.ok else 'FAILED'}")
         + f"<br><small>{esc(result.message)}</small>"
+        + "".join(
+            f"<br><span class='bad'>warning: {esc(w.message)} [{esc(w.code)}]</span>"
+            for w in getattr(result, "warnings", ())
+        )
     )
     rows = ["<table><tr><th>parameter</th><th>original</th><th>optimised</th></tr>"]
     for k, x in result.params.items():

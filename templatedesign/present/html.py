@@ -78,6 +78,7 @@ button.copy { font: inherit; font-size: 12px; padding: 2px 10px; cursor: pointer
 .grid > div { min-width: 0; max-width: 100%; }
 .message { padding: 8px 12px; border-left: 4px solid var(--muted); background: var(--bg-alt); }
 .message.ok { border-color: var(--ok); } .message.bad { border-color: var(--bad); }
+#warnings li { color: var(--bad); }
 @page { size: A4; margin: 14mm; }
 @media print {
   body { max-width: none; padding: 0; font-size: 11px; }

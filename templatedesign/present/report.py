@@ -90,7 +90,10 @@ def design_report(
         f'<p class="message {"ok" if ok_solve else "bad"}">{esc(doc.get("message", ""))}</p>'
         "</header>"
     )
-    parts = [head, _design_section(doc, model), _metrics_section(doc, model)]
+    parts = [head]
+    if doc.get("warnings"):  # first, where nobody reads past them
+        parts.append(_warnings_section(doc["warnings"]))
+    parts += [_design_section(doc, model), _metrics_section(doc, model)]
     parts.append(_constraints_section(doc))
     if v is not None:
         parts.append(_verification_section(v))
@@ -102,6 +105,15 @@ def design_report(
     parts.append(_config_section(config_toml, command, doc))
     parts.append(_run_section(doc, timings))
     return page(f"templatedesign report: {name}", "".join(parts), script=config_toml is not None)
+
+
+def _warnings_section(entries) -> str:
+    """The run's warnings (``{"code", "message"}``), each with its code."""
+    items = "".join(
+        f'<li class="bad"><code>{esc(w.get("code", ""))}</code> {esc(w.get("message", ""))}</li>'
+        for w in entries
+    )
+    return section("Warnings", f'<ul id="warnings-list">{items}</ul>', "warnings")
 
 
 def _unit_desc(model, pname: str) -> tuple[str, str]:

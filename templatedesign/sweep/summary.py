@@ -35,7 +35,9 @@ def summarise(df: pd.DataFrame) -> dict[str, Any]:
     -------
     dict
         ``cases``, ``by_status``, ``succeeded`` (solver success), ``verified`` (success and
-        verification ok), ``failed``, ``median_solve_s``, ``median_verify_s``, ``inputs``.
+        verification ok), ``failed``, ``median_solve_s``, ``median_verify_s``, ``inputs``,
+        ``with_warnings`` (cases whose ``warnings`` column lists any: a requested bound missed,
+        two spellings of one quantity).
     """
     ok = _col(df, "ok").fillna(False).astype(bool)
     success = _col(df, "success").fillna(False).astype(bool)
@@ -49,6 +51,7 @@ def summarise(df: pd.DataFrame) -> dict[str, Any]:
         "median_solve_s": float(_col(df, "time.solve_s").median()),
         "median_verify_s": float(_col(df, "time.verify_s").median()),
         "inputs": [c.removeprefix("input.") for c in df.columns if c.startswith("input.")],
+        "with_warnings": int(_col(df, "warnings").fillna("[]").astype(str).ne("[]").sum()),
     }
 
 

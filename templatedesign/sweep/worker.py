@@ -59,6 +59,14 @@ def failure_row(case: Mapping[str, Any], status: str, message: str, **extra: Any
     return row
 
 
+def warnings_text(found) -> str:
+    """A result's warnings as the ``warnings`` column holds them: the JSON list of
+    ``{"code", "message"}`` (``"[]"`` when none)."""
+    import json
+
+    return json.dumps([w.to_dict() for w in found])
+
+
 def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) -> dict[str, Any]:
     """Flatten a :class:`~templatedesign.design.solve.DesignResult` into one table row.
 
@@ -78,6 +86,7 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
         iterations=int(result.solver.get("iterations", -1)),
         backend=str(result.solver.get("backend", "ipopt")),
         active_constraints=",".join(result.active_constraints),
+        warnings=warnings_text(result.warnings),
     )
     row.update({f"param.{k}": float(x) for k, x in result.params.items()})
     row.update({f"metric.{k}": float(x) for k, x in flat_metrics(result.metrics).items()})
@@ -110,6 +119,7 @@ def multipoint_row(case: Mapping[str, Any], res, timings: Mapping[str, float]) -
         message=res.message,
         objective=float(res.solver.get("objective", float("nan"))),
         iterations=int(res.solver.get("iterations", -1)),
+        warnings=warnings_text(res.warnings),
     )
     row.update({f"param.{k}": float(x) for k, x in res.params.items()})
 
@@ -179,6 +189,10 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
             t_verify = 0.0
             if cfg.verify.enabled and result.success:
                 result = replace(result, verification=built.verify(result))
+                # the warnings again, now that the simulated cycle is known
+                prep = problem.prepare(built.spec, with_theta=False)
+                found = problem.result_warnings(prep, built.spec, result, cfg.verify.tolerance)
+                result = replace(result, warnings=found)
                 t_verify = time.perf_counter() - t1
         timings = {
             "build_s": t_build,

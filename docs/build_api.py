@@ -58,6 +58,7 @@ MODULES = [
          ("templatedesign.present.plots", "plot_cycle"),
          ("templatedesign.present.animate", "write_gif"),
          ("templatedesign.present.animate", "MotionAnimation"),
+         ("templatedesign.design.result_warnings", "ResultWarning"),
          ("templatedesign.present.report", "design_report"),
          ("templatedesign.present.report", "write_report"),
          ("templatedesign.design.multipoint", "MultiPointProblem"),

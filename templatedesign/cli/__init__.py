@@ -34,11 +34,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``templatedesign`` console script."""
-    from .common import WARNINGS
+    from .status import status_line
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    WARNINGS.clear()
+    with status_line() as loaded:  # a terminal sees a line at once, and the slow first-run steps
+        from .common import WARNINGS
+
+        parser = build_parser()
+        loaded()
+        args = parser.parse_args(argv)
+        WARNINGS.clear()
+        return _run(args)
+
+
+def _run(args) -> int:
+    """Run the parsed command: its exit code, errors and interruptions as the CLI reports them."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)

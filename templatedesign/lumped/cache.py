@@ -50,6 +50,7 @@ from typing import Any
 import casadi as ca
 
 from ..errors import ConfigError
+from .progress import stage
 
 __all__ = [
     "cache_dir",
@@ -373,6 +374,7 @@ def compiled_external(
     cc = c_compiler()
     if cc is None:
         return None
+    label = name
     name = file_tag(name)
     settings = compile_settings()
     if timeout_s is not None:
@@ -396,7 +398,11 @@ def compiled_external(
             for job in todo:
                 job.lib = _scratch_dir() / f"{job.tag}.so"
             todo = [job for job in todo if not _lib_ok(job.lib, [job.fn.name()])]
-        with ThreadPoolExecutor(max_workers=min(settings.jobs, max(1, len(todo)))) as pool:
+        what = f"{len(todo)} function{'s' if len(todo) > 1 else ''} of {label} to C"
+        with (
+            stage(f"compiling {what} (first run only, cached in {folder})"),
+            ThreadPoolExecutor(max_workers=min(settings.jobs, max(1, len(todo)))) as pool,
+        ):
             list(pool.map(lambda job: _compile_job(cc, job, settings.timeout_s), todo))
     out: dict[str, ca.Function] = {}
     compiled = 0

@@ -37,6 +37,7 @@ import sympy as sp
 
 from ..errors import NonSeparableTermError, shorten
 from .cache import c_compiler, cache_dir, compiled_external, load_functions, store_functions
+from .progress import stage
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.model import Model
@@ -333,7 +334,9 @@ def lumped_form(model: Model, *, use_cache: bool = True) -> LumpedForm:
     path = cache_dir() / f"templatedesign-{key[:32]}-f{FUNCTIONS_LAYOUT}"
     loaded = load_functions(path, key) if use_cache else None
     if loaded is None:  # missing or damaged (a damaged entry is replaced)
-        loaded = _derive(model)
+        where = f", cached in {cache_dir()}" if use_cache else ""
+        with stage(f"deriving the lumped form of {model.name} (first run only{where})"):
+            loaded = _derive(model)
         if use_cache:
             try:
                 store_functions(path, *loaded, key=key)

@@ -48,11 +48,11 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "ModelFamily",
-    "MetricBound",
     "OutputBounds",
     "OUTPUT_BOUND_KINDS",
     "RatioBounds",
     "TEMPLATE_DEFAULT_KEYS",
+    "MetricBound",
 ]
 
 OUTPUT_BOUND_KINDS = ("min_mean", "max_mean", "max_peak", "min_value", "max_value")

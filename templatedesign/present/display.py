@@ -95,8 +95,10 @@ def design_repr(result) -> str:
     model = _model_of(result)
     name = f"{model.name}, " if model is not None else ""
     obj = result.solver.get("objective")
+    found = getattr(result, "warnings", ())
+    warned = f", {len(found)} WARNING{'S' if len(found) > 1 else ''}" if found else ""
     return (
-        f"DesignResult({name}{result.status}, {ver}, objective={_short(obj)}, "
+        f"DesignResult({name}{result.status}, {ver}{warned}, objective={_short(obj)}, "
         f"active={len(result.active_constraints)}, params={{{params}}})"
     )
 
@@ -111,6 +113,10 @@ def design_html(result) -> str:
         f"<span class='{'ok' if ok else 'bad'}'>{esc(result.status)}</span>"
         + ("" if v is None else f" · verification {'OK' if v.ok else 'FAILED'}")
         + f"<br><small>{esc(result.message)}</small>"
+        + "".join(
+            f"<br><span class='bad'>warning: {esc(w.message)} [{esc(w.code)}]</span>"
+            for w in getattr(result, "warnings", ())
+        )
     )
     rows = ["<table><tr><th>parameter</th><th>original</th><th>optimised</th></tr>"]
     for k, x in result.params.items():
@@ -207,13 +213,33 @@ def animate_result(result, *, frames: int = 40):
     """
     from .animate import animate_design
 
+    return animate_design(_model_for_animation(result), result, frames=frames)
+
+
+def notebook_animation_result(result, *, frames: int = 40, fps: float = 20.0, dpi: float = 80.0):
+    """The :class:`~templatedesign.present.animate.MotionAnimation` of a result (a notebook
+    plays it).
+
+    Raises
+    ------
+    ValueError
+        If the result does not know its model.
+    """
+    from .animate import notebook_animation
+
+    model = _model_for_animation(result)
+    return notebook_animation(model, result, frames=frames, fps=fps, dpi=dpi)
+
+
+def _model_for_animation(result):
     model = _model_of(result)
     if model is None:
         raise ValueError(
             "this result does not know its model: call "
-            "templatedesign.present.animate.animate_design(model, result)"
+            "templatedesign.present.animate.notebook_animation(model, result) (or "
+            "animate_design(model, result))"
         )
-    return animate_design(model, result, frames=frames)
+    return model
 
 
 # ---------------------------------------------------------------------- verification

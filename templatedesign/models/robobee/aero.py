@@ -79,10 +79,10 @@ class WingGeometry:
     cp_point : sympy.Matrix or None
         Where the planform puts the resultant of a quasi-steady force (the lumped wing's
         ``point(r_cp cbar, r1 L_w)``); None: that point.
-    chord_strips : callable or None
-        ``chord_strips(n)``: the planform's span strips (r_mid, c/cbar, dr) (floats, or SymPy
-        expressions of ``rhat1``); None: the beta distribution of the constants r1, r2 (the
-        lumped wing).
+    planform : Planform or None
+        The wing's planform (:mod:`~templatedesign.models.robobee.planform`; its strip moments
+        are floats, or SymPy functions of ``rhat1``); None: the lumped wing (a strip model takes
+        the beta distribution of the constants r1, r2).
     """
 
     phi: Any
@@ -96,7 +96,7 @@ class WingGeometry:
     frozen_point: sp.Matrix | None = None
     r2: Any = None
     cp_point: sp.Matrix | None = None
-    chord_strips: Callable[[int], Any] | None = None
+    planform: Any = None
 
 
 class AeroModel(ABC):

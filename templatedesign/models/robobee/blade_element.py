@@ -40,6 +40,7 @@ leaves it out. The ``drag`` output is the translational drag magnitude.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -129,6 +130,10 @@ def strip_moment(strips: Sequence[tuple[Any, Any, Any]], a: int, b: int) -> Any:
     if any(isinstance(t, sp.Basic) for t in terms):
         return sp.Add(*terms)
     return float(math.fsum(terms))
+
+
+#: The strip moments S(a, b) the forces use: (power of the chord, power of the span position).
+_MOMENT_POWERS = ((1, 2), (1, 3), (2, 2), (2, 1), (3, 1), (4, 0))
 
 
 @dataclass(frozen=True)
@@ -227,8 +232,7 @@ class BladeElement(AeroModel):
         return float(self.translational.evaluate(np.pi / 2)[1])
 
     def _moments(self, strips: ChordStrips) -> dict[tuple[int, int], Any]:
-        pairs = [(1, 2), (1, 3), (2, 2), (2, 1), (3, 1), (4, 0)]
-        return {ab: strip_moment(strips, *ab) for ab in pairs}
+        return {ab: strip_moment(strips, *ab) for ab in _MOMENT_POWERS}
 
     def declare(self, b: ModelBuilder, wing: WingGeometry) -> tuple[sp.Expr, sp.Expr]:
         """Add the strip forces (generalised forces) and the added mass to a wing model."""
@@ -242,8 +246,9 @@ class BladeElement(AeroModel):
             )
         C, v = wing.constants, wing.values
         phi, psi = wing.phi, wing.psi
-        if self.chord_strips is None and wing.chord_strips is not None:
-            S = self._moments(tuple(wing.chord_strips(self.strips)))  # the planform's
+        if self.chord_strips is None and wing.planform is not None:  # the planform's moments
+            shape = dataclasses.replace(wing.planform, strips=self.strips)
+            S = {(a, k): shape.strip_moment(k, a) for a, k in _MOMENT_POWERS}
         else:
             S = self._moments(self.strips_of(v["r1"], v["r2"]))
         rho, cb, L = C["rho_air"], wing.cbar, wing.wing_length

@@ -323,7 +323,7 @@ def _build(
     wing = WingGeometry(
         phi=phi, psi=psi, cbar=cbar, wing_length=Lw, wing_area=P["Aw"], constants=C,
         values=consts, point=point, frozen_point=frozen_point, r2=r2, cp_point=point(dcp, ycp),
-        chord_strips=None if shape.lumped else shape.chord_strips,
+        planform=None if shape.lumped else shape,
     )  # fmt: skip
     lift, drag = aero.declare(b, wing)
     b.output("lift", lift, unit="mN")

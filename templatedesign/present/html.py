@@ -66,6 +66,8 @@ table { border-collapse: collapse; margin: 4px 0 10px; font-size: 13px; }
 th, td { border-bottom: 1px solid var(--line); padding: 3px 10px; text-align: left;
   vertical-align: top; }
 th { background: var(--bg-alt); font-weight: 600; }
+/* the sweep's wide tables: long column names break anywhere, numbers never */
+table.wide th, table.wide td { overflow-wrap: anywhere; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 tr.active td { font-weight: 600; }
 figure { margin: 10px 0 18px; }
@@ -79,12 +81,32 @@ button.copy { font: inherit; font-size: 12px; padding: 2px 10px; cursor: pointer
 .message { padding: 8px 12px; border-left: 4px solid var(--muted); background: var(--bg-alt); }
 .message.ok { border-color: var(--ok); } .message.bad { border-color: var(--bad); }
 #warnings li { color: var(--bad); }
+/* A phone: the design table puts unit and meaning on a line of their own below each
+   parameter, so that original, optimised and change fit the screen's width. */
+@media (max-width: 600px) {
+  body { padding: 10px 10px 30px; }
+  table { font-size: 12px; }
+  th, td { padding: 3px 5px; }
+  #design-table, #design-table thead, #design-table tbody { display: block; }
+  #design-table tr { display: grid; grid-template-columns: minmax(4em, 1fr) 6.2em 6.2em 4.8em;
+    border-bottom: 1px solid var(--line); }
+  #design-table th, #design-table td { border-bottom: none; min-width: 0; }
+  #design-table .key { grid-column: 1; grid-row: 1; font-weight: 600; }
+  #design-table .orig { grid-column: 2; grid-row: 1; }
+  #design-table .opt { grid-column: 3; grid-row: 1; }
+  #design-table .change { grid-column: 4; grid-row: 1; }
+  #design-table .unit { grid-column: 1; grid-row: 2; color: var(--muted); }
+  #design-table .desc { grid-column: 2 / -1; grid-row: 2; color: var(--muted); }
+  #design-table thead .unit, #design-table thead .desc { display: none; }
+}
 @page { size: A4; margin: 14mm; }
 @media print {
   body { max-width: none; padding: 0; font-size: 11px; }
   .noprint { display: none !important; }
-  h2 { break-after: avoid; }
-  figure, table { break-inside: avoid; }
+  /* a heading stays with what follows it; a figure, a table, a caption are never split */
+  h1, h2, h3 { break-after: avoid; page-break-after: avoid; break-inside: avoid; }
+  figure, table, tr, figcaption, .keep { break-inside: avoid; page-break-inside: avoid; }
+  figure svg { max-height: 240mm; }
   .scroll { overflow: visible; }
   th, td, td.num { white-space: normal; overflow-wrap: anywhere; }
   pre { user-select: text; }
@@ -124,12 +146,16 @@ def fmt(v: Any) -> str:
     return f"{v:.4g}"
 
 
-def num_cell(v: Any, tag: str = "td") -> str:
-    """A table cell showing ``v``; numeric cells keep the exact value in ``data-value``."""
+def num_cell(v: Any, tag: str = "td", *, cls: str = "") -> str:
+    """A table cell showing ``v``; numeric cells keep the exact value in ``data-value``.
+
+    ``cls`` adds CSS classes to the cell.
+    """
     if isinstance(v, (int, float)) and not isinstance(v, bool):
         exact = repr(int(v)) if isinstance(v, int) else repr(float(v))
-        return f'<{tag} class="num" data-value="{exact}">{esc(fmt(v))}</{tag}>'
-    return f"<{tag}>{esc(fmt(v))}</{tag}>"
+        return f'<{tag} class="{esc(("num " + cls).strip())}" data-value="{exact}">{esc(fmt(v))}</{tag}>'
+    extra = f' class="{esc(cls)}"' if cls else ""
+    return f"<{tag}{extra}>{esc(fmt(v))}</{tag}>"
 
 
 def metric_label(key: str, model: Any = None) -> str:

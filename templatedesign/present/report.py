@@ -138,15 +138,17 @@ def _design_section(doc, model) -> str:
             change = f"{(val - o) / abs(o):+.1%}"
         rows.append((k, unit, desc, o, val, change))
     body = [
-        '<div class="scroll"><table id="design-table"><thead><tr><th>parameter</th><th>unit</th>'
-        "<th>meaning</th><th>original</th><th>optimised</th><th>change</th></tr></thead><tbody>"
+        '<div class="scroll"><table id="design-table"><thead><tr><th class="key">parameter</th>'
+        '<th class="unit">unit</th><th class="desc">meaning</th><th class="orig">original</th>'
+        '<th class="opt">optimised</th><th class="change">change</th></tr></thead><tbody>'
     ]
     from .html import num_cell
 
     for k, unit, desc, o, val, change in rows:
         body.append(
-            f'<tr data-key="{esc(k)}"><td>{esc(k)}</td><td>{esc(unit)}</td><td>{esc(desc)}</td>'
-            f"{num_cell(o)}{num_cell(val)}<td class='num'>{esc(change or '–')}</td></tr>"
+            f'<tr data-key="{esc(k)}"><td class="key">{esc(k)}</td><td class="unit">{esc(unit)}'
+            f'</td><td class="desc">{esc(desc)}</td>{num_cell(o, cls="orig")}'
+            f"{num_cell(val, cls='opt')}<td class='num change'>{esc(change or '–')}</td></tr>"
         )
     body.append("</tbody></table></div>")
     req = doc.get("requested")

@@ -18,6 +18,7 @@ import pandas as pd
 from .cases import Case, expand_cases
 from .executors import DaskExecutor, Executor, LocalExecutor
 from .store import INFRASTRUCTURE_ERROR, ResultStore, read_results
+from .units import case_units
 
 __all__ = ["SweepResult", "run_sweep", "SweepInterrupted", "sweep_fingerprint"]
 
@@ -203,6 +204,8 @@ def run_sweep(
         owner=None if out is None else sweep_fingerprint(cases),
     )
     try:
+        if out is not None:
+            store.units = case_units(cases)  # the Parquet schema's per-column units
         done = store.done
         todo = [c for c in cases if c.case_id not in done]
     except BaseException:

@@ -33,6 +33,7 @@ from typing import Any
 import pandas as pd
 
 from ..errors import DataFormatError, UserInputError
+from .units import with_units
 
 __all__ = [
     "ResultStore",
@@ -276,6 +277,8 @@ class ResultStore:
         self._last_export = time.monotonic()
         self._export_cost = 0.0
         self._columns: dict[str, str | None] = {}
+        #: units of columns that their names do not tell (:func:`~.units.case_units`)
+        self.units: dict[str, str] = {}
         self._empty = False
         self._db = self._connect()
         try:
@@ -548,7 +551,7 @@ class ResultStore:
         import pyarrow.parquet as pq
 
         t0 = time.perf_counter()
-        schema = self._schema()
+        schema = with_units(self._schema(), self.units)
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         try:
             self._db.execute("BEGIN")  # one snapshot: the rows and the change count agree

@@ -64,7 +64,23 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--summary", metavar="FILE.parquet", help="summarise a results file and exit")
     p.add_argument("--top", type=int, default=5, help="best designs shown (default 5)")
-    p.add_argument("--sort", default="objective", help="column or metric of the best designs")
+    p.add_argument(
+        "--sort",
+        "--by",
+        dest="sort",
+        default="objective",
+        metavar="COLUMN",
+        help="column or metric the best designs are ranked by, e.g. --by metric.mean_lift_mg "
+        "(default objective: ranked within each group of cases with equal weights)",
+    )
+    p.add_argument("--descending", action="store_true", help="rank the largest first")
+    p.add_argument(
+        "--columns",
+        metavar="NAMES",
+        help="columns of the best designs, comma separated (input keys, metric names, objective), "
+        "or all; tables continue below when they do not fit the terminal (default: the columns "
+        "that fit)",
+    )
     p.add_argument("--csv", metavar="FILE.csv", help="also write the results as CSV")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_report_option(p, "beside the results file (FILE.html for FILE.parquet)")
@@ -189,8 +205,10 @@ def _report(df, args, console, extra: dict[str, Any]) -> None:
     from ..sweep import best_designs, summarise
 
     summary = summarise(df)
-    best = best_designs(df, args.top, by=args.sort)
+    best = best_designs(df, args.top, by=args.sort, descending=getattr(args, "descending", False))
+    units = _units(df, extra["path"])
     doc = {**extra, **summary, "best": best.to_dict(orient="records")}
+    doc["units"] = {c: units[c] for c in best.columns if c in units}
     if getattr(args, "report", False):
         from pathlib import Path
 
@@ -215,15 +233,7 @@ def _report(df, args, console, extra: dict[str, Any]) -> None:
         f"median verification {summary['median_verify_s']:.3f} s"
     )
     if len(best):
-        shown = best.drop(columns=["case_id"]).dropna(axis=1, how="all")
-        t = Table(title=f"best designs by {args.sort}")
-        for c in shown.columns:
-            t.add_column(
-                _SHORT.get(c, c.removeprefix("metric.").removeprefix("input.")), justify="right"
-            )
-        for _, row in shown.iterrows():
-            t.add_row(*(_fmt(v) for v in row))
-        console.print(t)
+        _print_best(console, best, units, args)
     if summary.get("with_warnings"):
         console.print(
             f"[yellow]{summary['with_warnings']} case(s) with warnings[/yellow] (a requested "
@@ -234,17 +244,45 @@ def _report(df, args, console, extra: dict[str, Any]) -> None:
         console.print(f"[red]case {row['case_index']} {row['status']}[/red]: {row['message']}")
 
 
-_SHORT = {
-    "objective": "objective",
-    "metric.frequency_hz": "f [Hz]",
-    "metric.mean_lift_mg": "lift [mg]",
-    "metric.peak_actuator_force_mN": "F_peak [mN]",
-    "metric.mean_mech_power_mW": "P [mW]",
-    "metric.specific_lift": "lift/F",
-}
+def _units(df, path) -> dict[str, str]:
+    """Each column's unit: the results file's record, else what the column's name tells."""
+    from ..sweep.units import column_units, read_units
+
+    return column_units(df.columns, read_units(path) if path else {})
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
+def _print_best(console, best, units, args) -> None:
+    """The best designs (per group of comparable objectives), fitted to the terminal."""
+    from rich.markup import escape
+
+    from .sweep_tables import best_tables
+
+    order = " (largest first)" if getattr(args, "descending", False) else ""
+    groups = [("", best)]
+    if "objective_group" in best.columns:
+        groups = [(g, part) for g, part in best.groupby("objective_group", sort=False)]
+        console.print(
+            "objective values of cases with different weights are not comparable: the best "
+            f"designs of each of the {len(groups)} groups (--by METRIC ranks all cases by a metric)"
+        )
+    left_out: list[str] = []
+    for label, part in groups:
+        shown = part.drop(columns=["case_id", "objective_group"], errors="ignore")
+        title = f"best designs by {args.sort}{order}" + (f", {label}" if label else "")
+        tables, dropped = best_tables(
+            shown.reset_index(drop=True),
+            units,
+            width=console.width,
+            title=escape(title),
+            columns=getattr(args, "columns", None),
+        )
+        for t in tables:
+            console.print(t)
+        left_out += [c for c in dropped if c not in left_out]
+    if left_out:
+        names = ", ".join(c.removeprefix("metric.").removeprefix("input.") for c in left_out)
+        console.print(
+            f"not shown ({len(left_out)} columns, wider than the terminal): {escape(names)}; "
+            "choose with --columns NAME,... or --columns all",
+            highlight=False,
+        )

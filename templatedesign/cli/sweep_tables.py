@@ -84,7 +84,7 @@ def _widths(best: pd.DataFrame, cols: Sequence[str], units: Mapping[str, str]):
         name, unit = column_heading(c, units.get(c, ""), cols)
         cells = max((len(cell_text(v)) for v in best[c]), default=1)
         # the name may fold over lines, the unit and every number stay whole
-        out[c] = max(cells, len(unit), min(len(name), max(cells, 10)))
+        out[c] = max(cells, len(unit), min(len(name), max(cells, 12)))
     return out
 
 

@@ -188,9 +188,15 @@ def table(
     *,
     css_id: str | None = None,
     row_classes: Sequence[str] | None = None,
+    css_class: str | None = None,
 ) -> str:
-    """An HTML table; the first column is text, the others are values (see :func:`num_cell`)."""
+    """An HTML table; the first column is text, the others are values (see :func:`num_cell`).
+
+    ``css_class`` ``"wide"``: a table of many columns, whose headings break anywhere.
+    """
     ident = f' id="{esc(css_id)}"' if css_id else ""
+    if css_class:
+        ident += f' class="{esc(css_class)}"'
     out = [f'<div class="scroll"><table{ident}>']
     out.append("<thead><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr></thead>")
     out.append("<tbody>")

@@ -418,13 +418,11 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
     )
     best = list(doc.get("best", []))
     if best:
-        cols = [c for c in best[0] if c != "case_id"]
-        rows = [(str(r.get("case_id", ""))[:10], *(r.get(c) for c in cols)) for r in best]
-        header = ["case", *(_column_label(c) for c in cols)]
-        parts.append(
-            section(f"Best designs by {top_by}", table(header, rows, css_id="best-table"), "best")
-        )
+        parts.append(_best_section(best, top_by, doc.get("units") or {}))
     parts.append(section("Failures by status", _failures(df), "failures"))
+    heat = _grid_section(df, doc.get("units") or {})
+    if heat:
+        parts.append(heat)
     fig = plot_sweep_scatter(df)
     if fig is not None:
         parts.append(
@@ -438,10 +436,56 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
     return page("templatedesign sweep report", "".join(parts))
 
 
-def _column_label(column: str) -> str:
+def _column_label(column: str, units: Mapping[str, str] | None = None) -> str:
     if column.startswith("metric."):
-        return metric_label(column.removeprefix("metric."))
-    return column.removeprefix("input.")
+        label = metric_label(column.removeprefix("metric."))
+        if label.endswith("]"):
+            return label
+    else:
+        label = column.removeprefix("input.")
+    unit = (units or {}).get(column)
+    return f"{label} [{unit}]" if unit else label
+
+
+def _best_section(best, top_by: str, units: Mapping[str, str]) -> str:
+    """The best designs; one table per group of comparable objectives (equal weights)."""
+    cols = [c for c in best[0] if c not in ("case_id", "objective_group")]
+    header = ["case", *(_column_label(c, units) for c in cols)]
+    groups: dict[str, list] = {}
+    for r in best:
+        groups.setdefault(str(r.get("objective_group") or ""), []).append(r)
+    body = []
+    if len(groups) > 1:
+        body.append(
+            "<p>Objective values of cases with different weights are not comparable: the best "
+            "designs of each group of equal weights (rank all cases by a metric with "
+            "<code>--by metric.NAME</code>).</p>"
+        )
+    for i, (label, rows) in enumerate(groups.items()):
+        if label:
+            body.append(f"<h3>{esc(label)}</h3>")
+        values = [(str(r.get("case_id", ""))[:10], *(r.get(c) for c in cols)) for r in rows]
+        ident = "best-table" if i == 0 else f"best-table-{i + 1}"
+        body.append(table(header, values, css_id=ident, css_class="wide"))
+    return section(f"Best designs by {top_by}", "".join(body), "best")
+
+
+def _grid_section(df, units: Mapping[str, str]) -> str:
+    """Heat maps of the objective and a metric, for a sweep over a 2-D grid."""
+    from .sweep_plots import grid_keys, plot_grid
+
+    keys = grid_keys(df)
+    if keys is None:
+        return ""
+    fig = plot_grid(df, *keys, units=units)
+    x, y = (k.removeprefix("input.") for k in keys)
+    return section(
+        "Grid",
+        f'<figure id="fig-grid">{svg_of(fig)}<figcaption>The objective and a metric over the '
+        f"grid of {esc(x)} (across) and {esc(y)} (up); a cross marks a case without a "
+        "verified design.</figcaption></figure>",
+        "grid",
+    )
 
 
 def _failures(df) -> str:

@@ -74,6 +74,43 @@ class SweepResult:
 
         return sweep_repr(self)
 
+    def plot_grid(
+        self,
+        x: str | None = None,
+        y: str | None = None,
+        metric: str | None = None,
+        *,
+        where: Mapping[str, Any] | None = None,
+        axes: Any = None,
+    ):
+        """Heat maps of the objective and a metric over two swept keys (a 2-D grid).
+
+        Parameters
+        ----------
+        x, y : str, optional
+            Swept keys across and up (``"constraints.min_lift_mg"``); default: the grid's two.
+        metric : str, optional
+            Metric beside the objective (``"mean_lift_mg"``); default the mean lift, else the
+            specific lift, the power or the peak force.
+        where : mapping, optional
+            Values of further inputs that vary (key -> value): the cases drawn.
+        axes : sequence of two matplotlib Axes, optional
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        See Also
+        --------
+        templatedesign.present.sweep_plots.plot_grid
+        """
+        from ..present.sweep_plots import plot_grid
+        from .units import column_units, read_units
+
+        known = read_units(self.path) if self.path is not None and self.path.is_file() else {}
+        units = column_units(self.table.columns, known)
+        return plot_grid(self.table, x, y, metric, where=where, units=units, axes=axes)
+
     def _repr_html_(self) -> str:
         from ..present.display import sweep_html
         from .summary import best_designs, summarise

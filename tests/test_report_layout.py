@@ -149,7 +149,9 @@ def test_sweep_report_has_the_heat_map_and_a_table_per_weight():
     }
     text = sweep_report(doc, df)
     assert '<figure id="fig-grid">' in text
-    assert 'id="best-table"' in text and 'id="best-table-2"' in text
+    assert 'id="best-table"' in text and 'id="best-table-2"' not in text
+    groups = re.findall(r'<tr class="group"><th colspan="\d+">(.*?)</th>', text)
+    assert groups == ["weights.power=1", "weights.power=0.5"]
     assert "not comparable" in text
     assert "<th>constraints.min_lift_mg [mg]</th>" in text and "<th>objective [-]</th>" in text
     assert 'class="wide"' in text
@@ -164,3 +166,13 @@ def test_sweep_result_plot_grid():
     assert len(panels) == 2
     assert panels[0].get_xlabel() == "constraints.min_lift_mg [mg]"  # the unit from the name
     assert panels[0].get_ylabel() == "weights.power [-]"
+
+
+def test_best_designs_of_many_columns_continue_in_a_second_table():
+    cols = {f"metric.m{i}_mg": float(i) for i in range(12)}
+    best = [{"case_id": "a" * 16, "objective": 1.0, **cols}]
+    text = sweep_report({"path": "p", "cases": 1, "by_status": {}, "best": best}, None)
+    first = re.search(r'<table id="best-table".*?</table>', text, re.S).group(0)
+    second = re.search(r'<table id="best-table-2".*?</table>', text, re.S).group(0)
+    assert first.count("<th>") == 9 and second.count("<th>") == 6  # case + 8, case + 5
+    assert "<th>case</th>" in second and "m11_mg" in second and "m11_mg" not in first

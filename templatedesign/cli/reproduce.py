@@ -140,21 +140,54 @@ def run(args) -> int:
     return 0
 
 
-def _print_summary(console, summary, indent: str = "  ") -> None:
-    """One line per summary entry; a formulation's summary (under ``both``) indented below it."""
-    for key, value in summary.items():
-        if isinstance(value, dict) and key in FORMULATIONS:
-            console.print(f"{indent}{key}:", markup=False)
-            _print_summary(console, value, indent + "  ")
+def _print_summary(console, summary) -> None:
+    """The summary numbers as a table (a column per formulation under ``both``)."""
+    console.print(summary_table(summary))
+
+
+def summary_table(summary):
+    """A figure's summary as a :class:`rich.table.Table`: one row per (flattened) entry, with
+    the unit its name gives and 4 significant digits; a column per formulation when the
+    summary holds one per formulation (``--formulation both``)."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    from ..sweep.units import unit_from_name
+
+    parts = {k: v for k, v in summary.items() if k in FORMULATIONS and isinstance(v, dict)}
+    columns = {f: _flat(v) for f, v in parts.items()} or {"value": _flat(summary)}
+    rest = {k: v for k, v in summary.items() if k not in parts} if parts else {}
+    t = Table(show_edge=False, pad_edge=False, box=None, padding=(0, 1, 0, 2))
+    t.add_column("quantity")
+    t.add_column("unit", style="dim")
+    for name in columns:
+        t.add_column(name, justify="right")
+    for key, value in _flat(rest).items():
+        t.add_row(escape(key), "", escape(_short(value)), *([""] * (len(columns) - 1)))
+    keys = list(dict.fromkeys(k for flat in columns.values() for k in flat))
+    for key in keys:
+        cells = [_short(flat[key]) if key in flat else "" for flat in columns.values()]
+        t.add_row(escape(key), escape(unit_from_name(key) or ""), *map(escape, cells))
+    return t
+
+
+def _flat(summary, prefix: str = "") -> dict:
+    out: dict = {}
+    for k, v in summary.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
         else:
-            console.print(f"{indent}{key}: {_short(value)}", markup=False)
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def _short(value) -> str:
+    if isinstance(value, bool) or value is None:
+        return {True: "yes", False: "no", None: "-"}[value]
     if isinstance(value, float):
         return f"{value:.4g}"
     if isinstance(value, (list, tuple)) and len(value) > 8:
         return f"[{len(value)} values]"
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_short(v) for v in value) + "]"
+        return ", ".join(_short(v) for v in value)
     return str(value)

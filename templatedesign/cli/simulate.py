@@ -95,11 +95,16 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
     else:
-        print(f"templatedesign simulate: {model.name}, {f:g} Hz, {a:g} mN")
-        for k, v in metrics.items():
-            print(f"  {k:40s} {v:12.5g}")
-        print(
-            f"  periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "
-            f"(residual {ss.residual:.1e})"
+        from rich.console import Console
+
+        from .tables import quantity_table
+
+        title = f"{model.name}: steady state under {a:g} mN at {f:g} Hz"
+        console = Console(highlight=False)
+        console.print(quantity_table(model, doc["params"], metrics, title=title))
+        console.print(
+            f"periodic steady state: {'converged' if ss.converged else 'NOT CONVERGED'} "
+            f"(residual {ss.residual:.1e})",
+            markup=False,
         )
     return 0 if ss.converged else 1

@@ -14,7 +14,7 @@ from ..cycle.metrics import flat_metrics, metric_rows
 from ..present.html import METRIC_LABELS, metric_label
 from .formatting import fmt_number as _fmt
 
-__all__ = ["design_table", "print_design_table", "progress_bar"]
+__all__ = ["design_table", "print_design_table", "progress_bar", "quantity_table"]
 
 
 def design_table(model, result):
@@ -55,6 +55,44 @@ def design_table(model, result):
     for k in keys:
         name, _, unit = metric_label(k, model).partition(" [")
         t.add_row(escape(name), escape(unit.rstrip("]") or "-"), _fmt(init.get(k)), _fmt(met[k]))
+    return t
+
+
+def quantity_table(model, params, metrics, *, title: str):
+    """A design's parameters and metrics with their units, as a :class:`rich.table.Table`.
+
+    Parameters
+    ----------
+    model : Model
+        The model (parameter and output units, metric labels).
+    params : mapping
+        Design parameter values by name [their units].
+    metrics : mapping
+        Flat metrics (``simulate``'s), by key.
+    title : str
+
+    Returns
+    -------
+    rich.table.Table
+    """
+    from rich.markup import escape
+    from rich.table import Table
+
+    from ..sweep.units import column_unit, model_units
+
+    known = model_units(model)
+    t = Table(title=escape(title), title_justify="left")
+    t.add_column("parameter / metric")
+    t.add_column("unit", style="dim")
+    t.add_column("value", justify="right")
+    for p in model.parameters:
+        t.add_row(escape(p.name), escape(p.unit or "-"), _fmt(params.get(p.name)))
+    t.add_section()
+    for k, v in metrics.items():
+        label = metric_label(k, model)
+        name = label.partition(" [")[0] if label != k else k
+        unit = column_unit(f"metric.{k}", known) or "-"
+        t.add_row(escape(name), escape(unit), _fmt(v))
     return t
 
 

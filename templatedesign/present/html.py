@@ -68,6 +68,7 @@ th, td { border-bottom: 1px solid var(--line); padding: 3px 10px; text-align: le
 th { background: var(--bg-alt); font-weight: 600; }
 /* the sweep's wide tables: long column names break anywhere, numbers never */
 table.wide th, table.wide td { overflow-wrap: anywhere; }
+tr.group th { text-align: left; background: none; padding-top: 8px; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 tr.active td { font-weight: 600; }
 figure { margin: 10px 0 18px; }

@@ -447,10 +447,17 @@ def _column_label(column: str, units: Mapping[str, str] | None = None) -> str:
     return f"{label} [{unit}]" if unit else label
 
 
+#: Value columns of one table of best designs; more continue in a further table.
+_BEST_COLUMNS = 8
+
+
 def _best_section(best, top_by: str, units: Mapping[str, str]) -> str:
-    """The best designs; one table per group of comparable objectives (equal weights)."""
+    """The best designs, grouped by comparable objectives (equal weights); a table of many
+    columns continues in a further table (each repeats the case), so none is wider than the
+    page."""
+    from .html import num_cell
+
     cols = [c for c in best[0] if c not in ("case_id", "objective_group")]
-    header = ["case", *(_column_label(c, units) for c in cols)]
     groups: dict[str, list] = {}
     for r in best:
         groups.setdefault(str(r.get("objective_group") or ""), []).append(r)
@@ -461,12 +468,22 @@ def _best_section(best, top_by: str, units: Mapping[str, str]) -> str:
             "designs of each group of equal weights (rank all cases by a metric with "
             "<code>--by metric.NAME</code>).</p>"
         )
-    for i, (label, rows) in enumerate(groups.items()):
-        if label:
-            body.append(f"<h3>{esc(label)}</h3>")
-        values = [(str(r.get("case_id", ""))[:10], *(r.get(c) for c in cols)) for r in rows]
-        ident = "best-table" if i == 0 else f"best-table-{i + 1}"
-        body.append(table(header, values, css_id=ident, css_class="wide"))
+    blocks = [cols[i : i + _BEST_COLUMNS] for i in range(0, len(cols), _BEST_COLUMNS)]
+    for b, block in enumerate(blocks):
+        ident = "best-table" if b == 0 else f"best-table-{b + 1}"
+        head = "".join(f"<th>{esc(_column_label(c, units))}</th>" for c in block)
+        out = [f'<div class="scroll"><table id="{ident}" class="wide">']
+        out.append(f"<thead><tr><th>case</th>{head}</tr></thead><tbody>")
+        for label, rows in groups.items():
+            if len(groups) > 1:
+                out.append(
+                    f'<tr class="group"><th colspan="{len(block) + 1}">{esc(label)}</th></tr>'
+                )
+            for r in rows:
+                cells = "".join(num_cell(r.get(c)) for c in block)
+                out.append(f"<tr><td>{esc(str(r.get('case_id', ''))[:10])}</td>{cells}</tr>")
+        out.append("</tbody></table></div>")
+        body.append("".join(out))
     return section(f"Best designs by {top_by}", "".join(body), "best")
 
 

@@ -17,7 +17,16 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["UNIT_KEY", "column_unit", "column_units", "model_units", "case_units", "read_units"]
+__all__ = [
+    "UNIT_KEY",
+    "column_unit",
+    "column_units",
+    "model_units",
+    "case_units",
+    "read_units",
+    "unit_from_name",
+    "with_units",
+]
 
 #: Key of a Parquet field's metadata that holds the column's unit.
 UNIT_KEY = b"unit"
@@ -61,7 +70,8 @@ _BRACKET = re.compile(r"\[([^\]]*)\]\s*$")
 _PREFIX = re.compile(r"^(?:scenario\.\d+\.)?point\.[^.]+\.")
 
 
-def _suffix_unit(name: str) -> str | None:
+def unit_from_name(name: str) -> str | None:
+    """The unit the end of a (dotted) name says (``lift_mg`` -> ``mg``), else None."""
     last = name.rsplit(".", 1)[-1]
     for suffix, unit in _SUFFIXES:
         if last.endswith(suffix) and len(last) > len(suffix):
@@ -111,7 +121,7 @@ def column_unit(name: str, known: Mapping[str, str] | None = None) -> str | None
             unit = _label_unit(metric_label(key))
             if unit:
                 return unit
-        return _suffix_unit(key)
+        return unit_from_name(key)
     if name.startswith("input."):
         key = name.removeprefix("input.")
         if key.startswith("weights."):
@@ -121,11 +131,11 @@ def column_unit(name: str, known: Mapping[str, str] | None = None) -> str | None
                 return known.get(f"param.{key.split('.')[2]}")
             return "-"
         if key.startswith("solver.") or key in ("preset", "model_factory", "formulation"):
-            return _suffix_unit(key) or ("-" if key.startswith("solver.") else "")
+            return unit_from_name(key) or ("-" if key.startswith("solver.") else "")
         if key == "template.knots" or key.startswith("verify."):
-            return _suffix_unit(key) or "-"
-        return _suffix_unit(key)
-    return _suffix_unit(name)
+            return unit_from_name(key) or "-"
+        return unit_from_name(key)
+    return unit_from_name(name)
 
 
 def column_units(names: Iterable[str], known: Mapping[str, str] | None = None) -> dict[str, str]:

@@ -106,7 +106,7 @@ button.copy { font: inherit; font-size: 12px; padding: 2px 10px; cursor: pointer
   .noprint { display: none !important; }
   /* a heading stays with what follows it; a figure, a table, a caption are never split */
   h1, h2, h3 { break-after: avoid; page-break-after: avoid; break-inside: avoid; }
-  figure, table, tr, figcaption, .keep { break-inside: avoid; page-break-inside: avoid; }
+  figure, table, tr, figcaption { break-inside: avoid; page-break-inside: avoid; }
   figure svg { max-height: 240mm; }
   .scroll { overflow: visible; }
   th, td, td.num { white-space: normal; overflow-wrap: anywhere; }

@@ -55,11 +55,7 @@ ROWS: list[tuple[str, str, list[str]]] = [
         ["weights.pull.delta.target=0.0758", "weights.pull.delta.weight=0"],
     ),
     ("(4) Delta y weight", "1e4 / N -> 178 / N", ["weights.dy=178"]),
-    (
-        "(5) peak force",
-        "0.75 LSE(u), signed -> 0.75 max abs(u) (epigraph)",
-        ["solver.peak=epigraph"],
-    ),
+    ("(5) peak force", "0.75 LSE(u), signed -> 0.75 max abs(u) (epigraph)", ["solver.peak=epigraph"]),
     (
         "(6) moment arms",
         "frozen at the initial design -> the design's",

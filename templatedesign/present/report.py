@@ -138,15 +138,17 @@ def _design_section(doc, model) -> str:
             change = f"{(val - o) / abs(o):+.1%}"
         rows.append((k, unit, desc, o, val, change))
     body = [
-        '<div class="scroll"><table id="design-table"><thead><tr><th>parameter</th><th>unit</th>'
-        "<th>meaning</th><th>original</th><th>optimised</th><th>change</th></tr></thead><tbody>"
+        '<div class="scroll"><table id="design-table"><thead><tr><th class="key">parameter</th>'
+        '<th class="unit">unit</th><th class="desc">meaning</th><th class="orig">original</th>'
+        '<th class="opt">optimised</th><th class="change">change</th></tr></thead><tbody>'
     ]
     from .html import num_cell
 
     for k, unit, desc, o, val, change in rows:
         body.append(
-            f'<tr data-key="{esc(k)}"><td>{esc(k)}</td><td>{esc(unit)}</td><td>{esc(desc)}</td>'
-            f"{num_cell(o)}{num_cell(val)}<td class='num'>{esc(change or '–')}</td></tr>"
+            f'<tr data-key="{esc(k)}"><td class="key">{esc(k)}</td><td class="unit">{esc(unit)}'
+            f'</td><td class="desc">{esc(desc)}</td>{num_cell(o, cls="orig")}'
+            f"{num_cell(val, cls='opt')}<td class='num change'>{esc(change or '–')}</td></tr>"
         )
     body.append("</tbody></table></div>")
     req = doc.get("requested")
@@ -416,13 +418,11 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
     )
     best = list(doc.get("best", []))
     if best:
-        cols = [c for c in best[0] if c != "case_id"]
-        rows = [(str(r.get("case_id", ""))[:10], *(r.get(c) for c in cols)) for r in best]
-        header = ["case", *(_column_label(c) for c in cols)]
-        parts.append(
-            section(f"Best designs by {top_by}", table(header, rows, css_id="best-table"), "best")
-        )
+        parts.append(_best_section(best, top_by, doc.get("units") or {}))
     parts.append(section("Failures by status", _failures(df), "failures"))
+    heat = _grid_section(df, doc.get("units") or {})
+    if heat:
+        parts.append(heat)
     fig = plot_sweep_scatter(df)
     if fig is not None:
         parts.append(
@@ -436,10 +436,73 @@ def sweep_report(doc: Mapping[str, Any], df: Any, *, top_by: str = "objective") 
     return page("templatedesign sweep report", "".join(parts))
 
 
-def _column_label(column: str) -> str:
+def _column_label(column: str, units: Mapping[str, str] | None = None) -> str:
     if column.startswith("metric."):
-        return metric_label(column.removeprefix("metric."))
-    return column.removeprefix("input.")
+        label = metric_label(column.removeprefix("metric."))
+        if label.endswith("]"):
+            return label
+    else:
+        label = column.removeprefix("input.")
+    unit = (units or {}).get(column)
+    return f"{label} [{unit}]" if unit else label
+
+
+#: Value columns of one table of best designs; more continue in a further table.
+_BEST_COLUMNS = 8
+
+
+def _best_section(best, top_by: str, units: Mapping[str, str]) -> str:
+    """The best designs, grouped by comparable objectives (equal weights); a table of many
+    columns continues in a further table (each repeats the case), so none is wider than the
+    page."""
+    from .html import num_cell
+
+    cols = [c for c in best[0] if c not in ("case_id", "objective_group")]
+    groups: dict[str, list] = {}
+    for r in best:
+        groups.setdefault(str(r.get("objective_group") or ""), []).append(r)
+    body = []
+    if len(groups) > 1:
+        body.append(
+            "<p>Objective values of cases with different weights are not comparable: the best "
+            "designs of each group of equal weights (rank all cases by a metric with "
+            "<code>--by metric.NAME</code>).</p>"
+        )
+    blocks = [cols[i : i + _BEST_COLUMNS] for i in range(0, len(cols), _BEST_COLUMNS)]
+    for b, block in enumerate(blocks):
+        ident = "best-table" if b == 0 else f"best-table-{b + 1}"
+        head = "".join(f"<th>{esc(_column_label(c, units))}</th>" for c in block)
+        out = [f'<div class="scroll"><table id="{ident}" class="wide">']
+        out.append(f"<thead><tr><th>case</th>{head}</tr></thead><tbody>")
+        for label, rows in groups.items():
+            if len(groups) > 1:
+                out.append(
+                    f'<tr class="group"><th colspan="{len(block) + 1}">{esc(label)}</th></tr>'
+                )
+            for r in rows:
+                cells = "".join(num_cell(r.get(c)) for c in block)
+                out.append(f"<tr><td>{esc(str(r.get('case_id', ''))[:10])}</td>{cells}</tr>")
+        out.append("</tbody></table></div>")
+        body.append("".join(out))
+    return section(f"Best designs by {top_by}", "".join(body), "best")
+
+
+def _grid_section(df, units: Mapping[str, str]) -> str:
+    """Heat maps of the objective and a metric, for a sweep over a 2-D grid."""
+    from .sweep_plots import grid_keys, plot_grid
+
+    keys = grid_keys(df)
+    if keys is None:
+        return ""
+    fig = plot_grid(df, *keys, units=units)
+    x, y = (k.removeprefix("input.") for k in keys)
+    return section(
+        "Grid",
+        f'<figure id="fig-grid">{svg_of(fig)}<figcaption>The objective and a metric over the '
+        f"grid of {esc(x)} (across) and {esc(y)} (up); a cross marks a case without a "
+        "verified design.</figcaption></figure>",
+        "grid",
+    )
 
 
 def _failures(df) -> str:

@@ -18,6 +18,7 @@ import pandas as pd
 from .cases import Case, expand_cases
 from .executors import DaskExecutor, Executor, LocalExecutor
 from .store import INFRASTRUCTURE_ERROR, ResultStore, read_results
+from .units import case_units
 
 __all__ = ["SweepResult", "run_sweep", "SweepInterrupted", "sweep_fingerprint"]
 
@@ -72,6 +73,43 @@ class SweepResult:
         from ..present.display import sweep_repr
 
         return sweep_repr(self)
+
+    def plot_grid(
+        self,
+        x: str | None = None,
+        y: str | None = None,
+        metric: str | None = None,
+        *,
+        where: Mapping[str, Any] | None = None,
+        axes: Any = None,
+    ):
+        """Heat maps of the objective and a metric over two swept keys (a 2-D grid).
+
+        Parameters
+        ----------
+        x, y : str, optional
+            Swept keys across and up (``"constraints.min_lift_mg"``); default: the grid's two.
+        metric : str, optional
+            Metric beside the objective (``"mean_lift_mg"``); default the mean lift, else the
+            specific lift, the power or the peak force.
+        where : mapping, optional
+            Values of further inputs that vary (key -> value): the cases drawn.
+        axes : sequence of two matplotlib Axes, optional
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        See Also
+        --------
+        templatedesign.present.sweep_plots.plot_grid
+        """
+        from ..present.sweep_plots import plot_grid
+        from .units import column_units, read_units
+
+        known = read_units(self.path) if self.path is not None and self.path.is_file() else {}
+        units = column_units(self.table.columns, known)
+        return plot_grid(self.table, x, y, metric, where=where, units=units, axes=axes)
 
     def _repr_html_(self) -> str:
         from ..present.display import sweep_html
@@ -203,6 +241,8 @@ def run_sweep(
         owner=None if out is None else sweep_fingerprint(cases),
     )
     try:
+        if out is not None:
+            store.units = case_units(cases)  # the Parquet schema's per-column units
         done = store.done
         todo = [c for c in cases if c.case_id not in done]
     except BaseException:

@@ -593,6 +593,9 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
         model = fn(**kwargs)
     except TypeError as exc:
         raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
+    except UserInputError as exc:
+        where = exc.where if exc.where and exc.where.startswith("model") else "model"
+        raise ConfigError(exc.what, where=f"{source}: {where}", fix=exc.fix) from None
     except ValueError as exc:  # e.g. a string where the factory takes a number
         bad = sorted(k for k, v in kwargs.items() if isinstance(v, str))
         raise ConfigError(
@@ -601,9 +604,6 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
             fix="give a number (string values only where the model takes a name, such as "
             "model.planform)",
         ) from None
-    except UserInputError as exc:
-        where = exc.where if exc.where and exc.where.startswith("model") else "model"
-        raise ConfigError(exc.what, where=f"{source}: {where}", fix=exc.fix) from None
     if not isinstance(model, Model):
         raise ConfigError(
             f"{getattr(factory, '__name__', factory)} returned {type(model).__name__}, not a Model",

@@ -194,6 +194,54 @@ class Model:
         """Runtime constant symbols, in order."""
         return [c.symbol for c in self.constants if c.runtime]
 
+    def with_runtime_constants(self, names) -> Model:
+        """The same model with the named constants also runtime (symbolic in compiled code).
+
+        Nothing else changes: the equations, outputs and declared values are those of this
+        model, so a runtime constant left at its value computes the same numbers. Use it where
+        a constant is varied many times without rebuilding, e.g. fitted to measurements
+        (its derivatives then come with the compiled functions). The content hash records the
+        runtime flags, so compiled functions are not shared with the model as declared.
+
+        Parameters
+        ----------
+        names : iterable of str
+            Constants to make runtime (already runtime ones may be named too).
+
+        Returns
+        -------
+        Model
+            ``self`` when nothing changes.
+
+        Raises
+        ------
+        ModelError
+            A name that is not a constant of the model.
+        """
+        names = tuple(dict.fromkeys(names))
+        known = {c.name for c in self.constants}
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ModelError(
+                f"{unknown[0]!r} is not a constant of model {self.name!r}",
+                fix=f"use one of {sorted(known)}",
+            )
+        if all(c.runtime for c in self.constants if c.name in names):
+            return self
+        consts = tuple(
+            dataclasses.replace(c, runtime=True) if c.name in names else c for c in self.constants
+        )
+        return Model(
+            name=self.name, coordinates=self.coordinates, parameters=self.parameters,
+            constants=consts, kinetic=self.kinetic, potential=self.potential,
+            dissipation=self.dissipation, generalised_forces=self.generalised_forces,
+            point_forces=self.point_forces, actuators=self.actuators,
+            time_scale=self.time_scale, outputs=self.outputs, metadata=self.metadata,
+            constraint_data=self.constraint_data, design_constraints=self.design_constraints,
+            family=self.family, constraint_defaults=self.constraint_defaults,
+            template_defaults=self.template_defaults,
+        )  # fmt: skip
+
     def parameter(self, name: str) -> Parameter:
         """The :class:`Parameter` called ``name``.
 

@@ -28,6 +28,7 @@ __all__ = [
     "PeriodicDrive",
     "SimulationResult",
     "SteadyState",
+    "drive_stage_forces",
     "periodic_steady_state",
     "simulate",
     "simulated_template",
@@ -213,6 +214,32 @@ def _compiled_steps(model: Model, fns: dict[str, ca.Function]) -> dict[str, ca.F
     return ext or {}
 
 
+def drive_stage_forces(drive: PeriodicDrive, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The drive at the half steps of ``steps`` RK4 steps over one period, and per RK4 stage.
+
+    Parameters
+    ----------
+    drive : PeriodicDrive
+        Periodic actuator force [mN].
+    steps : int
+        RK4 steps per period.
+
+    Returns
+    -------
+    (uh, U)
+        ``uh`` shape (2 steps + 1, n_actuated): force at t = k h / 2 [mN]; ``U`` shape
+        (n_actuated, 3 steps): per step the forces at t, t + h/2, t + h (the ``U`` argument of
+        the step functions, stacked).
+    """
+    h = drive.period / steps
+    uh = drive(np.arange(2 * steps + 1) * (h / 2))
+    U = np.empty((uh.shape[1], 3 * steps))
+    U[:, 0::3] = uh[0:-1:2].T
+    U[:, 1::3] = uh[1::2].T
+    U[:, 2::3] = uh[2::2].T
+    return uh, U
+
+
 def _build_period_map(model: Model, steps: int):
     """Period maps over ``steps`` RK4 steps: states along the period, and final state with the
     period map's Jacobian (forward sensitivities, packed with the state)."""
@@ -284,11 +311,7 @@ def periodic_steady_state(
     steps = _choose_steps(lin, [x, np.zeros(nx)], u0, p, c, drive.period, min_steps)
     traj, sens, _ = _period_map(model, steps)
     h = drive.period / steps
-    uh = drive(np.arange(2 * steps + 1) * (h / 2))  # forces at the half steps
-    U = np.empty((uh.shape[1], 3 * steps))
-    U[:, 0::3] = uh[0:-1:2].T
-    U[:, 1::3] = uh[1::2].T
-    U[:, 2::3] = uh[2::2].T
+    uh, U = drive_stage_forces(drive, steps)
     eye = np.eye(nx)
 
     def period(xs):

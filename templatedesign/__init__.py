@@ -34,11 +34,17 @@ from .verify.simulate import (
 )
 from .verify.verification import verify_design
 
-_LAZY = {"SweepResult": "sweep", "read_results": "sweep", "run_sweep": "sweep"}
+_LAZY = {
+    "SweepResult": "sweep",
+    "read_results": "sweep",
+    "run_sweep": "sweep",
+    "CalibrationResult": "reproduce.calibration",
+    "calibrate": "reproduce.calibration",
+}
 
 
 def __getattr__(name: str):
-    """Sweep entry points, imported on first use (they bring pandas and pyarrow)."""
+    """Sweep and calibration entry points, imported on first use (they bring pandas)."""
     if name in _LAZY:
         import importlib
 
@@ -48,6 +54,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "Actuator",
+    "CalibrationResult",
     "ConfigError",
     "Constant",
     "Coordinate",
@@ -79,6 +86,7 @@ __all__ = [
     "Verification",
     "Weights",
     "__version__",
+    "calibrate",
     "lumped_form",
     "measured_template",
     "optimize_design",

@@ -1,5 +1,5 @@
 """Command-line interface: ``templatedesign optimize|simulate|sweep|reproduce|mechanism|kinematics|
-transmission ...``.
+transmission|calibrate ...``.
 
 Exit codes: 0 success, 1 the solve or its verification failed (the result is still printed),
 2 bad input (the message says what, where and what to do). ``--json`` prints one JSON document on
@@ -19,7 +19,16 @@ __all__ = ["main", "build_parser"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    from . import kinematics, mechanism, optimize, reproduce, simulate, sweep, transmission
+    from . import (
+        calibrate,
+        kinematics,
+        mechanism,
+        optimize,
+        reproduce,
+        simulate,
+        sweep,
+        transmission,
+    )
 
     parser = argparse.ArgumentParser(
         prog="templatedesign",
@@ -27,7 +36,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (optimize, simulate, sweep, reproduce, mechanism, kinematics, transmission):
+    for module in (
+        optimize,
+        simulate,
+        sweep,
+        reproduce,
+        mechanism,
+        kinematics,
+        transmission,
+        calibrate,
+    ):
         module.register(sub)
     return parser
 

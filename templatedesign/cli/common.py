@@ -18,6 +18,7 @@ from ..config.files import apply_overrides, build, load_config, set_dotted
 from ..config.schema import PRESET_NAMES, validate
 
 __all__ = [
+    "add_calibration_option",
     "add_config_options",
     "config_from_args",
     "print_json",
@@ -42,12 +43,24 @@ def add_config_options(p) -> None:
         metavar="KEY=VALUE",
         help="override a config entry, e.g. --set constraints.min_lift_mg=200 (repeatable)",
     )
+    add_calibration_option(p)
     p.add_argument(
         "--verbose",
         action="store_true",
         help="print the whole of long items that error messages shorten (a model's term)",
     )
     add_formulation_option(p)
+
+
+def add_calibration_option(p) -> None:
+    """``--calibration FILE``: the ``[model]`` values of a ``calibrate --out`` file."""
+    p.add_argument(
+        "--calibration",
+        metavar="FILE.toml",
+        help="design with the constants of a calibration file (templatedesign calibrate --out): "
+        "its [model] values become model.* overrides; one the config or --set also gives "
+        "another value is an error",
+    )
 
 
 def add_formulation_option(
@@ -77,8 +90,12 @@ def config_from_args(args, extra: dict[str, Any] | None = None):
         raw["formulation"] = args.formulation
     for key, value in (extra or {}).items():
         set_dotted(raw, key, value)
-    raw = apply_overrides(raw, args.sets)
     source = args.config or "command line"
+    if getattr(args, "calibration", None):
+        from ..config.calibration_file import apply_calibration
+
+        raw = apply_calibration(raw, args.calibration, sets=args.sets, source=source)
+    raw = apply_overrides(raw, args.sets)
     cfg = validate(raw, source=source)
     return build(cfg, source=source)
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..design.formulation import FORMULATIONS, canonical_formulation
 from .common import (
+    add_calibration_option,
     add_formulation_option,
     check_output_folder,
     jsonable,
@@ -66,6 +67,7 @@ def register(sub) -> None:
         help="override a config entry of every design solved, e.g. --set constraints.ar_max=12 "
         "(repeatable; a sweep's grid keys keep the grid's values)",
     )
+    add_calibration_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_report_option(p)
     p.set_defaults(func=run)
@@ -88,6 +90,11 @@ def run(args) -> int:
 
         load_manifest(args.manifest)  # a bad manifest fails before any figure runs
         os.environ["TEMPLATEDESIGN_ROBOBEE_MANIFEST"] = str(Path(args.manifest).resolve())
+    sets = list(args.sets)
+    if getattr(args, "calibration", None):
+        from ..config.calibration_file import calibration_sets
+
+        sets = [*calibration_sets(args.calibration, args.sets), *sets]
     names = list(FIGURES) if args.figure == "all" else [args.figure]
     console = stderr_console()
     summaries = {}
@@ -102,7 +109,7 @@ def run(args) -> int:
             with stdout_to_stderr(args.json):  # the solver's own log never on the JSON stdout
                 res = reproduce(
                     name, out_dir, quick=args.quick, workers=args.workers,
-                    formulation=args.formulation, sets=tuple(args.sets),
+                    formulation=args.formulation, sets=tuple(sets),
                 )  # fmt: skip
         except Exception as exc:
             if args.figure != "all":

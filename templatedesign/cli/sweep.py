@@ -7,6 +7,7 @@ from typing import Any
 
 from ..design.formulation import canonical_formulation
 from .common import (
+    add_calibration_option,
     add_formulation_option,
     check_output_file,
     jsonable,
@@ -52,6 +53,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override an entry of the base config (repeatable)",
     )
+    add_calibration_option(p)
     add_formulation_option(
         p, help="problem formulation of every case (default: the sweep file's, else ours)"
     )
@@ -107,7 +109,13 @@ def run(args) -> int:
     if args.csv:
         check_output_file(args.csv, "--csv")
     form = [f"formulation={args.formulation}"] if getattr(args, "formulation", None) else []
-    sf = load_sweep_file(args.sweep_file, [*form, *args.sets])
+    cal = []
+    if getattr(args, "calibration", None):
+        from ..config.calibration_file import calibration_sets
+
+        # as --set entries before the command's own (a grid key keeps the grid's values)
+        cal = calibration_sets(args.calibration, args.sets)
+    sf = load_sweep_file(args.sweep_file, [*form, *cal, *args.sets])
     console.print(
         f"{len(sf.cases)} cases over {', '.join(sf.keys) or 'the base config'} -> {args.out}"
     )

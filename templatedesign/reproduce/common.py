@@ -59,6 +59,15 @@ def use_formulation(name: str, sets: Sequence[str] = ()) -> Iterator[None]:
         _SETTINGS.pop()
 
 
+def current_model_overrides() -> dict[str, Any]:
+    """The ``model.*`` entries of the overrides the figures are computed with (``--set``,
+    ``--calibration``), name -> value."""
+    from ..config.files import apply_overrides
+
+    model = apply_overrides({}, list(_SETTINGS[-1][1])).get("model", {})
+    return dict(model) if isinstance(model, Mapping) else {}
+
+
 def _with_formulation(raw: Mapping[str, Any]) -> dict[str, Any]:
     from ..config.files import apply_overrides
 

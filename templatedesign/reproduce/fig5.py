@@ -8,8 +8,10 @@ Model: for the datasets whose design is known (:mod:`templatedesign.reproduce.me
 flapping-wing model of the matching variant driven open-loop by a sinusoidal force
 ``F = k V`` with ``k`` the assumed force per volt (preset force amplitude at 180 V), over a
 frequency grid, at a few voltages; the periodic steady state's peak-to-peak stroke divided by
-``V``. The sweep goes up in frequency, each steady state starting from the previous one. The
-model's resonance is the grid frequency of its largest normalised stroke.
+``V``. The sweep goes up and then down in frequency, each steady state starting from its
+neighbour's, so that a jump and its hysteresis show (the branches are reported where they
+differ). The model's resonance is the grid frequency of its largest normalised stroke on the
+sweep up. ``model.*`` overrides of the figures (``--set``, ``--calibration``) build the model.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import pandas as pd
 from ..errors import DataFormatError
 from ..models.robobee.data import load_stroke_frequency
 from .base import FigureOutput, write_table
+from .common import current_model_overrides
 from .manifest import TableEntry, load_manifest
 from .measured import REFERENCE_VOLTAGE_V, VARIANTS, force_per_volt, robobee_data_dir
 
@@ -56,41 +59,57 @@ def _peaks(df: pd.DataFrame, value: str) -> dict[float, tuple[float, float]]:
     return out
 
 
-def model_sweep(variant: str, voltages, frequencies) -> pd.DataFrame:
+def model_sweep(variant: str, voltages, frequencies, overrides=None) -> pd.DataFrame:
     """Simulated normalised stroke of a model variant over frequencies, at each voltage.
+
+    Swept up and down by continuation (:func:`~templatedesign.verify.continuation.
+    frequency_sweep`): where the branches differ the model jumps, with hysteresis.
 
     Parameters
     ----------
     variant : str
         Key of :data:`templatedesign.reproduce.measured.VARIANTS`.
     voltages, frequencies : sequence of float
-        Drive voltages [V] and frequencies [Hz] (swept upwards).
+        Drive voltages [V] and frequencies [Hz].
+    overrides : mapping, optional
+        ``model.*`` overrides of the flapping-wing model (``--set``, ``--calibration``); a
+        ``force_amplitude`` sets the force per volt (force_amplitude / 180 V).
 
     Returns
     -------
     DataFrame
-        One row per (voltage, frequency): force [mN], stroke and hinge peak-to-peak [deg],
-        normalised stroke [deg/V], whether the steady state converged.
+        One row per (branch, voltage, frequency): ``branch`` (``up``, ``down``), force [mN],
+        stroke and hinge peak-to-peak [deg], normalised stroke [deg/V], whether the steady
+        state converged.
     """
     from ..models import flapping_wing
-    from ..verify.simulate import PeriodicDrive, periodic_steady_state
+    from ..verify.continuation import frequency_sweep
+    from ..verify.simulate import PeriodicDrive
 
     var = VARIANTS[variant]
-    model = flapping_wing(var.preset)
+    overrides = dict(overrides or {})
+    model = flapping_wing(var.preset, **overrides)
     params = var.params()
-    k = force_per_volt(var.preset)
+    k = (
+        float(overrides["force_amplitude"]) / REFERENCE_VOLTAGE_V
+        if "force_amplitude" in overrides
+        else force_per_volt(var.preset)
+    )
     rows = []
+    freqs = np.sort(np.asarray(frequencies, float))
     for v in voltages:
-        x0 = None
-        for f in sorted(frequencies):
-            ss = periodic_steady_state(model, params, PeriodicDrive.sinusoid(k * v, f), x0=x0)
-            ok = bool(ss.converged and np.all(np.isfinite(ss.q)))
-            x0 = np.concatenate([ss.q[0], ss.dq[0]]) if ok else None
-            stroke = float(np.degrees(2 * ss.amplitude(0))) if ok else float("nan")
-            hinge = float(np.degrees(2 * ss.amplitude(1))) if ok else float("nan")
-            rows.append((variant, float(v), float(f), k * v, stroke, hinge, stroke / v, ok))
-    cols = ["variant", "voltage_V", "frequency_hz", "force_mN", "stroke_pp_deg", "hinge_pp_deg"]
-    return pd.DataFrame(rows, columns=[*cols, "stroke_deg_per_V", "converged"])
+        sw = frequency_sweep(model, params, freqs, lambda f, v=v: PeriodicDrive.sinusoid(k * v, f))
+        for branch in ("up", "down"):
+            states = sw.up if branch == "up" else sw.down
+            for f, ss in zip(sw.frequency_hz, states, strict=True):
+                ok = ss is not None
+                stroke = float(np.degrees(2 * ss.amplitude(0))) if ok else float("nan")
+                hinge = float(np.degrees(2 * ss.amplitude(1))) if ok else float("nan")
+                rows.append(
+                    (variant, branch, float(v), float(f), k * v, stroke, hinge, stroke / v, ok)
+                )
+    cols = ["variant", "branch", "voltage_V", "frequency_hz", "force_mN", "stroke_pp_deg"]
+    return pd.DataFrame(rows, columns=[*cols, "hinge_pp_deg", "stroke_deg_per_V", "converged"])
 
 
 def run(
@@ -138,23 +157,29 @@ def run(
     step = 20.0 if quick else 10.0
     used = sorted({i.variant for i in infos.values() if i.variant})
     sims = []
+    overrides = current_model_overrides()
     for name in used:
         lo, hi = _GRIDS[VARIANTS[name].preset]
-        sims.append(model_sweep(name, voltages, np.arange(lo, hi + 0.5 * step, step)))
+        sims.append(model_sweep(name, voltages, np.arange(lo, hi + 0.5 * step, step), overrides))
     model = pd.concat(sims, ignore_index=True) if sims else pd.DataFrame()
 
     datasets, models = {}, {}
     for name in used:
-        g = model[(model["variant"] == name) & model["converged"]]
-        by_v = {
-            v: {"resonance_hz": f, "peak_deg_per_V": s}
-            for v, (f, s) in _peaks(g, "stroke_deg_per_V").items()
-        }
+        mine = model[model["variant"] == name]
+        g = mine[mine["converged"] & (mine["branch"] == "up")]
+        gd = mine[mine["converged"] & (mine["branch"] == "down")]
+        down = _peaks(gd, "stroke_deg_per_V")
+        by_v = {}
+        for v, (f, s) in _peaks(g, "stroke_deg_per_V").items():
+            by_v[v] = {"resonance_hz": f, "peak_deg_per_V": s}
+            if v in down and down[v] != (f, s):  # the branches differ: report both
+                by_v[v]["down"] = {"resonance_hz": down[v][0], "peak_deg_per_V": down[v][1]}
         models[name] = {
             "description": VARIANTS[name].description,
-            "force_per_volt_mN_per_V": force_per_volt(VARIANTS[name].preset),
+            "force_per_volt_mN_per_V": float(mine["force_mN"].iloc[0] / mine["voltage_V"].iloc[0]),
             "by_voltage": by_v,
-            "n_simulations": int((model["variant"] == name).sum()),
+            "hysteresis_hz": _hysteresis(mine),
+            "n_simulations": int((mine["branch"] == "up").sum()),
             "n_converged": int(len(g)),
         }
     for name, info in infos.items():
@@ -239,6 +264,21 @@ def run(
     return FigureOutput("fig5", summary, files, notes)
 
 
+def _hysteresis(rows: pd.DataFrame, rtol: float = 0.02) -> dict[float, list[float]]:
+    """Voltage -> frequencies where the up and down sweeps' strokes differ (by > rtol of the
+    largest)."""
+    out = {}
+    for v, g in rows.groupby("voltage_V"):
+        up = g[g["branch"] == "up"].set_index("frequency_hz")["stroke_pp_deg"]
+        dn = g[g["branch"] == "down"].set_index("frequency_hz")["stroke_pp_deg"]
+        d = (up - dn).abs()
+        scale = float(np.nanmax(np.abs(up.to_numpy()))) if up.notna().any() else 1.0
+        hit = d[d > rtol * scale].index
+        if len(hit):
+            out[float(v)] = [float(f) for f in hit]
+    return out
+
+
 def _notes(matched: dict) -> list[str]:
     notes = [
         "Assumption: actuator force amplitude proportional to voltage, the preset's force at "
@@ -290,9 +330,11 @@ def _figure(meas: pd.DataFrame, model: pd.DataFrame, infos: dict, out: Path) -> 
                     label=f"{v:g} V" + (f" {side}" if side else ""))  # fmt: skip
         if info.variant and len(model):
             gm = model[(model["variant"] == info.variant) & model["converged"]]
-            for v, gv in gm.groupby("voltage_V"):
+            for v, gv in gm[gm["branch"] == "up"].groupby("voltage_V"):
                 ax.plot(gv["frequency_hz"], gv["stroke_deg_per_V"], "--", lw=1.2, color=colour(v),
                         label=f"model {v:g} V")  # fmt: skip
+            for v, gv in gm[gm["branch"] == "down"].groupby("voltage_V"):
+                ax.plot(gv["frequency_hz"], gv["stroke_deg_per_V"], ":", lw=1.0, color=colour(v))
         ax.set_title(f"{name}\n{info.transmission}, {info.wing}", fontsize=7)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)

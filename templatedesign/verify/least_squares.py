@@ -102,6 +102,7 @@ def levenberg_marquardt(
     rtol: float = 1e-8,
     null_ratio: float = 1e-8,
     max_relative_se: float = 0.5,
+    max_log_step: float = 1.0,
     callback: Callable[[int, Mapping[str, float], float], None] | None = None,
 ) -> LeastSquaresFit:
     """Fit named quantities by Levenberg–Marquardt with the exact Jacobian.
@@ -124,6 +125,8 @@ def levenberg_marquardt(
         Fisher eigenvalues below this fraction of the largest mark non-identifiable directions.
     max_relative_se : float
         A standard error above this (in the fitted coordinate) marks a quantity not identifiable.
+    max_log_step : float
+        Largest change of a log-space quantity per step (a factor e^max_log_step).
     callback : callable, optional
         Called as ``callback(iteration, values, sum_of_squares)`` after each accepted step.
 
@@ -162,10 +165,19 @@ def levenberg_marquardt(
             except np.linalg.LinAlgError:
                 lam *= 10
                 continue
+            big = float(np.abs(step[pos]).max(initial=0.0))
+            if big > max_log_step:  # at most a factor e^max_log_step per step
+                step = step * (max_log_step / big)
             un = u + step
             try:
                 rn, Jn = evaluate(un)
-            except (FloatingPointError, np.linalg.LinAlgError, ValueError):
+            except (
+                ArithmeticError,
+                np.linalg.LinAlgError,
+                ValueError,
+                RuntimeError,
+                NotImplementedError,
+            ):  # fmt: skip  (no orbit there: a smaller step)
                 lam *= 10
                 continue
             cn = float(rn @ rn) if np.all(np.isfinite(rn)) else math.inf

@@ -69,9 +69,27 @@ def register(sub) -> None:
         metavar="NAME,...",
         help="constants to fit (default k_phi,force_per_volt)",
     )
+    p.add_argument(
+        "--calibration",
+        metavar="FILE.toml",
+        help="start from the constants of a calibration file (with --max-iterations 0: predict "
+        "the data with them, e.g. for cross-validation)",
+    )
+    p.add_argument(
+        "--branch",
+        choices=["up", "nearest"],
+        default="up",
+        help="compare each table point with the orbit of the sweep up (default) or, of the "
+        "sweeps up and down, the one nearer the measurement",
+    )
     p.add_argument("--manifest", metavar="FILE.toml", help="data manifest (default: shipped)")
     p.add_argument("--out", metavar="FILE.toml", help="write the calibration file")
-    p.add_argument("--max-iterations", type=int, default=30, help="most iterations (default 30)")
+    p.add_argument(
+        "--max-iterations",
+        type=int,
+        default=30,
+        help="most iterations (default 30; 0: no fit, the residuals of the start)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.set_defaults(func=run)
 
@@ -95,6 +113,10 @@ def _model_entries(args) -> tuple[str | None, dict]:
                 where="--preset" if args.preset else f"{args.config}: preset",
                 fix=f"use one of {sorted(PRESETS)}",
             )
+    if args.calibration:
+        from ..config.calibration_file import apply_calibration
+
+        raw = apply_calibration(raw, args.calibration, source=args.config or "command line")
     model = raw.get("model", {})
     if not isinstance(model, dict):
         raise ConfigError("[model] is not a table", where=f"{args.config}: model")
@@ -109,15 +131,15 @@ def run(args) -> int:
     fit = [s.strip() for s in args.fit.split(",") if s.strip()]
     if not fit:
         raise ConfigError("--fit names nothing", where="--fit", fix="e.g. --fit k_phi")
-    if args.max_iterations < 1:
-        raise ConfigError("--max-iterations must be at least 1", where="--max-iterations")
+    if args.max_iterations < 0:
+        raise ConfigError("--max-iterations must be 0 or more", where="--max-iterations")
     if args.out:
         check_output_file(args.out, "--out")
     preset, model = _model_entries(args)
     with stdout_to_stderr(args.json):
         res = calibrate(
             args.data, preset=preset, fit=fit, model_overrides=model, manifest=args.manifest,
-            max_iterations=args.max_iterations,
+            max_iterations=args.max_iterations, branch=args.branch,
         )  # fmt: skip
     if args.out:
         Path(args.out).write_text(res.to_toml(), encoding="utf-8")

@@ -294,8 +294,9 @@ def _peak_to_peak(y: np.ndarray, dy: np.ndarray) -> tuple[float, np.ndarray]:
 class _Problem:
     """The residuals of the data and their exact Jacobian for values of the fitted names."""
 
-    def __init__(self, preset, tables, kins, fit, overrides, fpv0):
+    def __init__(self, preset, tables, kins, fit, overrides, fpv0, branch="up"):
         self.preset, self.tables, self.kins = preset, tables, kins
+        self.branch = branch
         self.fit = tuple(fit)
         base = flapping_wing(preset, **overrides)
         known = fittable(base)
@@ -346,16 +347,18 @@ class _Problem:
         for t in self.tables:
             model_pp = np.full(len(t.f), np.nan)
             for v in np.unique(t.volts):
-                x0 = self._x0.get((t.id, v))  # the lowest frequency's orbit of the last call
-                for j, f in enumerate(np.unique(t.f[np.isclose(t.volts, v)])):
-                    x, dx = self._orbit((t.id, v) if j == 0 else None, t.variant, values, f, v, x0)
-                    x0 = x[0]
-                    pp, dpp = _peak_to_peak(x[:, self.stroke_i], dx[:, self.stroke_i])
-                    hit = np.isclose(t.volts, v) & np.isclose(t.f, f)
-                    model_pp[hit] = math.degrees(pp)
-                    for _ in range(int(hit.sum())):
-                        J.append(np.degrees(dpp))
-                    r.extend((math.degrees(pp) - t.stroke[hit]).tolist())
+                at_v = np.isclose(t.volts, v)
+                freqs = np.unique(t.f[at_v])
+                sweeps = [self._sweep(t, v, freqs, values, "up")]
+                if self.branch == "nearest":
+                    sweeps.append(self._sweep(t, v, freqs, values, "down"))
+                for f, *found in zip(freqs, *sweeps, strict=True):
+                    hit = at_v & np.isclose(t.f, f)
+                    options = [o for o in found if o is not None]
+                    pp, dpp = min(options, key=lambda o: float(np.sum((o[0] - t.stroke[hit]) ** 2)))
+                    model_pp[hit] = pp
+                    J.extend([dpp] * int(hit.sum()))
+                    r.extend((pp - t.stroke[hit]).tolist())
             rows[t.id] = model_pp
         for k in self.kins:
             x0 = self._x0.get((k.id,))
@@ -376,6 +379,26 @@ class _Problem:
             J += [np.degrees(dspp), np.degrees(dhpp), drel]
             rows[k.id] = np.array([math.degrees(spp), math.degrees(hpp), rel])
         return np.array(r), np.array(J).reshape(len(r), len(self.fit)), rows
+
+    def _sweep(self, t: _Table, v: float, freqs, values, direction: str):
+        """(stroke pp [deg], its derivative) per frequency of a sweep up or down (None where
+        the sweep down finds no orbit)."""
+        order = list(range(len(freqs)))[:: 1 if direction == "up" else -1]
+        out: list = [None] * len(freqs)
+        x0 = self._x0.get((t.id, v, direction))  # the sweep's first orbit of the last call
+        for j, i in enumerate(order):
+            key = (t.id, v, direction) if j == 0 else None
+            try:
+                x, dx = self._orbit(key, t.variant, values, freqs[i], v, x0)
+            except FloatingPointError:
+                if direction == "up":
+                    raise
+                x0 = None
+                continue
+            x0 = x[0]
+            pp, dpp = _peak_to_peak(x[:, self.stroke_i], dx[:, self.stroke_i])
+            out[i] = (math.degrees(pp), np.degrees(dpp))
+        return out
 
     def residual(self, values):
         r, J, _ = self.evaluate(values)
@@ -417,6 +440,7 @@ def calibrate(
     manifest: str | Path | None = None,
     curves_step_hz: float | None = None,
     max_iterations: int = 30,
+    branch: str = "up",
 ) -> CalibrationResult:
     """Fit named model constants to measured stroke-vs-frequency tables and tracked cycles.
 
@@ -438,7 +462,12 @@ def calibrate(
     curves_step_hz : float, optional
         Frequency step of the model curves (default: about 1/40 of the table's range).
     max_iterations : int
-        Most Levenberg–Marquardt iterations.
+        Most Levenberg–Marquardt iterations (0: no fit, the residuals of the start: a
+        prediction of the data by the given constants).
+    branch : {"up", "nearest"}
+        Which orbit a table point is compared with: that of the sweep up (default), or of the
+        sweeps up and down the one nearer the measurement (where the model has two stable
+        orbits, the bench may have been on either).
 
     Returns
     -------
@@ -460,7 +489,9 @@ def calibrate(
     if fpv0 is None:
         amp = overrides.get("force_amplitude")
         fpv0 = float(amp) / REFERENCE_VOLTAGE_V if amp else force_per_volt(preset)
-    prob = _Problem(preset, tables, kins, fit, overrides, fpv0)
+    if branch not in ("up", "nearest"):
+        raise ConfigError(f"branch {branch!r}", where="--branch", fix="use up or nearest")
+    prob = _Problem(preset, tables, kins, fit, overrides, fpv0, branch)
     initial = dict(prob.initial)
     _, _, rows0 = prob.evaluate(initial)
     res = levenberg_marquardt(

@@ -154,7 +154,8 @@ def levenberg_marquardt(
     r0 = r.copy()
     cost = float(r @ r)
     lam = 1e-3
-    it, converged, message = 0, False, "iteration limit"
+    it, converged = 0, False
+    message = "iteration limit" if max_iterations > 0 else "no iterations: the start's residuals"
     for it in range(1, max_iterations + 1):  # noqa: B007
         A, g = J.T @ J, J.T @ r
         D = np.diag(np.maximum(np.diag(A), 1e-12 * max(np.diag(A).max(), 1e-300)))

@@ -68,7 +68,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--aero", help="aerodynamic model (model.aero) of every command")
     ap.add_argument("--fit", default="k_phi,force_per_volt,k_psi_per_width")
-    ap.add_argument("--branch", default="up", choices=["up", "nearest"])
+    ap.add_argument("--branch", default="nearest", choices=["nearest", "up"])
     ap.add_argument("--out", default="calibration-docs", help="folder of the calibration files")
     a = ap.parse_args()
     out = Path(a.out)

@@ -126,7 +126,9 @@ def synthetic(tmp_path_factory):
 def test_synthetic_recovery_within_intervals(synthetic):
     from templatedesign import calibrate
 
-    res = calibrate([synthetic], preset="sdab", fit=["k_phi", "force_per_volt"])
+    res = calibrate(
+        [synthetic], preset="sdab", fit=["k_phi", "force_per_volt"], branch="up", scan_starts=False
+    )
     truth = {"k_phi": 42.0, "force_per_volt": 0.5}
     for name, value in truth.items():
         lo, hi = res.fit.ci95[name]
@@ -145,7 +147,10 @@ def test_unidentifiable_constant_is_flagged(synthetic):
     apart, and the Fisher information says so."""
     from templatedesign import calibrate
 
-    res = calibrate([synthetic], preset="sdab", fit=["k_phi", "rho_air", "r2"], max_iterations=4)
+    res = calibrate(
+        [synthetic], preset="sdab", fit=["k_phi", "rho_air", "r2"], max_iterations=4,
+        branch="up", scan_starts=False,
+    )  # fmt: skip
     assert not res.fit.identifiable["rho_air"] and not res.fit.identifiable["r2"]
     assert "r2" in res.fit.why["rho_air"]
     assert res.fit.fisher_eigenvalues[0] < 1e-8 * res.fit.fisher_eigenvalues[-1]
@@ -163,7 +168,7 @@ def test_cli_json_contract_and_calibration_round_trip(synthetic, tmp_path, capsy
     out = tmp_path / "cal.toml"
     code, stdout, _ = _cli(
         capsys, "calibrate", str(synthetic), "--preset", "sdab", "--fit", "k_phi,force_per_volt",
-        "--out", str(out), "--json",
+        "--out", str(out), "--json", "--branch", "up", "--no-scan",
     )  # fmt: skip
     assert code == 0
     doc = json.loads(stdout)
@@ -217,3 +222,27 @@ def test_unknown_fit_name_lists_fittable(synthetic):
         calibrate([synthetic], fit=["nonsense"])
     with pytest.raises(DataFormatError):
         calibrate([synthetic.parent / "absent.csv"])
+
+
+SDAB1 = "templatedesign/models/robobee/datasets/robobee/normstroke/Param opt manuf 2 - sdab1.csv"
+
+
+@pytest.mark.slow
+def test_sdab1_calibration_meets_the_bench():
+    """The default calibration of sdab1 (k_phi, force per volt, hinge stiffness per width):
+    resonance within 5 % and peak normalised stroke within 10 % of the measured, like for like,
+    with finite 95 % intervals; the model has the jump (its sweeps up and down differ)."""
+    from pathlib import Path
+
+    from templatedesign import calibrate
+
+    path = Path(__file__).resolve().parents[1] / SDAB1
+    res = calibrate([path])
+    rz, pk = res.resonance_hz, res.peak_normalised_stroke_deg_per_V
+    assert rz["model_after"] == pytest.approx(rz["measured"], rel=0.05)
+    assert pk["model_after"] == pytest.approx(pk["measured"], rel=0.10)
+    assert abs(pk["model_before"] / pk["measured"] - 1) > 0.10  # it was off before
+    for lo, hi in res.fit.ci95.values():
+        assert np.isfinite(lo) and np.isfinite(hi) and lo < hi
+    assert res.residuals["sdab1"]["rms_after_deg"] < 0.5 * res.residuals["sdab1"]["rms_before_deg"]
+    assert res.hysteresis_hz["sdab1"]["after"]

@@ -13,12 +13,13 @@ import argparse
 import math
 from pathlib import Path
 
-from .common import check_output_file, print_json, stderr_console, stdout_to_stderr
+from .common import check_output_file, print_json, stdout_to_stderr
 
 __all__ = ["register", "run"]
 
 _EXAMPLES = """\
 examples:
+  templatedesign calibrate "normstroke/Param opt manuf 2 - sdab1.csv"
   templatedesign calibrate "normstroke/Param opt manuf 2 - sdab1.csv" --fit k_phi,force_per_volt
   templatedesign calibrate normstroke/mod4_b_h2.csv --fit k_phi,force_per_volt,k_psi_per_width \\
       --out mod4.toml --json
@@ -65,9 +66,9 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--fit",
-        default="k_phi,force_per_volt",
+        default="k_phi,force_per_volt,k_psi_per_width",
         metavar="NAME,...",
-        help="constants to fit (default k_phi,force_per_volt)",
+        help="constants to fit (default k_phi,force_per_volt,k_psi_per_width)",
     )
     p.add_argument(
         "--calibration",
@@ -77,10 +78,16 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--branch",
-        choices=["up", "nearest"],
-        default="up",
-        help="compare each table point with the orbit of the sweep up (default) or, of the "
-        "sweeps up and down, the one nearer the measurement",
+        choices=["nearest", "up"],
+        default="nearest",
+        help="compare each table point with, of the orbits of the sweeps up and down, the one "
+        "nearer the measurement (default), or with the sweep up's",
+    )
+    p.add_argument(
+        "--no-scan",
+        action="store_true",
+        help="iterate from the start as given (default: try each fitted constant's start at "
+        "0.1, 0.3, 3, 10 times its value first and keep the best)",
     )
     p.add_argument("--manifest", metavar="FILE.toml", help="data manifest (default: shipped)")
     p.add_argument("--out", metavar="FILE.toml", help="write the calibration file")
@@ -140,6 +147,7 @@ def run(args) -> int:
         res = calibrate(
             args.data, preset=preset, fit=fit, model_overrides=model, manifest=args.manifest,
             max_iterations=args.max_iterations, branch=args.branch,
+            scan_starts=not args.no_scan,
         )  # fmt: skip
     if args.out:
         Path(args.out).write_text(res.to_toml(), encoding="utf-8")
@@ -157,8 +165,21 @@ def _fmt(x) -> str:
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
 
 
+def _ranges(freqs: list[float]) -> str:
+    """``[129, 131, 133, 160]`` -> ``"129-133, 160 Hz"`` (runs of the grid)."""
+    if not freqs:
+        return ""
+    steps = [b - a for a, b in zip(freqs, freqs[1:], strict=False)]
+    step = min(steps) if steps else 0.0
+    runs, start = [], freqs[0]
+    for a, b in zip(freqs, [*freqs[1:], None], strict=True):
+        if b is None or b - a > step * 1.01:
+            runs.append(f"{start:g}" if start == a else f"{start:g}-{a:g}")
+            start = b
+    return ", ".join(runs) + " Hz"
+
+
 def _print(doc: dict) -> None:
-    con = stderr_console()
     print(f"calibration of {doc['preset']} ({doc['message']}, {doc['iterations']} iterations)")
     for n, e in doc["estimates"].items():
         lo, hi = e["ci95"]
@@ -170,7 +191,8 @@ def _print(doc: dict) -> None:
         print(f"  {n} = {_fmt(e['value'])} {e['unit']}  95 % [{_fmt(lo)}, {_fmt(hi)}]"
               f"  (start {_fmt(e['initial'])}){flag}")  # fmt: skip
     rr = doc["residual_rms_deg"]
-    print(f"  residual RMS {_fmt(rr['before'])} -> {_fmt(rr['after'])} deg")
+    print(f"  residual RMS {_fmt(rr['before'])} -> {_fmt(rr['after'])} deg"
+          f" (iterations from a start at {_fmt(rr['start'])} deg)")  # fmt: skip
     for k, r in doc["residuals"].items():
         print(f"    {k}: {_fmt(r['rms_before_deg'])} -> {_fmt(r['rms_after_deg'])} deg ({r['n']})")
     for t, d in doc["resonance_hz"]["by_table"].items():
@@ -178,16 +200,23 @@ def _print(doc: dict) -> None:
         print(
             f"  {t}: resonance {_fmt(d['measured'])} Hz measured, model {_fmt(d['model_before'])}"
             f" -> {_fmt(d['model_after'])} Hz; peak {_fmt(pk['measured'])} deg/V measured, model "
-            f"{_fmt(pk['model_before'])} -> {_fmt(pk['model_after'])} deg/V"
+            f"{_fmt(pk['model_before'])} -> {_fmt(pk['model_after'])} deg/V (at the table's "
+            "frequencies)"
+        )
+        lo, hi = d["fine_grid_hz"]
+        print(
+            f"    on {lo:g}-{hi:g} Hz: model {_fmt(d['model_before_fine_grid'])} -> "
+            f"{_fmt(d['model_after_fine_grid'])} Hz, {_fmt(pk['model_before_fine_grid'])} -> "
+            f"{_fmt(pk['model_after_fine_grid'])} deg/V"
         )
         h = doc["hysteresis_hz"].get(t, {})
         if h.get("after"):
-            print(f"    up and down sweeps differ (hysteresis) at {h['after']} Hz")
+            print(f"    after: the sweeps up and down differ (hysteresis) at {_ranges(h['after'])}")
     names = list(doc["estimates"])
     if len(names) > 1:
-        con.print("  correlation:", style="dim", markup=False)
+        print("  correlation:")
         for a in names:
             row = " ".join(f"{doc['correlation'][a][b]:+.3f}" for b in names)
-            con.print(f"    {a:>18} {row}", style="dim", markup=False)
+            print(f"    {a:>18} {row}")
     if doc.get("calibration_file"):
         print(f"  calibration file: {doc['calibration_file']}")

@@ -49,7 +49,7 @@ def calibration_toml(result: Any) -> str:
             "data": [str(d) for d in result.data],
             "fit": list(f.names),
             "residual_rms_deg": {
-                "before": _num(_rms(f.initial_residuals)),
+                "before": _num(result.rms_before_deg),
                 "after": _num(_rms(f.residuals)),
             },
             "model_overrides": {k: v for k, v in result.model_overrides.items()},

@@ -26,8 +26,19 @@ to the constants and the drive through the periodic solve
 
 **Report.** Estimates with 95 % intervals, identifiability, correlation, residuals per file, and
 per table the resonance (frequency of the largest normalised stroke) and the peak normalised
-stroke: measured (on the table's grid), and of the model before and after (on a fine grid, swept up
-and down: where the two differ the model has a jump with hysteresis).
+stroke at the table's best voltage: measured, and of the model before and after, like for like
+(``model_before``, ``model_after``: the model's orbits compared with the table, at the table's
+frequencies; a table that stops on the rising flank gives its last frequency, for the data and
+the model alike) and on a fine grid reaching 25 % beyond the table
+(``model_*_fine_grid``: the largest of the sweeps up and down). The model curves are swept up and
+down; where the two differ the model has a jump with hysteresis (``hysteresis_hz``).
+
+**Branches.** Where the model has two stable orbits at a table point, the bench may have been on
+either: with ``branch="nearest"`` (the default) each point is compared with the orbit of the sweep
+up or of the sweep down, whichever is nearer the measurement; with ``branch="up"`` with the sweep
+up's. **Starts.** The sum of squares can have several minima (a model with a jump and one
+without); before iterating, each positive fitted constant's start is tried at 0.1, 0.3, 3 and
+10 times its value (one at a time) and the best of these starts is kept (``scan_starts``).
 """
 
 from __future__ import annotations
@@ -54,8 +65,9 @@ __all__ = ["FORCE_PER_VOLT", "DEFAULT_FIT", "CalibrationResult", "calibrate", "f
 
 #: The actuator force amplitude per volt [mN/V] (a drive quantity, not a model constant).
 FORCE_PER_VOLT = "force_per_volt"
-#: What ``calibrate`` fits unless told: the stroke stiffness and the force per volt.
-DEFAULT_FIT = ("k_phi", FORCE_PER_VOLT)
+#: What ``calibrate`` fits unless told: the stroke stiffness, the force per volt and the hinge
+#: stiffness per width.
+DEFAULT_FIT = ("k_phi", FORCE_PER_VOLT, "k_psi_per_width")
 
 
 @dataclass(frozen=True)
@@ -90,7 +102,10 @@ class CalibrationResult:
     preset : str
         The flapping-wing preset the variants start from.
     fit : LeastSquaresFit
-        The least-squares fit (estimates, intervals, correlation, Fisher information).
+        The least-squares fit (estimates, intervals, correlation, Fisher information); its
+        ``initial`` is the start the iterations took (after the scan of starts).
+    rms_before_deg : float
+        RMS residual [deg] of the model as given (before calibration).
     units : dict
         Fitted name -> unit.
     model_overrides : dict
@@ -110,6 +125,7 @@ class CalibrationResult:
 
     preset: str
     fit: LeastSquaresFit
+    rms_before_deg: float
     units: dict[str, str]
     model_overrides: dict[str, Any]
     residuals: dict[str, dict[str, Any]]
@@ -155,7 +171,8 @@ class CalibrationResult:
             "fisher_eigenvalues": [float(x) for x in f.fisher_eigenvalues],
             "residuals": self.residuals,
             "residual_rms_deg": {
-                "before": _rms(f.initial_residuals),
+                "before": self.rms_before_deg,
+                "start": _rms(f.initial_residuals),
                 "after": _rms(f.residuals),
             },
             "resonance_hz": self.resonance_hz,
@@ -440,7 +457,8 @@ def calibrate(
     manifest: str | Path | None = None,
     curves_step_hz: float | None = None,
     max_iterations: int = 30,
-    branch: str = "up",
+    branch: str = "nearest",
+    scan_starts: bool = True,
 ) -> CalibrationResult:
     """Fit named model constants to measured stroke-vs-frequency tables and tracked cycles.
 
@@ -464,10 +482,13 @@ def calibrate(
     max_iterations : int
         Most Levenberg–Marquardt iterations (0: no fit, the residuals of the start: a
         prediction of the data by the given constants).
-    branch : {"up", "nearest"}
-        Which orbit a table point is compared with: that of the sweep up (default), or of the
-        sweeps up and down the one nearer the measurement (where the model has two stable
-        orbits, the bench may have been on either).
+    branch : {"nearest", "up"}
+        Which orbit a table point is compared with: of the sweeps up and down, the one nearer
+        the measurement (default: where the model has two stable orbits, the bench may have
+        been on either), or that of the sweep up.
+    scan_starts : bool
+        Try each positive fitted constant's start at 0.1, 0.3, 3 and 10 times its value (one at
+        a time) and iterate from the best (see the module doc).
 
     Returns
     -------
@@ -493,9 +514,12 @@ def calibrate(
         raise ConfigError(f"branch {branch!r}", where="--branch", fix="use up or nearest")
     prob = _Problem(preset, tables, kins, fit, overrides, fpv0, branch)
     initial = dict(prob.initial)
-    _, _, rows0 = prob.evaluate(initial)
+    r0, _, rows0 = prob.evaluate(initial)
+    start = (
+        _scan_starts(prob, initial, float(r0 @ r0)) if scan_starts and max_iterations else initial
+    )
     res = levenberg_marquardt(
-        prob.residual, initial, positive=prob.positive, max_iterations=max_iterations
+        prob.residual, start, positive=prob.positive, max_iterations=max_iterations
     )
     _, _, rows1 = prob.evaluate(res.values)
     residuals: dict[str, dict[str, Any]] = {}
@@ -546,15 +570,24 @@ def calibrate(
             "after_up_deg_per_V": up1.tolist(), "after_down_deg_per_V": dn1.tolist(),
         }  # fmt: skip
         hysteresis[t.id] = {"before": h0.tolist(), "after": h1.tolist()}
-        fb, pb = _peak(g, up0)
-        fa, pa = _peak(g, up1)
-        reso[t.id] = {"measured": float(t.f[i]), "model_before": fb, "model_after": fa}
-        peak[t.id] = {"measured": float(norm[i]), "model_before": pb, "model_after": pa}
+        # like for like: the model's orbits compared with the table, at its frequencies and
+        # the best voltage; and on the fine grid (25 % beyond the table), both sweeps
+        at_v = np.isclose(t.volts, v)
+        fb, pb = _peak(t.f[at_v], rows0[t.id][at_v] / v)
+        fa, pa = _peak(t.f[at_v], rows1[t.id][at_v] / v)
+        fbf, pbf = _peak(np.concatenate([g, g]), np.concatenate([up0, dn0]))
+        faf, paf = _peak(np.concatenate([g, g]), np.concatenate([up1, dn1]))
+        reso[t.id] = {"measured": float(t.f[i]), "model_before": fb, "model_after": fa,
+                      "model_before_fine_grid": fbf, "model_after_fine_grid": faf,
+                      "fine_grid_hz": [float(g[0]), float(g[-1])]}  # fmt: skip
+        peak[t.id] = {"measured": float(norm[i]), "model_before": pb, "model_after": pa,
+                      "model_before_fine_grid": pbf, "model_after_fine_grid": paf}  # fmt: skip
     first = tables[0].id if tables else None
     nan3 = {"measured": math.nan, "model_before": math.nan, "model_after": math.nan}
     return CalibrationResult(
         preset=preset,
         fit=res,
+        rms_before_deg=_rms(r0),
         units=prob.units,
         model_overrides=overrides,
         residuals=residuals,
@@ -564,6 +597,22 @@ def calibrate(
         hysteresis_hz=hysteresis,
         data=tuple(str(p) for p in data),
     )
+
+
+def _scan_starts(prob: _Problem, initial: dict[str, float], cost: float) -> dict[str, float]:
+    """The best start among ``initial`` and each positive constant scaled by 0.1, 0.3, 3, 10."""
+    best, best_cost = dict(initial), cost
+    for name in prob.positive:
+        for factor in (0.1, 0.3, 3.0, 10.0):
+            trial = {**initial, name: initial[name] * factor}
+            try:
+                r, _ = prob.residual(trial)
+            except (ArithmeticError, ValueError, RuntimeError, NotImplementedError):
+                continue
+            c = float(r @ r)
+            if np.isfinite(c) and c < best_cost:
+                best, best_cost = trial, c
+    return best
 
 
 def _wrap(d: np.ndarray) -> np.ndarray:

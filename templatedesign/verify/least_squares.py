@@ -36,7 +36,7 @@ class LeastSquaresFit:
         Estimate and start, name -> value.
     ci95 : dict
         name -> (low, high) 95 % interval (NaN when there are no residual degrees of freedom or
-        the quantity is not identifiable).
+        the quantity lies in a null direction of the Fisher information).
     standard_error : dict
         name -> standard error in the fitted coordinate (relative for positive quantities).
     correlation : ndarray, shape (p, p)
@@ -235,7 +235,8 @@ def levenberg_marquardt(
         if reasons:
             why[n] = "; ".join(reasons)
         sed[n] = float(se[i]) if dof > 0 else math.nan
-        if dof > 0 and ident[n]:
+        in_null = bool(null.any() and share.max(initial=0.0) > 0.3)
+        if dof > 0 and not in_null:  # (wide when poorly determined; flagged in ``why``)
             lo, hi = u[i] - tq * se[i], u[i] + tq * se[i]
             ci[n] = (math.exp(lo), math.exp(hi)) if pos[i] else (float(lo), float(hi))
         else:

@@ -42,6 +42,12 @@ TABLES = {
 }
 VIDEO = "kinematics/mod1_static_155hz_180v.csv"
 CALIBRATED = ("sdab1", "mod4_b_h2", "bigbee_orig", "bbx_bborig", "mod1_a1_redo")
+#: Each table's rows used: its best voltage (the one of its largest normalised stroke) [V], so
+#: that each calibration takes a minute on a shared machine; sdab1's 180 V are both wings.
+VOLTAGE = {
+    "sdab1": 180.0, "beckysdab": 180.0, "halfbee1_a1": 200.0, "mod1_a1_redo": 190.0,
+    "mod4_b_h2": 200.0, "bigbee_orig": 150.0, "bbx_bborig": 180.0, "bigbee_originalA": 150.0,
+}  # fmt: skip
 CROSS = (  # train on, predict
     ("sdab1", ("beckysdab", "halfbee1_a1", "mod1_a1_redo")),
     ("mod1_a1_redo", ("sdab1", "mod4_b_h2")),
@@ -79,14 +85,14 @@ def main() -> None:
     print(
         f"\n### Calibrated on each table (`--fit {a.fit}`{', aero ' + a.aero if a.aero else ''})\n"
     )
-    print("| table | residual RMS [deg] before -> after | resonance [Hz] measured / before / after "
+    print("| table (V) | residual RMS [deg] before -> after | resonance [Hz] measured / before / after "
           "| peak [deg/V] measured / before / after | estimates (95 %) |")  # fmt: skip
     print("|---|---|---|---|---|")
     docs = {}
     for tid in CALIBRATED:
         d = docs[tid] = _run(
-            ["calibrate", str(DATA / TABLES[tid]), *fit, "--out", str(out / f"{tid}.toml"),
-             "--json", *extra]
+            ["calibrate", str(DATA / TABLES[tid]), *fit, "--voltage", f"{VOLTAGE[tid]:g}",
+             "--out", str(out / f"{tid}.toml"), "--json", *extra]
         )  # fmt: skip
         r = d["residuals"][tid]
         rz, pk = d["resonance_hz"], d["peak_normalised_stroke_deg_per_V"]
@@ -95,7 +101,7 @@ def main() -> None:
             + ("" if d["identifiable"][n] else " (not identifiable)")
             for n, e in d["estimates"].items()
         )
-        print(f"| `{tid}` | {_f(r['rms_before_deg'])} -> {_f(r['rms_after_deg'])} | "
+        print(f"| `{tid}` ({VOLTAGE[tid]:g} V) | {_f(r['rms_before_deg'])} -> {_f(r['rms_after_deg'])} | "
               f"{_f(rz['measured'])} / {_f(rz['model_before'])} / {_f(rz['model_after'])} | "
               f"{_f(pk['measured'])} / {_f(pk['model_before'])} / {_f(pk['model_after'])} | "
               f"{est} |")  # fmt: skip
@@ -138,9 +144,11 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for train, tests in CROSS:
         files = [str(DATA / TABLES[t]) for t in tests]
-        base = _run(["calibrate", *files, *fit, "--max-iterations", "0", "--json", *extra])
-        pred = _run(["calibrate", *files, *fit, "--calibration", str(out / f"{train}.toml"),
-                     "--max-iterations", "0", "--json", *extra])  # fmt: skip
+        volts = [x for t in tests for x in ("--voltage", f"{VOLTAGE[t]:g}")]
+        base = _run(["calibrate", *files, *fit, *volts, "--max-iterations", "0", "--json",
+                     *extra])  # fmt: skip
+        pred = _run(["calibrate", *files, *fit, *volts, "--calibration",
+                     str(out / f"{train}.toml"), "--max-iterations", "0", "--json", *extra])  # fmt: skip
         for t in tests:
             own = docs.get(t, {}).get("residuals", {}).get(t, {}).get("rms_after_deg")
             print(

@@ -89,6 +89,13 @@ def register(sub) -> None:
         help="iterate from the start as given (default: try each fitted constant's start at "
         "0.1, 0.3, 3, 10 times its value first and keep the best)",
     )
+    p.add_argument(
+        "--voltage",
+        type=float,
+        action="append",
+        metavar="V",
+        help="use only the table rows at this drive voltage [V] (repeatable; default: all)",
+    )
     p.add_argument("--manifest", metavar="FILE.toml", help="data manifest (default: shipped)")
     p.add_argument("--out", metavar="FILE.toml", help="write the calibration file")
     p.add_argument(
@@ -147,7 +154,7 @@ def run(args) -> int:
         res = calibrate(
             args.data, preset=preset, fit=fit, model_overrides=model, manifest=args.manifest,
             max_iterations=args.max_iterations, branch=args.branch,
-            scan_starts=not args.no_scan,
+            scan_starts=not args.no_scan, voltages=args.voltage,
         )  # fmt: skip
     if args.out:
         Path(args.out).write_text(res.to_toml(), encoding="utf-8")

@@ -51,14 +51,13 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, DataFormatError
-from ..models.robobee.data import load_stroke_frequency
+from ..errors import ConfigError
 from ..models.robobee.family import flapping_wing
 from ..verify.continuation import frequency_sweep
 from ..verify.least_squares import LeastSquaresFit, levenberg_marquardt
 from ..verify.sensitivity import DRIVE_SCALE, orbit_sensitivities
 from ..verify.simulate import PeriodicDrive
-from .manifest import load_manifest
+from .calibration_data import TableData, load_calibration_data
 from .measured import REFERENCE_VOLTAGE_V, VARIANTS, force_per_volt
 
 __all__ = ["FORCE_PER_VOLT", "DEFAULT_FIT", "CalibrationResult", "calibrate", "fittable"]
@@ -68,29 +67,6 @@ FORCE_PER_VOLT = "force_per_volt"
 #: What ``calibrate`` fits unless told: the stroke stiffness, the force per volt and the hinge
 #: stiffness per width.
 DEFAULT_FIT = ("k_phi", FORCE_PER_VOLT, "k_psi_per_width")
-
-
-@dataclass(frozen=True)
-class _Table:
-    id: str
-    path: str
-    variant: str
-    f: np.ndarray
-    volts: np.ndarray
-    stroke: np.ndarray
-    lines: np.ndarray
-
-
-@dataclass(frozen=True)
-class _Kinematics:
-    id: str
-    path: str
-    variant: str
-    frequency_hz: float
-    voltage_V: float
-    stroke_pp_deg: float
-    hinge_pp_deg: float
-    hinge_phase_deg: float
 
 
 @dataclass(frozen=True)
@@ -206,85 +182,9 @@ def fittable(model) -> dict[str, str]:
     return {**{c.name: c.unit for c in model.constants}, FORCE_PER_VOLT: "mN/V"}
 
 
-def _is_table(path: Path) -> bool:
-    with path.open(encoding="utf-8-sig") as fh:
-        return fh.readline().strip().lower().startswith("voltage")
-
-
 def _first_harmonic_phase(y: np.ndarray) -> complex:
     k = np.arange(y.shape[0])
     return np.exp(-2j * np.pi * k / y.shape[0]) @ y
-
-
-def _load(data: Sequence[str | Path], manifest, preset: str | None):
-    from ..models.robobee.kinematics import load_wing_kinematics
-
-    man = load_manifest(manifest)
-    by_name_t = {n: e for e in man.tables.values() for n in e.files}
-    by_name_k = {n: e for e in man.kinematics.values() for n in e.files}
-    tables, kins = [], []
-    for item in data:
-        path = Path(item)
-        if not path.is_file():
-            raise DataFormatError(
-                "data file not found", where=str(path), fix="give stroke-vs-frequency tables or "
-                "tracked kinematics (CSV)"
-            )  # fmt: skip
-        try:
-            is_table = _is_table(path)
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DataFormatError(f"cannot read the file ({exc})", where=f"{path}:1") from None
-        if is_table:
-            entry = by_name_t.get(path.name)
-            codes = entry.voltage_codes if entry else None
-            t = load_stroke_frequency(path, voltage_codes=codes, name=entry.id if entry else None)
-            variant = (entry.model if entry else None) or preset or "sdab"
-            if entry is not None and entry.model is None:
-                raise DataFormatError(
-                    f"table {entry.id!r} ({entry.wing}) has no model variant in the manifest: the "
-                    "geometry of its wing is not known",
-                    where=str(path),
-                    fix="calibrate on tables whose wing the manifest names a model for",
-                )
-            tables.append(
-                _Table(t.name, str(path), variant, t.frequency_hz, t.voltage_V,
-                       t.stroke_pp_deg, t.lines)
-            )  # fmt: skip
-        else:
-            entry = by_name_k.get(path.name)
-            if entry is None:
-                raise DataFormatError(
-                    "not a stroke-vs-frequency table (no Voltage column) and not a tracked "
-                    "cycle of the data manifest (its drive frequency and voltage are unknown)",
-                    where=f"{path}:1",
-                    fix="list the tracked cycle in a manifest (reproduce --manifest layout) and "
-                    "pass --manifest, or give a table with columns Voltage,Frequency,Angle",
-                )
-            k = load_wing_kinematics(
-                path, frequency_hz=entry.frequency_hz,
-                **({"spar_distances_mm": entry.spar_distances_mm}
-                   if entry.spar_distances_mm else {}),
-            )  # fmt: skip
-            c_phi = complex(k.phi_fourier[1], -k.phi_fourier[2])
-            c_psi = complex(k.psi_fourier[1], -k.psi_fourier[2])
-            rel = math.degrees(np.angle(c_psi / c_phi))
-            kins.append(
-                _Kinematics(entry.id, str(path), entry.model, entry.frequency_hz,
-                            entry.voltage_V, k.stroke_pp_deg, k.hinge_pp_deg, rel)
-            )  # fmt: skip
-    presets = {VARIANTS[x.variant].preset for x in [*tables, *kins]}
-    if preset is not None:
-        presets.add(preset)
-    if len(presets) > 1:
-        raise ConfigError(
-            f"the data are of different vehicles (presets {sorted(presets)}): one calibration "
-            "fits one set of constants",
-            where="DATA",
-            fix="calibrate each vehicle's files separately",
-        )
-    if not tables and not kins:
-        raise DataFormatError("no data given", where="DATA", fix="give at least one file")
-    return presets.pop(), tables, kins
 
 
 def _peak_to_peak(y: np.ndarray, dy: np.ndarray) -> tuple[float, np.ndarray]:
@@ -397,7 +297,7 @@ class _Problem:
             rows[k.id] = np.array([math.degrees(spp), math.degrees(hpp), rel])
         return np.array(r), np.array(J).reshape(len(r), len(self.fit)), rows
 
-    def _sweep(self, t: _Table, v: float, freqs, values, direction: str):
+    def _sweep(self, t: TableData, v: float, freqs, values, direction: str):
         """(stroke pp [deg], its derivative) per frequency of a sweep up or down (None where
         the sweep down finds no orbit)."""
         order = list(range(len(freqs)))[:: 1 if direction == "up" else -1]
@@ -421,7 +321,7 @@ class _Problem:
         r, J, _ = self.evaluate(values)
         return r, J
 
-    def curves(self, values, table: _Table, step_hz: float):
+    def curves(self, values, table: TableData, step_hz: float):
         v = _best_voltage(table)
         lo, hi = float(table.f.min()), float(table.f.max())
         grid = np.arange(max(lo * 0.75, 1.0), hi * 1.25 + 0.5 * step_hz, step_hz)
@@ -436,7 +336,7 @@ class _Problem:
         return grid, up, down, hyst, v
 
 
-def _best_voltage(t: _Table) -> float:
+def _best_voltage(t: TableData) -> float:
     norm = t.stroke / t.volts
     return float(t.volts[int(np.argmax(norm))])
 
@@ -459,6 +359,7 @@ def calibrate(
     max_iterations: int = 30,
     branch: str = "nearest",
     scan_starts: bool = True,
+    voltages: Sequence[float] | None = None,
 ) -> CalibrationResult:
     """Fit named model constants to measured stroke-vs-frequency tables and tracked cycles.
 
@@ -486,6 +387,8 @@ def calibrate(
         Which orbit a table point is compared with: of the sweeps up and down, the one nearer
         the measurement (default: where the model has two stable orbits, the bench may have
         been on either), or that of the sweep up.
+    voltages : sequence of float, optional
+        Keep only the table rows at these drive voltages [V] (default: all).
     scan_starts : bool
         Try each positive fitted constant's start at 0.1, 0.3, 3 and 10 times its value (one at
         a time) and iterate from the best (see the module doc).
@@ -505,7 +408,7 @@ def calibrate(
     if not fit:
         raise ConfigError("nothing to fit", where="--fit", fix="name at least one constant")
     overrides = dict(model_overrides or {})
-    preset, tables, kins = _load(data, manifest, preset)
+    preset, tables, kins = load_calibration_data(data, manifest, preset, voltages)
     fpv0 = float(overrides.pop(FORCE_PER_VOLT, 0.0)) or None
     if fpv0 is None:
         amp = overrides.get("force_amplitude")

@@ -109,6 +109,10 @@ def _step_with_theta(model: Model) -> ca.Function:
     z = ca.vertcat(x, ca.vec(S), ca.vec(G))
     zn = ca.vertcat(xn, ca.vec(ca.mtimes(A, S)), ca.vec(ca.mtimes(A, G) + B))
     f = ca.Function("rk4_theta", [z, U, p, c, s, h], [zn])
+    from ..lumped.cache import compiled_external
+
+    # compiled to C where a compiler is available (the same function; else interpreted)
+    f = (compiled_external(f"rk4theta-{key[:24]}", [f]) or {}).get("rk4_theta", f)
     _FUNCTIONS[key] = f
     return f
 

@@ -106,6 +106,31 @@ def main() -> None:
               f"{_f(pk['measured'])} / {_f(pk['model_before'])} / {_f(pk['model_after'])} | "
               f"{est} |")  # fmt: skip
 
+    # sdab1 once more with each point compared with the sweep up's orbit only
+    d = _run(["calibrate", str(DATA / TABLES["sdab1"]), "--fit", a.fit, "--branch", "up",
+              "--out", str(out / "sdab1_up.toml"), "--json", *extra])  # fmt: skip
+    r, rz, pk = d["residuals"]["sdab1"], d["resonance_hz"], d["peak_normalised_stroke_deg_per_V"]
+    est = "; ".join(
+        f"{n} {_f(e['value'])} [{_f(e['ci95'][0])}, {_f(e['ci95'][1])}]"
+        + ("" if d["identifiable"][n] else " (not identifiable)")
+        for n, e in d["estimates"].items()
+    )
+    print(f"| `sdab1` (180 V), `--branch up` | {_f(r['rms_before_deg'])} -> "
+          f"{_f(r['rms_after_deg'])} | {_f(rz['measured'])} / {_f(rz['model_before'])} / "
+          f"{_f(rz['model_after'])} | {_f(pk['measured'])} / {_f(pk['model_before'])} / "
+          f"{_f(pk['model_after'])} | {est} |")  # fmt: skip
+    print(
+        "\nOn the fine grid (25 % beyond each table, both sweeps), resonance [Hz] and peak "
+        "[deg/V] after calibration:"
+    )
+    for tid, dd in [*docs.items(), ("sdab1, --branch up", d)]:
+        z, p = dd["resonance_hz"], dd["peak_normalised_stroke_deg_per_V"]
+        print(
+            f"`{tid}` {_f(z['model_after_fine_grid'])} Hz, {_f(p['model_after_fine_grid'])};",
+            end=" ",
+        )
+    print()
+
     print("\n### Lift per wing at 170 Hz, 180 V against the measured 135 mg (footnote 12)\n")
     print("| model | mean lift [mg] | against 135 mg |")
     print("|---|---|---|")

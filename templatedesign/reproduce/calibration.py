@@ -172,7 +172,9 @@ class CalibrationResult:
 
 
 def _rms(r) -> float:
+    """RMS of the finite entries (NaN: no orbit there; see ``n_no_orbit``)."""
     r = np.asarray(r, float)
+    r = r[np.isfinite(r)]
     return float(np.sqrt(np.mean(r**2))) if r.size else math.nan
 
 
@@ -272,6 +274,8 @@ class _Problem:
                 for f, *found in zip(freqs, *sweeps, strict=True):
                     hit = at_v & np.isclose(t.f, f)
                     options = [o for o in found if o is not None]
+                    if not options:  # no orbit (a NaN residual: LM rejects such a step)
+                        options = [(math.nan, np.zeros(len(self.fit)))]
                     pp, dpp = min(options, key=lambda o: float(np.sum((o[0] - t.stroke[hit]) ** 2)))
                     model_pp[hit] = pp
                     J.extend([dpp] * int(hit.sum()))
@@ -279,7 +283,13 @@ class _Problem:
             rows[t.id] = model_pp
         for k in self.kins:
             x0 = self._x0.get((k.id,))
-            x, dx = self._orbit((k.id,), k.variant, values, k.frequency_hz, k.voltage_V, x0)
+            try:
+                x, dx = self._orbit((k.id,), k.variant, values, k.frequency_hz, k.voltage_V, x0)
+            except FloatingPointError:
+                r += [math.nan] * 3
+                J += [np.zeros(len(self.fit))] * 3
+                rows[k.id] = np.full(3, math.nan)
+                continue
             spp, dspp = _peak_to_peak(x[:, self.stroke_i], dx[:, self.stroke_i])
             hpp, dhpp = _peak_to_peak(x[:, self.hinge_i], dx[:, self.hinge_i])
             cphi = _first_harmonic_phase(x[:, self.stroke_i])
@@ -307,9 +317,7 @@ class _Problem:
             key = (t.id, v, direction) if j == 0 else None
             try:
                 x, dx = self._orbit(key, t.variant, values, freqs[i], v, x0)
-            except FloatingPointError:
-                if direction == "up":
-                    raise
+            except (FloatingPointError, np.linalg.LinAlgError):
                 x0 = None
                 continue
             x0 = x[0]
@@ -436,6 +444,7 @@ def calibrate(
             "rms_before_deg": _rms(b),
             "rms_after_deg": _rms(a),
             "rms_after_deg_per_V": _rms(a / t.volts),
+            "n_no_orbit": {"before": int(np.isnan(b).sum()), "after": int(np.isnan(a).sum())},
             "rows": [
                 {"line": int(ln), "voltage_V": float(v), "frequency_hz": float(f),
                  "measured_pp_deg": float(s), "model_before_pp_deg": float(m0),

@@ -156,6 +156,9 @@ def levenberg_marquardt(
     lam = 1e-3
     it, converged = 0, False
     message = "iteration limit" if max_iterations > 0 else "no iterations: the start's residuals"
+    if not math.isfinite(cost):
+        max_iterations = 0
+        message = "the residuals at the start are not all finite (no solution there)"
     for it in range(1, max_iterations + 1):  # noqa: B007
         A, g = J.T @ J, J.T @ r
         D = np.diag(np.maximum(np.diag(A), 1e-12 * max(np.diag(A).max(), 1e-300)))

@@ -137,6 +137,7 @@ def main() -> None:
     for label, cal in (
         ("default", []),
         ("calibrated on `sdab1`", ["--calibration", str(out / "sdab1.toml")]),
+        ("calibrated on `sdab1`, `--branch up`", ["--calibration", str(out / "sdab1_up.toml")]),
     ):
         d = _run(["simulate", "--preset", "sdab", *cal, "--frequency-hz", "170", "--json", *extra])
         lift = d["metrics"].get("mean_lift_mg")

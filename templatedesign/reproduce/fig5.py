@@ -172,7 +172,7 @@ def run(
         by_v = {}
         for v, (f, s) in _peaks(g, "stroke_deg_per_V").items():
             by_v[v] = {"resonance_hz": f, "peak_deg_per_V": s}
-            if v in down and down[v] != (f, s):  # the branches differ: report both
+            if v in down and not np.allclose(down[v], (f, s), rtol=1e-6):  # branches differ
                 by_v[v]["down"] = {"resonance_hz": down[v][0], "peak_deg_per_V": down[v][1]}
         models[name] = {
             "description": VARIANTS[name].description,

@@ -246,3 +246,38 @@ def test_sdab1_calibration_meets_the_bench():
         assert np.isfinite(lo) and np.isfinite(hi) and lo < hi
     assert res.residuals["sdab1"]["rms_after_deg"] < 0.5 * res.residuals["sdab1"]["rms_before_deg"]
     assert res.hysteresis_hz["sdab1"]["after"]
+
+
+def test_fig5_model_sweep_has_both_branches():
+    """fig5's model sweep goes up and down; the default SDAB has one orbit per frequency there,
+    so the branches agree (and the sweep up is the sweep of before: each from its neighbour)."""
+    from templatedesign.reproduce.fig5 import model_sweep
+
+    df = model_sweep("sdab", [180.0], [130.0, 140.0, 150.0])
+    assert set(df["branch"]) == {"up", "down"} and df["converged"].all()
+    up = df[df["branch"] == "up"].set_index("frequency_hz")["stroke_pp_deg"]
+    down = df[df["branch"] == "down"].set_index("frequency_hz")["stroke_pp_deg"]
+    np.testing.assert_allclose(up.to_numpy(), down.loc[up.index].to_numpy(), rtol=1e-6)
+    m = flapping_wing("sdab")
+    x0 = None
+    for f in (130.0, 140.0, 150.0):
+        ss = periodic_steady_state(m, m.initial_params(), PeriodicDrive.sinusoid(75.0, f), x0=x0)
+        x0 = np.concatenate([ss.q[0], ss.dq[0]])
+        assert up[f] == pytest.approx(np.degrees(2 * ss.amplitude(0)), rel=1e-12)
+
+
+def test_calibration_sets_refuse_a_conflicting_set(tmp_path):
+    from templatedesign.config.calibration_file import calibration_sets, load_calibration
+
+    f = tmp_path / "c.toml"
+    f.write_text("[model]\nk_phi = 40.0\nforce_amplitude = 80.0\n")
+    assert load_calibration(f) == {"k_phi": 40.0, "force_amplitude": 80.0}
+    assert calibration_sets(f, ["model.k_phi=40"]) == [
+        "model.k_phi=40.0",
+        "model.force_amplitude=80.0",
+    ]
+    with pytest.raises(ConfigError, match="both by the calibration file"):
+        calibration_sets(f, ["model.k_phi=31"])
+    f.write_text("[calibration]\npreset = 'sdab'\n")
+    with pytest.raises(ConfigError, match="no \\[model\\] table"):
+        load_calibration(f)

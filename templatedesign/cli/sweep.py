@@ -62,6 +62,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         metavar="STATUS",
         help="run recorded cases with this status again (e.g. --retry error)",
     )
+    p.add_argument(
+        "--force-unlock",
+        action="store_true",
+        help="take the results over even if their owner record names a sweep that looks alive "
+        "(only when that process is not a sweep of these results: two writers would mix)",
+    )
     p.add_argument("--summary", metavar="FILE.parquet", help="summarise a results file and exit")
     p.add_argument("--top", type=int, default=5, help="best designs shown (default 5)")
     p.add_argument("--sort", default="objective", help="column or metric of the best designs")
@@ -76,7 +82,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def run(args) -> int:
     """Run the subcommand; returns the exit code."""
     from ..errors import ConfigError
-    from ..sweep import load_sweep_file, read_results, run_sweep
+    from ..sweep import StoreWriteError, load_sweep_file, read_results, run_sweep
 
     console = stderr_console()
     if args.top < 0:
@@ -124,7 +130,10 @@ def run(args) -> int:
                 retry=args.retry,
                 progress=not (args.no_progress or args.json),
                 wait_workers=args.wait_workers,
+                force_unlock=args.force_unlock,
             )
+    except StoreWriteError as exc:  # a full disk, a folder turned read-only
+        return _write_failure(exc, sf, args, console)
     except KeyboardInterrupt:
         console.print(f"interrupted: the finished cases are in {args.out}; rerun to complete")
         raise
@@ -169,6 +178,26 @@ def run(args) -> int:
         },
     )
     return 1 if res.infrastructure_errors else 0
+
+
+def _write_failure(exc, sf, args, console) -> int:
+    """One message and the summary of what is recorded; exit 1 if this sweep recorded cases
+    (a partial run: a rerun resumes), else 2."""
+    import sys
+
+    import pandas as pd
+
+    print(f"templatedesign sweep: error: {exc}", file=sys.stderr, flush=True)
+    res = exc.result
+    table = res.table if res is not None else pd.DataFrame(columns=["case_id", "status", "ok"])
+    ids = {c.case_id for c in sf.cases}
+    df = table[table["case_id"].isin(ids)] if "case_id" in table else table
+    extra: dict[str, Any] = {"path": args.out, "error": str(exc)}
+    if res is not None:
+        extra.update(ran=res.ran, skipped=res.skipped, wall_s=res.wall_s, workers=res.workers)
+    args.report = False  # the disk that refused the results would refuse the report too
+    _report(df, args, console, extra=extra)
+    return 1 if len(df) else 2
 
 
 def _check_sort(df, by: str, saved: str = " (the results are saved)") -> None:

@@ -68,7 +68,13 @@ __all__ = [
 
 
 def load_config(path: str | Path | None) -> dict[str, Any]:
-    """Read a TOML file into a raw mapping (an empty mapping when ``path`` is None)."""
+    """Read a TOML file into a raw mapping (an empty mapping when ``path`` is None).
+
+    A relative ``model_factory = "path/to/file.py:function"`` is made absolute against the
+    folder of the config file (not the folder the command runs in), so that a config names the
+    same model file wherever it is run from. (A config is code: its model factory is imported
+    and run. Run only configs from sources you trust.)
+    """
     if path is None:
         return {}
     p = Path(path)
@@ -77,7 +83,7 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
     if not p.is_file():
         raise ConfigError(f"config file not found: {p}", fix="check the path given to --config")
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        return _factory_beside(tomllib.loads(p.read_text(encoding="utf-8")), p)
     except OSError as exc:
         raise ConfigError(
             f"cannot read the file ({exc.strerror or exc})", where=str(p), fix="check it"
@@ -94,6 +100,17 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
         ) from None
     except UnicodeDecodeError:
         raise ConfigError("not a UTF-8 text file", where=str(p)) from None
+
+
+def _factory_beside(raw: dict[str, Any], config: Path) -> dict[str, Any]:
+    """``raw`` with a relative ``model_factory`` file path made absolute against ``config``'s
+    folder (module paths, absolute and ``~`` paths are kept)."""
+    spec = raw.get("model_factory")
+    if isinstance(spec, str) and ":" in spec:
+        target, name = spec.rsplit(":", 1)
+        if target.endswith(".py") and not Path(target).expanduser().is_absolute():
+            raw["model_factory"] = f"{(config.resolve().parent / target).as_posix()}:{name}"
+    return raw
 
 
 def load(

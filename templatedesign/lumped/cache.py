@@ -18,7 +18,14 @@ Every record is validated against its schema and every file against its recorded
 the process with SIGBUS). Anything damaged, truncated, foreign or unreadable is rebuilt and
 replaced; when the cache folder is not writable, libraries are compiled into a temporary folder
 for this process and a notice says so. A library that cannot be compiled at all leaves the caller
-with the interpreted functions, with a notice on stderr (once per process).
+with the interpreted functions, with a notice on stderr (once per process). Each library's record
+holds the tag it is filed under and the SHA-256 of the C source it was compiled from: a library
+and record copied or swapped from another entry are rebuilt, never loaded.
+
+The cache is only trusted when only its user can write it, as ssh does with its keys: a cache
+folder owned by another user, or writable by group or others, is refused for a private temporary
+cache of this process (with a notice on stderr), and a file or entry folder inside it that is
+not owned by the user or writable by others is rebuilt and replaced, never read.
 
 Compile knobs (environment variables, :func:`compile_settings`): ``TEMPLATEDESIGN_COMPILE=0``
 never compiles, ``TEMPLATEDESIGN_CC`` names the compiler, ``TEMPLATEDESIGN_COMPILE_TIMEOUT`` is
@@ -59,6 +66,7 @@ __all__ = [
     "store_functions",
     "file_record",
     "file_tag",
+    "untrusted",
     "compile_settings",
     "CompileSettings",
     "COMPILE_FLAGS",
@@ -77,6 +85,8 @@ _externals: dict[str, dict[str, ca.Function]] = {}
 _compile_failed: set[str] = set()
 _noticed: set[str] = set()
 _scratch: list[Path] = []
+_private: list[Path] = []
+_checked: dict[str, Path] = {}
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
@@ -92,9 +102,67 @@ def file_tag(text: str) -> str:
 
 
 def cache_dir() -> Path:
-    """Directory of the on-disk cache."""
+    """Directory of the on-disk cache (``$TEMPLATEDESIGN_CACHE``, else
+    ``~/.cache/templatedesign``), checked once per process.
+
+    A folder that is not owned by this user, or that group or others may write, is not used: a
+    private temporary folder of this process takes its place, and a notice on stderr says why
+    (anyone who can write the cache could put code there that this process would load).
+    """
     env = os.environ.get("TEMPLATEDESIGN_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "templatedesign"
+    want = Path(env) if env else Path.home() / ".cache" / "templatedesign"
+    got = _checked.get(str(want))
+    if got is not None:
+        return got
+    if not want.exists():
+        try:
+            want.mkdir(parents=True, mode=0o700)
+        except OSError:  # cannot be created: the writers find out and say so
+            return want
+    why = untrusted(want)
+    if why is None:
+        _checked[str(want)] = want
+        return want
+    if not _private:
+        _private.append(Path(tempfile.mkdtemp(prefix="templatedesign-cache-")))
+    _notice(
+        f"untrusted:{want}",
+        f"not using the cache folder {want}: it is {why} (anyone who can write it could put "
+        f"code there); using a private temporary cache {_private[0]} for this run. Use a folder "
+        "of your own that only you can write (chmod go-w), or set TEMPLATEDESIGN_CACHE.",
+    )
+    _checked[str(want)] = _private[0]
+    return _private[0]
+
+
+def untrusted(path: Path) -> str | None:
+    """Why the cache may not trust ``path`` (a file or folder), or ``None``.
+
+    Parameters
+    ----------
+    path : Path
+        A missing path is trusted (it is created by this process).
+
+    Returns
+    -------
+    str or None
+        E.g. ``"owned by user 1000, not by you (0)"`` or ``"writable by group and others (mode
+        0777)"``.
+    """
+    if os.name != "posix":  # pragma: no cover - no owner and mode bits to go by
+        return None
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return f"not readable ({exc.strerror or exc})"
+    if st.st_uid != os.getuid():
+        return f"owned by user {st.st_uid}, not by you ({os.getuid()})"
+    if st.st_mode & 0o022:
+        who = " and ".join(w for w, bit in (("group", 0o020), ("others", 0o002)) if st.st_mode & bit)
+        return f"writable by {who} (mode {st.st_mode & 0o7777:04o})"
+    return None
 
 
 def _notice(key: str, text: str) -> None:
@@ -119,13 +187,18 @@ def _matches(path: Path, record: Any) -> bool:
     try:
         if not isinstance(record, dict) or path.stat().st_size != record.get("size"):
             return False
+        if untrusted(path) is not None:
+            return False
         return file_record(path)["sha256"] == record.get("sha256")
     except OSError:
         return False
 
 
 def _read_meta(path: Path, check: Callable[[dict[str, Any]], bool]) -> dict[str, Any] | None:
-    """A JSON record that passes ``check`` (its schema), else ``None``."""
+    """A JSON record that passes ``check`` (its schema), else ``None`` (also when the file may be
+    written by others: :func:`untrusted`)."""
+    if untrusted(path) is not None:
+        return None
     try:
         meta = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
@@ -182,6 +255,8 @@ def load_functions(
 ) -> tuple[dict[str, ca.Function], dict[str, list[str]]] | None:
     """The functions stored in the cache folder ``path``, or ``None`` (missing, damaged, or
     recorded under another ``key``: a folder copied or swapped from another model's entry)."""
+    if untrusted(path) is not None:
+        return None
     meta = _read_meta(path / "meta.json", _functions_schema)
     if meta is None or (key is not None and meta.get("key") != key):
         return None
@@ -203,7 +278,7 @@ def store_functions(
 ) -> None:
     """Store functions in the cache folder ``path`` atomically (replacing a damaged entry); the
     record holds ``key`` (the model's content hash), which :func:`load_functions` checks."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=".tmp-"))
     try:
         for name, fn in fns.items():
@@ -246,14 +321,26 @@ def _lib_schema(meta: dict[str, Any]) -> bool:
     )
 
 
-def _lib_ok(lib: Path, names: list[str]) -> bool:
+def _lib_ok(lib: Path, names: list[str], source: str) -> bool:
+    """The library ``lib`` and its record are whole, filed under their own tag and made from
+    ``source`` (else missing, damaged, or another entry's: rebuild)."""
     meta = _read_meta(lib.with_suffix(".meta.json"), _lib_schema)
-    return meta is not None and meta["functions"] == names and _matches(lib, meta["library"])
+    return (
+        meta is not None
+        and meta["functions"] == names
+        and meta.get("tag") == lib.stem
+        and meta.get("source_sha256") == _sha256(source)
+        and _matches(lib, meta["library"])
+    )
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _writable(folder: Path) -> bool:
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
         fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-check-")
         os.close(fd)
         os.unlink(probe)
@@ -378,6 +465,14 @@ def compiled_external(
     if timeout_s is not None:
         settings = CompileSettings(timeout_s=timeout_s, jobs=settings.jobs, opt=settings.opt)
     folder = cache_dir() / "compiled"
+    why = untrusted(folder)
+    if why is not None:
+        _notice(
+            f"untrusted:{folder}",
+            f"not using {folder}: it is {why}; compiling into a private temporary folder for "
+            "this run (chmod go-w it, or remove it: it is made again)",
+        )
+        folder = _scratch_dir()
     jobs: list[_Job] = []
     for f in functions:
         source = _c_source([f])
@@ -395,7 +490,7 @@ def compiled_external(
             )
             for job in todo:
                 job.lib = _scratch_dir() / f"{job.tag}.so"
-            todo = [job for job in todo if not _lib_ok(job.lib, [job.fn.name()])]
+            todo = [job for job in todo if not _lib_ok(job.lib, [job.fn.name()], job.source)]
         with ThreadPoolExecutor(max_workers=min(settings.jobs, max(1, len(todo)))) as pool:
             list(pool.map(lambda job: _compile_job(cc, job, settings.timeout_s), todo))
     out: dict[str, ca.Function] = {}
@@ -426,7 +521,7 @@ def _needs_compiling(job: _Job, folder: Path, settings: CompileSettings) -> bool
     job.lib = folder / f"{job.tag}.so"
     if job.tag in _externals or job.tag in _compile_failed:
         return False
-    if _lib_ok(job.lib, [job.fn.name()]):  # else missing, damaged, foreign: rebuild
+    if _lib_ok(job.lib, [job.fn.name()], job.source):  # else missing, damaged, foreign: rebuild
         return False
     record = _failure_record(job.lib)
     meta = _read_meta(record, lambda m: isinstance(m.get("reason"), str))
@@ -522,7 +617,7 @@ def _compile(
     The compiler runs in its own process group, so that on a timeout its subprocesses (``cc1``)
     are stopped with it.
     """
-    lib.parent.mkdir(parents=True, exist_ok=True)
+    lib.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
         src = Path(tmp) / "generated.c"
         src.write_text(source)
@@ -543,6 +638,8 @@ def _compile(
             raise subprocess.CalledProcessError(proc.returncode, cmd, stdout, stderr)
         meta = {
             "schema": _SCHEMA,
+            "tag": lib.stem,  # the entry this library belongs to, and what it was made from
+            "source_sha256": _sha256(source),
             "library": file_record(out),
             "functions": names,
             "flags": list(flags),

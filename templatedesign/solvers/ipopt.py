@@ -57,8 +57,13 @@ def ipopt_solver(
     Returns
     -------
     casadi.Function
+
+    Notes
+    -----
+    IPOPT reads no options file (``option_file_name`` is empty unless ``options`` name one): a
+    stray ``ipopt.opt`` in the working folder would otherwise change the solve silently.
     """
-    opts = dict(options)
+    opts = {"ipopt.option_file_name": "", **options}
     for k, v in (warm or {}).items():
         if warm_overrides or k == "ipopt.warm_start_init_point":
             opts[k] = v

@@ -4,6 +4,11 @@ The list is IPOPT's documentation of its registered options (name, type, range, 
 asked of the IPOPT bundled with CasADi once and kept in the cache folder (one file per CasADi
 version). :func:`check_ipopt_options` then refuses an unknown option (suggesting near names), a
 value of the wrong type, out of range or not among the allowed values, before any solver is built.
+
+A config is code, but IPOPT options are refused where they would reach outside the solve: the
+options that write or read files (:data:`REFUSED_OPTIONS`: ``output_file``, ``option_file_name``,
+``print_options_documentation``, ...) and any value with a line break or another control
+character (IPOPT would take it as more than one line of its options).
 """
 
 from __future__ import annotations
@@ -21,7 +26,20 @@ import tempfile
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["ipopt_option_table", "check_ipopt_options"]
+__all__ = ["ipopt_option_table", "check_ipopt_options", "REFUSED_OPTIONS"]
+
+#: IPOPT options a config may not set: they write files (``output_file``, and the documentation
+#: printers), or read an options file, which :func:`~.ipopt.ipopt_solver` turns off.
+REFUSED_OPTIONS = {
+    "output_file": "it writes a file of IPOPT's choosing",
+    "file_print_level": "it only matters for output_file, which is refused",
+    "file_append": "it only matters for output_file, which is refused",
+    "option_file_name": "it reads an options file (templatedesign never reads one)",
+    "print_options_documentation": "it prints IPOPT's whole documentation",
+    "print_options_mode": "it only matters for print_options_documentation",
+    "print_advanced_options": "it only matters for print_options_documentation",
+}
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 _SCHEMA = 1
 _table: dict[str, dict[str, Any]] = {}
@@ -139,8 +157,12 @@ def ipopt_option_table() -> dict[str, dict[str, Any]]:
 
     from ..lumped.cache import cache_dir
 
+    from ..lumped.cache import untrusted
+
     path = cache_dir() / f"ipopt-options-{ca.__version__}.json"
     try:
+        if untrusted(path) is not None:  # written by someone else: ask IPOPT again
+            raise OSError(path)
         doc = json.loads(path.read_text(encoding="utf-8"))
         if doc.get("schema") == _SCHEMA and _valid(doc.get("options")):
             _table.update(doc["options"])
@@ -192,6 +214,22 @@ def check_ipopt_options(options: Mapping[str, Any], where: str = "solver.ipopt")
 
     if not options:
         return
+    for name, value in options.items():
+        at = f"{where}.{name}"
+        bare = str(name).removeprefix("ipopt.")
+        if bare in REFUSED_OPTIONS:
+            raise ConfigError(
+                f"IPOPT option {bare!r} cannot be set from a config: {REFUSED_OPTIONS[bare]}",
+                where=at,
+                fix="drop it (the solver's log goes to the terminal with print_level)",
+            )
+        if _CONTROL.search(str(name)) or (isinstance(value, str) and _CONTROL.search(value)):
+            raise ConfigError(
+                f"{value!r}: an IPOPT option or value may not hold a line break or another "
+                "control character",
+                where=at,
+                fix="give the value on one line",
+            )
     table = ipopt_option_table()
     if not table:
         return

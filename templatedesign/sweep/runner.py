@@ -8,7 +8,7 @@ import signal
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +17,7 @@ import pandas as pd
 
 from .cases import Case, expand_cases
 from .executors import DaskExecutor, Executor, LocalExecutor
-from .store import INFRASTRUCTURE_ERROR, ResultStore, read_results
+from .store import INFRASTRUCTURE_ERROR, ResultStore, StoreWriteError, read_results
 
 __all__ = ["SweepResult", "run_sweep", "SweepInterrupted", "sweep_fingerprint"]
 
@@ -85,35 +85,60 @@ def _chunks(cases: Sequence[Case], size: int) -> list[list[dict[str, Any]]]:
     return [plain[i : i + size] for i in range(0, len(plain), size)]
 
 
-@contextmanager
-def _stop_on_signals():
-    """SIGINT/SIGTERM ask the sweep to stop after the cases in progress; a second one raises.
+class _Signals:
+    """SIGINT/SIGTERM while a sweep runs and until its final export is written.
 
-    Raising from the handler at once could interrupt the solver inside a case (which would then
-    report a bogus failure), so the first signal only sets a flag that the runner polls.
+    While cases run, the first signal only asks the sweep to stop after the cases in progress (a
+    flag the runner polls: raising at once could interrupt the solver inside a case, which would
+    then report a bogus failure); a second one raises :class:`SweepInterrupted` and marks the
+    sweep *aborted*, so that no row finished from then on is committed (its solve may have been
+    cut short). During the final export a first signal is noted and the export finishes; a
+    second one stops it (the database holds every row; a rerun exports). The previous handlers
+    come back only when the export is done.
     """
-    flag = {"stop": False}
 
-    def handler(signum, frame):
-        if flag["stop"]:
+    def __init__(self) -> None:
+        self.stopped = False
+        self.aborted = False
+        self._exporting = 0  # signals seen since the final export began, plus one
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _Signals:
+        try:
+            self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        except ValueError:  # not the main thread: leave signals alone
+            self._old = {}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+    def exporting(self) -> None:
+        """The cases are over: what follows is the final export."""
+        self._exporting = 1
+
+    def _handle(self, signum, frame) -> None:
+        if self._exporting:
+            self._exporting += 1
+            if self._exporting > 2:
+                raise SweepInterrupted(f"signal {signum} during the export")
+            print(
+                "writing the results file: a moment (again to stop at once; every case is in "
+                "the database and a rerun exports it)",
+                file=sys.stderr,
+                flush=True,
+            )
+            return
+        if self.stopped:
+            self.aborted = True
             raise SweepInterrupted(f"signal {signum}")
-        flag["stop"] = True
+        self.stopped = True
         print(
             "stopping: the cases in progress finish and are recorded (again to stop at once)",
             file=sys.stderr,
             flush=True,
         )
-
-    try:
-        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread: leave signals alone
-        yield lambda: False
-        return
-    try:
-        yield lambda: flag["stop"]
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def sweep_fingerprint(cases: Sequence[Case]) -> str:
@@ -140,6 +165,7 @@ def run_sweep(
     export_interval_s: float = 10.0,
     max_attempts: int = 3,
     wait_workers: float | None = None,
+    force_unlock: bool = False,
 ) -> SweepResult:
     """Solve many design problems, locally or on Dask, committing one row per case to ``out``.
 
@@ -180,6 +206,9 @@ def run_sweep(
         ``infrastructure_error``.
     wait_workers : float, optional
         With a Dask scheduler: give up when no worker has joined after this long [s].
+    force_unlock : bool
+        Take ``out`` over even when its owner record names a sweep that looks alive (a warning
+        on stderr; see :class:`~templatedesign.sweep.ResultStore`).
 
     Returns
     -------
@@ -191,50 +220,70 @@ def run_sweep(
         On SIGINT/SIGTERM, after committing the rows finished so far.
     StoreBusyError
         Another live process is writing ``out``.
+    StoreWriteError
+        The database or the final export could not be written (a full disk, a read-only folder);
+        its ``result`` is the partial :class:`SweepResult` (the cases committed before are kept;
+        a failing *periodic* export only prints a notice and the sweep goes on).
     """
     if cases is None:
         cases = expand_cases(base or {}, grid=grid, cases=explicit)
     if max_attempts < 1:
         raise ValueError(f"max_attempts = {max_attempts}: need at least 1")
-    store = ResultStore(
-        out,
-        export_interval_s=export_interval_s,
-        retry=retry,
-        owner=None if out is None else sweep_fingerprint(cases),
-    )
-    try:
-        done = store.done
-        todo = [c for c in cases if c.case_id not in done]
-    except BaseException:
-        store.close()
-        raise
-    skipped = len(cases) - len(todo)
-    t0 = time.perf_counter()
-    counts = {"ran": 0, "failed": 0, "infra": 0, "requeued": 0}
-    own = executor is None
-    try:
-        if executor is None and not todo:  # nothing to run: no workers to start
-            executor = LocalExecutor(1)
-        elif executor is None:
-            if scheduler is not None or dask_local is not None:
-                executor = DaskExecutor(
-                    address=scheduler, local_workers=dask_local, wait_workers=wait_workers
-                )
-            else:
-                executor = LocalExecutor(workers)
-        if todo:
-            with _stop_on_signals() as stop, _progress(progress, len(todo)) as advance:
-                _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts)
-                if stop():
-                    raise SweepInterrupted(f"stopped after {counts['ran']} of {len(todo)} cases")
-    finally:
+    with _Signals() as signals:
+        store = ResultStore(
+            out,
+            export_interval_s=export_interval_s,
+            retry=retry,
+            owner=None if out is None else sweep_fingerprint(cases),
+            force_unlock=force_unlock,
+        )
         try:
-            store.close()
+            done = store.done
+            todo = [c for c in cases if c.case_id not in done]
+        except BaseException:
+            with suppress(StoreWriteError):
+                store.close()
+            raise
+        skipped = len(cases) - len(todo)
+        t0 = time.perf_counter()
+        counts = {"ran": 0, "failed": 0, "infra": 0, "requeued": 0}
+        own = executor is None
+        failure: StoreWriteError | None = None
+        try:
+            if executor is None and not todo:  # nothing to run: no workers to start
+                executor = LocalExecutor(1)
+            elif executor is None:
+                if scheduler is not None or dask_local is not None:
+                    executor = DaskExecutor(
+                        address=scheduler, local_workers=dask_local, wait_workers=wait_workers
+                    )
+                else:
+                    executor = LocalExecutor(workers)
+            if todo:
+                with _progress(progress, len(todo)) as advance:
+                    try:
+                        _run(store, executor, todo, warm, chunk, signals, advance, max_attempts,
+                             counts)  # fmt: skip
+                    except StoreWriteError as exc:  # the database cannot be written any more
+                        failure = exc
+                if signals.stopped and failure is None:
+                    raise SweepInterrupted(f"stopped after {counts['ran']} of {len(todo)} cases")
         finally:
-            if own and executor is not None:
-                executor.close()
-    return SweepResult(
-        read_results(out) if out is not None else store.table(),
+            leaving = sys.exc_info()[1]  # an exception on its way out (an interrupt)
+            try:
+                if own and executor is not None:
+                    executor.close()
+            finally:
+                signals.exporting()
+                try:
+                    store.close()
+                except StoreWriteError as exc:
+                    if leaving is not None:  # say it, and let the interrupt go on
+                        print(f"templatedesign: {exc}", file=sys.stderr, flush=True)
+                    else:
+                        failure = failure or exc
+    result = SweepResult(
+        _table(out, store),
         counts["ran"],
         skipped,
         counts["failed"],
@@ -244,10 +293,36 @@ def run_sweep(
         counts["infra"],
         counts["requeued"],
     )
+    if failure is not None:
+        failure.result = result
+        raise failure
+    return result
 
 
-def _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts) -> None:
-    """Hand out the cases; re-queue those lost to the machinery, at most ``max_attempts`` runs."""
+def _table(out, store: ResultStore) -> pd.DataFrame:
+    if out is None:
+        return store.table()
+    try:
+        return read_results(out)
+    except StoreWriteError:  # cannot even open the database to read: nothing to show
+        return pd.DataFrame(columns=["case_id", "case_index", "status", "success"])
+
+
+def _run(store, executor, todo, warm, chunk, signals, advance, max_attempts, counts) -> None:
+    """Hand out the cases; re-queue those lost to the machinery, at most ``max_attempts`` runs.
+
+    Once the sweep is aborted (a second signal), no row is committed: the solve of a case in
+    progress may have been cut short by the signal, and a made-up failure must not be recorded.
+    """
+
+    def stop() -> bool:
+        return signals.stopped
+
+    def add(rows) -> None:
+        if signals.aborted:
+            raise SweepInterrupted("stopped at once")
+        store.add(rows)
+
     by_id = {c.case_id: c for c in todo}
     charged: dict[str, int] = {}
     queue = list(todo)
@@ -271,7 +346,7 @@ def _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts
                 keep.append(row)
             if keep:
                 progressed = True
-                store.add(keep)
+                add(keep)
                 bad = sum(1 for r in keep if not r.get("ok", False))
                 counts["ran"] += len(keep)
                 counts["failed"] += bad
@@ -292,7 +367,7 @@ def _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts
                     )
                     for cid in give_up
                 ]
-                store.add(rows)
+                add(rows)
                 counts["ran"] += len(rows)
                 counts["failed"] += len(rows)
                 counts["infra"] += len(rows)
@@ -303,9 +378,13 @@ def _run(store, executor, todo, warm, chunk, stop, advance, max_attempts, counts
     if queue and stop():  # interrupted while cases waited for another attempt: record them
         from .worker import failure_row
 
-        store.add(
-            failure_row(asdict(by_id[c.case_id]), INFRASTRUCTURE_ERROR, "worker or cluster lost")
-            for c in queue
+        add(
+            [
+                failure_row(
+                    asdict(by_id[c.case_id]), INFRASTRUCTURE_ERROR, "worker or cluster lost"
+                )
+                for c in queue
+            ]
         )
 
 

@@ -20,11 +20,15 @@ is imported into the database (journal rows win) and removed.
 
 from __future__ import annotations
 
+import errno
+import glob
 import json
 import math
 import os
 import socket
 import sqlite3
+import sys
+import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
@@ -37,6 +41,7 @@ from ..errors import DataFormatError, UserInputError
 __all__ = [
     "ResultStore",
     "StoreBusyError",
+    "StoreWriteError",
     "read_results",
     "database_path",
     "journal_path",
@@ -50,8 +55,52 @@ _SCHEMA = 1
 _BATCH = 2000  # rows per Parquet row group (and per read of the database)
 
 
+#: An owner whose heartbeat is older than this is gone [s] (a live sweep beats every 30 s).
+STALE_OWNER_S = 600.0
+_HEARTBEAT_S = 30.0
+
+
 class StoreBusyError(UserInputError):
     """Another live sweep is writing the same results."""
+
+
+class StoreWriteError(UserInputError):
+    """The results database or the Parquet file cannot be written (a full disk, a read-only
+    folder); the cases committed before are kept.
+
+    Attributes
+    ----------
+    result : object or None
+        The partial :class:`~templatedesign.sweep.SweepResult` when raised by
+        :func:`~templatedesign.sweep.run_sweep` (``None`` otherwise).
+    """
+
+    result = None
+
+
+_WRITE_FAILURES = ("full", "readonly", "read-only", "disk i/o", "unable to open")
+
+
+def _is_write_failure(exc: BaseException) -> bool:
+    text = str(exc).lower()
+    return isinstance(exc, sqlite3.OperationalError) and any(w in text for w in _WRITE_FAILURES)
+
+
+def _ro_uri(path: Path) -> str:
+    """The read-only SQLite URI of ``path``: any legal file name (``#``, ``?``, ``%``, spaces,
+    non-ASCII) percent-encoded, so that SQLite opens exactly that file."""
+    return path.resolve().as_uri() + "?mode=ro"
+
+
+def _process_start(pid: int) -> str | None:
+    """When process ``pid`` of this machine started (boot id and clock ticks), or ``None``."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        ticks = stat.rsplit(")", 1)[1].split()[19]
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+    except (OSError, IndexError):
+        return None
+    return f"{boot}:{ticks}"
 
 
 def journal_path(path: str | Path) -> Path:
@@ -224,6 +273,20 @@ def _alive(pid: int, host: str) -> bool:
     return True
 
 
+def _live_owner(pid: Any, host: Any, heartbeat: Any, started: Any) -> bool:
+    """Whether an owner record names a sweep that is still running."""
+    if not isinstance(pid, int) or not isinstance(host, str):
+        return False
+    if time.time() - float(heartbeat or 0.0) >= STALE_OWNER_S:
+        return False  # a live sweep beats every 30 s
+    if host != socket.gethostname():
+        return True  # cannot look at its process: the heartbeat decides
+    if not _alive(pid, host):
+        return False
+    now = _process_start(pid)
+    return started is None or now is None or now == started  # else a reused process id
+
+
 class ResultStore:
     """The rows of a sweep, committed one by one and exported to ``path`` (when given).
 
@@ -245,11 +308,16 @@ class ResultStore:
     synchronous : {"NORMAL", "FULL"}
         SQLite's ``synchronous`` setting: ``"NORMAL"`` (a commit survives a killed process) or
         ``"FULL"`` (it also survives a crash of the operating system; about 20x slower commits).
+    force_unlock : bool
+        With ``owner``: take the results over even from an owner that looks alive (a warning on
+        stderr).
 
     Raises
     ------
     StoreBusyError
         ``owner`` is given and another live process owns the database.
+    StoreWriteError
+        The database cannot be written (a full disk, a read-only folder).
     DataFormatError
         The database or an old journal is damaged.
     """
@@ -263,6 +331,7 @@ class ResultStore:
         owner: str | None = None,
         readonly: bool = False,
         synchronous: str = "NORMAL",
+        force_unlock: bool = False,
     ) -> None:
         if synchronous not in ("NORMAL", "FULL"):
             raise ValueError(f"synchronous = {synchronous!r}: use 'NORMAL' or 'FULL'")
@@ -277,19 +346,43 @@ class ResultStore:
         self._export_cost = 0.0
         self._columns: dict[str, str | None] = {}
         self._empty = False
+        self._beat: tuple[threading.Event, threading.Thread] | None = None
+        self._export_failed: str | None = None
         self._db = self._connect()
         try:
             self._load_columns()
             if owner is not None:
-                self.claim(owner)
+                self.claim(owner, force=force_unlock)
             if not readonly and self.path is not None:
                 self._remove_stale_temporaries()
                 self._migrate()
         except sqlite3.DatabaseError as exc:
             self._db.close()
-            raise self._damaged(exc) from None
+            raise self._db_error(exc) from None
+        if not readonly and self.path is not None and len(self) and not self.exported():
+            self._dirty = True  # an earlier run stopped before its export: bring it up to date
 
     # -- database -------------------------------------------------------------------------------
+
+    def _db_error(self, exc: Exception) -> UserInputError:
+        return self._write_error(exc) if _is_write_failure(exc) else self._damaged(exc)
+
+    def _write_error(self, exc: BaseException, *, export: bool = False) -> StoreWriteError:
+        db = database_path(self.path) if self.path else ":memory:"
+        why = getattr(exc, "strerror", None) or str(exc)
+        if export:
+            return StoreWriteError(
+                f"cannot write the results file ({why})",
+                where=str(self.path),
+                fix=f"free some space or make the folder writable, then rerun the same command: "
+                f"every finished case is in the database {db} and is exported then",
+            )
+        return StoreWriteError(
+            f"cannot write the sweep's results database ({why})",
+            where=str(db),
+            fix="free some space or make the folder writable (or choose another --out), then "
+            "rerun the same command: the cases recorded so far are kept",
+        )
 
     def _damaged(self, exc: Exception) -> DataFormatError:
         db = database_path(self.path) if self.path else ":memory:"
@@ -311,7 +404,7 @@ class ResultStore:
                 )
         try:
             if self._readonly and self.path is not None:
-                db = sqlite3.connect(f"file:{target}?mode=ro", uri=True, timeout=30)
+                db = sqlite3.connect(_ro_uri(Path(target)), uri=True, timeout=30)
             else:
                 if self.path is not None:
                     try:
@@ -339,6 +432,9 @@ class ResultStore:
                     f"INSERT OR IGNORE INTO meta VALUES ('schema', '{_SCHEMA}');"
                     "COMMIT;"
                 )
+                cols = {r[1] for r in db.execute("PRAGMA table_info(owner)")}
+                if "started" not in cols:  # the owner's process start (a reused pid is stale)
+                    db.execute("ALTER TABLE owner ADD COLUMN started TEXT")
             elif db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0] == 0:
                 self._empty = True  # being created by its writer right now: no rows yet
                 return db
@@ -346,12 +442,8 @@ class ResultStore:
                 None,
             )
         except sqlite3.OperationalError as exc:
-            if "readonly" in str(exc) or "unable to open" in str(exc):
-                raise UserInputError(
-                    f"cannot write the sweep's results database ({exc})",
-                    where=target,
-                    fix="choose an --out in a folder you can write",
-                ) from None
+            if _is_write_failure(exc):
+                raise self._write_error(exc) from None
             raise self._damaged(exc) from None
         except sqlite3.DatabaseError as exc:
             raise self._damaged(exc) from None
@@ -369,7 +461,7 @@ class ResultStore:
     def _remove_stale_temporaries(self) -> None:
         """Remove export files left by a process killed while exporting (``.NAME.PID.tmp``)."""
         assert self.path is not None
-        for tmp in self.path.parent.glob(f".{self.path.name}.*.tmp"):
+        for tmp in self.path.parent.glob(f".{glob.escape(self.path.name)}.*.tmp"):
             pid = tmp.name[len(self.path.name) + 2 : -4]
             if pid.isdigit() and not _alive(int(pid), socket.gethostname()):
                 tmp.unlink(missing_ok=True)
@@ -390,23 +482,42 @@ class ResultStore:
             self.export()
             journal.unlink(missing_ok=True)
 
-    def claim(self, sweep: str) -> None:
+    def claim(self, sweep: str, *, force: bool = False) -> None:
         """Register this process as the writer of ``sweep``; refuse if another live one is.
+
+        An owner record is live when its process runs (on this machine: the process of that
+        number started when the owner's did) and its heartbeat is younger than
+        :data:`STALE_OWNER_S`; on another machine the heartbeat alone decides.
+
+        Parameters
+        ----------
+        sweep : str
+            Fingerprint of the sweep.
+        force : bool
+            Take the results over from a live owner too, with a warning on stderr.
 
         Raises
         ------
         StoreBusyError
-            The owner record names another process that is alive (or, on another host, that has
-            written within the last 10 minutes).
+            The owner record names another process that is live (and ``force`` is false).
         """
         me = (os.getpid(), socket.gethostname())
         with self._db:
             self._db.execute("BEGIN IMMEDIATE")
-            cur = self._db.execute("SELECT sweep, pid, host, heartbeat FROM owner").fetchone()
-            if cur is not None and (cur[1], cur[2]) != me:
-                other, pid, host, beat = cur
-                fresh = host == me[1] or time.time() - (beat or 0) < 600
-                if pid is not None and _alive(pid, host) and fresh:
+            cur = self._db.execute(
+                "SELECT sweep, pid, host, heartbeat, started FROM owner"
+            ).fetchone()
+            if cur is not None and (cur[1], cur[2]) != me and _live_owner(*cur[1:]):
+                other, pid, host = cur[:3]
+                if force:
+                    print(
+                        f"templatedesign: warning: taking over {self.path} from process {pid} on "
+                        f"{host} (--force-unlock); if that sweep is still running, two sweeps "
+                        "now write these results",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                else:
                     what = (
                         "this sweep is already running"
                         if other == sweep
@@ -415,18 +526,55 @@ class ResultStore:
                     raise StoreBusyError(
                         f"{what} (process {pid} on {host})",
                         where=str(self.path),
-                        fix="wait for it to finish, or give this sweep another --out",
+                        fix="wait for it to finish, or give this sweep another --out; if that "
+                        "process is not a sweep of these results, rerun with --force-unlock",
                     )
             self._db.execute(
-                "INSERT OR REPLACE INTO owner VALUES (1, ?, ?, ?, ?)", (sweep, *me, time.time())
+                "INSERT OR REPLACE INTO owner (id, sweep, pid, host, heartbeat, started)"
+                " VALUES (1, ?, ?, ?, ?, ?)",
+                (sweep, *me, time.time(), _process_start(me[0])),
             )
         self._owner = sweep
+        self._start_heartbeat()
+
+    def _start_heartbeat(self) -> None:
+        """Renew the owner's heartbeat every 30 s from a thread (its own connection)."""
+        if self.path is None or self._beat is not None:
+            return
+        stop = threading.Event()
+        target = str(database_path(self.path))
+
+        def beat() -> None:
+            db = None
+            while not stop.wait(_HEARTBEAT_S):
+                try:
+                    db = db or sqlite3.connect(target, timeout=5)
+                    with db:
+                        db.execute(
+                            "UPDATE owner SET heartbeat = ? WHERE pid = ? AND host = ?",
+                            (time.time(), os.getpid(), socket.gethostname()),
+                        )
+                except sqlite3.Error:
+                    pass  # busy or full: the next beat tries again
+            if db is not None:
+                db.close()
+
+        thread = threading.Thread(target=beat, name="sweep-heartbeat", daemon=True)
+        thread.start()
+        self._beat = (stop, thread)
 
     def _release(self) -> None:
-        with self._db:
-            self._db.execute(
-                "DELETE FROM owner WHERE pid = ? AND host = ?", (os.getpid(), socket.gethostname())
-            )
+        if self._beat is not None:
+            self._beat[0].set()
+            self._beat = None
+        try:
+            with self._db:
+                self._db.execute(
+                    "DELETE FROM owner WHERE pid = ? AND host = ?",
+                    (os.getpid(), socket.gethostname()),
+                )
+        except sqlite3.Error:
+            pass  # e.g. a full disk: the next run finds this process gone
 
     # -- rows -----------------------------------------------------------------------------------
 
@@ -495,7 +643,7 @@ class ResultStore:
                 if self._owner is not None:
                     self._db.execute("UPDATE owner SET heartbeat = ?", (time.time(),))
         except sqlite3.DatabaseError as exc:
-            raise self._damaged(exc) from None
+            raise self._db_error(exc) from None
         self._dirty = True
         self.maybe_export()
 
@@ -521,7 +669,18 @@ class ResultStore:
         """Export if the last export is long enough ago (at most ~10 % of the time exporting)."""
         wait = max(self.export_interval_s, 10.0 * self._export_cost)
         if self._dirty and time.monotonic() - self._last_export >= wait:
-            self.export()
+            try:
+                self.export()
+            except Exception as exc:  # a full disk, a read-only folder: the database holds all
+                why = getattr(exc, "strerror", None) or str(exc)
+                if self._export_failed != why:
+                    print(
+                        f"templatedesign: cannot update {self.path} now ({why}); every finished "
+                        "case is in its database, the export is tried again later",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                self._export_failed = why
 
     def _changes(self) -> int:
         got = self._db.execute("SELECT value FROM meta WHERE key = 'changes'").fetchone()
@@ -532,7 +691,14 @@ class ResultStore:
         if self._empty or self.path is None or not self.path.is_file():
             return False
         got = self._db.execute("SELECT value FROM meta WHERE key = 'exported'").fetchone()
-        return got is not None and int(got[0]) == self._changes()
+        if got is None or int(got[0]) != self._changes():
+            return False
+        try:  # a file replaced or copied over since: its row count tells (from its footer)
+            import pyarrow.parquet as pq
+
+            return pq.read_metadata(self.path).num_rows == len(self)
+        except Exception:
+            return False
 
     def _schema(self):
         import pyarrow as pa
@@ -574,15 +740,31 @@ class ResultStore:
         self._export_cost = time.perf_counter() - t0
 
     def close(self) -> None:
-        """Export what is left and release ownership (an in-memory store stays readable)."""
+        """Export what is left and release ownership (an in-memory store stays readable).
+
+        Raises
+        ------
+        StoreWriteError
+            The final export failed (the database, which holds every row, is closed all the
+            same; a rerun exports).
+        """
         try:
             if not self._readonly:
-                self.export()
-                if self._owner is not None:
-                    self._release()
+                try:
+                    self.export()
+                except (OSError, sqlite3.Error) as exc:
+                    raise self._write_error(exc, export=True) from None
+                except Exception as exc:  # pyarrow's own errors of a failed write
+                    if type(exc).__module__.startswith("pyarrow"):
+                        raise self._write_error(exc, export=True) from None
+                    raise
         finally:
-            if self.path is not None:
-                self._db.close()
+            try:
+                if not self._readonly and self._owner is not None:
+                    self._release()
+            finally:
+                if self.path is not None:
+                    self._db.close()
 
     def __enter__(self) -> ResultStore:
         return self

@@ -284,3 +284,87 @@ def test_a_compile_timeout_is_recorded_and_retried_only_with_a_longer_limit(tmp_
     assert attempt("0.5") == 1  # the same limit: not tried again
     assert attempt("0.25") == 1
     assert attempt("1") == 2  # a longer limit: tried once more
+
+
+_TWO = """
+import casadi as ca
+from templatedesign.lumped.cache import compiled_external
+x = ca.SX.sym("x")
+a = compiled_external("fault", [ca.Function("poly", [x], [3 * x**2 + 1])])
+b = compiled_external("fault", [ca.Function("poly", [x], [5 * x + 2])])
+print(float(a["poly"](2.0)), float(b["poly"](2.0)))
+"""
+
+
+def _run_two(cache_path: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "TEMPLATEDESIGN_CACHE": str(cache_path)}
+    return subprocess.run(
+        [sys.executable, "-c", _TWO], capture_output=True, text=True, env=env, timeout=300
+    )
+
+
+@needs_cc
+def test_two_entries_swapped_with_their_records_are_rebuilt(tmp_path):
+    """A foreign but self-consistent entry (library and record of another function) is not
+    loaded: each record names the entry it belongs to and the source it was made from."""
+    first = _run_two(tmp_path)
+    assert first.returncode == 0 and first.stdout.split() == ["13.0", "12.0"], first.stderr
+    one, two = sorted((tmp_path / "compiled").glob("fault-*.so"))
+    for suffix in (".so", ".meta.json"):  # swap both files of the two entries
+        a, b = one.with_suffix(suffix), two.with_suffix(suffix)
+        tmp = a.with_name("swap")
+        a.rename(tmp)
+        b.rename(a)
+        tmp.rename(b)
+    again = _run_two(tmp_path)
+    assert again.returncode == 0 and again.stdout.split() == ["13.0", "12.0"], again.stderr
+    for lib in (one, two):
+        meta = json.loads(lib.with_suffix(".meta.json").read_text())
+        assert meta["tag"] == lib.stem and meta["library"] == cache.file_record(lib)
+
+
+@needs_cc
+@pytest.mark.parametrize("how", ["other-owner", "mode-0777", "group-writable"])
+def test_a_cache_folder_others_can_write_is_refused_for_a_private_one(tmp_path, how):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    if how == "other-owner":
+        if os.getuid() != 0:
+            pytest.skip("needs root to give the folder to another user")
+        os.chown(shared, 12345, 12345)
+        os.chmod(shared, 0o777)
+    else:
+        os.chmod(shared, 0o777 if how == "mode-0777" else 0o775)
+    res = _run(shared)
+    assert res.returncode == 0 and res.stdout.split() == ["compiled", "13.0"], res.stderr
+    assert f"not using the cache folder {shared}" in res.stderr
+    assert "private temporary cache" in res.stderr
+    assert list(shared.iterdir()) == []  # nothing written to, or read from, the shared folder
+
+
+@needs_cc
+def test_a_cached_library_owned_by_another_user_is_rebuilt_not_loaded(populated):
+    if os.getuid() != 0:
+        pytest.skip("needs root to give the file to another user")
+    lib = _lib(populated)
+    os.chown(lib, 12345, 12345)
+    _assert_rebuilt(populated)
+    assert lib.stat().st_uid == os.getuid()  # replaced by this user's library
+
+
+def test_cache_entries_made_here_are_private(tmp_path, monkeypatch):
+    import stat
+
+    import casadi as ca
+
+    monkeypatch.setenv("TEMPLATEDESIGN_CACHE", str(tmp_path / "new"))
+    monkeypatch.setattr(cache, "_checked", {})
+    folder = cache.cache_dir()
+    assert folder == tmp_path / "new" and cache.untrusted(folder) is None
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o700
+    x = ca.SX.sym("x")
+    entry = folder / "templatedesign-test"
+    cache.store_functions(entry, {"f": ca.Function("f", [x], [x**2])}, {}, key="k")
+    assert cache.untrusted(entry) is None and cache.load_functions(entry, "k") is not None
+    os.chmod(entry / "meta.json", 0o666)  # anyone may rewrite the record now
+    assert cache.load_functions(entry, "k") is None

@@ -208,6 +208,7 @@ def _double_ctrl_c(tmp_path: Path, f: Path, out: Path, rows: int) -> None:
     proc.wait(timeout=120)
     text = (tmp_path / "err.txt").read_text()
     assert proc.returncode == 130 and "Traceback" not in text, text
+    assert "interrupted" in text
 
 
 def _double_ctrl_c_recipe(tmp_path: Path, repetitions: int) -> None:

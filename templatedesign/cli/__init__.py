@@ -55,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
             print("  (the whole expression: the error's .term in Python)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        _ignore_interrupts()  # a further Ctrl-C while exiting: no traceback
         print("interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `templatedesign ... --json | head`: the reader has gone
@@ -63,6 +64,15 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     return code
+
+
+def _ignore_interrupts() -> None:
+    import signal
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        pass
 
 
 def _show_warning(command: str, default):

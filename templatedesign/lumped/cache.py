@@ -141,7 +141,7 @@ def untrusted(path: Path) -> str | None:
     Parameters
     ----------
     path : Path
-        A missing path is trusted (it is created by this process).
+        A path that does not exist is trusted (it is created by this process).
 
     Returns
     -------
@@ -153,10 +153,8 @@ def untrusted(path: Path) -> str | None:
         return None
     try:
         st = path.stat()
-    except FileNotFoundError:
+    except OSError:  # missing, or under a file: nothing to trust (its writers find out)
         return None
-    except OSError as exc:
-        return f"not readable ({exc.strerror or exc})"
     if st.st_uid != os.getuid():
         return f"owned by user {st.st_uid}, not by you ({os.getuid()})"
     if st.st_mode & 0o022:

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
         ('output_file = "x"', "'output_file' cannot be set from a config"),
         ('option_file_name = "my.opt"', "'option_file_name' cannot be set from a config"),
         ('print_options_documentation = "yes"', "cannot be set from a config"),
-        ('file_print_level = 12', "cannot be set from a config"),
+        ("file_print_level = 12", "cannot be set from a config"),
         ('hsllib = "libhsl.so\\nprint_user_options yes"', "line break"),
         ('linear_solver = "mumps\\u0000"', "control character"),
     ],

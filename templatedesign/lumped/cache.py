@@ -158,7 +158,9 @@ def untrusted(path: Path) -> str | None:
     if st.st_uid != os.getuid():
         return f"owned by user {st.st_uid}, not by you ({os.getuid()})"
     if st.st_mode & 0o022:
-        who = " and ".join(w for w, bit in (("group", 0o020), ("others", 0o002)) if st.st_mode & bit)
+        who = " and ".join(
+            w for w, bit in (("group", 0o020), ("others", 0o002)) if st.st_mode & bit
+        )
         return f"writable by {who} (mode {st.st_mode & 0o7777:04o})"
     return None
 

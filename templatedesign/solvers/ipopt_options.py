@@ -155,9 +155,7 @@ def ipopt_option_table() -> dict[str, dict[str, Any]]:
         return _table
     import casadi as ca
 
-    from ..lumped.cache import cache_dir
-
-    from ..lumped.cache import untrusted
+    from ..lumped.cache import cache_dir, untrusted
 
     path = cache_dir() / f"ipopt-options-{ca.__version__}.json"
     try:

@@ -20,7 +20,6 @@ is imported into the database (journal rows win) and removed.
 
 from __future__ import annotations
 
-import errno
 import glob
 import json
 import math

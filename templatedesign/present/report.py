@@ -318,7 +318,8 @@ def _config_section(config_toml, command, doc) -> str:
         body.append(
             '<p class="noprint"><button class="copy" type="button" '
             "onclick=\"copyText('config-toml')\">copy</button> "
-            "(run it again with <code>templatedesign optimize --config FILE.toml</code>)</p>"
+            "(run it again with <code>templatedesign optimize --config FILE.toml</code>; a "
+            "config is code, like a script: run only configs from sources you trust)</p>"
             f'<pre id="config-toml">{esc(config_toml)}</pre>'
         )
     return section("Configuration", "".join(body) or "<p>not recorded</p>", "config")

@@ -380,7 +380,7 @@ def live_pid():
 
 
 def test_a_live_pid_that_started_after_the_owner_is_a_stale_owner(tmp_path, live_pid):
-    from templatedesign.sweep.store import _process_start
+    from templatedesign.sweep.owner import process_start as _process_start
 
     out = tmp_path / "r.parquet"
     _owner(out, live_pid, _process_start(live_pid), time.time())
@@ -391,7 +391,7 @@ def test_a_live_pid_that_started_after_the_owner_is_a_stale_owner(tmp_path, live
 
 
 def test_a_day_old_heartbeat_on_this_host_is_a_stale_owner(tmp_path, live_pid):
-    from templatedesign.sweep.store import _process_start
+    from templatedesign.sweep.owner import process_start as _process_start
 
     out = tmp_path / "r.parquet"
     _owner(out, live_pid, _process_start(live_pid), time.time() - 86400)

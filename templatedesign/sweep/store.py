@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import glob
 import json
-import math
 import os
 import socket
 import sqlite3
 import sys
-import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
@@ -36,6 +34,9 @@ from typing import Any
 import pandas as pd
 
 from ..errors import DataFormatError, UserInputError
+from .owner import Heartbeat, alive, live_owner, process_start
+from .rows import arrow_batch, jsonable, merge_kind, read_journal
+from .rows import kind as value_kind
 
 __all__ = [
     "ResultStore",
@@ -52,11 +53,6 @@ INFRASTRUCTURE_ERROR = "infrastructure_error"
 
 _SCHEMA = 1
 _BATCH = 2000  # rows per Parquet row group (and per read of the database)
-
-
-#: An owner whose heartbeat is older than this is gone [s] (a live sweep beats every 30 s).
-STALE_OWNER_S = 600.0
-_HEARTBEAT_S = 30.0
 
 
 class StoreBusyError(UserInputError):
@@ -91,17 +87,6 @@ def _ro_uri(path: Path) -> str:
     return path.resolve().as_uri() + "?mode=ro"
 
 
-def _process_start(pid: int) -> str | None:
-    """When process ``pid`` of this machine started (boot id and clock ticks), or ``None``."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        ticks = stat.rsplit(")", 1)[1].split()[19]
-        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
-    except (OSError, IndexError):
-        return None
-    return f"{boot}:{ticks}"
-
-
 def journal_path(path: str | Path) -> Path:
     """The old-style journal of the results file ``path`` (read and imported, no longer written)."""
     p = Path(path)
@@ -112,52 +97,6 @@ def database_path(path: str | Path) -> Path:
     """The SQLite database that records the results file ``path``."""
     p = Path(path)
     return p.with_name(f".{p.name}.db")
-
-
-def _jsonable(v: Any) -> Any:
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # NumPy scalars
-        v = v.item()
-    if isinstance(v, float) and math.isnan(v):
-        return None
-    return v
-
-
-def _read_journal(path: Path) -> list[dict[str, Any]]:
-    """Rows of an old-style journal; only its last line may be cut off (a kill mid-write)."""
-    rows: list[dict[str, Any]] = []
-    if not path.exists():
-        return rows
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise DataFormatError(
-            f"cannot read the sweep journal ({exc.strerror})", where=str(path), fix="check it"
-        ) from None
-    lines = data.split(b"\n")
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        last = n == len(lines) or (n == len(lines) - 1 and not lines[-1])
-        try:
-            row = json.loads(line.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            if last:  # the line being written when the sweep was killed
-                continue
-            raise DataFormatError(
-                "damaged sweep journal: this line is not a JSON row",
-                where=f"{path}:{n}",
-                fix="delete the line (its case is then run again) or the journal",
-            ) from None
-        cid = row.get("case_id") if isinstance(row, dict) else None
-        idx = row.get("case_index") if isinstance(row, dict) else None
-        if not isinstance(cid, str) or not isinstance(idx, int) or isinstance(idx, bool):
-            raise DataFormatError(
-                "damaged sweep journal: a row needs a string case_id and an integer case_index",
-                where=f"{path}:{n}",
-                fix="delete the line (its case is then run again) or the journal",
-            )
-        rows.append(row)
-    return rows
 
 
 def _latest(df: pd.DataFrame) -> pd.DataFrame:
@@ -210,80 +149,13 @@ def read_results(path: str | Path) -> pd.DataFrame:
             if not store.exported():
                 return store.table()
         return _read_parquet(p)  # up to date: the fast path
-    journal = _read_journal(journal_path(p))
+    journal = read_journal(journal_path(p))
     if not p.exists():
         if journal:
             return _latest(pd.DataFrame(journal))
         raise DataFormatError(f"results file not found: {p}", fix="check the path")
     df = _read_parquet(p)
     return _latest(pd.concat([df, pd.DataFrame(journal)], ignore_index=True)) if journal else df
-
-
-def _kind(v: Any) -> str | None:
-    if v is None:
-        return None
-    if isinstance(v, bool):
-        return "bool"
-    if isinstance(v, int):
-        return "int"
-    if isinstance(v, float):
-        return "float"
-    return "str"
-
-
-def _merge_kind(old: str | None, new: str | None) -> str | None:
-    if old is None or old == new:
-        return new if old is None else old
-    if new is None:
-        return old
-    if {old, new} == {"int", "float"}:
-        return "float"
-    return "str"
-
-
-def _arrow_batch(batch: list[dict[str, Any]], schema):
-    """Rows -> a pyarrow table of ``schema`` (values of a text column made text)."""
-    import pyarrow as pa
-
-    try:
-        return pa.Table.from_pylist(batch, schema=schema)
-    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):
-        pass
-    cols = {}
-    for field in schema:
-        vals = [r.get(field.name) for r in batch]
-        if pa.types.is_string(field.type):
-            vals = [None if v is None else v if isinstance(v, str) else json.dumps(v) for v in vals]
-        elif pa.types.is_floating(field.type):
-            vals = [None if v is None else float(v) for v in vals]
-        cols[field.name] = pa.array(vals, type=field.type)
-    return pa.table(cols, schema=schema)
-
-
-def _alive(pid: int, host: str) -> bool:
-    if host != socket.gethostname():
-        return True  # cannot tell: the heartbeat decides
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _live_owner(pid: Any, host: Any, heartbeat: Any, started: Any) -> bool:
-    """Whether an owner record names a sweep that is still running."""
-    if not isinstance(pid, int) or not isinstance(host, str):
-        return False
-    if time.time() - float(heartbeat or 0.0) >= STALE_OWNER_S:
-        return False  # a live sweep beats every 30 s
-    if host != socket.gethostname():
-        return True  # cannot look at its process: the heartbeat decides
-    if not _alive(pid, host):
-        return False
-    now = _process_start(pid)
-    return started is None or now is None or now == started  # else a reused process id
 
 
 class ResultStore:
@@ -345,7 +217,7 @@ class ResultStore:
         self._export_cost = 0.0
         self._columns: dict[str, str | None] = {}
         self._empty = False
-        self._beat: tuple[threading.Event, threading.Thread] | None = None
+        self._beat: Heartbeat | None = None
         self._export_failed: str | None = None
         self._db = self._connect()
         try:
@@ -462,7 +334,7 @@ class ResultStore:
         assert self.path is not None
         for tmp in self.path.parent.glob(f".{glob.escape(self.path.name)}.*.tmp"):
             pid = tmp.name[len(self.path.name) + 2 : -4]
-            if pid.isdigit() and not _alive(int(pid), socket.gethostname()):
+            if pid.isdigit() and not alive(int(pid), socket.gethostname()):
                 tmp.unlink(missing_ok=True)
 
     def _migrate(self) -> None:
@@ -473,7 +345,7 @@ class ResultStore:
         rows: list[dict[str, Any]] = []
         if n == 0 and self.path.exists():
             rows += _read_parquet(self.path).to_dict("records")
-        rows += _read_journal(journal)
+        rows += read_journal(journal)
         if rows:
             self.add(rows, _attempt=False)
             self._dirty = True
@@ -486,7 +358,7 @@ class ResultStore:
 
         An owner record is live when its process runs (on this machine: the process of that
         number started when the owner's did) and its heartbeat is younger than
-        :data:`STALE_OWNER_S`; on another machine the heartbeat alone decides.
+        :data:`~templatedesign.sweep.owner.STALE_OWNER_S`; on another machine the heartbeat alone decides.
 
         Parameters
         ----------
@@ -506,7 +378,7 @@ class ResultStore:
             cur = self._db.execute(
                 "SELECT sweep, pid, host, heartbeat, started FROM owner"
             ).fetchone()
-            if cur is not None and (cur[1], cur[2]) != me and _live_owner(*cur[1:]):
+            if cur is not None and (cur[1], cur[2]) != me and live_owner(*cur[1:]):
                 other, pid, host = cur[:3]
                 if force:
                     print(
@@ -531,40 +403,15 @@ class ResultStore:
             self._db.execute(
                 "INSERT OR REPLACE INTO owner (id, sweep, pid, host, heartbeat, started)"
                 " VALUES (1, ?, ?, ?, ?, ?)",
-                (sweep, *me, time.time(), _process_start(me[0])),
+                (sweep, *me, time.time(), process_start(me[0])),
             )
         self._owner = sweep
-        self._start_heartbeat()
-
-    def _start_heartbeat(self) -> None:
-        """Renew the owner's heartbeat every 30 s from a thread (its own connection)."""
-        if self.path is None or self._beat is not None:
-            return
-        stop = threading.Event()
-        target = str(database_path(self.path))
-
-        def beat() -> None:
-            db = None
-            while not stop.wait(_HEARTBEAT_S):
-                try:
-                    db = db or sqlite3.connect(target, timeout=5)
-                    with db:
-                        db.execute(
-                            "UPDATE owner SET heartbeat = ? WHERE pid = ? AND host = ?",
-                            (time.time(), os.getpid(), socket.gethostname()),
-                        )
-                except sqlite3.Error:
-                    pass  # busy or full: the next beat tries again
-            if db is not None:
-                db.close()
-
-        thread = threading.Thread(target=beat, name="sweep-heartbeat", daemon=True)
-        thread.start()
-        self._beat = (stop, thread)
+        if self.path is not None and self._beat is None:
+            self._beat = Heartbeat(database_path(self.path))
 
     def _release(self) -> None:
         if self._beat is not None:
-            self._beat[0].set()
+            self._beat.stop()
             self._beat = None
         try:
             with self._db:
@@ -598,7 +445,7 @@ class ResultStore:
         new_cols: dict[str, str | None] = {}
         values = []
         for row in rows:
-            clean = {str(k): _jsonable(v) for k, v in row.items()}
+            clean = {str(k): jsonable(v) for k, v in row.items()}
             cid, idx = clean.get("case_id"), clean.get("case_index")
             if not isinstance(cid, str) or not isinstance(idx, int):
                 raise DataFormatError(
@@ -608,9 +455,9 @@ class ResultStore:
                     fix="this row is not from a sweep; remove it",
                 )
             for k, v in clean.items():
-                kind = _kind(v)
+                kind = value_kind(v)
                 old = self._columns.get(k, "?")
-                merged = kind if old == "?" else _merge_kind(old, kind)
+                merged = kind if old == "?" else merge_kind(old, kind)
                 if old != merged:
                     self._columns[k] = merged
                     new_cols[k] = merged
@@ -721,7 +568,7 @@ class ResultStore:
                 changes = self._changes()
                 with pq.ParquetWriter(tmp, schema) as writer:
                     for batch in self._iter_rows():
-                        writer.write_table(_arrow_batch(batch, schema))
+                        writer.write_table(arrow_batch(batch, schema))
             finally:
                 self._db.execute("COMMIT")
             with open(tmp, "rb") as fh:

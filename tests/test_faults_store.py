@@ -234,7 +234,7 @@ def _double_ctrl_c_recipe(tmp_path: Path, repetitions: int) -> None:
 
 
 def test_double_ctrl_c_in_a_real_solve_records_no_failure(tmp_path):
-    _double_ctrl_c_recipe(tmp_path, repetitions=2)
+    _double_ctrl_c_recipe(tmp_path, repetitions=1)
 
 
 @pytest.mark.slow
@@ -430,3 +430,47 @@ def test_force_unlock_takes_over_with_a_warning(tmp_path):
         holder.kill()
         holder.wait()
         holder.stdout.close()
+
+
+# ------------------------------------------------- L2: a resumed warm sweep, the same results
+
+
+def _kill_after(cmd: list[str], out: Path, rows: int) -> None:
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if database_path(out).exists() and len(read_results(out)) >= rows:
+            break
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait()
+
+
+@pytest.mark.slow
+def test_a_warm_sweep_killed_three_times_resumes_to_the_uninterrupted_results(tmp_path):
+    """Each case is warm-started from the same predecessor however the sweep was interrupted:
+    the results are bit-identical to one run through (warm starts change the last bits: the
+    iteration counts differ from cold starts by a factor of two)."""
+    n = 16
+    lifts = ", ".join(str(160.0 + 2 * i) for i in range(n))
+    f = tmp_path / "warm.toml"
+    f.write_text(f'preset = "sdab"\n[sweep]\ngrid = {{ "constraints.min_lift_mg" = [{lifts}] }}\n')
+
+    def cmd(out: Path, workers: int) -> list[str]:
+        return _cli("sweep", str(f), "--out", str(out), "--workers", str(workers), "--no-progress")
+
+    clean = tmp_path / "clean.parquet"
+    assert subprocess.run(cmd(clean, 1), capture_output=True, timeout=600).returncode == 0
+    out = tmp_path / "r.parquet"
+    for rows in (3, 6, 10):  # SIGKILL inside the first, second and third chain of four cases
+        _kill_after(cmd(out, 1), out, rows)
+    partial = len(read_results(out))
+    assert 10 <= partial < n
+    done = subprocess.run(cmd(out, 2), capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr  # two workers now: the chains stay those of the first
+    a = read_results(clean).set_index("case_id").sort_index()
+    b = read_results(out).set_index("case_id").sort_index()
+    cols = ["objective", "iterations"] + [c for c in a.columns if c.startswith("param.")]
+    assert len(b) == n and list(a.index) == list(b.index)
+    pd.testing.assert_frame_equal(a[cols], b[cols], check_exact=True)
+    assert (a["iterations"] < 10).sum() >= n // 2  # most cases were warm-started

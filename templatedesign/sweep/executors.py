@@ -84,7 +84,7 @@ def infrastructure_rows(
             "_started": started is None or case["case_id"] in started,
         }
         for case in chunk
-        if case["case_id"] not in have
+        if case["case_id"] not in have and not case.get("replay")
     ]
 
 

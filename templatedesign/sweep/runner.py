@@ -80,9 +80,43 @@ class SweepResult:
         return sweep_html(self, summarise(self.table), best_designs(self.table, 5))
 
 
-def _chunks(cases: Sequence[Case], size: int) -> list[list[dict[str, Any]]]:
-    plain = [asdict(c) for c in cases]
-    return [plain[i : i + size] for i in range(0, len(plain), size)]
+def _chains(
+    cases: Sequence[Case], store: ResultStore, warm: bool, chunk: int | None, workers: int
+) -> list[list[Case]]:
+    """The sweep's warm-start chains: consecutive cases of the whole sweep (not of the cases left
+    to run), each case warm-started from its predecessor in its chain.
+
+    Their length is ``chunk``, else about four chains per worker (at most 16 cases), as the
+    sweep's first run chose it (recorded in the results): a resumed sweep has the same chains, so
+    each case has the same predecessor however often the sweep was interrupted.
+    """
+    ordered = sorted(cases, key=lambda c: c.index)
+    size = chunk or max(1, min(16, math.ceil(len(ordered) / (4 * workers))))
+    if warm and chunk is None:
+        size = store.chain_length(sweep_fingerprint(cases), size)
+    return [ordered[i : i + size] for i in range(0, len(ordered), size)]
+
+
+def _tasks(chains: list[list[Case]], queue: Sequence[Case], warm: bool) -> list[list[dict]]:
+    """The tasks that run the cases of ``queue``: per chain, with ``warm``, from the chain's first
+    case to its last case to run, the cases already recorded among them re-solved only to
+    warm-start the next (``replay``: their rows are not kept)."""
+    where = {c.case_id: k for k, chain in enumerate(chains) for c in chain}
+    wanted: dict[int, set[str]] = {}
+    for c in queue:
+        wanted.setdefault(where[c.case_id], set()).add(c.case_id)
+    tasks = []
+    for k in sorted(wanted):
+        ids = wanted[k]
+        chain = chains[k] if warm else [c for c in chains[k] if c.case_id in ids]
+        last = max(i for i, c in enumerate(chain) if c.case_id in ids)
+        tasks.append(
+            [
+                {**asdict(c), **({} if c.case_id in ids else {"replay": True})}
+                for c in chain[: last + 1]
+            ]
+        )
+    return tasks
 
 
 class _Signals:
@@ -191,9 +225,13 @@ def run_sweep(
     executor : Executor, optional
         A ready executor (overrides ``workers``, ``scheduler`` and ``dask_local``).
     warm : bool
-        Warm-start each case from the previous case of its chunk.
+        Warm-start each case from the previous case of its chunk. The chunks are consecutive
+        cases of the whole sweep, the same in a resumed run (the cases of a chunk already
+        recorded are solved again, not recorded, to warm-start the next): a sweep interrupted
+        and resumed gives the same results as one run through.
     chunk : int, optional
-        Cases per task (default: about four tasks per worker, at most 16 cases each).
+        Cases per task (default: about four tasks per worker, at most 16 cases each, as chosen
+        by the sweep's first run).
     retry : sequence of str
         Statuses (e.g. ``"error"``) of recorded cases to run again (``infrastructure_error`` is
         always run again).
@@ -262,7 +300,8 @@ def run_sweep(
             if todo:
                 with _progress(progress, len(todo)) as advance:
                     try:
-                        _run(store, executor, todo, warm, chunk, signals, advance, max_attempts,
+                        chains = _chains(cases, store, warm, chunk, executor.workers)
+                        _run(store, executor, todo, warm, chains, signals, advance, max_attempts,
                              counts)  # fmt: skip
                     except StoreWriteError as exc:  # the database cannot be written any more
                         failure = exc
@@ -308,7 +347,7 @@ def _table(out, store: ResultStore) -> pd.DataFrame:
         return pd.DataFrame(columns=["case_id", "case_index", "status", "success"])
 
 
-def _run(store, executor, todo, warm, chunk, signals, advance, max_attempts, counts) -> None:
+def _run(store, executor, todo, warm, chains, signals, advance, max_attempts, counts) -> None:
     """Hand out the cases; re-queue those lost to the machinery, at most ``max_attempts`` runs.
 
     Once the sweep is aborted (a second signal), no row is committed: the solve of a case in
@@ -327,10 +366,9 @@ def _run(store, executor, todo, warm, chunk, signals, advance, max_attempts, cou
     charged: dict[str, int] = {}
     queue = list(todo)
     while queue and not stop():
-        size = chunk or max(1, min(16, math.ceil(len(queue) / (4 * executor.workers))))
         requeue: list[tuple[str, bool]] = []
         progressed = False
-        for rows in executor.map_chunks(_chunks(queue, size), warm, stop):
+        for rows in executor.map_chunks(_tasks(chains, queue, warm), warm, stop):
             keep = []
             for row in rows:
                 started = row.pop("_started", True)

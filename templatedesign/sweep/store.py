@@ -422,6 +422,21 @@ class ResultStore:
         except sqlite3.Error:
             pass  # e.g. a full disk: the next run finds this process gone
 
+    def chain_length(self, sweep: str, default: int) -> int:
+        """The warm-start chain length of ``sweep``: the one recorded by its first run, else
+        ``default`` (then recorded)."""
+        key = f"chain:{sweep}"
+        try:
+            with self._db:
+                self._db.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, str(default)))
+            got = self._db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        except sqlite3.DatabaseError as exc:
+            raise self._db_error(exc) from None
+        try:
+            return max(1, int(got[0]))
+        except (TypeError, ValueError):
+            return default
+
     # -- rows -----------------------------------------------------------------------------------
 
     @property

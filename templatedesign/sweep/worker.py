@@ -234,7 +234,8 @@ def iter_chunk(
             return
         ok = previous is not None and previous.get("success", False)
         previous = run_case(case, warm=warm and i > 0 and ok)
-        yield previous
+        if not case.get("replay"):
+            yield previous
 
 
 def run_chunk(
@@ -245,7 +246,8 @@ def run_chunk(
     """Run consecutive cases; each one after the first is warm-started from its predecessor.
 
     The first case of a chunk starts cold, so a case's result does not depend on which worker ran
-    the chunk or on what that worker ran before. ``stop`` (polled between cases) ends the chunk
+    the chunk or on what that worker ran before. A case flagged ``replay`` (recorded already) is
+    solved only to warm-start the next one: its row is neither sent nor returned. ``stop`` (polled between cases) ends the chunk
     early; the case in progress always finishes. In a local worker process, each case's start and
     row are also sent to the parent as they happen (:func:`set_reporting`).
     """
@@ -254,13 +256,18 @@ def run_chunk(
     if stop is None and event is not None:
         stop = event.is_set
     rows: list[dict[str, Any]] = []
+    previous: dict[str, Any] | None = None
     for i, case in enumerate(cases):
         if stop is not None and stop():
             break
-        if queue is not None:
+        replay = bool(case.get("replay"))
+        if queue is not None and not replay:
             queue.put(("start", case["case_id"]))
-        ok = bool(rows) and rows[-1].get("success", False)
-        rows.append(run_case(case, warm=warm and i > 0 and ok))
+        ok = previous is not None and previous.get("success", False)
+        previous = run_case(case, warm=warm and i > 0 and ok)
+        if replay:  # solved again only to warm-start the next case: recorded already
+            continue
+        rows.append(previous)
         if queue is not None:
             queue.put(("row", rows[-1]))
     return rows

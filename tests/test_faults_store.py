@@ -29,7 +29,7 @@ def _resonator_sweep(tmp_path: Path, n: int, chunk: int = 2, name: str = "s.toml
 
 
 def _sdab_sweep(tmp_path: Path, n: int) -> Path:
-    lifts = ", ".join(str(160.0 + 2 * i) for i in range(n))
+    lifts = ", ".join(str(160.0 + 0.25 * i) for i in range(n))
     f = tmp_path / "sdab.toml"
     f.write_text(
         f'preset = "sdab"\n[sweep]\ngrid = {{ "constraints.min_lift_mg" = [{lifts}] }}\nchunk = 4\n'
@@ -192,7 +192,7 @@ def test_a_solve_cut_short_by_a_second_ctrl_c_is_not_recorded(tmp_path):
     _assert_parquet_is_the_database(out, n)
 
 
-def _double_ctrl_c(tmp_path: Path, f: Path, out: Path, rows: int) -> None:
+def _double_ctrl_c(tmp_path: Path, f: Path, out: Path, rows: int, gap: float) -> None:
     cmd = _cli("sweep", str(f), "--out", str(out), "--workers", "1", "--no-progress")
     with open(tmp_path / "err.txt", "w") as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
@@ -200,10 +200,10 @@ def _double_ctrl_c(tmp_path: Path, f: Path, out: Path, rows: int) -> None:
     while time.monotonic() < deadline and proc.poll() is None:
         if database_path(out).exists() and len(read_results(out)) >= rows:
             break
-        time.sleep(0.05)
+        time.sleep(0.01)
     assert proc.poll() is None, (tmp_path / "err.txt").read_text()
     proc.send_signal(signal.SIGINT)
-    time.sleep(0.1)
+    time.sleep(gap)
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=120)
     text = (tmp_path / "err.txt").read_text()
@@ -212,16 +212,19 @@ def _double_ctrl_c(tmp_path: Path, f: Path, out: Path, rows: int) -> None:
 
 
 def _double_ctrl_c_recipe(tmp_path: Path, repetitions: int) -> None:
-    n = 12 + 2 * repetitions
+    """``kill -INT; sleep 0.1; kill -INT`` (and shorter gaps, which land inside a solve more
+    often), repeated on one results file, then a plain rerun."""
+    n = 20 + 10 * repetitions  # enough cases that no interrupted run reaches the end
     f = _sdab_sweep(tmp_path, n)
     out = tmp_path / "r.parquet"
     for k in range(repetitions):
         before = len(read_results(out)) if database_path(out).exists() else 0
-        _double_ctrl_c(tmp_path, f, out, before + 2)
+        _double_ctrl_c(tmp_path, f, out, before + 2, gap=(0.1, 0.02, 0.005)[k % 3])
         df = read_results(out)
         # every case of this grid solves: any other status is a made-up failure
         assert set(df["status"]) == {"Solve_Succeeded"}, (k, df["status"].value_counts())
         assert df["ok"].all() and df["case_id"].is_unique
+        assert len(df) < n
     done = subprocess.run(
         _cli("sweep", str(f), "--out", str(out), "--workers", "1", "--no-progress", "--json"),
         capture_output=True,

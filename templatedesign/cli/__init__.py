@@ -82,6 +82,7 @@ def _run(args) -> int:
             print("  (the whole expression: the error's .term in Python)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        _ignore_interrupts()  # a further Ctrl-C while exiting: no traceback
         print("interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `templatedesign ... --json | head`: the reader has gone
@@ -90,6 +91,15 @@ def _run(args) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     return code
+
+
+def _ignore_interrupts() -> None:
+    import signal
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        pass
 
 
 def _show_warning(command: str, default):

@@ -20,11 +20,12 @@ is imported into the database (journal rows win) and removed.
 
 from __future__ import annotations
 
+import glob
 import json
-import math
 import os
 import socket
 import sqlite3
+import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
@@ -33,11 +34,15 @@ from typing import Any
 import pandas as pd
 
 from ..errors import DataFormatError, UserInputError
+from .owner import Heartbeat, alive, live_owner, process_start
+from .rows import arrow_batch, jsonable, merge_kind, read_journal
+from .rows import kind as value_kind
 from .units import with_units
 
 __all__ = [
     "ResultStore",
     "StoreBusyError",
+    "StoreWriteError",
     "read_results",
     "database_path",
     "journal_path",
@@ -55,6 +60,34 @@ class StoreBusyError(UserInputError):
     """Another live sweep is writing the same results."""
 
 
+class StoreWriteError(UserInputError):
+    """The results database or the Parquet file cannot be written (a full disk, a read-only
+    folder); the cases committed before are kept.
+
+    Attributes
+    ----------
+    result : object or None
+        The partial :class:`~templatedesign.sweep.SweepResult` when raised by
+        :func:`~templatedesign.sweep.run_sweep` (``None`` otherwise).
+    """
+
+    result = None
+
+
+_WRITE_FAILURES = ("full", "readonly", "read-only", "disk i/o", "unable to open")
+
+
+def _is_write_failure(exc: BaseException) -> bool:
+    text = str(exc).lower()
+    return isinstance(exc, sqlite3.OperationalError) and any(w in text for w in _WRITE_FAILURES)
+
+
+def _ro_uri(path: Path) -> str:
+    """The read-only SQLite URI of ``path``: any legal file name (``#``, ``?``, ``%``, spaces,
+    non-ASCII) percent-encoded, so that SQLite opens exactly that file."""
+    return path.resolve().as_uri() + "?mode=ro"
+
+
 def journal_path(path: str | Path) -> Path:
     """The old-style journal of the results file ``path`` (read and imported, no longer written)."""
     p = Path(path)
@@ -65,52 +98,6 @@ def database_path(path: str | Path) -> Path:
     """The SQLite database that records the results file ``path``."""
     p = Path(path)
     return p.with_name(f".{p.name}.db")
-
-
-def _jsonable(v: Any) -> Any:
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # NumPy scalars
-        v = v.item()
-    if isinstance(v, float) and math.isnan(v):
-        return None
-    return v
-
-
-def _read_journal(path: Path) -> list[dict[str, Any]]:
-    """Rows of an old-style journal; only its last line may be cut off (a kill mid-write)."""
-    rows: list[dict[str, Any]] = []
-    if not path.exists():
-        return rows
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise DataFormatError(
-            f"cannot read the sweep journal ({exc.strerror})", where=str(path), fix="check it"
-        ) from None
-    lines = data.split(b"\n")
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        last = n == len(lines) or (n == len(lines) - 1 and not lines[-1])
-        try:
-            row = json.loads(line.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            if last:  # the line being written when the sweep was killed
-                continue
-            raise DataFormatError(
-                "damaged sweep journal: this line is not a JSON row",
-                where=f"{path}:{n}",
-                fix="delete the line (its case is then run again) or the journal",
-            ) from None
-        cid = row.get("case_id") if isinstance(row, dict) else None
-        idx = row.get("case_index") if isinstance(row, dict) else None
-        if not isinstance(cid, str) or not isinstance(idx, int) or isinstance(idx, bool):
-            raise DataFormatError(
-                "damaged sweep journal: a row needs a string case_id and an integer case_index",
-                where=f"{path}:{n}",
-                fix="delete the line (its case is then run again) or the journal",
-            )
-        rows.append(row)
-    return rows
 
 
 def _latest(df: pd.DataFrame) -> pd.DataFrame:
@@ -163,66 +150,13 @@ def read_results(path: str | Path) -> pd.DataFrame:
             if not store.exported():
                 return store.table()
         return _read_parquet(p)  # up to date: the fast path
-    journal = _read_journal(journal_path(p))
+    journal = read_journal(journal_path(p))
     if not p.exists():
         if journal:
             return _latest(pd.DataFrame(journal))
         raise DataFormatError(f"results file not found: {p}", fix="check the path")
     df = _read_parquet(p)
     return _latest(pd.concat([df, pd.DataFrame(journal)], ignore_index=True)) if journal else df
-
-
-def _kind(v: Any) -> str | None:
-    if v is None:
-        return None
-    if isinstance(v, bool):
-        return "bool"
-    if isinstance(v, int):
-        return "int"
-    if isinstance(v, float):
-        return "float"
-    return "str"
-
-
-def _merge_kind(old: str | None, new: str | None) -> str | None:
-    if old is None or old == new:
-        return new if old is None else old
-    if new is None:
-        return old
-    if {old, new} == {"int", "float"}:
-        return "float"
-    return "str"
-
-
-def _arrow_batch(batch: list[dict[str, Any]], schema):
-    """Rows -> a pyarrow table of ``schema`` (values of a text column made text)."""
-    import pyarrow as pa
-
-    try:
-        return pa.Table.from_pylist(batch, schema=schema)
-    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):
-        pass
-    cols = {}
-    for field in schema:
-        vals = [r.get(field.name) for r in batch]
-        if pa.types.is_string(field.type):
-            vals = [None if v is None else v if isinstance(v, str) else json.dumps(v) for v in vals]
-        elif pa.types.is_floating(field.type):
-            vals = [None if v is None else float(v) for v in vals]
-        cols[field.name] = pa.array(vals, type=field.type)
-    return pa.table(cols, schema=schema)
-
-
-def _alive(pid: int, host: str) -> bool:
-    if host != socket.gethostname():
-        return True  # cannot tell: the heartbeat decides
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 class ResultStore:
@@ -246,11 +180,16 @@ class ResultStore:
     synchronous : {"NORMAL", "FULL"}
         SQLite's ``synchronous`` setting: ``"NORMAL"`` (a commit survives a killed process) or
         ``"FULL"`` (it also survives a crash of the operating system; about 20x slower commits).
+    force_unlock : bool
+        With ``owner``: take the results over even from an owner that looks alive (a warning on
+        stderr).
 
     Raises
     ------
     StoreBusyError
         ``owner`` is given and another live process owns the database.
+    StoreWriteError
+        The database cannot be written (a full disk, a read-only folder).
     DataFormatError
         The database or an old journal is damaged.
     """
@@ -264,6 +203,7 @@ class ResultStore:
         owner: str | None = None,
         readonly: bool = False,
         synchronous: str = "NORMAL",
+        force_unlock: bool = False,
     ) -> None:
         if synchronous not in ("NORMAL", "FULL"):
             raise ValueError(f"synchronous = {synchronous!r}: use 'NORMAL' or 'FULL'")
@@ -280,19 +220,43 @@ class ResultStore:
         #: units of columns that their names do not tell (:func:`~.units.case_units`)
         self.units: dict[str, str] = {}
         self._empty = False
+        self._beat: Heartbeat | None = None
+        self._export_failed: str | None = None
         self._db = self._connect()
         try:
             self._load_columns()
             if owner is not None:
-                self.claim(owner)
+                self.claim(owner, force=force_unlock)
             if not readonly and self.path is not None:
                 self._remove_stale_temporaries()
                 self._migrate()
         except sqlite3.DatabaseError as exc:
             self._db.close()
-            raise self._damaged(exc) from None
+            raise self._db_error(exc) from None
+        if not readonly and self.path is not None and len(self) and not self.exported():
+            self._dirty = True  # an earlier run stopped before its export: bring it up to date
 
     # -- database -------------------------------------------------------------------------------
+
+    def _db_error(self, exc: Exception) -> UserInputError:
+        return self._write_error(exc) if _is_write_failure(exc) else self._damaged(exc)
+
+    def _write_error(self, exc: BaseException, *, export: bool = False) -> StoreWriteError:
+        db = database_path(self.path) if self.path else ":memory:"
+        why = getattr(exc, "strerror", None) or str(exc)
+        if export:
+            return StoreWriteError(
+                f"cannot write the results file ({why})",
+                where=str(self.path),
+                fix=f"free some space or make the folder writable, then rerun the same command: "
+                f"every finished case is in the database {db} and is exported then",
+            )
+        return StoreWriteError(
+            f"cannot write the sweep's results database ({why})",
+            where=str(db),
+            fix="free some space or make the folder writable (or choose another --out), then "
+            "rerun the same command: the cases recorded so far are kept",
+        )
 
     def _damaged(self, exc: Exception) -> DataFormatError:
         db = database_path(self.path) if self.path else ":memory:"
@@ -314,7 +278,7 @@ class ResultStore:
                 )
         try:
             if self._readonly and self.path is not None:
-                db = sqlite3.connect(f"file:{target}?mode=ro", uri=True, timeout=30)
+                db = sqlite3.connect(_ro_uri(Path(target)), uri=True, timeout=30)
             else:
                 if self.path is not None:
                     try:
@@ -342,6 +306,9 @@ class ResultStore:
                     f"INSERT OR IGNORE INTO meta VALUES ('schema', '{_SCHEMA}');"
                     "COMMIT;"
                 )
+                cols = {r[1] for r in db.execute("PRAGMA table_info(owner)")}
+                if "started" not in cols:  # the owner's process start (a reused pid is stale)
+                    db.execute("ALTER TABLE owner ADD COLUMN started TEXT")
             elif db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0] == 0:
                 self._empty = True  # being created by its writer right now: no rows yet
                 return db
@@ -349,12 +316,8 @@ class ResultStore:
                 None,
             )
         except sqlite3.OperationalError as exc:
-            if "readonly" in str(exc) or "unable to open" in str(exc):
-                raise UserInputError(
-                    f"cannot write the sweep's results database ({exc})",
-                    where=target,
-                    fix="choose an --out in a folder you can write",
-                ) from None
+            if _is_write_failure(exc):
+                raise self._write_error(exc) from None
             raise self._damaged(exc) from None
         except sqlite3.DatabaseError as exc:
             raise self._damaged(exc) from None
@@ -372,9 +335,9 @@ class ResultStore:
     def _remove_stale_temporaries(self) -> None:
         """Remove export files left by a process killed while exporting (``.NAME.PID.tmp``)."""
         assert self.path is not None
-        for tmp in self.path.parent.glob(f".{self.path.name}.*.tmp"):
+        for tmp in self.path.parent.glob(f".{glob.escape(self.path.name)}.*.tmp"):
             pid = tmp.name[len(self.path.name) + 2 : -4]
-            if pid.isdigit() and not _alive(int(pid), socket.gethostname()):
+            if pid.isdigit() and not alive(int(pid), socket.gethostname()):
                 tmp.unlink(missing_ok=True)
 
     def _migrate(self) -> None:
@@ -385,7 +348,7 @@ class ResultStore:
         rows: list[dict[str, Any]] = []
         if n == 0 and self.path.exists():
             rows += _read_parquet(self.path).to_dict("records")
-        rows += _read_journal(journal)
+        rows += read_journal(journal)
         if rows:
             self.add(rows, _attempt=False)
             self._dirty = True
@@ -393,23 +356,42 @@ class ResultStore:
             self.export()
             journal.unlink(missing_ok=True)
 
-    def claim(self, sweep: str) -> None:
+    def claim(self, sweep: str, *, force: bool = False) -> None:
         """Register this process as the writer of ``sweep``; refuse if another live one is.
+
+        An owner record is live when its process runs (on this machine: the process of that
+        number started when the owner's did) and its heartbeat is younger than
+        :data:`~templatedesign.sweep.owner.STALE_OWNER_S`; on another machine the heartbeat alone decides.
+
+        Parameters
+        ----------
+        sweep : str
+            Fingerprint of the sweep.
+        force : bool
+            Take the results over from a live owner too, with a warning on stderr.
 
         Raises
         ------
         StoreBusyError
-            The owner record names another process that is alive (or, on another host, that has
-            written within the last 10 minutes).
+            The owner record names another process that is live (and ``force`` is false).
         """
         me = (os.getpid(), socket.gethostname())
         with self._db:
             self._db.execute("BEGIN IMMEDIATE")
-            cur = self._db.execute("SELECT sweep, pid, host, heartbeat FROM owner").fetchone()
-            if cur is not None and (cur[1], cur[2]) != me:
-                other, pid, host, beat = cur
-                fresh = host == me[1] or time.time() - (beat or 0) < 600
-                if pid is not None and _alive(pid, host) and fresh:
+            cur = self._db.execute(
+                "SELECT sweep, pid, host, heartbeat, started FROM owner"
+            ).fetchone()
+            if cur is not None and (cur[1], cur[2]) != me and live_owner(*cur[1:]):
+                other, pid, host = cur[:3]
+                if force:
+                    print(
+                        f"templatedesign: warning: taking over {self.path} from process {pid} on "
+                        f"{host} (--force-unlock); if that sweep is still running, two sweeps "
+                        "now write these results",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                else:
                     what = (
                         "this sweep is already running"
                         if other == sweep
@@ -418,18 +400,45 @@ class ResultStore:
                     raise StoreBusyError(
                         f"{what} (process {pid} on {host})",
                         where=str(self.path),
-                        fix="wait for it to finish, or give this sweep another --out",
+                        fix="wait for it to finish, or give this sweep another --out; if that "
+                        "process is not a sweep of these results, rerun with --force-unlock",
                     )
             self._db.execute(
-                "INSERT OR REPLACE INTO owner VALUES (1, ?, ?, ?, ?)", (sweep, *me, time.time())
+                "INSERT OR REPLACE INTO owner (id, sweep, pid, host, heartbeat, started)"
+                " VALUES (1, ?, ?, ?, ?, ?)",
+                (sweep, *me, time.time(), process_start(me[0])),
             )
         self._owner = sweep
+        if self.path is not None and self._beat is None:
+            self._beat = Heartbeat(database_path(self.path))
 
     def _release(self) -> None:
-        with self._db:
-            self._db.execute(
-                "DELETE FROM owner WHERE pid = ? AND host = ?", (os.getpid(), socket.gethostname())
-            )
+        if self._beat is not None:
+            self._beat.stop()
+            self._beat = None
+        try:
+            with self._db:
+                self._db.execute(
+                    "DELETE FROM owner WHERE pid = ? AND host = ?",
+                    (os.getpid(), socket.gethostname()),
+                )
+        except sqlite3.Error:
+            pass  # e.g. a full disk: the next run finds this process gone
+
+    def chain_length(self, sweep: str, default: int) -> int:
+        """The warm-start chain length of ``sweep``: the one recorded by its first run, else
+        ``default`` (then recorded)."""
+        key = f"chain:{sweep}"
+        try:
+            with self._db:
+                self._db.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, str(default)))
+            got = self._db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        except sqlite3.DatabaseError as exc:
+            raise self._db_error(exc) from None
+        try:
+            return max(1, int(got[0]))
+        except (TypeError, ValueError):
+            return default
 
     # -- rows -----------------------------------------------------------------------------------
 
@@ -454,7 +463,7 @@ class ResultStore:
         new_cols: dict[str, str | None] = {}
         values = []
         for row in rows:
-            clean = {str(k): _jsonable(v) for k, v in row.items()}
+            clean = {str(k): jsonable(v) for k, v in row.items()}
             cid, idx = clean.get("case_id"), clean.get("case_index")
             if not isinstance(cid, str) or not isinstance(idx, int):
                 raise DataFormatError(
@@ -464,9 +473,9 @@ class ResultStore:
                     fix="this row is not from a sweep; remove it",
                 )
             for k, v in clean.items():
-                kind = _kind(v)
+                kind = value_kind(v)
                 old = self._columns.get(k, "?")
-                merged = kind if old == "?" else _merge_kind(old, kind)
+                merged = kind if old == "?" else merge_kind(old, kind)
                 if old != merged:
                     self._columns[k] = merged
                     new_cols[k] = merged
@@ -498,7 +507,7 @@ class ResultStore:
                 if self._owner is not None:
                     self._db.execute("UPDATE owner SET heartbeat = ?", (time.time(),))
         except sqlite3.DatabaseError as exc:
-            raise self._damaged(exc) from None
+            raise self._db_error(exc) from None
         self._dirty = True
         self.maybe_export()
 
@@ -524,7 +533,18 @@ class ResultStore:
         """Export if the last export is long enough ago (at most ~10 % of the time exporting)."""
         wait = max(self.export_interval_s, 10.0 * self._export_cost)
         if self._dirty and time.monotonic() - self._last_export >= wait:
-            self.export()
+            try:
+                self.export()
+            except Exception as exc:  # a full disk, a read-only folder: the database holds all
+                why = getattr(exc, "strerror", None) or str(exc)
+                if self._export_failed != why:
+                    print(
+                        f"templatedesign: cannot update {self.path} now ({why}); every finished "
+                        "case is in its database, the export is tried again later",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                self._export_failed = why
 
     def _changes(self) -> int:
         got = self._db.execute("SELECT value FROM meta WHERE key = 'changes'").fetchone()
@@ -535,7 +555,14 @@ class ResultStore:
         if self._empty or self.path is None or not self.path.is_file():
             return False
         got = self._db.execute("SELECT value FROM meta WHERE key = 'exported'").fetchone()
-        return got is not None and int(got[0]) == self._changes()
+        if got is None or int(got[0]) != self._changes():
+            return False
+        try:  # a file replaced or copied over since: its row count tells (from its footer)
+            import pyarrow.parquet as pq
+
+            return pq.read_metadata(self.path).num_rows == len(self)
+        except Exception:
+            return False
 
     def _schema(self):
         import pyarrow as pa
@@ -559,7 +586,7 @@ class ResultStore:
                 changes = self._changes()
                 with pq.ParquetWriter(tmp, schema) as writer:
                     for batch in self._iter_rows():
-                        writer.write_table(_arrow_batch(batch, schema))
+                        writer.write_table(arrow_batch(batch, schema))
             finally:
                 self._db.execute("COMMIT")
             with open(tmp, "rb") as fh:
@@ -577,15 +604,31 @@ class ResultStore:
         self._export_cost = time.perf_counter() - t0
 
     def close(self) -> None:
-        """Export what is left and release ownership (an in-memory store stays readable)."""
+        """Export what is left and release ownership (an in-memory store stays readable).
+
+        Raises
+        ------
+        StoreWriteError
+            The final export failed (the database, which holds every row, is closed all the
+            same; a rerun exports).
+        """
         try:
             if not self._readonly:
-                self.export()
-                if self._owner is not None:
-                    self._release()
+                try:
+                    self.export()
+                except (OSError, sqlite3.Error) as exc:
+                    raise self._write_error(exc, export=True) from None
+                except Exception as exc:  # pyarrow's own errors of a failed write
+                    if type(exc).__module__.startswith("pyarrow"):
+                        raise self._write_error(exc, export=True) from None
+                    raise
         finally:
-            if self.path is not None:
-                self._db.close()
+            try:
+                if not self._readonly and self._owner is not None:
+                    self._release()
+            finally:
+                if self.path is not None:
+                    self._db.close()
 
     def __enter__(self) -> ResultStore:
         return self

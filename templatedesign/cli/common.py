@@ -9,6 +9,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Iterator, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..config.files import apply_overrides, build, load_config, set_dotted
 from ..config.schema import PRESET_NAMES, validate
+from ..design.result_warnings import warnings_from_dicts
 
 __all__ = [
     "add_calibration_option",
@@ -185,6 +187,28 @@ def print_json(doc: dict[str, Any]) -> None:
         doc = with_recorded_warnings(doc)
     json.dump(jsonable(doc), sys.stdout, indent=2)
     sys.stdout.write("\n")
+    sys.stdout.flush()
+
+
+def with_record(result, record: dict[str, Any]):
+    """``result`` (a design or multi-point result) with the document keys ``record`` and the
+    warnings shown so far (:data:`WARNINGS`) joined to its own.
+
+    Parameters
+    ----------
+    result : DesignResult or MultiPointResult
+    record : dict
+        The keys the command adds to the JSON document.
+    """
+    extra = tuple(w for w in warnings_from_dicts(WARNINGS) if w not in result.warnings)
+    if hasattr(result, "notes"):  # a multi-point result: its warnings are its points'
+        return replace(result, record=record, notes=(*result.notes, *extra))
+    return replace(result, record=record, warnings=(*result.warnings, *extra))
+
+
+def print_result_json(result) -> None:
+    """A result's JSON document (``result.to_json()``) on stdout, with the warnings shown."""
+    sys.stdout.write(with_record(result, result.record).to_json(indent=2) + "\n")
     sys.stdout.flush()
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +17,10 @@ from .common import (
     add_config_options,
     check_output_folder,
     config_from_args,
-    jsonable,
-    print_json,
+    print_result_json,
     print_warnings,
     stdout_to_stderr,
-    with_recorded_warnings,
+    with_record,
 )
 from .formatting import fmt_number as _fmt
 from .outputs import add_animate_option, add_report_option, design_outputs
@@ -159,29 +159,32 @@ def run(args) -> int:
                 f"({exc.strerror or exc}); the result follows",
                 file=sys.stderr,
             )
-    doc = result.to_dict()
-    doc["model"] = model.name
-    doc["formulation"] = formulation_record(built)
-    doc["requested"] = {
+    record: dict[str, Any] = {"model": model.name, "formulation": formulation_record(built)}
+    record["requested"] = {
         k: v for k, v in requested.items() if isinstance(v, (int, float, dict)) and k != "outputs"
     }
     if "outputs" in requested:
-        doc["requested"]["outputs"] = requested["outputs"]
-    doc["template"] = {"source": built.spec.template.source, "knots": built.spec.template.knots}
-    doc["figures"] = figures
+        record["requested"]["outputs"] = requested["outputs"]
+    record["template"] = {
+        "source": built.spec.template.source,
+        "knots": built.spec.template.knots,
+    }
+    record["figures"] = figures
     if getattr(args, "trajectory", False):
-        doc["trajectory"] = trajectory_doc(model, result)
+        record["trajectory"] = trajectory_doc(model, result)
+    shown = result.warnings
+    result = with_record(result, record)  # the warnings shown so far join the result's
     if args.report or args.animate:
         timings = {
             "configuration and model": t_built - t_start,
             "problem build, solve and verification": t_solved - t_built,
         }
-        doc = jsonable(with_recorded_warnings(doc))  # the report lists them all
-        files = design_outputs(args, model, result, doc, cfg, timings)
+        files = design_outputs(args, model, result, result.json_document(), cfg, timings)
         figures = [*figures, *files.values()]
+        result = with_record(result, {**record, "figures": figures})
     if args.json:
-        print_warnings("optimize", result.warnings)
-        print_json(doc)
+        print_warnings("optimize", shown)
+        print_result_json(result)
     else:
         _print_human(model, result, requested, figures)
     return 0 if result.ok else 1
@@ -207,15 +210,17 @@ def _run_points(args, built) -> int:
                 figures += _figures(model, r, str(Path(args.out) / name))
         except OSError as exc:
             print(f"templatedesign optimize: cannot write the figures ({exc})", file=sys.stderr)
-    doc = res.to_dict()
-    doc["model"] = model.name
-    doc["figures"] = figures
     if getattr(args, "trajectory", False):
-        for entry, (_n, _w, r) in zip(doc["operating_points"], res.points, strict=True):
-            entry["trajectory"] = trajectory_doc(model, r)
+        points = [
+            (n, w, replace(r, record={**r.record, "trajectory": trajectory_doc(model, r)}))
+            for n, w, r in res.points
+        ]
+        res = replace(res, points=points)
+    shown = res.warnings
+    res = with_record(res, {"model": model.name, "figures": figures})
     if args.json:
-        print_warnings("optimize", res.warnings)
-        print_json(doc)
+        print_warnings("optimize", shown)
+        print_result_json(res)
     else:
         n_s = len(res.scenarios) + 1
         print(

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import enum
 import functools
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -13,7 +15,7 @@ import numpy as np
 from .._version import versions
 from ..cycle.metrics import actuator_metrics, nested_metrics
 from ..cycle.template import Template
-from ..errors import ConfigError
+from ..errors import ConfigError, DataFormatError
 from ..model.family import OutputBounds, RatioBounds
 from ..solvers import run as runs
 from ..solvers.run import ACCEPTABLE, SOLVED, WarmStart
@@ -23,6 +25,7 @@ from ..verify.verification import (
     VERIFY_TOLERANCE,
     Verification,
 )
+from . import result_json
 from .problem import DesignNLP
 from .result_warnings import ResultWarning
 from .settings import Weights
@@ -223,6 +226,18 @@ class SolverStats(Mapping):
         out.update(self.extra)
         return out
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SolverStats:
+        """The stats of a JSON ``solver`` object (the inverse of :meth:`to_dict`).
+
+        Parameters
+        ----------
+        d : mapping
+            ``to_dict()``'s keys; keys that are not fields go to :attr:`extra`.
+        """
+        names = {f.name for f in fields(cls)} - {"extra"}
+        return cls(**result_json.stats_fields(d, names))
+
     def __getitem__(self, key: str) -> Any:
         return self.to_dict()[key]
 
@@ -404,6 +419,19 @@ class DesignResult:
         the predicted cycle misses beyond the verification tolerance, a quantity given in two
         spellings); empty when none (:mod:`~templatedesign.design.result_warnings`). The JSON
         document's ``warnings``.
+    record : dict
+        Further keys of the JSON document, added by the command that made the result
+        (``optimize`` adds ``model``, ``formulation``, ``requested``, ``template``,
+        ``figures``); :meth:`to_json` writes them and :meth:`from_json` reads them back.
+
+    Notes
+    -----
+    A result read by :meth:`from_json` has every field but ``model`` and ``warm_start`` (None):
+    it prints, shows in a notebook, plots (:meth:`plot`, the functions of
+    :mod:`templatedesign.present.plots` that take a result) and writes its JSON again;
+    :meth:`animate` and :meth:`animation` need the model and say so. To solve again from it,
+    build the model from the recorded ``formulation`` and config, and start from
+    ``result.params``.
     """
 
     success: bool
@@ -423,6 +451,7 @@ class DesignResult:
     model: Any = field(default=None, repr=False, compare=False)
     warm_start: WarmStart | None = field(default=None, repr=False, compare=False)
     warnings: tuple[ResultWarning, ...] = ()
+    record: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def outcome(self) -> SolveStatus:
@@ -457,6 +486,69 @@ class DesignResult:
             "verification": None if self.verification is None else self.verification.to_dict(),
             "warnings": [w.to_dict() for w in self.warnings],
         }
+
+    def json_document(self) -> dict[str, Any]:
+        """The JSON document :meth:`to_json` writes, as a dict (JSON-ready values).
+
+        Returns
+        -------
+        dict
+            :meth:`to_dict`, ``model`` (when known), the :attr:`record` keys, and ``cycle``
+            (the predicted, original and simulated cycles and the decision vector as arrays).
+        """
+        return result_json.design_document(self)
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """The JSON document of the result: what ``templatedesign optimize --json`` prints.
+
+        Parameters
+        ----------
+        indent : int or None
+            Indentation of the text (None: one line).
+
+        Returns
+        -------
+        str
+            Non-finite numbers are written as ``null``; :meth:`from_json` reads the text back.
+        """
+        return json.dumps(self.json_document(), indent=indent)
+
+    @classmethod
+    def from_json(cls, text_or_path: str | Path | Mapping[str, Any]) -> DesignResult:
+        """The result of a JSON document (:meth:`to_json`, ``optimize --json``), e.g. to plot a
+        design computed elsewhere.
+
+        Parameters
+        ----------
+        text_or_path : str, Path or mapping
+            The JSON text (a string starting with ``{``), the path of a file holding it, or
+            the parsed document.
+
+        Returns
+        -------
+        DesignResult
+            Every field of the result written, but ``model`` and ``warm_start`` (None; see the
+            class notes). A document without its ``cycle`` block (an older one) reads back
+            without trajectories (with the ``--trajectory`` samples, when present).
+
+        Raises
+        ------
+        templatedesign.errors.DataFormatError
+            If the file cannot be read or is not a design result's JSON.
+        """
+        doc = result_json.document_from_json(text_or_path)
+        if "operating_points" in doc:
+            raise DataFormatError(
+                "this document is a multi-point result",
+                where="operating_points",
+                fix="read it with templatedesign.design.operating_points.MultiPointResult"
+                ".from_json",
+            )
+        return cls(
+            **result_json.point_fields(doc),
+            solver=SolverStats.from_dict(doc.get("solver") or {}),
+            record=result_json.record_of(doc),
+        )
 
     def __repr__(self) -> str:
         from ..present.display import design_repr

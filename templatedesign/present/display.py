@@ -81,6 +81,9 @@ def _coordinate_names(result, n: int) -> list[str]:
     model = _model_of(result)
     if model is not None:
         return list(model.coordinate_names)
+    names = getattr(result, "record", {}).get("coordinates")  # a result read from JSON
+    if isinstance(names, list) and len(names) == n:
+        return [str(c) for c in names]
     return [f"q[{j}]" for j in range(n)]
 
 
@@ -235,7 +238,7 @@ def _model_for_animation(result):
     model = _model_of(result)
     if model is None:
         raise ValueError(
-            "this result does not know its model: call "
+            "this result does not know its model (a result read from JSON has none): call "
             "templatedesign.present.animate.notebook_animation(model, result) (or "
             "animate_design(model, result))"
         )

@@ -102,3 +102,26 @@ def test_bad_input_exit_2(tmp_path, capsys):
     assert main(["transmission", str(tmp_path / "none.csv")]) == 2
     assert main(["transmission", POKES[0], "--x-limit", "0"]) == 2
     assert main(["transmission", POKES[0], "--boot", "3"]) == 2
+
+
+def test_example_fits_the_shipped_pokes_as_their_paths_do(capsys):
+    from templatedesign.models.robobee.data import SAMPLE_POKES
+
+    assert [p.name for p in SAMPLE_POKES] == ["poke1.csv", "poke2.csv", "poke3.csv"]
+    code, example = run_json(capsys, "--example", "--boot", "50")
+    code2, named = run_json(capsys, *map(str, SAMPLE_POKES), "--boot", "50")
+    assert code == code2 == 0
+    assert example["tau1"] == named["tau1"] and example["tau2"] == named["tau2"]
+    assert [Path(f["path"]).name for f in example["files"]] == [
+        "poke1.csv",
+        "poke2.csv",
+        "poke3.csv",
+    ]
+
+
+def test_no_files_and_a_missing_file_name_the_way_out(capsys):
+    assert main(["transmission"]) == 2
+    assert "--example" in capsys.readouterr().err
+    assert main(["transmission", "poke1.csv"]) == 2
+    err = capsys.readouterr().err
+    assert "poke1.csv: file not found" in err and "--example" in err

@@ -30,7 +30,13 @@ def register(sub) -> None:
             "recordings that are not slow pokes are flagged and left out."
         ),
     )
-    p.add_argument("files", nargs="+", metavar="FILE", help="poke recordings (CSV)")
+    p.add_argument("files", nargs="*", metavar="FILE", help="poke recordings (CSV)")
+    p.add_argument(
+        "--example",
+        action="store_true",
+        help="fit the three poke recordings shipped with the package (their paths: "
+        "templatedesign.models.robobee.data.SAMPLE_POKES)",
+    )
     p.add_argument(
         "--x-limit",
         type=float,
@@ -47,13 +53,29 @@ def register(sub) -> None:
 def run(args) -> int:
     """Run the subcommand; returns the exit code."""
     from ..errors import ConfigError, DataFormatError
-    from ..models.robobee.data import load_poke
+    from ..models.robobee.data import SAMPLE_POKES, load_poke
     from ..models.robobee.transmission_data import fit_transmission
+
+    if args.example:
+        args.files = [*args.files, *map(str, SAMPLE_POKES)]
+    if not args.files:
+        raise ConfigError(
+            "no poke recordings given",
+            where="FILE",
+            fix="name one or more CSV files, or --example for the shipped ones",
+        )
 
     if not args.x_limit > 0:
         raise ConfigError(f"--x-limit {args.x_limit}: need a positive value", where="--x-limit")
     if args.boot < 10:
         raise ConfigError(f"--boot {args.boot}: need at least 10", where="--boot")
+    for f in args.files:
+        if not Path(f).is_file():
+            raise DataFormatError(
+                f"{f}: file not found",
+                where=f,
+                fix="check the path; --example fits the recordings shipped with the package",
+            )
     tracks = [load_poke(f) for f in args.files]
     try:
         fit = fit_transmission(tracks, x_limit_mm=args.x_limit, n_boot=args.boot, seed=args.seed)

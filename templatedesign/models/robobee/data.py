@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from ...errors import DataFormatError
 
 __all__ = [
+    "SAMPLE_POKES",
     "MissingCell",
     "MarkerTrack",
     "StrokeFrequencyTable",
@@ -39,6 +40,13 @@ __all__ = [
     "load_poke",
     "load_stroke_frequency",
 ]
+
+#: The quasi-static poke recordings shipped with the package (``transmission --example``).
+SAMPLE_POKES = tuple(
+    sorted(
+        (Path(__file__).resolve().parent / "datasets" / "robobee" / "transmission").glob("*.csv")
+    )
+)
 
 FloatArray = NDArray[np.float64]
 MissingPolicy = Literal["interpolate", "drop", "keep"]

@@ -23,7 +23,7 @@ from ..design.dotted import has_dotted, set_dotted
 from ..design.formulation import FORMULATION_CHOICES, FORMULATIONS, canonical_formulation
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import OBJECTIVES, PEAKS, PERTURBATIONS, Structure, Weights
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 from ..models import PRESET_FACTORIES
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
 
@@ -288,6 +288,27 @@ def _leaves(d: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
+def _keys_at(loc: list[Any]) -> list[str]:
+    """The keys a config table at ``loc`` takes (its model's fields and aliases; [] if unknown)."""
+    import typing
+
+    from pydantic import BaseModel
+
+    cls: Any = Config
+    for seg in loc:
+        info = getattr(cls, "model_fields", {}).get(seg)
+        if info is None:
+            return []
+        ann = info.annotation
+        found = [a for a in (ann, *typing.get_args(ann)) if isinstance(a, type)]
+        found = [a for a in found if issubclass(a, BaseModel)]
+        if not found:
+            return []
+        cls = found[0]
+    fields = getattr(cls, "model_fields", {})
+    return [*fields, *(f.alias for f in fields.values() if f.alias)]
+
+
 def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
     """Validate a raw mapping into a :class:`Config`, raising :class:`ConfigError`.
 
@@ -304,7 +325,8 @@ def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
         msg = err.get("msg", "invalid value")
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"
-            fix = "remove it or check its spelling (see the README's configuration section)"
+            near = did_you_mean(str(loc[-1]), _keys_at(loc[:-1])) if loc else ""
+            fix = near + "remove it or check its spelling (see the README's configuration section)"
         elif err.get("type") in ("finite_number",):
             fix = "give a finite number"
         else:

@@ -6,11 +6,12 @@ declarations): what decides which rows and parameters a compiled NLP has.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 from ..model.model import Model
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
 from .constraints import CORE_DATA_DECL
@@ -286,7 +287,10 @@ def family_options(model: Model, structure: Structure) -> dict[str, str]:
             raise ConfigError(
                 f"option {k!r} does not apply to model {model.name!r} (family {fam.name!r})",
                 where=f"solver.{k}",
-                fix=f"the family offers {sorted(fam.options) or 'no options'}",
+                fix=did_you_mean(
+                    k, [*fam.options, *(f.name for f in dataclasses.fields(Structure))]
+                )
+                + f"the family offers {sorted(fam.options) or 'no options'}",
             )
         if v not in fam.options[k]:
             raise ConfigError(

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..cycle.template import Template
-from ..errors import ConfigError, UserInputError
+from ..errors import ConfigError, UserInputError, did_you_mean
 from ..model.declarations import ConstraintData
 from ..model.family import OutputBounds
 from ..model.model import Model
@@ -510,7 +510,7 @@ def check_data(
             raise ConfigError(
                 f"unknown key (constraint data) for model {model.name!r}",
                 where=f"{where}.{k}",
-                fix=f"use one of {sorted(known)}",
+                fix=f"{did_you_mean(k, known)}use one of {sorted(known)}",
             )
         try:
             known[k].check(v, where=f"{where}.{k}")

@@ -17,7 +17,13 @@ import pandas as pd
 
 from .cases import Case, expand_cases
 from .executors import DaskExecutor, Executor, LocalExecutor
-from .store import INFRASTRUCTURE_ERROR, ResultStore, StoreWriteError, read_results
+from .store import (
+    INFRASTRUCTURE_ERROR,
+    ResultStore,
+    StoreWriteError,
+    database_path,
+    read_results,
+)
 from .units import case_units
 
 __all__ = ["SweepResult", "run_sweep", "SweepInterrupted", "sweep_fingerprint"]
@@ -170,6 +176,8 @@ class _Signals:
     """
 
     def __init__(self) -> None:
+        #: What the first signal's notice says is saved and how to resume (set by the runner).
+        self.saved: Any = None
         self.stopped = False
         self.aborted = False
         self._exporting = 0  # signals seen since the final export began, plus one
@@ -206,8 +214,10 @@ class _Signals:
             self.aborted = True
             raise SweepInterrupted(f"signal {signum}")
         self.stopped = True
+        saved = f"; {self.saved()}" if self.saved is not None else ""
         print(
-            "stopping: the cases in progress finish and are recorded (again to stop at once)",
+            f"stopping: the cases in progress finish and are recorded{saved} "
+            "(again to stop at once)",
             file=sys.stderr,
             flush=True,
         )
@@ -325,6 +335,7 @@ def run_sweep(
         skipped = len(cases) - len(todo)
         t0 = time.perf_counter()
         counts = {"ran": 0, "failed": 0, "infra": 0, "requeued": 0}
+        signals.saved = lambda: saved_notice(out, skipped + counts["ran"], len(cases))
         own = executor is None
         failure: StoreWriteError | None = None
         try:
@@ -338,7 +349,7 @@ def run_sweep(
                 else:
                     executor = LocalExecutor(workers)
             if todo:
-                with _progress(progress, len(todo)) as advance:
+                with _progress(progress, len(cases), already=skipped) as advance:
                     try:
                         chains = _chains(cases, store, warm, chunk, executor.workers)
                         _run(store, executor, todo, warm, chains, signals, advance, max_attempts,
@@ -466,8 +477,30 @@ def _run(store, executor, todo, warm, chains, signals, advance, max_attempts, co
         )
 
 
+def saved_notice(out: str | Path | None, saved: int, total: int) -> str:
+    """What an interrupted sweep has saved and how to resume it, in a sentence.
+
+    Parameters
+    ----------
+    out : str or Path or None
+        The results file (None: the sweep keeps its results in memory only).
+    saved : int
+        Cases recorded so far (those of earlier runs included).
+    total : int
+        Cases of the sweep.
+    """
+    if out is None:
+        return f"{saved} of {total} cases done, kept in memory only (no results file to resume)"
+    db = database_path(out)
+    return (
+        f"{saved} of {total} cases are saved in {db} (exported to {out}); rerun the same "
+        "command to resume: the saved cases are skipped"
+    )
+
+
 @contextmanager
-def _progress(enabled: bool, total: int):
+def _progress(enabled: bool, total: int, already: int = 0):
+    """A progress bar over ``total`` cases of which ``already`` were done by an earlier run."""
     if not enabled:
         yield lambda n, bad: None
         return
@@ -487,13 +520,18 @@ def _progress(enabled: bool, total: int):
         MofNCompleteColumn(),
         TextColumn("{task.fields[rate]} designs/s"),
         TextColumn("[red]{task.fields[failed]} failed"),
+        TextColumn("{task.fields[resumed]}"),
         TimeElapsedColumn(),
         TextColumn("ETA"),
         TimeRemainingColumn(),
     )
     t0 = time.perf_counter()
     console = Console(stderr=True)
+    resumed = f"{already} of {total} already done" if already else ""
     if not console.is_terminal:  # a log, not a terminal: a plain line every 10 % or 15 s
+        if already:
+            print(f"sweep: resuming, {resumed}", file=sys.stderr, flush=True)
+        todo = total - already
         done = [0, 0, 0.0]
 
         def log(n: int, bad: int) -> None:
@@ -501,15 +539,15 @@ def _progress(enabled: bool, total: int):
             done[1] += bad
             now = time.perf_counter() - t0
             if (
-                done[0] == total
-                or done[0] * 10 // total > (done[0] - n) * 10 // total
+                done[0] == todo
+                or done[0] * 10 // todo > (done[0] - n) * 10 // todo
                 or now - done[2] > 15
             ):
                 done[2] = now
                 rate = done[0] / max(now, 1e-9)
-                eta = (total - done[0]) / rate if rate > 0 else float("nan")
+                eta = (todo - done[0]) / rate if rate > 0 else float("nan")
                 print(
-                    f"sweep {done[0]}/{total} ({done[1]} failed) {rate:.1f} designs/s, "
+                    f"sweep {already + done[0]}/{total} ({done[1]} failed) {rate:.1f} designs/s, "
                     f"elapsed {now:.0f} s, ETA {eta:.0f} s",
                     file=sys.stderr,
                     flush=True,
@@ -518,7 +556,9 @@ def _progress(enabled: bool, total: int):
         yield log
         return
     with Progress(*columns, console=console, transient=False) as bar:
-        task = bar.add_task("sweep", total=total, rate="-", failed=0)
+        task = bar.add_task(
+            "sweep", total=total, completed=already, rate="-", failed=0, resumed=resumed
+        )
         done = [0, 0]
 
         def advance(n: int, bad: int) -> None:

@@ -151,7 +151,7 @@ _NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e[-+]\d+)?")
 def _summary(capsys, monkeypatch, path, *extra, width=80):
     monkeypatch.setenv("COLUMNS", str(width))
     assert main(["sweep", "--summary", str(path), *extra]) == 0
-    return capsys.readouterr().err
+    return capsys.readouterr().out  # the summary is on stdout, like optimize's table
 
 
 def test_summary_fits_80_columns_and_never_cuts_a_number(results, capsys, monkeypatch):

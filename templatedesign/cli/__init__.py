@@ -1,3 +1,4 @@
+# PYTHON_ARGCOMPLETE_OK  (shell completion: templatedesign[completion], README)
 """Command-line interface: ``templatedesign optimize|simulate|sweep|reproduce|mechanism|kinematics|
 transmission|calibrate ...``.
 
@@ -19,6 +20,7 @@ __all__ = ["main", "build_parser"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
+    from .._version import __version__
     from . import (
         calibrate,
         kinematics,
@@ -29,11 +31,13 @@ def build_parser() -> argparse.ArgumentParser:
         sweep,
         transmission,
     )
+    from .help import Parser, apply_help
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="templatedesign",
         description="Template-based optimal design of underactuated robots.",
     )
+    parser.add_argument("--version", action="version", version=f"templatedesign {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in (
@@ -47,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         calibrate,
     ):
         module.register(sub)
+    apply_help(parser, sub)
     return parser
 
 
@@ -56,8 +61,10 @@ def main(argv: list[str] | None = None) -> int:
 
     with status_line() as loaded:  # a terminal sees a line at once, and the slow first-run steps
         from .common import WARNINGS
+        from .help import enable_completion
 
         parser = build_parser()
+        enable_completion(parser)
         loaded()
         args = parser.parse_args(argv)
         WARNINGS.clear()

@@ -212,6 +212,13 @@ def print_result_json(result) -> None:
     sys.stdout.flush()
 
 
+def stdout_console():
+    """A rich console on stdout (a command's tables and summary)."""
+    from rich.console import Console
+
+    return Console()
+
+
 def stderr_console():
     """A rich console on stderr."""
     from rich.console import Console

@@ -13,6 +13,7 @@ from .common import (
     jsonable,
     print_json,
     stderr_console,
+    stdout_console,
     stdout_to_stderr,
 )
 from .outputs import add_report_option
@@ -102,13 +103,14 @@ def run(args) -> int:
     from ..errors import ConfigError
     from ..sweep import StoreWriteError, load_sweep_file, read_results, run_sweep
 
-    console = stderr_console()
+    console = stderr_console()  # progress and notices
+    out = console if args.json else stdout_console()  # the summary, like optimize's table
     if args.top < 0:
         raise ConfigError(f"--top {args.top}: need 0 or more", where="--top")
     if args.summary:
         df = read_results(args.summary)
         _check_sort(df, args.sort, saved="")
-        _report(df, args, console, extra={"path": args.summary})
+        _report(df, args, out, extra={"path": args.summary})
         return 0
     if not args.sweep_file:
         raise ConfigError(
@@ -157,9 +159,9 @@ def run(args) -> int:
                 force_unlock=args.force_unlock,
             )
     except StoreWriteError as exc:  # a full disk, a folder turned read-only
-        return _write_failure(exc, sf, args, console)
+        return _write_failure(exc, sf, args, out)
     except KeyboardInterrupt:
-        console.print(f"interrupted: the finished cases are in {args.out}; rerun to complete")
+        console.print(_interrupted(args, sf), highlight=False, markup=False)
         raise
     # Only this sweep's cases (the file may hold others from an earlier sweep).
     ids = {c.case_id for c in sf.cases}
@@ -170,7 +172,7 @@ def run(args) -> int:
             df.to_csv(args.csv, index=False)
         except OSError as exc:
             console.print(f"[red]cannot write {args.csv}[/red]: {exc.strerror or exc}")
-    console.print(
+    out.print(
         f"ran {res.ran}, skipped {res.skipped} already done, {res.failed} without a verified design;"
         f" {res.wall_s:.1f} s on {res.workers} worker(s) ({res.designs_per_s:.2f} designs/s)"
     )
@@ -186,7 +188,7 @@ def run(args) -> int:
     _report(
         df,
         args,
-        console,
+        out,
         extra={
             "path": args.out,
             "formulation": sorted(
@@ -202,6 +204,26 @@ def run(args) -> int:
         },
     )
     return 1 if res.infrastructure_errors else 0
+
+
+def _interrupted(args, sf) -> str:
+    """What an interrupted sweep saved, where, and the command that resumes it."""
+    import shlex
+
+    from ..sweep import read_results
+
+    ids = {c.case_id for c in sf.cases}
+    try:
+        table = read_results(args.out)
+        saved = int(table["case_id"].isin(ids).sum()) if "case_id" in table else 0
+        count = f"{saved} of {len(ids)} cases are saved"
+    except Exception:  # noqa: BLE001 - the notice must not fail: say what is certain
+        count = "the finished cases are saved"
+    again = shlex.join(["templatedesign", "sweep", args.sweep_file, "--out", args.out])
+    return (
+        f"interrupted: {count} in {args.out} (and its database beside it); resume with the "
+        f"same command ({again}): the saved cases are skipped"
+    )
 
 
 def _write_failure(exc, sf, args, console) -> int:

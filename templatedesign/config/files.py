@@ -67,8 +67,16 @@ __all__ = [
 ]
 
 
-def load_config(path: str | Path | None) -> dict[str, Any]:
+def load_config(
+    path: str | Path | None,
+    *,
+    what: str = "config file",
+    given: str = "the path given to --config",
+) -> dict[str, Any]:
     """Read a TOML file into a raw mapping (an empty mapping when ``path`` is None).
+
+    ``what`` names the file and ``given`` the path the user gave, in the messages (a
+    sweep file is the ``sweep`` command's argument, not ``--config``).
 
     A relative ``model_factory = "path/to/file.py:function"`` is made absolute against the
     folder of the config file (not the folder the command runs in), so that a config names the
@@ -81,7 +89,7 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
     if p.is_dir():
         raise ConfigError("is a folder, not a config file", where=str(p), fix="give a .toml file")
     if not p.is_file():
-        raise ConfigError(f"config file not found: {p}", fix="check the path given to --config")
+        raise ConfigError(f"{what} not found: {p}", fix=f"check {given}")
     try:
         return _factory_beside(tomllib.loads(p.read_text(encoding="utf-8")), p)
     except OSError as exc:

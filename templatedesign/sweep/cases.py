@@ -158,7 +158,7 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
     """
     from ..config.files import apply_overrides
 
-    raw = load_config(path)
+    raw = load_config(path, what="sweep file", given="the path of the sweep file (SWEEP.toml)")
     source = str(path)
     sweep = raw.pop("sweep", None)
     unknown = set(sweep) - _SWEEP_KEYS if isinstance(sweep, Mapping) else set()

@@ -179,9 +179,11 @@ def run(args) -> int:
             "configuration and model": t_built - t_start,
             "problem build, solve and verification": t_solved - t_built,
         }
-        files = design_outputs(args, model, result, result.json_document(), cfg, timings)
+        doc = result.json_document()
+        files = design_outputs(args, model, result, doc, cfg, timings)  # adds report, animation
         figures = [*figures, *files.values()]
-        result = with_record(result, {**record, "figures": figures})
+        written = {k: doc[k] for k in ("animation", "report") if k in doc}
+        result = with_record(result, {**record, **written})
     if args.json:
         print_warnings("optimize", shown)
         print_result_json(result)

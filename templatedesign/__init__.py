@@ -7,6 +7,7 @@ The public surface: write a model with :class:`ModelBuilder` (or take one from
 
 from ._version import __version__
 from .cycle.template import Template, measured_template, sinusoid_template
+from .design.operating_points import MultiPointResult
 from .design.results import DesignResult, DesignSpec, SolverStats, SolveStatus, Verification
 from .design.settings import Structure, Weights
 from .design.solve import DesignProblem, optimize_design
@@ -70,6 +71,7 @@ __all__ = [
     "ModelError",
     "ModelFamily",
     "ModelWarning",
+    "MultiPointResult",
     "OutputBounds",
     "NonSeparableTermError",
     "Parameter",

@@ -96,6 +96,10 @@ class MultiPointResult:
     scenarios : list of (dict, list of (str, DesignResult))
         Per model scenario other than the nominal one (robust design): its values and the result
         of every point in it.
+    x : ndarray
+        The solver's (scaled) decision vector of the whole multi-point NLP.
+    lam_g, lam_x : ndarray
+        Its multipliers (a warm start; not written to JSON).
     record : dict
         Further keys of the JSON document, added by the command (``model``, ``figures``).
     notes : tuple of ResultWarning

@@ -146,7 +146,9 @@ def document_from_json(text_or_path: str | Path | Mapping[str, Any]) -> dict[str
 
 
 def verification_from_dict(
-    d: Mapping[str, Any] | None, trajectory: Mapping[str, Any] | None = None
+    d: Mapping[str, Any] | None,
+    trajectory: Mapping[str, Any] | None = None,
+    predicted: Mapping[str, Any] | None = None,
 ) -> Verification | None:
     """The :class:`~templatedesign.verify.verification.Verification` of its JSON form.
 
@@ -156,6 +158,8 @@ def verification_from_dict(
         The document's ``verification`` (``Verification.to_dict()``).
     trajectory : mapping, optional
         The simulated cycle (arrays), from the document's ``cycle`` block.
+    predicted : mapping, optional
+        The predicted cycle (arrays; its ``t`` and ``q`` are kept), from the same block.
     """
     if d is None:
         return None
@@ -176,6 +180,9 @@ def verification_from_dict(
         phase_tolerance_deg=number(d.get("phase_tolerance_deg", PHASE_TOLERANCE_DEG)),
         scales=numbers(d.get("scales")),
         tolerances=numbers(d.get("tolerances")),
+        coordinates=tuple(str(c) for c in d.get("coordinates") or ()),
+        coordinate_units=tuple(str(c) for c in d.get("coordinate_units") or ()),
+        predicted_trajectory={k: predicted[k] for k in ("t", "q") if k in (predicted or {})},
     )
 
 
@@ -274,7 +281,9 @@ def point_fields(doc: Mapping[str, Any], cycle: Mapping[str, Any] | None = None)
     trajectory = cycle.get("trajectory")
     if not trajectory and isinstance(doc.get("trajectory"), Mapping):
         trajectory = _cli_trajectory(doc["trajectory"])
-    verification = verification_from_dict(doc.get("verification"), cycle.get("simulated"))
+    verification = verification_from_dict(
+        doc.get("verification"), cycle.get("simulated"), trajectory
+    )
     if verification is not None and metrics_sim:
         verification = replace(verification, simulated_metrics=numbers(metrics_sim))
     return {

@@ -257,6 +257,34 @@ def verification_repr(v) -> str:
     )
 
 
+def draw_verification(v, ax) -> None:
+    """The simulated cycle (dotted) beside the predicted one (solid), each coordinate by name.
+
+    Parameters
+    ----------
+    v : Verification
+        Its ``trajectory`` (simulated), ``predicted_trajectory``, ``coordinates`` and
+        ``coordinate_units``; ``rad`` coordinates are drawn in degrees.
+    ax : matplotlib.axes.Axes
+        Axes to draw on (x: phase of the cycle [-]).
+    """
+    q_sim = np.asarray(v.trajectory["q"], float)
+    n = q_sim.shape[1]
+    names = list(v.coordinates) if len(v.coordinates) == n else [f"q[{j}]" for j in range(n)]
+    units = list(v.coordinate_units) if len(v.coordinate_units) == n else [""] * n
+    runs = [("simulated", q_sim, ":")]
+    if "q" in v.predicted_trajectory:
+        runs.insert(0, ("predicted", np.asarray(v.predicted_trajectory["q"], float), "-"))
+    for label, q, style in runs:
+        for j, (name, y) in enumerate(_traces(q, names, units).items()):
+            ax.plot(np.arange(len(y)) / len(y), y, style, color=f"C{j}", label=f"{name}, {label}")
+    shown = sorted({("deg" if u == "rad" else u) for u in units} - {""})
+    ax.set_xlabel("phase of the cycle [-]", fontsize=8)
+    ax.set_ylabel(f"coordinates [{', '.join(shown) or '-'}]", fontsize=8)
+    ax.legend(fontsize=6)
+    ax.grid(alpha=0.3)
+
+
 def verification_html(v) -> str:
     """Notebook HTML of a verification: compared metrics, stability, a small figure."""
     rows = ["<table><tr><th>metric</th><th>predicted</th><th>simulated</th><th>error</th></tr>"]
@@ -275,14 +303,7 @@ def verification_html(v) -> str:
     if v.trajectory and "q" in v.trajectory:
 
         def draw(ax):
-            t = np.asarray(v.trajectory["t"])
-            q = np.asarray(v.trajectory["q"])
-            for j in range(q.shape[1]):
-                ax.plot(t - t[0], q[:, j], color=f"C{j}", label=f"q[{j}]")
-            ax.set_xlabel("time [ms]", fontsize=8)
-            ax.set_ylabel("simulated coordinates [unit]", fontsize=8)
-            ax.legend(fontsize=6)
-            ax.grid(alpha=0.3)
+            draw_verification(v, ax)
 
         fig = _small_figure(draw)
     return f"{_STYLE}<div class='td-res'>{head}<div class='cols'><div>{''.join(rows)}</div><div>{fig}</div></div></div>"

@@ -81,6 +81,12 @@ class Verification:
     tolerances : dict
         Per compared metric, the largest acceptable |simulated - predicted| [its unit]:
         ``tolerance * scale``, or the output's ``verify_atol``.
+    coordinates : tuple of str
+        The model's coordinate names, in the order of the columns of ``trajectory["q"]``.
+    coordinate_units : tuple of str
+        Their units (``rad`` coordinates are shown in degrees).
+    predicted_trajectory : dict of ndarray
+        The optimiser's predicted cycle (``t`` [ms], ``q``), drawn beside the simulated one.
     """
 
     ok: bool
@@ -99,6 +105,9 @@ class Verification:
     phase_tolerance_deg: float = PHASE_TOLERANCE_DEG
     scales: dict[str, float] = field(default_factory=dict)
     tolerances: dict[str, float] = field(default_factory=dict)
+    coordinates: tuple[str, ...] = ()
+    coordinate_units: tuple[str, ...] = ()
+    predicted_trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -117,6 +126,8 @@ class Verification:
             "simulated": self.simulated,
             "periodicity_residual": self.residual,
             "message": self.message,
+            "coordinates": list(self.coordinates),
+            "coordinate_units": list(self.coordinate_units),
         }
 
     def __repr__(self) -> str:
@@ -233,6 +244,11 @@ def verify_design(
         phase_tolerance_deg,
         scales,
         atols,
+        coordinates=tuple(model.coordinate_names),
+        coordinate_units=tuple(c.unit for c in model.coordinates),
+        predicted_trajectory={
+            k: result.trajectory[k] for k in ("t", "q") if k in result.trajectory
+        },
     )
 
 

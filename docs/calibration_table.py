@@ -87,6 +87,7 @@ def main() -> None:
     ap.add_argument("--fit", default="k_phi,force_per_volt,k_psi_per_width")
     ap.add_argument("--branch", default="nearest", choices=["nearest", "up"])
     ap.add_argument("--out", default="calibration-docs", help="folder of the calibration files")
+    ap.add_argument("--tables", default=",".join(CALIBRATED), help="tables to calibrate")
     ap.add_argument("--only", default=",".join(SECTIONS), help="sections to run (comma-separated)")
     a = ap.parse_args()
     only = set(a.only.split(","))
@@ -121,7 +122,7 @@ def _tables(a, out: Path, fit: list[str], extra: list[str]) -> dict:
           "| peak [deg/V] measured / before / after | estimates (95 %) |")  # fmt: skip
     print("|---|---|---|---|---|")
     docs = {}
-    for tid in CALIBRATED:
+    for tid in a.tables.split(","):
         d = docs[tid] = _run(
             ["calibrate", str(DATA / TABLES[tid]), *fit, "--voltage", f"{VOLTAGE[tid]:g}",
              "--out", str(out / f"{tid}.toml"), "--json", *extra]

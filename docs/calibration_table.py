@@ -191,6 +191,8 @@ def _video(out: Path, fit: list[str], extra: list[str]) -> None:
         ("default", []),
         ("calibrated on `mod1_a1_redo`", ["--calibration", str(cal)]),
     ):
+        if c and not cal.is_file():
+            continue  # not calibrated (--tables)
         d = _run(["calibrate", str(DATA / VIDEO), *fit, *c, "--max-iterations", "0", "--json",
                   *extra])  # fmt: skip
         r = next(iter(d["residuals"].values()))
@@ -209,6 +211,8 @@ def _cross(out: Path, fit: list[str], extra: list[str], docs: dict) -> None:
           "own calibration |")  # fmt: skip
     print("|---|---|---|---|---|")
     for train, tests in CROSS:
+        if not (out / f"{train}.toml").is_file():
+            continue  # not calibrated (--tables)
         files = [str(DATA / TABLES[t]) for t in tests]
         volts = [x for t in tests for x in ("--voltage", f"{VOLTAGE[t]:g}")]
         base = _run(["calibrate", *files, *fit, *volts, "--max-iterations", "0", "--json",

@@ -12,7 +12,7 @@ from ..cycle.energy import series_departure
 from ..cycle.fourier import FourierSeries, phase_difference_deg
 from ..cycle.metrics import cycle_metrics, verification_keys
 from ..model.model import Model
-from .simulate import PeriodicDrive, periodic_steady_state
+from .simulate import PeriodicDrive, SteadyState, periodic_steady_state
 
 if TYPE_CHECKING:
     from ..design.results import DesignResult
@@ -170,17 +170,34 @@ def verify_design(
     try:
         ss = periodic_steady_state(model, params, drive, x0=x0)
     except Exception as exc:  # a simulation failure is a failed verification, not a crash
-        return Verification(
-            False,
-            False,
-            tolerance,
-            {},
-            {},
-            {},
-            float("nan"),
-            f"simulation failed: {exc}",
-            phase_tolerance_deg=phase_tolerance_deg,
-        )
+        return _failed(exc, tolerance, phase_tolerance_deg)
+    return _compare(model, result, params, ss, tolerance, phase_tolerance_deg)
+
+
+def _failed(exc: Exception, tolerance: float, phase_tolerance_deg: float) -> Verification:
+    """The verification of a design whose simulation raised ``exc``."""
+    return Verification(
+        False,
+        False,
+        tolerance,
+        {},
+        {},
+        {},
+        float("nan"),
+        f"simulation failed: {exc}",
+        phase_tolerance_deg=phase_tolerance_deg,
+    )
+
+
+def _compare(
+    model: Model,
+    result: DesignResult,
+    params: Mapping[str, float],
+    ss: SteadyState,
+    tolerance: float,
+    phase_tolerance_deg: float,
+) -> Verification:
+    """The verification of ``result`` from the simulated steady state ``ss`` of its design."""
     sim = cycle_metrics(
         model, params, q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs, period=ss.period
     )

@@ -1,0 +1,491 @@
+"""Periodic steady states of many designs of one model at once, and their verification.
+
+The designs of a batch share the model, so its compiled period map serves all of them: one call
+of a CasADi ``map`` over the batch integrates every design's period, with or without the period
+map's Jacobian (forward sensitivities). Newton's method on the period map then runs with a
+leading batch axis and per-design masks: a design whose orbit is found stops, one that fails
+(a large first residual, a non-finite state, no convergence) is handed on its own to
+:func:`~templatedesign.verify.simulate.periodic_steady_state`, so it is reported exactly as a
+design verified alone. The step count of each design is chosen as there (designs are grouped
+by it), and the Floquet multiplier is taken from the monodromy matrix at the final orbit.
+
+Where the time of one verification went, and what this path does about it:
+
+* the drive at the 2 steps + 1 half steps of the period (a trigonometric series evaluated
+  per design): one matrix product for the batch, with the cosines and sines of the uniform grid
+  computed once per step count and harmonic count;
+* the step choice (the linearised dynamics at two states, their eigenvalues): one mapped call
+  and one stacked eigenvalue computation;
+* the period maps (plain periods, then a Jacobian, chord steps, and a final Jacobian for the
+  Floquet check): the integration runs in compiled chunks of steps, the first evaluation at the
+  start carries the Jacobian (no separate plain period), and where the chord steps predict that
+  the next residual meets the tolerance, that evaluation carries the Jacobian too, so the
+  Floquet check costs no extra period; results are written straight into NumPy arrays;
+* the outputs along the orbit (lift, drag, ...): one mapped call for the batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from ..lumped.form import compiled_functions
+from ..model.model import Model
+from .simulate import PeriodicDrive, SteadyState, _step_functions, periodic_steady_state
+from .verification import (
+    PHASE_TOLERANCE_DEG,
+    VERIFY_TOLERANCE,
+    Verification,
+    _compare,
+    _failed,
+    _with_constants,
+)
+
+if TYPE_CHECKING:
+    from ..design.results import DesignResult
+
+__all__ = ["periodic_steady_states", "verify_designs"]
+
+#: Steps of the period integrated per compiled call (the step counts 320 * 2^k are multiples).
+CHUNK = 32
+
+#: A first residual at or above this sends a design to the serial path (which first simulates
+#: plain periods, as :func:`~templatedesign.verify.simulate.periodic_steady_state` does).
+_FAR = 1e-1
+
+#: The serial path simulates plain periods first from a residual at or above this; a design
+#: started there whose orbit found here does not attract is handed to the serial path (whose
+#: plain periods might have led elsewhere).
+_TRANSIENT = 1e-3
+
+_KERNELS: dict = {}
+
+
+@dataclass
+class _Kernels:
+    """Compiled functions of one model for the batched period maps."""
+
+    chunk_traj: ca.Function | None
+    chunk_sens: ca.Function | None
+    lin: ca.Function
+    maps: dict
+
+
+def _kernels(model: Model) -> _Kernels:
+    key = model.content_hash
+    if key not in _KERNELS:
+        _KERNELS[key] = _build_kernels(model)
+    return _KERNELS[key]
+
+
+def _build_kernels(model: Model) -> _Kernels:
+    """RK4 steps (plain and with the state sensitivities) over :data:`CHUNK` steps, compiled.
+
+    The same steps as :func:`~templatedesign.verify.simulate._step_functions` (the expressions
+    with common subexpressions shared); without a C compiler the chunks are not built and the
+    serial per-step period maps are used.
+    """
+    from ..lumped.cache import compiled_external
+
+    steps = _step_functions(model)
+    fns = compiled_functions(model)
+    n, na = model.n, len(model.actuated_indices)
+    x = ca.SX.sym("x", 2 * n)
+    U = ca.SX.sym("U", na, 3)
+    p = ca.SX.sym("p", len(model.param_names))
+    c = ca.SX.sym("c", len(model.runtime_constant_names))
+    h = ca.SX.sym("h")
+
+    def rhs(xx, u):
+        return ca.vertcat(xx[n:], fns["ddq"](xx[:n], xx[n:], u, p, c))
+
+    k1 = rhs(x, U[:, 0])
+    k2 = rhs(x + h / 2 * k1, U[:, 1])
+    k3 = rhs(x + h / 2 * k2, U[:, 1])
+    k4 = rhs(x + h * k3, U[:, 2])
+    xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    S = ca.SX.sym("S", 2 * n, 2 * n)
+    z = ca.vertcat(x, ca.vec(S))
+    zn = ca.vertcat(xn, ca.vec(ca.mtimes(ca.jacobian(xn, x), S)))
+    step = ca.Function("bstep", [x, U, p, c, h], [ca.cse(xn)])
+    step_sens = ca.Function("bstep_sens", [z, U, p, c, h], [ca.cse(zn)])
+    chunks = [
+        step.mapaccum("bchunk", CHUNK),
+        step_sens.mapaccum("bchunk_sens", CHUNK),
+    ]
+    ext = compiled_external(f"rk4-chunk{CHUNK}-{model.content_hash[:24]}", chunks) or {}
+    traj, sens = ext.get("bchunk"), ext.get("bchunk_sens")
+    lin = steps["linearised_rhs"]
+    args = lin.sx_in()
+    dense = ca.Function("blin", args, [ca.densify(lin(*args))])
+    return _Kernels(traj, sens, dense, {})
+
+
+def _period_fn(model: Model, steps: int, sens: bool, batch: int) -> ca.Function:
+    """The period map of ``steps`` steps (with sensitivities if ``sens``) mapped over ``batch``."""
+    k = _kernels(model)
+    key = ("period", steps, sens, batch)
+    if key not in k.maps:
+        chunk = k.chunk_sens if sens else k.chunk_traj
+        if chunk is not None and steps % CHUNK == 0:
+            period = chunk.mapaccum(f"bperiod{int(sens)}_{steps}", steps // CHUNK)
+        else:
+            from .simulate import _period_map
+
+            period = _period_map(model, steps)[1 if sens else 0]
+        k.maps[key] = _broadcast(period, steps, f"bperiod{int(sens)}_{steps}").map(batch)
+    return k.maps[key]
+
+
+def _broadcast(period: ca.Function, steps: int, name: str) -> ca.Function:
+    """``period`` with the design inputs (p, c, h) given once, not once per step."""
+    z = ca.MX.sym("z", period.size_in(0))
+    U = ca.MX.sym("U", period.size_in(1))
+    rest = [ca.MX.sym(f"a{i}", period.size_in(i)[0]) for i in range(2, 5)]
+    out = period(z, U, *[ca.repmat(a, 1, steps) for a in rest])
+    return ca.Function(name, [z, U, *rest], [out])
+
+
+def _mapped(model: Model, key: tuple, make) -> ca.Function:
+    k = _kernels(model)
+    if key not in k.maps:
+        k.maps[key] = make()
+    return k.maps[key]
+
+
+def _evaluate(fn: ca.Function, args: Sequence[np.ndarray], outs: Sequence[np.ndarray]) -> None:
+    """Evaluate ``fn`` reading ``args`` and writing ``outs`` in place (C-ordered arrays whose
+    memory is the column-major layout of the CasADi arguments)."""
+    buf, run = fn.buffer()
+    keep = []
+    for i, a in enumerate(args):
+        a = np.ascontiguousarray(a, dtype=float)
+        if a.size != fn.nnz_in(i):
+            raise ValueError(f"{fn.name()}: argument {i} has {a.size} values, not {fn.nnz_in(i)}")
+        keep.append(a)
+        buf.set_arg(i, memoryview(a))
+    for i, o in enumerate(outs):
+        if o.size != fn.nnz_out(i) or not o.flags.c_contiguous or o.dtype != float:
+            raise ValueError(f"{fn.name()}: output {i} has the wrong size or layout")
+        buf.set_res(i, memoryview(o))
+    run()
+
+
+_GRIDS: dict = {}
+
+
+def _grid(steps: int, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos(k theta_m), sin(k theta_m) at the half steps theta_m = pi m / steps, m = 0..2 steps."""
+    key = (steps, harmonics)
+    if key not in _GRIDS:
+        arg = np.outer(np.arange(2 * steps + 1) * (np.pi / steps), np.arange(harmonics + 1))
+        _GRIDS[key] = (np.cos(arg), np.sin(arg))
+    return _GRIDS[key]
+
+
+def _stage_forces(drives: Sequence[PeriodicDrive], steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per design the drive at the half steps (B, 2 steps + 1, na) and the stage forces in the
+    layout of the ``U`` argument (B, 3 steps, na) (:func:`.simulate.drive_stage_forces`)."""
+    H = drives[0].harmonics
+    C, S = _grid(steps, H)
+    cos = np.stack([d.cos for d in drives])
+    sin = np.stack([d.sin for d in drives])
+    uh = np.einsum("mk,bkj->bmj", C, cos) + np.einsum("mk,bkj->bmj", S, sin)
+    B, na = len(drives), cos.shape[2]
+    U = np.empty((B, steps, 3, na))
+    U[:, :, 0] = uh[:, 0:-1:2]
+    U[:, :, 1] = uh[:, 1::2]
+    U[:, :, 2] = uh[:, 2::2]
+    return uh, U.reshape(B, 3 * steps, na)
+
+
+def _choose_steps(model, X0, U0, P, C, periods, min_steps: int) -> np.ndarray:
+    """:func:`.simulate._choose_steps` for the batch (guesses x0 and the zero state)."""
+    B, nx = X0.shape
+    lin = _mapped(model, ("lin", 2 * B), lambda: _kernels(model).lin.map(2 * B))
+    X = np.concatenate([X0, np.zeros_like(X0)])
+    J = np.empty((2 * B, nx, nx))
+    _evaluate(lin, [X, np.concatenate([U0, U0]), np.concatenate([P, P]), np.tile(C, (2, 1))], [J])
+    # CasADi writes each Jacobian column-major: J[i] holds the transpose (same eigenvalues)
+    lam = np.abs(np.linalg.eigvals(J)).max(axis=1).reshape(2, B).max(axis=0)
+    needed = periods * lam / 0.8
+    steps = np.full(B, min_steps, dtype=int)
+    for i in range(B):
+        while steps[i] < needed[i]:
+            steps[i] *= 2
+    return steps
+
+
+def periodic_steady_states(
+    model: Model,
+    params: Sequence[Mapping[str, float]],
+    drives: Sequence[PeriodicDrive],
+    x0: Sequence[np.ndarray],
+    *,
+    min_steps: int = 320,
+    transient_periods: int = 6,
+    newton_iterations: int = 20,
+    tol: float = 1e-9,
+) -> list[SteadyState]:
+    """Periodic steady states of many designs of ``model``, each under its own drive.
+
+    Each design's orbit is the one :func:`~templatedesign.verify.simulate.periodic_steady_state`
+    finds from the same start (same step count, same tolerance; the orbits agree to the
+    tolerance), or, where this path does not find it, that function's own answer.
+
+    Parameters
+    ----------
+    model : Model
+        The model shared by the designs.
+    params : sequence of mapping
+        Per design, the parameter (and runtime constant) values by name.
+    drives : sequence of PeriodicDrive
+        Per design, the periodic actuator force [mN].
+    x0 : sequence of ndarray, shape (2 n,)
+        Per design, the initial guess of the state (q, dq) at t = 0.
+    min_steps, transient_periods, newton_iterations, tol
+        As for :func:`~templatedesign.verify.simulate.periodic_steady_state` (the transient
+        periods are simulated on the serial path, where a design starts far from its orbit).
+
+    Returns
+    -------
+    list of SteadyState
+        In the order of the designs; ``info["batched"]`` says which path found each.
+    """
+    B = len(drives)
+    if not (len(params) == len(x0) == B):
+        raise ValueError("params, drives and x0 need one entry per design")
+    out: list[SteadyState | None] = [None] * B
+    if B == 0:
+        return []
+    nx = 2 * model.n
+    names = set(model.param_names)
+    P = np.stack([model.param_vector({k: v for k, v in q.items() if k in names}) for q in params])
+    C = np.stack([np.atleast_1d(model.constant_vector(q)) for q in params]).reshape(B, -1)
+    X0 = np.stack([np.asarray(x, float).reshape(nx) for x in x0])
+    periods = np.array([d.period for d in drives], float)
+    U0 = np.stack([d.cos.sum(axis=0) for d in drives])  # u(0) = sum of the cosine terms
+    steps = _choose_steps(model, X0, U0, P, C, periods, min_steps)
+    harm = np.array([d.harmonics for d in drives])
+    serial: list[int] = []
+    for s in np.unique(steps):
+        for hh in np.unique(harm[steps == s]):
+            idx = np.flatnonzero((steps == s) & (harm == hh))
+            found = _group(model, int(s), idx, drives, X0, P, C, periods, newton_iterations, tol)
+            for i, ss in found.items():
+                out[i] = ss
+            serial.extend(int(i) for i in idx if i not in found)
+    for i in serial:
+        ss = periodic_steady_state(
+            model,
+            params[i],
+            drives[i],
+            x0=X0[i],
+            min_steps=min_steps,
+            transient_periods=transient_periods,
+            newton_iterations=newton_iterations,
+            tol=tol,
+        )
+        ss.info["batched"] = False
+        out[i] = ss
+    return out  # type: ignore[return-value]
+
+
+def _group(model, steps, idx, drives, X0, P, C, periods, newton_iterations, tol):
+    """Newton on the period maps of the designs ``idx`` (one step count); the found orbits."""
+    nx, B = 2 * model.n, len(idx)
+    eye = np.eye(nx)
+    uh, U = _stage_forces([drives[i] for i in idx], steps)
+    h = periods[idx] / steps
+    P, C = P[idx], C[idx]
+    x = X0[idx].copy()
+    r = np.zeros((B, nx))
+    resid = np.full(B, np.inf)
+    last = np.full(B, np.inf)
+    Mi = np.zeros((B, nx, nx))  # period map's Jacobian minus I at the last Jacobian point
+    mono = np.full((B, nx, nx), np.nan)
+    fresh = np.zeros(B, bool)
+    traj: list[np.ndarray | None] = [None] * B
+    want_sens = np.ones(B, bool)  # the next evaluation carries the Jacobian
+    final = np.zeros(B, bool)  # the next evaluation is the last (Floquet check)
+    active = np.ones(B, bool)
+    done = np.zeros(B, bool)
+    evals = np.zeros(B, int)
+    start = np.zeros(B)
+    while active.any():
+        for sens in (True, False):
+            sel = np.flatnonzero(active & (want_sens == sens))
+            if sel.size == 0:
+                continue
+            width = nx + nx * nx if sens else nx
+            Z = np.empty((sel.size, steps, width))
+            z0 = np.concatenate([x[sel], np.tile(eye.ravel(), (sel.size, 1))], 1) if sens else x[sel]
+            fn = _period_fn(model, steps, sens, sel.size)
+            _evaluate(fn, [z0, U[sel], P[sel], C[sel], h[sel]], [Z])
+            r[sel] = Z[:, -1, :nx] - x[sel]
+            if sens:
+                Mt = Z[:, -1, nx:].reshape(sel.size, nx, nx)  # rows: columns of the Jacobian
+                mono[sel] = np.transpose(Mt, (0, 2, 1))
+                Mi[sel] = mono[sel] - eye
+            fresh[sel] = sens
+            for j, i in enumerate(sel):
+                traj[i] = Z[j, :, :nx]
+        sel = np.flatnonzero(active)
+        evals[sel] += 1
+        resid[sel] = np.abs(r[sel]).max(axis=1)
+        bad = ~np.isfinite(resid) | (evals > newton_iterations + 1)
+        first = active & (evals == 1)
+        start[first] = resid[first]
+        bad |= first & (resid >= _FAR)
+        met = active & ~bad & (resid <= tol)
+        # the evaluation with the Jacobian at an orbit already found by a plain period
+        finished = active & final & ~bad & (resid <= max(tol, 1e-7))
+        final[:] = False
+        done |= finished | (met & fresh)
+        active &= ~(bad | done)
+        # converged after a plain period: one more evaluation, with the Jacobian, for the
+        # Floquet check (the orbit's start stays where it is)
+        again = active & met & ~fresh
+        final |= again
+        want_sens[again] = True
+        # chord steps that no longer converge fivefold: a Jacobian at the current state first
+        stale = active & ~met & ~fresh & (resid > 0.2 * last)
+        want_sens[stale] = True
+        move = np.flatnonzero(active & ~met & ~stale)
+        if move.size:
+            try:
+                dx = np.linalg.solve(Mi[move], -r[move][:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError:
+                dx = np.stack([_solve_or_residual(Mi[i], r[i]) for i in move])
+            # the next residual, were convergence linear at the last step's rate
+            ratio = np.where(np.isfinite(last[move]), resid[move] / last[move], np.inf)
+            last[move] = resid[move]
+            x[move] += dx
+            want_sens[move] = resid[move] * ratio <= 0.1 * tol
+    found = {}
+    attracting = np.abs(np.linalg.eigvals(np.nan_to_num(mono))).max(axis=1) < 1.0 - 1e-3
+    done &= attracting | (start < _TRANSIENT)
+    for j in np.flatnonzero(done):
+        found[int(idx[j])] = _steady_state(
+            model, steps, x[j], traj[j], uh[j], P[j], C[j], periods[j], resid[j], mono[j], evals[j]
+        )
+    _add_outputs(model, steps, found, {int(idx[j]): j for j in np.flatnonzero(done)}, P, C)
+    return found
+
+
+def _solve_or_residual(M: np.ndarray, r: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(M, -r)
+    except np.linalg.LinAlgError:  # as the serial path does
+        return r
+
+
+def _steady_state(model, steps, x, X, uh, p, c, period, resid, mono, evals) -> SteadyState:
+    n, nx = model.n, 2 * model.n
+    h = period / steps
+    floquet = float("nan")
+    if np.all(np.isfinite(mono)):
+        floquet = float(np.abs(np.linalg.eigvals(mono)).max())
+    Xp = np.concatenate([x[None, :], X[:-1]], axis=0)
+    return SteadyState(
+        t=np.arange(steps) * h,
+        q=Xp[:, :n].copy(),
+        dq=Xp[:, n:nx].copy(),
+        u=uh[0:-1:2].copy(),
+        outputs={},
+        period=float(period),
+        converged=True,
+        residual=float(resid),
+        iterations=int(evals) - 1,
+        steps=steps,
+        info={"batched": True},
+        floquet_multiplier=floquet,
+    )
+
+
+def _add_outputs(model, steps, found, rows, P, C) -> None:
+    """The model's outputs along each found orbit (one mapped call for the group)."""
+    names = list(model.output_exprs)
+    if not names or not found:
+        return
+    keys = list(found)
+    B, n = len(keys), model.n
+    fns = compiled_functions(model)
+    q = np.stack([found[i].q for i in keys])
+    dq = np.stack([found[i].dq for i in keys])
+    Pg = P[[rows[i] for i in keys]]
+    Cg = C[[rows[i] for i in keys]]
+    if model.outputs_with_accelerations:
+        u = np.stack([found[i].u for i in keys])
+        ddq = np.empty((B, steps, n))
+        fd = _mapped(model, ("ddq", steps, B), lambda: fns["ddq"].map("a", "serial", steps, [3, 4], []).map(B))
+        _evaluate(fd, [q, dq, u, Pg, Cg], [ddq])
+    else:
+        ddq = np.zeros((B, steps, n))
+    vals = np.empty((B, steps, len(names)))
+    fo = _mapped(model, ("outputs", steps, B), lambda: fns["outputs"].map("o", "serial", steps, [3, 4], []).map(B))
+    _evaluate(fo, [q, dq, ddq, Pg, Cg], [vals])
+    for j, i in enumerate(keys):
+        found[i].outputs.update({nm: vals[j, :, k].copy() for k, nm in enumerate(names)})
+
+
+def verify_designs(
+    model: Model,
+    results: Sequence[DesignResult],
+    *,
+    tolerance: float = VERIFY_TOLERANCE,
+    phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
+) -> list[Verification]:
+    """:func:`~templatedesign.verify.verification.verify_design` of many designs of one model.
+
+    The periodic steady states are found together (:func:`periodic_steady_states`); each
+    design's verification has the fields and verdict of its own ``verify_design``.
+
+    Parameters
+    ----------
+    model : Model
+    results : sequence of DesignResult
+    tolerance : float
+        Largest acceptable relative error.
+    phase_tolerance_deg : float
+        Largest acceptable phase error of a coordinate's fundamental [deg].
+
+    Returns
+    -------
+    list of Verification
+        In the order of ``results``.
+    """
+    out: list[Verification | None] = [None] * len(results)
+    todo, params, drives, x0 = [], [], [], []
+    for i, res in enumerate(results):
+        try:
+            traj = res.trajectory
+            drive = PeriodicDrive.from_samples(traj["u"], traj["period"])
+            start = np.concatenate([traj["q"][0], traj["dq"][0]])
+            prm = _with_constants(model, res)
+        except Exception as exc:  # as verify_design reports it
+            out[i] = _failed(exc, tolerance, phase_tolerance_deg)
+            continue
+        todo.append(i)
+        params.append(prm)
+        drives.append(drive)
+        x0.append(start)
+    try:
+        states = periodic_steady_states(model, params, drives, x0)
+    except Exception:  # anything the batch cannot take: each design on its own
+        states = [None] * len(todo)
+    for k, i in enumerate(todo):
+        ss = states[k]
+        if ss is None:
+            from .verification import verify_design
+
+            out[i] = verify_design(
+                model, results[i], tolerance=tolerance, phase_tolerance_deg=phase_tolerance_deg
+            )
+        else:
+            out[i] = _compare(model, results[i], params[k], ss, tolerance, phase_tolerance_deg)
+    return out  # type: ignore[return-value]

@@ -72,6 +72,7 @@ class _Kernels:
     chunk_traj: ca.Function | None
     chunk_sens: ca.Function | None
     lin: ca.Function
+    pointwise: dict
     maps: dict
 
 
@@ -108,46 +109,75 @@ def _build_kernels(model: Model) -> _Kernels:
     k3 = rhs(x + h / 2 * k2, U[:, 1])
     k4 = rhs(x + h * k3, U[:, 2])
     xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    S = ca.SX.sym("S", 2 * n, 2 * n)
-    z = ca.vertcat(x, ca.vec(S))
-    zn = ca.vertcat(xn, ca.vec(ca.mtimes(ca.jacobian(xn, x), S)))
     step = ca.Function("bstep", [x, U, p, c, h], [ca.cse(xn)])
-    step_sens = ca.Function("bstep_sens", [z, U, p, c, h], [ca.cse(zn)])
+    # the step's Jacobian applied to S by the chain rule through the four stages (the
+    # derivative of the same step, at about half the operations of differentiating it whole)
+    xs, us = ca.SX.sym("xs", 2 * n), ca.SX.sym("us", na)
+    f = rhs(xs, us)
+    stage = ca.Function("stage", [xs, us, p, c], [f, ca.jacobian(f, xs)])
+    S = ca.SX.sym("S", 2 * n, 2 * n)
+    f1, A1 = stage(x, U[:, 0], p, c)
+    S1 = ca.mtimes(A1, S)
+    f2, A2 = stage(x + h / 2 * f1, U[:, 1], p, c)
+    S2 = ca.mtimes(A2, S + h / 2 * S1)
+    f3, A3 = stage(x + h / 2 * f2, U[:, 1], p, c)
+    S3 = ca.mtimes(A3, S + h / 2 * S2)
+    f4, A4 = stage(x + h * f3, U[:, 2], p, c)
+    S4 = ca.mtimes(A4, S + h * S3)
+    xn_s = x + h / 6 * (f1 + 2 * f2 + 2 * f3 + f4)
+    Sn = S + h / 6 * (S1 + 2 * S2 + 2 * S3 + S4)
+    z = ca.vertcat(x, ca.vec(S))
+    step_sens = ca.Function("bstep_sens", [z, U, p, c, h], [ca.cse(ca.vertcat(xn_s, ca.vec(Sn)))])
     chunks = [
-        step.mapaccum("bchunk", CHUNK),
-        step_sens.mapaccum("bchunk_sens", CHUNK),
+        _broadcast(step.mapaccum(CHUNK), CHUNK, "bchunk"),
+        _broadcast(step_sens.mapaccum(CHUNK), CHUNK, "bchunk_sens"),
     ]
-    ext = compiled_external(f"rk4-chunk{CHUNK}-{model.content_hash[:24]}", chunks) or {}
-    traj, sens = ext.get("bchunk"), ext.get("bchunk_sens")
+    # the model's accelerations and outputs at CHUNK points of one design
+    pointwise = {
+        "bacc": fns["ddq"].map("bacc", "serial", CHUNK, [3, 4], []),
+        "bout": fns["outputs"].map("bout", "serial", CHUNK, [3, 4], []),
+    }
+    ext = compiled_external(
+        f"rk4-chunk{CHUNK}-{model.content_hash[:24]}", [*chunks, *pointwise.values()]
+    )
+    ext = ext or {}
+    pointwise = {name: ext.get(name, fn) for name, fn in pointwise.items()}
     lin = steps["linearised_rhs"]
     args = lin.sx_in()
     dense = ca.Function("blin", args, [ca.densify(lin(*args))])
-    return _Kernels(traj, sens, dense, {})
+    return _Kernels(ext.get("bchunk"), ext.get("bchunk_sens"), dense, pointwise, {})
 
 
-def _period_fn(model: Model, steps: int, sens: bool, batch: int) -> ca.Function:
-    """The period map of ``steps`` steps (with sensitivities if ``sens``) mapped over ``batch``."""
-    k = _kernels(model)
-    key = ("period", steps, sens, batch)
-    if key not in k.maps:
-        chunk = k.chunk_sens if sens else k.chunk_traj
-        if chunk is not None and steps % CHUNK == 0:
-            period = chunk.mapaccum(f"bperiod{int(sens)}_{steps}", steps // CHUNK)
-        else:
-            from .simulate import _period_map
-
-            period = _period_map(model, steps)[1 if sens else 0]
-        k.maps[key] = _broadcast(period, steps, f"bperiod{int(sens)}_{steps}").map(batch)
-    return k.maps[key]
-
-
-def _broadcast(period: ca.Function, steps: int, name: str) -> ca.Function:
-    """``period`` with the design inputs (p, c, h) given once, not once per step."""
-    z = ca.MX.sym("z", period.size_in(0))
-    U = ca.MX.sym("U", period.size_in(1))
-    rest = [ca.MX.sym(f"a{i}", period.size_in(i)[0]) for i in range(2, 5)]
-    out = period(z, U, *[ca.repmat(a, 1, steps) for a in rest])
+def _broadcast(fn: ca.Function, steps: int, name: str) -> ca.Function:
+    """``fn`` (a map over ``steps`` steps) with the design inputs (p, c, h) given once."""
+    z = ca.MX.sym("z", fn.size_in(0))
+    U = ca.MX.sym("U", fn.size_in(1))
+    rest = [ca.MX.sym(f"a{i}", fn.size_in(i)[0]) for i in range(2, 5)]
+    out = fn(z, U, *[ca.repmat(a, 1, steps) for a in rest])
     return ca.Function(name, [z, U, *rest], [out])
+
+
+def _batched(model: Model) -> bool:
+    """Whether the compiled chunks exist (else every design takes the serial path)."""
+    k = _kernels(model)
+    return k.chunk_traj is not None and k.chunk_sens is not None
+
+
+def _periods(model, sens: bool, z0, U, P, C, h) -> np.ndarray:
+    """One period from ``z0`` for each design of the batch, chunk by chunk.
+
+    ``U`` has shape (chunks, B, 3 CHUNK, na); the result (chunks, B, CHUNK, width) holds the
+    state (and sensitivities) after every step.
+    """
+    k = _kernels(model)
+    nch, B = U.shape[0], U.shape[1]
+    fn = _mapped(model, ("chunk", sens, B), lambda: (k.chunk_sens if sens else k.chunk_traj).map(B))
+    Z = np.empty((nch, B, CHUNK, z0.shape[1]))
+    z = z0
+    for j in range(nch):
+        _evaluate(fn, [z, U[j], P, C, h], [Z[j]])
+        z = Z[j, :, -1]
+    return Z
 
 
 def _mapped(model: Model, key: tuple, make) -> ca.Function:
@@ -275,7 +305,11 @@ def periodic_steady_states(
     for s in np.unique(steps):
         for hh in np.unique(harm[steps == s]):
             idx = np.flatnonzero((steps == s) & (harm == hh))
-            found = _group(model, int(s), idx, drives, X0, P, C, periods, newton_iterations, tol)
+            found = {}
+            if s % CHUNK == 0 and _batched(model):
+                found = _group(
+                    model, int(s), idx, drives, X0, P, C, periods, newton_iterations, tol
+                )
             for i, ss in found.items():
                 out[i] = ss
             serial.extend(int(i) for i in idx if i not in found)
@@ -300,6 +334,8 @@ def _group(model, steps, idx, drives, X0, P, C, periods, newton_iterations, tol)
     nx, B = 2 * model.n, len(idx)
     eye = np.eye(nx)
     uh, U = _stage_forces([drives[i] for i in idx], steps)
+    nch = steps // CHUNK
+    U = np.ascontiguousarray(U.reshape(B, nch, 3 * CHUNK, -1).transpose(1, 0, 2, 3))
     h = periods[idx] / steps
     P, C = P[idx], C[idx]
     x = X0[idx].copy()
@@ -321,11 +357,11 @@ def _group(model, steps, idx, drives, X0, P, C, periods, newton_iterations, tol)
             sel = np.flatnonzero(active & (want_sens == sens))
             if sel.size == 0:
                 continue
-            width = nx + nx * nx if sens else nx
-            Z = np.empty((sel.size, steps, width))
-            z0 = np.concatenate([x[sel], np.tile(eye.ravel(), (sel.size, 1))], 1) if sens else x[sel]
-            fn = _period_fn(model, steps, sens, sel.size)
-            _evaluate(fn, [z0, U[sel], P[sel], C[sel], h[sel]], [Z])
+            z0 = (
+                np.concatenate([x[sel], np.tile(eye.ravel(), (sel.size, 1))], 1) if sens else x[sel]
+            )
+            Zc = _periods(model, sens, z0, U[:, sel], P[sel], C[sel], h[sel])
+            Z = Zc.transpose(1, 0, 2, 3).reshape(sel.size, steps, -1)
             r[sel] = Z[:, -1, :nx] - x[sel]
             if sens:
                 Mt = Z[:, -1, nx:].reshape(sel.size, nx, nx)  # rows: columns of the Jacobian
@@ -365,7 +401,7 @@ def _group(model, steps, idx, drives, X0, P, C, periods, newton_iterations, tol)
             ratio = np.where(np.isfinite(last[move]), resid[move] / last[move], np.inf)
             last[move] = resid[move]
             x[move] += dx
-            want_sens[move] = resid[move] * ratio <= 0.1 * tol
+            want_sens[move] = resid[move] * ratio <= tol
     found = {}
     attracting = np.abs(np.linalg.eigvals(np.nan_to_num(mono))).max(axis=1) < 1.0 - 1e-3
     done &= attracting | (start < _TRANSIENT)
@@ -408,29 +444,36 @@ def _steady_state(model, steps, x, X, uh, p, c, period, resid, mono, evals) -> S
 
 
 def _add_outputs(model, steps, found, rows, P, C) -> None:
-    """The model's outputs along each found orbit (one mapped call for the group)."""
+    """The model's outputs along each found orbit (mapped calls for the group, chunk by chunk)."""
     names = list(model.output_exprs)
     if not names or not found:
         return
     keys = list(found)
-    B, n = len(keys), model.n
-    fns = compiled_functions(model)
-    q = np.stack([found[i].q for i in keys])
-    dq = np.stack([found[i].dq for i in keys])
+    B, n, nch = len(keys), model.n, steps // CHUNK
+    k = _kernels(model)
+
+    def chunked(a):  # (B, steps, m) -> (chunks, B, CHUNK, m)
+        return np.ascontiguousarray(a.reshape(B, nch, CHUNK, -1).transpose(1, 0, 2, 3))
+
+    q = chunked(np.stack([found[i].q for i in keys]))
+    dq = chunked(np.stack([found[i].dq for i in keys]))
     Pg = P[[rows[i] for i in keys]]
     Cg = C[[rows[i] for i in keys]]
     if model.outputs_with_accelerations:
-        u = np.stack([found[i].u for i in keys])
-        ddq = np.empty((B, steps, n))
-        fd = _mapped(model, ("ddq", steps, B), lambda: fns["ddq"].map("a", "serial", steps, [3, 4], []).map(B))
-        _evaluate(fd, [q, dq, u, Pg, Cg], [ddq])
+        u = chunked(np.stack([found[i].u for i in keys]))
+        ddq = np.empty((nch, B, CHUNK, n))
+        fd = _mapped(model, ("ddq", B), lambda: k.pointwise["bacc"].map(B))
+        for j in range(nch):
+            _evaluate(fd, [q[j], dq[j], u[j], Pg, Cg], [ddq[j]])
     else:
-        ddq = np.zeros((B, steps, n))
-    vals = np.empty((B, steps, len(names)))
-    fo = _mapped(model, ("outputs", steps, B), lambda: fns["outputs"].map("o", "serial", steps, [3, 4], []).map(B))
-    _evaluate(fo, [q, dq, ddq, Pg, Cg], [vals])
+        ddq = np.zeros((nch, B, CHUNK, n))
+    vals = np.empty((nch, B, CHUNK, len(names)))
+    fo = _mapped(model, ("outputs", B), lambda: k.pointwise["bout"].map(B))
+    for j in range(nch):
+        _evaluate(fo, [q[j], dq[j], ddq[j], Pg, Cg], [vals[j]])
+    vals = vals.transpose(1, 0, 2, 3).reshape(B, steps, len(names))
     for j, i in enumerate(keys):
-        found[i].outputs.update({nm: vals[j, :, k].copy() for k, nm in enumerate(names)})
+        found[i].outputs.update({nm: vals[j, :, m].copy() for m, nm in enumerate(names)})
 
 
 def verify_designs(

@@ -65,6 +65,7 @@ def _assert_same(a, b, rel=REL):
     assert set(a.simulated) == set(b.simulated)
     for k in b.simulated:  # amplitudes, mean lift, power, ... (the compared metrics)
         assert _rel(a.simulated[k], b.simulated[k]) <= rel, k
+    assert list(a.simulated_metrics) == list(b.simulated_metrics)  # same keys, same order
     for k in b.simulated_metrics:
         va, vb = a.simulated_metrics[k], b.simulated_metrics[k]
         if k.startswith("phase_"):
@@ -97,7 +98,9 @@ def test_the_batch_path_found_the_orbits(designs):
     """The orbits come from the batched Newton (not the serial fallback), and agree with it."""
     model, results = designs
     params = [_with_constants(model, r) for r in results]
-    drives = [PeriodicDrive.from_samples(r.trajectory["u"], r.trajectory["period"]) for r in results]
+    drives = [
+        PeriodicDrive.from_samples(r.trajectory["u"], r.trajectory["period"]) for r in results
+    ]
     x0 = [np.concatenate([r.trajectory["q"][0], r.trajectory["dq"][0]]) for r in results]
     states = periodic_steady_states(model, params, drives, x0)
     for ss, p, d, x in zip(states, params, drives, x0, strict=True):

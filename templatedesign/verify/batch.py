@@ -35,6 +35,7 @@ import numpy as np
 
 from ..lumped.form import compiled_functions
 from ..model.model import Model
+from .batch_metrics import cycle_metrics_batch
 from .simulate import PeriodicDrive, SteadyState, _step_functions, periodic_steady_state
 from .verification import (
     PHASE_TOLERANCE_DEG,
@@ -476,6 +477,14 @@ def _add_outputs(model, steps, found, rows, P, C) -> None:
         found[i].outputs.update({nm: vals[j, :, m].copy() for m, nm in enumerate(names)})
 
 
+def _metrics(model, params, states) -> list:
+    """Cycle metrics of the steady states (batched; design by design where that fails)."""
+    try:
+        return cycle_metrics_batch(model, params, states)
+    except Exception:  # the comparison computes them itself
+        return [None] * len(states)
+
+
 def verify_designs(
     model: Model,
     results: Sequence[DesignResult],
@@ -521,6 +530,8 @@ def verify_designs(
         states = periodic_steady_states(model, params, drives, x0)
     except Exception:  # anything the batch cannot take: each design on its own
         states = [None] * len(todo)
+    found = [k for k, ss in enumerate(states) if ss is not None]
+    sims = dict(zip(found, _metrics(model, [params[k] for k in found], [states[k] for k in found])))
     for k, i in enumerate(todo):
         ss = states[k]
         if ss is None:
@@ -530,5 +541,7 @@ def verify_designs(
                 model, results[i], tolerance=tolerance, phase_tolerance_deg=phase_tolerance_deg
             )
         else:
-            out[i] = _compare(model, results[i], params[k], ss, tolerance, phase_tolerance_deg)
+            out[i] = _compare(
+                model, results[i], params[k], ss, tolerance, phase_tolerance_deg, sims.get(k)
+            )
     return out  # type: ignore[return-value]

@@ -196,11 +196,14 @@ def _compare(
     ss: SteadyState,
     tolerance: float,
     phase_tolerance_deg: float,
+    sim: Mapping[str, float] | None = None,
 ) -> Verification:
-    """The verification of ``result`` from the simulated steady state ``ss`` of its design."""
-    sim = cycle_metrics(
-        model, params, q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs, period=ss.period
-    )
+    """The verification of ``result`` from the simulated steady state ``ss`` of its design
+    (``sim``: its cycle metrics, when already computed)."""
+    if sim is None:
+        sim = cycle_metrics(
+            model, params, q=ss.q, dq=ss.dq, u=ss.u, outputs=ss.outputs, period=ss.period
+        )
     keys = verification_keys(model)
     pred = {k: result.metrics[k] for k in keys}
     simv = {k: sim[k] for k in keys}

@@ -159,6 +159,30 @@ def test_design_without_steady_state_in_a_batch(designs, serial, factor, converg
         _assert_same(out[j], serial[i])
 
 
+def test_resonator_batch():
+    """Another model (one coordinate, no outputs): the same answers as verify_design."""
+    from templatedesign import DesignProblem, DesignSpec, Structure, sinusoid_template
+    from templatedesign.models import resonator
+
+    model = resonator(knots=40)
+    problem = DesignProblem(model, Structure(knots=40))
+    results = [
+        problem.solve(
+            DesignSpec(template=sinusoid_template(("x",), [a], knots=40)), evaluate_initial=False
+        )
+        for a in (0.3, 0.5, 0.8)
+    ]
+    for a, b in zip(verify_designs(model, results), [verify_design(model, r) for r in results]):
+        assert b.converged
+        _assert_same(a, b)
+    params = [_with_constants(model, r) for r in results]
+    drives = [
+        PeriodicDrive.from_samples(r.trajectory["u"], r.trajectory["period"]) for r in results
+    ]
+    x0 = [np.concatenate([r.trajectory["q"][0], r.trajectory["dq"][0]]) for r in results]
+    assert all(s.info["batched"] for s in periodic_steady_states(model, params, drives, x0))
+
+
 def test_empty_batch(designs):
     model, _ = designs
     assert verify_designs(model, []) == []

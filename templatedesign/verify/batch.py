@@ -198,7 +198,8 @@ def _evaluate(fn: ca.Function, args: Sequence[np.ndarray], outs: Sequence[np.nda
         if a.size != fn.nnz_in(i):
             raise ValueError(f"{fn.name()}: argument {i} has {a.size} values, not {fn.nnz_in(i)}")
         keep.append(a)
-        buf.set_arg(i, memoryview(a))
+        if a.size:  # an empty argument (a model without runtime constants) stays unset
+            buf.set_arg(i, memoryview(a))
     for i, o in enumerate(outs):
         if o.size != fn.nnz_out(i) or not o.flags.c_contiguous or o.dtype != float:
             raise ValueError(f"{fn.name()}: output {i} has the wrong size or layout")

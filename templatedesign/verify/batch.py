@@ -9,7 +9,7 @@ leading batch axis and per-design masks: a design whose orbit is found stops, on
 design verified alone. The step count of each design is chosen as there (designs are grouped
 by it), and the Floquet multiplier is taken from the monodromy matrix at the final orbit.
 
-Where the time of one verification went, and what this path does about it:
+Where the time of one verification goes, and what this path does about it:
 
 * the drive at the 2 steps + 1 half steps of the period (a trigonometric series evaluated
   per design): one matrix product for the batch, with the cosines and sines of the uniform grid
@@ -17,11 +17,15 @@ Where the time of one verification went, and what this path does about it:
 * the step choice (the linearised dynamics at two states, their eigenvalues): one mapped call
   and one stacked eigenvalue computation;
 * the period maps (plain periods, then a Jacobian, chord steps, and a final Jacobian for the
-  Floquet check): the integration runs in compiled chunks of steps, the first evaluation at the
-  start carries the Jacobian (no separate plain period), and where the chord steps predict that
-  the next residual meets the tolerance, that evaluation carries the Jacobian too, so the
-  Floquet check costs no extra period; results are written straight into NumPy arrays;
-* the outputs along the orbit (lift, drag, ...): one mapped call for the batch.
+  Floquet check): the integration runs in compiled chunks of :data:`CHUNK` steps mapped over
+  the batch, the Jacobian is propagated by the chain rule through the four RK4 stages (about
+  half the operations of differentiating the step whole), the first evaluation at the start
+  carries the Jacobian (no separate plain period), and where the chord steps predict that the
+  next residual meets the tolerance that evaluation carries the Jacobian too, so the Floquet
+  check costs no extra period; results are written straight into NumPy arrays;
+* the outputs along the orbit (lift, drag, ...): compiled, mapped over the batch;
+* the cycle metrics: :func:`~templatedesign.verify.batch_metrics.cycle_metrics_batch`; the
+  comparison itself stays per design (the same code as ``verify_design``).
 """
 
 from __future__ import annotations

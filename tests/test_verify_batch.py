@@ -119,6 +119,27 @@ def test_the_batch_path_found_the_orbits(designs):
         assert ss.stable == ref.stable
 
 
+@pytest.mark.parametrize("min_steps, batched", [(100, False), (640, True)])
+def test_other_step_counts(designs, min_steps, batched):
+    """A step count the compiled chunks do not divide takes the serial path (the same answer
+    exactly); a finer one is batched and agrees."""
+    model, results = designs
+    results = results[:3]
+    params = [_with_constants(model, r) for r in results]
+    drives = [
+        PeriodicDrive.from_samples(r.trajectory["u"], r.trajectory["period"]) for r in results
+    ]
+    x0 = [np.concatenate([r.trajectory["q"][0], r.trajectory["dq"][0]]) for r in results]
+    states = periodic_steady_states(model, params, drives, x0, min_steps=min_steps)
+    for ss, p, d, x in zip(states, params, drives, x0, strict=True):
+        ref = periodic_steady_state(model, p, d, x0=x, min_steps=min_steps)
+        assert ss.info["batched"] is batched
+        assert ss.steps == ref.steps == min_steps
+        tol = 0.0 if not batched else REL * np.abs(ref.q).max()
+        assert np.abs(ss.q - ref.q).max() <= tol
+        assert _rel(ss.floquet_multiplier, ref.floquet_multiplier) <= (REL if batched else 0.0)
+
+
 def test_shuffled_batch_gives_the_same(designs):
     model, results = designs
     order = np.random.default_rng(7).permutation(len(results))

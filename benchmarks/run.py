@@ -38,6 +38,13 @@ Keys of the JSON document:
     a model's first).
 ``simulate_cycle_s``
     Median time of one verification (periodic steady state + metrics) of the SDAB design.
+``verify_batched_per_design_s``, ``verify_batch_speedup`` and the other ``verify_batch_*`` keys
+    Batched verification (``verify_designs``, batches of 16, 64 and 128 Fig. 4C designs) against
+    ``verify_design`` one design at a time over the same designs, its time split and agreement
+    (``benchmarks/verify_batch.py``, whose docstring defines them; its ``simulate_cycle_s``, over
+    those designs, is ``verify_batch_serial_per_design_s`` here).
+    ``verify_batch_vs_simulate_cycle`` is ``simulate_cycle_s`` (the SDAB design) over
+    ``verify_batched_per_design_s``.
 ``sweep_designs_per_s_fast`` (and the other ``sweep_*_fast`` keys)
     The same sweep with ``solver.backend = "reduced"``.
 ``speedup_vs_ipopt``, ``fast_vs_limited_memory``, ``speedup_warm_vs_ipopt``, ``fast_*``
@@ -94,6 +101,7 @@ TARGETS = {
     "sweep_agreement_max_rel": ("<=", 1e-6),
     "sweep_success_fast": (">=key", "sweep_success_ipopt"),
     "simulate_cycle_s": ("<=", 0.05),
+    "verify_batch_speedup": (">=", 4.0),
     "multipoint_4_vs_1_solve": ("<=", 5.0),
     "multipoint_4_vs_1_build": ("<=", 2.0),
     "exact_vs_limited_memory_sweep": (">=", 2.0),
@@ -585,6 +593,9 @@ def table(doc: dict) -> str:
         ("multipoint_4_vs_1_solve", "4 operating points / 1, solve", "<= 5"),
         ("multipoint_4_vs_1_build", "4 operating points / 1, build", "<= 2"),
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
+        ("verify_batched_per_design_s", "  batched, per design (128) [s]", ""),
+        ("verify_batch_speedup", "  verify_design / batched", ">= 4"),
+        ("verify_batch_agreement_max_rel", "  agreement, max rel", ""),
         ("exact_vs_limited_memory_sweep", "hard sweep, limited-memory / ours", ">= 2"),
         ("notebook_animation_s", "notebook animation, SDAB [s]", "<= 10"),
         ("jshtml_animation_s", "  to_jshtml of the same [s]", ""),
@@ -610,7 +621,7 @@ def main(argv=None) -> int:
         "--skip",
         default="",
         help="comma-separated parts to skip: "
-        "fast,build,multipoint,sweep,hardsweep,backendsweep,scaling,animation",
+        "fast,verifybatch,build,multipoint,sweep,hardsweep,backendsweep,scaling,animation",
     )
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
@@ -630,6 +641,17 @@ def main(argv=None) -> int:
         doc.update(bench_fast_solve(repeats))
     _log("verification benchmark ...")
     doc.update(bench_simulate(model, result, 5 if args.quick else 15))
+    if "verifybatch" not in skip:
+        from verify_batch import bench as bench_verify_batch
+
+        _log("batched verification against verify_design ...")
+        batch = bench_verify_batch(quick=args.quick)
+        # verify_design over the same Fig. 4C designs (``simulate_cycle_s`` is the SDAB design's)
+        batch["verify_batch_serial_per_design_s"] = batch.pop("simulate_cycle_s")
+        doc.update(batch)
+        doc["verify_batch_vs_simulate_cycle"] = (
+            doc["simulate_cycle_s"] / batch["verify_batched_per_design_s"]
+        )
     if "build" not in skip:
         _log("build benchmarks ...")
         doc.update(bench_build(2 if args.quick else 3))

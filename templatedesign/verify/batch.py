@@ -74,8 +74,8 @@ _KERNELS: dict = {}
 class _Kernels:
     """Compiled functions of one model for the batched period maps."""
 
-    chunk_traj: ca.Function | None
-    chunk_sens: ca.Function | None
+    chunk_traj: ca.Function
+    chunk_sens: ca.Function
     lin: ca.Function
     pointwise: dict
     maps: dict
@@ -92,8 +92,8 @@ def _build_kernels(model: Model) -> _Kernels:
     """RK4 steps (plain and with the state sensitivities) over :data:`CHUNK` steps, compiled.
 
     The same steps as :func:`~templatedesign.verify.simulate._step_functions` (the expressions
-    with common subexpressions shared); without a C compiler the chunks are not built and the
-    serial per-step period maps are used.
+    with common subexpressions shared), compiled to C where a compiler is available (else
+    interpreted, as the serial path's are then).
     """
     from ..lumped.cache import compiled_external
 
@@ -145,12 +145,13 @@ def _build_kernels(model: Model) -> _Kernels:
     ext = compiled_external(
         f"rk4-chunk{CHUNK}-{model.content_hash[:24]}", [*chunks, *pointwise.values()]
     )
-    ext = ext or {}
+    ext = ext or {}  # without a compiler (or where one failed) the functions run interpreted
+    traj, sens = (ext.get(fn.name(), fn) for fn in chunks)
     pointwise = {name: ext.get(name, fn) for name, fn in pointwise.items()}
     lin = steps["linearised_rhs"]
-    args = lin.sx_in()
+    args = lin.sx_in() if lin.is_a("SXFunction") else lin.mx_in()
     dense = ca.Function("blin", args, [ca.densify(lin(*args))])
-    return _Kernels(ext.get("bchunk"), ext.get("bchunk_sens"), dense, pointwise, {})
+    return _Kernels(traj, sens, dense, pointwise, {})
 
 
 def _broadcast(fn: ca.Function, steps: int, name: str) -> ca.Function:
@@ -160,12 +161,6 @@ def _broadcast(fn: ca.Function, steps: int, name: str) -> ca.Function:
     rest = [ca.MX.sym(f"a{i}", fn.size_in(i)[0]) for i in range(2, 5)]
     out = fn(z, U, *[ca.repmat(a, 1, steps) for a in rest])
     return ca.Function(name, [z, U, *rest], [out])
-
-
-def _batched(model: Model) -> bool:
-    """Whether the compiled chunks exist (else every design takes the serial path)."""
-    k = _kernels(model)
-    return k.chunk_traj is not None and k.chunk_sens is not None
 
 
 def _periods(model, sens: bool, z0, U, P, C, h) -> np.ndarray:
@@ -312,7 +307,7 @@ def periodic_steady_states(
         for hh in np.unique(harm[steps == s]):
             idx = np.flatnonzero((steps == s) & (harm == hh))
             found = {}
-            if s % CHUNK == 0 and _batched(model):
+            if s % CHUNK == 0:
                 found = _group(
                     model, int(s), idx, drives, X0, P, C, periods, newton_iterations, tol
                 )

@@ -46,6 +46,7 @@ from .run import IPM_SINGULAR_KKT as SINGULAR_KKT
 from .run import IPM_UNDEFINED_START as UNDEFINED_START
 
 __all__ = [
+    "BatchNLP",
     "DenseNLP",
     "IPMOptions",
     "IPMResult",
@@ -72,6 +73,23 @@ class DenseNLP(Protocol):
 
     def hessian(self, lam_c: np.ndarray) -> np.ndarray:
         """Hessian of ``f + lam_c' c`` at the current point [n x n]."""
+
+
+class BatchNLP(Protocol):
+    """What :func:`~templatedesign.solvers.ipm_batch.interior_point_batch` needs of a batch of B
+    problems of one structure (all arrays dense, float, with a leading batch axis)."""
+
+    def point(self, x: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Move the designs where ``active`` [B] is True to ``x`` [B x n] (the others keep their
+        point and values); the returned [B] bool is False where the functions are undefined."""
+
+    def values(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At each design's current point: f [B], its gradient [B x n], c [B x m] and its
+        Jacobian [B x m x n]."""
+
+    def hessian(self, lam_c: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Hessians of ``f + lam_c' c`` [B x n x n] at the current points (rows where
+        ``active`` is True)."""
 
 
 @dataclass(frozen=True)

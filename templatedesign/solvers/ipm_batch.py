@@ -21,6 +21,7 @@ separate groups inside one call.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .ipm import (
     ACCEPTABLE,
@@ -243,6 +244,11 @@ def _bmtv(M, v):
     return np.matmul(v[:, None, :], M)[:, 0, :]
 
 
+def _bdot(a, b):
+    """Stacked dot products a[i] @ b[i] (BLAS's, as the unbatched ``a @ b``; not einsum's)."""
+    return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0]
+
+
 class _Group:
     """The iterations of the designs ``sel`` of a batch (one row structure)."""
 
@@ -354,7 +360,7 @@ class _Group:
             sigma = zs / ts
             K = W + np.matmul(jh.transpose(0, 2, 1) * sigma[:, None, :], jh)
             mus = mu[s]
-            tz_dot = np.einsum("ij,ij->i", ts, zs)
+            tz_dot = _bdot(ts, zs)
             ad = adaptive[s]
             stall[s] = np.where(ad, np.where(err < 0.99 * best_err[s], 0, stall[s] + 1), stall[s])
             best_err[s] = np.where(ad, np.minimum(best_err[s], err), best_err[s])
@@ -429,7 +435,7 @@ class _Group:
             failure[p[~fok]] = True
             pending[p[~fok]] = False
             delta_used[p[fok]] = used[fok]
-            p, mats = p[fok], mats[fok]
+            p, mats = p[fok], [mats[i] for i in np.flatnonzero(fok)]
             if not p.size:
                 continue
             sp = s[p]
@@ -437,12 +443,11 @@ class _Group:
             w = mup[:, None] / tp - zp
             rhs = -r_d[p] + _bmtv(jhp, w - sig_p * r_p[p])
             if n_e == 0:
-                dx = np.linalg.solve(mats, rhs[:, :, None])[:, :, 0]
+                dx = np.stack([lapack.dpotrs(c_, r_, lower=0)[0] for c_, r_ in zip(mats, rhs)])
                 dy = np.zeros((p.size, 0))
             else:
-                sol = np.linalg.solve(mats, np.concatenate([rhs, -e[p]], axis=1)[:, :, None])[
-                    :, :, 0
-                ]
+                rr = np.concatenate([rhs, -e[p]], axis=1)
+                sol = np.stack([lapack.dgetrs(f_[0], f_[1], r_)[0] for f_, r_ in zip(mats, rr)])
                 dx, dy = sol[:, : rhs.shape[1]], -sol[:, rhs.shape[1] :]
             dt = _bmv(jhp, dx) + r_p[p]
             dz = w - sig_p * dt
@@ -451,7 +456,7 @@ class _Group:
             a_z = _max_step(zp, dz, tau)
             theta0 = _rowsum(np.abs(r_p[p])) + _rowsum(np.abs(e[p]))
             phi0 = f[sp] - mup * _rowsum(np.log(tp))
-            d_phi = np.einsum("ij,ij->i", gf[p], dx) - mup * _rowsum(dt / tp)
+            d_phi = _bdot(gf[p], dx) - mup * _rowsum(dt / tp)
             unset = np.isnan(theta_max[sp])
             theta_max[sp[unset]] = 1e4 * np.maximum(1.0, theta0[unset])
             theta_min[sp[unset]] = 1e-4 * np.maximum(1.0, theta0[unset])
@@ -533,28 +538,14 @@ class _Group:
             y[si] = y[si] + al * dy
 
 
-def _cholesky_ok(M):
-    """Per matrix of the stack: does a Cholesky factorisation succeed (finite)?"""
-    try:
-        L = np.linalg.cholesky(M)
-        return np.isfinite(L).all(axis=(1, 2))
-    except np.linalg.LinAlgError:
-        out = np.zeros(M.shape[0], bool)
-        for i in range(M.shape[0]):
-            try:
-                out[i] = np.isfinite(np.linalg.cholesky(M[i])).all()
-            except np.linalg.LinAlgError:
-                out[i] = False
-        return out
-
-
 def _factorise(K, je, delta_last, delta_min, eye):
     """``ipm._factorise`` per design of a stack: the regularisation that makes the condensed
-    (or KKT) matrix right, by design; returns (ok, delta used, the matrices to solve with)."""
+    (or KKT) matrix right; returns (ok, delta used, the factors: ``dpotrf``'s for ``dpotrs``
+    or ``dgetrf``'s for ``dgetrs``, the LAPACK calls SciPy's ``cho_factor`` and ``lu_factor``
+    make in ``ipm._factorise``, so that each design's factors are its unbatched ones)."""
     ns, n = K.shape[0], K.shape[1]
     me = je.shape[1]
-    size = n + me
-    mats = np.zeros((ns, size, size))
+    mats: list = [None] * ns
     ok = np.zeros(ns, bool)
     used = np.zeros(ns)
     delta = delta_min.astype(float).copy()
@@ -563,19 +554,24 @@ def _factorise(K, je, delta_last, delta_min, eye):
         if not todo.size:
             break
         Kd = K[todo] + delta[todo][:, None, None] * eye
+        good = np.zeros(todo.size, bool)
         if me == 0:
-            good = _cholesky_ok(Kd)
-            M = Kd
+            for j in range(todo.size):
+                c, info = lapack.dpotrf(Kd[j], lower=0, clean=0)
+                if info == 0 and np.all(np.isfinite(c)):
+                    mats[todo[j]], good[j] = c, True
         else:
-            M = np.zeros((todo.size, size, size))
+            M = np.zeros((todo.size, n + me, n + me))
             M[:, :n, :n] = Kd
             M[:, :n, n:] = je[todo].transpose(0, 2, 1)
             M[:, n:, :n] = je[todo]
             M[:, n:, n:] = -1e-10 * np.eye(me)
             ev = np.linalg.eigvalsh(M)
             good = ((ev > 0).sum(axis=1) == n) & ((ev < 0).sum(axis=1) == me)
+            for j in np.flatnonzero(good):
+                lu, piv, _ = lapack.dgetrf(M[j])
+                mats[todo[j]] = (lu, piv)
         g_idx = todo[good]
-        mats[g_idx] = M[good]
         ok[g_idx] = True
         used[g_idx] = delta[g_idx]
         todo = todo[~good]

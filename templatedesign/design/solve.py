@@ -25,6 +25,7 @@ from ..solvers.backends import make_backend
 from ..solvers.run import Backend, SolverRun, WarmStart
 from ..verify.verification import verify_design
 from .assemble import ResultAssembly, evaluate_fixed_design
+from .batch import BatchSolve
 from .feasibility import check_linear_feasibility
 from .problem import DesignNLP
 from .result_warnings import SPELLING_CONFLICT, ResultWarning, bound_warnings
@@ -65,7 +66,7 @@ __all__ = [
 PREFIT_CUTOFF_KHZ = 0.5
 
 
-class DesignProblem(SpecInputs, ResultAssembly):
+class DesignProblem(SpecInputs, ResultAssembly, BatchSolve):
     """A compiled design problem, solved many times with different specifications.
 
     A solve is a pipeline of values: :meth:`prepare` (spec -> :class:`PreparedSolve`: the NLP
@@ -73,7 +74,8 @@ class DesignProblem(SpecInputs, ResultAssembly):
     (:attr:`backend`, prepared solve and start -> :class:`~templatedesign.solvers.run.SolverRun`)
     and :meth:`assemble` (-> :class:`DesignResult`). What the problem keeps between solves is
     compiled (its NLPs by structure, the backend's per-structure caches) and the warm start of
-    ``solve(spec, warm=True)``, :attr:`last_warm_start` (a value).
+    ``solve(spec, warm=True)``, :attr:`last_warm_start` (a value). :meth:`solve_batch` solves many
+    specifications together (:class:`~.batch.BatchSolve`).
 
     Parameters
     ----------

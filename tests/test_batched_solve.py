@@ -1,0 +1,307 @@
+"""Batched solves: the batched interior point and reduced space against the unbatched ones.
+
+The batched path makes per design the decisions and (in the same order) the arithmetic of the
+unbatched one, so its results are compared with a tolerance of 1e-9 relative (x and f), the
+statuses and iteration counts exactly.
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from templatedesign.solvers.ipm import SOLVED, UNDEFINED_START, IPMOptions, interior_point
+from templatedesign.solvers.ipm_batch import interior_point_batch
+
+TOL = 1e-9
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.abs(a - b).max() / max(1.0, np.abs(a).max()))
+
+
+# ---------------------------------------------------------------------- synthetic problems
+class _QP:
+    """f = x'Qx/2 + q'x with linear rows A x (convex)."""
+
+    def __init__(self, rng, n=5, m=7):
+        M = rng.standard_normal((n, n))
+        self.Q = M @ M.T + 0.1 * np.eye(n)
+        self.q = rng.standard_normal(n)
+        self.A = rng.standard_normal((m, n))
+
+    def point(self, x):
+        self.x = np.array(x, float)
+        return True
+
+    def values(self):
+        x = self.x
+        return 0.5 * x @ self.Q @ x + self.q @ x, self.Q @ x + self.q, self.A @ x, self.A.copy()
+
+    def hessian(self, lam):
+        return self.Q.copy()
+
+
+class _Rosenbrock:
+    """A nonconvex objective inside a disc, with a linear row; undefined far out."""
+
+    def __init__(self, rng):
+        self.a = 1 + 0.3 * rng.standard_normal()
+        self.b = 100 * (1 + 0.2 * rng.random())
+        self.r = 1.2 + rng.random()
+        self.limit = 50.0
+
+    def point(self, x):
+        self.x = np.array(x, float)
+        return bool(np.all(np.abs(x) < self.limit))
+
+    def values(self):
+        x0, x1 = self.x
+        a, b = self.a, self.b
+        f = (a - x0) ** 2 + b * (x1 - x0**2) ** 2
+        g = np.array([-2 * (a - x0) - 4 * b * x0 * (x1 - x0**2), 2 * b * (x1 - x0**2)])
+        c = np.array([x0**2 + x1**2, x0 - x1])
+        return f, g, c, np.array([[2 * x0, 2 * x1], [1.0, -1.0]])
+
+    def hessian(self, lam):
+        x0, x1 = self.x
+        b = self.b
+        H = np.array(
+            [[2 - 4 * b * (x1 - x0**2) + 8 * b * x0**2, -4 * b * x0], [-4 * b * x0, 2 * b]]
+        )
+        return H + 2 * lam[0] * np.eye(2)
+
+
+class _Stacked:
+    """A batch of DenseNLPs as a BatchNLP (each evaluated on its own)."""
+
+    def __init__(self, problems):
+        self.p = problems
+        self.store = [None] * len(problems)
+
+    def point(self, X, active):
+        ok = np.zeros(len(self.p), bool)
+        for i in np.flatnonzero(active):
+            ok[i] = self.p[i].point(X[i])
+            if ok[i]:
+                self.store[i] = self.p[i].values()
+        return ok
+
+    def values(self):
+        s = [v if v is not None else self.store[0] for v in self.store]
+        return tuple(np.array([v[j] for v in s]) for j in range(4))
+
+    def hessian(self, lam, active):
+        n = self.store[0][1].size
+        H = np.zeros((len(self.p), n, n))
+        for i in np.flatnonzero(active):
+            H[i] = self.p[i].hessian(lam[i])
+        return H
+
+
+def _compare(problems, x0, lbx, ubx, lbc, ubc, options=None, **kw):
+    single = []
+    for i, p in enumerate(problems):
+        w = {k: v[i] for k, v in kw.items()}
+        single.append(
+            interior_point(copy.deepcopy(p), x0[i], lbx[i], ubx[i], lbc[i], ubc[i], options, **w)
+        )
+    batch = interior_point_batch(
+        _Stacked(copy.deepcopy(problems)), x0, lbx, ubx, lbc, ubc, options, **kw
+    )
+    assert len(batch) == len(single)
+    for a, b in zip(single, batch, strict=True):
+        assert b.status == a.status
+        assert b.iterations == a.iterations and b.evaluations == a.evaluations
+        if a.status != UNDEFINED_START:
+            assert _rel(a.x, b.x) <= TOL
+            assert abs(a.f - b.f) <= TOL * max(1.0, abs(a.f))
+            assert _rel(a.lam_c, b.lam_c) <= 1e-7
+    return single, batch
+
+
+def _qp_batch(B=6, n=5, m=7, seed=1):
+    rng = np.random.default_rng(seed)
+    problems = [_QP(rng, n, m) for _ in range(B)]
+    x0 = rng.standard_normal((B, n))
+    lbx, ubx = np.full((B, n), -1.0), np.full((B, n), 1.0)
+    lbx[:, 0] = ubx[:, 0] = 0.3  # a fixed variable
+    ubx[:, 1] = np.inf  # a one-sided bound
+    lbc, ubc = np.full((B, m), -np.inf), np.full((B, m), 0.5)
+    lbc[:, 0] = -0.5  # a two-sided row
+    lbc[:, 1] = ubc[:, 1] = 0.1 * rng.standard_normal(B)  # an equality row
+    return problems, x0, lbx, ubx, lbc, ubc
+
+
+def test_batched_ipm_convex_qps_equal_unbatched():
+    single, _ = _compare(*_qp_batch())
+    assert all(r.status == SOLVED for r in single)
+
+
+def test_batched_ipm_monotone_and_warm_start_equal_unbatched():
+    problems, x0, lbx, ubx, lbc, ubc = _qp_batch(seed=3)
+    _compare(problems, x0, lbx, ubx, lbc, ubc, IPMOptions(mu_strategy="monotone"))
+    cold = [interior_point(copy.deepcopy(p), x0[i], lbx[i], ubx[i], lbc[i], ubc[i])
+            for i, p in enumerate(problems)]  # fmt: skip
+    lam_c0 = np.array([r.lam_c for r in cold])
+    lam_x0 = np.array([r.lam_x for r in cold])
+    warm = IPMOptions(mu_init=1e-4, bound_push=1e-5)
+    _compare(problems, x0 + 0.01, lbx, ubx, lbc, ubc, warm, lam_c0=lam_c0, lam_x0=lam_x0)
+
+
+def test_batched_ipm_nonconvex_equal_unbatched():
+    rng = np.random.default_rng(7)
+    B = 8
+    problems = [_Rosenbrock(rng) for _ in range(B)]
+    x0 = rng.standard_normal((B, 2))
+    lbx, ubx = np.full((B, 2), -2.0), np.full((B, 2), 2.0)
+    lbc = np.full((B, 2), -np.inf)
+    ubc = np.array([[p.r, 0.5] for p in problems])
+    single, _ = _compare(problems, x0, lbx, ubx, lbc, ubc)
+    assert len({r.iterations for r in single}) > 1  # the designs stop at different iterations
+    problems[2].limit = 0.0  # undefined at its start: that design alone fails
+    single, batch = _compare(problems, x0, lbx, ubx, lbc, ubc)
+    assert batch[2].status == UNDEFINED_START
+    assert sum(r.status == UNDEFINED_START for r in batch) == 1
+
+
+def test_batched_ipm_refuses_mixed_patterns():
+    problems, x0, lbx, ubx, lbc, ubc = _qp_batch()
+    ubc[2, 3] = np.inf
+    with pytest.raises(ValueError, match="finite upper row bounds"):
+        interior_point_batch(_Stacked(problems), x0, lbx, ubx, lbc, ubc)
+    problems, x0, lbx, ubx, lbc, ubc = _qp_batch()
+    ubx[1, 0] = 0.4  # free in one design, fixed in the others
+    with pytest.raises(ValueError, match="free variables"):
+        interior_point_batch(_Stacked(problems), x0, lbx, ubx, lbc, ubc)
+
+
+# ---------------------------------------------------------------------- the SDAB reduced path
+@pytest.fixture(scope="module")
+def fig4c():
+    """The quick Fig. 4C designs (lift x k_phi x tau2 ratio, 18 SDAB designs) prepared."""
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.reproduce.fig4c import _cases, grid
+    from templatedesign.sweep import expand_cases
+
+    cases = expand_cases({"preset": "sdab"}, grid=grid(True), cases=_cases(True), source="test")
+    problems, cache, built = {}, {}, []
+    for c in cases:
+        b = build(validate(c.raw), cache=cache)
+        built.append((b, b.problem(problems)))
+    problem = built[0][1]
+    preps = [problem.prepare(b.spec) for b, _ in built]
+    assert len(problems) == 1 and len({id(p.nlp) for p in preps}) == 1
+    return problem, [b.spec for b, _ in built], preps
+
+
+@pytest.fixture(scope="module")
+def unbatched(fig4c):
+    from templatedesign.solvers.reduced import ReducedBackend, solve_reduced
+
+    _, _, preps = fig4c
+    be = ReducedBackend()
+    return [
+        solve_reduced(p.nlp, p.x0, p.theta, p.lbx, p.ubx, p.lbg, p.ubg, space=be.space(p.nlp))
+        for p in preps
+    ]
+
+
+def _same_runs(a, b):
+    assert b.status == a.status and b.success == a.success
+    assert b.iterations == a.iterations
+    assert _rel(a.x, b.x) <= TOL
+    assert abs(a.objective - b.objective) <= TOL * abs(a.objective)
+    assert b.details["newton_iterations"] == a.details["newton_iterations"]
+
+
+def test_batched_reduced_equals_unbatched_per_design(fig4c, unbatched):
+    from templatedesign.solvers.reduced_batch import ReducedSpaceBatch, solve_reduced_batch
+
+    _, _, preps = fig4c
+    space = ReducedSpaceBatch(preps[0].nlp)
+    runs = solve_reduced_batch(preps[:16], [p.x0 for p in preps[:16]], space=space)
+    assert all(r.success and r.details["batched"] and r.backend == "reduced" for r in runs)
+    for a, b in zip(unbatched[:16], runs, strict=True):
+        _same_runs(a, b)
+        assert _rel(a.lam_g, b.lam_g) <= 1e-7
+    # in chunks of 5 (the last smaller) and shuffled: the same per design
+    order = np.random.default_rng(0).permutation(len(preps))
+    shuffled = solve_reduced_batch(
+        [preps[i] for i in order], [preps[i].x0 for i in order], space=space, batch_size=5
+    )
+    for j, i in enumerate(order):
+        _same_runs(unbatched[i], shuffled[j])
+
+
+def test_batched_reduced_bad_design_falls_back_alone(fig4c, unbatched):
+    from templatedesign.solvers.reduced import ReducedBackend, solve_reduced
+    from templatedesign.solvers.reduced_batch import solve_reduced_batch
+
+    _, _, preps = fig4c
+    chosen = list(preps[:6])
+    theta = chosen[3].theta.copy()
+    theta[:] = np.nan  # no motion can be computed for this design
+    x0 = [p.x0 for p in chosen]
+    chosen[3] = replace(chosen[3], theta=theta)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = solve_reduced_batch(chosen, x0, fallback=ReducedBackend())
+        alone = ReducedBackend().solve(chosen[3], x0[3])
+        q = chosen[3]
+        reduced_alone = solve_reduced(q.nlp, x0[3], q.theta, q.lbx, q.ubx, q.lbg, q.ubg)
+    for i in (0, 1, 2, 4, 5):
+        _same_runs(unbatched[i], runs[i])
+        assert runs[i].details["batched"]
+    bad = runs[3]
+    assert not bad.success and not bad.details["batched"]
+    assert not reduced_alone.success
+    assert bad.details["batched_status"] == reduced_alone.status  # what it ended with in the batch
+    assert bad.backend == alone.backend
+    assert bad.backend.startswith("ipopt (after the reduced solve ended with")
+    assert bad.status == alone.status
+
+
+def test_solve_batch_equals_solve(fig4c):
+    from templatedesign.design.solve import DesignProblem
+
+    problem, specs, _ = fig4c
+    reduced = DesignProblem(problem.model, replace(problem.structure, backend="reduced"))
+    chosen = [specs[i] for i in (0, 5, 9, 17)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        batch = problem.solve_batch(chosen, verify=False, evaluate_initial=False)
+        one = [reduced.solve(s, verify=False, evaluate_initial=False) for s in chosen]
+    for a, b in zip(one, batch, strict=True):
+        assert b.status == a.status and b.success == a.success
+        assert b.solver["backend"] == "reduced" and b.solver["batched"] is True
+        assert b.solver["batch_size"] == len(chosen)
+        assert abs(b.solver["objective"] - a.solver["objective"]) <= TOL * abs(
+            a.solver["objective"]
+        )
+        for k, v in a.params.items():
+            assert abs(b.params[k] - v) <= TOL * max(1.0, abs(v))
+        assert b.active_constraints == a.active_constraints
+        assert b.metrics.keys() == a.metrics.keys()
+        assert [w.code for w in b.warnings] == [w.code for w in a.warnings]
+    with pytest.raises(Exception, match="starts"):
+        problem.solve_batch(chosen, starts=2)
+
+
+def test_solve_batch_verifies(fig4c):
+    problem, specs, _ = fig4c
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = problem.solve_batch(specs[:2], verify=True)
+        one = problem.solve(specs[0], verify=True, evaluate_initial=False)
+    assert all(r.verification is not None for r in res)
+    assert res[0].verification.ok == one.verification.ok
+    assert res[0].verification.relative_errors == pytest.approx(
+        one.verification.relative_errors, rel=1e-4, abs=1e-6
+    )

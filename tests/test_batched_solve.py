@@ -181,6 +181,67 @@ def test_batched_ipm_refuses_mixed_patterns():
         interior_point_batch(_Stacked(problems), x0, lbx, ubx, lbc, ubc)
 
 
+class _Quadratic:
+    """min |x - a|^2 with linear rows ``J x``."""
+
+    def __init__(self, J, a):
+        self.J, self.a = np.asarray(J, float), np.asarray(a, float)
+
+    def point(self, x):
+        self.x = np.array(x, float)
+        return True
+
+    def values(self):
+        d = self.x - self.a
+        return float(d @ d), 2 * d, self.J @ self.x, self.J.copy()
+
+    def hessian(self, lam):
+        return 2 * np.eye(self.a.size)
+
+
+@pytest.mark.parametrize("strategy", ["adaptive", "monotone"])
+def test_batched_ipm_hs071_equals_unbatched(strategy):
+    from test_reduced import _HS071
+
+    B = 5
+    lbx = np.ones((B, 4)) * np.linspace(1.0, 1.2, B)[:, None]
+    ubx = 5 * np.ones((B, 4))
+    lbc = np.array([[25.0 + i, 40.0 - 0.5 * i] for i in range(B)])
+    ubc = np.array([[np.inf, 40.0 - 0.5 * i] for i in range(B)])
+    x0 = np.tile([1.0, 5.0, 5.0, 1.0], (B, 1))
+    single, _ = _compare([_HS071() for _ in range(B)], x0, lbx, ubx, lbc, ubc,
+                         IPMOptions(mu_strategy=strategy))  # fmt: skip
+    assert single[0].f == pytest.approx(17.0140173, rel=1e-7)
+
+
+def test_batched_ipm_failing_design_leaves_the_others_alone():
+    """An infeasible design (x0 + x1 >= 2 and <= 1) ends with a failed line search in the batch,
+    as alone; the feasible ones of the batch converge as alone."""
+    J = [[1.0, 1.0], [1.0, 1.0]]
+    B = 4
+    problems = [_Quadratic(J, [1.0 + i, -0.5 * i]) for i in range(B)]
+    lbc = np.array([[0.5, -np.inf], [0.2, -np.inf], [2.0, -np.inf], [-1.0, -np.inf]])
+    ubc = np.array([[np.inf, 1.0]] * B)
+    inf = np.full((B, 2), np.inf)
+    single, batch = _compare(problems, np.zeros((B, 2)), -inf, inf, lbc, ubc)
+    assert [r.success for r in batch] == [True, True, False, True]
+    assert batch[2].status == single[2].status != SOLVED
+
+
+def test_batched_ipm_pinned_pairs_in_one_batch():
+    """Two opposite rows pinning x1 = x0 / 2 in some designs (one equality) and leaving a gap in
+    the others (two inequalities): solved as two groups, each design as alone."""
+    J = [[-0.5, 1.0], [0.5, -1.0]]
+    B = 5
+    problems = [_Quadratic(J, [2.0, 2.0 + 0.1 * i]) for i in range(B)]
+    lbc = np.zeros((B, 2))
+    lbc[1::2, 1] = -0.3  # a gap: x0 / 2 - 0.3 <= x1 <= ... >= x0 / 2
+    inf = np.full((B, 2), np.inf)
+    x0 = np.tile([3.0, 0.0], (B, 1))
+    single, _ = _compare(problems, x0, -inf, inf, lbc, inf)
+    np.testing.assert_allclose(single[0].x, [2.4, 1.2], atol=1e-7)
+
+
 # ---------------------------------------------------------------------- the SDAB reduced path
 @pytest.fixture(scope="module")
 def fig4c():

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,7 @@ from .banded import CyclicBanded
 from .banded_batch import BandFactors
 from .ipm import UNDEFINED_START, IPMOptions
 from .ipm_batch import interior_point_batch
+from .ipopt import IpoptBackend
 from .reduced import ReducedBackend, _Buffered, _Dense, _passive_function, _Triplets
 from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, Prepared, SolverRun
 
@@ -446,14 +448,13 @@ def solve_reduced_batch(
     for i, run in enumerate(runs):
         if not run.success:  # on its own: the unbatched reduced solve, then IPOPT
             t = run.time_s
-            own = fallback.solve(problems[i], X0[i])
+            try:
+                own = fallback.solve(problems[i], X0[i])
+            except np.linalg.LinAlgError as exc:  # (SingularBandError) the reduced solve raised
+                own = IpoptBackend().solve(problems[i], X0[i])
+                own = replace(own, backend=f"ipopt (after the reduced solve raised {exc})")
             details = {**dict(own.details), "batched": False, "batched_status": run.status}
-            runs[i] = SolverRun(
-                x=own.x, lam_g=own.lam_g, lam_x=own.lam_x, objective=own.objective,
-                status=own.status, success=own.success, iterations=own.iterations,
-                time_s=own.time_s + t, backend=own.backend, return_status=own.return_status,
-                details=details,
-            )  # fmt: skip
+            runs[i] = replace(own, time_s=own.time_s + t, details=details)
     return runs  # type: ignore[return-value]
 
 

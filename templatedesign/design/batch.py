@@ -22,7 +22,7 @@ from typing import Any
 from ..errors import ConfigError, UserInputError
 from ..solvers.reduced import ReducedBackend
 from ..solvers.reduced_batch import ReducedSpaceBatch, solve_reduced_batch
-from ..verify.verification import verify_design
+from ..verify.batch import verify_designs
 from .feasibility import check_linear_feasibility
 from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, DesignSpec
 
@@ -58,7 +58,8 @@ class BatchSolve:
         specs : sequence of DesignSpec
             The specifications.
         verify : bool
-            Simulate each optimal design (:func:`~templatedesign.verify.verification.verify_design`).
+            Simulate each optimal design, together
+            (:func:`~templatedesign.verify.batch.verify_designs`).
         evaluate_initial : bool
             Also evaluate each reference design on its template.
         starts : int
@@ -136,21 +137,24 @@ class BatchSolve:
             wall = time.perf_counter() - t0
             for i, run in zip(members, done, strict=True):
                 runs[i] = (run, wall)
+        assembled: dict[int, DesignResult] = {}
         for i, (run, _wall) in sorted(runs.items()):
             try:
-                out[i] = self._batch_result(
-                    specs[i],
-                    preps[i],
-                    run,
-                    verify=verify,
-                    evaluate_initial=evaluate_initial,
-                    verify_tolerance=verify_tolerance,
-                    phase_tolerance_deg=phase_tolerance_deg,
-                )
+                assembled[i] = self._batch_result(preps[i], run, evaluate_initial=evaluate_initial)
             except UserInputError as exc:
                 if not return_exceptions:
                     raise
                 out[i] = exc
+        if verify:
+            assembled = self._batch_verify(assembled, verify_tolerance, phase_tolerance_deg)
+        for i, result in assembled.items():
+            result = replace(
+                result,
+                warnings=self.result_warnings(preps[i], specs[i], result, verify_tolerance),
+            )
+            if not result.success:
+                warnings.warn(result.message, RuntimeWarning, stacklevel=2)
+            out[i] = result
         return out
 
     # ------------------------------------------------------------------ parts
@@ -188,9 +192,9 @@ class BatchSolve:
             return self.backend
         return self.__dict__.setdefault("_batch_backend", ReducedBackend())
 
-    def _batch_result(self, spec, prep, run, *, verify, evaluate_initial, verify_tolerance,
-                      phase_tolerance_deg) -> DesignResult:  # fmt: skip
-        """A design's result from its run, assembled as :meth:`solve` assembles it."""
+    def _batch_result(self, prep, run, *, evaluate_initial) -> DesignResult:
+        """A design's result from its run, assembled as :meth:`solve` assembles it (before its
+        verification and warnings)."""
         if not run.success:
             check_linear_feasibility(prep.nlp, prep.theta, prep.lower, prep.upper)
         if run.success:
@@ -201,26 +205,24 @@ class BatchSolve:
             "batched": bool(run.details.get("batched", False)),
             "batch_size": int(run.details.get("batch_size", 1)),
         }
-        result = replace(result, solver=replace(result.solver, extra=extra))
-        if verify:
-            result = self._batch_verify(result, verify_tolerance, phase_tolerance_deg)
-        result = replace(
-            result, warnings=self.result_warnings(prep, spec, result, verify_tolerance)
-        )
-        if not result.success:
-            warnings.warn(result.message, RuntimeWarning, stacklevel=3)
-        return result
+        return replace(result, solver=replace(result.solver, extra=extra))
 
-    def _batch_verify(self, result, tolerance, phase_tolerance_deg) -> DesignResult:
-        """Verify one design of a batch by simulation (the one place a batched solve verifies)."""
-        result = replace(
-            result,
-            verification=verify_design(
-                self.model, result, tolerance=tolerance, phase_tolerance_deg=phase_tolerance_deg
-            ),
+    def _batch_verify(
+        self, results: dict[int, DesignResult], tolerance: float, phase_tolerance_deg: float
+    ) -> dict[int, DesignResult]:
+        """Verify the designs of a batch by simulation, together
+        (:func:`~templatedesign.verify.batch.verify_designs`; the one place a batched solve
+        verifies)."""
+        keys = list(results)
+        found = verify_designs(
+            self.model,
+            [results[i] for i in keys],
+            tolerance=tolerance,
+            phase_tolerance_deg=phase_tolerance_deg,
         )
-        if not result.verification.ok:
-            warnings.warn(
-                "VERIFICATION FAILED: " + result.verification.message, RuntimeWarning, stacklevel=4
-            )
-        return result
+        out = {}
+        for i, ver in zip(keys, found, strict=True):
+            out[i] = replace(results[i], verification=ver)
+            if not ver.ok:
+                warnings.warn("VERIFICATION FAILED: " + ver.message, RuntimeWarning, stacklevel=4)
+        return out

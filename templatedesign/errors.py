@@ -8,7 +8,10 @@ code 2, without a traceback.
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+import os
+import sys
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 
 __all__ = [
     "UserInputError",
@@ -20,6 +23,11 @@ __all__ = [
     "NonSeparableTermError",
     "did_you_mean",
     "shorten",
+    "WorkTooLargeError",
+    "YES_ENV",
+    "allow_large_work",
+    "large_work_allowed",
+    "check_work_size",
 ]
 
 
@@ -152,3 +160,112 @@ def shorten(text: object, limit: int = 300) -> str:
     head = (2 * limit) // 3
     tail = limit - head
     return f"{s[:head]} ... [{len(s) - limit} characters left out] ... {s[-tail:]}"
+
+
+#: Environment variable that lets work above its size limit run (``1``): what ``--yes`` sets
+#: while a command runs; worker processes started meanwhile inherit it.
+YES_ENV = "TEMPLATEDESIGN_YES"
+
+
+class WorkTooLargeError(ConfigError):
+    """Work whose size (scenarios, cases, resamples, steps) is above its limit: refused unless
+    ``--yes`` (:func:`allow_large_work`).
+
+    Attributes
+    ----------
+    size, limit : float
+        The work's size and its limit [the unit the message names].
+    """
+
+    def __init__(
+        self,
+        what: str,
+        *,
+        size: float,
+        limit: float,
+        where: str | None = None,
+        fix: str | None = None,
+    ) -> None:
+        super().__init__(what, where=where, fix=fix)
+        self.size = size
+        self.limit = limit
+
+
+def large_work_allowed() -> bool:
+    """Whether work above its size limit may run (``--yes``, or :data:`YES_ENV` set to ``1``)."""
+    return os.environ.get(YES_ENV, "").strip().lower() in ("1", "true", "yes")
+
+
+@contextmanager
+def allow_large_work(allow: bool = True) -> Iterator[None]:
+    """Let work above its size limit run inside the block (the previous setting comes back).
+
+    Parameters
+    ----------
+    allow : bool
+        ``False`` changes nothing (for ``with allow_large_work(args.yes):``).
+    """
+    if not allow:
+        yield
+        return
+    old = os.environ.get(YES_ENV)
+    os.environ[YES_ENV] = "1"
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(YES_ENV, None)
+        else:
+            os.environ[YES_ENV] = old
+
+
+def _count(n: float) -> str:
+    return f"{n:,.0f}" if n < 1e15 else f"{n:.3g}"
+
+
+def check_work_size(
+    what: str,
+    size: float,
+    limit: float,
+    *,
+    where: str,
+    announce_above: float | None = None,
+    fix: str | None = None,
+) -> None:
+    """Announce work of a large size on stderr and refuse it above ``limit`` unless allowed.
+
+    Parameters
+    ----------
+    what : str
+        What is counted, in the plural (``"cases"``, ``"RK4 steps per period"``).
+    size : float
+        How many (``inf`` for more than can be counted).
+    limit : float
+        The most that runs without ``--yes``.
+    where : str
+        The option or config key that sets the size.
+    announce_above : float, optional
+        Say the size on stderr before the work starts when it is above this (default: a tenth of
+        ``limit``).
+    fix : str, optional
+        What to do besides ``--yes`` (e.g. "give fewer values").
+
+    Raises
+    ------
+    WorkTooLargeError
+        ``size > limit`` and :func:`large_work_allowed` is false: the message gives the size, the
+        limit and "pass --yes to run it anyway".
+    """
+    if announce_above is None:
+        announce_above = limit / 10
+    if size > limit and not large_work_allowed():
+        raise WorkTooLargeError(
+            f"{_count(size)} {what}, above the limit of {_count(limit)}",
+            size=size,
+            limit=limit,
+            where=where,
+            fix=(f"{fix}, or " if fix else "") + "pass --yes to run it anyway",
+        )
+    if size > announce_above:
+        above = f" (above the limit of {_count(limit)}: --yes)" if size > limit else ""
+        print(f"templatedesign: {where}: {_count(size)} {what}{above}", file=sys.stderr, flush=True)

@@ -13,7 +13,7 @@ import argparse
 import sys
 import warnings
 
-from ..errors import UserInputError
+from ..errors import UserInputError, allow_large_work
 
 __all__ = ["main", "build_parser"]
 
@@ -77,7 +77,8 @@ def _run(args) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             warnings.showwarning = _show_warning(args.command, warnings.showwarning)
-            code = int(args.func(args) or 0)
+            with allow_large_work(getattr(args, "yes", False)):  # --yes
+                code = int(args.func(args) or 0)
     except UserInputError as exc:
         print(f"templatedesign {args.command}: error: {exc}", file=sys.stderr)
         detail = getattr(exc, "detail", "")

@@ -22,6 +22,7 @@ from ..design.result_warnings import warnings_from_dicts
 __all__ = [
     "add_calibration_option",
     "add_config_options",
+    "add_yes_option",
     "config_from_args",
     "print_json",
     "print_warnings",
@@ -54,6 +55,18 @@ def add_config_options(p) -> None:
         help="print the whole of long items that error messages shorten (a model's term)",
     )
     add_formulation_option(p)
+    add_yes_option(p)
+
+
+def add_yes_option(p) -> None:
+    """``--yes``: run work above its size limit (scenarios, cases, resamples, simulation steps)."""
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run work whose size is above its limit (a [robust] product of over 256 scenarios, "
+        "a sweep of over 100000 cases, over 100000 bootstrap resamples, over 262144 simulation "
+        "steps per drive period); without it such work is refused (exit 2) with its size",
+    )
 
 
 def add_calibration_option(p) -> None:

@@ -9,6 +9,7 @@ from ..design.formulation import canonical_formulation
 from .common import (
     add_calibration_option,
     add_formulation_option,
+    add_yes_option,
     check_output_file,
     jsonable,
     print_json,
@@ -71,6 +72,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="take the results over even if their owner record names a sweep that looks alive "
         "(only when that process is not a sweep of these results: two writers would mix)",
     )
+    add_yes_option(p)
     p.add_argument("--summary", metavar="FILE.parquet", help="summarise a results file and exit")
     p.add_argument("--top", type=int, default=5, help="best designs shown (default 5)")
     p.add_argument(

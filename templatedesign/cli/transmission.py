@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import print_json, stderr_console
+from .common import add_yes_option, print_json, stderr_console
 
 __all__ = ["register", "run"]
 
@@ -44,17 +44,36 @@ def register(sub) -> None:
         metavar="MM",
         help="keep frames with |actuator displacement| below this [mm] (default 0.2)",
     )
-    p.add_argument("--boot", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    p.add_argument(
+        "--boot",
+        type=_count,
+        default=2000,
+        help="bootstrap resamples (default 2000; 1e4 is read as 10000; above 100000 needs --yes)",
+    )
     p.add_argument("--seed", type=int, default=0, help="bootstrap random seed (default 0)")
+    add_yes_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.set_defaults(func=run)
+
+
+def _count(text: str) -> int:
+    """A whole number, also written ``1e4``."""
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value == value and abs(value) < 1e18 and value == int(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
+    return int(value)
 
 
 def run(args) -> int:
     """Run the subcommand; returns the exit code."""
     from ..errors import ConfigError, DataFormatError
     from ..models.robobee.data import SAMPLE_POKES, load_poke
-    from ..models.robobee.transmission_data import fit_transmission
+    from ..models.robobee.transmission_data import check_boot_count, fit_transmission
 
     if args.example:
         args.files = [*args.files, *map(str, SAMPLE_POKES)]
@@ -69,6 +88,7 @@ def run(args) -> int:
         raise ConfigError(f"--x-limit {args.x_limit}: need a positive value", where="--x-limit")
     if args.boot < 10:
         raise ConfigError(f"--boot {args.boot}: need at least 10", where="--boot")
+    check_boot_count(args.boot)
     for f in args.files:
         if not Path(f).is_file():
             raise DataFormatError(

@@ -11,13 +11,50 @@ from collections.abc import Callable
 from typing import Any
 
 from ..design.dotted import copy_tables, flatten_dotted, set_dotted
-from ..errors import ConfigError
+from ..errors import ConfigError, check_work_size
 from .schema import Config, validate
 
-__all__ = ["POINT_PREFIXES", "build_points", "build_scenarios"]
+__all__ = [
+    "POINT_PREFIXES",
+    "MAX_SCENARIOS",
+    "build_points",
+    "build_scenarios",
+    "scenario_count",
+    "check_scenario_count",
+]
 
 #: What an operating point may override.
 POINT_PREFIXES = ("template.", "constraints.", "outputs.")
+
+
+#: Most ``[robust]`` scenarios (the product of the value lists) built without ``--yes``: every
+#: scenario is a copy of the NLP per operating point, and 2 values of 8 constants are 256.
+MAX_SCENARIOS = 256
+
+
+def scenario_count(robust: Any) -> int:
+    """How many scenarios a ``[robust]`` table makes (the product of its list lengths), counted
+    without building them (0 for no table)."""
+    if not isinstance(robust, dict) or not robust:
+        return 0
+    lists = [v for k, v in flatten_dotted(robust).items()
+             if k not in ("objective", "share") and isinstance(v, list)]  # fmt: skip
+    return math.prod(len(v) for v in lists) if lists else 0
+
+
+def check_scenario_count(robust: Any, where: str) -> None:
+    """Announce a large ``[robust]`` product on stderr and refuse one above
+    :data:`MAX_SCENARIOS` unless ``--yes`` (:func:`~templatedesign.errors.check_work_size`)."""
+    n = scenario_count(robust)
+    keys = [k for k in flatten_dotted(robust or {}) if k not in ("objective", "share")]
+    check_work_size(
+        f"scenarios ([robust]: the product of {len(keys)} value lists)",
+        n,
+        MAX_SCENARIOS,
+        where=where,
+        announce_above=MAX_SCENARIOS / 4,
+        fix="give fewer values or fewer constants",
+    )
 
 
 #: builds one validated config: ``build(cfg, source=..., cache=...) -> Built``
@@ -133,6 +170,7 @@ def build_scenarios(
                 f"{key} = {values!r}: need a non-empty list of finite numbers",
                 where=f"{where}.{key}",
             )
+    check_scenario_count(table, where)
     base = cfg.model_dump(exclude={"operating_points", "robust"}, exclude_unset=True)
     out = []
     for combo in itertools.product(*table.values()):

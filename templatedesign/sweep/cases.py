@@ -9,6 +9,7 @@ A sweep file is an ``optimize`` config (``preset``, ``[constraints]``, ``[weight
     cases = [ { "weights.power" = 1.0 }, { "weights.power" = 0.1 } ]
     warm = true        # warm-start each case from the previous one in its chunk
     chunk = 8          # cases per task (default: from the number of cases and workers)
+    max_cases = 200000 # most cases run without --yes (default 100000)
 
 ``grid`` is the Cartesian product over dotted config keys (the last key varies fastest);
 ``cases`` is an explicit list. Given both, every explicit case is combined with every grid point.
@@ -21,19 +22,26 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..config.files import check, load_config
+from ..config.points import check_scenario_count, scenario_count
 from ..config.schema import validate
 from ..design.dotted import flatten_dotted, set_dotted
-from ..errors import ConfigError
+from ..errors import ConfigError, check_work_size
 
-__all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
+__all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file", "MAX_CASES"]
 
-_SWEEP_KEYS = {"grid", "cases", "warm", "chunk"}
+_SWEEP_KEYS = {"grid", "cases", "warm", "chunk", "max_cases"}
+
+#: Most cases a sweep expands without ``--yes`` (or ``[sweep] max_cases``): 26 times the largest
+#: of the paper's sweeps (the authors' Fig. 4C grid, 3840 cases); a million would take minutes to
+#: check before the first case runs and days to solve.
+MAX_CASES = 100_000
 
 
 @dataclass(frozen=True)
@@ -82,6 +90,7 @@ def expand_cases(
     grid: Mapping[str, Sequence[Any]] | None = None,
     cases: Sequence[Mapping[str, Any]] | None = None,
     source: str = "sweep",
+    max_cases: int | None = None,
 ) -> list[Case]:
     """The cases of a grid and/or an explicit list over ``base``, each validated.
 
@@ -95,6 +104,9 @@ def expand_cases(
         Explicit cases: dotted config key -> value.
     source : str
         Where the sweep came from (for messages).
+    max_cases : int, optional
+        Most cases expanded without ``--yes`` (default :data:`MAX_CASES`); counted before the
+        grid's product is made.
 
     Returns
     -------
@@ -105,6 +117,9 @@ def expand_cases(
     ConfigError
         A grid entry is not a non-empty list, or a case's config is invalid (the message names the
         case and the key).
+    WorkTooLargeError
+        More cases than ``max_cases`` (or a ``[robust]`` table of more than
+        :data:`~templatedesign.config.points.MAX_SCENARIOS` scenarios) and no ``--yes``.
     """
     grid = flatten_dotted(grid or {})
     for key, values in grid.items():
@@ -114,9 +129,21 @@ def expand_cases(
                 where=f"{source}: sweep.grid.{key}",
                 fix='write e.g. "constraints.min_lift_mg" = [180, 250]',
             )
-    explicit = [flatten_dotted(c) for c in (cases or [{}])]
     if not isinstance(cases or [], Sequence):
         raise ConfigError("sweep.cases must be a list of tables", where=f"{source}: sweep.cases")
+    explicit = [flatten_dotted(c) for c in (cases or [{}])]
+    # counted before the product is made: a 1e6-case grid is refused at once, not after minutes
+    shape = " x ".join(str(len(v)) for v in grid.values()) or "1"
+    if len(explicit) > 1:
+        shape += f" grid points x {len(explicit)} explicit cases"
+    check_work_size(
+        f"cases ({shape})",
+        len(explicit) * math.prod(len(v) for v in grid.values()),
+        MAX_CASES if max_cases is None else max_cases,
+        where=f"{source}: sweep.grid" if grid else f"{source}: sweep.cases",
+        fix="give fewer values (or raise [sweep] max_cases)",
+    )
+    scenarios_checked: set[int] = set()  # [robust] products refused here, before any case runs
     points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] or [{}]
     out: list[Case] = []
     seen: dict[str, int] = {}
@@ -129,6 +156,10 @@ def expand_cases(
             where = f"{source}: sweep case {len(out)} ({_describe(inputs)})"
             for key, value in inputs.items():
                 set_dotted(raw, key, value, where=where)
+            n = scenario_count(raw.get("robust"))
+            if n not in scenarios_checked:
+                scenarios_checked.add(n)
+                check_scenario_count(raw.get("robust"), f"{where}: robust")
             check(validate(raw, source=where), source=where, cache=models)
             cid = case_id(raw)
             if cid in seen:
@@ -196,6 +227,15 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
     grid = sweep.get("grid")
     if grid is not None and not isinstance(grid, Mapping):
         raise ConfigError("grid must be a table", where=f"{source}: sweep.grid")
-    expanded = expand_cases(base, grid=grid, cases=cases, source=source)
+    max_cases = sweep.get("max_cases")
+    if max_cases is not None and (
+        isinstance(max_cases, bool) or not isinstance(max_cases, int) or max_cases < 1
+    ):
+        raise ConfigError(
+            f"max_cases = {max_cases!r}: need a positive integer",
+            where=f"{source}: sweep.max_cases",
+            fix=f"write e.g. max_cases = {2 * MAX_CASES} (default {MAX_CASES})",
+        )
+    expanded = expand_cases(base, grid=grid, cases=cases, source=source, max_cases=max_cases)
     keys = list(dict.fromkeys(k for c in expanded for k in c.inputs))
     return SweepFile(base, expanded, warm=warm, chunk=chunk, source=source, keys=keys)

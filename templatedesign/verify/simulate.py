@@ -249,16 +249,44 @@ def _build_period_map(model: Model, steps: int):
     return traj, sens, fns["linearised_rhs"]
 
 
+#: Most RK4 steps per period simulated without ``--yes`` (a drive far slower than the model's
+#: fastest mode: 1e-6 Hz would need billions); the presets need 320 to a few thousand.
+MAX_STEPS_PER_PERIOD = 2**18
+
+
 def _choose_steps(lin, x_guesses, u0, p, c, period: float, min_steps: int) -> int:
+    """RK4 steps per period: ``min_steps`` doubled until h |lambda_max| <= 0.8; refused
+    (:class:`~templatedesign.errors.WorkTooLargeError`) above :data:`MAX_STEPS_PER_PERIOD`."""
+    from ..errors import check_work_size
+
     lam = 0.0
     for xg in x_guesses:
         J = np.array(lin(xg, u0, p, c))
         lam = max(lam, float(np.abs(np.linalg.eigvals(J)).max()))
     needed = period * lam / 0.8  # h |lambda| <= 0.8: stable and accurate for RK4
     steps = min_steps
-    while steps < needed:
-        steps *= 2
-    return steps
+    if needed > 4 * MAX_STEPS_PER_PERIOD:  # beyond any limit: do not count up to it
+        steps = needed
+    else:
+        while steps < needed:
+            steps *= 2
+    check_work_size(
+        f"RK4 steps per period for a drive period of {period:g} ms ({1000.0 / period:.3g} Hz; "
+        f"the model's fastest mode takes {1.0 / lam if lam > 0 else math.inf:.3g} ms)",
+        steps,
+        MAX_STEPS_PER_PERIOD,
+        where="drive frequency",
+        announce_above=MAX_STEPS_PER_PERIOD / 8,
+        fix="give a drive frequency nearer the model's own (the presets' 80 to 300 Hz)",
+    )
+    if not steps < 2**31:  # with --yes too: more than CasADi can count
+        raise ConfigError(
+            f"{steps:.3g} RK4 steps per period for a drive period of {period:g} ms: more than "
+            "can be simulated",
+            where="drive frequency",
+            fix="give a drive frequency nearer the model's own",
+        )
+    return int(steps)
 
 
 def periodic_steady_state(

@@ -389,6 +389,26 @@ class TransmissionFit:
     measurement: TransmissionMeasurement
 
 
+#: Most bootstrap resamples drawn without ``--yes`` (50 times the default 2000; each takes about
+#: 0.1 ms, so 1e8 would run for hours).
+MAX_BOOT = 100_000
+
+
+def check_boot_count(n_boot: int, where: str = "--boot", announce: bool = True) -> None:
+    """Announce a large bootstrap (with ``announce``) and refuse one above :data:`MAX_BOOT`
+    unless ``--yes`` (:func:`~templatedesign.errors.check_work_size`)."""
+    from ...errors import check_work_size
+
+    check_work_size(
+        "bootstrap resamples",
+        n_boot,
+        MAX_BOOT,
+        where=where,
+        announce_above=MAX_BOOT / 5 if announce else math.inf,
+        fix="give fewer (the default is 2000)",
+    )
+
+
 def fit_transmission(
     tracks: Sequence[MarkerTrack],
     *,
@@ -408,6 +428,7 @@ def fit_transmission(
     ValueError
         If no quasi-static recording is left, or too few frames to fit.
     """
+    check_boot_count(n_boot, "n_boot", announce=False)  # the command line said it already
     checks = [check_poke(t) for t in tracks]
     used = [t for t, c in zip(tracks, checks, strict=True) if c.quasi_static]
     if not used:

@@ -234,6 +234,123 @@ def test_bad_options_exit_2(args, needles, run):
     _bad(run(*args), *needles)
 
 
+def _big_inputs(tmp_path):
+    """Files of work whose size explodes: 10 values of 7 constants (1e7 scenarios), a grid of
+    10 values of 6 keys (1e6 cases)."""
+    vals = ", ".join(f"{1.0 + 0.01 * i:.2f}" for i in range(10))
+    robust = tmp_path / "robust.toml"
+    robust.write_text(
+        'preset = "sdab"\n[robust]\n' + "".join(f'"model.c{i}" = [{vals}]\n' for i in range(7))
+    )
+    grid = ", ".join(f'"constraints.min_lift_mg{i}" = [{vals}]' for i in range(6))
+    sweep = tmp_path / "grid.toml"
+    sweep.write_text(f'preset = "resonator"\n[sweep]\ngrid = {{ {grid} }}\n')
+    return {"robust": robust, "grid": sweep}
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["optimize", "--config", "{robust}", "--no-plots"],
+         ["10,000,000 scenarios", "limit of 256", "pass --yes to run it anyway"]),
+        (["sweep", "{grid}", "--out", "{tmp}/r.parquet", "--workers", "1"],
+         ["1,000,000 cases", "limit of 100,000", "pass --yes to run it anyway"]),
+        (["transmission", "--example", "--boot", "1e8"],
+         ["--boot", "100,000,000 bootstrap resamples", "limit of 100,000", "--yes"]),
+        (["simulate", "--preset", "sdab", "--frequency-hz", "1e-6"],
+         ["RK4 steps per period", "1e-06 Hz", "limit of 262,144", "--yes"]),
+        (["optimize", "--preset", "sdab", "--set", "template.drive_frequency_hz=0.01",
+          "--no-plots"], ["327,680 RK4 steps per period", "limit of 262,144", "--yes"]),
+    ],
+)  # fmt: skip
+def test_work_above_its_size_limit_exits_2_with_size_and_limit(args, needles, run, tmp_path):
+    files = {k: str(v) for k, v in _big_inputs(tmp_path).items()}
+    res = run(*(a.format(tmp=tmp_path, **files) for a in args))
+    _bad(res, *needles)
+    assert res.stdout == ""
+    assert not (tmp_path / "r.parquet").exists()  # refused before any case ran
+
+
+def test_yes_runs_work_above_the_limit_and_the_size_is_announced(tmp_path, run, monkeypatch):
+    import os
+
+    from templatedesign.errors import YES_ENV
+    from templatedesign.models.robobee import transmission_data
+
+    monkeypatch.delenv(YES_ENV, raising=False)
+    monkeypatch.setattr(transmission_data, "MAX_BOOT", 100)
+    _bad(run("transmission", "--example", "--boot", "200", "--json"), "limit of 100", "--yes")
+    res = run("transmission", "--example", "--boot", "200", "--json", "--yes")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["n_boot"] == 200
+    assert "200 bootstrap resamples (above the limit of 100" in res.stderr  # said before
+    assert YES_ENV not in os.environ  # --yes holds for its command only
+    res = run("transmission", "--example", "--boot", "50", "--json")  # below: said, not refused
+    assert res.returncode == 0 and "--boot: 50 bootstrap resamples" in res.stderr
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(
+        'preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 1.1, 1.2] }\nmax_cases = 2\n'
+    )
+    out = str(tmp_path / "r.parquet")
+    cmd = ["sweep", str(sweep), "--out", out, "--workers", "1", "--no-progress", "--json"]
+    _bad(run(*cmd), "3 cases", "limit of 2", "max_cases", "--yes")
+    res = run(*cmd, "--yes")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["ran"] == 3
+    sweep.write_text(sweep.read_text().replace("max_cases = 2", "max_cases = 0"))
+    _bad(run(*cmd), "max_cases", "positive integer")
+
+
+def test_sizes_are_counted_without_building_the_work(monkeypatch):
+    """A grid of 1e12 cases and a [robust] product of 1e12 scenarios are refused at once (their
+    lists are multiplied, never expanded)."""
+    from templatedesign.config.files import build
+    from templatedesign.errors import YES_ENV, WorkTooLargeError
+    from templatedesign.sweep import expand_cases
+
+    monkeypatch.delenv(YES_ENV, raising=False)
+    values = [float(v) for v in range(100)]
+    grid = {f"constraints.c{i}": values for i in range(6)}
+    with pytest.raises(WorkTooLargeError) as info:
+        expand_cases({"preset": "resonator"}, grid=grid)
+    assert info.value.size == 100**6 and info.value.limit == 100_000
+    robust = {f"model.c{i}": values for i in range(6)}
+    with pytest.raises(WorkTooLargeError) as info:
+        expand_cases({"preset": "resonator", "robust": robust}, grid={"model.k": [1.0]})
+    assert info.value.size == 100**6 and info.value.limit == 256
+    with pytest.raises(WorkTooLargeError, match="scenarios"):
+        build(validate({"preset": "resonator", "robust": {"model.k": values * 3}}))
+
+
+def test_the_limits_leave_the_paper_sweeps_and_presets_alone():
+    """Every sweep of the reproduce modules and every preset's simulated drive are below the
+    limits (the authors' Fig. 4C grid, 3840 cases, is the largest)."""
+    import math
+
+    from templatedesign.models import flapping_wing
+    from templatedesign.reproduce import fig3, fig4c
+    from templatedesign.sweep.cases import MAX_CASES
+    from templatedesign.verify.simulate import (
+        MAX_STEPS_PER_PERIOD,
+        PeriodicDrive,
+        periodic_steady_state,
+    )
+
+    sizes = [
+        math.prod(len(v) for v in fig3.grid(False).values()),
+        math.prod(len(v) for v in fig4c.grid(False).values()) * len(fig4c.ratios(False)),
+        math.prod(len(v) for v in fig4c.authors_grid(False).values())
+        * len(fig4c.authors_cases(False, force_ref_mN=75.0)),
+    ]
+    assert sizes == [196, 1600, 3840] and max(sizes) < MAX_CASES / 10  # not even announced
+    for preset in ("sdab", "bigbee"):
+        model = flapping_wing(preset)
+        f = model.template_defaults["drive_frequency_hz"]
+        drive = PeriodicDrive.sinusoid(model.template_defaults["force_amplitude_mN"], f)
+        ss = periodic_steady_state(model, model.initial_params(), drive)
+        assert ss.converged and ss.steps <= MAX_STEPS_PER_PERIOD / 100
+
+
 def test_bad_files_exit_2_with_file_and_line(tmp_path, run):
     import numpy as np
 

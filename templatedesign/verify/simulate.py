@@ -277,7 +277,8 @@ def _choose_steps(lin, x_guesses, u0, p, c, period: float, min_steps: int) -> in
         MAX_STEPS_PER_PERIOD,
         where="drive frequency",
         announce_above=MAX_STEPS_PER_PERIOD / 8,
-        fix="give a drive frequency nearer the model's own (the presets' 80 to 300 Hz)",
+        fix="give a drive frequency (--frequency-hz, template.drive_frequency_hz) nearer the "
+        "model's own (the presets' 80 to 300 Hz)",
     )
     if not steps < 2**31:  # with --yes too: more than CasADi can count
         raise ConfigError(

@@ -125,12 +125,37 @@ import multiprocessing, os, signal, time
 from templatedesign.models.resonator import resonator
 
 
-def model(hang=0.0, **kw):
+def model(hang=0.0, slow=0.0, **kw):
     if hang and multiprocessing.parent_process() is not None:  # in a sweep worker only
         time.sleep(2.0)  # a heartbeat names this case first
         os.kill(os.getpid(), signal.SIGSTOP)
+    if slow and multiprocessing.parent_process() is not None:
+        time.sleep(slow)  # a slow case: its worker's heartbeat goes on
     return resonator(**kw)
 """
+
+
+@pytest.mark.slow
+def test_a_case_slower_than_the_timeout_is_not_taken_for_a_hang(tmp_path):
+    (tmp_path / "hanging.py").write_text(FACTORY)
+    f = tmp_path / "s.toml"
+    slow = 3 * float(TIMEOUT_S)
+    f.write_text(
+        'model_factory = "hanging.py:model"\n[sweep]\n'
+        f'grid = {{ "model.slow" = [0.0, {slow}], "model.k" = [1.0, 1.1] }}\n'
+        "chunk = 1\nwarm = false\n"
+    )
+    out = tmp_path / "r.parquet"
+    cmd = _cli("sweep", str(f), "--out", str(out), "--workers", "2", "--no-progress", "--json")
+    res = subprocess.run(
+        cmd, capture_output=True, text=True, timeout=HANG_GUARD_S, env=_env(), cwd=tmp_path
+    )
+    assert res.returncode == 0, res.stderr
+    assert "no heartbeat" not in res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["requeued"] == 0 and doc["infrastructure_errors"] == 0
+    df = read_results(out)
+    assert len(df) == 4 and df["ok"].all()
 
 
 @pytest.mark.slow

@@ -114,7 +114,7 @@ class _Reporter:
         self.case: str | None = None
 
     def put(self, message: Any) -> None:
-        kind, item = message
+        kind, item = (*message, None, None)[:2] if isinstance(message, tuple) else (None, None)
         if kind == "start":
             self.case = item
         elif kind == "row" and isinstance(item, Mapping) and item.get("case_id") == self.case:
@@ -148,7 +148,7 @@ def _worker_init(
     whose parent has died (e.g. SIGKILL) exits instead of lingering: at once on Linux with
     ``death_signal`` (``PR_SET_PDEATHSIG``; only when the parent's thread that starts the
     workers lives as long as the parent), else within half a second (a thread watches the
-    parent's process id). Each case's start and row go to ``queue`` as they happen, and the same
+    parent's process id). Each case's start and row go to ``queue`` as they happen, and that
     thread sends a heartbeat ``("beat", (pid, case in progress))`` every ``beat_s`` seconds, by
     which the parent tells a stopped or hung worker (all its threads silent) from a slow case.
     """
@@ -330,7 +330,7 @@ class LocalExecutor(Executor):
                     fut.cancel()
             for row in drain(0.05):
                 yield [row]
-            if not hung and (hung := silent_workers()):
+            if not (hung or killed) and (hung := silent_workers()):
                 self._kill_workers(first=[h["pid"] for h in hung])  # the pool breaks: all go
                 killed = True
                 for h in hung:

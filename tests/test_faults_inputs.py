@@ -343,6 +343,15 @@ def test_the_limits_leave_the_paper_sweeps_and_presets_alone():
         * len(fig4c.authors_cases(False, force_ref_mN=75.0)),
     ]
     assert sizes == [196, 1600, 3840] and max(sizes) < MAX_CASES / 10  # not even announced
+    from templatedesign.cli import build_parser
+    from templatedesign.config.points import MAX_SCENARIOS
+    from templatedesign.models.robobee.transmission_data import MAX_BOOT
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices
+    for command in ("optimize", "simulate", "sweep", "transmission"):
+        text = next(a.help for a in sub[command]._actions if a.dest == "yes")
+        for limit in (MAX_SCENARIOS, MAX_CASES, MAX_BOOT, MAX_STEPS_PER_PERIOD):
+            assert f"over {limit} " in text  # --help says the limits as they are
     for preset in ("sdab", "bigbee"):
         model = flapping_wing(preset)
         f = model.template_defaults["drive_frequency_hz"]

@@ -46,7 +46,9 @@ def check_scenario_count(robust: Any, where: str) -> None:
     """Announce a large ``[robust]`` product on stderr and refuse one above
     :data:`MAX_SCENARIOS` unless ``--yes`` (:func:`~templatedesign.errors.check_work_size`)."""
     n = scenario_count(robust)
-    keys = [k for k in flatten_dotted(robust or {}) if k not in ("objective", "share")]
+    if n == 0:
+        return
+    keys = [k for k in flatten_dotted(robust) if k not in ("objective", "share")]
     check_work_size(
         f"scenarios ([robust]: the product of {len(keys)} value lists)",
         n,

@@ -80,9 +80,16 @@ def _distances(text: str | None, preset: Any) -> tuple[float, ...]:
         raise ConfigError(
             f"cannot read {text!r} as numbers", where="--spar-distances-mm", fix=fix
         ) from None
-    if not values or not all(v > 0 for v in values):
+    from ..models.robobee.kinematics.presets import SPAR_DISTANCE_RANGE_MM
+
+    lo, hi = SPAR_DISTANCE_RANGE_MM
+    if not values or not all(lo <= v <= hi for v in values):
         raise ConfigError(
-            f"distances must be positive, got {text!r}", where="--spar-distances-mm", fix=fix
+            f"distances {text!r} are not plausible for a membrane point's distance from the "
+            f"spar: need each in [{lo:g}, {hi:g}] mm (outside, the hinge angle read is clipped "
+            "or near zero)",
+            where="--spar-distances-mm",
+            fix=fix,
         )
     return values
 

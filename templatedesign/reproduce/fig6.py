@@ -325,6 +325,7 @@ def run(
     folder = robobee_data_dir(data_dir)
     man = load_manifest(manifest)
     found = man.find(folder)
+    _require_pair(man, found, folder)
     notes: list[str] = []
     rows, skipped = measured_rows(found, pitch_reading=pitch_reading)
     rows += _design_rows(notes)
@@ -365,6 +366,33 @@ def run(
         notes.append(f"pitch measured but wing unknown, not plotted: {', '.join(skipped)}")
     notes += _notes(per_file, summary)
     return FigureOutput("fig6", summary, files, notes)
+
+
+def _require_pair(man: Manifest, found: FoundData, folder: Path) -> None:
+    """Refuse a manifest without a fig6 pair, or a data folder without the pair's tables (the
+    figure's lift gain would be None)."""
+    from ..errors import ConfigError
+
+    pairs = man.pairs_for("fig6")
+    if not pairs:
+        raise ConfigError(
+            'the manifest has no pair with figure = "fig6": Fig. 6 has nothing to compare',
+            where=man.path,
+            fix='add [pairs.NAME] with original, modified and figure = "fig6" (see the '
+            "packaged manifest), or leave --manifest out",
+        )
+    pair = pairs[0]
+    have = {e.id for e, _ in found.tables}
+    missing = [t for t in (pair.original, pair.modified) if t not in have]
+    if missing:
+        names = "; ".join(f"{t}: {', '.join(man.tables[t].files)}" for t in missing)
+        raise ConfigError(
+            f"the data of the fig6 pair {pair.name!r} is not in {folder} (looked for {names}, "
+            "in normstroke/ or the folder itself)",
+            where=f"{man.path}: pairs.{pair.name}",
+            fix="give --data-dir the folder holding these files, or leave --data-dir out to use "
+            "the data shipped with the package",
+        )
 
 
 def _ratio(per_file, a, b, key):

@@ -279,6 +279,35 @@ def _rest_angles(d: Mapping[str, Any], path: str, where: str) -> tuple[float, fl
     return float(v[0]), float(v[1])
 
 
+def _section(raw: Mapping[str, Any], name: str, path: str) -> list[tuple[str, dict]]:
+    """The entries of a ``[name]`` section, each a table (else a :class:`ConfigError`)."""
+    sec = raw.get(name, {})
+    layout = f"[{name}.ID] tables, e.g. [{name}.mine] with its keys (see the packaged manifest)"
+    if not isinstance(sec, dict):
+        raise _err(path, name, f"expected a section of [{name}.ID] tables, got {sec!r}",
+                   f"write {layout}")  # fmt: skip
+    for k, d in sec.items():
+        if not isinstance(d, dict):
+            raise _err(path, f"{name}.{k}", f"expected a table, got {d!r}", f"write {layout}")
+    return list(sec.items())
+
+
+def _spar_distances(d: Mapping[str, Any], path: str, where: str) -> tuple[float, ...] | None:
+    from ..models.robobee.kinematics.presets import SPAR_DISTANCE_RANGE_MM
+
+    v = d.get("spar_distances_mm")
+    if v is None:
+        return None
+    lo, hi = SPAR_DISTANCE_RANGE_MM
+    ok = isinstance(v, list) and len(v) > 0
+    ok = ok and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in v)
+    if not ok or not all(lo <= x <= hi for x in v):
+        raise _err(path, f"{where}.spar_distances_mm",
+                   f"expected a list of distances in [{lo:g}, {hi:g}] mm, got {v!r}",
+                   "give spar_distances_mm = [DC, DD] in mm, e.g. [5.345, 4.047]")  # fmt: skip
+    return tuple(float(x) for x in v)
+
+
 def _check_model(model: str | None, path: str, where: str) -> None:
     from .measured import VARIANTS
 
@@ -303,11 +332,19 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
         raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError("manifest not found", where=p, fix="check the path") from None
+    except IsADirectoryError:
+        raise ConfigError(
+            "the manifest is a folder", where=p, fix="give --manifest a TOML file"
+        ) from None
+    except PermissionError:
+        raise ConfigError(
+            "cannot read the manifest", where=p, fix="check its permissions"
+        ) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"not a TOML file ({exc})", where=p, fix="correct the TOML") from None
     _unknown(raw, {"tables", "kinematics", "transmission", "pairs"}, p, "manifest")
     tables: dict[str, TableEntry] = {}
-    for k, d in raw.get("tables", {}).items():
+    for k, d in _section(raw, "tables", p):
         w = f"tables.{k}"
         _unknown(d, _TABLE_KEYS, p, w)
         model = _str(d, "model", p, w)
@@ -325,28 +362,28 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
             ),
         )  # fmt: skip
     kinematics: dict[str, KinematicsEntry] = {}
-    for k, d in raw.get("kinematics", {}).items():
+    for k, d in _section(raw, "kinematics", p):
         w = f"kinematics.{k}"
         _unknown(d, _KIN_KEYS, p, w)
         model = _str(d, "model", p, w)
         if model is None:
             raise _err(p, f"{w}.model", "a tracked cycle needs a model variant", "set model")
         _check_model(model, p, w)
-        spar = d.get("spar_distances_mm")
+        spar = _spar_distances(d, p, w)
         kinematics[k] = KinematicsEntry(
             id=k, files=_files(d, p, w), frequency_hz=_number(d, "frequency_hz", p, w),
             voltage_V=_number(d, "voltage_V", p, w), model=model,
             description=_str(d, "description", p, w, ""), vehicle=_str(d, "vehicle", p, w, "SDAB"),
             transmission=_str(d, "transmission", p, w, "unknown"),
             wing=_str(d, "wing", p, w, "unknown"),
-            spar_distances_mm=None if spar is None else tuple(float(x) for x in spar),
+            spar_distances_mm=spar,
         )  # fmt: skip
     transmission = {}
-    for k, d in raw.get("transmission", {}).items():
+    for k, d in _section(raw, "transmission", p):
         _unknown(d, {"files", "description"}, p, f"transmission.{k}")
         transmission[k] = _files(d, p, f"transmission.{k}")
     pairs = {}
-    for k, d in raw.get("pairs", {}).items():
+    for k, d in _section(raw, "pairs", p):
         w = f"pairs.{k}"
         _unknown(d, _PAIR_KEYS, p, w)
         for role in ("original", "modified"):

@@ -10,10 +10,14 @@ from dataclasses import dataclass
 
 from ..variants import VARIANTS, ModelVariant
 
-__all__ = ["SDAB_SPAR_DISTANCES_MM", "WingPreset", "WING_PRESETS"]
+__all__ = ["SDAB_SPAR_DISTANCES_MM", "SPAR_DISTANCE_RANGE_MM", "WingPreset", "WING_PRESETS"]
 
 #: Perpendicular distances [mm] of the two membrane points from the spar used for the SDAB wing.
 SDAB_SPAR_DISTANCES_MM = (5.345, 4.047)
+
+#: Plausible distances [mm] of a membrane point from the spar on a RoboBee-scale wing (its span is
+#: 10-30 mm): outside, the hinge angle read from the markers is meaningless (clipped or near 0).
+SPAR_DISTANCE_RANGE_MM = (0.2, 50.0)
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+#: Link lengths [mm] the analysis accepts (the RoboBee's are about 0.5 mm; far outside, the
+#: closure's squares overflow or the mechanism is not a flapping-wing transmission).
+LINK_RANGE_MM = (1e-3, 1e3)
+
+
 def _parse_links(text: str) -> tuple[float, float, float]:
     parts = [s.strip() for s in text.split(",")]
     try:
@@ -62,6 +68,14 @@ def _parse_links(text: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(v > 0 for v in values):
         raise ConfigError(
             f"expected three positive lengths, got {text!r}",
+            where="--links",
+            fix="give the link lengths in mm as L1,L2,L3, e.g. --links 0.5,0.8,0.55",
+        )
+    lo, hi = LINK_RANGE_MM
+    if not all(math.isfinite(v) and lo <= v <= hi for v in values):
+        raise ConfigError(
+            f"link lengths {text!r} are not plausible for a flapping-wing transmission: need each "
+            f"in [{lo:g}, {hi:g}] mm",
             where="--links",
             fix="give the link lengths in mm as L1,L2,L3, e.g. --links 0.5,0.8,0.55",
         )

@@ -6,6 +6,8 @@ import argparse
 import math
 from typing import Any
 
+import numpy as np
+
 from ..cycle.metrics import nested_metrics
 from ..errors import ConfigError
 from ..verify.simulate import simulate
@@ -37,6 +39,22 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _check_bounds(model, params: dict[str, float], given: set[str]) -> None:
+    """Refuse a design value outside the bounds the model declares for it."""
+    for par in model.parameters:
+        v = params.get(par.name)
+        if v is None or par.lower <= v <= par.upper:
+            continue
+        unit = f" {par.unit}" if par.unit else ""
+        where = f"--param {par.name}" if par.name in given else f"initial.{par.name}"
+        raise ConfigError(
+            f"{par.name} = {v:g}{unit} is outside the model's bounds [{par.lower:g}, "
+            f"{par.upper:g}]{unit}" + (f" ({par.description})" if par.description else ""),
+            where=where,
+            fix=f"give {par.name} a value in [{par.lower:g}, {par.upper:g}]{unit}",
+        )
+
+
 def run(args) -> int:
     """Run ``simulate``."""
     built = config_from_args(args)
@@ -60,6 +78,7 @@ def run(args) -> int:
         if not math.isfinite(value):
             raise ConfigError(f"{name} = {value} is not finite", where="--param")
         params[name] = value
+    _check_bounds(model, params, {i.partition("=")[0].strip() for i in args.param})
     drive = model.template_defaults
     for label, v in (("--frequency-hz", args.frequency_hz), ("--amplitude", args.amplitude)):
         if v is not None and not (math.isfinite(v) and v > 0):  # 0 is not "the default"
@@ -83,7 +102,14 @@ def run(args) -> int:
     for label, v in (("--frequency-hz", f), ("--amplitude", a)):
         if not (math.isfinite(v) and v > 0):
             raise ConfigError(f"must be a positive number (got {v})", where=label)
-    ss, metrics = simulate(model, params, frequency_hz=f, amplitude=a)
+    try:
+        ss, metrics = simulate(model, params, frequency_hz=f, amplitude=a)
+    except np.linalg.LinAlgError as exc:
+        raise ConfigError(
+            f"the dynamics of {model.name!r} are singular for this design ({exc})",
+            where="--param" if args.param else (args.config or "command line"),
+            fix="give design values inside the model's bounds that a physical design can have",
+        ) from None
     doc = {
         "model": model.name,
         "drive": {"frequency_hz": f, "amplitude_mN": a},

@@ -67,6 +67,11 @@ __all__ = [
 ]
 
 
+#: The largest config file read [bytes]: a bigger one is refused before TOML parses it (a
+#: five-million-element array takes minutes to read, and no config needs one).
+MAX_CONFIG_BYTES = 16 * 2**20
+
+
 def load_config(
     path: str | Path | None,
     *,
@@ -90,6 +95,18 @@ def load_config(
         raise ConfigError("is a folder, not a config file", where=str(p), fix="give a .toml file")
     if not p.is_file():
         raise ConfigError(f"{what} not found: {p}", fix=f"check {given}")
+    try:
+        size = p.stat().st_size
+    except OSError:
+        size = 0
+    if size > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            f"{size / 2**20:.0f} MiB: larger than a {what} can be ({MAX_CONFIG_BYTES >> 20} MiB); "
+            "not read",
+            where=str(p),
+            fix="check that it is the right file; long lists of values (a sweep's points, a "
+            "template's knots) belong in a CSV file (template.file) or a grid",
+        )
     try:
         return _factory_beside(tomllib.loads(p.read_text(encoding="utf-8")), p)
     except OSError as exc:
@@ -655,11 +672,49 @@ def _model(cfg: Config, source: str, cache: dict):
     return cache[key]
 
 
+def _refuse_unused_template_keys(cfg: Config, model, source: str) -> None:
+    """Refuse, before any template is made, ``[template]`` keys the chosen kind does not read:
+    a sinusoid's amplitudes and phases beside a measured cycle or the family's recipe, a recipe's
+    keys beside a measured cycle, a file beside a recipe or a sinusoid."""
+    from ..model.family import ModelFamily
+
+    t = cfg.template
+    has_recipe = type(model.family).template is not ModelFamily.template
+    reads_sinusoid = t.kind == "sinusoid" or (t.kind == "simulated" and not has_recipe)
+    unused = (
+        [] if reads_sinusoid else [k for k in _OWN_MODEL_TEMPLATE_KEYS if getattr(t, k) is not None]
+    )
+    if t.kind == "measured":
+        unused += sorted(t.family)
+    else:
+        unused += [k for k in ("file", "frequency_hz") if getattr(t, k) is not None]
+    if not unused:
+        return
+    key = unused[0]
+    if key in ("file", "frequency_hz"):
+        fix = 'set template.kind = "measured" to design to the file\'s cycle, or drop it'
+    elif t.kind == "measured":
+        fix = "drop it: the measured cycle of template.file is the template"
+    else:
+        fix = 'set template.kind = "sinusoid" to use the amplitudes and phases, or drop them'
+    takes = {
+        "measured": "the measured cycle of template.file",
+        "sinusoid": "a sinusoid",
+        "simulated": f"the template recipe of model {model.name!r}",
+    }[t.kind]
+    raise ConfigError(
+        f"template.{key} is not used: template.kind = {t.kind!r} takes {takes}",
+        where=f"{source}: template.{key}",
+        fix=fix,
+    )
+
+
 def _template(cfg: Config, model, source: str):
     """The template of a config: measured, a sinusoid, or the model family's recipe."""
 
     t = cfg.template
     fam = model.family
+    _refuse_unused_template_keys(cfg, model, source)
     if t.kind == "measured":
         if not t.file:
             raise ConfigError(
@@ -670,15 +725,6 @@ def _template(cfg: Config, model, source: str):
     if t.kind != "sinusoid":
         recipe = fam.template(model, dict(t.family), knots=t.knots)
         if recipe is not None:
-            unused = [k for k in _OWN_MODEL_TEMPLATE_KEYS if getattr(t, k) is not None]
-            if unused:
-                raise ConfigError(
-                    f"template.{unused[0]} is not used: template.kind = {t.kind!r} takes the "
-                    f"template recipe of model {model.name!r}",
-                    where=f"{source}: template.{unused[0]}",
-                    fix='set template.kind = "sinusoid" to use the amplitudes and phases, or drop '
-                    "them",
-                )
             return recipe
     defaults = fam.sinusoid_defaults(model, dict(t.family))
     amps = t.amplitudes

@@ -23,7 +23,7 @@ from ..design.dotted import has_dotted, set_dotted
 from ..design.formulation import FORMULATION_CHOICES, FORMULATIONS, canonical_formulation
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import OBJECTIVES, PEAKS, PERTURBATIONS, Structure, Weights
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, did_you_mean, shorten
 from ..models import PRESET_FACTORIES
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
 
@@ -115,6 +115,10 @@ class RatioConfig(_Strict):
         return self
 
 
+#: The most coordinates a sinusoid's ``amplitudes`` and ``phases_deg`` may list.
+MAX_COORDINATES = 1000
+
+
 class TemplateConfig(_Strict):
     """The template: the model family's recipe, a sinusoid, or a measured cycle.
 
@@ -125,8 +129,9 @@ class TemplateConfig(_Strict):
 
     kind: Literal["simulated", "sinusoid", "measured"] = "simulated"
     knots: int = Field(_S.knots, ge=8, le=2000)
-    amplitudes: list[float] | None = None
-    phases_deg: list[float] | None = None
+    #: one per coordinate (at most :data:`MAX_COORDINATES`: a longer list is refused unread)
+    amplitudes: list[float] | None = Field(None, max_length=MAX_COORDINATES)
+    phases_deg: list[float] | None = Field(None, max_length=MAX_COORDINATES)
     file: str | None = None
     frequency_hz: PositiveFloat | None = None
     #: first fit the template to the start design's dynamics (the authors' start;
@@ -332,6 +337,10 @@ def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
         else:
             fix = "correct the value"
         value = err.get("input")
-        detail = f"{msg} (got {value!r})" if err.get("type") != "extra_forbidden" else msg
+        detail = (
+            f"{msg} (got {shorten(repr(value), 120)})"
+            if err.get("type") != "extra_forbidden"
+            else msg
+        )
         more = f" [and {len(exc.errors()) - 1} more problem(s)]" if len(exc.errors()) > 1 else ""
         raise ConfigError(detail + more, where=_where(source, loc), fix=fix) from None

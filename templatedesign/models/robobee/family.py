@@ -33,7 +33,7 @@ import numpy as np
 import sympy as sp
 
 from ...design.constraints import Constraint, ConstraintContext
-from ...errors import SuspiciousUnitWarning
+from ...errors import ConfigError, SuspiciousUnitWarning
 from ...model.declarations import ConstraintData
 from ...model.family import MetricBound, ModelFamily, Outline, OutputBounds
 from ...model.model import Model
@@ -350,6 +350,7 @@ class FlappingWingFamily(ModelFamily):
 
         pp = self._peak_to_peak(model, settings)
         rec = model.template_defaults
+        _check_drive(settings, rec)
         return simulated_template(
             model,
             model.initial_params(),
@@ -416,7 +417,34 @@ def _check_degrees(key: str, value: Any) -> None:
             f"({math.degrees(value):.4g} deg); the key is in degrees"
         )
     elif value > 360.0:
-        msg = f"{where}: more than a full turn peak to peak, not a wing's swing [deg]"
+        raise ConfigError(
+            f"{value:g} deg peak to peak is more than a full turn: not a wing's swing",
+            where=f"template.{key}",
+            fix=f"give template.{key} in degrees, in (0, 360] (the paper's SDAB: stroke 90, "
+            "hinge 140)",
+        )
     else:
         return
     warnings.warn(msg, SuspiciousUnitWarning, stacklevel=4)
+
+
+#: How far [factor] the template's drive may be from the preset's (its frequency and force): far
+#: outside, the open-loop simulation of the initial design needs more steps than can be taken, or
+#: no wing moves so.
+DRIVE_FACTOR = 100.0
+
+
+def _check_drive(settings: Mapping[str, Any], rec: Mapping[str, Any]) -> None:
+    """Refuse a template drive (frequency [Hz], force [mN]) far from the preset's."""
+    for key, unit in (("drive_frequency_hz", "Hz"), ("force_amplitude_mN", "mN")):
+        value = settings.get(key)
+        if value is None or not isinstance(value, (int, float)):
+            continue
+        lo, hi = rec[key] / DRIVE_FACTOR, rec[key] * DRIVE_FACTOR
+        if not lo <= value <= hi:
+            raise ConfigError(
+                f"{value:g} {unit} is implausible for the open-loop drive of this wing (its "
+                f"preset's is {rec[key]:g} {unit})",
+                where=f"template.{key}",
+                fix=f"give template.{key} in [{lo:g}, {hi:g}] {unit}, or leave it out",
+            )

@@ -65,6 +65,47 @@ def test_case_id_does_not_depend_on_key_order():
     assert case_id(a) != case_id({**a, "preset": "bigbee"})
 
 
+def _old_id(raw):
+    """The case id as sweeps recorded it before grid values were normalised."""
+    import hashlib
+
+    text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def test_equal_grid_numbers_are_one_case_and_normal_values_keep_their_ids():
+    mixed = expand_cases(BASE, grid={"constraints.min_lift_mg": [180, 180.0, 250]})
+    assert [c.inputs["constraints.min_lift_mg"] for c in mixed] == [180.0, 250.0]
+    assert all(isinstance(c.inputs["constraints.min_lift_mg"], float) for c in mixed)
+    crossed = expand_cases(
+        BASE, grid={"model.k_phi": [25.0]}, cases=[{"weights.power": 1}, {"weights.power": 1.0}]
+    )
+    assert len(crossed) == 1
+    for grid in ({"constraints.min_lift_mg": [180, 250]}, GRID):  # all ints, all floats
+        cases = expand_cases(BASE, grid=grid)
+        expected = []
+        for combo in __import__("itertools").product(*grid.values()):
+            raw = {"preset": "sdab"}
+            for key, value in zip(grid, combo, strict=True):
+                top, sub = key.split(".")
+                raw.setdefault(top, {})[sub] = value
+            expected.append(_old_id(raw))
+        assert [c.case_id for c in cases] == expected
+
+
+def test_a_sweep_recorded_before_skips_its_cases_when_resumed(tmp_path):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 1.1] }\n')
+    out = tmp_path / "r.parquet"
+    ids = [_old_id({"preset": "resonator", "model": {"k": k}}) for k in (1.0, 1.1)]
+    with ResultStore(out) as store:  # rows recorded under the ids of the earlier version
+        store.add([_row(i, case_id=cid) for i, cid in enumerate(ids)])
+    sf = load_sweep_file(sweep)
+    assert [c.case_id for c in sf.cases] == ids
+    with ResultStore(out) as store:
+        assert {c.case_id for c in sf.cases} <= store.done
+
+
 @pytest.mark.parametrize(
     ("grid", "expect"),
     [
@@ -91,6 +132,9 @@ def test_sweep_file_errors_name_the_file(tmp_path):
         load_sweep_file(f)
     f.write_text('preset = "sdab"\n[sweep]\ngrid = { "model.k_phi" = [20, 30] }\nchunk = 0\n')
     with pytest.raises(ConfigError, match="chunk"):
+        load_sweep_file(f)
+    f.write_text('preset = "sdab"\n[sweep]\ngrid = { "model.k_phi" = [20, 30] }\nchunk = true\n')
+    with pytest.raises(ConfigError, match="boolean"):
         load_sweep_file(f)
 
 

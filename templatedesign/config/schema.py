@@ -162,7 +162,8 @@ class SolverConfig(_Strict):
     dy_step_max: PositiveFloat = _S.dy_step_max
     dy_max: PositiveFloat = _S.dy_max
     starts: int = Field(1, ge=1, le=1000)
-    ipopt: dict[str, float | int | str] = Field(default_factory=dict)
+    #: booleans kept as written, so that the option check refuses them (true is not 1)
+    ipopt: dict[str, bool | float | int | str] = Field(default_factory=dict)
 
 
 class VerifyConfig(_Strict):

@@ -24,6 +24,7 @@ import re
 import sys
 import tempfile
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 __all__ = ["ipopt_option_table", "check_ipopt_options", "REFUSED_OPTIONS"]
@@ -193,6 +194,56 @@ def _range_text(spec: Mapping[str, Any]) -> str:
     return " and ".join(parts) or "any value"
 
 
+#: IPOPT's linear solvers from the HSL library (not shipped with CasADi: licensed separately).
+HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97")
+
+
+def hsl_available(hsllib: str | None = None) -> bool:
+    """Whether IPOPT can load the HSL library (``hsllib``, else ``libhsl`` or ``libcoinhsl`` on
+    the library path or beside CasADi's IPOPT)."""
+    import ctypes
+    import sys
+
+    ext = {"darwin": ".dylib", "win32": ".dll"}.get(sys.platform, ".so")
+    names = [hsllib] if hsllib else [f"libhsl{ext}", f"libcoinhsl{ext}"]
+    folders = [""]
+    try:
+        import casadi
+
+        folders.append(str(Path(casadi.__file__).parent))
+    except ImportError:  # pragma: no cover - CasADi is a dependency
+        pass
+    for name in names:
+        for folder in folders:
+            try:
+                ctypes.CDLL(str(Path(folder) / name) if folder else name)
+                return True
+            except OSError:
+                continue
+    return False
+
+
+def _check_hsl(options: Mapping[str, Any], where: str) -> None:
+    """Refuse an HSL linear solver when the HSL library cannot be loaded (IPOPT would stop with
+    Invalid_Option at the first solve)."""
+    from ..errors import ConfigError
+
+    solver = options.get("linear_solver")
+    if not isinstance(solver, str) or solver.lower() not in HSL_SOLVERS:
+        return
+    hsllib = options.get("hsllib")
+    if hsl_available(hsllib if isinstance(hsllib, str) else None):
+        return
+    lib = f"the HSL library {hsllib}" if isinstance(hsllib, str) else "HSL's library (libhsl)"
+    raise ConfigError(
+        f"linear solver {solver!r} is from HSL, which is not available here: {lib} cannot be "
+        "loaded (CasADi ships IPOPT with MUMPS only)",
+        where=f"{where}.linear_solver",
+        fix='drop linear_solver to use "mumps" (the default), or install HSL '
+        "(https://licences.stfc.ac.uk/product/coin-hsl) and give solver.ipopt.hsllib its path",
+    )
+
+
 def check_ipopt_options(options: Mapping[str, Any], where: str = "solver.ipopt") -> None:
     """Refuse unknown options and values IPOPT would reject.
 
@@ -228,6 +279,7 @@ def check_ipopt_options(options: Mapping[str, Any], where: str = "solver.ipopt")
                 where=at,
                 fix="give the value on one line",
             )
+    _check_hsl(options, where)
     table = ipopt_option_table()
     if not table:
         return
@@ -258,8 +310,10 @@ def check_ipopt_options(options: Mapping[str, Any], where: str = "solver.ipopt")
                 )
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
+            shown = str(value).lower() if isinstance(value, bool) else repr(value)
             raise ConfigError(
-                f"{value!r}: IPOPT option {name!r} takes a{'n integer' if kind == 'integer' else ' number'}",
+                f"{shown}: IPOPT option {name!r} takes a{'n integer' if kind == 'integer' else ' number'}"
+                + (" (a boolean is not a number)" if isinstance(value, bool) else ""),
                 where=at,
                 fix=f"give a number ({_range_text(spec)})",
             )

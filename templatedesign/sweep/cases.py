@@ -114,9 +114,10 @@ def expand_cases(
                 where=f"{source}: sweep.grid.{key}",
                 fix='write e.g. "constraints.min_lift_mg" = [180, 250]',
             )
-    explicit = [flatten_dotted(c) for c in (cases or [{}])]
     if not isinstance(cases or [], Sequence):
         raise ConfigError("sweep.cases must be a list of tables", where=f"{source}: sweep.cases")
+    explicit = [flatten_dotted(c) for c in (cases or [{}])]
+    grid, explicit = _normalised(grid, explicit)
     points = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())] or [{}]
     out: list[Case] = []
     seen: dict[str, int] = {}
@@ -136,6 +137,36 @@ def expand_cases(
             seen[cid] = len(out)
             out.append(Case(cid, len(out), inputs, raw))
     return out
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _normalised(
+    grid: dict[str, Sequence[Any]], explicit: list[dict[str, Any]]
+) -> tuple[dict[str, list[Any]], list[dict[str, Any]]]:
+    """Grid and explicit values with one number type per key: where a key's values mix integers
+    and floats (``180`` and ``180.0``), its integers become floats, so that equal numbers make one
+    case. A key whose values are all integers or all floats keeps them as written (its cases keep
+    their ids).
+    """
+    values: dict[str, list[Any]] = {k: list(v) for k, v in grid.items()}
+    for c in explicit:
+        for k, v in c.items():
+            values.setdefault(k, []).append(v)
+    mixed = {
+        k
+        for k, vs in values.items()
+        if any(_is_int(v) for v in vs) and any(isinstance(v, float) for v in vs)
+    }
+
+    def fix(k: str, v: Any) -> Any:
+        return float(v) if k in mixed and _is_int(v) else v
+
+    grid = {k: [fix(k, v) for v in vs] for k, vs in grid.items()}
+    explicit = [{k: fix(k, v) for k, v in c.items()} for c in explicit]
+    return grid, explicit
 
 
 def _describe(inputs: Mapping[str, Any]) -> str:
@@ -177,9 +208,12 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
     base = apply_overrides(raw, sets)
     validate(base, source=source)
     chunk = sweep.get("chunk")
-    if chunk is not None and (not isinstance(chunk, int) or chunk < 1):
+    if chunk is not None and (not _is_int(chunk) or chunk < 1):
         raise ConfigError(
-            f"chunk = {chunk!r}: need a positive integer", where=f"{source}: sweep.chunk"
+            f"chunk = {str(chunk).lower() if isinstance(chunk, bool) else repr(chunk)}: need a "
+            "positive integer (a boolean is not a number of cases)",
+            where=f"{source}: sweep.chunk",
+            fix="write e.g. chunk = 8, or leave it out for the default",
         )
     warm = sweep.get("warm", True)
     if not isinstance(warm, bool):

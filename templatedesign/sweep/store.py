@@ -514,9 +514,27 @@ class ResultStore:
     def _iter_rows(self) -> Iterator[list[dict[str, Any]]]:
         if self._empty:
             return
-        cur = self._db.execute("SELECT row FROM results ORDER BY case_index, case_id")
+        cur = self._db.execute("SELECT case_id, row FROM results ORDER BY case_index, case_id")
         while batch := cur.fetchmany(_BATCH):
-            yield [json.loads(r) for (r,) in batch]
+            yield [self._decode(cid, r) for (cid, r) in batch]
+
+    def _decode(self, case_id: str, text: Any) -> dict[str, Any]:
+        """A row of the database as recorded (a row that is not a JSON object: damaged)."""
+        try:
+            row = json.loads(text)
+        except (TypeError, ValueError) as exc:
+            row = exc
+        if isinstance(row, dict):
+            return row
+        db = database_path(self.path) if self.path else ":memory:"
+        raise DataFormatError(
+            f"the row of case {case_id!r} in the sweep's results database is damaged (not a "
+            f"JSON object: {str(text)[:60]!r})",
+            where=str(db),
+            fix=f'delete that row (sqlite3 {db} "DELETE FROM results WHERE case_id = '
+            f"'{case_id}'\") and rerun the sweep, which computes the case again; or move the "
+            f"database away: a rerun rebuilds it from {self.path}",
+        )
 
     def table(self) -> pd.DataFrame:
         """All rows (latest attempts), ordered by ``case_index``."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import print_json, stderr_console
+from .common import print_json, record_warning, stderr_console
 
 __all__ = ["register", "run"]
 
@@ -76,6 +76,7 @@ def run(args) -> int:
                 where=f,
                 fix="check the path; --example fits the recordings shipped with the package",
             )
+    _check_seed_and_duplicates(args.seed, args.files)
     tracks = [load_poke(f) for f in args.files]
     try:
         fit = fit_transmission(tracks, x_limit_mm=args.x_limit, n_boot=args.boot, seed=args.seed)
@@ -85,6 +86,12 @@ def run(args) -> int:
             where=", ".join(Path(f).name for f in args.files),
             fix="give slow (quasi-static) poke recordings of the actuator tip and two spar points",
         ) from None
+    for f in fit.per_file:
+        if not f["quasi_static"]:
+            msg = f"{f['path']} left out of the fit: {f['reason']}"
+            print(f"templatedesign transmission: warning: {msg} [recording_left_out]",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            record_warning("recording_left_out", msg)
     m = fit.measurement
     doc = {
         "tau1": fit.tau1,
@@ -111,6 +118,36 @@ def run(args) -> int:
         _print(doc)
     sys.stdout.flush()
     return 0
+
+
+def _check_seed_and_duplicates(seed: int, files: list[str]) -> None:
+    """Refuse a negative seed, and a recording given twice (by path or by content): the bootstrap
+    over files would take the copies for independent recordings and report an interval as narrow
+    as they agree, zero for copies of one file."""
+    import hashlib
+
+    from ..errors import ConfigError
+
+    if seed < 0:
+        raise ConfigError(
+            f"--seed {seed}: the bootstrap's random seed must be 0 or more",
+            where="--seed",
+            fix="give --seed 0 (the default) or another non-negative integer",
+        )
+    seen: dict[str, str] = {}
+    for f in files:
+        digest = hashlib.sha256(Path(f).read_bytes()).hexdigest()
+        if digest in seen:
+            same = "given twice" if Path(f).resolve() == Path(seen[digest]).resolve() else (
+                f"a copy of {seen[digest]}"
+            )  # fmt: skip
+            raise ConfigError(
+                f"this recording is {same}: a recording given twice would count as two independent pokes "
+                "(the 95 % interval would be as narrow as a file agrees with itself)",
+                where=f,
+                fix="give each recording once",
+            )
+        seen[digest] = f
 
 
 def _print(doc: dict) -> None:

@@ -333,12 +333,20 @@ def check_poke(track: MarkerTrack) -> PokeCheck:
     """Classify a poke recording as quasi-static or not (see :class:`PokeCheck`)."""
     x, _ = poke_curve(track)
     n = count_reversals(x)
+    finite = x[np.isfinite(x)]
+    span = float(np.ptp(finite)) if finite.size else 0.0
     ok = n <= MAX_REVERSALS
     reason = "" if ok else (
         f"the actuator reverses {n} times ({n / 2:g} cycles): a dynamic, cycling recording, "
         "not a slow poke"
     )  # fmt: skip
-    return PokeCheck(track.path, n, float(np.nanmax(x) - np.nanmin(x)), ok, reason)
+    if not span > 0:  # an all-zero (or constant) recording: nothing was poked
+        ok = False
+        reason = (
+            "the actuator tip does not move (displacement range 0 mm): an empty or all-zero "
+            "recording, not a poke"
+        )
+    return PokeCheck(track.path, n, span, ok, reason)
 
 
 def _fit(x: FloatArray, angle: FloatArray, source: NDArray[np.int64]) -> tuple[float, float]:

@@ -101,7 +101,9 @@ def config_from_args(args, extra: dict[str, Any] | None = None):
         raw = apply_calibration(raw, args.calibration, sets=args.sets, source=source)
     raw = apply_overrides(raw, args.sets)
     cfg = validate(raw, source=source)
-    return build(cfg, source=source)
+    # a user's model may print when imported or built: never onto the JSON document's stdout
+    with stdout_to_stderr(bool(getattr(args, "json", False))):
+        return build(cfg, source=source)
 
 
 def jsonable(obj: Any) -> Any:

@@ -11,7 +11,7 @@ import numpy as np
 from ..cycle.metrics import nested_metrics
 from ..errors import ConfigError
 from ..verify.simulate import simulate
-from .common import add_config_options, config_from_args, print_json
+from .common import add_config_options, config_from_args, print_json, stdout_to_stderr
 
 __all__ = ["register", "run"]
 
@@ -103,7 +103,8 @@ def run(args) -> int:
         if not (math.isfinite(v) and v > 0):
             raise ConfigError(f"must be a positive number (got {v})", where=label)
     try:
-        ss, metrics = simulate(model, params, frequency_hz=f, amplitude=a)
+        with stdout_to_stderr(args.json):  # nothing but the JSON document on stdout
+            ss, metrics = simulate(model, params, frequency_hz=f, amplitude=a)
     except np.linalg.LinAlgError as exc:
         raise ConfigError(
             f"the dynamics of {model.name!r} are singular for this design ({exc})",

@@ -180,7 +180,8 @@ def run(args) -> int:
 
         # as --set entries before the command's own (a grid key keeps the grid's values)
         cal = calibration_sets(args.calibration, args.sets)
-    sf = load_sweep_file(args.sweep_file, [*form, *cal, *args.sets])
+    with stdout_to_stderr(args.json):  # a user's model may print when imported or built
+        sf = load_sweep_file(args.sweep_file, [*form, *cal, *args.sets])
     console.print(
         f"{len(sf.cases)} cases over {', '.join(sf.keys) or 'the base config'} -> {args.out}"
     )

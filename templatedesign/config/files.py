@@ -606,12 +606,16 @@ def _load_factory(spec: str, source: str):
                 loader_spec = importlib.util.spec_from_file_location(mod_name, path)
                 module = importlib.util.module_from_spec(loader_spec)
                 sys.modules[mod_name] = module
-                loader_spec.loader.exec_module(module)
+                try:
+                    loader_spec.loader.exec_module(module)
+                except BaseException:
+                    sys.modules.pop(mod_name, None)  # a failed import is not kept half-done
+                    raise
         else:
             module = importlib.import_module(target)
     except ConfigError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # a module that calls sys.exit() on import, too
         raise ConfigError(
             f"cannot import {target!r} ({type(exc).__name__}: {exc})", where=where, fix=fix
         ) from None
@@ -646,11 +650,18 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
             fix="give a number (string values only where the model takes a name, such as "
             "model.planform)",
         ) from None
+    except SystemExit as exc:  # model_factory = "sys:exit" would end the command with exit 0
+        raise ConfigError(
+            f"the model factory {getattr(factory, '__name__', factory)} tried to exit the "
+            f"program (SystemExit({exc.code!r})) instead of returning a model",
+            where=f"{source}: model_factory",
+            fix="name a function that returns builder.build() of a ModelBuilder",
+        ) from None
     if not isinstance(model, Model):
         raise ConfigError(
             f"{getattr(factory, '__name__', factory)} returned {type(model).__name__}, not a Model",
             where=f"{source}: model_factory",
-            fix="return builder.build() of a ModelBuilder",
+            fix="name a function that returns builder.build() of a ModelBuilder",
         )
     return model
 

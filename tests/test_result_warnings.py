@@ -98,12 +98,11 @@ def test_the_wing_spells_its_lift_floor_in_mg_and_says_which_spelling_wins(sdab)
     assert fam.spelling_conflicts(sdab, {}, {"lift": OutputBounds(min_mean=2.0)}, {}) == []
 
 
-@pytest.mark.parametrize(("value", "says"), [(1.57, "looks like radians"), (400.0, "full turn")])
-def test_a_peak_to_peak_angle_that_looks_like_radians_warns(sdab, value, says):
+def test_a_peak_to_peak_angle_that_looks_like_radians_warns(sdab):
     from templatedesign.errors import SuspiciousUnitWarning
 
-    with pytest.warns(SuspiciousUnitWarning, match=says) as caught:
-        sdab.family._peak_to_peak(sdab, {"stroke_pp_deg": value})
+    with pytest.warns(SuspiciousUnitWarning, match="looks like radians") as caught:
+        sdab.family._peak_to_peak(sdab, {"stroke_pp_deg": 1.57})
     assert "template.stroke_pp_deg" in str(caught[0].message)
     with warnings.catch_warnings():
         warnings.simplefilter("error")

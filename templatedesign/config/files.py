@@ -415,6 +415,7 @@ def formulation_record(built: Built) -> dict[str, Any]:
 def _check(cfg: Config, *, source: str, cache: dict | None):
 
     cache = {} if cache is None else cache
+    given = cfg
     cfg = _formulated(cfg, source, cache)
     t = cfg.template
     if cfg.constraints.get("max_force_mN") is not None and cfg.solver.peak != "epigraph":
@@ -426,6 +427,7 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
 
     check_ipopt_options(cfg.solver.ipopt, where=f"{source}: solver.ipopt")
     model = _model(cfg, source, cache)
+    _refuse_two_spellings(given, model, source)
     runtime = {c.name: c for c in model.constants if c.runtime}
     for name, v in cfg.model.items():
         if name in runtime and isinstance(v, str):
@@ -681,6 +683,26 @@ def _model(cfg: Config, source: str, cache: dict):
     if key not in cache:
         cache[key] = _call_factory(cfg, source, overrides, factory)
     return cache[key]
+
+
+def _refuse_two_spellings(cfg: Config, model, source: str) -> None:
+    """Refuse a config that gives one bound in two spellings (the family's
+    :attr:`~templatedesign.model.ModelFamily.bound_spellings`, as the user wrote them: a floor a
+    formulation or a preset adds is not the user's and is left to the result's warning)."""
+    for data_key, output_key in model.family.bound_spellings:
+        name, _, field_name = output_key.partition(".")
+        out = cfg.outputs.get(name)
+        first = cfg.constraints.get(data_key)
+        second = getattr(out, field_name, None) if out is not None else None
+        if first is None or second is None:
+            continue
+        unit = model.output_unit(name) if name in model.output_exprs else ""
+        raise ConfigError(
+            f"constraints.{data_key} = {first:g} and outputs.{output_key} = {second:g}"
+            f"{' ' + unit if unit else ''} are two spellings of one bound",
+            where=f"{source}: outputs.{output_key}",
+            fix=f"give only one of them: constraints.{data_key} or outputs.{output_key}",
+        )
 
 
 def _refuse_unused_template_keys(cfg: Config, model, source: str) -> None:

@@ -16,7 +16,8 @@ Codes (docs/design.md, "Warnings"):
     The solve succeeded, yet the predicted (perturbed) cycle misses a requested bound by more than
     that tolerance: the solver's row for it was met on the template or in another form of it.
 ``spelling_conflict``
-    One quantity given in two spellings; the message says which holds.
+    One quantity given in two spellings, one of them by a preset's or a formulation's default;
+    the message says which holds. (Both written in a config are refused when it is read.)
 """
 
 from __future__ import annotations

@@ -457,6 +457,11 @@ class ModelFamily:
                     )
         return out
 
+    #: Pairs of spellings of one bound: (a constraint data key, ``"output.field"`` of an output
+    #: bound), e.g. the wing's ``("min_lift_mg", "lift.min_mean")``. A config that gives both of a
+    #: pair is refused (which one would hold is not what either spelling says).
+    bound_spellings: tuple[tuple[str, str], ...] = ()
+
     def spelling_conflicts(
         self,
         model: Model,

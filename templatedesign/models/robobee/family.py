@@ -123,6 +123,7 @@ class FlappingWingFamily(ModelFamily):
     name = "flapping_wing"
     options = {"lift": ("exact", "linear", "off")}
     template_keys = ("stroke_pp_deg", "hinge_pp_deg", "drive_frequency_hz", "force_amplitude_mN")
+    bound_spellings = (("min_lift_mg", "lift.min_mean"),)
 
     def __init__(self, aero: AeroModel | None = None) -> None:
         self.aero: AeroModel = aero or DEFAULT_AERO

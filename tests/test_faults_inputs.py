@@ -290,3 +290,196 @@ def test_sweep_option_checks(tmp_path, run):
     assert done.returncode == 0, done.stderr
     json.loads(done.stdout)
     _bad(run("sweep", "--summary", out, "--sort", "nosuchcol"), "--sort", "objective")
+
+
+# -- the second campaign's bad inputs (issue 25, M4 and M6): exit 2 or a named warning ----------
+
+
+def _poke_zeroed(tmp_path):
+    """poke1.csv with every coordinate 0 (the tracker's header kept)."""
+    from pathlib import Path
+
+    lines = (Path(__file__).parent / "data" / "poke1.csv").read_text().splitlines()
+    rows = [lines[0], lines[1]]
+    for line in lines[2:]:
+        cells = line.split(",")
+        rows.append(",".join([cells[0]] + ["0"] * (len(cells) - 1)))
+    f = tmp_path / "zero.csv"
+    f.write_text("\n".join(rows) + "\n")
+    return f
+
+
+_KIN = (
+    '[kinematics.k]\nfiles = ["a.csv"]\nmodel = "sdab"\nfrequency_hz = 155.0\nvoltage_V = 180.0\n'
+)
+_MANIFESTS = {
+    "tables = 1": ("tables = 1\n", ["tables", "[tables.ID]"]),
+    "[tables] x = 1": ("[tables]\nx = 1\n", ["tables.x", "expected a table"]),
+    "spar text": (_KIN + 'spar_distances_mm = "abc"\n', ["spar_distances_mm", "[0.2, 50] mm"]),
+    "spar number": (_KIN + "spar_distances_mm = 5\n", ["spar_distances_mm", "[0.2, 50] mm"]),
+    "[pairs] p = 5": ("[pairs]\np = 5\n", ["pairs.p", "expected a table"]),
+    "empty": ("", ["no pair", "fig6"]),
+}
+
+
+@pytest.fixture
+def robobee_env(monkeypatch):
+    """``reproduce --data-dir`` and ``--manifest`` set these for the process: restored after."""
+    monkeypatch.delenv("TEMPLATEDESIGN_ROBOBEE_DATA", raising=False)
+    monkeypatch.delenv("TEMPLATEDESIGN_ROBOBEE_MANIFEST", raising=False)
+
+
+@pytest.mark.parametrize("name", list(_MANIFESTS))
+def test_bad_manifests_exit_2(tmp_path, run, robobee_env, name):
+    text, needles = _MANIFESTS[name]
+    man = tmp_path / "m.toml"
+    man.write_text(text)
+    _bad(run("reproduce", "fig6", "--manifest", man, "--out", tmp_path / "o"), "m.toml", *needles)
+
+
+def test_fig6_without_its_data_or_with_a_folder_as_manifest_exits_2(tmp_path, run, robobee_env):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _bad(run("reproduce", "fig6", "--manifest", empty, "--out", tmp_path / "o"), "is a folder")
+    _bad(
+        run("reproduce", "fig6", "--data-dir", empty, "--out", tmp_path / "o"),
+        "pairs.sdab_lift", "sdab1.csv", "--data-dir",
+    )  # fmt: skip
+
+
+_SDAB = ["optimize", "--preset", "sdab", "--no-plots", "--set"]
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["simulate", "--preset", "sdab", "--param", "tau1=0"],
+         ["--param tau1", "[0.3, 15] rad/mm"]),
+        (["simulate", "--preset", "sdab", "--param", "Aw=-50"],
+         ["--param Aw", "[5, 600] mm^2"]),
+        (["mechanism", "--links", "1e300,1e300,1e300"], ["--links", "[0.001, 1000] mm"]),
+        (["mechanism", "--links", "inf,1,1"], ["--links", "[0.001, 1000] mm"]),
+        ([*_SDAB, "template.drive_frequency_hz=1e-300"],
+         ["template.drive_frequency_hz", "[1.6, 16000] Hz"]),
+        ([*_SDAB, "template.force_amplitude_mN=1e300"], ["template.force_amplitude_mN", "mN"]),
+        ([*_SDAB, "template.stroke_pp_deg=1000"], ["template.stroke_pp_deg", "(0, 360]"]),
+        ([*_SDAB, "constraints.min_lift_mg=300", "--set", "outputs.lift.min_mean=1.0"],
+         ["outputs.lift.min_mean", "two spellings", "give only one"]),
+        ([*_SDAB, "template.phases_deg=[0,90]"],
+         ["template.phases_deg", "not used", "sinusoid"]),
+        ([*_SDAB, "template.kind=measured", "--set", "template.file=x.csv",
+          "--set", "template.amplitudes=[1,2]"], ["template.amplitudes", "not used"]),
+        ([*_SDAB, "template.kind=measured", "--set", "template.file=x.csv",
+          "--set", "template.stroke_pp_deg=90"], ["template.stroke_pp_deg", "not used"]),
+        ([*_SDAB, "template.file=x.csv"], ["template.file", "not used", "measured"]),
+        (["optimize", "--preset", "resonator", "--no-plots", "--set", "solver.ipopt.max_iter=true"],
+         ["solver.ipopt.max_iter", "boolean"]),
+        (["transmission", "--example", "--seed", "-1"], ["--seed", "0 or more"]),
+        (["kinematics", "tests/data/mod1_static_155hz_180v.csv", "--frequency-hz", "155",
+          "--spar-distances-mm", "1e6,1e6"], ["--spar-distances-mm", "[0.2, 50] mm"]),
+    ],
+)  # fmt: skip
+def test_second_campaign_bad_values_exit_2(args, needles, run):
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    args = [str(root / a) if a.startswith("tests/data/") else a for a in args]
+    _bad(run(*args), *needles)
+
+
+def test_an_hsl_linear_solver_without_hsl_exits_2(run, monkeypatch):
+    from templatedesign.solvers import ipopt_options
+
+    monkeypatch.setattr(ipopt_options, "hsl_available", lambda hsllib=None: False)
+    res = run("optimize", "--preset", "resonator", "--no-plots",
+              "--set", 'solver.ipopt.linear_solver="ma57"')  # fmt: skip
+    _bad(res, "solver.ipopt.linear_solver", "HSL", "mumps")
+
+
+def test_huge_sinusoid_lists_and_config_files_are_refused_unread(tmp_path, run):
+    big = tmp_path / "big.toml"
+    big.write_text('preset = "sdab"\n[template]\namplitudes = [' + "1.0," * 5000 + "]\n")
+    res = run("optimize", "--config", big, "--no-plots")
+    _bad(res, "template.amplitudes", "at most 1000")
+    assert len(res.stderr) < 2000  # the value is shortened in the message
+    huge = tmp_path / "huge.toml"
+    with huge.open("w") as fh:
+        fh.write('preset = "sdab"\n[template]\namplitudes = [')
+        fh.write("1.0," * (5 * 2**20))
+        fh.write("]\n")
+    _bad(run("optimize", "--config", huge, "--no-plots"), "huge.toml", "16 MiB")
+
+
+def test_duplicate_and_all_zero_poke_recordings(tmp_path, run):
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    p1 = data / "poke1.csv"
+    _bad(run("transmission", p1, p1, p1), "poke1.csv", "given twice")
+    copy = tmp_path / "copy.csv"
+    copy.write_bytes(p1.read_bytes())
+    _bad(run("transmission", p1, copy), "copy.csv", "a copy of")
+    zero = _poke_zeroed(tmp_path)
+    _bad(run("transmission", zero), "zero.csv", "does not move")
+    res = run("transmission", zero, data / "poke2.csv", data / "poke3.csv", "--json")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["excluded"] == [str(zero)]
+    (w,) = [w for w in doc["warnings"] if w["code"] == "recording_left_out"]
+    assert "zero.csv" in w["message"] and "[recording_left_out]" in res.stderr
+
+
+_NOISY = """print("import-time print")
+from templatedesign.models.resonator import resonator
+
+
+def model(**kw):
+    print("build-time print")
+    return resonator(**kw)
+"""
+
+
+def test_model_factories_that_print_exit_or_return_no_model(tmp_path, run):
+    (tmp_path / "noisy.py").write_text(_NOISY)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('model_factory = "noisy.py:model"\n')
+    res = run("optimize", "--config", cfg, "--json", "--no-plots")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["success"]  # stdout is the JSON document alone
+    assert "import-time print" in res.stderr and "build-time print" in res.stderr
+    res = run("simulate", "--config", cfg, "--json")
+    assert json.loads(res.stdout)["converged"]
+    for factory, needles in (
+        ("sys:exit", ["model_factory", "SystemExit"]),
+        ("os:getcwd", ["model_factory", "not a Model"]),
+    ):
+        cfg.write_text(f'model_factory = "{factory}"\n')
+        _bad(run("optimize", "--config", cfg, "--json", "--no-plots"), *needles)
+    (tmp_path / "exits.py").write_text("import sys\nsys.exit(0)\n")
+    cfg.write_text('model_factory = "exits.py:model"\n')
+    _bad(run("optimize", "--config", cfg, "--no-plots"), "model_factory", "SystemExit")
+
+
+def test_sweep_bad_chunk_retry_and_a_damaged_row(tmp_path, run):
+    import sqlite3
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 1.1] }\n')
+    out = tmp_path / "r.parquet"
+    _bad(run("sweep", sweep, "--out", out, "--retry", "bogus"), "--retry", "Solve_Succeeded")
+    _bad(run("sweep", sweep, "--out", out, "--retry", "Solve_Succeded"), "did you mean")
+    chunky = tmp_path / "c.toml"
+    chunky.write_text(sweep.read_text() + "chunk = true\n")
+    _bad(run("sweep", chunky, "--out", out), "sweep.chunk", "boolean")
+    done = run("sweep", sweep, "--out", out, "--workers", "1", "--no-progress", "--json")
+    assert done.returncode == 0, done.stderr
+    again = run("sweep", sweep, "--out", out, "--workers", "1", "--no-progress",
+                "--retry", "Solve_Succeeded", "--json")  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    from templatedesign.sweep import database_path
+
+    with sqlite3.connect(database_path(out)) as db:
+        (cid,) = db.execute("SELECT case_id FROM results WHERE case_index = 1").fetchone()
+        db.execute("UPDATE results SET row = 'not json{' WHERE case_id = ?", (cid,))
+        db.execute("UPDATE meta SET value = CAST(value AS INTEGER) + 1 WHERE key = 'changes'")
+    _bad(run("sweep", "--summary", out), cid, "damaged", "DELETE FROM results")

@@ -322,6 +322,51 @@ _MANIFESTS = {
 }
 
 
+_manifest_keys = st.sampled_from(
+    ["tables", "kinematics", "transmission", "pairs", "a", "files", "model", "voltage_codes",
+     "181", "voltage_V", "side", "spar_distances_mm", "spar_rest_angles_deg", "frequency_hz",
+     "original", "modified", "figure", "authors_wing_length_mm"]
+)  # fmt: skip
+_manifest_tables = st.recursive(
+    _toml_scalars | st.lists(_toml_scalars, max_size=3),
+    lambda inner: st.dictionaries(_manifest_keys, inner, max_size=4),
+    max_leaves=14,
+)
+
+
+_manifest_entry = st.dictionaries(_manifest_keys, _manifest_tables, max_size=6)
+_manifest_sections = st.fixed_dictionaries(
+    {},
+    optional={
+        name: st.dictionaries(st.sampled_from(["a", "b"]), _manifest_entry, max_size=2)
+        for name in ("tables", "kinematics", "transmission", "pairs")
+    },
+)
+
+
+@_FUZZ
+@given(raw=st.dictionaries(_manifest_keys, _manifest_tables, max_size=4) | _manifest_sections)
+def test_manifest_loader_on_any_nested_tables(tmp_path, raw):
+    import tomllib
+
+    from templatedesign.config.toml_out import dumps
+    from templatedesign.reproduce.manifest import Manifest, load_manifest
+
+    f = tmp_path / "m.toml"
+    try:
+        text = dumps(raw)
+        tomllib.loads(text)
+    except (TypeError, ValueError):  # not representable as TOML (a list of mixed tables...)
+        return
+    f.write_text(text)
+    try:
+        man = load_manifest(f)
+    except UserInputError as exc:
+        assert str(f) in str(exc)
+        return
+    assert isinstance(man, Manifest)
+
+
 @pytest.fixture
 def robobee_env(monkeypatch):
     """``reproduce --data-dir`` and ``--manifest`` set these for the process: restored after."""

@@ -32,6 +32,7 @@ nothing is inferred from a file name. Layout::
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from collections.abc import Mapping
@@ -234,8 +235,9 @@ def _files(d: Mapping[str, Any], path: str, where: str) -> tuple[str, ...]:
 
 def _number(d: Mapping[str, Any], k: str, path: str, where: str) -> float:
     v = d.get(k)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-        raise _err(path, f"{where}.{k}", f"expected a positive number, got {v!r}", f"set {k}")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < math.inf:
+        raise _err(path, f"{where}.{k}", f"expected a finite positive number, got {v!r}",
+                   f"set {k}")  # fmt: skip
     return float(v)
 
 
@@ -387,7 +389,7 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
         w = f"pairs.{k}"
         _unknown(d, _PAIR_KEYS, p, w)
         for role in ("original", "modified"):
-            if d.get(role) not in tables:
+            if not isinstance(d.get(role), str) or d[role] not in tables:
                 raise _err(p, f"{w}.{role}", f"{d.get(role)!r} is not a table of the manifest",
                            f"use one of {', '.join(tables)}")  # fmt: skip
         pairs[k] = Pair(k, d["original"], d["modified"], _str(d, "figure", p, w, ""))

@@ -370,8 +370,9 @@ def test_manifest_loader_on_any_nested_tables(tmp_path, raw):
 @pytest.fixture
 def robobee_env(monkeypatch):
     """``reproduce --data-dir`` and ``--manifest`` set these for the process: restored after."""
-    monkeypatch.delenv("TEMPLATEDESIGN_ROBOBEE_DATA", raising=False)
-    monkeypatch.delenv("TEMPLATEDESIGN_ROBOBEE_MANIFEST", raising=False)
+    for name in ("TEMPLATEDESIGN_ROBOBEE_DATA", "TEMPLATEDESIGN_ROBOBEE_MANIFEST"):
+        monkeypatch.setenv(name, "")  # recorded, so that the value after the test is undone
+        monkeypatch.delenv(name)
 
 
 @pytest.mark.parametrize("name", list(_MANIFESTS))

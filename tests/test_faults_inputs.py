@@ -501,6 +501,9 @@ def test_model_factories_that_print_exit_or_return_no_model(tmp_path, run):
     ):
         cfg.write_text(f'model_factory = "{factory}"\n')
         _bad(run("optimize", "--config", cfg, "--json", "--no-plots"), *needles)
+    (tmp_path / "div.py").write_text("def model(**kw):\n    return 1 / 0\n")
+    cfg.write_text('model_factory = "div.py:model"\n')
+    _bad(run("optimize", "--config", cfg, "--no-plots"), "ZeroDivisionError", "div.py:2")
     (tmp_path / "exits.py").write_text("import sys\nsys.exit(0)\n")
     cfg.write_text('model_factory = "exits.py:model"\n')
     _bad(run("optimize", "--config", cfg, "--no-plots"), "model_factory", "SystemExit")

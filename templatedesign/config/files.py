@@ -41,7 +41,7 @@ from ..design.results import DesignSpec
 from ..design.settings import Structure, Weights
 from ..design.solve import DesignProblem
 from ..design.spec_inputs import check_data, check_ratios
-from ..errors import ConfigError, ModelError, UserInputError, did_you_mean
+from ..errors import ConfigError, ModelError, UserInputError, did_you_mean, shorten
 from ..model.checks import warn_unit
 from ..model.family import OutputBounds, RatioBounds
 from ..model.model import Model
@@ -625,6 +625,15 @@ def _load_factory(spec: str, source: str):
     return fn
 
 
+def _user_frame(exc: BaseException) -> str:
+    """`` (at FILE:LINE)`` of the innermost frame of ``exc`` outside the package (else "")."""
+    import traceback
+
+    package = str(Path(__file__).resolve().parents[1])
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if package not in f.filename]
+    return f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+
+
 def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory):
     import inspect
 
@@ -649,6 +658,15 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
             where=f"{source}: model" + (f".{bad[0]}" if bad else ""),
             fix="give a number (string values only where the model takes a name, such as "
             "model.planform)",
+        ) from None
+    except Exception as exc:
+        if callable(factory):  # a preset of the package: its own error, with its traceback
+            raise
+        at = _user_frame(exc)
+        raise ConfigError(
+            f"the model factory raised {type(exc).__name__}: {shorten(exc, 300)}{at}",
+            where=f"{source}: model_factory",
+            fix=f"correct the model code; call {factory} in Python to see the whole traceback",
         ) from None
     except SystemExit as exc:  # model_factory = "sys:exit" would end the command with exit 0
         raise ConfigError(

@@ -16,6 +16,8 @@ from pydantic import (
     Field,
     PositiveFloat,
     ValidationError,
+    ValidationInfo,
+    field_validator,
     model_validator,
 )
 
@@ -51,8 +53,60 @@ PRESETS: dict[str, Callable[..., Any]] = dict(PRESET_FACTORIES)
 PRESET_NAMES = tuple(PRESETS)
 
 
+def _types(annotation: Any) -> set[Any]:
+    """The plain types an annotation admits (unions, ``Optional``, ``Annotated``, containers'
+    items, recursively)."""
+    import typing
+
+    args = typing.get_args(annotation)
+    origin = typing.get_origin(annotation)
+    if origin is Literal:
+        return set()
+    if origin is dict:
+        args = args[1:]  # the values' type, not the keys'
+    if not args:
+        return {annotation}
+    return set().union(*(_types(a) for a in args))
+
+
+def _boolean_in(value: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str, ...], bool] | None:
+    """The first boolean in ``value`` (itself, or in its lists and tables) and the keys (list
+    positions) leading to it, else None."""
+    if isinstance(value, bool):
+        return path, value
+    items = (
+        value.items() if isinstance(value, dict)
+        else enumerate(value) if isinstance(value, list) else ()
+    )  # fmt: skip
+    for k, v in items:
+        if (found := _boolean_in(v, (*path, str(k)))) is not None:
+            return found
+    return None
+
+
+_BOOLEAN = "is a boolean, not a number"
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        """Refuse ``true``/``false`` where only numbers go (pydantic would read true as 1); a key
+        that also takes text or booleans (``[model]``, ``solver.ipopt``) is left to its own
+        check."""
+        field = cls.model_fields.get(info.field_name or "")
+        if field is None:
+            return value
+        kinds = _types(field.annotation)
+        if not kinds & {int, float} or kinds & {bool, str}:
+            return value
+        found = _boolean_in(value)
+        if found is not None:
+            path, flag = found
+            raise ValueError(f"{'.'.join(path)}|{str(flag).lower()} {_BOOLEAN}")
+        return value
 
 
 class Pull(_Strict):
@@ -335,12 +389,16 @@ def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
             fix = near + "remove it or check its spelling (see the README's configuration section)"
         elif err.get("type") in ("finite_number",):
             fix = "give a finite number"
+        elif _BOOLEAN in msg:  # "KEYS|true is a boolean...": the keys inside the field
+            inner, _, msg = msg.removeprefix("Value error, ").partition("|")
+            loc += [k for k in inner.split(".") if k]
+            fix = "give a number (true and false are not read as 1 and 0)"
         else:
             fix = "correct the value"
         value = err.get("input")
         detail = (
             f"{msg} (got {shorten(repr(value), 120)})"
-            if err.get("type") != "extra_forbidden"
+            if err.get("type") != "extra_forbidden" and _BOOLEAN not in msg
             else msg
         )
         more = f" [and {len(exc.errors()) - 1} more problem(s)]" if len(exc.errors()) > 1 else ""

@@ -41,12 +41,14 @@ from ..design.results import DesignSpec
 from ..design.settings import Structure, Weights
 from ..design.solve import DesignProblem
 from ..design.spec_inputs import check_data, check_ratios
-from ..errors import ConfigError, ModelError, UserInputError, did_you_mean
+from ..errors import ConfigError, ModelError, UserInputError, did_you_mean, shorten
 from ..model.checks import warn_unit
 from ..model.family import OutputBounds, RatioBounds
 from ..model.model import Model
 from ..solvers.ipopt_options import check_ipopt_options
 from ..verify.verification import verify_design
+from .entry_checks import OWN_MODEL_TEMPLATE_KEYS as _OWN_MODEL_TEMPLATE_KEYS
+from .entry_checks import refuse_two_spellings, refuse_unused_template_keys
 from .points import build_points, build_scenarios
 from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate, with_defaults
 
@@ -65,6 +67,11 @@ __all__ = [
     "PRESET_NAMES",
     "validate",
 ]
+
+
+#: The largest config file read [bytes]: a bigger one is refused before TOML parses it (a
+#: five-million-element array takes minutes to read, and no config needs one).
+MAX_CONFIG_BYTES = 16 * 2**20
 
 
 def load_config(
@@ -90,6 +97,18 @@ def load_config(
         raise ConfigError("is a folder, not a config file", where=str(p), fix="give a .toml file")
     if not p.is_file():
         raise ConfigError(f"{what} not found: {p}", fix=f"check {given}")
+    try:
+        size = p.stat().st_size
+    except OSError:
+        size = 0
+    if size > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            f"{size / 2**20:.0f} MiB: larger than a {what} can be ({MAX_CONFIG_BYTES >> 20} MiB); "
+            "not read",
+            where=str(p),
+            fix="check that it is the right file; long lists of values (a sweep's points, a "
+            "template's knots) belong in a CSV file (template.file) or a grid",
+        )
     try:
         return _factory_beside(tomllib.loads(p.read_text(encoding="utf-8")), p)
     except OSError as exc:
@@ -340,10 +359,6 @@ def _checked(cfg: Config, *, source: str, cache: dict | None):
         ) from None
 
 
-#: entries that only a model of one's own (a sinusoidal template) uses
-_OWN_MODEL_TEMPLATE_KEYS = ("amplitudes", "phases_deg")
-
-
 def _check_own_model_entries(cfg: Config, source: str) -> None:
     """A config without ``preset`` and ``model_factory`` that gives a sinusoid's amplitudes or
     phases was meant for a model of the user's own: refuse it rather than run the default."""
@@ -398,6 +413,7 @@ def formulation_record(built: Built) -> dict[str, Any]:
 def _check(cfg: Config, *, source: str, cache: dict | None):
 
     cache = {} if cache is None else cache
+    given = cfg
     cfg = _formulated(cfg, source, cache)
     t = cfg.template
     if cfg.constraints.get("max_force_mN") is not None and cfg.solver.peak != "epigraph":
@@ -409,6 +425,7 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
 
     check_ipopt_options(cfg.solver.ipopt, where=f"{source}: solver.ipopt")
     model = _model(cfg, source, cache)
+    refuse_two_spellings(given, model, source)
     runtime = {c.name: c for c in model.constants if c.runtime}
     for name, v in cfg.model.items():
         if name in runtime and isinstance(v, str):
@@ -589,12 +606,16 @@ def _load_factory(spec: str, source: str):
                 loader_spec = importlib.util.spec_from_file_location(mod_name, path)
                 module = importlib.util.module_from_spec(loader_spec)
                 sys.modules[mod_name] = module
-                loader_spec.loader.exec_module(module)
+                try:
+                    loader_spec.loader.exec_module(module)
+                except BaseException:
+                    sys.modules.pop(mod_name, None)  # a failed import is not kept half-done
+                    raise
         else:
             module = importlib.import_module(target)
     except ConfigError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # a module that calls sys.exit() on import, too
         raise ConfigError(
             f"cannot import {target!r} ({type(exc).__name__}: {exc})", where=where, fix=fix
         ) from None
@@ -602,6 +623,15 @@ def _load_factory(spec: str, source: str):
     if not callable(fn):
         raise ConfigError(f"{target!r} has no function {name!r}", where=where, fix=fix)
     return fn
+
+
+def _user_frame(exc: BaseException) -> str:
+    """`` (at FILE:LINE)`` of the innermost frame of ``exc`` outside the package (else "")."""
+    import traceback
+
+    package = str(Path(__file__).resolve().parents[1])
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if package not in f.filename]
+    return f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
 
 
 def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory):
@@ -629,11 +659,27 @@ def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], fact
             fix="give a number (string values only where the model takes a name, such as "
             "model.planform)",
         ) from None
+    except Exception as exc:
+        if callable(factory):  # a preset of the package: its own error, with its traceback
+            raise
+        at = _user_frame(exc)
+        raise ConfigError(
+            f"the model factory raised {type(exc).__name__}: {shorten(exc, 300)}{at}",
+            where=f"{source}: model_factory",
+            fix=f"correct the model code; call {factory} in Python to see the whole traceback",
+        ) from None
+    except SystemExit as exc:  # model_factory = "sys:exit" would end the command with exit 0
+        raise ConfigError(
+            f"the model factory {getattr(factory, '__name__', factory)} tried to exit the "
+            f"program (SystemExit({exc.code!r})) instead of returning a model",
+            where=f"{source}: model_factory",
+            fix="name a function that returns builder.build() of a ModelBuilder",
+        ) from None
     if not isinstance(model, Model):
         raise ConfigError(
             f"{getattr(factory, '__name__', factory)} returned {type(model).__name__}, not a Model",
             where=f"{source}: model_factory",
-            fix="return builder.build() of a ModelBuilder",
+            fix="name a function that returns builder.build() of a ModelBuilder",
         )
     return model
 
@@ -660,6 +706,7 @@ def _template(cfg: Config, model, source: str):
 
     t = cfg.template
     fam = model.family
+    refuse_unused_template_keys(cfg, model, source)
     if t.kind == "measured":
         if not t.file:
             raise ConfigError(
@@ -670,15 +717,6 @@ def _template(cfg: Config, model, source: str):
     if t.kind != "sinusoid":
         recipe = fam.template(model, dict(t.family), knots=t.knots)
         if recipe is not None:
-            unused = [k for k in _OWN_MODEL_TEMPLATE_KEYS if getattr(t, k) is not None]
-            if unused:
-                raise ConfigError(
-                    f"template.{unused[0]} is not used: template.kind = {t.kind!r} takes the "
-                    f"template recipe of model {model.name!r}",
-                    where=f"{source}: template.{unused[0]}",
-                    fix='set template.kind = "sinusoid" to use the amplitudes and phases, or drop '
-                    "them",
-                )
             return recipe
     defaults = fam.sinusoid_defaults(model, dict(t.family))
     amps = t.amplitudes

@@ -16,6 +16,8 @@ from pydantic import (
     Field,
     PositiveFloat,
     ValidationError,
+    ValidationInfo,
+    field_validator,
     model_validator,
 )
 
@@ -23,7 +25,7 @@ from ..design.dotted import has_dotted, set_dotted
 from ..design.formulation import FORMULATION_CHOICES, FORMULATIONS, canonical_formulation
 from ..design.results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE
 from ..design.settings import OBJECTIVES, PEAKS, PERTURBATIONS, Structure, Weights
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, did_you_mean, shorten
 from ..models import PRESET_FACTORIES
 from ..solvers.backends import BACKEND_NAMES, HESSIANS
 
@@ -51,8 +53,60 @@ PRESETS: dict[str, Callable[..., Any]] = dict(PRESET_FACTORIES)
 PRESET_NAMES = tuple(PRESETS)
 
 
+def _types(annotation: Any) -> set[Any]:
+    """The plain types an annotation admits (unions, ``Optional``, ``Annotated``, containers'
+    items, recursively)."""
+    import typing
+
+    args = typing.get_args(annotation)
+    origin = typing.get_origin(annotation)
+    if origin is Literal:
+        return set()
+    if origin is dict:
+        args = args[1:]  # the values' type, not the keys'
+    if not args:
+        return {annotation}
+    return set().union(*(_types(a) for a in args))
+
+
+def _boolean_in(value: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str, ...], bool] | None:
+    """The first boolean in ``value`` (itself, or in its lists and tables) and the keys (list
+    positions) leading to it, else None."""
+    if isinstance(value, bool):
+        return path, value
+    items = (
+        value.items() if isinstance(value, dict)
+        else enumerate(value) if isinstance(value, list) else ()
+    )  # fmt: skip
+    for k, v in items:
+        if (found := _boolean_in(v, (*path, str(k)))) is not None:
+            return found
+    return None
+
+
+_BOOLEAN = "is a boolean, not a number"
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        """Refuse ``true``/``false`` where only numbers go (pydantic would read true as 1); a key
+        that also takes text or booleans (``[model]``, ``solver.ipopt``) is left to its own
+        check."""
+        field = cls.model_fields.get(info.field_name or "")
+        if field is None:
+            return value
+        kinds = _types(field.annotation)
+        if not kinds & {int, float} or kinds & {bool, str}:
+            return value
+        found = _boolean_in(value)
+        if found is not None:
+            path, flag = found
+            raise ValueError(f"{'.'.join(path)}|{str(flag).lower()} {_BOOLEAN}")
+        return value
 
 
 class Pull(_Strict):
@@ -115,6 +169,10 @@ class RatioConfig(_Strict):
         return self
 
 
+#: The most coordinates a sinusoid's ``amplitudes`` and ``phases_deg`` may list.
+MAX_COORDINATES = 1000
+
+
 class TemplateConfig(_Strict):
     """The template: the model family's recipe, a sinusoid, or a measured cycle.
 
@@ -125,8 +183,9 @@ class TemplateConfig(_Strict):
 
     kind: Literal["simulated", "sinusoid", "measured"] = "simulated"
     knots: int = Field(_S.knots, ge=8, le=2000)
-    amplitudes: list[float] | None = None
-    phases_deg: list[float] | None = None
+    #: one per coordinate (at most :data:`MAX_COORDINATES`: a longer list is refused unread)
+    amplitudes: list[float] | None = Field(None, max_length=MAX_COORDINATES)
+    phases_deg: list[float] | None = Field(None, max_length=MAX_COORDINATES)
     file: str | None = None
     frequency_hz: PositiveFloat | None = None
     #: first fit the template to the start design's dynamics (the authors' start;
@@ -157,7 +216,8 @@ class SolverConfig(_Strict):
     dy_step_max: PositiveFloat = _S.dy_step_max
     dy_max: PositiveFloat = _S.dy_max
     starts: int = Field(1, ge=1, le=1000)
-    ipopt: dict[str, float | int | str] = Field(default_factory=dict)
+    #: booleans kept as written, so that the option check refuses them (true is not 1)
+    ipopt: dict[str, bool | float | int | str] = Field(default_factory=dict)
 
 
 class VerifyConfig(_Strict):
@@ -329,9 +389,17 @@ def validate(raw: Mapping[str, Any], source: str = "config") -> Config:
             fix = near + "remove it or check its spelling (see the README's configuration section)"
         elif err.get("type") in ("finite_number",):
             fix = "give a finite number"
+        elif _BOOLEAN in msg:  # "KEYS|true is a boolean...": the keys inside the field
+            inner, _, msg = msg.removeprefix("Value error, ").partition("|")
+            loc += [k for k in inner.split(".") if k]
+            fix = "give a number (true and false are not read as 1 and 0)"
         else:
             fix = "correct the value"
         value = err.get("input")
-        detail = f"{msg} (got {value!r})" if err.get("type") != "extra_forbidden" else msg
+        detail = (
+            f"{msg} (got {shorten(repr(value), 120)})"
+            if err.get("type") != "extra_forbidden" and _BOOLEAN not in msg
+            else msg
+        )
         more = f" [and {len(exc.errors()) - 1} more problem(s)]" if len(exc.errors()) > 1 else ""
         raise ConfigError(detail + more, where=_where(source, loc), fix=fix) from None

@@ -259,8 +259,9 @@ def _big_inputs(tmp_path):
          ["--boot", "100,000,000 bootstrap resamples", "limit of 100,000", "--yes"]),
         (["simulate", "--preset", "sdab", "--frequency-hz", "1e-6"],
          ["RK4 steps per period", "1e-06 Hz", "limit of 262,144", "--yes"]),
+        # refused before any step count: the drive is far from the preset's
         (["optimize", "--preset", "sdab", "--set", "template.drive_frequency_hz=0.01",
-          "--no-plots"], ["327,680 RK4 steps per period", "limit of 262,144", "--yes"]),
+          "--no-plots"], ["template.drive_frequency_hz", "0.01 Hz is implausible", "[1.6, 16000]"]),
     ],
 )  # fmt: skip
 def test_work_above_its_size_limit_exits_2_with_size_and_limit(args, needles, run, tmp_path):

@@ -153,6 +153,7 @@ def run(args) -> int:
                 dask_local=args.dask_local,
                 warm=sf.warm,
                 chunk=sf.chunk,
+                batch=sf.batch,
                 retry=args.retry,
                 progress=not (args.no_progress or args.json),
                 wait_workers=args.wait_workers,

@@ -9,6 +9,7 @@ A sweep file is an ``optimize`` config (``preset``, ``[constraints]``, ``[weight
     cases = [ { "weights.power" = 1.0 }, { "weights.power" = 0.1 } ]
     warm = true        # warm-start each case from the previous one in its chunk
     chunk = 8          # cases per task (default: from the number of cases and workers)
+    batch = 64         # with warm = false: cases of a task solved together (default 1)
 
 ``grid`` is the Cartesian product over dotted config keys (the last key varies fastest);
 ``cases`` is an explicit list. Given both, every explicit case is combined with every grid point.
@@ -31,9 +32,9 @@ from ..config.schema import validate
 from ..design.dotted import flatten_dotted, set_dotted
 from ..errors import ConfigError
 
-__all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file"]
+__all__ = ["Case", "SweepFile", "expand_cases", "case_id", "load_sweep_file", "check_batch"]
 
-_SWEEP_KEYS = {"grid", "cases", "warm", "chunk"}
+_SWEEP_KEYS = {"grid", "cases", "warm", "chunk", "batch"}
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,43 @@ class SweepFile:
     chunk: int | None = None
     source: str = "sweep"
     keys: list[str] = field(default_factory=list)
+    #: cases solved together in a cold-started sweep (``1``: one at a time)
+    batch: int = 1
+
+
+#: The largest ``batch`` of a sweep (a batch's rows wait in memory until it is committed).
+MAX_BATCH = 4096
+
+
+def check_batch(batch: Any, warm: bool, where: str = "sweep.batch") -> int:
+    """``batch`` if it is a valid batch size for a sweep with ``warm``, else a ConfigError.
+
+    Parameters
+    ----------
+    batch : object
+        The batch size given: a positive integer (``1``: one case at a time), at most
+        :data:`MAX_BATCH`.
+    warm : bool
+        Whether the sweep warm-starts each case from its predecessor: a batch needs cold
+        starts (a warm-started case waits for the case before it).
+    where : str
+        The key named in the message.
+    """
+    if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= MAX_BATCH:
+        raise ConfigError(
+            f"batch = {batch!r}: need a whole number of cases from 1 to {MAX_BATCH}",
+            where=where,
+            fix="write e.g. batch = 64 (1: one case at a time)",
+        )
+    if batch > 1 and warm:
+        raise ConfigError(
+            f"batch = {batch} solves cold-started cases together, but this sweep warm-starts each "
+            "case from the one before it (warm = true, the default)",
+            where=where,
+            fix="add warm = false to solve in batches (each case then starts from the preset's "
+            "initial design), or drop batch",
+        )
+    return batch
 
 
 def case_id(raw: Mapping[str, Any]) -> str:
@@ -184,6 +222,7 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
     warm = sweep.get("warm", True)
     if not isinstance(warm, bool):
         raise ConfigError(f"warm = {warm!r}: need true or false", where=f"{source}: sweep.warm")
+    batch = check_batch(sweep.get("batch", 1), warm, where=f"{source}: sweep.batch")
     cases = sweep.get("cases")
     if cases is not None and (
         not isinstance(cases, list) or not all(isinstance(c, Mapping) for c in cases)
@@ -198,4 +237,4 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
         raise ConfigError("grid must be a table", where=f"{source}: sweep.grid")
     expanded = expand_cases(base, grid=grid, cases=cases, source=source)
     keys = list(dict.fromkeys(k for c in expanded for k in c.inputs))
-    return SweepFile(base, expanded, warm=warm, chunk=chunk, source=source, keys=keys)
+    return SweepFile(base, expanded, warm=warm, chunk=chunk, source=source, keys=keys, batch=batch)

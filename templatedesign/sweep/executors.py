@@ -42,12 +42,17 @@ class Executor:
     workers: int = 1
 
     def map_chunks(
-        self, chunks: Sequence[Chunk], warm: bool, stop: Callable[[], bool] = lambda: False
+        self,
+        chunks: Sequence[Chunk],
+        warm: bool,
+        stop: Callable[[], bool] = lambda: False,
+        batch: int = 1,
     ) -> Iterator[list[dict[str, Any]]]:
         """Yield rows as cases (or chunks) complete, in completion order.
 
         A chunk lost to the machinery (a dead worker, a lost cluster) yields
         :func:`infrastructure_rows` for its cases without a row; the runner re-queues them.
+        Each yielded list is committed in one transaction.
 
         Parameters
         ----------
@@ -58,6 +63,10 @@ class Executor:
         stop : callable
             Polled while waiting; when it returns True, start no further case, yield the rows of
             the cases in progress as they finish, then return.
+        batch : int
+            Cold (``warm`` false): cases of a chunk solved together
+            (:func:`~templatedesign.sweep.worker.run_chunk`); the runner passes it only when
+            above 1, so an executor that runs chunks one case at a time may omit it.
         """
         raise NotImplementedError
 
@@ -134,19 +143,18 @@ class LocalExecutor(Executor):
             raise ConfigError(f"workers = {self.workers}: need at least 1", where="--workers")
         self._pool = None
 
-    def map_chunks(self, chunks, warm, stop=lambda: False):
-        from .worker import iter_chunk
+    def map_chunks(self, chunks, warm, stop=lambda: False, batch=1):
+        from .worker import iter_groups
 
         if self.workers == 1:  # in this process: stop between cases, not only between chunks
             for chunk in chunks:
-                for row in iter_chunk(chunk, warm, stop):
-                    yield [row]
+                yield from iter_groups(chunk, warm, stop, batch)
                 if stop():
                     return
             return
-        yield from self._map_pool(chunks, warm, stop)
+        yield from self._map_pool(chunks, warm, stop, batch)
 
-    def _map_pool(self, chunks, warm, stop):
+    def _map_pool(self, chunks, warm, stop, batch=1):
         import queue as _queue
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -174,11 +182,16 @@ class LocalExecutor(Executor):
                 timeout = 0.0
                 if kind == "start":
                     started.add(item)
-                elif item["case_id"] not in have:
-                    have.add(item["case_id"])
-                    rows.append(item)
+                elif kind == "starts":
+                    started.update(item)
+                else:
+                    for row in item if kind == "rows" else [item]:
+                        if row["case_id"] not in have:
+                            have.add(row["case_id"])
+                            rows.append(row)
 
-        futures = {self._pool.submit(run_chunk, chunk, warm): chunk for chunk in chunks}
+        extra = {"batch": batch} if batch > 1 else {}
+        futures = {self._pool.submit(run_chunk, chunk, warm, **extra): chunk for chunk in chunks}
         pending = set(futures)
         stopping = False
         while pending:
@@ -187,8 +200,8 @@ class LocalExecutor(Executor):
                 stop_event.set()
                 for fut in pending:
                     fut.cancel()
-            for row in drain(0.05):
-                yield [row]
+            if rows := drain(0.05):  # the rows that arrived together: one commit
+                yield rows
             done, pending = wait(pending, timeout=0.05, return_when=FIRST_COMPLETED)
             for fut in done:
                 if fut.cancelled():
@@ -196,19 +209,18 @@ class LocalExecutor(Executor):
                 try:
                     rows = fut.result()
                 except Exception as exc:  # the pool broke: a worker died
-                    for row in drain(0.2):
-                        yield [row]
+                    if rows := drain(0.2):
+                        yield rows
                     lost = infrastructure_rows(futures[fut], have, exc, started)
                     have.update(r["case_id"] for r in lost)
                     if lost:
                         yield lost
                     continue
-                for row in drain(0.0):
-                    yield [row]
-                fresh = [r for r in rows if r["case_id"] not in have]
+                fresh = drain(0.0)
+                fresh += [r for r in rows if r["case_id"] not in have]
                 have.update(r["case_id"] for r in fresh)
-                for row in fresh:
-                    yield [row]
+                if fresh:
+                    yield fresh
         self._pool.shutdown(wait=True)
         self._pool = None
         messages.close()
@@ -316,7 +328,7 @@ class DaskExecutor(Executor):
             time.sleep(0.2)
         return max(n, 1)
 
-    def map_chunks(self, chunks, warm, stop=lambda: False):
+    def map_chunks(self, chunks, warm, stop=lambda: False, batch=1):
         from .worker import run_chunk
 
         lost = ConnectionError(f"the Dask scheduler at {self.address} was lost")
@@ -325,7 +337,11 @@ class DaskExecutor(Executor):
                 yield infrastructure_rows(c, set(), lost)
             return
         try:
-            futures = {self._client.submit(run_chunk, list(c), warm, pure=False): c for c in chunks}
+            extra = {"batch": batch} if batch > 1 else {}
+            futures = {
+                self._client.submit(run_chunk, list(c), warm, pure=False, **extra): c
+                for c in chunks
+            }
         except Exception as exc:  # the scheduler is gone
             for c in chunks:
                 yield infrastructure_rows(c, set(), exc)

@@ -15,7 +15,7 @@ from typing import Any
 
 import pandas as pd
 
-from .cases import Case, expand_cases
+from .cases import Case, check_batch, expand_cases
 from .executors import DaskExecutor, Executor, LocalExecutor
 from .store import (
     INFRASTRUCTURE_ERROR,
@@ -125,16 +125,26 @@ class SweepResult:
 
 
 def _chains(
-    cases: Sequence[Case], store: ResultStore, warm: bool, chunk: int | None, workers: int
+    cases: Sequence[Case],
+    store: ResultStore,
+    warm: bool,
+    chunk: int | None,
+    workers: int,
+    batch: int = 1,
 ) -> list[list[Case]]:
     """The sweep's warm-start chains: consecutive cases of the whole sweep (not of the cases left
     to run), each case warm-started from its predecessor in its chain.
 
     Their length is ``chunk``, else about four chains per worker (at most 16 cases), as the
     sweep's first run chose it (recorded in the results): a resumed sweep has the same chains, so
-    each case has the same predecessor however often the sweep was interrupted.
+    each case has the same predecessor however often the sweep was interrupted. A cold sweep
+    solved in batches (``batch > 1``) has chunks of ``batch`` cases by default (fewer when that
+    would leave a worker without two chunks); its results do not depend on them.
     """
     ordered = sorted(cases, key=lambda c: c.index)
+    if batch > 1 and not warm:
+        size = chunk or max(1, min(batch, math.ceil(len(ordered) / (2 * workers))))
+        return [ordered[i : i + size] for i in range(0, len(ordered), size)]
     size = chunk or max(1, min(16, math.ceil(len(ordered) / (4 * workers))))
     if warm and chunk is None:
         size = store.chain_length(sweep_fingerprint(cases), size)
@@ -248,6 +258,7 @@ def run_sweep(
     max_attempts: int = 3,
     wait_workers: float | None = None,
     force_unlock: bool = False,
+    batch: int = 1,
 ) -> SweepResult:
     """Solve many design problems, locally or on Dask, committing one row per case to ``out``.
 
@@ -295,6 +306,12 @@ def run_sweep(
     force_unlock : bool
         Take ``out`` over even when its owner record names a sweep that looks alive (a warning
         on stderr; see :class:`~templatedesign.sweep.ResultStore`).
+    batch : int
+        Cold-started sweeps (``warm=False``) only: up to this many consecutive cases of a chunk
+        that share one compiled structure are solved together in one batched solve, verified
+        together and committed together (``1``: one case at a time). The rows are those of the
+        unbatched sweep except the timing columns; a case counts as finished once its batch is
+        committed (an interrupted batch is run again by a rerun).
 
     Returns
     -------
@@ -315,6 +332,7 @@ def run_sweep(
         cases = expand_cases(base or {}, grid=grid, cases=explicit)
     if max_attempts < 1:
         raise ValueError(f"max_attempts = {max_attempts}: need at least 1")
+    check_batch(batch, warm)
     with _Signals() as signals:
         store = ResultStore(
             out,
@@ -351,9 +369,9 @@ def run_sweep(
             if todo:
                 with _progress(progress, len(cases), already=skipped) as advance:
                     try:
-                        chains = _chains(cases, store, warm, chunk, executor.workers)
+                        chains = _chains(cases, store, warm, chunk, executor.workers, batch)
                         _run(store, executor, todo, warm, chains, signals, advance, max_attempts,
-                             counts)  # fmt: skip
+                             counts, batch)  # fmt: skip
                     except StoreWriteError as exc:  # the database cannot be written any more
                         failure = exc
                 if signals.stopped and failure is None:
@@ -398,7 +416,9 @@ def _table(out, store: ResultStore) -> pd.DataFrame:
         return pd.DataFrame(columns=["case_id", "case_index", "status", "success"])
 
 
-def _run(store, executor, todo, warm, chains, signals, advance, max_attempts, counts) -> None:
+def _run(
+    store, executor, todo, warm, chains, signals, advance, max_attempts, counts, batch=1
+) -> None:
     """Hand out the cases; re-queue those lost to the machinery, at most ``max_attempts`` runs.
 
     Once the sweep is aborted (a second signal), no row is committed: the solve of a case in
@@ -419,7 +439,8 @@ def _run(store, executor, todo, warm, chains, signals, advance, max_attempts, co
     while queue and not stop():
         requeue: list[tuple[str, bool]] = []
         progressed = False
-        for rows in executor.map_chunks(_tasks(chains, queue, warm), warm, stop):
+        extra = {"batch": batch} if batch > 1 and not warm else {}
+        for rows in executor.map_chunks(_tasks(chains, queue, warm), warm, stop, **extra):
             keep = []
             for row in rows:
                 started = row.pop("_started", True)

@@ -4,6 +4,10 @@ A worker (a local process or a Dask worker) keeps, per thread, the models, templ
 :class:`~templatedesign.design.solve.DesignProblem` objects it has built; every case that shares a model
 and solver structure re-solves the same compiled solver with new parameters and bounds, warm-started
 from the previous case of its chunk.
+
+A cold-started sweep with ``batch > 1`` hands consecutive cases of a chunk that share one
+compiled structure to one batched solve (:func:`solve_batch`), verifies them together
+(:func:`verify_batch`) and reports their rows together (:func:`run_batch`).
 """
 
 from __future__ import annotations
@@ -25,7 +29,18 @@ from ..cycle.metrics import flat_metrics
 from ..design.formulation import ALIASES
 from ..errors import UserInputError
 
-__all__ = ["run_chunk", "iter_chunk", "run_case", "result_row", "failure_row", "set_reporting"]
+__all__ = [
+    "run_chunk",
+    "iter_chunk",
+    "iter_groups",
+    "run_case",
+    "run_batch",
+    "solve_batch",
+    "verify_batch",
+    "result_row",
+    "failure_row",
+    "set_reporting",
+]
 
 _STATE = threading.local()
 
@@ -162,8 +177,6 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
     dict
         The case's table row.
     """
-    from ..errors import InfeasibleDesignError
-
     st = _state()
     t0 = time.perf_counter()
     try:
@@ -203,20 +216,23 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
         row = result_row(case, result, timings)
         row["solver_compiled"] = compiled  # False: this worker's solver was re-used
         return row
-    except InfeasibleDesignError as exc:
-        return failure_row(
-            case, "infeasible", str(exc), **{"time.total_s": time.perf_counter() - t0}
-        )
-    except UserInputError as exc:
-        return failure_row(case, "invalid", str(exc), **{"time.total_s": time.perf_counter() - t0})
     except Exception as exc:  # a failing case is recorded, the sweep goes on
-        return failure_row(
-            case,
-            "error",
-            f"{type(exc).__name__}: {exc}",
-            traceback=traceback.format_exc(limit=8),
-            **{"time.total_s": time.perf_counter() - t0},
-        )
+        return exception_row(case, exc, time.perf_counter() - t0)
+
+
+def exception_row(case: Mapping[str, Any], exc: BaseException, total_s: float) -> dict[str, Any]:
+    """The row of a case whose build or solve raised ``exc`` (``infeasible``: no design meets
+    the linear constraints, ``invalid``: a bad input, else ``error`` with the traceback)."""
+    from ..errors import InfeasibleDesignError
+
+    if isinstance(exc, InfeasibleDesignError):
+        return failure_row(case, "infeasible", str(exc), **{"time.total_s": total_s})
+    if isinstance(exc, UserInputError):
+        return failure_row(case, "invalid", str(exc), **{"time.total_s": total_s})
+    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__, limit=8))
+    return failure_row(
+        case, "error", f"{type(exc).__name__}: {exc}", traceback=tb, **{"time.total_s": total_s}
+    )
 
 
 #: Set in a local worker process by its initialiser: where rows go as each case finishes, and
@@ -236,52 +252,275 @@ def set_reporting(queue: Any = None, stop_event: Any = None) -> None:
         _REPORT["stop"] = stop_event
 
 
+def solve_batch(problem, specs: Sequence[Any]) -> list[Any]:
+    """Solve the specifications of one compiled problem together, cold, unverified.
+
+    The one place a sweep worker calls the batched solve: ``problem.solve_batch(specs,
+    verify=False, evaluate_initial=False)`` where the problem has it, else each specification
+    in turn with ``problem.solve(spec, verify=False, evaluate_initial=False)``. A batch that
+    raises is solved again one by one, so that each specification's own failure is known.
+
+    Parameters
+    ----------
+    problem : DesignProblem
+        The compiled problem every specification belongs to.
+    specs : sequence of DesignSpec
+        Specifications (single-point, one start each).
+
+    Returns
+    -------
+    list
+        Per specification, in order, its :class:`~templatedesign.design.solve.DesignResult`
+        or the exception its solve raised (e.g. ``InfeasibleDesignError``).
+    """
+    batched = getattr(problem, "solve_batch", None)
+    if batched is not None and len(specs) > 1:
+        try:
+            return list(batched(list(specs), verify=False, evaluate_initial=False))
+        except Exception:  # noqa: BLE001 - which specification failed is found below
+            pass
+    out: list[Any] = []
+    for spec in specs:
+        try:
+            out.append(problem.solve(spec, verify=False, evaluate_initial=False))
+        except Exception as exc:  # noqa: BLE001 - recorded as this case's failure
+            out.append(exc)
+    return out
+
+
+def verify_batch(model, results: Sequence[Any], tolerance: float, phase_tolerance_deg: float):
+    """Verify designs of one model by simulation, together where the library can.
+
+    The one place a sweep worker verifies a batch: ``verify_designs(model, results, ...)`` of
+    :mod:`templatedesign.verify.verification` where it exists, else
+    :func:`~templatedesign.verify.verification.verify_design` per result.
+
+    Parameters
+    ----------
+    model : Model
+        The model the results were solved on.
+    results : sequence of DesignResult
+        Successful results.
+    tolerance : float
+        Largest relative error of a verified design.
+    phase_tolerance_deg : float
+        Largest phase error of a coordinate's fundamental [deg].
+
+    Returns
+    -------
+    list
+        Per result, its :class:`~templatedesign.design.results.Verification` or the exception
+        the simulation raised.
+    """
+    from ..verify import verification
+
+    kw = {"tolerance": tolerance, "phase_tolerance_deg": phase_tolerance_deg}
+    batched = getattr(verification, "verify_designs", None)
+    if batched is not None and len(results) > 1:
+        try:
+            return list(batched(model, list(results), **kw))
+        except Exception:  # noqa: BLE001 - which design failed is found below
+            pass
+    out: list[Any] = []
+    for result in results:
+        try:
+            out.append(verification.verify_design(model, result, **kw))
+        except Exception as exc:  # noqa: BLE001 - recorded as this case's failure
+            out.append(exc)
+    return out
+
+
+def _batchable(built) -> bool:
+    """A single-point, single-start problem: one that :func:`solve_batch` can take."""
+    return not (built.points or built.scenarios) and built.config.solver.starts == 1
+
+
+def run_batch(cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Solve cases cold together: those that share a compiled structure in one batched solve.
+
+    Each case is validated and built on its own; the single-point, single-start ones are
+    grouped by compiled problem (model, structure) and each group goes to :func:`solve_batch`,
+    its successful results to :func:`verify_batch`. Other cases (operating points, robust
+    scenarios, several starts) run alone (:func:`run_case`). The rows equal those of
+    :func:`run_case` with ``warm=False`` case by case, except the timing columns (a batch's
+    solve and verification time is shared among its cases); never raises on a case's failure.
+
+    Parameters
+    ----------
+    cases : sequence of mapping
+        Cases as for :func:`run_case`.
+
+    Returns
+    -------
+    list of dict
+        The cases' rows, in the order of ``cases``.
+    """
+    st = _state()
+    rows: dict[int, dict[str, Any]] = {}
+    groups: dict[Any, list[tuple[int, Any, float]]] = {}
+    for i, case in enumerate(cases):
+        t0 = time.perf_counter()
+        try:
+            cfg = validate(case["raw"], source=f"sweep case {case['index']}")
+            built = build(cfg, source=f"sweep case {case['index']}", cache=st["cache"])
+        except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
+            rows[i] = exception_row(case, exc, time.perf_counter() - t0)
+            continue
+        if not _batchable(built):
+            rows[i] = run_case(case, warm=False)
+            continue
+        key = (built.model.content_hash, built.structure)
+        groups.setdefault(key, []).append((i, built, time.perf_counter() - t0))
+    for key, members in groups.items():
+        rows.update(_run_group(cases, key, members, st["problems"]))
+    return [rows[i] for i in range(len(cases))]
+
+
+def _run_group(cases, key, members, problems) -> dict[int, dict[str, Any]]:
+    """Rows of the members (index, built, build time) of one compiled problem ``key``."""
+    out: dict[int, dict[str, Any]] = {}
+    t0 = time.perf_counter()
+    compiled = key not in problems
+    try:
+        problem = members[0][1].problem(problems)
+    except Exception as exc:  # noqa: BLE001 - every member fails as run_case would
+        t = time.perf_counter() - t0
+        return {i: exception_row(cases[i], exc, t_build + t) for i, _b, t_build in members}
+    t_compile = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        results = solve_batch(problem, [b.spec for _i, b, _t in members])
+    t_solve = (time.perf_counter() - t1) / len(members)
+    # the designs to verify, grouped by their tolerances (a swept key may change them)
+    verified: dict[int, Any] = {}
+    t_verify: dict[int, float] = {}
+    by_tol: dict[tuple[float, float], list[int]] = {}
+    for k, (_i, b, _t) in enumerate(members):
+        r = results[k]
+        if b.config.verify.enabled and not isinstance(r, BaseException) and r.success:
+            tol = (b.config.verify.tolerance, b.config.verify.phase_tolerance_deg)
+            by_tol.setdefault(tol, []).append(k)
+    for (tol, ptol), ks in by_tol.items():
+        t2 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got = verify_batch(problem.model, [results[k] for k in ks], tol, ptol)
+        share = (time.perf_counter() - t2) / len(ks)
+        for k, v in zip(ks, got, strict=True):
+            verified[k], t_verify[k] = v, share
+    for k, (i, b, t_build) in enumerate(members):
+        t3 = time.perf_counter()
+        t_build += t_compile if k == 0 else 0.0
+        spent = t_build + t_solve + t_verify.get(k, 0.0)
+        result = results[k]
+        try:
+            if isinstance(result, BaseException):
+                raise result
+            v = verified.get(k)
+            if isinstance(v, BaseException):
+                raise v
+            if v is not None:
+                result = replace(result, verification=v)
+            # the warnings with the case's own tolerance, the simulated cycle known
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prep = problem.prepare(b.spec, with_theta=False)
+                found = problem.result_warnings(prep, b.spec, result, b.config.verify.tolerance)
+            result = replace(result, warnings=found)
+            timings = {
+                "build_s": t_build,
+                "solve_s": float(result.solver.get("time_s", t_solve)),
+                "verify_s": t_verify.get(k, 0.0),
+                "total_s": spent + time.perf_counter() - t3,
+            }
+            row = result_row(cases[i], result, timings)
+            row["solver_compiled"] = compiled and k == 0
+        except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
+            row = exception_row(cases[i], exc, spent + time.perf_counter() - t3)
+        out[i] = row
+    return out
+
+
+def iter_groups(
+    cases: Sequence[Mapping[str, Any]],
+    warm: bool = True,
+    stop: Callable[[], bool] | None = None,
+    batch: int = 1,
+    on_start: Callable[[list[str]], None] | None = None,
+) -> Iterator[list[dict[str, Any]]]:
+    """Run consecutive cases, yielding the rows of each case (or batch) as it finishes.
+
+    With ``batch == 1`` or ``warm``, each case runs alone (:func:`run_case`), warm-started
+    from its predecessor; a case flagged ``replay`` is solved only to warm-start the next one
+    (its row is not yielded). Cold with ``batch > 1``, up to ``batch`` consecutive cases run
+    together (:func:`run_batch`). ``stop`` is polled between cases (batches); ``on_start`` is
+    called with the ids of the cases about to run (not those replayed).
+    """
+    if batch <= 1 or warm:
+        previous: dict[str, Any] | None = None
+        for i, case in enumerate(cases):
+            if stop is not None and stop():
+                return
+            replay = bool(case.get("replay"))
+            if on_start is not None and not replay:
+                on_start([case["case_id"]])
+            ok = previous is not None and previous.get("success", False)
+            previous = run_case(case, warm=warm and i > 0 and ok)
+            if not replay:
+                yield [previous]
+        return
+    for first in range(0, len(cases), batch):
+        if stop is not None and stop():
+            return
+        group = [c for c in cases[first : first + batch] if not c.get("replay")]
+        if group:
+            if on_start is not None:
+                on_start([c["case_id"] for c in group])
+            yield run_batch(group)
+
+
 def iter_chunk(
     cases: Sequence[Mapping[str, Any]],
     warm: bool = True,
     stop: Callable[[], bool] | None = None,
+    batch: int = 1,
 ) -> Iterator[dict[str, Any]]:
     """Run consecutive cases, yielding each case's row as it finishes (see :func:`run_chunk`)."""
-    previous: dict[str, Any] | None = None
-    for i, case in enumerate(cases):
-        if stop is not None and stop():
-            return
-        ok = previous is not None and previous.get("success", False)
-        previous = run_case(case, warm=warm and i > 0 and ok)
-        if not case.get("replay"):
-            yield previous
+    for rows in iter_groups(cases, warm, stop, batch):
+        yield from rows
 
 
 def run_chunk(
     cases: Sequence[Mapping[str, Any]],
     warm: bool = True,
     stop: Callable[[], bool] | None = None,
+    batch: int = 1,
 ) -> list[dict[str, Any]]:
     """Run consecutive cases; each one after the first is warm-started from its predecessor.
 
     The first case of a chunk starts cold, so a case's result does not depend on which worker ran
     the chunk or on what that worker ran before. A case flagged ``replay`` (recorded already) is
-    solved only to warm-start the next one: its row is neither sent nor returned. ``stop`` (polled between cases) ends the chunk
-    early; the case in progress always finishes. In a local worker process, each case's start and
-    row are also sent to the parent as they happen (:func:`set_reporting`).
+    solved only to warm-start the next one: its row is neither sent nor returned. Cold
+    (``warm=False``) with ``batch > 1``, up to ``batch`` consecutive cases are solved together
+    (:func:`run_batch`). ``stop`` (polled between cases, or batches) ends the chunk early; the
+    case (batch) in progress always finishes. In a local worker process, the start and the rows
+    of each case (batch) are also sent to the parent as they happen (:func:`set_reporting`):
+    ``("start", id)`` and ``("row", row)`` for a case alone, ``("starts", ids)`` and
+    ``("rows", rows)`` for a batch.
     """
     queue = _REPORT.get("queue")
     event = _REPORT.get("stop")
     if stop is None and event is not None:
         stop = event.is_set
-    rows: list[dict[str, Any]] = []
-    previous: dict[str, Any] | None = None
-    for i, case in enumerate(cases):
-        if stop is not None and stop():
-            break
-        replay = bool(case.get("replay"))
-        if queue is not None and not replay:
-            queue.put(("start", case["case_id"]))
-        ok = previous is not None and previous.get("success", False)
-        previous = run_case(case, warm=warm and i > 0 and ok)
-        if replay:  # solved again only to warm-start the next case: recorded already
-            continue
-        rows.append(previous)
+
+    def started(ids: list[str]) -> None:
         if queue is not None:
-            queue.put(("row", rows[-1]))
+            queue.put(("start", ids[0]) if len(ids) == 1 else ("starts", ids))
+
+    rows: list[dict[str, Any]] = []
+    for got in iter_groups(cases, warm, stop, batch, on_start=started):
+        rows.extend(got)
+        if queue is not None:
+            queue.put(("row", got[0]) if len(got) == 1 else ("rows", got))
     return rows

@@ -1,0 +1,258 @@
+"""Sweeps solved in batches (``sweep.batch``): the same rows as one case at a time, the batch
+handed to one batched solve per compiled structure, the setting checked, interrupts and resumes."""
+
+import json
+import signal
+import subprocess
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from templatedesign.design.solve import DesignProblem
+from templatedesign.errors import ConfigError
+from templatedesign.sweep import (
+    database_path,
+    expand_cases,
+    load_sweep_file,
+    read_results,
+    run_sweep,
+)
+from templatedesign.sweep import worker
+
+BASE = {"preset": "sdab"}
+GRID = {"model.k_phi": [25.0, 30.0, 35.0, 40.0]}
+EXPLICIT = [
+    {},
+    {"constraints.min_lift_mg": 5000.0},  # no design lifts this much: the solver fails
+    {"template.kind": "measured", "template.file": "does-not-exist.csv"},  # invalid at build
+]
+#: columns that differ between two runs of the same cases however they are run
+VOLATILE = ("worker", "finished_at")
+
+
+def _fresh_worker() -> None:
+    """Forget this process's compiled problems (``solver_compiled`` then means the same)."""
+    state = worker._state()
+    state["cache"].clear()
+    state["problems"].clear()
+
+
+def _comparable(df: pd.DataFrame) -> pd.DataFrame:
+    cols = [c for c in df.columns if not c.startswith("time.") and c not in VOLATILE]
+    return df[sorted(cols)].reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def unbatched() -> pd.DataFrame:
+    _fresh_worker()
+    return run_sweep(BASE, grid=GRID, explicit=EXPLICIT, workers=1, warm=False).table
+
+
+def test_batched_rows_equal_the_unbatched_rows_but_for_timings(unbatched, monkeypatch):
+    calls = []
+
+    def solve_batch(self, specs, *, verify, evaluate_initial):  # a batched solve, recorded
+        assert verify is False and evaluate_initial is False
+        calls.append(len(specs))
+        return [self.solve(s, verify=False, evaluate_initial=False) for s in specs]
+
+    monkeypatch.setattr(DesignProblem, "solve_batch", solve_batch, raising=False)
+    _fresh_worker()
+    batched = run_sweep(BASE, grid=GRID, explicit=EXPLICIT, workers=1, warm=False, batch=5)
+    assert len(unbatched) == 12 and batched.ran == 12
+    assert set(unbatched["status"]) >= {"Solve_Succeeded", "invalid"}
+    assert unbatched["ok"].sum() == 4  # the four plain cases verify
+    pd.testing.assert_frame_equal(_comparable(unbatched), _comparable(batched.table))
+    # chunks of 5 cases (12 cases, 1 worker): 4 plain + 1 heavy, 3 heavy + 2 invalid, 2 invalid;
+    # in each, the cases that build go to one call (the invalid ones fail at build)
+    assert calls == [5, 3]
+
+
+def test_batched_rows_equal_without_a_batched_solve(unbatched, monkeypatch):
+    """The stand-in solves one by one when the problem has no ``solve_batch``."""
+    monkeypatch.delattr(DesignProblem, "solve_batch", raising=False)
+    _fresh_worker()
+    batched = run_sweep(BASE, grid=GRID, explicit=EXPLICIT, workers=1, warm=False, batch=64)
+    pd.testing.assert_frame_equal(_comparable(unbatched), _comparable(batched.table))
+
+
+def test_a_failing_batched_solve_is_solved_again_case_by_case(unbatched, monkeypatch):
+    def broken(self, specs, **kw):
+        raise RuntimeError("the batch fails as a whole")
+
+    monkeypatch.setattr(DesignProblem, "solve_batch", broken, raising=False)
+    _fresh_worker()
+    batched = run_sweep(BASE, grid=GRID, explicit=EXPLICIT, workers=1, warm=False, batch=12)
+    pd.testing.assert_frame_equal(_comparable(unbatched), _comparable(batched.table))
+
+
+def test_cases_of_two_structures_go_to_two_batched_solves(monkeypatch):
+    seen = []
+
+    def solve_batch(self, specs, **kw):
+        seen.append((self.structure.peak, len(specs)))
+        return [self.solve(s, verify=False, evaluate_initial=False) for s in specs]
+
+    monkeypatch.setattr(DesignProblem, "solve_batch", solve_batch, raising=False)
+    cases = expand_cases(
+        {"preset": "resonator"},
+        grid={"weights.power": [1.0, 0.5, 0.25]},  # the same model: one compiled structure
+        cases=[{"solver.peak": "epigraph"}, {"solver.peak": "logsumexp"}],
+    )
+    rows = worker.run_batch([asdict(c) for c in cases])
+    assert [r["case_id"] for r in rows] == [c.case_id for c in cases]  # in the cases' order
+    assert sorted(seen) == [("epigraph", 3), ("logsumexp", 3)]
+    one_by_one = [worker.run_case(asdict(c)) for c in cases]
+    pd.testing.assert_frame_equal(
+        _comparable(pd.DataFrame(rows).drop(columns="solver_compiled")),
+        _comparable(pd.DataFrame(one_by_one).drop(columns="solver_compiled")),
+    )
+
+
+def test_batched_sweep_on_two_workers_equals_one_worker(tmp_path):
+    base = {"preset": "resonator"}
+    grid = {"model.k": [1.0, 1.1, 1.2], "weights.power": [1.0, 0.5, 0.25, 0.1]}
+    one = run_sweep(base, grid=grid, workers=1, warm=False)
+    two = run_sweep(base, grid=grid, workers=2, warm=False, batch=4, out=tmp_path / "r.parquet")
+    assert two.ran == 12 and two.workers == 2
+    a = _comparable(one.table).drop(columns="solver_compiled")
+    pd.testing.assert_frame_equal(a, _comparable(two.table).drop(columns="solver_compiled"))
+    pd.testing.assert_frame_equal(
+        a, _comparable(read_results(tmp_path / "r.parquet")).drop(columns="solver_compiled")
+    )
+
+
+@pytest.mark.parametrize(
+    ("batch", "warm", "expect"),
+    [
+        (0, False, "from 1 to"),
+        (True, False, "whole number"),
+        ("8", False, "whole number"),
+        (2.0, False, "whole number"),
+        (10**6, False, "from 1 to"),
+        (8, True, "warm = false"),
+    ],
+)
+def test_bad_batch_is_refused_with_what_to_do(batch, warm, expect):
+    with pytest.raises(ConfigError, match=expect) as err:
+        run_sweep({"preset": "resonator"}, grid={"model.k": [1.0]}, warm=warm, batch=batch)
+    assert "sweep.batch" in str(err.value)
+
+
+def test_sweep_file_batch(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        'preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0, 1.1] }\nwarm = false\n'
+        "batch = 16\n"
+    )
+    assert load_sweep_file(f).batch == 16
+    f.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0] }\nbatch = 16\n')
+    with pytest.raises(ConfigError, match="warm = false") as err:
+        load_sweep_file(f)
+    assert f"{f}: sweep.batch" in str(err.value)
+    f.write_text(
+        'preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0] }\nwarm = false\nbatch = -1\n'
+    )
+    with pytest.raises(ConfigError, match="from 1 to"):
+        load_sweep_file(f)
+    f.write_text('preset = "resonator"\n[sweep]\ngrid = { "model.k" = [1.0] }\n')
+    assert load_sweep_file(f).batch == 1  # one case at a time, as before
+
+
+_SWALLOWED = """
+import os, signal, sys
+from templatedesign.sweep import worker
+from templatedesign.cli import main
+
+real = worker.run_batch
+count = [0]
+
+def run_batch(cases):
+    count[0] += 1
+    if count[0] == 2:  # a batch in progress when Ctrl-C is pressed twice
+        os.kill(os.getpid(), signal.SIGINT)
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except KeyboardInterrupt as exc:  # what a solver that catches the interrupt reports
+            return [worker.failure_row(c, "NonIpopt_Exception_Thrown", repr(exc)) for c in cases]
+    return real(cases)
+
+worker.run_batch = run_batch
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _batched_sweep_file(tmp_path: Path, n: int) -> Path:
+    f = tmp_path / "s.toml"
+    values = ", ".join(f"{1.0 + 0.05 * i:.2f}" for i in range(n))
+    f.write_text(
+        f'preset = "resonator"\n[sweep]\ngrid = {{ "model.k" = [{values}] }}\nwarm = false\n'
+        "batch = 3\nchunk = 6\n"
+    )
+    return f
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="sends signals")
+def test_a_batch_cut_short_by_a_second_ctrl_c_is_not_recorded(tmp_path):
+    n = 9
+    f = _batched_sweep_file(tmp_path, n)
+    out = tmp_path / "r.parquet"
+    script = tmp_path / "swallow.py"
+    script.write_text(_SWALLOWED)
+    args = ["sweep", str(f), "--out", str(out), "--workers", "1", "--no-progress", "--json"]
+    res = subprocess.run(
+        [sys.executable, str(script), *args], capture_output=True, text=True, timeout=300
+    )
+    assert res.returncode == 130, res.stderr
+    df = read_results(out)
+    assert len(df) == 3 and set(df["status"]) == {"Solve_Succeeded"}  # the first batch only
+    assert len(pd.read_parquet(out)) == 3
+    rerun = subprocess.run(
+        [sys.executable, "-m", "templatedesign.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert rerun.returncode == 0, rerun.stderr
+    doc = json.loads(rerun.stdout)
+    assert doc["ran"] == n - 3 and doc["by_status"] == {"Solve_Succeeded": n}
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(sys.platform != "linux", reason="sends signals")
+def test_a_killed_batched_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
+    import time
+
+    n = 30
+    lifts = ", ".join(str(160.0 + 0.5 * i) for i in range(n))
+    f = tmp_path / "sdab.toml"
+    f.write_text(
+        f'preset = "sdab"\n[sweep]\ngrid = {{ "constraints.min_lift_mg" = [{lifts}] }}\n'
+        "warm = false\nbatch = 4\n"
+    )
+    whole = tmp_path / "whole.parquet"
+    cmd = [sys.executable, "-m", "templatedesign.cli", "sweep", str(f), "--no-progress"]
+    subprocess.run([*cmd, "--out", str(whole), "--workers", "1"], check=True, timeout=600,
+                   capture_output=True)  # fmt: skip
+    out = tmp_path / "r.parquet"
+    for at in (4, 12):  # killed twice, at different points, on two workers
+        proc = subprocess.Popen([*cmd, "--out", str(out), "--workers", "2"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if database_path(out).exists() and len(read_results(out)) >= at:
+                break
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=60)
+        assert len(read_results(out)) < n
+    subprocess.run([*cmd, "--out", str(out), "--workers", "2"], check=True, timeout=600,
+                   capture_output=True)  # fmt: skip
+    a, b = read_results(whole), read_results(out)
+    drop = ["solver_compiled"]
+    pd.testing.assert_frame_equal(
+        _comparable(a).drop(columns=drop), _comparable(b).drop(columns=drop)
+    )

@@ -19,8 +19,8 @@ from templatedesign.sweep import (
     load_sweep_file,
     read_results,
     run_sweep,
+    worker,
 )
-from templatedesign.sweep import worker
 
 BASE = {"preset": "sdab"}
 GRID = {"model.k_phi": [25.0, 30.0, 35.0, 40.0]}

@@ -1,0 +1,350 @@
+"""Where a sweep's time goes besides the solves: its overhead per part, per case.
+
+Usage::
+
+    python benchmarks/sweep_overhead.py            # table on stdout (200 designs)
+    python benchmarks/sweep_overhead.py --json     # one JSON document on stdout (table on stderr)
+    python benchmarks/sweep_overhead.py --quick    # 40 designs, fewer repetitions
+
+The sweep is ``sweep_designs_per_s``'s of ``benchmarks/run.py``: SDAB, min lift x k_phi, every
+design verified, on a warm on-disk cache (run a sweep once before). Each part is measured in this
+process (or in fresh interpreters, for the start-up) together with the way it was done before
+(the *baseline*), alternating between the two, so that load from other processes affects both
+alike; reported figures are medians. ``ratio`` is baseline / now (above 1: faster now).
+
+Parts (``parts`` in the JSON document; ``per_case_ms`` now, ``baseline_per_case_ms``, ``ratio``):
+
+``worker_import``
+    A fresh interpreter importing what a sweep worker imports (once per worker; per case: divided
+    by the cases per worker). Baseline: the sweep package as it was imported before (its
+    ``__init__`` brought the runner, the store and the summaries, hence pandas and pyarrow).
+``worker_first_build``
+    The first case's config build and solver construction in a fresh worker (the model and the
+    compiled NLP from the on-disk cache), per worker; no baseline (unchanged).
+``transfer``
+    Pickling the case to the worker, and the queue messages back (the case's start and its row),
+    through a ``spawn`` queue. Baseline: two messages per case; now one ``starts`` and one
+    ``rows`` message per batch.
+``validate``, ``build``
+    :func:`~templatedesign.config.schema.validate` and :func:`~templatedesign.config.files.build`
+    of a case's config (models and templates memoised as in a worker).
+``assembly``
+    The result's warnings (``prepare`` + ``result_warnings``) and its table row
+    (:func:`~templatedesign.sweep.worker.result_row`).
+``commit``
+    :meth:`~templatedesign.sweep.ResultStore.add` of the rows (JSON, one SQLite transaction).
+    Baseline: one transaction per case; now one per batch.
+``export``
+    The final Parquet export of all rows, and reading the table back (``run_sweep``'s result).
+
+Reference (not overhead): ``solve`` and ``verify`` per case. Whole sweeps (``sweeps``): the same
+cases on 2 workers, warm-started one at a time (what ``sweep_designs_per_s`` runs), cold one at a
+time, and cold in batches of ``--batch`` (default 64).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import pickle
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from dataclasses import asdict, replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+_IMPORT_NOW = "import templatedesign.sweep.worker, templatedesign.sweep.executors"
+_IMPORT_BEFORE = (
+    _IMPORT_NOW + ", templatedesign.sweep.runner, templatedesign.sweep.store, "
+    "templatedesign.sweep.summary"
+)
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _grid(n: int) -> dict:
+    import numpy as np
+
+    n_k = 10 if n >= 100 else 5
+    n_l = max(1, n // n_k)
+    return {
+        "constraints.min_lift_mg": [float(v) for v in np.linspace(150.0, 210.0, n_l)],
+        "model.k_phi": [float(v) for v in np.linspace(24.0, 36.0, n_k)],
+    }
+
+
+def _fresh_import(code: str) -> float:
+    snippet = f"import time; t = time.perf_counter(); {code}; print(time.perf_counter() - t)"
+    out = subprocess.run(
+        [sys.executable, "-c", snippet], capture_output=True, text=True, check=True
+    )
+    return float(out.stdout.strip())
+
+
+def _first_build() -> float:
+    """The first case's build + solver construction in a fresh interpreter [s]."""
+    snippet = (
+        "import time\n"
+        "from templatedesign.sweep import worker\n"
+        "from templatedesign.config.files import build\n"
+        "from templatedesign.config.schema import validate\n"
+        "t = time.perf_counter()\n"
+        "st = worker._state()\n"
+        "b = build(validate({'preset': 'sdab'}), cache=st['cache'])\n"
+        "b.problem(st['problems'])\n"
+        "print(time.perf_counter() - t)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", snippet], capture_output=True, text=True, check=True
+    )
+    return float(out.stdout.strip())
+
+
+def _queue_cost(payloads: list, reps: int) -> float:
+    """Median time of putting ``payloads`` on a spawn queue and getting them back [s]."""
+    q = multiprocessing.get_context("spawn").Queue()
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        for p in payloads:
+            q.put(p)
+        for _ in payloads:
+            q.get()
+        times.append(time.perf_counter() - t)
+    q.close()
+    return statistics.median(times)
+
+
+def _per_case_parts(cases: list[dict]) -> tuple[dict, list[dict]]:
+    """Validate, build, solve, verify, assembly per case, as a worker runs them [s each]."""
+    from templatedesign.config.files import build
+    from templatedesign.config.schema import validate
+    from templatedesign.sweep import worker
+
+    st = worker._state()
+    parts: dict[str, list[float]] = {}
+    rows = []
+
+    def tic(key: str, t: float) -> float:
+        now = time.perf_counter()
+        parts.setdefault(key, []).append(now - t)
+        return now
+
+    for case in cases:
+        t = time.perf_counter()
+        cfg = validate(case["raw"], source="case")
+        t = tic("validate", t)
+        built = build(cfg, source="case", cache=st["cache"])
+        problem = built.problem(st["problems"])
+        t = tic("build", t)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = built.solve(problem, verify=False, warm=False, evaluate_initial=False)
+            t = tic("solve", t)
+            result = replace(result, verification=built.verify(result))
+            t = tic("verify", t)
+        prep = problem.prepare(built.spec, with_theta=False)
+        found = problem.result_warnings(prep, built.spec, result, cfg.verify.tolerance)
+        row = worker.result_row(case, replace(result, warnings=found), {"total_s": 0.0})
+        tic("assembly", t)
+        rows.append(row)
+    # the first case builds the model and loads the solver: that is the worker's first build
+    return {k: statistics.median(v[1:] or v) for k, v in parts.items()}, rows
+
+
+def _commit_cost(rows: list[dict], group: int, reps: int) -> float:
+    """Median time per row of committing ``rows`` in transactions of ``group`` rows [s]."""
+    from templatedesign.sweep import ResultStore
+
+    times = []
+    for _ in range(reps):
+        with tempfile.TemporaryDirectory(prefix="sweep-overhead-") as tmp:
+            store = ResultStore(Path(tmp) / "r.parquet", owner="bench", export_interval_s=1e9)
+            t = time.perf_counter()
+            for i in range(0, len(rows), group):
+                store.add(rows[i : i + group])
+            times.append((time.perf_counter() - t) / len(rows))
+            store.close()
+    return statistics.median(times)
+
+
+def _export_cost(rows: list[dict]) -> tuple[float, float]:
+    """The final export of ``rows`` and reading the table back [s]."""
+    from templatedesign.sweep import ResultStore, read_results
+
+    with tempfile.TemporaryDirectory(prefix="sweep-overhead-") as tmp:
+        path = Path(tmp) / "r.parquet"
+        store = ResultStore(path, owner="bench", export_interval_s=1e9)
+        store.add(rows)
+        t = time.perf_counter()
+        store.close()
+        export = time.perf_counter() - t
+        t = time.perf_counter()
+        read_results(path)
+        return export, time.perf_counter() - t
+
+
+def _sweep(n: int, workers: int, warm: bool, batch: int) -> dict:
+    from templatedesign.sweep import run_sweep
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t = time.perf_counter()
+        res = run_sweep({"preset": "sdab"}, grid=_grid(n), workers=workers, warm=warm, batch=batch)
+        wall = time.perf_counter() - t
+    tab = res.table
+    return {
+        "warm": warm,
+        "batch": batch,
+        "designs": len(tab),
+        "ok": int(tab["ok"].sum()),
+        "wall_s": wall,
+        "designs_per_s": len(tab) / wall,
+    }
+
+
+def run(n: int, reps: int, batch: int, workers: int = 2) -> dict:
+    from templatedesign.sweep import expand_cases
+
+    per_worker = math.ceil(n / workers)
+    _log(f"{n} SDAB cases, {workers} workers, batch {batch}, {reps} repetitions")
+    t = time.perf_counter()
+    cases = [asdict(c) for c in expand_cases({"preset": "sdab"}, grid=_grid(n))]
+    expand = (time.perf_counter() - t) / n
+
+    _log("worker start-up (fresh interpreters) ...")
+    now_i, before_i, first = [], [], []
+    for _ in range(reps):
+        now_i.append(_fresh_import(_IMPORT_NOW))
+        before_i.append(_fresh_import(_IMPORT_BEFORE))
+    for _ in range(max(1, reps // 2)):
+        first.append(_first_build())
+
+    _log("per-case parts (in this process) ...")
+    sample = cases[: min(n, 24 if reps < 5 else 60)]
+    parts, rows = _per_case_parts(sample)
+    rows = [dict(rows[i % len(rows)], case_id=f"c{i}", case_index=i) for i in range(n)]
+
+    _log("transfer, commit, export ...")
+    task = pickle.dumps(cases[0])
+    t = time.perf_counter()
+    for _ in range(200):
+        pickle.loads(pickle.dumps(cases[0]))
+    case_pickle = (time.perf_counter() - t) / 200
+    k = min(batch, len(rows))
+    one = [m for r in rows[:k] for m in (("start", r["case_id"]), ("row", r))]
+    grouped = [("starts", [r["case_id"] for r in rows[:k]]), ("rows", rows[:k])]
+    q_before = _queue_cost(one, reps) / k
+    q_now = _queue_cost(grouped, reps) / k
+    c_before = _commit_cost(rows, 1, reps)
+    c_now = _commit_cost(rows, k, reps)
+    export, read = _export_cost(rows)
+
+    def part(now: float, before: float | None = None) -> dict:
+        d = {"per_case_ms": now * 1e3}
+        if before is not None:
+            d.update(baseline_per_case_ms=before * 1e3, ratio=before / now if now > 0 else None)
+        return d
+
+    imp_now, imp_before = statistics.median(now_i), statistics.median(before_i)
+    doc = {
+        "cases": n,
+        "workers": workers,
+        "batch": batch,
+        "repetitions": reps,
+        "case_bytes": len(task),
+        "row_bytes": len(pickle.dumps(rows[0])),
+        "worker_import_s": imp_now,
+        "worker_import_baseline_s": imp_before,
+        "worker_first_build_s": statistics.median(first),
+        "parts": {
+            "expand": part(expand),
+            "worker_import": part(imp_now / per_worker, imp_before / per_worker),
+            "worker_first_build": part(statistics.median(first) / per_worker),
+            "transfer": part(case_pickle + q_now, case_pickle + q_before),
+            "validate": part(parts["validate"]),
+            "build": part(parts["build"]),
+            "assembly": part(parts["assembly"]),
+            "commit": part(c_now, c_before),
+            "export": part((export + read) / n),
+        },
+        "reference": {"solve_ms": parts["solve"] * 1e3, "verify_ms": parts["verify"] * 1e3},
+    }
+    over = sum(p["per_case_ms"] for p in doc["parts"].values())
+    base = sum(p.get("baseline_per_case_ms", p["per_case_ms"]) for p in doc["parts"].values())
+    work = parts["solve"] * 1e3 + parts["verify"] * 1e3
+    doc["overhead_per_case_ms"] = over
+    doc["overhead_baseline_per_case_ms"] = base
+    doc["overhead_share"] = over / (over + work)
+    doc["overhead_share_baseline"] = base / (base + work)
+
+    _log("whole sweeps on 2 workers ...")
+    doc["sweeps"] = [
+        _sweep(n, workers, True, 1),
+        _sweep(n, workers, False, 1),
+        _sweep(n, workers, False, batch),
+    ]
+    return doc
+
+
+def table(doc: dict) -> str:
+    lines = [
+        f"sweep overhead: {doc['cases']} SDAB designs, {doc['workers']} workers, batch "
+        f"{doc['batch']} (medians of {doc['repetitions']})",
+        f"{'part':20s} {'ms/case':>9s} {'baseline':>9s} {'ratio':>7s}",
+    ]
+    for name, p in doc["parts"].items():
+        b = p.get("baseline_per_case_ms")
+        r = p.get("ratio")
+        lines.append(
+            f"{name:20s} {p['per_case_ms']:9.3f} "
+            f"{'' if b is None else f'{b:9.3f}':>9s} {'' if r is None else f'{r:7.2f}':>7s}"
+        )
+    ref = doc["reference"]
+    lines += [
+        f"{'overhead, total':20s} {doc['overhead_per_case_ms']:9.3f} "
+        f"{doc['overhead_baseline_per_case_ms']:9.3f}",
+        f"reference: solve {ref['solve_ms']:.2f} ms, verify {ref['verify_ms']:.2f} ms per case; "
+        f"overhead share {doc['overhead_share']:.1%} (baseline "
+        f"{doc['overhead_share_baseline']:.1%})",
+        f"worker import {doc['worker_import_s']:.2f} s (baseline "
+        f"{doc['worker_import_baseline_s']:.2f} s), first build {doc['worker_first_build_s']:.2f} s",
+    ]
+    for s in doc["sweeps"]:
+        lines.append(
+            f"sweep warm={s['warm']!s:5s} batch={s['batch']:<4d} {s['designs']} designs "
+            f"({s['ok']} verified) in {s['wall_s']:.2f} s: {s['designs_per_s']:.1f} designs/s"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    ap.add_argument("--quick", action="store_true", help="40 designs, fewer repetitions")
+    ap.add_argument("--batch", type=int, default=64, help="batch size of the batched sweep")
+    args = ap.parse_args(argv)
+    if args.batch < 1:
+        ap.error("--batch: need at least 1")
+    doc = run(40 if args.quick else 200, 3 if args.quick else 7, args.batch)
+    if args.json:
+        print(table(doc), file=sys.stderr)
+        print(json.dumps(doc, indent=2))
+    else:
+        print(table(doc))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -36,6 +36,9 @@ Keys of the JSON document:
     verified by simulation, worker start-up and solver construction included (with the on-disk
     cache of compiled functions as the solve benchmarks above leave it, i.e. as on any run after
     a model's first).
+``sweep_designs_per_s_batched`` (and the other ``sweep_*_batched`` keys)
+    The same sweep started cold, in batches of 64 cases (``run_sweep(warm=False, batch=64)``;
+    ``benchmarks/sweep_overhead.py`` measures the sweep's overhead per part).
 ``simulate_cycle_s``
     Median time of one verification (periodic steady state + metrics) of the SDAB design.
 ``sweep_designs_per_s_fast`` (and the other ``sweep_*_fast`` keys)
@@ -406,7 +409,9 @@ def _sweep_grid(n: int) -> dict:
     }
 
 
-def bench_sweep(n: int, workers: int, solver: dict | None = None) -> dict:
+def bench_sweep(
+    n: int, workers: int, solver: dict | None = None, *, warm: bool = True, batch: int = 1
+) -> dict:
     grid = _sweep_grid(n)
     total = len(grid["constraints.min_lift_mg"]) * len(grid["model.k_phi"])
     try:
@@ -418,7 +423,8 @@ def bench_sweep(n: int, workers: int, solver: dict | None = None) -> dict:
             warnings.simplefilter("ignore")
             t = time.perf_counter()
             base = {"preset": "sdab", **({"solver": solver} if solver else {})}
-            res = run_sweep(base, grid=grid, workers=workers)
+            extra = {"warm": False, "batch": batch} if batch > 1 or not warm else {}
+            res = run_sweep(base, grid=grid, workers=workers, **extra)
             wall = time.perf_counter() - t
         tab = res.table
         ok = int(tab["ok"].sum()) if "ok" in tab else -1
@@ -642,6 +648,8 @@ def main(argv=None) -> int:
         if "fast" not in skip:
             fast = bench_sweep(40 if args.quick else 200, 2, {"backend": "reduced"})
             doc.update({f"{k}_fast": v for k, v in fast.items()})
+        batched = bench_sweep(40 if args.quick else 200, 2, warm=False, batch=64)
+        doc.update({f"{k}_batched": v for k, v in batched.items()})
     if "hardsweep" not in skip:
         from hard_sweep import bench_hard_sweep
 

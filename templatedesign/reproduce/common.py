@@ -37,6 +37,10 @@ FD_COLUMN = "metric.peak_aero_actuator_force_mN"
 
 _SETTINGS: list[tuple[str, tuple[str, ...]]] = [("ours", ())]
 
+#: Cases of a figure's sweep solved together (its cases start cold: the rows are those of one
+#: case at a time, but for the timing columns).
+FIGURE_BATCH = 64
+
 
 def current_formulation() -> str:
     """The formulation the figures' configs are solved under (``ours`` unless set)."""
@@ -136,13 +140,15 @@ def sweep_table(
     workers: int | None,
     cases: Sequence[Mapping[str, Any]] | None = None,
     progress: bool = True,
+    batch: int | None = None,
 ) -> pd.DataFrame:
     """Run (or resume) a sweep whose results live in ``out_dir/name.parquet``; return its rows.
 
     ``cases`` (explicit entries, each combined with every grid point) may set several keys
     together. Every case starts cold from the preset's initial design, so a figure's numbers do
-    not depend on the number of workers or on how a resumed sweep is cut into chunks. Under the
-    ``authors`` formulation the file is ``name_authors.parquet``.
+    not depend on the number of workers or on how a resumed sweep is cut into chunks; the cases
+    are solved in batches of ``batch`` (default :data:`FIGURE_BATCH`; ``1``: one at a time). Under
+    the ``authors`` formulation the file is ``name_authors.parquet``.
     """
     from ..sweep import expand_cases, run_sweep
 
@@ -154,6 +160,7 @@ def sweep_table(
         workers=workers,
         progress=progress,
         warm=False,
+        batch=FIGURE_BATCH if batch is None else batch,
     )
     ids = {c.case_id for c in cases}
     return res.table[res.table["case_id"].isin(ids)].reset_index(drop=True)

@@ -21,6 +21,9 @@ Parts (``parts`` in the JSON document; ``per_case_ms`` now, ``baseline_per_case_
 ``worker_first_build``
     The first case's config build and solver construction in a fresh worker (the model and the
     compiled NLP from the on-disk cache), per worker; no baseline (unchanged).
+``worker_exit``
+    Shutting down the pool of two workers (the sweep waits for it), per worker. Baseline: workers
+    that tear their interpreter down on exit; now they leave at once (their queue flushed).
 ``transfer``
     Pickling the case to the worker, and the queue messages back (the case's start and its row),
     through a ``spawn`` queue. Baseline: two messages per case; now one ``starts`` and one
@@ -109,6 +112,34 @@ def _first_build() -> float:
         [sys.executable, "-c", snippet], capture_output=True, text=True, check=True
     )
     return float(out.stdout.strip())
+
+
+def _import_worker(_: int) -> int:
+    import os
+
+    import templatedesign.sweep.worker  # noqa: F401 - what a sweep worker has loaded
+
+    return os.getpid()
+
+
+def _exit_cost(quick: bool) -> float:
+    """Shutting down a pool of two workers that imported the sweep worker [s]: with the
+    workers' initialiser (``quick``: they leave without tearing the interpreter down) or
+    without (the baseline)."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from templatedesign.sweep.executors import _worker_init
+
+    ctx = multiprocessing.get_context("spawn")
+    q, ev = ctx.Queue(), ctx.Event()
+    kw = {"initializer": _worker_init, "initargs": (os.getpid(), q, ev)} if quick else {}
+    pool = ProcessPoolExecutor(2, mp_context=ctx, **kw)
+    for f in [pool.submit(_import_worker, i) for i in range(4)]:
+        f.result()
+    t = time.perf_counter()
+    pool.shutdown(wait=True)
+    return time.perf_counter() - t
 
 
 def _queue_cost(payloads: list, reps: int) -> float:
@@ -230,6 +261,10 @@ def run(n: int, reps: int, batch: int, workers: int = 2) -> dict:
         before_i.append(_fresh_import(_IMPORT_BEFORE))
     for _ in range(max(1, reps // 2)):
         first.append(_first_build())
+    exit_now, exit_before = [], []
+    for _ in range(max(1, reps // 2)):
+        exit_now.append(_exit_cost(True))
+        exit_before.append(_exit_cost(False))
 
     _log("per-case parts (in this process) ...")
     sample = cases[: min(n, 24 if reps < 5 else 60)]
@@ -268,10 +303,16 @@ def run(n: int, reps: int, batch: int, workers: int = 2) -> dict:
         "worker_import_s": imp_now,
         "worker_import_baseline_s": imp_before,
         "worker_first_build_s": statistics.median(first),
+        "worker_exit_s": statistics.median(exit_now),
+        "worker_exit_baseline_s": statistics.median(exit_before),
         "parts": {
             "expand": part(expand),
             "worker_import": part(imp_now / per_worker, imp_before / per_worker),
             "worker_first_build": part(statistics.median(first) / per_worker),
+            "worker_exit": part(
+                statistics.median(exit_now) / per_worker,
+                statistics.median(exit_before) / per_worker,
+            ),
             "transfer": part(case_pickle + q_now, case_pickle + q_before),
             "validate": part(parts["validate"]),
             "build": part(parts["build"]),
@@ -319,7 +360,8 @@ def table(doc: dict) -> str:
         f"overhead share {doc['overhead_share']:.1%} (baseline "
         f"{doc['overhead_share_baseline']:.1%})",
         f"worker import {doc['worker_import_s']:.2f} s (baseline "
-        f"{doc['worker_import_baseline_s']:.2f} s), first build {doc['worker_first_build_s']:.2f} s",
+        f"{doc['worker_import_baseline_s']:.2f} s), first build {doc['worker_first_build_s']:.2f} s, "
+        f"pool shutdown {doc['worker_exit_s']:.2f} s (baseline {doc['worker_exit_baseline_s']:.2f} s)",
     ]
     for s in doc["sweeps"]:
         lines.append(

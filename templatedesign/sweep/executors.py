@@ -104,8 +104,10 @@ def _worker_init(parent: int, queue: Any = None, stop_event: Any = None) -> None
     finish and commits them), so the worker ignores SIGINT and SIGTERM and stops after its case in
     progress when ``stop_event`` is set; the parent kills it (SIGKILL) to stop at once. A worker
     whose parent has died (e.g. SIGKILL) exits instead of lingering. Each case's start and row go
-    to ``queue`` as they happen.
+    to ``queue`` as they happen. When the pool shuts down, the worker leaves without tearing its
+    interpreter down (:func:`_leave`).
     """
+    import atexit
     import threading
 
     from .worker import set_reporting
@@ -113,6 +115,7 @@ def _worker_init(parent: int, queue: Any = None, stop_event: Any = None) -> None
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     set_reporting(queue, stop_event)
+    atexit.register(_leave)
 
     def watch() -> None:
         while True:
@@ -121,6 +124,22 @@ def _worker_init(parent: int, queue: Any = None, stop_event: Any = None) -> None
                 os._exit(1)
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _leave() -> None:
+    """A local worker's last act: flush its output and exit at once.
+
+    By then the worker has finished its tasks and flushed its queue (multiprocessing does that
+    before the interpreter exits); what is left is the teardown of every module and object the
+    solves created (SymPy's caches above all), up to a second of the sweep's wall time, which
+    :meth:`LocalExecutor.map_chunks` waits for.
+    """
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
 
 
 class LocalExecutor(Executor):

@@ -251,7 +251,8 @@ def fig4c():
     from templatedesign.reproduce.fig4c import _cases, grid
     from templatedesign.sweep import expand_cases
 
-    cases = expand_cases({"preset": "sdab"}, grid=grid(True), cases=_cases(True), source="test")
+    base = {"preset": "sdab", "solver": {"backend": "reduced"}}
+    cases = expand_cases(base, grid=grid(True), cases=_cases(True), source="test")
     problems, cache, built = {}, {}, []
     for c in cases:
         b = build(validate(c.raw), cache=cache)
@@ -366,3 +367,20 @@ def test_solve_batch_verifies(fig4c):
     assert res[0].verification.relative_errors == pytest.approx(
         one.verification.relative_errors, rel=1e-4, abs=1e-6
     )
+
+
+def test_solve_batch_on_ipopt_solves_one_by_one(fig4c):
+    """A problem on IPOPT (``solver.backend = "ipopt"``) is solved design by design by IPOPT."""
+    from templatedesign.design.solve import DesignProblem
+
+    problem, specs, _ = fig4c
+    ipopt = DesignProblem(problem.model, replace(problem.structure, backend="ipopt"))
+    chosen = [specs[i] for i in (0, 9)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        batch = ipopt.solve_batch(chosen, verify=False, evaluate_initial=False)
+        one = [ipopt.solve(s, verify=False, evaluate_initial=False) for s in chosen]
+    for a, b in zip(one, batch, strict=True):
+        assert b.solver["backend"] == a.solver["backend"] == "ipopt"
+        assert b.solver["objective"] == a.solver["objective"]
+        assert b.params == a.params

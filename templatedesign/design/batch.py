@@ -7,8 +7,9 @@ solver, the free variables and the pattern of finite and equal bounds), solved b
 reduced-space interior point (:func:`~templatedesign.solvers.reduced_batch.solve_reduced_batch`,
 each design from its cold start; a design the batch does not solve is solved again on its own:
 the unbatched reduced solve, then IPOPT) and assembled exactly as :meth:`~.solve.DesignProblem.solve`
-assembles a result. A structure the reduced path does not serve (not ``perturb = "passive"``, or
-the limited-memory Hessian) is solved design by design with the problem's own backend.
+assembles a result. A problem whose backend is not the reduced path (``solver.backend = "ipopt"``), or a structure
+the reduced path does not serve (not ``perturb = "passive"``, or the limited-memory Hessian), is
+solved design by design with the problem's own backend.
 """
 
 from __future__ import annotations
@@ -173,6 +174,8 @@ class BatchSolve:
     def _batch_space(self, nlp) -> ReducedSpaceBatch | None:
         """The batched reduced space of ``nlp`` (kept per structure), or None where the reduced
         path does not serve it."""
+        if not isinstance(self.backend, ReducedBackend):  # IPOPT asked for: design by design
+            return None
         spaces = self.__dict__.setdefault("_batch_spaces", {})
         key = nlp.structure
         if key not in spaces or (spaces[key] is not None and spaces[key].nlp is not nlp):

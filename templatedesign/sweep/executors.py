@@ -59,12 +59,17 @@ class Executor:
     workers: int = 1
 
     def map_chunks(
-        self, chunks: Sequence[Chunk], warm: bool, stop: Callable[[], bool] = lambda: False
+        self,
+        chunks: Sequence[Chunk],
+        warm: bool,
+        stop: Callable[[], bool] = lambda: False,
+        batch: int = 1,
     ) -> Iterator[list[dict[str, Any]]]:
         """Yield rows as cases (or chunks) complete, in completion order.
 
         A chunk lost to the machinery (a dead worker, a lost cluster) yields
         :func:`infrastructure_rows` for its cases without a row; the runner re-queues them.
+        Each yielded list is committed in one transaction.
 
         Parameters
         ----------
@@ -75,6 +80,10 @@ class Executor:
         stop : callable
             Polled while waiting; when it returns True, start no further case, yield the rows of
             the cases in progress as they finish, then return.
+        batch : int
+            Cold (``warm`` false): cases of a chunk solved together
+            (:func:`~templatedesign.sweep.worker.run_chunk`); the runner passes it only when
+            above 1, so an executor that runs chunks one case at a time may omit it.
         """
         raise NotImplementedError
 
@@ -117,7 +126,13 @@ class _Reporter:
         kind, item = (*message, None, None)[:2] if isinstance(message, tuple) else (None, None)
         if kind == "start":
             self.case = item
+        elif kind == "starts" and item:  # a batch: its first case stands for it
+            self.case = next(iter(item))
         elif kind == "row" and isinstance(item, Mapping) and item.get("case_id") == self.case:
+            self.case = None
+        elif kind == "rows" and any(
+            isinstance(r, Mapping) and r.get("case_id") == self.case for r in item or ()
+        ):
             self.case = None
         self.queue.put(message)
 
@@ -150,8 +165,10 @@ def _worker_init(
     workers lives as long as the parent), else within half a second (a thread watches the
     parent's process id). Each case's start and row go to ``queue`` as they happen, and that
     thread sends a heartbeat ``("beat", (pid, case in progress))`` every ``beat_s`` seconds, by
-    which the parent tells a stopped or hung worker (all its threads silent) from a slow case.
+    which the parent tells a stopped or hung worker (all its threads silent) from a slow case. When the pool shuts down, the worker leaves
+    without tearing its interpreter down (:func:`_leave`).
     """
+    import atexit
     import threading
 
     from .worker import set_reporting
@@ -163,6 +180,7 @@ def _worker_init(
     reporter = _Reporter(queue) if queue is not None else None
     set_reporting(reporter, stop_event)
     pid = os.getpid()
+    atexit.register(_leave)
 
     def watch() -> None:
         last = -math.inf
@@ -196,6 +214,22 @@ def hang_timeout_default() -> float:
             fix=f"unset it for the default {HANG_TIMEOUT_S:g} s",
         )
     return value
+
+
+def _leave() -> None:
+    """A local worker's last act: flush its output and exit at once.
+
+    By then the worker has finished its tasks and flushed its queue (multiprocessing does that
+    before the interpreter exits); what is left is the teardown of every module and object the
+    solves created (SymPy's caches above all), up to a second of the sweep's wall time, which
+    :meth:`LocalExecutor.map_chunks` waits for.
+    """
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
 
 
 class LocalExecutor(Executor):
@@ -241,19 +275,18 @@ class LocalExecutor(Executor):
         """The silence [s] after which a worker is taken as stopped or hung now."""
         return max(self.hang_timeout_s, HANG_FACTOR * self._longest)
 
-    def map_chunks(self, chunks, warm, stop=lambda: False):
-        from .worker import iter_chunk
+    def map_chunks(self, chunks, warm, stop=lambda: False, batch=1):
+        from .worker import iter_groups
 
         if self.workers == 1:  # in this process: stop between cases, not only between chunks
             for chunk in chunks:
-                for row in iter_chunk(chunk, warm, stop):
-                    yield [row]
+                yield from iter_groups(chunk, warm, stop, batch)
                 if stop():
                     return
             return
-        yield from self._map_pool(chunks, warm, stop)
+        yield from self._map_pool(chunks, warm, stop, batch)
 
-    def _map_pool(self, chunks, warm, stop):
+    def _map_pool(self, chunks, warm, stop, batch=1):
         import queue as _queue
         import threading
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -297,12 +330,16 @@ class LocalExecutor(Executor):
                     running[pid] = cid
                 elif kind == "start":
                     started.add(item)
-                elif item["case_id"] not in have:
-                    have.add(item["case_id"])
-                    rows.append(item)
-                    took = item.get("time.total_s")
-                    if isinstance(took, (int, float)) and math.isfinite(took):
-                        self._longest = max(self._longest, float(took))
+                elif kind == "starts":
+                    started.update(item)
+                else:
+                    for row in item if kind == "rows" else [item]:
+                        if row["case_id"] not in have:
+                            have.add(row["case_id"])
+                            rows.append(row)
+                            took = row.get("time.total_s")
+                            if isinstance(took, (int, float)) and math.isfinite(took):
+                                self._longest = max(self._longest, float(took))
 
         def silent_workers() -> list[dict[str, Any]]:
             now = time.monotonic()
@@ -318,7 +355,8 @@ class LocalExecutor(Executor):
                     out.append({"pid": pid, "case": running.get(pid), "silence": silence})
             return out
 
-        futures = {self._pool.submit(run_chunk, chunk, warm): chunk for chunk in chunks}
+        extra = {"batch": batch} if batch > 1 else {}
+        futures = {self._pool.submit(run_chunk, chunk, warm, **extra): chunk for chunk in chunks}
         pending = set(futures)
         stopping = False
         killed = False
@@ -328,8 +366,8 @@ class LocalExecutor(Executor):
                 stop_event.set()
                 for fut in pending:
                     fut.cancel()
-            for row in drain(0.05):
-                yield [row]
+            if rows := drain(0.05):  # the rows that arrived together: one commit
+                yield rows
             if not (hung or killed) and (hung := silent_workers()):
                 self._kill_workers(first=[h["pid"] for h in hung])  # the pool breaks: all go
                 killed = True
@@ -345,8 +383,8 @@ class LocalExecutor(Executor):
                 try:
                     rows = fut.result()
                 except Exception as exc:  # the pool broke: a worker died (or was killed)
-                    for row in drain(0.2):
-                        yield [row]
+                    if rows := drain(0.2):
+                        yield rows
                     if not killed:  # the others' rows would be dropped: stop them now
                         self._kill_workers()
                         killed = True
@@ -359,12 +397,11 @@ class LocalExecutor(Executor):
                     if lost:
                         yield lost
                     continue
-                for row in drain(0.0):
-                    yield [row]
-                fresh = [r for r in rows if r["case_id"] not in have]
+                fresh = drain(0.0)
+                fresh += [r for r in rows if r["case_id"] not in have]
                 have.update(r["case_id"] for r in fresh)
-                for row in fresh:
-                    yield [row]
+                if fresh:
+                    yield fresh
         self._shutdown()
         messages.close()
 
@@ -524,7 +561,7 @@ class DaskExecutor(Executor):
             time.sleep(0.2)
         return max(n, 1)
 
-    def map_chunks(self, chunks, warm, stop=lambda: False):
+    def map_chunks(self, chunks, warm, stop=lambda: False, batch=1):
         from .worker import run_chunk
 
         lost = ConnectionError(f"the Dask scheduler at {self.address} was lost")
@@ -533,7 +570,11 @@ class DaskExecutor(Executor):
                 yield infrastructure_rows(c, set(), lost)
             return
         try:
-            futures = {self._client.submit(run_chunk, list(c), warm, pure=False): c for c in chunks}
+            extra = {"batch": batch} if batch > 1 else {}
+            futures = {
+                self._client.submit(run_chunk, list(c), warm, pure=False, **extra): c
+                for c in chunks
+            }
         except Exception as exc:  # the scheduler is gone
             for c in chunks:
                 yield infrastructure_rows(c, set(), exc)

@@ -82,16 +82,16 @@ def _base(solver: str | dict) -> dict:
     return {"preset": "sdab", "solver": dict(solver)}
 
 
-def _sweep(solver: str | dict, grid: dict, cases: list, out: Path, workers: int):
-    """One sweep of ``grid`` x ``cases`` with the given Hessian (or ``[solver]`` table);
-    (table, wall time [s])."""
+def _sweep(solver: str | dict, grid: dict, cases: list, out: Path, workers: int, batch: int = 1):
+    """One sweep of ``grid`` x ``cases`` with the given Hessian (or ``[solver]`` table), cold
+    starts, ``batch`` cases solved together; (table, wall time [s])."""
     from templatedesign.sweep import expand_cases, run_sweep
 
     todo = expand_cases(_base(solver), grid=grid, cases=cases, source="hard_sweep")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t = time.perf_counter()
-        res = run_sweep(cases=todo, out=out, workers=workers, warm=False)
+        res = run_sweep(cases=todo, out=out, workers=workers, warm=False, batch=batch)
         wall = time.perf_counter() - t
     return res.table.sort_values("case_index").reset_index(drop=True), wall
 
@@ -176,10 +176,13 @@ def _agreement(ex: pd.DataFrame, lm: pd.DataFrame) -> tuple[float, int, int]:
     return float(rel.max()), int(both.sum()), int((rel > 1e-6).sum())
 
 
-def fig4c_sweeps(settings: dict, quick: bool, workers: int) -> tuple[dict, dict]:
-    """Fig. 4C's grid once per setting (name -> Hessian or ``[solver]`` table), after a
-    two-design warm-up sweep of each that fills the compiled-function cache; (tables by name,
-    wall times [s] by name)."""
+def fig4c_sweeps(
+    settings: dict, quick: bool, workers: int, batches: dict | None = None
+) -> tuple[dict, dict]:
+    """Fig. 4C's grid once per setting (name -> Hessian or ``[solver]`` table; ``batches``: name
+    -> cases solved together, default 1), after a two-design warm-up sweep of each that fills the
+    compiled-function cache; (tables by name, wall times [s] by name)."""
+    batches = batches or {}
     from templatedesign.reproduce.fig4c import _cases, grid
 
     g, cases = grid(quick), _cases(quick)
@@ -193,7 +196,7 @@ def fig4c_sweeps(settings: dict, quick: bool, workers: int) -> tuple[dict, dict]
         for name, solver in settings.items():
             _log(f"Fig. 4C sweep ({name}) ...")
             tabs[name], walls[name] = _sweep(
-                solver, g, cases, Path(tmp) / f"{name}.parquet", workers
+                solver, g, cases, Path(tmp) / f"{name}.parquet", workers, batches.get(name, 1)
             )
     return tabs, walls
 

@@ -539,12 +539,12 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         prefit=cfg.template.prefit,
     )
 
-    if structure.backend != "ipopt" and (cfg.operating_points is not None or cfg.robust):
+    if structure.backend == "reduced" and (cfg.operating_points is not None or cfg.robust):
         raise ConfigError(
             f"solver.backend = {structure.backend!r} solves single-point problems; operating "
             "points and robust scenarios are solved by IPOPT on one joint NLP",
             where=f"{source}: solver.backend",
-            fix='drop solver.backend (the default "ipopt") for this config',
+            fix='use solver.backend = "auto" or "ipopt" for this config',
         )
     points = (
         build_points(cfg, source, cache, structure, build)

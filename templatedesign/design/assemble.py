@@ -172,6 +172,8 @@ class ResultAssembly:
             deviation[m.coordinate_names[j]] = float(
                 np.abs(np.asarray(traj["q"])[:, j] - Y[:, j]).max() / max(amp, 1e-12)
             )
+        if "backend_choice" in best.details:
+            extra["backend_choice"] = best.details["backend_choice"]
         extra["energy_balance"] = {
             "actuator_mW": balance.actuator_mW,
             "lost_mW": balance.lost_mW,
@@ -192,6 +194,8 @@ class ResultAssembly:
             displacement_constraint=self.structure.displacement,
             knots=self.structure.knots,
             backend=best.backend,
+            backend_requested=self.structure.backend,
+            fallback=best.fallback,
             options=family_options(m, self.structure),
             output_scales=dict(zip(m.output_exprs, prep.output_scale.tolist(), strict=True)),
             constants=constants,

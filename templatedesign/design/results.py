@@ -180,9 +180,13 @@ class SolverStats(Mapping):
     peak_formulation, displacement_constraint : str
         Structural choices.
     backend : str
-        What solved the kept start: ``"ipopt"``, ``"reduced"`` (the reduced-space
-        interior-point method), or IPOPT after a reduced solve that failed (named with its
-        status).
+        What solved the kept start: ``"ipopt"`` or ``"reduced"`` (the reduced-space
+        interior-point method).
+    backend_requested : str
+        ``solver.backend`` as asked (``"ipopt"``, ``"reduced"`` or ``"auto"``).
+    fallback : str
+        Where the reduced path failed and IPOPT solved the start: the reduced solve's status
+        (else ``""``).
     options : dict
         The family's structural options.
     output_scales : dict
@@ -212,6 +216,8 @@ class SolverStats(Mapping):
     displacement_constraint: str
     knots: int
     backend: str = "ipopt"
+    backend_requested: str = ""
+    fallback: str = ""
     options: dict = field(default_factory=dict)
     output_scales: dict = field(default_factory=dict)
     constants: dict = field(default_factory=dict)

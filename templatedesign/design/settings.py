@@ -141,12 +141,15 @@ class Structure:
     underactuation_tol : float
         The passive rows hold within +-this [unit of the passive generalised force, e.g.
         mN mm]; 0: exactly (the authors' code relaxes them by 1).
-    backend : {"ipopt", "reduced"}
+    backend : {"ipopt", "reduced", "auto"}
         How the NLP is solved (:data:`templatedesign.solvers.backends.BACKENDS`): IPOPT on the
-        full NLP, or (experimental) the reduced-space interior-point method (:mod:`templatedesign.solvers.reduced`: the underactuation rows solved for the
-        perturbation per design by a periodic banded Newton solve, exact derivatives through
-        the implicit function; needs ``perturb = "passive"`` and the exact Hessian). A reduced
-        solve that fails falls back to IPOPT from the same start.
+        full NLP; the reduced-space interior-point method (:mod:`templatedesign.solvers.reduced`:
+        the underactuation rows solved for the perturbation per design by a periodic banded
+        Newton solve, exact derivatives through the implicit function; needs
+        ``perturb = "passive"``, the exact Hessian and ``underactuation_tol = 0``; a reduced
+        solve that fails falls back to IPOPT from the same start); or ``"auto"``, the reduced
+        path where it serves and IPOPT elsewhere
+        (:func:`templatedesign.solvers.backends.reduced_serves`).
     """
 
     knots: int = 80

@@ -45,6 +45,7 @@ from .ipopt import IpoptBackend
 from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, SolverRun, WarmStart
 
 __all__ = [
+    "OPTIONS",
     "PASSIVE_SINGULAR",
     "PASSIVE_UNSOLVED",
     "STATUSES",
@@ -192,6 +193,10 @@ class ReducedSpace:
             sh = d["hess_lag"].sparsity_out(0)
             all_x = np.arange(n_x)
             self._H = _Triplets(sh, all_x, all_x, symmetric_upper=True)
+        self._Jua = _Dense(sj, ua, np.arange(n_x))  # the passive rows' full Jacobian
+        #: IPOPT's relaxation of the inequality bounds (``bound_relax_factor``): the reduced
+        #: problem's bounds are relaxed alike, so that both paths solve the same problem
+        self.bound_relax = float(nlp.ipopt_options.get("ipopt.bound_relax_factor", 1e-8))
         self._Zf = np.zeros((n_x, self.i_r.size))
         self._Zf[self.i_r, np.arange(self.i_r.size)] = 1.0
         # the underactuation rows and their Jacobian in the perturbation, for Newton's method
@@ -223,10 +228,86 @@ class ReducedSpace:
         self.failure = ""
 
     def bounds(self, lbx, ubx, lbg, ubg):
-        """Bounds of the reduced variables and rows from the full NLP's bounds."""
+        """Bounds of the reduced variables and rows from the full NLP's bounds.
+
+        Inequality bounds (lower below upper) are relaxed by :attr:`bound_relax` times
+        max(1, |bound|), as IPOPT relaxes them (its ``bound_relax_factor``, default 1e-8):
+        unrelaxed, an optimum on an active bound differs from IPOPT's by about 1e-8 relative
+        (1.8e-8 in the SDAB's objective, 2.5e-8 in the BigBee's).
+        """
         lbc = np.concatenate([np.asarray(lbg)[self.rest], np.asarray(lbx)[self.i_dy]])
         ubc = np.concatenate([np.asarray(ubg)[self.rest], np.asarray(ubx)[self.i_dy]])
-        return np.asarray(lbx)[self.i_r], np.asarray(ubx)[self.i_r], lbc, ubc
+        lo, hi = _relaxed(np.asarray(lbx)[self.i_r], np.asarray(ubx)[self.i_r], self.bound_relax)
+        return (lo, hi, *_relaxed(lbc, ubc, self.bound_relax))
+
+    def passive_start(self, x: np.ndarray, lbx, ubx, max_iter: int = 50) -> bool:
+        """Move ``x`` (full space, in place) to a design at which the passive rows are solved.
+
+        Where Newton's method finds no periodic passive motion at the start design (the SDAB
+        with 40 knots: its residual stalls at 4.7 on a fold of the passive rows' solutions), the
+        design moves too: Gauss-Newton steps of least norm in (design, perturbation) on the
+        underactuation rows, ``-J' (J J')^-1 g_u`` with ``J = [dg_u/dp, dg_u/dDelta]``
+        (full row rank where ``dg_u/dDelta`` alone is singular), the design kept strictly
+        inside its bounds (a variable on a bound that the step would leave is held), with a
+        backtracking line search on the residual's 2-norm.
+
+        Parameters
+        ----------
+        x : ndarray
+            Start (scaled, full space); changed in place.
+        lbx, ubx : ndarray
+            Variable bounds of the full NLP (scaled).
+        max_iter : int
+            Gauss-Newton iterations allowed.
+
+        Returns
+        -------
+        bool
+            The passive rows hold at ``x`` to :attr:`newton_tol`.
+        """
+        lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
+        cols = np.concatenate([np.arange(self.nlp.n_p), self.i_dy])
+        lo, hi = lbx[cols], ubx[cols]
+        lo[self.nlp.n_p :], hi[self.nlp.n_p :] = -np.inf, np.inf  # Delta's bounds are rows
+        movable = lo < hi
+        res = self._ua(x, self.theta)[0].copy()
+        for _ in range(max_iter):
+            if np.abs(res).max() <= self.newton_tol:
+                return True
+            g, jnz = self._jac(x, self.theta)
+            J = self._Jua.fill(jnz)[:, cols]
+            xc = x[cols]
+            free = movable.copy()
+            step = np.zeros(cols.size)
+            for _hold in range(3):  # hold the variables on a bound that the step would leave
+                Jf = J[:, free]
+                try:
+                    step[:] = 0.0
+                    step[free] = -Jf.T @ np.linalg.solve(Jf @ Jf.T, g[self.ua])
+                except np.linalg.LinAlgError:
+                    return False
+                out = free & (((step < 0) & (xc <= lo)) | ((step > 0) & (xc >= hi)))
+                if not out.any():
+                    break
+                free &= ~out
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.concatenate(
+                    [((hi - xc) / step)[step > 0], ((lo - xc) / step)[step < 0], [np.inf]]
+                )
+            t = min(1.0, 0.99 * float(room.min()))
+            merit = float(res @ res)
+            while True:
+                xt = x.copy()
+                xt[cols] = xc + t * step
+                rt = self._ua(xt, self.theta)[0]
+                if float(rt @ rt) < merit:
+                    break
+                t /= 2
+                if t < 1e-12:
+                    return False
+            x[:] = xt
+            res = rt.copy()
+        return bool(np.abs(res).max() <= self.newton_tol)
 
     # ------------------------------------------------------------------ DenseNLP
     def point(self, r: np.ndarray) -> bool:
@@ -332,6 +413,16 @@ class ReducedSpace:
         return False
 
 
+def _relaxed(lo: np.ndarray, hi: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inequality bounds (``lo < hi``) moved apart by ``factor`` max(1, |bound|) (IPOPT's
+    ``bound_relax_factor``); equalities and infinite bounds are kept."""
+    lo, hi = np.array(lo, float), np.array(hi, float)
+    ineq = lo < hi
+    lo = np.where(ineq & np.isfinite(lo), lo - factor * np.maximum(1.0, np.abs(lo)), lo)
+    hi = np.where(ineq & np.isfinite(hi), hi + factor * np.maximum(1.0, np.abs(hi)), hi)
+    return lo, hi
+
+
 def _passive_function(nlp, ua: np.ndarray) -> ca.Function:
     """The underactuation rows and their Jacobian in the perturbation, compiled where possible."""
     x, th = nlp.nlp_sx["x"], nlp.nlp_sx["p"]
@@ -388,6 +479,20 @@ def solve_reduced(
         lam_r0 = np.asarray(lam_x0)[space.i_r]
     r0 = np.asarray(x0, float)[space.i_r]
     res = interior_point(space, r0, lo, hi, lbc, ubc, options, lam_c0=lam_c0, lam_x0=lam_r0)
+    moved = False
+    if res.status == UNDEFINED_START and lam_g0 is None:
+        # no periodic passive motion found at the start design: start at a design nearby
+        # where the passive rows solve (ReducedSpace.passive_start)
+        x1, failure = np.asarray(x0, float).copy(), space.failure
+        space.start(x1, theta)
+        if space.passive_start(x1, lbx, ubx):
+            n_newton = space.newton_iterations
+            space.start(x1, theta)
+            space.newton_iterations = n_newton
+            res = interior_point(space, x1[space.i_r], lo, hi, lbc, ubc, options)
+            moved = True
+        else:
+            space.failure = failure or "unsolved"
     if res.success:
         space.hessian(res.lam_c)  # the underactuation multipliers at the solution
     n_rest = space.rest.size
@@ -409,14 +514,25 @@ def solve_reduced(
         iterations=res.iterations,
         time_s=time.perf_counter() - t0,
         backend="reduced",
-        details={"newton_iterations": space.newton_iterations, "evaluations": res.evaluations},
+        details={
+            "newton_iterations": space.newton_iterations,
+            "evaluations": res.evaluations,
+            "passive_start": moved,
+        },
     )
 
 
+#: The interior point's settings on the reduced path: tolerance 1e-9 (IPOPT's default 1e-8 on
+#: the full NLP ends within 1e-10 of the optimum, the reduced interior point at 1e-8 within
+#: 0.5-1e-8, at 1e-9 within 2e-9, in the same iterations on the presets and examples:
+#: ``benchmarks/same_optima.py``).
+OPTIONS = IPMOptions(tol=1e-9)
+
+
 class ReducedBackend:
-    """The reduced-space interior point (experimental); a start it does not solve is solved by
-    IPOPT from the same start, and the run is named so (``"ipopt (after the reduced solve ended
-    with STATUS)"``).
+    """The reduced-space interior point; a start it does not solve is solved by IPOPT from the
+    same start, and the run says so (``backend = "ipopt"``, ``fallback`` the reduced solve's
+    status).
 
     Keeps one :class:`ReducedSpace` per NLP structure it has solved (built on first use).
 
@@ -427,12 +543,17 @@ class ReducedBackend:
         off the bounds; over a sequence of 20 neighbouring SDAB designs the IPOPT path's warm
         pushes, 1e-5, cost 75 % more iterations: ``python benchmarks/candidates.py``, key
         ``warm``).
+    options : IPMOptions, optional
+        Interior-point settings of a cold start (default :data:`OPTIONS`).
     """
 
     name = "reduced"
 
-    def __init__(self, warm_options: IPMOptions | None = None) -> None:
-        self.warm_options = warm_options
+    def __init__(
+        self, warm_options: IPMOptions | None = None, options: IPMOptions | None = None
+    ) -> None:
+        self.options = options or OPTIONS
+        self.warm_options = warm_options or self.options
         self._spaces: dict[Any, ReducedSpace] = {}
         self._fallback = IpoptBackend()
 
@@ -453,14 +574,17 @@ class ReducedBackend:
         kw = {}
         if warm:
             kw = {"lam_g0": start.lam_g, "lam_x0": start.lam_x, "options": self.warm_options}
+        kw.setdefault("options", self.options)
         run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space, **kw)
         if not run.success and warm:  # a warm start that fails: the cold one from x0
-            run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space)
+            run = solve_reduced(nlp, x0, problem.theta, *bounds, space=space, options=self.options)
         if run.success:
             return run
         fallback = self._fallback.solve(problem, start)
         return replace(
             fallback,
             time_s=fallback.time_s + run.time_s,
-            backend=f"ipopt (after the reduced solve ended with {run.status})",
+            backend="ipopt",
+            fallback=run.status,
+            details={**fallback.details, **run.details},
         )

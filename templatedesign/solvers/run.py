@@ -87,12 +87,16 @@ class SolverRun:
     time_s : float
         Solver time of the start [s].
     backend : str
-        What solved it: ``"ipopt"``, ``"reduced"``, or IPOPT after a reduced solve that failed
-        (named with that solve's status).
+        What solved it: ``"ipopt"`` or ``"reduced"`` (IPOPT also after a reduced solve that
+        failed: :attr:`fallback` names that solve's status).
     return_status : str
         The solver's status where ``status`` was overruled afterwards (else ``""``).
     details : mapping
-        Backend-specific counts (the reduced path's ``newton_iterations``, ``evaluations``).
+        Backend-specific counts (the reduced path's ``newton_iterations``, ``evaluations``,
+        ``passive_start``) and, from ``"auto"``, ``backend_choice`` (why it chose the path).
+    fallback : str
+        Where IPOPT solved the start after the reduced path failed: the status of the reduced
+        solve (else ``""``).
     """
 
     x: np.ndarray
@@ -106,6 +110,7 @@ class SolverRun:
     backend: str = "ipopt"
     return_status: str = ""
     details: Mapping[str, Any] = field(default_factory=dict)
+    fallback: str = ""
 
     def warm_start(self, structure: Hashable) -> WarmStart:
         """This run's end point and multipliers as a warm start of an NLP of ``structure``."""

@@ -156,11 +156,11 @@ def _cli_choices(option: str) -> list:
 
 
 def test_backend_choices_are_the_registry():
-    assert BACKEND_NAMES == tuple(BACKENDS) == ("ipopt", "reduced")
+    assert BACKEND_NAMES == tuple(BACKENDS) == ("ipopt", "reduced", "auto")
     assert _literal(SolverConfig, "backend") == BACKEND_NAMES
     choices, help_text = _cli_choices("--backend")
     assert choices == list(BACKEND_NAMES)
-    assert "experimental" in help_text
+    assert all(f"{name}: " in help_text for name in BACKEND_NAMES)
     for name in BACKEND_NAMES:
         assert Structure(backend=name).backend == name
         assert make_backend(name).name == name

@@ -310,7 +310,9 @@ def test_reduced_failure_falls_back_to_ipopt(
     problem = DesignProblem(sdab, replace(sdab_problem.structure, backend="reduced"))
     r = problem.solve(DesignSpec(template=sdab_template), verify=False)
     assert r.success
-    assert r.solver["backend"] == "ipopt (after the reduced solve ended with IPM_Iteration_Limit)"
+    assert r.solver["backend"] == "ipopt"
+    assert r.solver["fallback"] == "IPM_Iteration_Limit"
+    assert r.solver["backend_requested"] == "reduced"
     assert r.solver["objective"] == pytest.approx(sdab_result.solver["objective"], rel=1e-9)
 
 
@@ -457,7 +459,7 @@ def test_reduced_sdab_infeasible_and_singular_statuses(sdab, sdab_template, monk
     assert SolveStatus.from_status(run.status) is SolveStatus.REDUCED_PASSIVE_SINGULAR
     fallback = problem.backend.solve(prep, prep.x0)
     assert fallback.success
-    assert fallback.backend == f"ipopt (after the reduced solve ended with {run.status})"
+    assert fallback.backend == "ipopt" and fallback.fallback == run.status
 
 
 # ------------------------------------------------------------------ band matrices

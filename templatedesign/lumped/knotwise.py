@@ -312,3 +312,65 @@ class KnotSeparable:
             ["triu_hess_gamma_x_x"],
         )
         return out
+
+    def projected_hessian(self, n_dir: int) -> ca.Function:
+        """``V' (hess L) V`` for ``n_dir`` directions V, by forward-over-reverse products per knot.
+
+        The Hessian of the Lagrangian is never formed: at every knot the reverse-mode gradient of
+        ``sigma f_k + lam_k' g_k + mu' m_k`` is differentiated forward along the knot's rows of V
+        (``jtimes``), the global part likewise along ``W V`` with ``W = d(x_G, M)/dx``; the
+        products are summed over the knots. It equals the projection of :meth:`functions`'
+        ``hess_lag`` to rounding. Measured for the SDAB (N = 80, n_dir = 8, compiled): 3.4 ms per
+        evaluation against 0.3 ms for ``hess_lag`` itself, since a knot sees d = 11 variables and
+        8 directions of forward-over-reverse cost 14319 instructions against the 4464 of the
+        knot's whole Hessian (``benchmarks/projected_hessian.py``); the reduced path keeps
+        ``hess_lag``.
+
+        Parameters
+        ----------
+        n_dir : int
+            Number of directions (columns of V).
+
+        Returns
+        -------
+        casadi.Function
+            ``(x, p, lam_f, lam_g, V) -> R`` with V [n_x x n_dir] and R [n_dir x n_dir].
+        """
+        N, d, nm, r, rG = self.N, self.d, self.nm, self.r, self.rG
+        dg = len(self.Ig)
+        xk, tk = ca.SX.sym("xk", d), ca.SX.sym("tk", self.T.shape[1])
+        th = ca.SX.sym("theta", self.n_theta)
+        fk, gk, mk = self.knot(xk, tk, th)
+        mu, sigma, lam = ca.SX.sym("mu", nm), ca.SX.sym("sigma"), ca.SX.sym("lam", r)
+        Vk = ca.SX.sym("Vk", d, n_dir)
+        grad_k = ca.gradient(sigma * fk + ca.dot(lam, gk) + ca.dot(mu, mk), xk)
+        k_proj = ca.Function(
+            "knot_proj",
+            [xk, tk, th, sigma, lam, mu, Vk],
+            [ca.vec(Vk.T @ ca.jtimes(grad_k, xk, Vk))],
+        )
+        xg, M, lamG = ca.SX.sym("xg", dg), ca.SX.sym("M", nm), ca.SX.sym("lam", rG)
+        fG, gG = self.glob(xg, M, th)
+        lG = sigma * fG + ca.dot(lamG, gG)
+        z, Wz = ca.vertcat(xg, M), ca.SX.sym("Wz", dg + nm, n_dir)
+        g_proj = ca.Function(
+            "glob_proj",
+            [xg, M, th, sigma, lamG, Wz],
+            [ca.gradient(lG, M), Wz.T @ ca.jtimes(ca.gradient(lG, z), z, Wz)],
+        )
+        x, p = ca.MX.sym("x", self.n_x), ca.MX.sym("p", self.n_theta)
+        s, L, V = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.n_g), ca.MX.sym("V", self.n_x, n_dir)
+        Xk, Tk, xgm = self.gather(x, p)
+        Mm = self._sums(Xk, Tk, p)
+        WV = V[self.Ig.tolist(), :]
+        if nm:
+            _gk, _Jgk, _mk, Jmk = self.k_jac.map(N)(Xk, Tk, p)
+            JM = ca.MX(self.sp_jM, ca.mtimes(self.A_jM, ca.vec(Jmk)))
+            WV = ca.vertcat(WV, ca.mtimes(JM, V))
+        mu_v, RG = g_proj(xgm, Mm, p, s, L[N * r :], WV)
+        Vks = ca.horzcat(*[V[self.I[k].tolist(), :] for k in range(N)])
+        Rk = k_proj.map(N)(Xk, Tk, p, s, ca.reshape(L[: N * r], r, N), mu_v, Vks)
+        R = ca.reshape(ca.sum2(Rk), n_dir, n_dir) + RG
+        return ca.Function(
+            "nlp_projected_hess", [x, p, s, L, V], [R], ["x", "p", "lam_f", "lam_g", "V"], ["R"]
+        )

@@ -1,6 +1,6 @@
 """A primal-dual interior-point method for small dense NLPs (few variables, many rows).
 
-Experimental: used by the opt-in reduced path (``solver.backend = "reduced"``).
+Used by the reduced path (``solver.backend = "reduced"``, and ``"auto"`` where it serves).
 
 Solves::
 

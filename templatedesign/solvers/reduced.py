@@ -1,7 +1,10 @@
 """The design NLP in reduced space: the passive rows solved for the perturbation per design.
 
-Experimental and opt-in (``solver.backend = "reduced"``, ``--backend reduced``); a reduced solve
-that fails falls back to IPOPT from the same start (:class:`ReducedBackend`).
+``solver.backend = "reduced"`` (``--backend reduced``), and what ``"auto"`` runs where it serves
+(:func:`~templatedesign.solvers.backends.reduced_serves`); a reduced solve that fails falls back
+to IPOPT from the same start (:class:`ReducedBackend`). Where Newton's method finds no periodic
+passive motion at the start design, the design is first moved to one where it does
+(:meth:`ReducedSpace.passive_start`).
 
 The full-space NLP (:mod:`templatedesign.design.problem`) has the design p, the perturbation Delta of
 the passive coordinates at every knot and the peak slack s as variables, and the underactuation

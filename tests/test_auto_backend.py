@@ -71,11 +71,12 @@ def test_auto_accepts_what_reduced_refuses():
 
 
 # ------------------------------------------------------------------ what ran, in the JSON
-def test_auto_single_point_runs_reduced_with_ipopts_optimum(
-    sdab, sdab_problem, sdab_template, sdab_result
-):
+def test_auto_single_point_runs_reduced_with_ipopts_optimum(sdab, sdab_problem, sdab_template):
     auto = DesignProblem(sdab, replace(sdab_problem.structure, backend="auto"))
     r = auto.solve(DesignSpec(template=sdab_template), verify=False)
+    ipopt = DesignProblem(sdab, replace(sdab_problem.structure, backend="ipopt"))
+    sdab_result = ipopt.solve(DesignSpec(template=sdab_template), verify=False)
+    assert sdab_result.solver["backend"] == "ipopt"
     assert r.success
     assert r.solver["backend"] == "reduced" and r.solver["fallback"] == ""
     assert r.solver["backend_requested"] == "auto"

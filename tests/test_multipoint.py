@@ -36,7 +36,9 @@ name = "climb"
 
 @pytest.fixture(scope="module")
 def sdab():
-    built = build(validate({"preset": "sdab"}))
+    # IPOPT on the single point too: the one-point multi-point NLP (IPOPT) must equal it step
+    # by step (under the default "auto" the single point would run on the reduced path)
+    built = build(validate({"preset": "sdab", "solver": {"backend": "ipopt"}}))
     problem = built.problem()
     single = built.solve(problem, evaluate_initial=False)
     return built, problem, single

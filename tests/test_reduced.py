@@ -191,14 +191,21 @@ def test_reduced_derivatives_equal_finite_differences(reduced_sdab):
 
 # ------------------------------------------------------------------ optima against IPOPT
 def _pair(model, structure):
-    return DesignProblem(model, structure), DesignProblem(
+    return DesignProblem(model, replace(structure, backend="ipopt")), DesignProblem(
         model, replace(structure, backend="reduced")
     )
 
 
+@pytest.fixture(scope="module")
+def ipopt_sdab_result(sdab, sdab_template):
+    """The SDAB's optimum by IPOPT on the full NLP (the default backend "auto" runs the reduced
+    path on it: the reference of these tests is IPOPT's)."""
+    return DesignProblem(sdab, Structure(backend="ipopt")).solve(DesignSpec(template=sdab_template))
+
+
 def _same_optimum(model, a, b):
     assert a.success and b.success, (a.message, b.message)
-    assert b.solver["backend"] == "reduced"
+    assert a.solver["backend"] == "ipopt" and b.solver["backend"] == "reduced"
     assert abs(b.solver["objective"] / a.solver["objective"] - 1) <= 1e-6
     for k, v in a.params.items():  # a bound with a small multiplier is met to ~1e-5 of the scale
         scale = model.parameter(k).scale
@@ -208,11 +215,11 @@ def _same_optimum(model, a, b):
     assert all(n.startswith("bound:") for n in differ), differ
 
 
-def test_reduced_sdab_equals_ipopt(sdab, sdab_problem, sdab_template, sdab_result):
+def test_reduced_sdab_equals_ipopt(sdab, sdab_problem, sdab_template, ipopt_sdab_result):
     reduced = DesignProblem(sdab, replace(sdab_problem.structure, backend="reduced"))
     spec = DesignSpec(template=sdab_template)
     b = reduced.solve(spec)
-    _same_optimum(sdab, sdab_result, b)
+    _same_optimum(sdab, ipopt_sdab_result, b)
     assert b.verification.ok
     # warm start from a neighbouring design reaches the same optimum as the cold start
     near = replace(spec, data={"min_lift_mg": 0.97 * b.metrics["mean_lift_mg"]})
@@ -295,7 +302,7 @@ def test_reduced_two_link_arm_equals_ipopt():
 
 
 def test_reduced_failure_falls_back_to_ipopt(
-    sdab, sdab_problem, sdab_template, sdab_result, monkeypatch
+    sdab, sdab_problem, sdab_template, ipopt_sdab_result, monkeypatch
 ):
     import templatedesign.solvers.reduced as reduced_mod
 
@@ -313,7 +320,7 @@ def test_reduced_failure_falls_back_to_ipopt(
     assert r.solver["backend"] == "ipopt"
     assert r.solver["fallback"] == "IPM_Iteration_Limit"
     assert r.solver["backend_requested"] == "reduced"
-    assert r.solver["objective"] == pytest.approx(sdab_result.solver["objective"], rel=1e-9)
+    assert r.solver["objective"] == pytest.approx(ipopt_sdab_result.solver["objective"], rel=1e-9)
 
 
 # ------------------------------------------------------------------ bad input

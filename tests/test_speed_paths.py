@@ -104,7 +104,7 @@ def test_warm_start_from_multipliers_gives_the_cold_solution(sdab, sdab_template
     from templatedesign.design.settings import Structure
     from templatedesign.design.solve import DesignProblem
 
-    problem = DesignProblem(sdab, Structure())
+    problem = DesignProblem(sdab, Structure(backend="ipopt"))  # IPOPT's multiplier warm start
     spec = DesignSpec(template=sdab_template)
     cold = problem.solve(spec, verify=False, evaluate_initial=False)
     near = replace(spec, data={"min_lift_mg": 175.0}, constants={"k_phi": 31.0})

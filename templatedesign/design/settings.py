@@ -149,7 +149,7 @@ class Structure:
         ``perturb = "passive"``, the exact Hessian and ``underactuation_tol = 0``; a reduced
         solve that fails falls back to IPOPT from the same start); or ``"auto"``, the reduced
         path where it serves and IPOPT elsewhere
-        (:func:`templatedesign.solvers.backends.reduced_serves`).
+        (:func:`templatedesign.solvers.backends.reduced_serves`; the default).
     """
 
     knots: int = 80
@@ -169,7 +169,7 @@ class Structure:
     objective: str = "normalised"
     power_smoothing: float = 0.0
     underactuation_tol: float = 0.0
-    backend: str = "ipopt"
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         choices = {

@@ -120,12 +120,13 @@ BACKEND_NAMES: tuple[str, ...] = tuple(BACKENDS)
 
 #: One line per backend, for ``--help`` and docs.
 BACKEND_HELP: dict[str, str] = {
-    "ipopt": "IPOPT on the full NLP (default)",
+    "ipopt": "IPOPT on the full NLP",
     "reduced": "the reduced-space interior-point method (passive rows solved per design; "
     "needs perturb = passive, the exact Hessian, underactuation_tol = 0; falls back to IPOPT "
     "when it fails)",
     "auto": "the reduced path where it serves (single point, one passive coordinate, perturb = "
-    "passive, exact Hessian, underactuation_tol = 0, no solver.ipopt options), IPOPT elsewhere",
+    "passive, exact Hessian, underactuation_tol = 0, no solver.ipopt options), IPOPT elsewhere "
+    "(default)",
 }
 
 #: Choices of ``solver.hessian``: exact second derivatives, or IPOPT's L-BFGS approximation.

@@ -4,7 +4,8 @@ Usage::
 
     python benchmarks/same_optima.py [--a ipopt] [--b auto] [--json] [--only NAME,...]
 
-Each case (a preset, an example config, a run the guide shows) is built as the CLI builds it and
+Each case (a preset, an example config, a run the guide shows; the notebooks' designs and
+``examples/arm2link.py`` run their own code with the backend set) is built as the CLI builds it and
 solved (verified, one start unless the case asks for more) with ``solver.backend = A`` and
 ``= B`` in one process. Printed per case: the backend that ran under B (and whether the reduced
 path fell back to IPOPT), the relative objective difference, the largest relative difference of
@@ -14,6 +15,8 @@ a design parameter (over max(|value|, the parameter's scale)), and both success 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import sys
 import warnings
@@ -54,6 +57,44 @@ CASES: dict[str, tuple] = {
 }
 
 
+def _notebook_cells(name: str, upto: str) -> str:
+    """The code cells of ``notebooks/NAME.ipynb`` up to the first that contains ``upto``."""
+    nb = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text(encoding="utf-8"))
+    out = []
+    for cell in nb["cells"]:
+        if cell["cell_type"] == "code":
+            out.append("".join(cell["source"]))
+            if upto in out[-1]:
+                break
+    return "\n".join(out)
+
+
+def _python_case(name: str, backend: str):
+    """(model, result) of a case written in Python: the notebooks' designs, examples/arm2link."""
+    if name.startswith("notebook_"):
+        code = _notebook_cells(name.removeprefix("notebook_"), "problem.solve(")
+        code = code.replace("Structure(", f"Structure(backend={backend!r}, ", 1)
+        env: dict = {}
+        with contextlib.redirect_stdout(io.StringIO()):  # the cells print the design table
+            exec(compile(code, name, "exec"), env)  # the notebook's own cells, as it runs them
+        return env["model"], env["result"]
+    import importlib.util
+
+    from templatedesign.design.settings import Structure
+    from templatedesign.design.solve import DesignProblem
+
+    spec = importlib.util.spec_from_file_location("arm2link", ROOT / "examples" / "arm2link.py")
+    arm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(arm)
+    model, tpl = arm.arm_model(), arm.swing_template()
+    problem = DesignProblem(model, Structure(knots=tpl.knots, backend=backend))
+    return model, arm.design(model, tpl, problem=problem)
+
+
+#: cases written in Python (not configs)
+PYTHON_CASES = ("notebook_sdab", "notebook_own_robot", "arm2link")
+
+
 def build_case(name: str, backend: str):
     """The :class:`~templatedesign.config.files.Built` of case ``name`` with ``backend``."""
     from templatedesign.config.files import apply_overrides, build, load_config, validate
@@ -82,9 +123,12 @@ def compare(name: str, a: str, b: str) -> dict:
     """Solve case ``name`` with backends ``a`` and ``b``; the differences of their optima."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ba, bb = build_case(name, a), build_case(name, b)
-        ra, rb = _solve(ba), _solve(bb)
-    model = ba.model
+        if name in PYTHON_CASES:
+            (model, ra), (_m, rb) = _python_case(name, a), _python_case(name, b)
+        else:
+            ba, bb = build_case(name, a), build_case(name, b)
+            ra, rb = _solve(ba), _solve(bb)
+            model = ba.model
     pa, pb = _params(ra), _params(rb)
     dp = 0.0
     for k, v in pa.items():
@@ -112,7 +156,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    names = [n for n in args.only.split(",") if n] or list(CASES)
+    names = [n for n in args.only.split(",") if n] or [*CASES, *PYTHON_CASES]
     rows = []
     for n in names:
         try:

@@ -5,7 +5,7 @@ Usage::
     python benchmarks/backend_sweep.py [--quick] [--json] [--workers N]
 
 The grid is Fig. 4C's (1600 SDAB designs at full scale, as in ``benchmarks/hard_sweep.py``),
-run through the sweep engine once with ``solver.backend = "ipopt"`` (the default) and once
+run through the sweep engine once with ``solver.backend = "ipopt"`` and once
 with ``solver.backend = "reduced"``, cold starts, every case verified, the compiled-function
 cache warm (a two-design sweep of each first).
 

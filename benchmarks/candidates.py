@@ -25,6 +25,7 @@ import json
 import sys
 import time
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ def rootfinder_candidate(repeats: int = 3) -> dict:
     from templatedesign.design.solve import DesignProblem
 
     built = build(validate({"preset": "sdab"}))
-    problem = DesignProblem(built.model, built.structure)
+    problem = DesignProblem(built.model, replace(built.structure, backend="ipopt"))
     ref = problem.solve(built.spec, verify=False, evaluate_initial=False)
     st = problem.default_start(built.spec)
     nlp = st["nlp"]
@@ -183,7 +184,7 @@ def warm_candidates() -> dict:
             r.solver["backend"] for r in its
         ].count("reduced")
 
-    out = {"ipopt": total(DesignProblem(b0.model, b0.structure))[0]}
+    out = {"ipopt": total(DesignProblem(b0.model, replace(b0.structure, backend="ipopt")))[0]}
     settings = {
         "default pushes (1e-2)": IPMOptions(),
         "IPOPT path's warm pushes (mu_init 1e-4, bound_push 1e-5)": IPMOptions(

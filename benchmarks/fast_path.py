@@ -103,8 +103,10 @@ def bench_fast_solve(repeats: int = 25) -> dict:
     built = build(validate({"preset": "sdab"}))
     model, structure, spec = built.model, built.structure, built.spec
     paths = {
-        "ipopt": DesignProblem(model, structure),
-        "limited_memory": DesignProblem(model, replace(structure, hessian="limited-memory")),
+        "ipopt": DesignProblem(model, replace(structure, backend="ipopt")),
+        "limited_memory": DesignProblem(
+            model, replace(structure, backend="ipopt", hessian="limited-memory")
+        ),
         "fast": DesignProblem(model, replace(structure, backend="reduced")),
     }
     times: dict[str, list[float]] = {k: [] for k in paths}

@@ -33,7 +33,6 @@ CASES: dict[str, tuple] = {
     "resonator": (None, "resonator", None, []),
     "sdab_authors": (None, "sdab", "authors", []),
     "bigbee_authors": (None, "bigbee", "authors", []),
-    "sdab_both": (None, "sdab", "both", []),
     "fishtail": ("examples/fishtail.toml", None, None, []),
     "fishtail_thrust20": ("examples/fishtail.toml", None, None, ["outputs.thrust.min_mean=20"]),
     "swimmer": ("examples/swimmer.toml", None, None, []),

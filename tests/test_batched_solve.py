@@ -325,8 +325,8 @@ def test_batched_reduced_bad_design_falls_back_alone(fig4c, unbatched):
     assert not bad.success and not bad.details["batched"]
     assert not reduced_alone.success
     assert bad.details["batched_status"] == reduced_alone.status  # what it ended with in the batch
-    assert bad.backend == alone.backend
-    assert bad.backend.startswith("ipopt (after the reduced solve ended with")
+    assert bad.backend == alone.backend == "ipopt"
+    assert bad.fallback == alone.fallback and bad.fallback  # the reduced solve's status
     assert bad.status == alone.status
 
 
@@ -384,3 +384,25 @@ def test_solve_batch_on_ipopt_solves_one_by_one(fig4c):
         assert b.solver["backend"] == a.solver["backend"] == "ipopt"
         assert b.solver["objective"] == a.solver["objective"]
         assert b.params == a.params
+
+
+def test_solve_batch_on_auto_is_batched_and_equals_solve(fig4c):
+    """Under ``solver.backend = "auto"`` (the default) a single-point SDAB batch runs batched on
+    the reduced path, with the results of ``solve`` design by design."""
+    from templatedesign.design.solve import DesignProblem
+
+    problem, specs, _ = fig4c
+    auto = DesignProblem(problem.model, replace(problem.structure, backend="auto"))
+    chosen = [specs[i] for i in (1, 4, 11)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        batch = auto.solve_batch(chosen, verify=False, evaluate_initial=False)
+        one = [auto.solve(s, verify=False, evaluate_initial=False) for s in chosen]
+    for a, b in zip(one, batch, strict=True):
+        assert b.solver["batched"] is True and b.solver["backend"] == a.solver["backend"]
+        assert b.solver["backend_choice"] == a.solver["backend_choice"] == "reduced"
+        assert abs(b.solver["objective"] - a.solver["objective"]) <= TOL * abs(
+            a.solver["objective"]
+        )
+        for k, v in a.params.items():
+            assert abs(b.params[k] - v) <= TOL * max(1.0, abs(v))

@@ -7,9 +7,10 @@ solver, the free variables and the pattern of finite and equal bounds), solved b
 reduced-space interior point (:func:`~templatedesign.solvers.reduced_batch.solve_reduced_batch`,
 each design from its cold start; a design the batch does not solve is solved again on its own:
 the unbatched reduced solve, then IPOPT) and assembled exactly as :meth:`~.solve.DesignProblem.solve`
-assembles a result. A problem whose backend is not the reduced path (``solver.backend = "ipopt"``), or a structure
-the reduced path does not serve (not ``perturb = "passive"``, or the limited-memory Hessian), is
-solved design by design with the problem's own backend.
+assembles a result. A problem on IPOPT (``solver.backend = "ipopt"``), or one the reduced path does not serve
+(:func:`~templatedesign.solvers.backends.reduced_serves`: not ``perturb = "passive"``, the
+limited-memory Hessian, ...; under ``"auto"`` also what ``auto`` leaves to IPOPT), is solved
+design by design with the problem's own backend.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from dataclasses import replace
 from typing import Any
 
 from ..errors import ConfigError, UserInputError
+from ..solvers.backends import AutoBackend, reduced_serves
 from ..solvers.reduced import ReducedBackend
 from ..solvers.reduced_batch import ReducedSpaceBatch, solve_reduced_batch
 from ..verify.batch import verify_designs
@@ -174,7 +176,10 @@ class BatchSolve:
     def _batch_space(self, nlp) -> ReducedSpaceBatch | None:
         """The batched reduced space of ``nlp`` (kept per structure), or None where the reduced
         path does not serve it."""
-        if not isinstance(self.backend, ReducedBackend):  # IPOPT asked for: design by design
+        if isinstance(self.backend, AutoBackend):  # "auto": batched where the reduced path serves
+            if reduced_serves(nlp):
+                return None
+        elif not isinstance(self.backend, ReducedBackend):  # IPOPT asked for: design by design
             return None
         spaces = self.__dict__.setdefault("_batch_spaces", {})
         key = nlp.structure
@@ -193,6 +198,8 @@ class BatchSolve:
         the batched solves)."""
         if isinstance(self.backend, ReducedBackend):
             return self.backend
+        if isinstance(self.backend, AutoBackend):  # its own reduced path (and its spaces)
+            return self.backend.reduced()
         return self.__dict__.setdefault("_batch_backend", ReducedBackend())
 
     def _batch_result(self, prep, run, *, evaluate_initial) -> DesignResult:
@@ -202,6 +209,8 @@ class BatchSolve:
             check_linear_feasibility(prep.nlp, prep.theta, prep.lower, prep.upper)
         if run.success:
             self.last_warm_start = run.warm_start(prep.nlp.structure)
+        if isinstance(self.backend, AutoBackend):  # why "auto" took this path
+            run = replace(run, details={**run.details, "backend_choice": "reduced"})
         result = self.assemble(prep, run, [run], run.time_s, evaluate_initial=evaluate_initial)
         extra = {
             **result.solver.extra,

@@ -96,13 +96,18 @@ class AutoBackend:
         why = reduced_serves(nlp)
         return f"ipopt: {why}" if why else "reduced"
 
+    def reduced(self) -> Backend:
+        """The reduced-space backend this one runs where it serves (built on first use; it
+        keeps the reduced spaces of the problems solved)."""
+        if self._reduced is None:
+            self._reduced = _reduced()
+        return self._reduced
+
     def solve(self, problem: Any, start: np.ndarray | WarmStart) -> SolverRun:
         """Solve ``problem`` (:class:`~.run.Prepared`) from ``start`` on the chosen path."""
         choice = self.choice(problem.nlp)
         if choice == "reduced":
-            if self._reduced is None:
-                self._reduced = _reduced()
-            run = self._reduced.solve(problem, start)
+            run = self.reduced().solve(problem, start)
         else:
             run = self._ipopt.solve(problem, start)
         return replace(run, details={**run.details, "backend_choice": choice})

@@ -459,7 +459,7 @@ def solve_reduced(
     x0, theta, lbx, ubx, lbg, ubg : ndarray
         Start, solver parameters and bounds of the full-space NLP.
     options : IPMOptions, optional
-        Interior-point settings.
+        Interior-point settings (default :data:`OPTIONS`).
     space : ReducedSpace, optional
         A reduced space of ``nlp`` to reuse.
     lam_g0, lam_x0 : ndarray, optional
@@ -473,6 +473,7 @@ def solve_reduced(
         functions were evaluated).
     """
     t0 = time.perf_counter()
+    options = options or OPTIONS
     space = space or ReducedSpace(nlp)
     space.start(x0, theta)
     lo, hi, lbc, ubc = space.bounds(lbx, ubx, lbg, ubg)

@@ -43,7 +43,15 @@ from .banded_batch import BandFactors
 from .ipm import UNDEFINED_START, IPMOptions
 from .ipm_batch import interior_point_batch
 from .ipopt import IpoptBackend
-from .reduced import ReducedBackend, _Buffered, _Dense, _passive_function, _Triplets
+from .reduced import (
+    OPTIONS,
+    ReducedBackend,
+    _Buffered,
+    _Dense,
+    _passive_function,
+    _relaxed,
+    _Triplets,
+)
 from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, Prepared, SolverRun
 
 __all__ = ["ReducedSpaceBatch", "solve_reduced_batch", "batch_key"]
@@ -168,6 +176,8 @@ class ReducedSpaceBatch:
         self.nlp = nlp
         self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
         self.step_tol = 1e-10
+        #: IPOPT's relaxation of the inequality bounds, as ``ReducedSpace.bound_relax``
+        self.bound_relax = float(nlp.ipopt_options.get("ipopt.bound_relax_factor", 1e-8))
         n_p, n_dy, n_x = nlp.n_p, nlp.n_dy, nlp.n_x
         self.ua = ua
         self.rest = np.setdiff1d(np.arange(len(nlp.g_names)), ua)
@@ -220,11 +230,13 @@ class ReducedSpaceBatch:
         self._jc = np.zeros((B, self.n_c, n_r))
 
     def bounds(self, lbx, ubx, lbg, ubg):
-        """Bounds of the reduced variables and rows [B x ...] from the full NLP's [B x ...]."""
+        """Bounds of the reduced variables and rows [B x ...] from the full NLP's [B x ...],
+        the inequality bounds relaxed as IPOPT relaxes them (as ``ReducedSpace.bounds``)."""
         lbx, ubx, lbg, ubg = (np.array(a, float, ndmin=2) for a in (lbx, ubx, lbg, ubg))
         lbc = np.concatenate([lbg[:, self.rest], lbx[:, self.i_dy]], axis=1)
         ubc = np.concatenate([ubg[:, self.rest], ubx[:, self.i_dy]], axis=1)
-        return lbx[:, self.i_r], ubx[:, self.i_r], lbc, ubc
+        lo, hi = _relaxed(lbx[:, self.i_r], ubx[:, self.i_r], self.bound_relax)
+        return (lo, hi, *_relaxed(lbc, ubc, self.bound_relax))
 
     # ------------------------------------------------------------------ BatchNLP
     def point(self, r: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -399,7 +411,7 @@ def solve_reduced_batch(
     x0 : sequence of ndarray
         Their full-space starts.
     options : IPMOptions, optional
-        Interior-point settings.
+        Interior-point settings (default :data:`~.reduced.OPTIONS`, the unbatched path's).
     space : ReducedSpaceBatch, optional
         A batch space of the NLP to reuse (its compiled maps are kept).
     fallback : ReducedBackend, optional
@@ -427,6 +439,7 @@ def solve_reduced_batch(
         raise ValueError("the designs of one batched solve must share one compiled NLP")
     space = space or ReducedSpaceBatch(nlp)
     fallback = fallback or ReducedBackend()
+    options = options or OPTIONS
     X0 = np.array([np.asarray(x, float) for x in x0])
     TH = np.array([p.theta for p in problems], float)
     bnds = space.bounds(
@@ -452,7 +465,7 @@ def solve_reduced_batch(
                 own = fallback.solve(problems[i], X0[i])
             except np.linalg.LinAlgError as exc:  # (SingularBandError) the reduced solve raised
                 own = IpoptBackend().solve(problems[i], X0[i])
-                own = replace(own, backend=f"ipopt (after the reduced solve raised {exc})")
+                own = replace(own, backend="ipopt", fallback=f"raised {type(exc).__name__}")
             details = {**dict(own.details), "batched": False, "batched_status": run.status}
             runs[i] = replace(own, time_s=own.time_s + t, details=details)
     return runs  # type: ignore[return-value]

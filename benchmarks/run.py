@@ -39,6 +39,14 @@ Keys of the JSON document:
 ``sweep_designs_per_s_batched`` (and the other ``sweep_*_batched`` keys)
     The same sweep started cold, in batches of 64 cases (``run_sweep(warm=False, batch=64)``;
     ``benchmarks/sweep_overhead.py`` measures the sweep's overhead per part).
+``batched_agreement_max_rel``, ``batched_speedup`` and the other ``batched_*`` keys
+    Batched reduced-space solves of the Fig. 4C designs against the unbatched reduced path in
+    the same process: agreement, time per design at B = 16, 64, 128, where the time goes
+    (``benchmarks/batched.py``, whose docstring defines them).
+``fig4c_wall_s``, ``fig4c_today_s``, ``fig4c_speedup``, ``sweep_success_batched``, ``fig4c_*``
+    The Fig. 4C reproduction's sweep (1600 designs, cold starts, verified, 2 workers) batched
+    on the reduced path against today's path (IPOPT, one case at a time) in the same run
+    (``benchmarks/fig4c_batched.py``, whose docstring defines them).
 ``simulate_cycle_s``
     Median time of one verification (periodic steady state + metrics) of the SDAB design.
 ``verify_batched_per_design_s``, ``verify_batch_speedup`` and the other ``verify_batch_*`` keys
@@ -105,6 +113,12 @@ TARGETS = {
     "sweep_success_fast": (">=key", "sweep_success_ipopt"),
     "simulate_cycle_s": ("<=", 0.05),
     "verify_batch_speedup": (">=", 4.0),
+    "verify_batch_vs_simulate_cycle": (">=", 4.0),
+    "sweep_designs_per_s_batched": (">=", 150.0),
+    "batched_agreement_max_rel": ("<=", 1e-9),
+    "fig4c_wall_s": ("<=", 12.0),
+    "fig4c_speedup": (">=", 3.0),
+    "sweep_success_batched": (">=key", "fig4c_success_today"),
     "multipoint_4_vs_1_solve": ("<=", 5.0),
     "multipoint_4_vs_1_build": ("<=", 2.0),
     "exact_vs_limited_memory_sweep": (">=", 2.0),
@@ -588,6 +602,14 @@ def table(doc: dict) -> str:
         ("vs_trust_constr", "scipy trust-constr / ours", ""),
         ("objective_gap_trust_constr", "  objective gap", ""),
         ("sweep_designs_per_s", "sweep, verified designs/s", ">= 150"),
+        ("sweep_designs_per_s_batched", "  cold, in batches of 64", ">= 150"),
+        ("fig4c_wall_s", "Fig. 4C sweep, batched [s]", "<= 12"),
+        ("fig4c_today_s", "  today's path (IPOPT, one by one) [s]", ""),
+        ("fig4c_speedup", "  today's / batched", ">= 3"),
+        ("sweep_success_batched", "  solved, batched", ">= today"),
+        ("fig4c_success_today", "  solved, today's path", ""),
+        ("batched_agreement_max_rel", "batched vs unbatched reduced, max rel", "<= 1e-9"),
+        ("unbatched_per_design_s", "  unbatched reduced solve, per design [s]", ""),
         ("speedup_vs_ipopt", "IPOPT path / reduced path, cold", ">= 4"),
         ("fast_vs_limited_memory", "limited-memory IPOPT / reduced", ">= 3"),
         ("speedup_warm_vs_ipopt", "IPOPT path / reduced path, warm", ""),
@@ -601,6 +623,7 @@ def table(doc: dict) -> str:
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
         ("verify_batched_per_design_s", "  batched, per design (128) [s]", ""),
         ("verify_batch_speedup", "  verify_design / batched", ">= 4"),
+        ("verify_batch_vs_simulate_cycle", "  simulate_cycle_s / batched", ">= 4"),
         ("verify_batch_agreement_max_rel", "  agreement, max rel", ""),
         ("exact_vs_limited_memory_sweep", "hard sweep, limited-memory / ours", ">= 2"),
         ("notebook_animation_s", "notebook animation, SDAB [s]", "<= 10"),
@@ -627,7 +650,8 @@ def main(argv=None) -> int:
         "--skip",
         default="",
         help="comma-separated parts to skip: "
-        "fast,verifybatch,build,multipoint,sweep,hardsweep,backendsweep,scaling,animation",
+        "fast,verifybatch,batched,fig4c,build,multipoint,sweep,hardsweep,backendsweep,scaling,"
+        "animation",
     )
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
@@ -658,6 +682,11 @@ def main(argv=None) -> int:
         doc["verify_batch_vs_simulate_cycle"] = (
             doc["simulate_cycle_s"] / batch["verify_batched_per_design_s"]
         )
+    if "batched" not in skip:
+        from batched import bench_batched
+
+        _log("batched reduced-space solves against the unbatched ones ...")
+        doc.update(bench_batched(quick=args.quick))
     if "build" not in skip:
         _log("build benchmarks ...")
         doc.update(bench_build(2 if args.quick else 3))
@@ -682,6 +711,13 @@ def main(argv=None) -> int:
 
         _log("Fig. 4C sweep, reduced-space path against IPOPT ...")
         doc.update(bench_backend_sweep(quick=args.quick, workers=2))
+    if "fig4c" not in skip:
+        from fig4c_batched import bench as bench_fig4c
+
+        _log("Fig. 4C sweep, batched against today's path ...")
+        fig = bench_fig4c(quick=args.quick, workers=2)
+        fig["fig4c_success_today"] = fig.pop("sweep_success_ipopt")
+        doc.update(fig)
     if "scaling" not in skip:
         from scaling import measure, slope
 

@@ -86,10 +86,12 @@ def test_design_result_reports_the_peak_at_its_knots(sdab_result):
     assert 0.3 * r.metrics["peak_actuator_force_mN"] < got
     # energy: the aerodynamic force's mean power at the actuator (tau2 = 0: D tau (D tau)^-1 = 1)
     # is the stroke's mean aerodynamic power, drag x y_cp x |dphi|, positive
-    assert r.params["tau2"] == pytest.approx(0.0, abs=1e-9)
+    # tau2 on its lower bound 0 to the solver's tolerance (the reduced path, the default, ends
+    # 7e-8 inside the bound, IPOPT on it): the identity below then holds to about that much
+    assert r.params["tau2"] == pytest.approx(0.0, abs=1e-6)
     fd = aero_actuator_force(r.model, params, traj["q"], traj["dq"])[:, 0]
     p_act = float(np.mean(fd * traj["v"][:, 0]))
     fd_mag = np.abs(_by_formula(params, traj["q"], traj["dq"]))
     p_aero = float(np.mean(fd_mag / params["tau1"] * np.abs(traj["dq"][:, 0])))
-    assert p_act == pytest.approx(p_aero, rel=1e-9)
+    assert p_act == pytest.approx(p_aero, rel=1e-6)
     assert p_act > 0

@@ -123,3 +123,104 @@ def test_the_examples_run_from_any_folder(tmp_path, monkeypatch):
         built = load(ROOT / "examples" / name)
         assert built.model.name
     assert os.getcwd() == str(tmp_path)
+
+
+def _factory(m: float) -> str:
+    return f"from templatedesign.models.resonator import resonator\n\n\ndef build(**kw):\n    return resonator(m={m}, **kw)\n"
+
+
+def _sweep_project(tmp_path, sweep_table: str):
+    """A sweep file beside two model files (light.py, heavy.py), and a working folder elsewhere
+    whose look-alike model files would stop the run if they were read."""
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / "light.py").write_text(_factory(10.0))
+    (project / "heavy.py").write_text(_factory(14.0))
+    sweep = project / "s.toml"
+    sweep.write_text(f"[sweep]\n{sweep_table}\nwarm = false\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    for name in ("light.py", "heavy.py"):
+        (elsewhere / name).write_text("raise SystemExit('the wrong file ran')\n")
+    return project, sweep, elsewhere
+
+
+@pytest.mark.parametrize(
+    "table",
+    [
+        'grid = { model_factory = ["light.py:build", "heavy.py:build"] }',
+        'cases = [{ model_factory = "light.py:build" }, { model_factory = "heavy.py:build" }]',
+    ],
+)
+def test_model_factories_of_a_sweep_grid_or_cases_are_read_beside_the_sweep_file(
+    tmp_path, capsys, monkeypatch, table
+):
+    import pandas as pd
+
+    project, sweep, elsewhere = _sweep_project(tmp_path, table)
+    monkeypatch.chdir(elsewhere)
+    out = tmp_path / "r.parquet"
+    argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress", "--json"]
+    assert main(argv) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    df = pd.read_parquet(out).set_index("input.model_factory")
+    assert sorted(df.index) == ["heavy.py:build", "light.py:build"]  # as written in the file
+    assert df["ok"].all()
+    # each case is the design optimize gives for a config naming that model file
+    for name in ("light", "heavy"):
+        cfg = project / f"{name}.toml"
+        cfg.write_text(f'model_factory = "{name}.py:build"\n')
+        argv = ["optimize", "--config", str(cfg), "--json", "--no-plots"]
+        assert main([*argv, "--out", str(tmp_path / "o")]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        row = df.loc[f"{name}.py:build"]
+        assert row["objective"] == pytest.approx(doc["solver"]["objective"], rel=1e-8)
+        for p, v in doc["params"].items():
+            assert row[f"param.{p}"] == pytest.approx(v, rel=1e-6)
+    light, heavy = df.loc["light.py:build"], df.loc["heavy.py:build"]
+    assert abs(light["objective"] - heavy["objective"]) > 1e-3  # two models, not one twice
+
+
+def test_a_missing_model_file_of_a_sweep_case_exits_2_naming_the_case(tmp_path, capsys):
+    _project, sweep, _elsewhere = _sweep_project(
+        tmp_path, 'grid = { model_factory = ["light.py:build", "gone.py:build"] }'
+    )
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", str(sweep), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "sweep case 1 (model_factory=gone.py:build)" in err and ": model_factory" in err
+    assert f"model file not found: {sweep.parent.resolve() / 'gone.py'}" in err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_sweeps_without_a_relative_model_file_keep_their_case_ids(tmp_path, capsys, monkeypatch):
+    """The case id is the hash of the case's config as before: a sweep recorded earlier is
+    skipped, not run again."""
+    import hashlib
+    import tomllib
+
+    import pandas as pd
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(
+        'model_factory = "templatedesign.models.resonator:resonator"\n'
+        '[sweep]\ngrid = { "model.m" = [10.0, 12.0] }\n'
+        'cases = [{ model_factory = "templatedesign.models.resonator:resonator" }]\n'
+        "warm = false\n"
+    )
+    base = tomllib.loads(sweep.read_text())
+    del base["sweep"]
+    expected = set()
+    for m in (10.0, 12.0):  # the old recipe, written out: sha256 of the sorted JSON
+        raw = {**base, "model": {"m": m}}
+        text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=str)
+        expected.add(hashlib.sha256(text.encode()).hexdigest()[:16])
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "r.parquet"
+    argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-progress", "--json"]
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["ran"] == 2
+    assert set(pd.read_parquet(out)["case_id"]) == expected
+    assert main(argv) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert (again["ran"], again["skipped"]) == (0, 2)

@@ -59,6 +59,7 @@ __all__ = [
     "apply_overrides",
     "set_dotted",
     "build",
+    "factory_beside",
     "check",
     "flatten_dotted",
     "formulation_record",
@@ -132,12 +133,34 @@ def load_config(
 def _factory_beside(raw: dict[str, Any], config: Path) -> dict[str, Any]:
     """``raw`` with a relative ``model_factory`` file path made absolute against ``config``'s
     folder (module paths, absolute and ``~`` paths are kept)."""
-    spec = raw.get("model_factory")
+    if "model_factory" in raw:
+        raw["model_factory"] = factory_beside(raw["model_factory"], config.resolve().parent)
+    return raw
+
+
+def factory_beside(spec: Any, folder: str | Path) -> Any:
+    """A ``model_factory`` value with a relative file path made absolute against ``folder``.
+
+    ``"path/to/file.py:function"`` becomes ``"FOLDER/path/to/file.py:function"``; a module path
+    (``"package.module:function"``), an absolute or ``~`` path and a value that is not such a
+    string are returned as given (they are checked where the factory is loaded).
+
+    Parameters
+    ----------
+    spec : object
+        The ``model_factory`` value as written.
+    folder : str or Path
+        The folder of the file that gave it (a config or sweep file).
+
+    Returns
+    -------
+    object
+    """
     if isinstance(spec, str) and ":" in spec:
         target, name = spec.rsplit(":", 1)
         if target.endswith(".py") and not Path(target).expanduser().is_absolute():
-            raw["model_factory"] = f"{(config.resolve().parent / target).as_posix()}:{name}"
-    return raw
+            return f"{(Path(folder).resolve() / target).as_posix()}:{name}"
+    return spec
 
 
 def load(

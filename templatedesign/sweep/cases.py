@@ -14,7 +14,9 @@ A sweep file is an ``optimize`` config (``preset``, ``[constraints]``, ``[weight
 
 ``grid`` is the Cartesian product over dotted config keys (the last key varies fastest);
 ``cases`` is an explicit list. Given both, every explicit case is combined with every grid point.
-Each case is the base config with its entries set, validated before anything runs.
+Each case is the base config with its entries set, validated before anything runs. A relative
+``model_factory = "file.py:function"`` is read from the sweep file's folder wherever it is
+given (top level, grid values, explicit cases), not from the folder the sweep runs in.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config.files import check, load_config
+from ..config.files import check, factory_beside, load_config
 from ..config.points import check_scenario_count, scenario_count
 from ..config.schema import validate
 from ..design.dotted import flatten_dotted, set_dotted
@@ -137,6 +139,7 @@ def expand_cases(
     cases: Sequence[Mapping[str, Any]] | None = None,
     source: str = "sweep",
     max_cases: int | None = None,
+    folder: str | Path | None = None,
 ) -> list[Case]:
     """The cases of a grid and/or an explicit list over ``base``, each validated.
 
@@ -153,6 +156,12 @@ def expand_cases(
     max_cases : int, optional
         Most cases expanded without ``--yes`` (default :data:`MAX_CASES`); counted before the
         grid's product is made.
+    folder : str or Path, optional
+        The folder of the sweep file: a relative ``model_factory = "file.py:function"`` in a
+        grid or an explicit case is read from there, as the top-level one
+        (:func:`~templatedesign.config.files.load_config`), not from the working folder. The
+        case's ``inputs`` keep the value as written; its ``raw`` (and so its id) hold the
+        resolved path. Without ``folder``, such paths are left as given.
 
     Returns
     -------
@@ -202,6 +211,8 @@ def expand_cases(
             raw.pop("sweep", None)
             where = f"{source}: sweep case {len(out)} ({_describe(inputs)})"
             for key, value in inputs.items():
+                if key == "model_factory" and folder is not None:
+                    value = factory_beside(value, folder)
                 set_dotted(raw, key, value, where=where)
             n = scenario_count(raw.get("robust"))
             if n not in scenarios_checked:
@@ -317,6 +328,13 @@ def load_sweep_file(path: str | Path, sets: Sequence[str] = ()) -> SweepFile:
             where=f"{source}: sweep.max_cases",
             fix=f"write e.g. max_cases = {2 * MAX_CASES} (default {MAX_CASES})",
         )
-    expanded = expand_cases(base, grid=grid, cases=cases, source=source, max_cases=max_cases)
+    expanded = expand_cases(
+        base,
+        grid=grid,
+        cases=cases,
+        source=source,
+        max_cases=max_cases,
+        folder=Path(path).resolve().parent,
+    )
     keys = list(dict.fromkeys(k for c in expanded for k in c.inputs))
     return SweepFile(base, expanded, warm=warm, chunk=chunk, source=source, keys=keys, batch=batch)

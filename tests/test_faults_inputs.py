@@ -663,3 +663,40 @@ def test_sweep_bad_chunk_retry_and_a_damaged_row(tmp_path, run):
         db.execute("UPDATE results SET row = 'not json{' WHERE case_id = ?", (cid,))
         db.execute("UPDATE meta SET value = CAST(value AS INTEGER) + 1 WHERE key = 'changes'")
     _bad(run("sweep", "--summary", out), cid, "damaged", "DELETE FROM results")
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["--out", "o", "--ipopt-output", "x.log"], ["--ipopt-output", "not a file under the --out"]),
+        (["--out", "o", "--ipopt-output", "o/../x.log"], ["not a file under the --out folder o"]),
+        (["--out", "o", "--ipopt-output", "o"], ["not a file under the --out folder o"]),
+        (["--ipopt-output", "{elsewhere}/x.log"], ["not a file under the working folder"]),
+        (["--ipopt-output", "../x.log"], ["not a file under the working folder"]),
+        (["--ipopt-output", "link/x.log"], ["not a file under the working folder"]),
+        (["--ipopt-output", "a\nprint_user_options yes"], ["--ipopt-output", "line break"]),
+        (["--ipopt-output", "x\u0000.log"], ["--ipopt-output", "control character"]),
+        (["--ipopt-output", "sub"], ["--ipopt-output", "is a folder"]),
+        (["--ipopt-output", ""], ["--ipopt-output", "empty file name"]),
+    ],
+)  # fmt: skip
+def test_ipopt_output_outside_the_run_folder_exits_2(tmp_path, monkeypatch, run, args, needles):
+    work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
+    (work / "sub").mkdir(parents=True)
+    elsewhere.mkdir()
+    (work / "link").symlink_to(elsewhere)  # a link out of the folder leads out of it
+    monkeypatch.chdir(work)
+    before = sorted(tmp_path.rglob("*"))
+    args = [a.replace("{elsewhere}", str(elsewhere)) for a in args]
+    _bad(run("optimize", "--preset", "resonator", "--no-plots", *args), *needles)
+    assert sorted(tmp_path.rglob("*")) == before  # refused before anything was written
+
+
+def test_a_sweep_case_naming_a_missing_model_file_exits_2(tmp_path, run):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[sweep]\ncases = [{ model_factory = "nowhere.py:build" }]\n')
+    _bad(
+        run("sweep", sweep, "--out", tmp_path / "r.parquet"),
+        "sweep case 0 (model_factory=nowhere.py:build): model_factory",
+        f"model file not found: {tmp_path.resolve() / 'nowhere.py'}",
+    )

@@ -224,3 +224,48 @@ def test_sweeps_without_a_relative_model_file_keep_their_case_ids(tmp_path, caps
     assert main(argv) == 0
     again = json.loads(capsys.readouterr().out)
     assert (again["ran"], again["skipped"]) == (0, 2)
+
+
+def _files(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+
+
+def test_ipopt_output_holds_ipopts_log_of_the_solve(tmp_path, capsys, monkeypatch):
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["optimize", "--preset", "resonator", "--backend", "ipopt", "--json", "--no-plots"]
+    assert main([*argv, "--out", "plain"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main([*argv, "--out", "o", "--ipopt-output", "o/logs/ipopt.log"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    log = tmp_path / "o" / "logs" / "ipopt.log"
+    assert doc["ipopt_output"] == str(log)
+    assert _files(tmp_path) == {"o/logs/ipopt.log"}  # nothing written anywhere else
+    text = log.read_text()
+    assert "iter    objective    inf_pr" in text and "EXIT: Optimal Solution Found." in text
+    # the design solve's own lines: its iteration count and objective, as the result has them
+    iterations = [int(n) for n in re.findall(r"Number of Iterations\.+: (\d+)", text)]
+    assert doc["solver"]["iterations"] in iterations
+    objectives = [float(v) for v in re.findall(r"Objective\.+:\s+\S+\s+(\S+)", text)]
+    assert any(v == pytest.approx(doc["solver"]["objective"], rel=1e-12) for v in objectives)
+    # the log changes nothing of the solve
+    assert doc["solver"]["objective"] == plain["solver"]["objective"]
+    assert doc["params"] == plain["params"]
+    # a second run empties the file first
+    assert main([*argv, "--out", "o", "--ipopt-output", "o/logs/ipopt.log"]) == 0
+    capsys.readouterr()
+    assert log.read_text().count("This is Ipopt version") == text.count("This is Ipopt version")
+
+
+def test_ipopt_output_says_so_when_the_reduced_path_solved(tmp_path, capsys, monkeypatch):
+    from templatedesign.cli.ipopt_output import REDUCED_NOTE
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["optimize", "--preset", "sdab", "--json", "--no-plots", "--ipopt-output", "ipopt.log"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["solver"]["backend"] == "reduced"  # the default auto: the reduced path solved
+    text = (tmp_path / "ipopt.log").read_text()
+    assert text.endswith(REDUCED_NOTE) and text.count(REDUCED_NOTE) == 1
+    assert _files(tmp_path) == {"ipopt.log"}

@@ -20,6 +20,8 @@ EXAMPLES: dict[str, list[tuple[str, str]]] = {
          "a config with one entry changed"),
         ("templatedesign optimize --preset sdab --out D --report --animate",
          "D/report.html and D/motion.gif"),
+        ("templatedesign optimize --preset sdab --backend ipopt --out D --ipopt-output D/ipopt.log",
+         "IPOPT's own log of the solve in D/ipopt.log"),
     ],
     "simulate": [
         ("templatedesign simulate --preset sdab", "the steady cycle of the preset's design"),
@@ -64,7 +66,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
                            "wait_workers", "retry", "force_unlock", "max_iterations",
                            "yes"),
     "output": ("json", "out", "no_plots", "trajectory", "report", "animate", "csv",
-               "no_progress"),
+               "no_progress", "ipopt_output"),
     "summary of a results file": ("summary", "top", "sort", "descending", "columns"),
 }  # fmt: skip
 

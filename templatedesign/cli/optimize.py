@@ -23,6 +23,8 @@ from .common import (
     with_record,
 )
 from .formatting import fmt_number as _fmt
+from .ipopt_output import GivenOut, add_ipopt_output_option, check_ipopt_output, ipopt_output
+from .ipopt_output import record_of as _log_record
 from .outputs import add_animate_option, add_report_option, design_outputs
 from .tables import print_design_table, progress_bar
 
@@ -39,7 +41,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     add_config_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    p.add_argument("--out", default="templatedesign-out", metavar="DIR", help="figure folder")
+    p.add_argument(
+        "--out",
+        default="templatedesign-out",
+        metavar="DIR",
+        action=GivenOut,
+        help="figure folder",
+    )
     p.add_argument("--no-plots", action="store_true", help="do not write figures")
     p.add_argument("--hessian", choices=list(HESSIANS), help="Hessian of IPOPT")
     p.add_argument(
@@ -55,6 +63,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="with --json: add the predicted cycle (time [ms], q and dq per coordinate, the "
         "actuator force u per actuator [mN]) as 'trajectory', e.g. to drive your own simulation",
     )
+    add_ipopt_output_option(p)
     add_report_option(p)
     add_animate_option(p)
     p.set_defaults(func=run)
@@ -137,16 +146,18 @@ def run(args) -> int:
         extra["solver.starts"] = args.starts
     if not args.no_plots or getattr(args, "report", False) or getattr(args, "animate", False):
         check_output_folder(args.out, "--out")  # before the work, not after it
+    log = check_ipopt_output(args.ipopt_output, args.out if args.out_given else None)
     built = config_from_args(args, extra)
     cfg, model = built.config, built.model
     if built.points or built.scenarios:
-        return _run_points(args, built)
+        return _run_points(args, built, log)
     t_built = time.perf_counter()
     bar = cfg.solver.starts > 1 and not args.json
-    with stdout_to_stderr(args.json):  # IPOPT's own log never on the JSON stdout
+    with stdout_to_stderr(args.json), ipopt_output(log) as solved_by:  # not on JSON stdout
         problem = built.problem()
         with progress_bar(cfg.solver.starts, "multi-start", enabled=bar) as advance:
             result = built.solve(problem, on_start=lambda done, total: advance())
+        solved_by(result.solver.backend)
     t_solved = time.perf_counter()
     requested = problem.requested(built.spec)
     figures: list[str] = []
@@ -160,6 +171,7 @@ def run(args) -> int:
                 file=sys.stderr,
             )
     record: dict[str, Any] = {"model": model.name, "formulation": formulation_record(built)}
+    record.update(_log_record(log))
     record["requested"] = {
         k: v for k, v in requested.items() if isinstance(v, (int, float, dict)) and k != "outputs"
     }
@@ -192,7 +204,7 @@ def run(args) -> int:
     return 0 if result.ok else 1
 
 
-def _run_points(args, built) -> int:
+def _run_points(args, built, log=None) -> int:
     """``optimize`` of a config with ``[[operating_points]]``: one hardware, several points."""
     from ..errors import ConfigError
 
@@ -203,7 +215,7 @@ def _run_points(args, built) -> int:
             fix="drop --report/--animate, or run one point at a time",
         )
     model = built.model
-    with stdout_to_stderr(args.json):
+    with stdout_to_stderr(args.json), ipopt_output(log):
         res = built.solve_points(built.problem())
     figures: list[str] = []
     if not args.no_plots:
@@ -219,7 +231,7 @@ def _run_points(args, built) -> int:
         ]
         res = replace(res, points=points)
     shown = res.warnings
-    res = with_record(res, {"model": model.name, "figures": figures})
+    res = with_record(res, {"model": model.name, "figures": figures, **_log_record(log)})
     if args.json:
         print_warnings("optimize", shown)
         print_result_json(res)

@@ -2,13 +2,17 @@
 
 :func:`ipopt_solver` builds ``casadi.nlpsol(..., "ipopt", ...)`` (cold, or with IPOPT's
 warm-start settings), :func:`ipopt_run` calls one and returns a :class:`~.run.SolverRun`, and
-:class:`IpoptBackend` is the ``"ipopt"`` backend of the design NLP.
+:class:`IpoptBackend` is the ``"ipopt"`` backend of the design NLP. Within :func:`ipopt_log`,
+the solvers built write IPOPT's own log to a file (``optimize --ipopt-output FILE``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -16,7 +20,7 @@ import numpy as np
 
 from .run import SolverRun, WarmStart, converged
 
-__all__ = ["IpoptBackend", "WARM_OPTIONS", "ipopt_run", "ipopt_solver"]
+__all__ = ["IpoptBackend", "WARM_OPTIONS", "ipopt_log", "ipopt_run", "ipopt_solver"]
 
 #: IPOPT settings of a warm start from a neighbouring solution and its multipliers: start close to
 #: its central path, with a small barrier parameter and small pushes off the bounds (6 iterations
@@ -28,6 +32,37 @@ WARM_OPTIONS: dict[str, Any] = {
     "ipopt.warm_start_bound_push": 1e-5,
     "ipopt.warm_start_mult_bound_push": 1e-5,
 }
+
+#: The file IPOPT's log goes to, for the solvers built within :func:`ipopt_log` (else None).
+_LOG_FILE: contextvars.ContextVar[str | None] = contextvars.ContextVar("ipopt_log", default=None)
+
+#: IPOPT's print level in the log file: its default (the iteration table and the final
+#: statistics), whatever ``print_level`` the terminal gets.
+LOG_PRINT_LEVEL = 5
+
+
+@contextlib.contextmanager
+def ipopt_log(path: str | Path | None) -> Iterator[None]:
+    """Send IPOPT's own log to ``path``, for the IPOPT solvers built within this block.
+
+    Each solver built (:func:`ipopt_solver`) appends its solves' log (IPOPT's ``output_file``
+    at ``file_print_level`` :data:`LOG_PRINT_LEVEL`, ``file_append = "yes"``, so that a warm
+    solver built later does not truncate what the cold one wrote) for as long as it lives; the
+    caller chooses (and checks) the file and empties it first. ``path`` None: no log.
+
+    This is the one way to get IPOPT's log in a file: a config may not set ``output_file``
+    (:data:`~templatedesign.solvers.ipopt_options.REFUSED_OPTIONS`).
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The log file (its folder must exist).
+    """
+    token = _LOG_FILE.set(None if path is None else str(path))
+    try:
+        yield
+    finally:
+        _LOG_FILE.reset(token)
 
 
 def ipopt_solver(
@@ -61,9 +96,15 @@ def ipopt_solver(
     Notes
     -----
     IPOPT reads no options file (``option_file_name`` is empty unless ``options`` name one): a
-    stray ``ipopt.opt`` in the working folder would otherwise change the solve silently.
+    stray ``ipopt.opt`` in the working folder would otherwise change the solve silently. It
+    writes a log file only when built within :func:`ipopt_log`.
     """
     opts = {"ipopt.option_file_name": "", **options}
+    log = _LOG_FILE.get()
+    if log is not None:
+        opts["ipopt.output_file"] = log
+        opts["ipopt.file_print_level"] = LOG_PRINT_LEVEL
+        opts["ipopt.file_append"] = "yes"
     for k, v in (warm or {}).items():
         if warm_overrides or k == "ipopt.warm_start_init_point":
             opts[k] = v

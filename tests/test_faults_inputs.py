@@ -692,11 +692,19 @@ def test_ipopt_output_outside_the_run_folder_exits_2(tmp_path, monkeypatch, run,
     assert sorted(tmp_path.rglob("*")) == before  # refused before anything was written
 
 
-def test_a_sweep_case_naming_a_missing_model_file_exits_2(tmp_path, run):
-    sweep = tmp_path / "s.toml"
-    sweep.write_text('[sweep]\ncases = [{ model_factory = "nowhere.py:build" }]\n')
-    _bad(
-        run("sweep", sweep, "--out", tmp_path / "r.parquet"),
-        "sweep case 0 (model_factory=nowhere.py:build): model_factory",
-        f"model file not found: {tmp_path.resolve() / 'nowhere.py'}",
-    )
+@pytest.mark.parametrize(
+    "table",
+    ['cases = [{ model_factory = "nowhere.py:build" }]',
+     'grid = { model_factory = ["templatedesign.models.resonator:resonator", "nowhere.py:build"] }'],
+)  # fmt: skip
+def test_a_sweep_case_naming_a_missing_model_file_exits_2(tmp_path, monkeypatch, run, table):
+    (tmp_path / "sweeps").mkdir()
+    sweep = tmp_path / "sweeps" / "s.toml"
+    sweep.write_text(f"[sweep]\n{table}\n")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "nowhere.py").write_text("raise SystemExit('the wrong file ran')\n")
+    case = 0 if table.startswith("cases") else 1
+    res = run("sweep", sweep, "--out", tmp_path / "r.parquet")
+    _bad(res, f"sweep case {case} (model_factory=nowhere.py:build): model_factory",
+         f"model file not found: {tmp_path.resolve() / 'sweeps' / 'nowhere.py'}")  # fmt: skip
+    assert not (tmp_path / "r.parquet").exists()

@@ -181,18 +181,6 @@ def test_model_factories_of_a_sweep_grid_or_cases_are_read_beside_the_sweep_file
     assert abs(light["objective"] - heavy["objective"]) > 1e-3  # two models, not one twice
 
 
-def test_a_missing_model_file_of_a_sweep_case_exits_2_naming_the_case(tmp_path, capsys):
-    _project, sweep, _elsewhere = _sweep_project(
-        tmp_path, 'grid = { model_factory = ["light.py:build", "gone.py:build"] }'
-    )
-    out = tmp_path / "r.parquet"
-    assert main(["sweep", str(sweep), "--out", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert "sweep case 1 (model_factory=gone.py:build)" in err and ": model_factory" in err
-    assert f"model file not found: {sweep.parent.resolve() / 'gone.py'}" in err
-    assert "Traceback" not in err and not out.exists()
-
-
 def test_sweeps_without_a_relative_model_file_keep_their_case_ids(tmp_path, capsys, monkeypatch):
     """The case id is the hash of the case's config as before: a sweep recorded earlier is
     skipped, not run again."""

@@ -663,3 +663,48 @@ def test_sweep_bad_chunk_retry_and_a_damaged_row(tmp_path, run):
         db.execute("UPDATE results SET row = 'not json{' WHERE case_id = ?", (cid,))
         db.execute("UPDATE meta SET value = CAST(value AS INTEGER) + 1 WHERE key = 'changes'")
     _bad(run("sweep", "--summary", out), cid, "damaged", "DELETE FROM results")
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["--out", "o", "--ipopt-output", "x.log"], ["--ipopt-output", "not a file under the --out"]),
+        (["--out", "o", "--ipopt-output", "o/../x.log"], ["not a file under the --out folder o"]),
+        (["--out", "o", "--ipopt-output", "o"], ["not a file under the --out folder o"]),
+        (["--ipopt-output", "{elsewhere}/x.log"], ["not a file under the working folder"]),
+        (["--ipopt-output", "../x.log"], ["not a file under the working folder"]),
+        (["--ipopt-output", "link/x.log"], ["not a file under the working folder"]),
+        (["--ipopt-output", "a\nprint_user_options yes"], ["--ipopt-output", "line break"]),
+        (["--ipopt-output", "x\u0000.log"], ["--ipopt-output", "control character"]),
+        (["--ipopt-output", "sub"], ["--ipopt-output", "is a folder"]),
+        (["--ipopt-output", ""], ["--ipopt-output", "empty file name"]),
+    ],
+)  # fmt: skip
+def test_ipopt_output_outside_the_run_folder_exits_2(tmp_path, monkeypatch, run, args, needles):
+    work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
+    (work / "sub").mkdir(parents=True)
+    elsewhere.mkdir()
+    (work / "link").symlink_to(elsewhere)  # a link out of the folder leads out of it
+    monkeypatch.chdir(work)
+    before = sorted(tmp_path.rglob("*"))
+    args = [a.replace("{elsewhere}", str(elsewhere)) for a in args]
+    _bad(run("optimize", "--preset", "resonator", "--no-plots", *args), *needles)
+    assert sorted(tmp_path.rglob("*")) == before  # refused before anything was written
+
+
+@pytest.mark.parametrize(
+    "table",
+    ['cases = [{ model_factory = "nowhere.py:build" }]',
+     'grid = { model_factory = ["templatedesign.models.resonator:resonator", "nowhere.py:build"] }'],
+)  # fmt: skip
+def test_a_sweep_case_naming_a_missing_model_file_exits_2(tmp_path, monkeypatch, run, table):
+    (tmp_path / "sweeps").mkdir()
+    sweep = tmp_path / "sweeps" / "s.toml"
+    sweep.write_text(f"[sweep]\n{table}\n")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "nowhere.py").write_text("raise SystemExit('the wrong file ran')\n")
+    case = 0 if table.startswith("cases") else 1
+    res = run("sweep", sweep, "--out", tmp_path / "r.parquet")
+    _bad(res, f"sweep case {case} (model_factory=nowhere.py:build): model_factory",
+         f"model file not found: {tmp_path.resolve() / 'sweeps' / 'nowhere.py'}")  # fmt: skip
+    assert not (tmp_path / "r.parquet").exists()

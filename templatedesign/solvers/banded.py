@@ -8,8 +8,9 @@ banded LU (``dgbtrf``) and adds the corners by the Sherman-Morrison-Woodbury for
 factorisation and a solve cost O(N) instead of a dense LU's O(N^3).
 
 A singular matrix is refused with :class:`SingularBandError` (a zero pivot of the band LU, or a
-reciprocal condition number of the band or of the Woodbury capacitance matrix below
-:data:`RCOND_MIN`), never answered with a solution made of round-off.
+pivot of the band's or of the Woodbury capacitance matrix's LU so small that the reciprocal
+condition number is certainly below :data:`RCOND_MIN`: :func:`pivots_regular`), never answered
+with a solution made of round-off.
 """
 
 from __future__ import annotations
@@ -17,14 +18,46 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["CyclicBanded", "RCOND_MIN", "SingularBandError"]
+__all__ = ["CyclicBanded", "RCOND_MIN", "SingularBandError", "pivots_regular"]
 
-#: Smallest reciprocal condition number (1-norm estimate) of a factorisation that is used.
+#: Smallest reciprocal condition number (1-norm) of a factorisation that is used, as certified
+#: by its pivots (:func:`pivots_regular`).
 RCOND_MIN = 1e-14
 
 
 class SingularBandError(np.linalg.LinAlgError):
     """The cyclic banded matrix is singular (to working precision)."""
+
+
+def pivots_regular(u_diag: np.ndarray, kl: int, anorm) -> np.ndarray:
+    """Whether an LU with partial pivoting (diagonal of U ``u_diag`` [..., n], at most ``kl``
+    multipliers per column) has a reciprocal condition number that can reach :data:`RCOND_MIN`.
+
+    With partial pivoting the multipliers are at most 1 in magnitude, so ``||L||_1 <= kl + 1``
+    and ``||A^-1||_1 >= ||U^-1||_1 / ||L||_1 >= 1 / ((kl + 1) min |u_ii|)``: the reciprocal
+    condition number ``1 / (||A||_1 ||A^-1||_1)`` is at most ``(kl + 1) min |u_ii| / ||A||_1``.
+    Where this bound is below :data:`RCOND_MIN` the matrix is certainly that ill-conditioned
+    (a zero or round-off pivot); the bound costs one pass over the pivots where LAPACK's
+    estimate (``dgbcon``) costs two solves. A matrix that passes may still be ill-conditioned
+    (pivots of moderate size that cancel): Newton's line search and the interior point's
+    checks of finite steps see its consequences.
+
+    Parameters
+    ----------
+    u_diag : ndarray
+        Diagonals of U (a leading batch axis allowed).
+    kl : int
+        Subdiagonals of L (the band's lower bandwidth; ``n - 1`` for a dense n x n matrix).
+    anorm : float or ndarray
+        1-norms of the matrices (one per leading index).
+
+    Returns
+    -------
+    bool or ndarray of bool
+        True where the bound reaches :data:`RCOND_MIN` (and everything is finite).
+    """
+    umin = np.abs(u_diag).min(axis=-1)
+    return (kl + 1) * umin >= RCOND_MIN * np.asarray(anorm)
 
 
 class CyclicBanded:
@@ -107,11 +140,10 @@ class CyclicBanded:
                 f"the cyclic banded matrix ({self.size} x {self.size}) is singular: zero pivot "
                 f"in column {info} of its band LU"
             )
-        rcond, _ = lapack.dgbcon(self.kl, self.ku, lub, piv, anorm)
-        if not rcond >= RCOND_MIN:
+        if not pivots_regular(lub[self.kl + self.ku], self.kl, anorm):
             raise SingularBandError(
                 f"the cyclic banded matrix ({self.size} x {self.size}) is singular to working "
-                f"precision: reciprocal condition number of its band {rcond:.3g} < {RCOND_MIN:g}"
+                f"precision: a pivot of its band LU is below {RCOND_MIN:g} of its norm"
             )
         n = self.n
         tr = np.zeros(n * n)
@@ -141,12 +173,13 @@ class _Factor:
         """Store Y = A_band^-1 U and the inverse capacitance (I + V' Y)^-1 (Woodbury)."""
         cap = np.eye(2 * self.p.n) + self._vt(Y, trans)
         lu, piv, info = lapack.dgetrf(cap)
-        rcond = lapack.dgecon(lu, float(np.abs(cap).sum(axis=0).max()))[0] if info == 0 else 0.0
-        if not rcond >= RCOND_MIN:  # det A = det A_band det(cap): A is singular
+        anorm = float(np.abs(cap).sum(axis=0).max())
+        if info != 0 or not pivots_regular(np.diagonal(lu), cap.shape[0] - 1, anorm):
+            # det A = det A_band det(cap): A is singular
             raise SingularBandError(
                 f"the cyclic banded matrix ({self.p.size} x {self.p.size}) is singular to "
-                f"working precision: its corners make it so (reciprocal condition number of "
-                f"the capacitance matrix {rcond:.3g} < {RCOND_MIN:g})"
+                f"working precision: its corners make it so (a pivot of the capacitance "
+                f"matrix's LU is below {RCOND_MIN:g} of its norm)"
             )
         self._corr[trans] = (Y, lapack.dgetri(lu, piv)[0])
 

@@ -2,12 +2,13 @@
 pattern (the passive rows' Jacobians of a batch of designs).
 
 :class:`BandFactors` holds one factorisation per design (rows of its arrays) and factorises,
-solves and copies them for any subset of the designs. The band LU, its condition estimate, the
-band solves and the Woodbury capacitance of each matrix are LAPACK's (``dgbtrf``, ``dgbcon``,
-``dgbtrs``, ``dgetrf``, ``dgecon``, ``dgetri``), called with the same arguments as
-:class:`~templatedesign.solvers.banded.CyclicBanded` calls them, so every factorisation, every
-refusal of a singular matrix and every solve is the unbatched one's; what is vectorised over the
-batch is the assembly of the band storage, the checks and the corner (Woodbury) corrections.
+solves and copies them for any subset of the designs. The band LU, the band solves and the
+Woodbury capacitance of each matrix are LAPACK's (``dgbtrf``, ``dgbtrs``, ``dgetrf``,
+``dgetri``), called with the same arguments as
+:class:`~templatedesign.solvers.banded.CyclicBanded` calls them, and the refusal of a singular
+matrix is the same pivot test (:func:`~.banded.pivots_regular`), so every factorisation, every
+refusal and every solve is the unbatched one's; what is vectorised over the batch is the
+assembly of the band storage, the pivot tests and the corner (Woodbury) corrections.
 
 Measured against a dense batched LU of the N x N matrices (``numpy.linalg.solve`` on the stack):
 for the SDAB's 80 x 80 Jacobian the dense solve costs 65-120 us per design on this machine, the
@@ -19,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-from .banded import RCOND_MIN, CyclicBanded
+from .banded import CyclicBanded, pivots_regular
 
 __all__ = ["BandFactors"]
 
@@ -64,20 +65,15 @@ class BandFactors:
         ab.reshape(k, -1)[:, p._band_pos] = values[:, p._band_k]
         finite = np.isfinite(ab).all(axis=(1, 2))
         anorm = np.abs(ab).sum(axis=1).max(axis=1)
-        good = np.zeros(k, bool)
-        for j in range(k):
-            if not finite[j]:
-                continue
-            lub, piv, info = lapack.dgbtrf(ab[j], p.kl, p.ku)
-            if info != 0 or anorm[j] == 0.0:
-                continue
-            rcond, _ = lapack.dgbcon(p.kl, p.ku, lub, piv, anorm[j])
-            if not rcond >= RCOND_MIN:
-                continue
+        good = finite & (anorm != 0.0)
+        for j in np.flatnonzero(good):
             i = rows[j]
-            self.lub[i], self.piv[i] = lub, piv
-            self.Yt[0, i] = lapack.dgbtrs(lub, p.kl, p.ku, p._U, piv, trans=0)[0].T
-            good[j] = True
+            self.lub[i], self.piv[i], info = lapack.dgbtrf(ab[j], p.kl, p.ku)
+            good[j] = info == 0
+        g = rows[good]
+        good[good] = pivots_regular(self.lub[g, p.kl + p.ku], p.kl, anorm[good])
+        for i in rows[good]:
+            self.Yt[0, i] = lapack.dgbtrs(self.lub[i], p.kl, p.ku, p._U, self.piv[i], trans=0)[0].T
         n = p.n
         tr = np.zeros((k, n * n))
         tr[:, p._tr_pos] = values[:, p._tr_k]
@@ -107,11 +103,11 @@ class BandFactors:
         """The inverse capacitance (I + V' Y)^-1 of designs ``rows``; False where singular."""
         n2 = 2 * self.p.n
         cap = np.eye(n2) + self._vt(rows, self.Yt[t, rows].transpose(0, 2, 1), t)
+        anorm = np.abs(cap).sum(axis=1).max(axis=1)
         good = np.zeros(rows.size, bool)
         for j, i in enumerate(rows):
             lu, piv, info = lapack.dgetrf(cap[j])
-            rcond = lapack.dgecon(lu, float(np.abs(cap[j]).sum(axis=0).max()))[0] if not info else 0
-            if rcond >= RCOND_MIN:
+            if info == 0 and pivots_regular(np.diagonal(lu), n2 - 1, anorm[j]):
                 self.cap_inv_t[t, i] = lapack.dgetri(lu, piv)[0].T
                 good[j] = True
         self.has[t, rows[good]] = True

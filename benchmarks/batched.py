@@ -149,7 +149,7 @@ def profile_batched(preps, space, fallback, B: int = 64) -> dict:
 
     reduced_batch._Mapped.__call__ = call
     reduced_batch.ReducedSpaceBatch.hessian = hess
-    originals = {n: wrap(space, n, n) for n in ("point", "hessian", "_newton")}
+    originals = {n: wrap(space, n, n) for n in ("point", "hessian", "multipliers", "_newton")}
     orig_factor = reduced_batch.BandFactors.factor
     orig_solve = reduced_batch.BandFactors.solve
 
@@ -187,7 +187,8 @@ def profile_batched(preps, space, fallback, B: int = 64) -> dict:
     ev = {k[len("eval_") :]: v / n for k, v in acc.items() if k.startswith("eval_")}
     ev_sum = sum(ev.values())
     newton = (acc["_newton"] - acc.get("eval_ua", 0.0)) / n
-    deriv = (acc["point"] + acc["hessian"] - acc["_newton"]) / n - (ev_sum - ev.get("ua", 0.0))
+    in_space = acc["point"] + acc["hessian"] + acc.get("multipliers", 0.0)
+    deriv = (in_space - acc["_newton"]) / n - (ev_sum - ev.get("ua", 0.0))
     per = {
         "total": total / n,
         "evaluation": ev_sum,
@@ -195,7 +196,7 @@ def profile_batched(preps, space, fallback, B: int = 64) -> dict:
         "newton": newton,
         "band_factorisations_and_solves": acc.get("band", 0.0) / n,
         "reduced_derivatives": deriv,
-        "ipm": (total - acc["point"] - acc["hessian"]) / n,
+        "ipm": (total - in_space) / n,
     }
     iters = max(counts["iterations"], 1)
     return {

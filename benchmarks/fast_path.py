@@ -66,7 +66,8 @@ def profile_fast(problem, spec) -> dict:
         setattr(obj, name, timed)
         return f
 
-    originals = {n: wrap(space, n, n) for n in ("point", "values", "hessian", "_newton")}
+    names = ("point", "values", "hessian", "multipliers", "_newton")
+    originals = {n: wrap(space, n, n) for n in names}
     buffers = {n: getattr(space, n) for n in ("_ua", "_jac", "_grad", "_hess")}
     evals = {n: wrap(b, "_eval", "compiled" + n) for n, b in buffers.items()}
     try:
@@ -80,7 +81,7 @@ def profile_fast(problem, spec) -> dict:
             buffers[n]._eval = f
     compiled = {k[len("compiled_") :]: v for k, v in acc.items() if k.startswith("compiled")}
     c_sum = sum(compiled.values())
-    in_ipm = acc["point"] + acc["values"] + acc["hessian"]
+    in_ipm = acc["point"] + acc["values"] + acc["hessian"] + acc.get("multipliers", 0.0)
     solver = float(r.solver["time_s"])
     return {
         "total_s": total,

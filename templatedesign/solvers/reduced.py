@@ -349,14 +349,21 @@ class ReducedSpace:
         jc = np.vstack([self._Jr_now + self._Jd.matmat(Z), Z])
         return self._f, grad, c, jc
 
-    def hessian(self, lam_c: np.ndarray) -> np.ndarray:
-        """Exact reduced Hessian of ``f + lam_c' c`` (second-order adjoint)."""
+    def multipliers(self, lam_c: np.ndarray) -> np.ndarray:
+        """The full NLP's row multipliers at the current point for the reduced rows'
+        multipliers ``lam_c``: the underactuation rows' (:attr:`lam_ua`) from the adjoint system
+        ``A' lam = -(df/dDelta + sum mu dc/dDelta)``, the other rows' are ``lam_c``'s."""
         n_rest = self.rest.size
         mu_rest, mu_box = lam_c[:n_rest], lam_c[n_rest:]
         rhs = self._gradx[self.i_dy] + self._Jd.rmatvec(mu_rest) + mu_box
         self.lam_ua = -self._lu.solve(rhs, trans="T")[self._km_to_cm]
         lam_g = np.zeros(self.rest.size + self.ua.size)
         lam_g[self.rest], lam_g[self.ua] = mu_rest, self.lam_ua
+        return lam_g
+
+    def hessian(self, lam_c: np.ndarray) -> np.ndarray:
+        """Exact reduced Hessian of ``f + lam_c' c`` (second-order adjoint)."""
+        lam_g = self.multipliers(lam_c)
         (tnz,) = self._hess(self.x, self.theta, 1.0, lam_g)
         Zf = self._Zf
         Zf[self.i_dy] = self._Z
@@ -498,7 +505,7 @@ def solve_reduced(
         else:
             space.failure = failure or "unsolved"
     if res.success:
-        space.hessian(res.lam_c)  # the underactuation multipliers at the solution
+        space.multipliers(res.lam_c)  # the underactuation multipliers at the solution
     n_rest = space.rest.size
     lam_g = np.zeros(len(nlp.g_names))
     lam_g[space.rest], lam_g[space.ua] = res.lam_c[:n_rest], space.lam_ua

@@ -311,6 +311,25 @@ class ReducedSpaceBatch:
         a = np.flatnonzero(active)
         if not a.size:
             return out
+        lam_g, ok = self._multipliers(lam_c, a)
+        (tnz,) = self._hess(self.x[a], self.theta[a], 1.0, lam_g)
+        Zf = np.zeros((a.size, self.x.shape[1], self.n_r))
+        Zf[:, self.i_r, np.arange(self.n_r)] = 1.0
+        Zf[:, self.i_dy] = self.Z[a]
+        HZ = self._H.matmat(tnz, Zf)
+        out[a] = np.matmul(Zf.transpose(0, 2, 1), HZ)
+        out[a[~ok]] = np.nan
+        return out
+
+    def multipliers(self, lam_c: np.ndarray, active: np.ndarray) -> None:
+        """Set :attr:`lam_ua` of the active designs (``ReducedSpace.multipliers``: the adjoint
+        system, no Hessian evaluated); a design whose transpose solve fails is ``broken``."""
+        a = np.flatnonzero(active)
+        if a.size:
+            self._multipliers(lam_c, a)
+
+    def _multipliers(self, lam_c: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The full row multipliers [k x m] of designs ``a`` and where the adjoint solved."""
         n_rest = self.rest.size
         lam_c = np.asarray(lam_c, float)[a]
         mu_rest, mu_box = lam_c[:, :n_rest], lam_c[:, n_rest:]
@@ -322,14 +341,7 @@ class ReducedSpaceBatch:
         self.lam_ua[a] = lam_ua
         lam_g = np.zeros((a.size, self.rest.size + self.ua.size))
         lam_g[:, self.rest], lam_g[:, self.ua] = mu_rest, lam_ua
-        (tnz,) = self._hess(self.x[a], self.theta[a], 1.0, lam_g)
-        Zf = np.zeros((a.size, self.x.shape[1], self.n_r))
-        Zf[:, self.i_r, np.arange(self.n_r)] = 1.0
-        Zf[:, self.i_dy] = self.Z[a]
-        HZ = self._H.matmat(tnz, Zf)
-        out[a] = np.matmul(Zf.transpose(0, 2, 1), HZ)
-        out[a[~ok]] = np.nan
-        return out
+        return lam_g, ok
 
     # ------------------------------------------------------------------ inner solve
     def _newton(self, idx: np.ndarray, X: np.ndarray, step_tol: float | None = None) -> np.ndarray:
@@ -480,7 +492,7 @@ def _solve_chunk(space: ReducedSpaceBatch, X0, TH, bnds, options) -> list[Solver
     res = interior_point_batch(space, X0[:, space.i_r], lo, hi, lbc, ubc, options)
     success = np.array([r.success for r in res])
     if success.any():  # the underactuation multipliers at the solutions
-        space.hessian(np.array([r.lam_c for r in res]), success)
+        space.multipliers(np.array([r.lam_c for r in res]), success)
     n_rest = space.rest.size
     k = len(res)
     share = (time.perf_counter() - t0) / k

@@ -104,12 +104,13 @@ class BandFactors:
         n2 = 2 * self.p.n
         cap = np.eye(n2) + self._vt(rows, self.Yt[t, rows].transpose(0, 2, 1), t)
         anorm = np.abs(cap).sum(axis=1).max(axis=1)
-        good = np.zeros(rows.size, bool)
-        for j, i in enumerate(rows):
-            lu, piv, info = lapack.dgetrf(cap[j])
-            if info == 0 and pivots_regular(np.diagonal(lu), n2 - 1, anorm[j]):
-                self.cap_inv_t[t, i] = lapack.dgetri(lu, piv)[0].T
-                good[j] = True
+        lus = [lapack.dgetrf(c) for c in cap]
+        diag = np.array([np.diagonal(lu) for lu, _, _ in lus]).reshape(rows.size, n2)
+        good = np.array([info == 0 for _, _, info in lus], bool)
+        good &= pivots_regular(diag, n2 - 1, anorm)
+        for j in np.flatnonzero(good):
+            lu, piv, _ = lus[j]
+            self.cap_inv_t[t, rows[j]] = lapack.dgetri(lu, piv)[0].T
         self.has[t, rows[good]] = True
         return good
 

@@ -103,8 +103,11 @@ class _RowsBatch:
         )
 
     def jac(self, jc):
-        jx = np.broadcast_to(self.jx, (jc.shape[0], *self.jx.shape))
-        return np.concatenate([self.sgn[:, None] * jc[:, self.idx], jx], axis=1)
+        n = self.idx.size
+        out = np.empty((jc.shape[0], n + self.jx.shape[0], jc.shape[2]))
+        np.multiply(self.sgn[:, None], jc[:, self.idx], out=out[:, :n])
+        out[:, n:] = self.jx
+        return out
 
     def e(self, c, s):
         return self.eq_sgn * (c[:, self.eq] - self.eq_bnd[s]) - self.eq_shift[s]

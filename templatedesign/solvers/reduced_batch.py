@@ -76,15 +76,15 @@ class _Mapped:
         buf = self._maps.get(size)
         if buf is None:
             buf = self._maps[size] = _Buffered(self.f.map(size))
-        flat = []
-        for a, dst in zip(args, buf.args, strict=True):
+        for a, dst in zip(args, buf.args, strict=True):  # straight into the input buffers
             if np.ndim(a) == 2:
-                if size > k:
-                    a = np.concatenate([a, np.repeat(a[:1], size - k, axis=0)])
-                flat.append(a.ravel())
+                d2 = dst.reshape(size, -1)
+                d2[:k] = a
+                d2[k:] = a[:1]
             else:
-                flat.append(np.full(dst.size, float(a)))
-        return [r.reshape(size, -1)[:k].copy() for r in buf(*flat)]
+                dst[:] = float(a)
+        buf._eval()
+        return [r.reshape(size, -1)[:k].copy() for r in buf.res]
 
 
 class _BlockSparse:

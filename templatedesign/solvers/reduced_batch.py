@@ -11,7 +11,7 @@ What is batched, and how (``benchmarks/batched.py`` measures each part):
 - the compiled functions (the underactuation rows with their Jacobian in the perturbation, the
   row Jacobian, the gradient, the Hessian of the Lagrangian) are evaluated for all the designs
   that move in one call of CasADi's ``Function.map`` (zero-copy buffers, one map per batch size:
-  the sizes are rounded up to a multiple of 8 above 8, the extra columns copies of a design);
+  above 8 designs a multiple of 8 and the rest, two calls, so that few maps are made);
   the mapped functions give each design exactly the numbers of the unmapped ones;
 - Newton's method on the passive rows runs for all the designs at once, each with its own line
   search, convergence and failure (masks); its linear solves are the cyclic band factorisations
@@ -57,13 +57,21 @@ from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, Prepared, SolverRun
 __all__ = ["ReducedSpaceBatch", "solve_reduced_batch", "batch_key"]
 
 
-def _size(k: int) -> int:
-    """The map size that evaluates k designs (exact up to 8, then a multiple of 8)."""
-    return k if k <= 8 else -(-k // 8) * 8
+def _sizes(k: int) -> tuple[int, ...]:
+    """The map sizes that evaluate k designs: k itself up to 8, else the largest multiple of 8
+    and the rest (so that at most 16 maps of a function are ever made, none evaluating a design
+    that is not asked for)."""
+    q = k - k % 8
+    return (k,) if k <= 8 or q == k else (q, k - q)
 
 
 class _Mapped:
-    """A CasADi function evaluated for k designs per call (``Function.map``, zero-copy)."""
+    """A CasADi function evaluated for k designs per call (``Function.map``, zero-copy).
+
+    Measured against padding k up to a multiple of 8 (one call, copies of a design in the extra
+    columns): in a batched solve 2-5 % of the columns evaluated were padding; the split costs
+    a second call where k is not a multiple of 8 (``benchmarks/batched.py``).
+    """
 
     def __init__(self, f) -> None:
         self.f = f
@@ -72,19 +80,25 @@ class _Mapped:
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         """``args`` [k x nnz_in] (or scalars); the outputs [k x nnz_out] (copies)."""
         k = next(a.shape[0] for a in args if np.ndim(a) == 2)
-        size = _size(k)
+        sizes = _sizes(k)
+        if len(sizes) == 1:
+            return self._eval(k, args)
+        q = sizes[0]
+        head = self._eval(q, [a[:q] if np.ndim(a) == 2 else a for a in args])
+        tail = self._eval(k - q, [a[q:] if np.ndim(a) == 2 else a for a in args])
+        return [np.concatenate([h, t]) for h, t in zip(head, tail, strict=True)]
+
+    def _eval(self, size: int, args) -> list[np.ndarray]:
         buf = self._maps.get(size)
         if buf is None:
             buf = self._maps[size] = _Buffered(self.f.map(size))
         for a, dst in zip(args, buf.args, strict=True):  # straight into the input buffers
             if np.ndim(a) == 2:
-                d2 = dst.reshape(size, -1)
-                d2[:k] = a
-                d2[k:] = a[:1]
+                dst.reshape(size, -1)[:] = a
             else:
                 dst[:] = float(a)
         buf._eval()
-        return [r.reshape(size, -1)[:k].copy() for r in buf.res]
+        return [r.reshape(size, -1).copy() for r in buf.res]
 
 
 class _BlockSparse:

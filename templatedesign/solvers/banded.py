@@ -125,9 +125,9 @@ class CyclicBanded:
         Raises
         ------
         SingularBandError
-            If the matrix is singular to working precision (the band part has a zero pivot or a
-            reciprocal condition number below :data:`RCOND_MIN`, or so has the capacitance
-            matrix of the corners).
+            If the matrix is singular to working precision (the band part has a zero pivot or
+            pivots that put its reciprocal condition number below :data:`RCOND_MIN`, or so has
+            the capacitance matrix of the corners: :func:`pivots_regular`).
         """
         ab = np.zeros(self._ab_shape)
         ab.flat[self._band_pos] = values[self._band_k]

@@ -54,8 +54,9 @@ def unbatched() -> pd.DataFrame:
 def test_batched_rows_equal_the_unbatched_rows_but_for_timings(unbatched, monkeypatch):
     calls = []
 
-    def solve_batch(self, specs, *, verify, evaluate_initial, return_exceptions):  # recorded
+    def solve_batch(self, specs, *, verify, evaluate_initial, return_exceptions, with_warnings):
         assert verify is False and evaluate_initial is False and return_exceptions is True
+        assert with_warnings is False  # the worker finds them once the designs are verified
         calls.append(len(specs))
         return [self.solve(s, verify=False, evaluate_initial=False) for s in specs]
 

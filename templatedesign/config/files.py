@@ -694,6 +694,8 @@ def _model(cfg: Config, source: str, cache: dict):
     if runtime is None:
         base = _call_factory(cfg, source, {}, factory)
         runtime = cache[("runtime", factory)] = frozenset(base.runtime_constant_names)
+        # the model without overrides is this one: not derived a second time below
+        cache.setdefault(("model", factory, cfg.template.knots, ()), base)
     overrides = {k: v for k, v in cfg.model.items() if k not in runtime}
     key = ("model", factory, cfg.template.knots, tuple(sorted(overrides.items())))
     if key not in cache:

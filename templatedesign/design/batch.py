@@ -49,6 +49,7 @@ class BatchSolve:
         verify_tolerance: float = VERIFY_TOLERANCE,
         phase_tolerance_deg: float = PHASE_TOLERANCE_DEG,
         return_exceptions: bool = False,
+        with_warnings: bool = True,
     ) -> list[DesignResult | Exception]:
         """Solve the designs of ``specs`` together (cold starts); one result per spec.
 
@@ -77,6 +78,10 @@ class BatchSolve:
             Put a design's error (e.g. :class:`~templatedesign.errors.InfeasibleDesignError`,
             a :class:`~templatedesign.errors.ConfigError` of its bounds) in its place of the
             list instead of raising it.
+        with_warnings : bool
+            Give each result its warnings (:meth:`~.solve.DesignProblem.result_warnings`);
+            False leaves those of the batched designs empty, for a caller that computes them
+            itself once it has verified the designs (a sweep worker).
 
         Returns
         -------
@@ -151,10 +156,9 @@ class BatchSolve:
         if verify:
             assembled = self._batch_verify(assembled, verify_tolerance, phase_tolerance_deg)
         for i, result in assembled.items():
-            result = replace(
-                result,
-                warnings=self.result_warnings(preps[i], specs[i], result, verify_tolerance),
-            )
+            if with_warnings:
+                found = self.result_warnings(preps[i], specs[i], result, verify_tolerance)
+                result = replace(result, warnings=found)
             if not result.success:
                 warnings.warn(result.message, RuntimeWarning, stacklevel=2)
             out[i] = result

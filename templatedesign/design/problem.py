@@ -60,7 +60,7 @@ from .settings import (
     ratio_row_name,
 )
 
-__all__ = ["DesignNLP"]
+__all__ = ["DesignNLP", "check_structure"]
 
 
 #: Exponents of the log-sum-exp terms are smoothly capped at this value: exp of it (and its square,
@@ -74,6 +74,35 @@ def _capped(a):
     a - softplus(a - cap), softplus written without overflow (max(z, 0) + log1p(exp(-|z|)))."""
     z = a - LSE_EXPONENT_CAP
     return a - (ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z))))
+
+
+def check_structure(model: Model, structure: Structure) -> None:
+    """Raise :class:`ConfigError` where ``model`` cannot be solved with ``structure``: no
+    time-scale parameter, an output row, objective term or ratio of an output it does not have
+    (what :class:`DesignNLP` checks before it builds anything).
+
+    Parameters
+    ----------
+    model : Model
+        The robot model.
+    structure : Structure
+        Structural options.
+    """
+    if model.time_scale is None:
+        raise ConfigError(
+            f"model {model.name!r} has no time-scale parameter",
+            fix="declare one with builder.time_scale('delta')",
+        )
+    family_options(model, structure)
+    unknown = [n for n, _k in structure.outputs if n not in model.output_exprs]
+    unknown += [n for n in structure.weighted if n not in model.output_exprs]
+    unknown += [o for r in structure.ratios for o in r[1:] if o not in model.output_exprs]
+    if unknown:
+        raise ConfigError(
+            f"model {model.name!r} has no output(s) {sorted(unknown)}",
+            where="outputs",
+            fix=f"use one of {list(model.output_exprs)}",
+        )
 
 
 class DesignNLP(NLPVectors):
@@ -99,23 +128,10 @@ class DesignNLP(NLPVectors):
 
     def __init__(self, model: Model, structure: Structure | None = None) -> None:
         structure = structure or Structure()
-        if model.time_scale is None:
-            raise ConfigError(
-                f"model {model.name!r} has no time-scale parameter",
-                fix="declare one with builder.time_scale('delta')",
-            )
+        check_structure(model, structure)
         self.model = model
         self.structure = structure
         self.options = family_options(model, structure)
-        unknown = [n for n, _k in structure.outputs if n not in model.output_exprs]
-        unknown += [n for n in structure.weighted if n not in model.output_exprs]
-        unknown += [o for r in structure.ratios for o in r[1:] if o not in model.output_exprs]
-        if unknown:
-            raise ConfigError(
-                f"model {model.name!r} has no output(s) {sorted(unknown)}",
-                where="outputs",
-                fix=f"use one of {list(model.output_exprs)}",
-            )
         self.lumped = lumped_form(model)
         self.constraints = constraint_set(model, options=self.options)
         self.data_names = data_names(model, self.options)
@@ -235,7 +251,6 @@ class DesignNLP(NLPVectors):
         if compiled is not None:
             self.derivatives = {k: compiled[f.name()] for k, f in self.derivatives.items()}
         self.nlp_sx, self.solver_options = nlp, {**opts, **self.derivatives}
-        self.solver = ipopt_solver("design", nlp, self.solver_options)
         # evaluation of everything a result needs, at a solution
         p = x[: self.n_p] * self.p_scale
         self.evaluate = ca.Function(
@@ -245,6 +260,12 @@ class DesignNLP(NLPVectors):
             ["x", "theta"],
             ["p", "Q", "U", "V", "outputs", "J", "g"],
         )
+
+    @functools.cached_property
+    def solver(self) -> ca.Function:
+        """IPOPT on this NLP, with the compiled derivative functions; built on first use (the
+        reduced path never asks for it, unless it falls back on IPOPT)."""
+        return ipopt_solver("design", self.nlp_sx, self.solver_options)
 
     @functools.cached_property
     def warm_solver(self) -> ca.Function:

@@ -27,7 +27,7 @@ from ..verify.verification import verify_design
 from .assemble import ResultAssembly, evaluate_fixed_design
 from .batch import BatchSolve
 from .feasibility import check_linear_feasibility
-from .problem import DesignNLP
+from .problem import DesignNLP, check_structure
 from .result_warnings import SPELLING_CONFLICT, ResultWarning, bound_warnings
 from .results import (
     PHASE_TOLERANCE_DEG,
@@ -89,8 +89,11 @@ class DesignProblem(SpecInputs, ResultAssembly, BatchSolve):
         t0 = time.perf_counter()
         self.model = model
         self.structure = structure or Structure()
-        #: compiled NLPs by structure (a solve that bounds another output adds its rows)
-        self._nlps: dict[Structure, DesignNLP] = {self.structure: DesignNLP(model, self.structure)}
+        check_structure(model, self.structure)
+        #: compiled NLPs by structure (a solve that bounds another output adds its rows), each
+        #: built on first use: a spec whose bounds need more rows than ``structure`` has (the
+        #: wing's lift floor) is never solved on the NLP of ``structure`` itself (:attr:`nlp`)
+        self._nlps: dict[Structure, DesignNLP] = {}
         self.build_time_s = time.perf_counter() - t0
         #: the backend of ``structure.backend`` (from the registry of :mod:`..solvers.backends`)
         self.backend: Backend = make_backend(self.structure.backend)
@@ -174,7 +177,7 @@ class DesignProblem(SpecInputs, ResultAssembly, BatchSolve):
         A spec whose output bounds need more rows is solved with another one, the ``nlp`` of its
         :class:`PreparedSolve` (``problem.prepare(spec).nlp``).
         """
-        return self._nlps[self.structure]
+        return self._nlp_for({})
 
     # ------------------------------------------------------------------ inputs
     def solve(

@@ -59,7 +59,19 @@ class SpecInputs:
         return known_data(self.model, self.structure)
 
     def _data(self, spec: DesignSpec) -> dict[str, float]:
-        check_data(self.model, self.structure, spec.data)
+        # checked once per distinct data (a solve asks three times, a sweep's cases share data)
+        try:
+            key = tuple((k, type(v), v) for k, v in spec.data.items())
+            hash(key)
+        except TypeError:
+            key = None
+        checked = self.__dict__.setdefault("_data_checked", set())
+        if key is None or key not in checked:
+            check_data(self.model, self.structure, spec.data)
+            if key is not None:
+                if len(checked) >= 256:
+                    checked.clear()
+                checked.add(key)
         data = dict(self.model.constraint_defaults)
         data.update(spec.data)
         return data

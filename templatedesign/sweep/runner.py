@@ -139,12 +139,20 @@ def _chains(
     sweep's first run chose it (recorded in the results): a resumed sweep has the same chains, so
     each case has the same predecessor however often the sweep was interrupted. A cold sweep
     solved in batches (``batch > 1``) has chunks of ``batch`` cases by default (fewer when that
-    would leave a worker without two chunks); its results do not depend on them.
+    would leave a worker without two chunks), their count a multiple of the workers and their
+    sizes as equal as that allows (so that no worker runs one chunk alone at the end of the
+    sweep while the others wait); its results do not depend on them.
     """
     ordered = sorted(cases, key=lambda c: c.index)
     if batch > 1 and not warm:
         size = chunk or max(1, min(batch, math.ceil(len(ordered) / (2 * workers))))
-        return [ordered[i : i + size] for i in range(0, len(ordered), size)]
+        if chunk is not None or workers == 1 or len(ordered) <= size:
+            return [ordered[i : i + size] for i in range(0, len(ordered), size)]
+        count = math.ceil(len(ordered) / size)
+        count = min(len(ordered), workers * math.ceil(count / workers))
+        small, more = divmod(len(ordered), count)  # `more` chunks of small + 1, then small
+        cuts = [k * small + min(k, more) for k in range(count + 1)]
+        return [ordered[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
     size = chunk or max(1, min(16, math.ceil(len(ordered) / (4 * workers))))
     if warm and chunk is None:
         size = store.chain_length(sweep_fingerprint(cases), size)

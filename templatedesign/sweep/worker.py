@@ -252,7 +252,7 @@ def set_reporting(queue: Any = None, stop_event: Any = None) -> None:
         _REPORT["stop"] = stop_event
 
 
-def solve_batch(problem, specs: Sequence[Any]) -> list[Any]:
+def solve_batch(problem, specs: Sequence[Any], *, with_warnings: bool = True) -> list[Any]:
     """Solve the specifications of one compiled problem together, cold, unverified.
 
     The one place a sweep worker calls the batched solve:
@@ -266,6 +266,9 @@ def solve_batch(problem, specs: Sequence[Any]) -> list[Any]:
         The compiled problem every specification belongs to.
     specs : sequence of DesignSpec
         Specifications (single-point, one start each).
+    with_warnings : bool
+        Give the batch's results their warnings (False: left empty, for a caller that finds
+        them after its verification, as :func:`run_batch` does).
 
     Returns
     -------
@@ -277,7 +280,11 @@ def solve_batch(problem, specs: Sequence[Any]) -> list[Any]:
         try:
             return list(
                 problem.solve_batch(
-                    list(specs), verify=False, evaluate_initial=False, return_exceptions=True
+                    list(specs),
+                    verify=False,
+                    evaluate_initial=False,
+                    return_exceptions=True,
+                    with_warnings=with_warnings,
                 )
             )
         except Exception:  # noqa: BLE001 - which specification failed is found below
@@ -393,7 +400,8 @@ def _run_group(cases, key, members, problems) -> dict[int, dict[str, Any]]:
     t1 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        results = solve_batch(problem, [b.spec for _i, b, _t in members])
+        # (the warnings are found below, once the designs are verified)
+        results = solve_batch(problem, [b.spec for _i, b, _t in members], with_warnings=False)
     t_solve = (time.perf_counter() - t1) / len(members)
     # the designs to verify, grouped by their tolerances (a swept key may change them)
     verified: dict[int, Any] = {}

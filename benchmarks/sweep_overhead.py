@@ -40,6 +40,23 @@ Parts (``parts`` in the JSON document; ``per_case_ms`` now, ``baseline_per_case_
 ``export``
     The final Parquet export of all rows, and reading the table back (``run_sweep``'s result).
 
+Parts of a cold sweep in batches (``batched_parts``; per case, no baseline: compare runs of two
+versions of the library): ``expand``, ``worker_import``, ``worker_exit``, ``transfer``,
+``commit`` and ``export`` as above, and
+
+``worker_first_batch``
+    What a fresh worker's first batch (2 cases, through to their rows) takes above its second
+    one: the model, the template, the NLP and its compiled functions loaded from the on-disk
+    cache, the solvers' set-up (``worker_first_batch_extra_s``; per case: divided by the cases
+    per worker). ``worker_first_batch_s`` and ``worker_second_batch_s`` are the two batches.
+``batch``
+    :func:`~templatedesign.sweep.worker.run_batch` of ``--batch`` cases (at most the sweep's)
+    in this process, its problem built, less the batched solver
+    (:func:`~templatedesign.solvers.reduced_batch.solve_reduced_batch`) and the verification
+    (:func:`~templatedesign.verify.batch.verify_designs`): each case's validate and build, the
+    results' assembly, warnings and rows. ``batched_reference``: the solver's and the
+    verification's time per case of that batch.
+
 Reference (not overhead): ``solve`` and ``verify`` per case. Whole sweeps (``sweeps``): the same
 cases on 2 workers, warm-started one at a time (what ``sweep_designs_per_s`` runs), cold one at a
 time, and cold in batches of ``--batch`` (default 64).
@@ -112,6 +129,77 @@ def _first_build() -> float:
         [sys.executable, "-c", snippet], capture_output=True, text=True, check=True
     )
     return float(out.stdout.strip())
+
+
+def _reduced_cases(n: int) -> list[dict]:
+    """``n`` cases of the grid on the reduced path (what a batched sweep solves), as dicts."""
+    from templatedesign.sweep import expand_cases
+
+    base = {"preset": "sdab", "solver": {"backend": "reduced"}}
+    return [asdict(c) for c in expand_cases(base, grid=_grid(max(n, 10)))][:n]
+
+
+def _first_batch(cases_file: str) -> tuple[float, float]:
+    """A fresh worker's first batch of 2 cases and its second one, through to their rows [s]:
+    what the first batch pays above the second is the worker's first build (the model, the
+    template, the NLP and the loading of its compiled functions, the solver's set-up)."""
+    snippet = (
+        "import pickle, time, warnings\n"
+        "warnings.simplefilter('ignore')\n"
+        f"cases = pickle.load(open({cases_file!r}, 'rb'))\n"
+        "from templatedesign.sweep import worker\n"
+        "t = time.perf_counter()\n"
+        "worker.run_batch(cases[:2])\n"
+        "t1 = time.perf_counter()\n"
+        "worker.run_batch(cases[2:4])\n"
+        "print(t1 - t, time.perf_counter() - t1)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", snippet], capture_output=True, text=True, check=True
+    )
+    first, second = (float(v) for v in out.stdout.split())
+    return first, second
+
+
+def _batch_overhead(cases: list[dict], reps: int) -> tuple[float, float, float]:
+    """Per case of a batch (:func:`~templatedesign.sweep.worker.run_batch` in this process,
+    its problem built): the time outside the batched solver and the verification (validate,
+    build, assembly of the results, warnings, rows), the solver's and the verification's [s]."""
+    import templatedesign.design.batch as design_batch
+    import templatedesign.verify.batch as verify_batch
+    from templatedesign.sweep import worker
+
+    spent = {"solve": 0.0, "verify": 0.0}
+
+    def timed(fn, key):
+        def wrapper(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[key] += time.perf_counter() - t
+
+        return wrapper
+
+    solve, verify = design_batch.solve_reduced_batch, verify_batch.verify_designs
+    design_batch.solve_reduced_batch = timed(solve, "solve")
+    verify_batch.verify_designs = timed(verify, "verify")
+    over, sol, ver = [], [], []
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            worker.run_batch(cases[:2])  # the problem built and loaded
+            for _ in range(reps):
+                spent.update(solve=0.0, verify=0.0)
+                t = time.perf_counter()
+                worker.run_batch(cases)
+                wall = time.perf_counter() - t
+                over.append((wall - spent["solve"] - spent["verify"]) / len(cases))
+                sol.append(spent["solve"] / len(cases))
+                ver.append(spent["verify"] / len(cases))
+    finally:
+        design_batch.solve_reduced_batch, verify_batch.verify_designs = solve, verify
+    return statistics.median(over), statistics.median(sol), statistics.median(ver)
 
 
 def _import_worker(_: int) -> int:
@@ -261,6 +349,15 @@ def run(n: int, reps: int, batch: int, workers: int = 2) -> dict:
         before_i.append(_fresh_import(_IMPORT_BEFORE))
     for _ in range(max(1, reps // 2)):
         first.append(_first_build())
+    red = _reduced_cases(max(4, min(n, batch)))
+    firsts, seconds = [], []
+    with tempfile.TemporaryDirectory(prefix="sweep-overhead-") as tmp:
+        path = str(Path(tmp) / "cases.pkl")
+        Path(path).write_bytes(pickle.dumps(red))
+        for _ in range(max(1, reps // 2)):
+            f, sec = _first_batch(path)
+            firsts.append(f)
+            seconds.append(sec)
     exit_now, exit_before = [], []
     for _ in range(max(1, reps // 2)):
         exit_now.append(_exit_cost(True))
@@ -269,6 +366,8 @@ def run(n: int, reps: int, batch: int, workers: int = 2) -> dict:
     _log("per-case parts (in this process) ...")
     sample = cases[: min(n, 24 if reps < 5 else 60)]
     parts, rows = _per_case_parts(sample)
+    _log(f"a batch of {len(red)} cases on the reduced path (in this process) ...")
+    b_over, b_solve, b_verify = _batch_overhead(red, max(1, reps // 2))
     rows = [dict(rows[i % len(rows)], case_id=f"c{i}", case_index=i) for i in range(n)]
 
     _log("transfer, commit, export ...")
@@ -329,6 +428,29 @@ def run(n: int, reps: int, batch: int, workers: int = 2) -> dict:
     doc["overhead_baseline_per_case_ms"] = base
     doc["overhead_share"] = over / (over + work)
     doc["overhead_share_baseline"] = base / (base + work)
+    # a cold sweep in batches: the first batch's extra, the batch's own overhead per case
+    extra = max(0.0, statistics.median(firsts) - statistics.median(seconds))
+    doc["worker_first_batch_s"] = statistics.median(firsts)
+    doc["worker_second_batch_s"] = statistics.median(seconds)
+    doc["worker_first_batch_extra_s"] = extra
+    doc["batched_parts"] = {
+        "expand": doc["parts"]["expand"],
+        "worker_import": doc["parts"]["worker_import"],
+        "worker_first_batch": part(extra / per_worker),
+        "worker_exit": doc["parts"]["worker_exit"],
+        "transfer": doc["parts"]["transfer"],
+        "batch": part(b_over),
+        "commit": doc["parts"]["commit"],
+        "export": doc["parts"]["export"],
+    }
+    doc["batched_reference"] = {
+        "batch_cases": len(red),
+        "solve_ms": b_solve * 1e3,
+        "verify_ms": b_verify * 1e3,
+    }
+    b_total = sum(p["per_case_ms"] for p in doc["batched_parts"].values())
+    doc["batched_overhead_per_case_ms"] = b_total
+    doc["batched_overhead_share"] = b_total / (b_total + (b_solve + b_verify) * 1e3)
 
     _log("whole sweeps on 2 workers ...")
     doc["sweeps"] = [
@@ -363,6 +485,15 @@ def table(doc: dict) -> str:
         f"{doc['worker_import_baseline_s']:.2f} s), first build {doc['worker_first_build_s']:.2f} s, "
         f"pool shutdown {doc['worker_exit_s']:.2f} s (baseline {doc['worker_exit_baseline_s']:.2f} s)",
     ]
+    br = doc["batched_reference"]
+    lines.append(
+        f"batched ({br['batch_cases']} cases a batch, reduced path): "
+        + ", ".join(f"{k} {p['per_case_ms']:.3f}" for k, p in doc["batched_parts"].items())
+        + f" ms/case; total {doc['batched_overhead_per_case_ms']:.3f} ms/case against solve "
+        f"{br['solve_ms']:.2f} + verify {br['verify_ms']:.2f} ms/case (share "
+        f"{doc['batched_overhead_share']:.1%}); first batch {doc['worker_first_batch_s']:.2f} s, "
+        f"second {doc['worker_second_batch_s']:.2f} s (2 cases each)"
+    )
     for s in doc["sweeps"]:
         lines.append(
             f"sweep warm={s['warm']!s:5s} batch={s['batch']:<4d} {s['designs']} designs "

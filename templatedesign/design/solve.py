@@ -172,7 +172,7 @@ class DesignProblem(SpecInputs, ResultAssembly, BatchSolve):
 
     @property
     def nlp(self) -> DesignNLP:
-        """The compiled NLP of the problem's own structure.
+        """The compiled NLP of the problem's own structure (built on first use).
 
         A spec whose output bounds need more rows is solved with another one, the ``nlp`` of its
         :class:`PreparedSolve` (``problem.prepare(spec).nlp``).

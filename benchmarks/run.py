@@ -383,10 +383,17 @@ def bench_solve(repeats: int, scipy_repeats: int, trust_constr: bool) -> tuple[d
 
 
 def profile_solve(problem, spec) -> dict:
-    """Where one solve's time goes: NLP function evaluations, IPOPT itself, Python."""
+    """Where one solve's time goes: NLP function evaluations, IPOPT itself, Python (a solve on
+    IPOPT; the reduced path's own profile is ``fast_profile``, ``benchmarks/fast_path.py``)."""
     t = time.perf_counter()
     r = problem.solve(spec, verify=False, evaluate_initial=False)
     total = time.perf_counter() - t
+    if r.solver["backend"] != "ipopt":
+        return {
+            "total_s": total,
+            "backend": r.solver["backend"],
+            "iterations": r.solver["iterations"],
+        }
     st = problem.prepare(spec).nlp.solver.stats()  # the NLP the spec was solved with
     evals = {k[len("t_wall_") :]: v for k, v in st.items() if k.startswith("t_wall_nlp") and v}
     calls = {k[len("n_call_") :]: v for k, v in st.items() if k.startswith("n_call_nlp") and v}

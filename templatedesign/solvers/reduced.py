@@ -167,23 +167,11 @@ class ReducedSpace:
     """
 
     def __init__(self, nlp, *, newton_tol: float = 1e-10, newton_max_iter: int = 60) -> None:
-        m = nlp.model
-        ua = np.asarray(nlp.underactuation_rows, int)
-        if tuple(nlp.perturbed) != tuple(m.passive_indices) or ua.size != nlp.n_dy or not ua.size:
-            raise ConfigError(
-                "the reduced-space solver needs a model with passive coordinates, perturbed "
-                "alone (structure.perturb = 'passive')",
-                where="solver.backend",
-                fix='use solver.backend = "ipopt" for this problem',
-            )
         self.nlp = nlp
         self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
         self.step_tol = 1e-10  # Newton step [scaled perturbation] that ends the iteration
-        n_p, n_dy, n_x = nlp.n_p, nlp.n_dy, nlp.n_x
-        self.ua = ua
-        self.rest = np.setdiff1d(np.arange(len(nlp.g_names)), ua)
-        self.i_dy = np.arange(n_p, n_p + n_dy)
-        self.i_r = np.concatenate([np.arange(n_p), np.arange(n_p + n_dy, n_x)])
+        self.ua, self.rest, self.i_dy, self.i_r = passive_layout(nlp)
+        ua, n_dy, n_x = self.ua, nlp.n_dy, nlp.n_x
         d = nlp.derivatives
         self._grad = _Buffered(d["grad_f"])
         self._jac = _Buffered(d["jac_g"])
@@ -421,6 +409,31 @@ class ReducedSpace:
                 return True
             merit_prev = merit
         return False
+
+
+def passive_layout(nlp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the reduced problem's pieces sit in a design NLP: the underactuation rows, the other
+    rows, the perturbation's variables and the reduced variables (design and slacks).
+
+    Raises
+    ------
+    ConfigError
+        If the NLP's perturbed coordinates are not exactly the model's passive ones.
+    """
+    ua = np.asarray(nlp.underactuation_rows, int)
+    passive = tuple(nlp.model.passive_indices)
+    if tuple(nlp.perturbed) != passive or ua.size != nlp.n_dy or not ua.size:
+        raise ConfigError(
+            "the reduced-space solver needs a model with passive coordinates, perturbed "
+            "alone (structure.perturb = 'passive')",
+            where="solver.backend",
+            fix='use solver.backend = "ipopt" for this problem',
+        )
+    n_p, n_dy, n_x = nlp.n_p, nlp.n_dy, nlp.n_x
+    rest = np.setdiff1d(np.arange(len(nlp.g_names)), ua)
+    i_dy = np.arange(n_p, n_p + n_dy)
+    i_r = np.concatenate([np.arange(n_p), np.arange(n_p + n_dy, n_x)])
+    return ua, rest, i_dy, i_r
 
 
 def _relaxed(lo: np.ndarray, hi: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray]:

@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sps
 
-from ..errors import ConfigError
 from .banded import CyclicBanded
 from .banded_batch import BandFactors
 from .ipm import UNDEFINED_START, IPMOptions
@@ -51,6 +50,7 @@ from .reduced import (
     _passive_function,
     _relaxed,
     _Triplets,
+    passive_layout,
 )
 from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, Prepared, SolverRun
 
@@ -178,25 +178,13 @@ class ReducedSpaceBatch:
     """
 
     def __init__(self, nlp, *, newton_tol: float = 1e-10, newton_max_iter: int = 60) -> None:
-        m = nlp.model
-        ua = np.asarray(nlp.underactuation_rows, int)
-        if tuple(nlp.perturbed) != tuple(m.passive_indices) or ua.size != nlp.n_dy or not ua.size:
-            raise ConfigError(
-                "the reduced-space solver needs a model with passive coordinates, perturbed "
-                "alone (structure.perturb = 'passive')",
-                where="solver.backend",
-                fix='use solver.backend = "ipopt" for this problem',
-            )
         self.nlp = nlp
         self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
         self.step_tol = 1e-10
         #: IPOPT's relaxation of the inequality bounds, as ``ReducedSpace.bound_relax``
         self.bound_relax = float(nlp.ipopt_options.get("ipopt.bound_relax_factor", 1e-8))
-        n_p, n_dy, n_x = nlp.n_p, nlp.n_dy, nlp.n_x
-        self.ua = ua
-        self.rest = np.setdiff1d(np.arange(len(nlp.g_names)), ua)
-        self.i_dy = np.arange(n_p, n_p + n_dy)
-        self.i_r = np.concatenate([np.arange(n_p), np.arange(n_p + n_dy, n_x)])
+        self.ua, self.rest, self.i_dy, self.i_r = passive_layout(nlp)
+        ua, n_dy, n_x = self.ua, nlp.n_dy, nlp.n_x
         d = nlp.derivatives
         self._grad = _Mapped(d["grad_f"])
         self._jac = _Mapped(d["jac_g"])

@@ -40,7 +40,7 @@ import numpy as np
 from ..lumped.form import compiled_functions
 from ..model.model import Model
 from .batch_metrics import cycle_metrics_batch
-from .simulate import PeriodicDrive, SteadyState, _step_functions, periodic_steady_state
+from .simulate import PeriodicDrive, SteadyState, _step_functions, periodic_steady_state, rk4_step
 from .verification import (
     PHASE_TOLERANCE_DEG,
     VERIFY_TOLERANCE,
@@ -100,20 +100,7 @@ def _build_kernels(model: Model) -> _Kernels:
     steps = _step_functions(model)
     fns = compiled_functions(model)
     n, na = model.n, len(model.actuated_indices)
-    x = ca.SX.sym("x", 2 * n)
-    U = ca.SX.sym("U", na, 3)
-    p = ca.SX.sym("p", len(model.param_names))
-    c = ca.SX.sym("c", len(model.runtime_constant_names))
-    h = ca.SX.sym("h")
-
-    def rhs(xx, u):
-        return ca.vertcat(xx[n:], fns["ddq"](xx[:n], xx[n:], u, p, c))
-
-    k1 = rhs(x, U[:, 0])
-    k2 = rhs(x + h / 2 * k1, U[:, 1])
-    k3 = rhs(x + h / 2 * k2, U[:, 1])
-    k4 = rhs(x + h * k3, U[:, 2])
-    xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x, U, p, c, h, rhs, xn = rk4_step(model)
     step = ca.Function("bstep", [x, U, p, c, h], [ca.cse(xn)])
     # the step's Jacobian applied to S by the chain rule through the four stages (the
     # derivative of the same step, at about half the operations of differentiating it whole)

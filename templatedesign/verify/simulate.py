@@ -165,15 +165,16 @@ def _period_map(model: Model, steps: int):
     return _MAPS[key]
 
 
-def _step_functions(model: Model) -> dict[str, ca.Function]:
-    """RK4 step (and step with state sensitivities) of the state (q, dq), forces given per stage.
+def rk4_step(model: Model):
+    """One RK4 step of the state (q, dq) as CasADi expressions, forces given per stage.
 
-    ``U`` holds the actuator force at the three RK4 stage times t, t + h/2 and t + h (columns), so
-    no trigonometric series is evaluated inside the integration loop.
+    Returns
+    -------
+    tuple
+        The symbols ``x`` (state), ``U`` (actuator force at the stage times t, t + h/2, t + h:
+        columns), ``p`` (design), ``c`` (runtime constants), ``h`` (step), the right-hand side
+        ``rhs(x, u)`` on those ``p``, ``c``, and the next state ``xn``.
     """
-    key = (model.content_hash, "rk4")
-    if key in _MAPS:
-        return _MAPS[key]
     fns = compiled_functions(model)
     n, na = model.n, len(model.actuated_indices)
     x = ca.SX.sym("x", 2 * n)
@@ -189,7 +190,20 @@ def _step_functions(model: Model) -> dict[str, ca.Function]:
     k2 = rhs(x + h / 2 * k1, U[:, 1])
     k3 = rhs(x + h / 2 * k2, U[:, 1])
     k4 = rhs(x + h * k3, U[:, 2])
-    xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x, U, p, c, h, rhs, x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _step_functions(model: Model) -> dict[str, ca.Function]:
+    """RK4 step (and step with state sensitivities) of the state (q, dq), forces given per stage.
+
+    ``U`` holds the actuator force at the three RK4 stage times t, t + h/2 and t + h (columns), so
+    no trigonometric series is evaluated inside the integration loop.
+    """
+    key = (model.content_hash, "rk4")
+    if key in _MAPS:
+        return _MAPS[key]
+    x, U, p, c, h, rhs, xn = rk4_step(model)
+    n, na = model.n, len(model.actuated_indices)
     S = ca.SX.sym("S", 2 * n, 2 * n)
     z = ca.vertcat(x, ca.vec(S))
     zn = ca.vertcat(xn, ca.vec(ca.mtimes(ca.jacobian(xn, x), S)))

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..cycle.template import Template
 from ..errors import ConfigError, InfeasibleDesignError
+from ..lumped.form import lumped_form
 from ..model.model import Model
 from ..solvers.backends import make_backend
 from ..solvers.run import Backend, SolverRun, WarmStart
@@ -90,6 +91,9 @@ class DesignProblem(SpecInputs, ResultAssembly, BatchSolve):
         self.model = model
         self.structure = structure or Structure()
         check_structure(model, self.structure)
+        # the model factorised now (memoised; every solve needs it), so that a model that is not
+        # lumped-parameter-linear is refused here (NonSeparableTermError), not at its first solve
+        lumped_form(model)
         #: compiled NLPs by structure (a solve that bounds another output adds its rows), each
         #: built on first use: a spec whose bounds need more rows than ``structure`` has (the
         #: wing's lift floor) is never solved on the NLP of ``structure`` itself (:attr:`nlp`)

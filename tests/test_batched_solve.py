@@ -138,8 +138,9 @@ def _qp_batch(B=6, n=5, m=7, seed=1):
     return problems, x0, lbx, ubx, lbc, ubc
 
 
-def test_batched_ipm_convex_qps_equal_unbatched():
-    single, _ = _compare(*_qp_batch())
+@pytest.mark.parametrize("oracle", ["loqo", "probing"])
+def test_batched_ipm_convex_qps_equal_unbatched(oracle):
+    single, _ = _compare(*_qp_batch(), IPMOptions(mu_oracle=oracle))
     assert all(r.status == SOLVED for r in single)
 
 
@@ -164,6 +165,7 @@ def test_batched_ipm_nonconvex_equal_unbatched():
     ubc = np.array([[p.r, 0.5] for p in problems])
     single, _ = _compare(problems, x0, lbx, ubx, lbc, ubc)
     assert len({r.iterations for r in single}) > 1  # the designs stop at different iterations
+    _compare(problems, x0, lbx, ubx, lbc, ubc, IPMOptions(mu_oracle="probing"))
     problems[2].limit = 0.0  # undefined at its start: that design alone fails
     single, batch = _compare(problems, x0, lbx, ubx, lbc, ubc)
     assert batch[2].status == UNDEFINED_START
@@ -199,8 +201,10 @@ class _Quadratic:
         return 2 * np.eye(self.a.size)
 
 
-@pytest.mark.parametrize("strategy", ["adaptive", "monotone"])
-def test_batched_ipm_hs071_equals_unbatched(strategy):
+@pytest.mark.parametrize(
+    "strategy, oracle", [("adaptive", "loqo"), ("adaptive", "probing"), ("monotone", "loqo")]
+)
+def test_batched_ipm_hs071_equals_unbatched(strategy, oracle):
     from test_reduced import _HS071
 
     B = 5
@@ -210,7 +214,7 @@ def test_batched_ipm_hs071_equals_unbatched(strategy):
     ubc = np.array([[np.inf, 40.0 - 0.5 * i] for i in range(B)])
     x0 = np.tile([1.0, 5.0, 5.0, 1.0], (B, 1))
     single, _ = _compare([_HS071() for _ in range(B)], x0, lbx, ubx, lbc, ubc,
-                         IPMOptions(mu_strategy=strategy))  # fmt: skip
+                         IPMOptions(mu_strategy=strategy, mu_oracle=oracle))  # fmt: skip
     assert single[0].f == pytest.approx(17.0140173, rel=1e-7)
 
 

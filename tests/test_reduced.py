@@ -96,8 +96,10 @@ class _HS071:
         return H + lam[0] * P + lam[1] * 2 * np.eye(4)
 
 
-@pytest.mark.parametrize("strategy", ["adaptive", "monotone"])
-def test_interior_point_solves_hs071(strategy):
+@pytest.mark.parametrize(
+    "strategy, oracle", [("adaptive", "loqo"), ("adaptive", "probing"), ("monotone", "loqo")]
+)
+def test_interior_point_solves_hs071(strategy, oracle):
     res = interior_point(
         _HS071(),
         np.array([1.0, 5.0, 5.0, 1.0]),
@@ -105,7 +107,7 @@ def test_interior_point_solves_hs071(strategy):
         5 * np.ones(4),
         np.array([25.0, 40.0]),
         np.array([np.inf, 40.0]),
-        IPMOptions(mu_strategy=strategy),
+        IPMOptions(mu_strategy=strategy, mu_oracle=oracle),
     )
     assert res.success, res.status
     assert res.f == pytest.approx(17.0140173, rel=1e-7)
@@ -116,6 +118,36 @@ def test_interior_point_solves_hs071(strategy):
     _f, g, _c, jc = p.values()
     np.testing.assert_allclose(g + jc.T @ res.lam_c + res.lam_x, 0, atol=1e-6)
     assert res.lam_c[0] < 0 and res.lam_x[0] < 0  # product and x0 at their lower bounds
+
+
+def test_interior_point_options_refuse_unknown_rules():
+    with pytest.raises(ValueError, match="mu_oracle = 'quality'"):
+        IPMOptions(mu_oracle="quality")
+    with pytest.raises(ValueError, match="mu_strategy = 'fast'"):
+        IPMOptions(mu_strategy="fast")
+
+
+def test_probing_barrier_takes_fewer_iterations_to_the_same_sdab_optimum(
+    sdab_problem, sdab_template
+):
+    """Mehrotra's probing against LOQO's rule on the SDAB preset's reduced problem: the same
+    optimum (to the tolerance) in fewer iterations."""
+    from dataclasses import replace
+
+    from templatedesign.design.results import DesignSpec
+    from templatedesign.solvers.reduced import OPTIONS, solve_reduced
+
+    prep = sdab_problem.prepare(DesignSpec(template=sdab_template))
+    runs = {
+        oracle: solve_reduced(
+            prep.nlp, prep.x0, prep.theta, prep.lbx, prep.ubx, prep.lbg, prep.ubg,
+            options=replace(OPTIONS, mu_oracle=oracle),
+        )
+        for oracle in ("loqo", "probing")
+    }  # fmt: skip
+    assert all(r.success for r in runs.values())
+    assert runs["probing"].objective == pytest.approx(runs["loqo"].objective, rel=1e-8)
+    assert runs["probing"].iterations < runs["loqo"].iterations
 
 
 def test_interior_point_fixed_variable_and_bound_multiplier():

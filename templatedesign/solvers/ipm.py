@@ -9,9 +9,11 @@ Solves::
 with exact first and second derivatives supplied by the caller, in the form IPOPT uses
 (Wächter & Biegler 2006): every one-sided inequality row gets a slack, the barrier problem
 ``min f - mu sum log(slack)`` is solved by Newton steps on its primal-dual optimality conditions,
-and the barrier parameter follows LOQO's adaptive rule (from the spread of the
-complementarities), switching to the monotone Fiacco-McCormick decrease when the optimality error
-stalls or a line search fails (``mu_strategy = "monotone"``: monotone from the start). The Newton
+and the barrier parameter is chosen adaptively in every iteration (``mu_oracle``: LOQO's rule,
+from the spread of the complementarities, or Mehrotra's probing, from how far an affine-scaling
+step, the Newton step with no barrier, would reduce them), switching to the monotone
+Fiacco-McCormick decrease when the optimality error stalls or a line search fails
+(``mu_strategy = "monotone"``: monotone from the start). The Newton
 system is condensed
 onto the variables, so every iteration factorises one n x n matrix (n = number of free variables)
 whatever the number of rows; that is what makes it fast for a design space of a handful of
@@ -111,6 +113,18 @@ class IPMOptions:
     step_retries: int = 3  # retries of a rejected step with a stronger regularisation
     mu_strategy: str = "adaptive"  # LOQO's rule, monotone after a failed line search; or "monotone"
     sigma_min: float = 1e-3  # smallest centring factor of the adaptive barrier
+    #: the adaptive barrier's rule: ``"loqo"`` (LOQO's, from the spread of the
+    #: complementarities) or ``"probing"`` (Mehrotra's: centring factor (mu_aff / mu)^3, mu_aff
+    #: the mean complementarity after the affine-scaling step, clipped to [sigma_min, 100];
+    #: one more solve with the iteration's factorisation, no evaluation)
+    mu_oracle: str = "loqo"
+
+    def __post_init__(self) -> None:
+        if self.mu_strategy not in ("adaptive", "monotone"):
+            raise ValueError(f"mu_strategy = {self.mu_strategy!r}: use 'adaptive' or 'monotone'")
+        if self.mu_oracle not in ("loqo", "probing"):
+            raise ValueError(f"mu_oracle = {self.mu_oracle!r}: use 'loqo' or 'probing'")
+
     adaptive_patience: int = 3  # iterations without a 1 % lower optimality error before monotone
     mult_push: float = 1e-5  # smallest starting multiplier of a warm start
 
@@ -354,12 +368,21 @@ def interior_point(
             if stall >= o.adaptive_patience:
                 adaptive, filt = False, []
                 mu = max(o.tol / 10, float(t @ z) / max(rows.m, 1))
-        if adaptive:  # LOQO's rule: the barrier from the spread of the complementarities
+        first = None  # the factorisation of the first attempt, when the oracle made it
+        if adaptive:
             m_ = max(rows.m, 1)
             avg = float(t @ z) / m_
-            xi = float(np.min(t * z)) / avg if avg > 0 else 1.0
-            sig = max(o.sigma_min, 0.1 * min(0.05 * (1 - xi) / max(xi, 1e-16), 2.0) ** 3)
-            mu = max(o.tol / 10, min(sig * avg, 10 * mu if it else sig * avg))
+            sig = None
+            if o.mu_oracle == "probing" and avg > 0:
+                first = _factorise(K, je, delta_last, 0.0)
+                if first is not None:
+                    sig = _probing(first[0], t, z, sigma, r_d, r_p, e, jh, avg, m_, o.sigma_min)
+            if sig is None:  # LOQO's rule: the barrier from the spread of the complementarities
+                xi = float(np.min(t * z)) / avg if avg > 0 else 1.0
+                sig = max(o.sigma_min, 0.1 * min(0.05 * (1 - xi) / max(xi, 1e-16), 2.0) ** 3)
+                mu = max(o.tol / 10, min(sig * avg, 10 * mu if it else sig * avg))
+            else:
+                mu = max(o.tol / 10, sig * avg)
             filt = []
         else:
             while mu > o.tol / 10 and error(mu) <= o.kappa_eps * mu:
@@ -372,7 +395,8 @@ def interior_point(
             if attempt:
                 nlp.point(x)
                 delta_min = max(1e-2, 100 * max(delta_used, delta_min))
-            factor = _factorise(K, je, delta_last, delta_min)
+            factor = first if attempt == 0 and first is not None else None
+            factor = factor or _factorise(K, je, delta_last, delta_min)
             if factor is None:
                 failure = SINGULAR_KKT
                 break
@@ -454,6 +478,17 @@ def _bound_multipliers(rows, z, n_x, free, g, jc, lam_c):
     fixed = ~free
     lam_x[fixed] = -(g[fixed] + jc[:, fixed].T @ lam_c)
     return lam_x
+
+
+def _probing(solve, t, z, sigma, r_d, r_p, e, jh, avg, m_, sigma_min):
+    """Mehrotra's centring factor: (mu_aff / avg)^3 in [sigma_min, 100], mu_aff the mean
+    complementarity after the affine-scaling step (the Newton step for mu = 0), each of slacks
+    and multipliers moved to the boundary at most."""
+    dx, _ = solve(-r_d + jh.T @ (-z - sigma * r_p), -e)
+    dt = jh @ dx + r_p
+    dz = -z - sigma * dt
+    mu_aff = float((t + _max_step(t, dt, 1.0) * dt) @ (z + _max_step(z, dz, 1.0) * dz)) / m_
+    return max(sigma_min, min((mu_aff / avg) ** 3, 100.0))
 
 
 def _max_step(v, dv, tau):

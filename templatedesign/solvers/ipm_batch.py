@@ -374,16 +374,42 @@ class _Group:
                 self.filt[s[sw]] = np.inf
                 mus[sw] = np.maximum(o.tol / 10, tz_dot[sw] / m_)
             ad = adaptive[s]
-            if ad.any():  # LOQO's rule
+            first = None  # the first attempt's factorisations, where the oracle made them
+            if ad.any():
                 avg = tz_dot[ad] / m_
-                mins = tz[ad].min(axis=1, initial=np.inf) if tz.shape[1] else np.zeros(ad.sum())
-                xi = np.where(avg > 0, mins / np.where(avg > 0, avg, 1.0), 1.0)
-                sig = np.maximum(
-                    o.sigma_min,
-                    0.1 * np.minimum(0.05 * (1 - xi) / np.maximum(xi, 1e-16), 2.0) ** 3,
-                )
-                cap = 10 * mus[ad] if it else sig * avg
-                mus[ad] = np.maximum(o.tol / 10, np.minimum(sig * avg, cap))
+                loqo = np.ones(ad.sum(), bool)
+                if o.mu_oracle == "probing":
+                    first, probed = self._probing(
+                        np.flatnonzero(ad),
+                        s,
+                        avg,
+                        K,
+                        je,
+                        jh,
+                        sigma,
+                        r_d,
+                        r_p,
+                        e,
+                        ts,
+                        zs,
+                        delta_last,
+                        eye,
+                    )
+                    got = np.isfinite(probed)
+                    mus[np.flatnonzero(ad)[got]] = np.maximum(o.tol / 10, probed[got] * avg[got])
+                    loqo = ~got
+                if loqo.any():  # LOQO's rule
+                    sel, avg_l = np.flatnonzero(ad)[loqo], avg[loqo]
+                    mins = (
+                        tz[sel].min(axis=1, initial=np.inf) if tz.shape[1] else np.zeros(sel.size)
+                    )
+                    xi = np.where(avg_l > 0, mins / np.where(avg_l > 0, avg_l, 1.0), 1.0)
+                    sig = np.maximum(
+                        o.sigma_min,
+                        0.1 * np.minimum(0.05 * (1 - xi) / np.maximum(xi, 1e-16), 2.0) ** 3,
+                    )
+                    cap = 10 * mus[sel] if it else sig * avg_l
+                    mus[sel] = np.maximum(o.tol / 10, np.minimum(sig * avg_l, cap))
                 n_filt[s[ad]] = 0
                 self.filt[s[ad]] = np.inf
             mono = ~ad
@@ -401,7 +427,8 @@ class _Group:
                 mono = dec
             mu[s] = mus
             self._step(it, s, x, f, g, c, jc, h, t, z, y, mu, gf, jh, je, e, r_d, r_p, K, sigma,
-                       adaptive, n_filt, theta_max, theta_min, delta_last, status, done, eye)  # fmt: skip
+                       adaptive, n_filt, theta_max, theta_min, delta_last, status, done, eye,
+                       first)  # fmt: skip
         out = []
         for i in range(k):
             r = self.rows_each[i]
@@ -412,8 +439,42 @@ class _Group:
                                  int(self.evals[b])))  # fmt: skip
         return out
 
+    def _probing(self, q, s, avg, K, je, jh, sigma, r_d, r_p, e, ts, zs, delta_last, eye):
+        """Mehrotra's centring factors (``ipm._probing``) of the designs ``q`` (indices into
+        ``s``): NaN where ``avg`` is not positive or the matrix does not factorise (LOQO's rule
+        then). Returns the factorisations made ((ok, delta used, factors) over ``s``, for the
+        step's first attempt) and the factors [q.size]."""
+        o = self.o
+        ns = s.size
+        have = np.zeros(ns, bool)
+        used = np.zeros(ns)
+        mats: list = [None] * ns
+        out = np.full(q.size, np.nan)
+        pos = avg > 0
+        qp = q[pos]
+        if not qp.size:
+            return (have, used, mats), out
+        fok, fused, fmats = _factorise(K[qp], je[qp], delta_last[s[qp]], np.zeros(qp.size), eye)
+        for j, i in enumerate(qp):
+            have[i], used[i], mats[i] = fok[j], fused[j], fmats[j]
+        g = qp[fok]
+        if not g.size:
+            return (have, used, mats), out
+        sig_g, zg, tg = sigma[g], zs[g], ts[g]
+        rhs = -r_d[g] + _bmtv(jh[g], -zg - sig_g * r_p[g])
+        dx = _solve([mats[i] for i in g], rhs, -e[g])[0]
+        dt = _bmv(jh[g], dx) + r_p[g]
+        dz = -zg - sig_g * dt
+        one = np.ones(g.size)
+        a_t, a_z = _max_step(tg, dt, one), _max_step(zg, dz, one)
+        mu_aff = _bdot(tg + a_t[:, None] * dt, zg + a_z[:, None] * dz) / max(self.rows.m, 1)
+        sig = np.maximum(o.sigma_min, np.minimum((mu_aff / avg[pos][fok]) ** 3, 100.0))
+        out[np.flatnonzero(pos)[fok]] = sig
+        return (have, used, mats), out
+
     def _step(self, it, s, x, f, g, c, jc, h, t, z, y, mu, gf, jh, je, e, r_d, r_p, K, sigma,
-              adaptive, n_filt, theta_max, theta_min, delta_last, status, done, eye):  # fmt: skip
+              adaptive, n_filt, theta_max, theta_min, delta_last, status, done, eye,
+              first=None):  # fmt: skip
         """One step of the designs ``s``: factorise, direction, filter line search, retries."""
         o, rows, free = self.o, self.rows, self.free
         ns = s.size
@@ -426,7 +487,6 @@ class _Group:
         delta_used = np.zeros(ns)
         acc_attempt = np.zeros(ns, int)
         new = {}  # local index -> (xt, ft, gt, ct, jct, ht, tt, alpha, a_z, dz, dy, augment, theta0, phi0)
-        n_e = je.shape[1]
         for attempt in range(o.step_retries + 1):
             p = np.flatnonzero(pending)
             if not p.size:
@@ -434,7 +494,19 @@ class _Group:
             if attempt:
                 self._point(x[s[p]], s[p])
                 delta_min[p] = np.maximum(1e-2, 100 * np.maximum(delta_used[p], delta_min[p]))
-            fok, used, mats = _factorise(K[p], je[p], delta_last[s[p]], delta_min[p], eye)
+            if attempt == 0 and first is not None:  # the oracle's, where it made them
+                have, f_used, f_mats = first
+                fok, used, mats = have[p].copy(), f_used[p].copy(), [f_mats[i] for i in p]
+                rest = np.flatnonzero(~have[p])
+                if rest.size:
+                    r_ok, r_used, r_mats = _factorise(
+                        K[p[rest]], je[p[rest]], delta_last[s[p[rest]]], delta_min[p[rest]], eye
+                    )
+                    fok[rest], used[rest] = r_ok, r_used
+                    for j, m_ in zip(rest, r_mats, strict=True):
+                        mats[j] = m_
+            else:
+                fok, used, mats = _factorise(K[p], je[p], delta_last[s[p]], delta_min[p], eye)
             failure[p[~fok]] = True
             pending[p[~fok]] = False
             delta_used[p[fok]] = used[fok]
@@ -445,13 +517,7 @@ class _Group:
             jhp, sig_p, tp, zp, mup = jh[p], sigma[p], ts[p], zs[p], mus[p]
             w = mup[:, None] / tp - zp
             rhs = -r_d[p] + _bmtv(jhp, w - sig_p * r_p[p])
-            if n_e == 0:
-                dx = np.stack([lapack.dpotrs(c_, r_, lower=0)[0] for c_, r_ in zip(mats, rhs)])
-                dy = np.zeros((p.size, 0))
-            else:
-                rr = np.concatenate([rhs, -e[p]], axis=1)
-                sol = np.stack([lapack.dgetrs(f_[0], f_[1], r_)[0] for f_, r_ in zip(mats, rr)])
-                dx, dy = sol[:, : rhs.shape[1]], -sol[:, rhs.shape[1] :]
+            dx, dy = _solve(mats, rhs, -e[p])
             dt = _bmv(jhp, dx) + r_p[p]
             dz = w - sig_p * dt
             tau = np.maximum(o.tau_min, 1.0 - mup)
@@ -539,6 +605,17 @@ class _Group:
             zn = z[si] + az * dz
             z[si] = np.clip(zn, mu[si] / (1e10 * tt), 1e10 * mu[si] / tt)
             y[si] = y[si] + al * dy
+
+
+def _solve(mats, rhs, rhs_e):
+    """Per design, the condensed (or KKT) system's solution with ``_factorise``'s factors:
+    (dx [k x n], dy [k x me]), as ``ipm._factorise``'s ``solve`` gives them."""
+    if rhs_e.shape[1] == 0:
+        dx = np.stack([lapack.dpotrs(c_, r_, lower=0)[0] for c_, r_ in zip(mats, rhs)])
+        return dx, np.zeros((rhs.shape[0], 0))
+    rr = np.concatenate([rhs, rhs_e], axis=1)
+    sol = np.stack([lapack.dgetrs(f_[0], f_[1], r_)[0] for f_, r_ in zip(mats, rr)])
+    return sol[:, : rhs.shape[1]], -sol[:, rhs.shape[1] :]
 
 
 def _factorise(K, je, delta_last, delta_min, eye):

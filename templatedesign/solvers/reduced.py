@@ -549,8 +549,10 @@ def solve_reduced(
 #: The interior point's settings on the reduced path: tolerance 1e-9 (IPOPT's default 1e-8 on
 #: the full NLP ends within 1e-10 of the optimum, the reduced interior point at 1e-8 within
 #: 0.5-1e-8, at 1e-9 within 2e-9, in the same iterations on the presets and examples:
-#: ``benchmarks/same_optima.py``).
-OPTIONS = IPMOptions(tol=1e-9)
+#: ``benchmarks/same_optima.py``), and Mehrotra's probing for the adaptive barrier (LOQO's rule
+#: took 29.3 iterations on average over 128 Fig. 4C designs, probing 21.9, every optimum within
+#: 2e-9 of the other: ``benchmarks/batched.py``).
+OPTIONS = IPMOptions(tol=1e-9, mu_oracle="probing")
 
 
 class ReducedBackend:

@@ -1,5 +1,6 @@
-"""The pivot certificate of a singular band factor, the batched band factors' refusals, and the
-mapped evaluations' split (templatedesign.solvers.banded, banded_batch, reduced_batch)."""
+"""The pivot certificate of a singular band factor, the compiled band solve's pivoting, the batched
+band factors' refusals, and the mapped evaluations' split (templatedesign.solvers.banded,
+band_kernel, banded_batch, buffers)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from templatedesign.solvers.banded import (
     pivots_regular,
 )
 from templatedesign.solvers.banded_batch import BandFactors
-from templatedesign.solvers.reduced_batch import _Mapped, _sizes
+from templatedesign.solvers.buffers import Mapped, map_sizes
 
 
 def _tridiagonal_band(a: np.ndarray) -> np.ndarray:
@@ -98,13 +99,44 @@ def test_batched_band_factors_refuse_what_the_unbatched_factor_refuses():
         b = rng.normal(size=N)
         x, ok = bf.solve(np.array([j]), b[None])
         assert ok.all()
-        assert np.array_equal(x[0], fac.solve(b))  # the same LAPACK calls: the same bits
+        assert np.array_equal(x[0], fac.solve(b))  # the same compiled solve: the same bits
     assert list(good) == [True, False, True, False, False, False]
+
+
+@pytest.mark.parametrize("N, n", [(10, 1), (9, 2), (5, 3)])
+def test_band_solves_pivot_where_a_diagonal_entry_vanishes(N, n):
+    """A zero diagonal: no pivot-free elimination gets through, partial pivoting does; the
+    solves (and transposed solves, several columns) equal dense ones, batched or not."""
+    rows = np.repeat(np.arange(N), 3 * n * n)
+    blk = np.tile(np.repeat([-1, 0, 1], n * n), N)
+    kc = (rows + blk) % N
+    i = np.tile(np.repeat(np.arange(n), n), 3 * N)
+    j = np.tile(np.arange(n), 3 * n * N)
+    r_cm, c_cm = i * N + rows, j * N + kc  # coordinate-major indices
+    rng = np.random.default_rng(N + n)
+    vals = rng.normal(size=r_cm.size)
+    vals[r_cm == c_cm] = 0.0  # the diagonal vanishes
+    A = np.zeros((N * n, N * n))
+    np.add.at(A, (r_cm, c_cm), vals)
+    assert np.linalg.cond(A) < 1e8
+    pat = CyclicBanded(r_cm, c_cm, N, n)
+    fac = pat.factor(vals)
+    b = rng.normal(size=(N * n, 3))
+    scale = np.abs(np.linalg.solve(A, b)).max()
+    np.testing.assert_allclose(fac.solve(b), np.linalg.solve(A, b), atol=1e-10 * scale)
+    np.testing.assert_allclose(fac.solve(b, "T"), np.linalg.solve(A.T, b), atol=1e-10 * scale)
+    bf = BandFactors(pat, 3)
+    assert bf.factor(np.arange(3), np.tile(vals, (3, 1))).all()
+    for trans in ("N", "T"):
+        x, ok = bf.solve(np.array([1, 2]), np.stack([b, 2 * b]), trans)
+        assert ok.all()
+        assert np.array_equal(x[0], fac.solve(b, trans))
+        assert np.array_equal(x[1], fac.solve(2 * b, trans))
 
 
 @pytest.mark.parametrize("k", [1, 7, 8, 9, 15, 16, 17, 63, 64, 65, 130])
 def test_map_sizes_cover_the_designs_without_padding(k):
-    sizes = _sizes(k)
+    sizes = map_sizes(k)
     assert sum(sizes) == k
     assert all(s <= 8 or s % 8 == 0 for s in sizes)
     assert len(sizes) <= 2
@@ -114,7 +146,7 @@ def test_a_mapped_evaluation_equals_the_unmapped_one_per_design():
     x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 2)
     y = ca.vertcat(ca.sin(x[0] * p[0]) + x[1] ** 3, ca.exp(x[2] - p[1]) * x[0])
     f = ca.Function("f", [x, p, ca.SX.sym("s")], [y, ca.jacobian(y, x)])
-    m = _Mapped(f)
+    m = Mapped(f)
     rng = np.random.default_rng(1)
     for k in (3, 8, 13, 24, 29):
         X, P = rng.normal(size=(k, 3)), rng.normal(size=(k, 2))

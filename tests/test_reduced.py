@@ -8,6 +8,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -148,6 +149,31 @@ def test_probing_barrier_takes_fewer_iterations_to_the_same_sdab_optimum(
     assert all(r.success for r in runs.values())
     assert runs["probing"].objective == pytest.approx(runs["loqo"].objective, rel=1e-8)
     assert runs["probing"].iterations < runs["loqo"].iterations
+
+
+@pytest.mark.parametrize("preset", ["sdab", "fishtail"])
+def test_knotwise_passive_rows_equal_the_whole_cycle_ones(preset):
+    """The passive rows and their Jacobian derived for one knot and mapped over the knots are
+    those derived from the whole cycle's expressions: same sparsity, values to rounding."""
+    from templatedesign.config.files import build, load_config
+    from templatedesign.config.schema import validate
+    from templatedesign.solvers.reduced import _passive_knotwise, _passive_whole, passive_layout
+
+    examples = Path(__file__).parents[1] / "examples"
+    raw = {"preset": "sdab"} if preset == "sdab" else load_config(examples / "fishtail.toml")
+    b = build(validate(raw))
+    prep = b.problem({}).prepare(b.spec)
+    nlp = prep.nlp
+    ua = passive_layout(nlp)[0]
+    knot, whole = _passive_knotwise(nlp, ua), _passive_whole(nlp, ua)
+    assert knot is not None
+    assert knot.sparsity_out(1) == whole.sparsity_out(1)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        x = prep.x0 + 0.05 * rng.standard_normal(prep.x0.size)
+        for a, w in zip(knot(x, prep.theta), whole(x, prep.theta), strict=True):
+            a, w = np.asarray(ca.DM(a).nonzeros()), np.asarray(ca.DM(w).nonzeros())
+            np.testing.assert_allclose(a, w, rtol=1e-12, atol=1e-12 * np.abs(w).max())
 
 
 def test_interior_point_fixed_variable_and_bound_multiplier():
@@ -486,10 +512,11 @@ def test_reduced_sdab_infeasible_and_singular_statuses(sdab, sdab_template, monk
     assert run.status in reduced_mod.STATUSES and run.status != "Restoration_Failed"
     assert SolveStatus.from_status(run.status).name.startswith("REDUCED_")
 
-    def singular(self, values):
+    def singular(self, values, b=None):
         raise SingularBandError("singular (test)")
 
     monkeypatch.setattr(reduced_mod.CyclicBanded, "factor", singular)
+    monkeypatch.setattr(reduced_mod.CyclicBanded, "factor_solve", singular)
     prep = problem.prepare(DesignSpec(template=sdab_template))
     run = reduced_mod.solve_reduced(
         prep.nlp, prep.x0, prep.theta, prep.lbx, prep.ubx, prep.lbg, prep.ubg

@@ -3,9 +3,12 @@
 The underactuation rows of knot k depend on the perturbation at knots k-1, k and k+1 (central
 differences that wrap around the cycle), so their Jacobian with respect to the perturbation is
 block tridiagonal with two corner blocks. Ordered knot-major it is a band matrix plus the
-corners, ``A = A_band + U V'``, and :class:`CyclicBanded` factorises the band with LAPACK's
-banded LU (``dgbtrf``) and adds the corners by the Sherman-Morrison-Woodbury formula, so a
-factorisation and a solve cost O(N) instead of a dense LU's O(N^3).
+corners, ``A = A_band + U V'``: :class:`CyclicBanded` solves with it by a band LU with partial
+pivoting and the Sherman-Morrison-Woodbury formula for the corners, one compiled function
+(:mod:`~templatedesign.solvers.band_kernel`) per solve, so a factorisation and a solve cost O(N)
+instead of a dense LU's O(N^3), and a batch of designs' solves is one mapped call
+(:mod:`~templatedesign.solvers.banded_batch`) that gives each design exactly this module's
+numbers.
 
 A singular matrix is refused with :class:`SingularBandError` (a zero pivot of the band LU, or a
 pivot of the band's or of the Woodbury capacitance matrix's LU so small that the reciprocal
@@ -16,7 +19,9 @@ with a solution made of round-off.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
+
+from .band_kernel import band_solver
+from .buffers import Buffered
 
 __all__ = ["CyclicBanded", "RCOND_MIN", "SingularBandError", "pivots_regular"]
 
@@ -61,7 +66,7 @@ def pivots_regular(u_diag: np.ndarray, kl: int, anorm) -> np.ndarray:
 
 
 class CyclicBanded:
-    """Factorisations of matrices with a fixed periodic block-tridiagonal sparsity pattern.
+    """Solves with matrices of a fixed periodic block-tridiagonal sparsity pattern.
 
     Parameters
     ----------
@@ -94,23 +99,63 @@ class CyclicBanded:
             raise ValueError("the matrix couples knots that are not neighbours on the cycle")
         corner = np.abs(kc - kr) > 1
         self.kl = self.ku = 2 * n - 1
-        band = ~corner
-        self._band_k = np.flatnonzero(band)
-        # LAPACK band storage for dgbtrf: ab[kl + ku + i - j, j] = A[i, j]
-        self._band_pos = (self.kl + self.ku + r[band] - c[band]) * self.size + c[band]
-        self._ab_shape = (2 * self.kl + self.ku + 1, self.size)
-        # corners: top-right (first knot's rows, last knot's columns), bottom-left
-        tr = corner & (kr == 0)
-        bl = corner & (kr == N - 1)
-        self._tr_k, self._tr_pos = np.flatnonzero(tr), (r[tr] % n) * n + c[tr] % n
-        self._bl_k, self._bl_pos = np.flatnonzero(bl), (r[bl] % n) * n + c[bl] % n
-        # U: selects the first and last knots' rows (2n columns)
-        self._U = np.zeros((self.size, 2 * n))
-        self._U[:n, :n] = np.eye(n)
-        self._U[-n:, n:] = np.eye(n)
+        self.nnz = r.size
+        M, kl, w = self.size, self.kl, 2 * self.kl + 1
+        #: shape of the band rows a solve reads: row i's entries in columns i - kl ... i + ku
+        self.rows_shape = (M + kl, w)
+        band = np.flatnonzero(~corner)
+        self._band_k = band
+        tr, bl = corner & (kr == 0), corner & (kr == N - 1)
+        self._tr_k, self._bl_k = np.flatnonzero(tr), np.flatnonzero(bl)
+        # where each nonzero goes, for A (0) and for its transpose (1): band rows, corners
+        self._pos = []
+        for rr, cc in ((r, c), (c, r)):
+            rb, cb = rr[band], cc[band]
+            t_k = np.flatnonzero(corner & (rr // n == 0))  # first knot's rows, last knot's columns
+            b_k = np.flatnonzero(corner & (rr // n == N - 1))
+            self._pos.append(
+                (
+                    rb * w + (cb - rb + kl),
+                    t_k,
+                    (rr[t_k] % n) * n + cc[t_k] % n,
+                    b_k,
+                    (rr[b_k] % n) * n + cc[b_k] % n,
+                )
+            )
+        self._solvers: dict[int, Buffered] = {}
+
+    def operands(self, values: np.ndarray, trans: int = 0):
+        """The band rows [k x (M + kl) * w] and the corners [k x n * n] (each Fortran-ordered
+        n x n) of matrices with nonzeros ``values`` [k x nnz] (of their transposes: ``trans``)."""
+        values = np.atleast_2d(values)
+        k, n = values.shape[0], self.n
+        pos, t_k, t_pos, b_k, b_pos = self._pos[trans]
+        R = np.zeros((k, self.rows_shape[0] * self.rows_shape[1]))
+        R[:, pos] = values[:, self._band_k]
+        tr = np.zeros((k, n * n))
+        bl = np.zeros((k, n * n))
+        # Fortran order for CasADi: entry (i, j) at j * n + i
+        tr[:, (t_pos % n) * n + t_pos // n] = values[:, t_k]
+        bl[:, (b_pos % n) * n + b_pos // n] = values[:, b_k]
+        return R, tr, bl
+
+    def regular(self, checks: np.ndarray) -> np.ndarray:
+        """Whether solves' ``checks`` [k x 4] (of :func:`~.band_kernel.band_solver`) certify
+        regular matrices of finite values (:func:`pivots_regular`)."""
+        anorm = checks[:, 3]
+        ok = np.isfinite(checks).all(axis=1) & (anorm != 0.0)
+        ok &= pivots_regular(checks[:, 0:1], self.kl, anorm)
+        return ok & pivots_regular(checks[:, 1:2], 2 * self.n - 1, checks[:, 2])
+
+    def solver(self, r: int):
+        """The compiled solve for ``r`` right-hand sides (one design)."""
+        s = self._solvers.get(r)
+        if s is None:
+            s = self._solvers[r] = Buffered(band_solver(self.size, self.n, self.kl, self.ku, r))
+        return s
 
     def factor(self, values: np.ndarray) -> _Factor:
-        """Factorise the matrix with these nonzero values.
+        """The matrix with these nonzero values, checked regular.
 
         Parameters
         ----------
@@ -129,80 +174,53 @@ class CyclicBanded:
             pivots that put its reciprocal condition number below :data:`RCOND_MIN`, or so has
             the capacitance matrix of the corners: :func:`pivots_regular`).
         """
-        ab = np.zeros(self._ab_shape)
-        ab.flat[self._band_pos] = values[self._band_k]
-        if not np.all(np.isfinite(ab)):
+        return self.factor_solve(values, np.zeros(self.size))[0]
+
+    def factor_solve(self, values: np.ndarray, b: np.ndarray) -> tuple[_Factor, np.ndarray]:
+        """:meth:`factor` and the solve of ``A x = b`` in one call: (the factor, x).
+
+        Raises
+        ------
+        SingularBandError
+            As :meth:`factor`.
+        """
+        values = np.asarray(values, float)
+        if not np.all(np.isfinite(values)):
             raise SingularBandError("the cyclic banded matrix has non-finite entries")
-        anorm = float(np.abs(ab).sum(axis=0).max())
-        lub, piv, info = lapack.dgbtrf(ab, self.kl, self.ku)
-        if info != 0 or anorm == 0.0:
-            raise SingularBandError(
-                f"the cyclic banded matrix ({self.size} x {self.size}) is singular: zero pivot "
-                f"in column {info} of its band LU"
-            )
-        if not pivots_regular(lub[self.kl + self.ku], self.kl, anorm):
-            raise SingularBandError(
-                f"the cyclic banded matrix ({self.size} x {self.size}) is singular to working "
-                f"precision: a pivot of its band LU is below {RCOND_MIN:g} of its norm"
-            )
-        n = self.n
-        tr = np.zeros(n * n)
-        tr[self._tr_pos] = values[self._tr_k]
-        bl = np.zeros(n * n)
-        bl[self._bl_pos] = values[self._bl_k]
-        fac = _Factor(self, lub, piv, tr.reshape(n, n), bl.reshape(n, n))
-        fac.check()
-        return fac
+        fac = _Factor(self, values)
+        return fac, fac.solve(b)  # the solve checks: raises where singular
 
 
 class _Factor:
-    """One factorisation: band LU plus the Woodbury correction for the corners."""
+    """A matrix of a :class:`CyclicBanded` pattern, solved by the compiled band LU and the
+    Woodbury correction in every solve (their cost is a solve's)."""
 
-    def __init__(self, pattern: CyclicBanded, lub, piv, tr, bl) -> None:
-        self.p, self.lub, self.piv, self.tr, self.bl = pattern, lub, piv, tr, bl
-        self._corr: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    def _vt(self, y: np.ndarray, trans: int) -> np.ndarray:
-        """V' y (W' y for the transpose): the corners applied to the first and last knots."""
-        n = self.p.n
-        if trans == 0:  # corners: A[first, last] = tr, A[last, first] = bl
-            return np.concatenate([self.tr @ y[-n:], self.bl @ y[:n]])
-        return np.concatenate([self.bl.T @ y[-n:], self.tr.T @ y[:n]])
-
-    def _correction(self, trans: int, Y: np.ndarray):
-        """Store Y = A_band^-1 U and the inverse capacitance (I + V' Y)^-1 (Woodbury)."""
-        cap = np.eye(2 * self.p.n) + self._vt(Y, trans)
-        lu, piv, info = lapack.dgetrf(cap)
-        anorm = float(np.abs(cap).sum(axis=0).max())
-        if info != 0 or not pivots_regular(np.diagonal(lu), cap.shape[0] - 1, anorm):
-            # det A = det A_band det(cap): A is singular
-            raise SingularBandError(
-                f"the cyclic banded matrix ({self.p.size} x {self.p.size}) is singular to "
-                f"working precision: its corners make it so (a pivot of the capacitance "
-                f"matrix's LU is below {RCOND_MIN:g} of its norm)"
-            )
-        self._corr[trans] = (Y, lapack.dgetri(lu, piv)[0])
-
-    def check(self) -> None:
-        """Raise :class:`SingularBandError` if the corners make the matrix singular."""
-        if 0 not in self._corr:
-            p = self.p
-            Y = lapack.dgbtrs(self.lub, p.kl, p.ku, p._U, self.piv, trans=0)[0]
-            self._correction(0, Y)
+    def __init__(self, pattern: CyclicBanded, values: np.ndarray) -> None:
+        self.p, self.values = pattern, values
+        self._ops = [None, None]
 
     def solve(self, b: np.ndarray, trans: str = "N") -> np.ndarray:
-        """Solve ``A x = b`` (``trans="T"``: ``A' x = b``); b in the caller's variable order."""
+        """Solve ``A x = b`` (``trans="T"``: ``A' x = b``); b in the caller's variable order.
+
+        Raises
+        ------
+        SingularBandError
+            If the solve's pivots certify a singular matrix.
+        """
         t = 0 if trans == "N" else 1
         p = self.p
+        if self._ops[t] is None:
+            self._ops[t] = [a[0] for a in p.operands(self.values, t)]
+        R, tr, bl = self._ops[t]
         bk = b if p.identity else b[p.inv_perm]
-        if t not in self._corr:  # the first solve also gives A_band^-1 U
-            cols = bk.reshape(bk.shape[0], -1)
-            sol = lapack.dgbtrs(self.lub, p.kl, p.ku, np.hstack([cols, p._U]), self.piv, trans=t)[0]
-            k = cols.shape[1]
-            self._correction(t, sol[:, k:])
-            y = sol[:, :k].reshape(bk.shape)
-        else:
-            y = lapack.dgbtrs(self.lub, p.kl, p.ku, bk, self.piv, trans=t)[0]
-        Y, cap_inv = self._corr[t]
-        xk = y - Y @ (cap_inv @ self._vt(y, t))
+        vec = bk.ndim == 1
+        r = 1 if vec else bk.shape[1]
+        xt, checks = p.solver(r)(R, bk.reshape(-1), tr, bl)
+        if not p.regular(checks[None])[0]:
+            raise SingularBandError(
+                f"the cyclic banded matrix ({p.size} x {p.size}) is singular to working "
+                f"precision: a pivot of its band LU or of the capacitance matrix of its corners "
+                f"is below {RCOND_MIN:g} of its norm"
+            )
+        xk = xt.copy() if vec else xt.reshape(bk.shape).copy()
         return xk if p.identity else xk[p.perm]

@@ -1,32 +1,32 @@
-"""The factorisations of :mod:`~templatedesign.solvers.banded` for a batch of matrices of one
-pattern (the passive rows' Jacobians of a batch of designs).
+"""The solves of :mod:`~templatedesign.solvers.banded` for a batch of matrices of one pattern
+(the passive rows' Jacobians of a batch of designs).
 
-:class:`BandFactors` holds one factorisation per design (rows of its arrays) and factorises,
-solves and copies them for any subset of the designs. The band LU, the band solves and the
-Woodbury capacitance of each matrix are LAPACK's (``dgbtrf``, ``dgbtrs``, ``dgetrf``,
-``dgetri``), called with the same arguments as
-:class:`~templatedesign.solvers.banded.CyclicBanded` calls them, and the refusal of a singular
-matrix is the same pivot test (:func:`~.banded.pivots_regular`), so every factorisation, every
-refusal and every solve is the unbatched one's; what is vectorised over the batch is the
-assembly of the band storage, the pivot tests and the corner (Woodbury) corrections.
+:class:`BandFactors` holds one matrix per design (rows of its arrays) and checks, solves and
+copies them for any subset of the designs. A solve of k designs is one call of the compiled band
+solve (:func:`~.band_kernel.band_solver`) mapped over them (:class:`~.buffers.Mapped`), the same
+function :class:`~.banded.CyclicBanded` calls for one design, so every solve and every refusal
+(the same pivot certificate, :func:`~.banded.pivots_regular`) is the unbatched one's to the bit.
 
-Measured against a dense batched LU of the N x N matrices (``numpy.linalg.solve`` on the stack):
-for the SDAB's 80 x 80 Jacobian the dense solve costs 65-120 us per design on this machine, the
-band LAPACK calls 9-25 us per design (``benchmarks/batched.py`` prints the split).
+Measured against the per-design LAPACK calls it replaces (``dgbtrf``, ``dgbtrs``, the Woodbury
+capacitance's ``dgetrf`` and ``dgetri``, about 44 us per factorisation and 20 us per solve of
+the SDAB's 80 x 80 Jacobian in a batch of 64, mostly the calls' own cost): 7 us per design
+for a check or a one-column solve, 13 us for the reduced space's 8 columns
+(``benchmarks/batched.py`` prints the split).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
-from .banded import CyclicBanded, pivots_regular
+from .band_kernel import band_solver
+from .banded import CyclicBanded
+from .buffers import Mapped
 
 __all__ = ["BandFactors"]
 
 
 class BandFactors:
-    """Factorisations of the matrices of ``B`` designs with one cyclic banded pattern.
+    """The matrices of ``B`` designs with one cyclic banded pattern.
 
     Parameters
     ----------
@@ -37,82 +37,49 @@ class BandFactors:
     """
 
     def __init__(self, pattern: CyclicBanded, B: int) -> None:
-        p = self.p = pattern
-        n2 = 2 * p.n
-        self.lub = np.zeros((B, *p._ab_shape))
-        self.piv = np.zeros((B, p.size), np.int32)
-        self.tr = np.zeros((B, p.n, p.n))
-        self.bl = np.zeros((B, p.n, p.n))
-        # A_band^-1 U (and A_band'^-1 U) and the inverse capacitances, stored transposed: each
-        # design's matrix is then a Fortran-ordered view, as LAPACK gives it to the unbatched
-        # factorisation, so that the products below are computed exactly as there
-        self.Yt = np.zeros((2, B, n2, p.size))
-        self.cap_inv_t = np.zeros((2, B, n2, n2))
-        self.has = np.zeros((2, B), bool)  # the correction of each transpose is known
+        self.p = pattern
         self.ok = np.zeros(B, bool)
+        # the solves' operands (band rows, corners) of each design's matrix and of its transpose
+        shapes = (pattern.rows_shape[0] * pattern.rows_shape[1], pattern.n**2, pattern.n**2)
+        self.ops = [[np.zeros((B, size)) for size in shapes] for _ in range(2)]
+        self.has_t = np.zeros(B, bool)  # the transpose's operands are made
+        self.values = np.zeros((B, pattern.nnz))
+        self._solvers: dict[int, Mapped] = {}
+
+    def _solver(self, r: int) -> Mapped:
+        s = self._solvers.get(r)
+        if s is None:
+            p = self.p
+            s = self._solvers[r] = Mapped(band_solver(p.size, p.n, p.kl, p.ku, r))
+        return s
 
     def factor(self, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """Factorise the matrices with nonzeros ``values`` [k x nnz] into designs ``rows``.
+        """Take the matrices with nonzeros ``values`` [k x nnz] as designs ``rows`` and check them.
 
         Returns
         -------
         ndarray of bool
             [k]: False where :class:`~.banded.CyclicBanded` would raise
-            :class:`~.banded.SingularBandError` (that design's factorisation is then unusable).
+            :class:`~.banded.SingularBandError` (that design's matrix is then unusable).
         """
-        p, k = self.p, rows.size
-        ab = np.zeros((k, *p._ab_shape))
-        ab.reshape(k, -1)[:, p._band_pos] = values[:, p._band_k]
-        finite = np.isfinite(ab).all(axis=(1, 2))
-        anorm = np.abs(ab).sum(axis=1).max(axis=1)
-        good = finite & (anorm != 0.0)
-        for j in np.flatnonzero(good):
-            i = rows[j]
-            self.lub[i], self.piv[i], info = lapack.dgbtrf(ab[j], p.kl, p.ku)
-            good[j] = info == 0
-        g = rows[good]
-        good[good] = pivots_regular(self.lub[g, p.kl + p.ku], p.kl, anorm[good])
-        for i in rows[good]:
-            self.Yt[0, i] = lapack.dgbtrs(self.lub[i], p.kl, p.ku, p._U, self.piv[i], trans=0)[0].T
-        n = p.n
-        tr = np.zeros((k, n * n))
-        tr[:, p._tr_pos] = values[:, p._tr_k]
-        bl = np.zeros((k, n * n))
-        bl[:, p._bl_pos] = values[:, p._bl_k]
-        self.tr[rows], self.bl[rows] = tr.reshape(k, n, n), bl.reshape(k, n, n)
-        self.has[:, rows] = False
-        g = rows[good]
-        good[good] = self._correction(0, g)
+        return self.factor_solve(rows, values, np.zeros((rows.size, self.p.size)))[1]
+
+    def factor_solve(
+        self, rows: np.ndarray, values: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`factor` and :meth:`solve` of ``A x = b`` in one call: (x, ok)."""
+        values = np.asarray(values, float)
+        self.values[rows] = values
+        for dst, src in zip(self.ops[0], self.p.operands(values, 0), strict=True):
+            dst[rows] = src
+        self.has_t[rows] = False
+        good = np.isfinite(values).all(axis=1)
+        x = np.full(b.shape, np.nan)
+        if good.any():
+            x[good], ok = self.solve(rows[good], b[good])
+            good[good] = ok
         self.ok[rows] = good
-        return good
-
-    def _vt(self, rows, y, t):
-        """V' y (W' y for the transpose) per design: the corners on the first and last knots
-        (``y`` [k x size] or [k x size x r])."""
-        n = self.p.n
-        tr, bl = self.tr[rows], self.bl[rows]
-        vec = y.ndim == 2
-        a, b = (y[:, -n:, None], y[:, :n, None]) if vec else (y[:, -n:], y[:, :n])
-        if t == 0:
-            out = np.concatenate([tr @ a, bl @ b], axis=1)
-        else:
-            out = np.concatenate([bl.transpose(0, 2, 1) @ a, tr.transpose(0, 2, 1) @ b], axis=1)
-        return out[:, :, 0] if vec else out
-
-    def _correction(self, t: int, rows: np.ndarray) -> np.ndarray:
-        """The inverse capacitance (I + V' Y)^-1 of designs ``rows``; False where singular."""
-        n2 = 2 * self.p.n
-        cap = np.eye(n2) + self._vt(rows, self.Yt[t, rows].transpose(0, 2, 1), t)
-        anorm = np.abs(cap).sum(axis=1).max(axis=1)
-        lus = [lapack.dgetrf(c) for c in cap]
-        diag = np.array([np.diagonal(lu) for lu, _, _ in lus]).reshape(rows.size, n2)
-        good = np.array([info == 0 for _, _, info in lus], bool)
-        good &= pivots_regular(diag, n2 - 1, anorm)
-        for j in np.flatnonzero(good):
-            lu, piv, _ = lus[j]
-            self.cap_inv_t[t, rows[j]] = lapack.dgetri(lu, piv)[0].T
-        self.has[t, rows[good]] = True
-        return good
+        return x, good
 
     def solve(
         self, rows: np.ndarray, b: np.ndarray, trans: str = "N"
@@ -125,43 +92,30 @@ class BandFactors:
         x : ndarray
             Like ``b``.
         ok : ndarray of bool
-            [k]: False where the transpose's capacitance matrix is singular (its first solve).
+            [k]: False where the solve's pivots certify a singular matrix (where
+            :class:`~.banded._Factor` would raise).
         """
         p, t = self.p, 0 if trans == "N" else 1
-        vec = b.ndim == 2
+        k = rows.size
+        if not k:
+            return np.zeros(b.shape), np.zeros(0, bool)
+        if t and not self.has_t[rows].all():
+            new = rows[~self.has_t[rows]]
+            for dst, src in zip(self.ops[1], p.operands(self.values[new], 1), strict=True):
+                dst[new] = src
+            self.has_t[new] = True
         bk = b if p.identity else b[:, p.inv_perm]
-        ok = np.ones(rows.size, bool)
-        new = ~self.has[t, rows]
-        if vec:
-            y = np.empty_like(bk)
-        else:  # each design's solution as LAPACK returns it (Fortran order)
-            yt = np.empty((bk.shape[0], bk.shape[2], bk.shape[1]))
-            y = yt.transpose(0, 2, 1)
-        for j, i in enumerate(rows):
-            if new[j]:
-                Yi = lapack.dgbtrs(self.lub[i], p.kl, p.ku, p._U, self.piv[i], trans=t)[0]
-                self.Yt[t, i] = Yi.T
-            y[j] = lapack.dgbtrs(self.lub[i], p.kl, p.ku, bk[j], self.piv[i], trans=t)[0]
-        if new.any():
-            ok[new] = self._correction(t, rows[new])
-        Y = self.Yt[t, rows].transpose(0, 2, 1)
-        ci = self.cap_inv_t[t, rows].transpose(0, 2, 1)
-        v = self._vt(rows, y, t)
-        if vec:
-            xk = y - (Y @ (ci @ v[:, :, None]))[:, :, 0]
-        else:
-            xk = y - Y @ (ci @ v)
-        x = xk if p.identity else xk[:, p.perm]
-        return x, ok
+        r = 1 if bk.ndim == 2 else bk.shape[2]
+        R, tr, bl = (a[rows] for a in self.ops[t])
+        xt, checks = self._solver(r)(R, bk.reshape(k, -1), tr, bl)
+        xk = xt.reshape(bk.shape)
+        return (xk if p.identity else xk[:, p.perm]), p.regular(checks)
 
     def copy(self, src: BandFactors, rows: np.ndarray, src_rows: np.ndarray | None = None) -> None:
-        """Take the factorisations of ``src``'s designs ``src_rows`` (default ``rows``) as those of
+        """Take the matrices of ``src``'s designs ``src_rows`` (default ``rows``) as those of
         designs ``rows``."""
         s = rows if src_rows is None else src_rows
-        for name in ("lub", "piv", "tr", "bl", "ok"):
-            getattr(self, name)[rows] = getattr(src, name)[s]
-        self.Yt[:, rows], self.cap_inv_t[:, rows], self.has[:, rows] = (
-            src.Yt[:, s],
-            src.cap_inv_t[:, s],
-            src.has[:, s],
-        )
+        for t in range(2):
+            for dst, a in zip(self.ops[t], src.ops[t], strict=True):
+                dst[rows] = a[s]
+        self.values[rows], self.ok[rows], self.has_t[rows] = src.values[s], src.ok[s], src.has_t[s]

@@ -41,7 +41,9 @@ import scipy.sparse as sps
 
 from ..errors import ConfigError
 from ..lumped.cache import compiled_external
+from ..lumped.knotwise import _nz, _scatter, _triplet
 from .banded import CyclicBanded, SingularBandError
+from .buffers import Buffered as _Buffered
 from .ipm import STATUSES as IPM_STATUSES
 from .ipm import UNDEFINED_START, IPMOptions, interior_point
 from .ipopt import IpoptBackend
@@ -62,25 +64,6 @@ STATUSES = tuple(s for s in IPM_STATUSES if s != UNDEFINED_START) + (
     PASSIVE_SINGULAR,
     PASSIVE_UNSOLVED,
 )
-
-
-class _Buffered:
-    """Zero-copy evaluation of a CasADi function into preallocated arrays."""
-
-    def __init__(self, f: ca.Function):
-        self.buf, self._eval = f.buffer()
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            self.buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self.buf.set_res(i, memoryview(r))
-
-    def __call__(self, *args) -> list[np.ndarray]:
-        for a, v in zip(self.args, args, strict=True):
-            a[:] = v
-        self._eval()
-        return self.res
 
 
 def _block(sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray):
@@ -388,8 +371,8 @@ class ReducedSpace:
                 t /= 2
                 x[self.i_dy] += t * step  # from x_prev - 2t step to x_prev - t step
                 continue
-            try:
-                lu = self._band.factor(jnz)
+            try:  # the factorisation's check and the Newton step are one solve
+                lu, step = self._band.factor_solve(jnz, res[self._ua_perm])
             except SingularBandError:
                 self.failure = "singular"
                 return False
@@ -397,7 +380,7 @@ class ReducedSpace:
             if np.abs(res).max() <= self.newton_tol:
                 self._lu = lu
                 return True
-            step, t = lu.solve(res[self._ua_perm]), 1.0
+            t = 1.0
             if not np.all(np.isfinite(step)):
                 return False
             x[self.i_dy] -= step
@@ -447,13 +430,64 @@ def _relaxed(lo: np.ndarray, hi: np.ndarray, factor: float) -> tuple[np.ndarray,
 
 
 def _passive_function(nlp, ua: np.ndarray) -> ca.Function:
-    """The underactuation rows and their Jacobian in the perturbation, compiled where possible."""
+    """The underactuation rows and their Jacobian in the perturbation, compiled where possible.
+
+    Derived for one knot and mapped over the knots (:func:`_passive_knotwise`) where the rows
+    sit at the same place in every knot, as in every design NLP; else from the whole cycle's
+    expression graph (:func:`_passive_whole`). Both give the same sparsity
+    and the same values to rounding (``tests/test_reduced.py``); the knot-wise function's C is
+    about 20 kB instead of 500 kB, so it compiles at ``-O2`` in 0.2 s and evaluates in half
+    the time (13.6 against 29.3 us for the SDAB's 80 knots).
+    """
+    f = _passive_knotwise(nlp, ua)
+    if f is None:
+        f = _passive_whole(nlp, ua)
+    compiled = compiled_external(f"passive-{nlp.model.name}", [f])  # the name made file-safe
+    return f if compiled is None else compiled[f.name()]
+
+
+def _passive_whole(nlp, ua: np.ndarray) -> ca.Function:
+    """The passive rows and their Jacobian from the whole cycle's expressions (SX)."""
     x, th = nlp.nlp_sx["x"], nlp.nlp_sx["p"]
     g = nlp.nlp_sx["g"][ua.tolist()]
     jac = ca.jacobian(g, x[nlp.n_p : nlp.n_p + nlp.n_dy])
-    f = ca.Function("passive_rows", [x, th], [g, jac])
-    compiled = compiled_external(f"passive-{nlp.model.name}", [f])  # the name made file-safe
-    return f if compiled is None else compiled[f.name()]
+    return ca.Function("passive_rows", [x, th], [g, jac])
+
+
+def _passive_knotwise(nlp, ua: np.ndarray) -> ca.Function | None:
+    """The passive rows and their Jacobian derived for one knot of ``nlp.knotwise`` and mapped
+    over the knots (MX), the Jacobian scattered into the cycle's by a constant sparse matrix
+    (as :mod:`templatedesign.lumped.knotwise` assembles the NLP's); None where the rows or the
+    perturbation do not sit at the same place in every knot."""
+    kw = getattr(nlp, "knotwise", None)
+    if kw is None or kw.r == 0:
+        return None
+    N, r = kw.N, kw.r
+    local = np.unique(ua % r)
+    if ua.size != N * local.size or not np.array_equal(
+        ua, (np.arange(N)[:, None] * r + local[None, :]).ravel()
+    ):
+        return None
+    lo, hi = nlp.n_p, nlp.n_p + nlp.n_dy
+    inside = (kw.I >= lo) & (kw.I < hi)
+    pos = np.flatnonzero(inside[0])
+    if not (inside == inside[0]).all():
+        return None
+    xk = ca.SX.sym("xk", kw.d)
+    tk, th = ca.SX.sym("tk", kw.T.shape[1]), ca.SX.sym("theta", kw.n_theta)
+    gu = kw.knot(xk, tk, th)[1][local.tolist()]
+    jac = ca.jacobian(gu, xk[pos.tolist()])
+    one = ca.Function("knot_passive_rows", [xk, tk, th], [gu, _nz(jac)])
+    ri, cj = _triplet(jac.sparsity())
+    rows = (np.arange(N)[:, None] * local.size + ri[None, :]).ravel()
+    cols = (kw.I[:, pos][:, cj] - lo).ravel()
+    sp, A = _scatter(rows, cols, (N * local.size, nlp.n_dy))
+    x, p = ca.MX.sym("x", nlp.n_x), ca.MX.sym("p", nlp.n_theta)
+    Xk, Tk, _xg = kw.gather(x, p)
+    g_all, j_all = one.map(N)(Xk, Tk, p)
+    return ca.Function(
+        "passive_rows", [x, p], [ca.vec(g_all), ca.MX(sp, ca.mtimes(A, ca.vec(j_all)))]
+    )
 
 
 def solve_reduced(

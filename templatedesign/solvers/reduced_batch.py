@@ -39,13 +39,13 @@ import scipy.sparse as sps
 
 from .banded import CyclicBanded
 from .banded_batch import BandFactors
+from .buffers import Mapped as _Mapped
 from .ipm import UNDEFINED_START, IPMOptions
 from .ipm_batch import interior_point_batch
 from .ipopt import IpoptBackend
 from .reduced import (
     OPTIONS,
     ReducedBackend,
-    _Buffered,
     _Dense,
     _passive_function,
     _relaxed,
@@ -55,50 +55,6 @@ from .reduced import (
 from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, Prepared, SolverRun
 
 __all__ = ["ReducedSpaceBatch", "solve_reduced_batch", "batch_key"]
-
-
-def _sizes(k: int) -> tuple[int, ...]:
-    """The map sizes that evaluate k designs: k itself up to 8, else the largest multiple of 8
-    and the rest (so that at most 16 maps of a function are ever made, none evaluating a design
-    that is not asked for)."""
-    q = k - k % 8
-    return (k,) if k <= 8 or q == k else (q, k - q)
-
-
-class _Mapped:
-    """A CasADi function evaluated for k designs per call (``Function.map``, zero-copy).
-
-    Measured against padding k up to a multiple of 8 (one call, copies of a design in the extra
-    columns): in a batched solve 2-5 % of the columns evaluated were padding; the split costs
-    a second call where k is not a multiple of 8 (``benchmarks/batched.py``).
-    """
-
-    def __init__(self, f) -> None:
-        self.f = f
-        self._maps: dict[int, _Buffered] = {}
-
-    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
-        """``args`` [k x nnz_in] (or scalars); the outputs [k x nnz_out] (copies)."""
-        k = next(a.shape[0] for a in args if np.ndim(a) == 2)
-        sizes = _sizes(k)
-        if len(sizes) == 1:
-            return self._eval(k, args)
-        q = sizes[0]
-        head = self._eval(q, [a[:q] if np.ndim(a) == 2 else a for a in args])
-        tail = self._eval(k - q, [a[q:] if np.ndim(a) == 2 else a for a in args])
-        return [np.concatenate([h, t]) for h, t in zip(head, tail, strict=True)]
-
-    def _eval(self, size: int, args) -> list[np.ndarray]:
-        buf = self._maps.get(size)
-        if buf is None:
-            buf = self._maps[size] = _Buffered(self.f.map(size))
-        for a, dst in zip(args, buf.args, strict=True):  # straight into the input buffers
-            if np.ndim(a) == 2:
-                dst.reshape(size, -1)[:] = a
-            else:
-                dst[:] = float(a)
-        buf._eval()
-        return [r.reshape(size, -1).copy() for r in buf.res]
 
 
 class _BlockSparse:
@@ -379,10 +335,11 @@ class ReducedSpaceBatch:
             if not rn.size:
                 continue
             res, jnz, merit = res[~bt], jnz[~bt], merit[~bt]
-            good = self._work.factor(idx[rn], jnz)
+            # the factorisations' checks and the Newton steps are one solve
+            st, good = self._work.factor_solve(idx[rn], jnz, res[:, self._ua_perm])
             singular[rn[~good]] = True
             running[rn[~good]] = False
-            rn, res, merit = rn[good], res[good], merit[good]
+            rn, res, merit, st = rn[good], res[good], merit[good], st[good]
             self.newton_iterations[idx[rn]] += 1
             conv = np.abs(res).max(axis=1) <= self.newton_tol
             ok[rn[conv]] = True
@@ -391,7 +348,7 @@ class ReducedSpaceBatch:
             rs = rn[~conv]
             if not rs.size:
                 continue
-            st, _ = self._work.solve(idx[rs], res[~conv][:, self._ua_perm])
+            st = st[~conv]
             t[rs] = 1.0
             fin = np.isfinite(st).all(axis=1)
             running[rs[~fin]] = False

@@ -43,7 +43,8 @@ def test_linear_transmission_is_no_better(sdab_problem, sdab_template, sdab_resu
         DesignSpec(template=sdab_template, data={"tau2_max_ratio": 0.0}), evaluate_initial=False
     )
     assert lin.success
-    assert abs(lin.params["tau2"]) <= 1e-9
+    # zero to the bounds' relaxation (1e-8, IPOPT's bound_relax_factor, on both paths)
+    assert abs(lin.params["tau2"]) <= 1e-8
     assert lin.metrics["specific_lift"] <= sdab_result.metrics["specific_lift"] * (1 + 1e-6)
     assert lin.solver["objective"] >= sdab_result.solver["objective"] * (1 - 1e-7)
 

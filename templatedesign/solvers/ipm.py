@@ -111,7 +111,7 @@ class IPMOptions:
     armijo: float = 1e-4
     max_backtracks: int = 40
     step_retries: int = 3  # retries of a rejected step with a stronger regularisation
-    mu_strategy: str = "adaptive"  # LOQO's rule, monotone after a failed line search; or "monotone"
+    mu_strategy: str = "adaptive"  # mu_oracle's rule, monotone after a stall; or "monotone"
     sigma_min: float = 1e-3  # smallest centring factor of the adaptive barrier
     #: the adaptive barrier's rule: ``"loqo"`` (LOQO's, from the spread of the
     #: complementarities) or ``"probing"`` (Mehrotra's: centring factor (mu_aff / mu)^3, mu_aff

@@ -19,8 +19,8 @@ full-space Hessian of the Lagrangian whose underactuation multipliers solve the 
 ``A' lam = -(df/dDelta + sum mu dc/dDelta)``.
 
 Everything is evaluated by the full NLP's compiled functions (gradient, row Jacobian, Hessian of
-the Lagrangian) through zero-copy buffers; A is cyclic block-tridiagonal and factorised by
-LAPACK's band LU with the corners added by the Woodbury formula
+the Lagrangian) through zero-copy buffers; A is cyclic block-tridiagonal and solved by a
+compiled band LU with partial pivoting, the corners added by the Woodbury formula
 (:class:`~templatedesign.solvers.banded.CyclicBanded`), so the work of an iteration grows
 linearly with the knots. The perturbation bounds ``|Delta| <= dy_max`` become rows of the reduced
 problem. The reduced problem is solved by the dense interior-point method of

@@ -14,8 +14,9 @@ What is batched, and how (``benchmarks/batched.py`` measures each part):
   above 8 designs a multiple of 8 and the rest, two calls, so that few maps are made);
   the mapped functions give each design exactly the numbers of the unmapped ones;
 - Newton's method on the passive rows runs for all the designs at once, each with its own line
-  search, convergence and failure (masks); its linear solves are the cyclic band factorisations
-  of :mod:`~.banded_batch` (per-design LAPACK calls, the corners and checks vectorised);
+  search, convergence and failure (masks); its linear solves are the cyclic band solves of
+  :mod:`~.banded_batch` (one mapped call of the compiled band solve for all the designs, the
+  factorisation's check and the Newton step in one);
 - the reduced gradient, row Jacobian and Hessian are stacked products, the sparse blocks as one
   block-diagonal sparse matrix of the batch (each design's products summed in the order of the
   unbatched ones).

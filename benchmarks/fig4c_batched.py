@@ -52,7 +52,7 @@ from hard_sweep import _log, _summary, fig4c_sweeps  # noqa: E402
 SETTINGS = {"today": {"backend": "ipopt"}, "batched": {"backend": "reduced"}}
 
 
-def bench(quick: bool = False, workers: int = 2, batch: int = 64) -> dict:
+def bench(quick: bool = False, workers: int = 2, batch: int = 128) -> dict:
     """Fig. 4C's sweep on today's path and batched (the keys of the module docstring)."""
     tabs, walls = fig4c_sweeps(SETTINGS, quick, workers, {"batched": batch})
     today, bat = tabs["today"], tabs["batched"]
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="Fig. 4C's quick grid (18 designs)")
     ap.add_argument("--json", action="store_true", help="one JSON document on stdout")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--batch", type=int, default=128)
     args = ap.parse_args(argv)
     doc = bench(args.quick, args.workers, args.batch)
     _log(json.dumps(doc, indent=1))

@@ -37,7 +37,7 @@ Keys of the JSON document:
     cache of compiled functions as the solve benchmarks above leave it, i.e. as on any run after
     a model's first).
 ``sweep_designs_per_s_batched`` (and the other ``sweep_*_batched`` keys)
-    The same sweep started cold, in batches of 64 cases (``run_sweep(warm=False, batch=64)``;
+    The same sweep started cold, in batches of 128 cases (``run_sweep(warm=False, batch=128)``;
     ``benchmarks/sweep_overhead.py`` measures the sweep's overhead per part).
 ``batched_agreement_max_rel``, ``batched_speedup`` and the other ``batched_*`` keys
     Batched reduced-space solves of the Fig. 4C designs against the unbatched reduced path in
@@ -706,7 +706,7 @@ def main(argv=None) -> int:
         if "fast" not in skip:
             fast = bench_sweep(40 if args.quick else 200, 2, {"backend": "reduced"})
             doc.update({f"{k}_fast": v for k, v in fast.items()})
-        batched = bench_sweep(40 if args.quick else 200, 2, warm=False, batch=64)
+        batched = bench_sweep(40 if args.quick else 200, 2, warm=False, batch=128)
         doc.update({f"{k}_batched": v for k, v in batched.items()})
     if "hardsweep" not in skip:
         from hard_sweep import bench_hard_sweep

@@ -32,7 +32,7 @@ from .results import PHASE_TOLERANCE_DEG, VERIFY_TOLERANCE, DesignResult, Design
 __all__ = ["BATCH_SIZE", "BatchSolve"]
 
 #: Designs solved together by default (``solve_batch(batch_size=...)``).
-BATCH_SIZE = 64
+BATCH_SIZE = 128
 
 
 class BatchSolve:

@@ -38,8 +38,9 @@ FD_COLUMN = "metric.peak_aero_actuator_force_mN"
 _SETTINGS: list[tuple[str, tuple[str, ...]]] = [("ours", ())]
 
 #: Cases of a figure's sweep solved together (its cases start cold: the rows are those of one
-#: case at a time, but for the timing columns).
-FIGURE_BATCH = 64
+#: case at a time, but for the timing columns). 128 designs per batch took 10 % less time per
+#: design than 64, 256 another 3 % (``benchmarks/batched.py``).
+FIGURE_BATCH = 128
 
 
 def current_formulation() -> str:

@@ -372,7 +372,7 @@ def solve_reduced_batch(
     options: IPMOptions | None = None,
     space: ReducedSpaceBatch | None = None,
     fallback: ReducedBackend | None = None,
-    batch_size: int = 64,
+    batch_size: int = 128,
 ) -> list[SolverRun]:
     """Solve the design NLPs of a batch in reduced space, batched; one run per design.
 

@@ -116,30 +116,36 @@ def profile_batched(preps, space, fallback, B: int = 64) -> dict:
 
     acc: dict[str, float] = {}
     counts = {"iterations": 0}
+    depth = {"space": 0}  # the space's methods call each other: time the outermost call
 
     def wrap(obj, name, key):
         f = getattr(obj, name)
 
         def timed(*a, **k):
+            outer = depth["space"] == 0 or key == "_newton"
+            depth["space"] += key != "_newton"
             t = time.perf_counter()
             try:
                 return f(*a, **k)
             finally:
-                acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
+                depth["space"] -= key != "_newton"
+                if outer:
+                    acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
 
         setattr(obj, name, timed)
         return f
 
-    mapped = {n: getattr(space, n) for n in ("_ua", "_jac", "_grad", "_hess")}
+    mapped = {n: getattr(space, n) for n in ("_ua", "_fg", "_jac", "_grad", "_hess")}
     orig_call = reduced_batch._Mapped.__call__
 
     def call(self, *a):
         t = time.perf_counter()
         try:
             return orig_call(self, *a)
-        finally:
-            name = next(k for k, v in mapped.items() if v is self)
-            acc["eval" + name] = acc.get("eval" + name, 0.0) + time.perf_counter() - t
+        finally:  # the NLP's functions (the band solves are timed as such, below)
+            name = next((k for k, v in mapped.items() if v is self), None)
+            if name is not None:
+                acc["eval" + name] = acc.get("eval" + name, 0.0) + time.perf_counter() - t
 
     orig_hess = reduced_batch.ReducedSpaceBatch.hessian
 
@@ -149,7 +155,9 @@ def profile_batched(preps, space, fallback, B: int = 64) -> dict:
 
     reduced_batch._Mapped.__call__ = call
     reduced_batch.ReducedSpaceBatch.hessian = hess
-    originals = {n: wrap(space, n, n) for n in ("point", "hessian", "multipliers", "_newton")}
+    originals = {
+        n: wrap(space, n, n) for n in ("point", "derivatives", "hessian", "multipliers", "_newton")
+    }
     orig_factor = reduced_batch.BandFactors.factor
     orig_solve = reduced_batch.BandFactors.solve
 
@@ -187,7 +195,7 @@ def profile_batched(preps, space, fallback, B: int = 64) -> dict:
     ev = {k[len("eval_") :]: v / n for k, v in acc.items() if k.startswith("eval_")}
     ev_sum = sum(ev.values())
     newton = (acc["_newton"] - acc.get("eval_ua", 0.0)) / n
-    in_space = acc["point"] + acc["hessian"] + acc.get("multipliers", 0.0)
+    in_space = sum(acc.get(k, 0.0) for k in ("point", "derivatives", "hessian", "multipliers"))
     deriv = (in_space - acc["_newton"]) / n - (ev_sum - ev.get("ua", 0.0))
     per = {
         "total": total / n,

@@ -104,16 +104,15 @@ class _Stacked:
         return H
 
 
-def _compare(problems, x0, lbx, ubx, lbc, ubc, options=None, **kw):
+def _compare(problems, x0, lbx, ubx, lbc, ubc, options=None, batch_nlp=None, **kw):
     single = []
     for i, p in enumerate(problems):
         w = {k: v[i] for k, v in kw.items()}
         single.append(
             interior_point(copy.deepcopy(p), x0[i], lbx[i], ubx[i], lbc[i], ubc[i], options, **w)
         )
-    batch = interior_point_batch(
-        _Stacked(copy.deepcopy(problems)), x0, lbx, ubx, lbc, ubc, options, **kw
-    )
+    stacked = (batch_nlp or _Stacked)(copy.deepcopy(problems))
+    batch = interior_point_batch(stacked, x0, lbx, ubx, lbc, ubc, options, **kw)
     assert len(batch) == len(single)
     for a, b in zip(single, batch, strict=True):
         assert b.status == a.status
@@ -170,6 +169,64 @@ def test_batched_ipm_nonconvex_equal_unbatched():
     single, batch = _compare(problems, x0, lbx, ubx, lbc, ubc)
     assert batch[2].status == UNDEFINED_START
     assert sum(r.status == UNDEFINED_START for r in batch) == 1
+
+
+class _LazyRosenbrock(_Rosenbrock):
+    """``_Rosenbrock`` with lazy derivatives, undefined where ``x0 > cut`` (f and c are not)."""
+
+    lazy_derivatives = True
+    cut = np.inf
+
+    def trial_values(self):
+        f, _g, c, _jc = _Rosenbrock.values(self)
+        return f, c
+
+    def derivatives(self):
+        self.asked = getattr(self, "asked", 0) + 1
+        return bool(self.x[0] <= self.cut)
+
+
+class _LazyStacked(_Stacked):
+    """A batch of lazy DenseNLPs as a lazy BatchNLP."""
+
+    lazy_derivatives = True
+
+    def trial_values(self):
+        f, _g, c, _jc = self.values()
+        return f, c
+
+    def derivatives(self, active):
+        return np.array([bool(a) and p.derivatives() for p, a in zip(self.p, active)])
+
+
+def test_lazy_derivatives_change_nothing_but_where_they_are_asked():
+    """An NLP with lazy derivatives: the same iterates as the eager one; derivatives asked at
+    the start and at accepted points only; where they are undefined the step is cut, as at an
+    undefined point, batched as unbatched."""
+    rng = np.random.default_rng(11)
+    B = 6
+    eager = [_Rosenbrock(rng) for _ in range(B)]
+    lazy = [_LazyRosenbrock.__new__(_LazyRosenbrock) for _ in range(B)]
+    for a, b in zip(eager, lazy, strict=True):
+        b.__dict__.update(a.__dict__)
+    x0 = rng.standard_normal((B, 2))
+    lbx, ubx = np.full((B, 2), -2.0), np.full((B, 2), 2.0)
+    lbc = np.full((B, 2), -np.inf)
+    ubc = np.array([[p.r, 0.5] for p in eager])
+    for i in range(B):
+        r_e = interior_point(copy.deepcopy(eager[i]), x0[i], lbx[i], ubx[i], lbc[i], ubc[i])
+        p = copy.deepcopy(lazy[i])
+        r_l = interior_point(p, x0[i], lbx[i], ubx[i], lbc[i], ubc[i])
+        assert (r_l.status, r_l.iterations, r_l.evaluations) == (
+            r_e.status, r_e.iterations, r_e.evaluations
+        )  # fmt: skip
+        assert np.array_equal(r_l.x, r_e.x)
+        assert p.asked <= r_l.iterations + 1 < r_l.evaluations  # not at rejected trials
+    for p in lazy:
+        p.cut = 0.9  # the optimum (a, a^2) of most designs lies beyond: their steps are cut
+    single, batch = _compare(lazy, x0, lbx, ubx, lbc, ubc, batch_nlp=_LazyStacked)
+    assert all(r.x[0] <= 0.9 + 1e-12 for r in single)
+    assert any(r.x[0] > 0.9 for r in _compare(eager, x0, lbx, ubx, lbc, ubc)[0])
 
 
 def test_batched_ipm_refuses_mixed_patterns():

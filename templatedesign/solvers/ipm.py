@@ -76,6 +76,11 @@ class DenseNLP(Protocol):
     def hessian(self, lam_c: np.ndarray) -> np.ndarray:
         """Hessian of ``f + lam_c' c`` at the current point [n x n]."""
 
+    # Optionally (``lazy_derivatives = True``): ``trial_values() -> (f, c)`` at the current
+    # point, asked at trial points, and ``derivatives() -> bool``, asked at a point the line
+    # search accepts (False: the derivatives are undefined there; the step is cut), before
+    # ``values()``.
+
 
 class BatchNLP(Protocol):
     """What :func:`~templatedesign.solvers.ipm_batch.interior_point_batch` needs of a batch of B
@@ -303,7 +308,9 @@ def interior_point(
     x[free] = _pushed(x[free], lbx[free], ubx[free], o.bound_push)
     n_x, n_c = x.size, np.asarray(lbc).size
     evals = 1
-    if not nlp.point(x):
+    # an NLP with lazy derivatives gives f and c at trial points, its derivatives where asked
+    lazy = bool(getattr(nlp, "lazy_derivatives", False))
+    if not nlp.point(x) or (lazy and not nlp.derivatives()):
         return _fail(x, n_c, UNDEFINED_START, 0, evals)
     f, g, c, jc = nlp.values()
     rows = _Rows(lbc, ubc, lbx, ubx, free, c, jc)
@@ -422,7 +429,10 @@ def interior_point(
                 xt[free] = x[free] + alpha * dx
                 evals += 1
                 if nlp.point(xt):
-                    ft, gt, ct, jct = nlp.values()
+                    if lazy:
+                        ft, ct = nlp.trial_values()
+                    else:
+                        ft, gt, ct, jct = nlp.values()
                     ht = rows.h(ct, xt[free])
                     et = rows.e(ct)
                     tt = np.maximum(t + alpha * dt, ht)  # slack reset: never more infeasible
@@ -439,6 +449,10 @@ def interior_point(
                             accepted = theta <= (1 - 1e-5) * theta0 or phi <= phi0 - 1e-8 * theta0
                             accepted = accepted or tiny
                             augment = not (switching and armijo)
+                        if accepted and lazy:  # where the derivatives are undefined: shorter
+                            accepted = nlp.derivatives()
+                            if accepted:
+                                ft, gt, ct, jct = nlp.values()
                         if accepted:
                             break
                 alpha /= 2

@@ -200,6 +200,8 @@ def interior_point_batch(
     if not B:
         return []
     ok = np.asarray(nlp.point(x, np.ones(B, bool)), bool)
+    if getattr(nlp, "lazy_derivatives", False):  # as ``ipm.interior_point``
+        ok &= np.asarray(nlp.derivatives(ok), bool)
     f, g, c, jc = (np.array(v, dtype=float) for v in nlp.values())
     groups: dict[bytes, list[int]] = {}
     rows: dict[int, _Rows] = {}
@@ -260,6 +262,7 @@ class _Group:
         self.free, self.n_c, self.evals = free, n_c, evals
         self.rows_each = rows
         self.rows = _RowsBatch(rows)
+        self.lazy = bool(getattr(nlp, "lazy_derivatives", False))
 
     # ------------------------------------------------------------------ problem calls
     def _point(self, x_loc, s):
@@ -269,6 +272,20 @@ class _Group:
         X[self.sel[s]] = x_loc
         active[self.sel[s]] = True
         return np.asarray(self.nlp.point(X, active), bool)[self.sel[s]]
+
+    def _trial_values(self, s):
+        """f and c of designs ``s`` (all the values, where the NLP's derivatives are not lazy)."""
+        if not self.lazy:
+            return self._values(s)
+        f, c = self.nlp.trial_values()
+        i = self.sel[s]
+        return np.array(f[i], float), None, np.array(c[i], float), None
+
+    def _derivatives(self, s):
+        """Evaluate the derivatives of designs ``s`` (lazy NLPs); True where defined."""
+        active = np.zeros(self.B, bool)
+        active[self.sel[s]] = True
+        return np.asarray(self.nlp.derivatives(active), bool)[self.sel[s]]
 
     def _values(self, s):
         f, g, c, jc = self.nlp.values()
@@ -544,7 +561,7 @@ class _Group:
                 okp = self._point(xt, sp[q])
                 qo = q[okp]
                 if qo.size:
-                    ft, gt, ct, jct = self._values(sp[qo])
+                    ft, gt, ct, jct = self._trial_values(sp[qo])
                     xo = xt[okp]
                     ht = rows.h(ct, xo[:, free], sp[qo])
                     et = rows.e(ct, sp[qo])
@@ -566,6 +583,9 @@ class _Group:
                     acc = good & np.where(case_f, acc_f, acc_h)
                     aug = np.where(case_f, False, ~(switching & armijo))
                     augment[qo[good]] = aug[good]
+                    if self.lazy and acc.any():  # where the derivatives are undefined: shorter
+                        acc[acc] = self._derivatives(sp[qo[acc]])
+                        _f, gt, _c, jct = self._values(sp[qo])
                     for j in np.flatnonzero(acc):
                         i = qo[j]
                         new[p[i]] = (xo[j], ft[j], gt[j], ct[j], jct[j], ht[j], tt[j], alpha[i],

@@ -158,6 +158,7 @@ class ReducedSpace:
         d = nlp.derivatives
         self._grad = _Buffered(d["grad_f"])
         self._jac = _Buffered(d["jac_g"])
+        self._fg = _Buffered(_values_function(nlp))  # f and g alone, at trial points
         self._hess = _Buffered(d["hess_lag"]) if "hess_lag" in d else None
         sj = d["jac_g"].sparsity_out(1)
         self._B = _Dense(sj, ua, self.i_r)
@@ -189,6 +190,7 @@ class ReducedSpace:
         self.newton_iterations = 0
         self.lam_ua = np.zeros(n_dy)
         self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._fresh = False  # the derivatives are those of the current point
         #: why the last Newton solve failed: ``"singular"``, ``"unsolved"`` (or ``""``)
         self.failure = ""
 
@@ -198,6 +200,7 @@ class ReducedSpace:
         self.theta = np.asarray(theta, float)
         self.x = np.asarray(x0, float).copy()
         self._ref = None
+        self._fresh = False
         self.newton_iterations = 0
         self.failure = ""
 
@@ -297,23 +300,46 @@ class ReducedSpace:
             x[self.i_dy] = self._ref[1]  # retry from the last solved perturbation
             if not self._newton(x):
                 return False
-        g, jnz = self._jac(x, self.theta)
+        f, g = self._fg(x, self.theta)
         if not np.abs(g[self.ua]).max() <= self.newton_tol:  # finish a step-converged Newton
             if not self._newton(x, step_tol=0.0):
                 return False
-            g, jnz = self._jac(x, self.theta)
+            f, g = self._fg(x, self.theta)
         self.x = x
-        f, grad = self._grad(x, self.theta)
-        self._f, self._gradx = float(f[0]), grad.copy()
+        self._f = float(f[0])
+        self._g_rest = g[self.rest].copy()
+        self._fresh = False
+        return bool(np.isfinite(self._f))
+
+    #: :func:`~.ipm.interior_point` asks :meth:`trial_values` at trial points and
+    #: :meth:`derivatives` at the points it accepts
+    lazy_derivatives = True
+
+    def trial_values(self) -> tuple[float, np.ndarray]:
+        """f and the rows at the current point (no derivatives)."""
+        return self._f, np.concatenate([self._g_rest, self.x[self.i_dy]])
+
+    def derivatives(self) -> bool:
+        """Evaluate the reduced derivatives at the current point (once per point): Z, the
+        gradient and the row Jacobian; the point then predicts the next one's perturbation.
+        False where Z is not finite (the point is then unusable, as an undefined one)."""
+        if self._fresh:
+            return self._derivatives_ok
+        x = self.x
+        _g, jnz = self._jac(x, self.theta)
+        _f, grad = self._grad(x, self.theta)
+        self._gradx = grad.copy()
         self._Z = -self._lu.solve(self._B.fill(jnz)[self._ua_perm])
         self._Jd.fill(jnz)
-        self._g_rest = g[self.rest]
         self._Jr_now = self._Jr.fill(jnz)
-        self._ref = (r.copy(), x[self.i_dy].copy(), self._Z)
-        return bool(np.isfinite(self._f) and np.all(np.isfinite(self._Z)))
+        self._ref = (x[self.i_r].copy(), x[self.i_dy].copy(), self._Z)
+        self._fresh = True
+        self._derivatives_ok = bool(np.all(np.isfinite(self._Z)))
+        return self._derivatives_ok
 
     def values(self):
         """f, reduced gradient, rows and their reduced Jacobian at the current point."""
+        self.derivatives()
         Z, gx = self._Z, self._gradx
         grad = gx[self.i_r] + Z.T @ gx[self.i_dy]
         c = np.concatenate([self._g_rest, self.x[self.i_dy]])
@@ -324,6 +350,7 @@ class ReducedSpace:
         """The full NLP's row multipliers at the current point for the reduced rows'
         multipliers ``lam_c``: the underactuation rows' (:attr:`lam_ua`) from the adjoint system
         ``A' lam = -(df/dDelta + sum mu dc/dDelta)``, the other rows' are ``lam_c``'s."""
+        self.derivatives()
         n_rest = self.rest.size
         mu_rest, mu_box = lam_c[:n_rest], lam_c[n_rest:]
         rhs = self._gradx[self.i_dy] + self._Jd.rmatvec(mu_rest) + mu_box
@@ -427,6 +454,17 @@ def _relaxed(lo: np.ndarray, hi: np.ndarray, factor: float) -> tuple[np.ndarray,
     lo = np.where(ineq & np.isfinite(lo), lo - factor * np.maximum(1.0, np.abs(lo)), lo)
     hi = np.where(ineq & np.isfinite(hi), hi + factor * np.maximum(1.0, np.abs(hi)), hi)
     return lo, hi
+
+
+def _values_function(nlp) -> ca.Function:
+    """The objective and the rows (no derivatives) of a design NLP, mapped over its knots
+    (:meth:`~templatedesign.lumped.knotwise.KnotSeparable.expressions`), compiled where
+    possible."""
+    x, p = ca.MX.sym("x", nlp.n_x), ca.MX.sym("p", nlp.n_theta)
+    f, g, _extra = nlp.knotwise.expressions(x, p)
+    fn = ca.Function("nlp_values", [x, p], [f, g], ["x", "p"], ["f", "g"])
+    compiled = compiled_external(f"values-{nlp.model.name}", [fn])
+    return fn if compiled is None else compiled[fn.name()]
 
 
 def _passive_function(nlp, ua: np.ndarray) -> ca.Function:

@@ -51,6 +51,7 @@ from .reduced import (
     _passive_function,
     _relaxed,
     _Triplets,
+    _values_function,
     passive_layout,
 )
 from .run import PASSIVE_SINGULAR, PASSIVE_UNSOLVED, Prepared, SolverRun
@@ -145,6 +146,7 @@ class ReducedSpaceBatch:
         d = nlp.derivatives
         self._grad = _Mapped(d["grad_f"])
         self._jac = _Mapped(d["jac_g"])
+        self._fg = _Mapped(_values_function(nlp))  # f and g alone, at trial points
         self._hess = _Mapped(d["hess_lag"]) if "hess_lag" in d else None
         sj = d["jac_g"].sparsity_out(1)
         self._B = _Dense(sj, ua, self.i_r)
@@ -181,6 +183,8 @@ class ReducedSpaceBatch:
         self.failure = np.array([""] * B, dtype=object)
         self.lam_ua = np.zeros((B, n_dy))
         self.broken = np.zeros(B, bool)  # a transpose solve the unbatched space would raise on
+        self.fresh = np.zeros(B, bool)  # the derivatives are those of the current point
+        self.derivatives_ok = np.zeros(B, bool)
         self.lu = BandFactors(self._band, B)
         self._work = BandFactors(self._band, B)
         self._f = np.zeros(B)
@@ -226,7 +230,7 @@ class ReducedSpaceBatch:
         if not q.size:
             return out
         S, Xs = a[q], X[q]
-        g, jnz = self._jac(Xs, self.theta[S])
+        f, g = self._fg(Xs, self.theta[S])
         need = ~(np.abs(g[:, self.ua]).max(axis=1) <= self.newton_tol)
         if need.any():  # finish a step-converged Newton
             w = np.flatnonzero(need)
@@ -234,32 +238,57 @@ class ReducedSpaceBatch:
             okw = self._newton(S[w], Xw, step_tol=0.0)
             Xs[w] = Xw
             if okw.any():
-                g[w[okw]], jnz[w[okw]] = self._jac(Xw[okw], self.theta[S[w[okw]]])
+                f[w[okw]], g[w[okw]] = self._fg(Xw[okw], self.theta[S[w[okw]]])
             keep = np.ones(S.size, bool)
             keep[w[~okw]] = False
-            S, Xs, g, jnz = S[keep], Xs[keep], g[keep], jnz[keep]
+            S, Xs, f, g = S[keep], Xs[keep], f[keep], g[keep]
         if not S.size:
             return out
         self.x[S] = Xs
-        f, grad = self._grad(Xs, self.theta[S])
         f = f[:, 0]
-        Bm = _dense(self._B, jnz)[:, self._ua_perm]
-        Z, _ = self.lu.solve(S, Bm)
-        Z = -Z
-        self.gradx[S], self.jnz[S], self.Z[S] = grad, jnz, Z
-        self.r_ref[S], self.dy_ref[S], self.has_ref[S] = r[S], Xs[:, dy], True
-        # the reduced values (``ReducedSpace.values``) of the designs moved
         self._f[S] = f
-        self._g[S] = grad[:, self.i_r] + _bmtv(Z, grad[:, dy])
         self._c[S] = np.concatenate([g[:, self.rest], Xs[:, dy]], axis=1)
-        jr = _dense(self._Jr, jnz) + self._Jd.matmat(jnz, Z)
-        self._jc[S] = np.concatenate([jr, Z], axis=1)
-        out[S] = np.isfinite(f) & np.isfinite(Z).all(axis=(1, 2))
+        self.fresh[S] = False
+        out[S] = np.isfinite(f)
+        return out
+
+    #: :func:`~.ipm_batch.interior_point_batch` asks :meth:`trial_values` at trial points and
+    #: :meth:`derivatives` at the points it accepts (as ``ReducedSpace``)
+    lazy_derivatives = True
+
+    def trial_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """f [B] and the rows [B x m] at each design's current point (no derivatives)."""
+        return self._f, self._c
+
+    def derivatives(self, active: np.ndarray) -> np.ndarray:
+        """Evaluate the reduced derivatives of the active designs at their current points
+        (``ReducedSpace.derivatives``, once per point); [B] bool, False where Z is not finite."""
+        out = np.zeros(self.B, bool)
+        a = np.flatnonzero(active)
+        new = a[~self.fresh[a]]
+        if new.size:
+            Xs, th = self.x[new], self.theta[new]
+            _g, jnz = self._jac(Xs, th)
+            _f, grad = self._grad(Xs, th)
+            Bm = _dense(self._B, jnz)[:, self._ua_perm]
+            Z, _ = self.lu.solve(new, Bm)
+            Z = -Z
+            dy = self.i_dy
+            self.gradx[new], self.jnz[new], self.Z[new] = grad, jnz, Z
+            self.r_ref[new], self.dy_ref[new], self.has_ref[new] = Xs[:, self.i_r], Xs[:, dy], True
+            # the reduced values (``ReducedSpace.values``)
+            self._g[new] = grad[:, self.i_r] + _bmtv(Z, grad[:, dy])
+            jr = _dense(self._Jr, jnz) + self._Jd.matmat(jnz, Z)
+            self._jc[new] = np.concatenate([jr, Z], axis=1)
+            self.derivatives_ok[new] = np.isfinite(Z).all(axis=(1, 2))
+            self.fresh[new] = True
+        out[a] = self.derivatives_ok[a]
         return out
 
     def values(self):
         """f [B], reduced gradient [B x n_r], rows [B x m] and their reduced Jacobian
-        [B x m x n_r] at each design's current point."""
+        [B x m x n_r] at each design's current point (the derivatives where
+        :meth:`derivatives` evaluated them)."""
         return self._f, self._g, self._c, self._jc
 
     def hessian(self, lam_c: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -270,6 +299,7 @@ class ReducedSpaceBatch:
         a = np.flatnonzero(active)
         if not a.size:
             return out
+        self.derivatives(active)
         lam_g, ok = self._multipliers(lam_c, a)
         (tnz,) = self._hess(self.x[a], self.theta[a], 1.0, lam_g)
         Zf = np.zeros((a.size, self.x.shape[1], self.n_r))
@@ -285,6 +315,7 @@ class ReducedSpaceBatch:
         system, no Hessian evaluated); a design whose transpose solve fails is ``broken``."""
         a = np.flatnonzero(active)
         if a.size:
+            self.derivatives(active)
             self._multipliers(lam_c, a)
 
     def _multipliers(self, lam_c: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -58,7 +58,7 @@ def _assert_parquet_is_the_database(out: Path, n: int) -> None:
 _EXPORT_FAULT = """
 import os, signal, sys, time
 import pyarrow.parquet as pq
-from templatedesign.sweep import store
+from templatedesign.sweep import store, worker
 from templatedesign.cli import main
 
 SIG = {sig}
@@ -90,6 +90,7 @@ def write(self, table, *a, **kw):
         time.sleep(0.5)  # a signal handler runs meanwhile
 
 store.ResultStore.__init__, store.ResultStore.close = init, close
+worker.WARM_VERIFY_BATCH = 1  # one row at a time: the periodic exports hold the first three
 store.ResultStore.maybe_export = maybe_export
 pq.ParquetWriter.write_table = write
 sys.exit(main(sys.argv[1:]))
@@ -153,10 +154,10 @@ import os, signal, sys
 from templatedesign.sweep import worker
 from templatedesign.cli import main
 
-real = worker.run_case
+real = worker._solve_case  # a case's solve, in a warm chain
 count = [0]
 
-def run_case(case, warm=False):
+def solve_case(case, warm=False):
     count[0] += 1
     if count[0] == 3:  # a solve in progress when Ctrl-C is pressed twice
         os.kill(os.getpid(), signal.SIGINT)
@@ -166,7 +167,8 @@ def run_case(case, warm=False):
             return worker.failure_row(case, "NonIpopt_Exception_Thrown", repr(exc))
     return real(case, warm=warm)
 
-worker.run_case = run_case
+worker._solve_case = solve_case
+worker.WARM_VERIFY_BATCH = 1  # each case's row as it is solved: the two before the interrupt
 sys.exit(main(sys.argv[1:]))
 """
 

@@ -269,3 +269,47 @@ def test_a_killed_batched_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
     pd.testing.assert_frame_equal(
         _comparable(a).drop(columns=drop), _comparable(b).drop(columns=drop)
     )
+
+
+def test_a_warm_chain_verifies_its_cases_together_with_the_rows_of_one_at_a_time(monkeypatch):
+    """Warm-started cases of one model (k_phi is a runtime constant of the SDAB) are solved one
+    after the other and verified together (up to WARM_VERIFY_BATCH); the rows are run_case's,
+    in order; a replayed case is not verified; a stop yields the cases solved by then."""
+    from templatedesign.verify import batch as vbatch
+
+    cases = [
+        asdict(c)
+        for c in expand_cases(BASE, grid={"model.k_phi": [28.0, 29.0, 30.0, 31.0]})
+    ]
+    _fresh_worker()
+    alone = []
+    for i, case in enumerate(cases):  # the chain one case at a time, as before
+        ok = bool(alone and alone[-1]["success"])
+        alone.append(worker.run_case(case, warm=i > 0 and ok))
+    sizes = []
+    real = vbatch.verify_designs
+
+    def counted(model, results, **kw):
+        sizes.append(len(results))
+        return real(model, results, **kw)
+
+    monkeypatch.setattr(vbatch, "verify_designs", counted)
+    monkeypatch.setattr(worker, "WARM_VERIFY_WAIT_S", 60.0)
+    _fresh_worker()
+    groups = list(worker.iter_groups(cases, warm=True))
+    assert [len(g) for g in groups] == [4] and sizes == [4]
+    pd.testing.assert_frame_equal(
+        _comparable(pd.DataFrame(groups[0])), _comparable(pd.DataFrame(alone))
+    )
+    sizes.clear()
+    _fresh_worker()
+    replayed = [{**cases[0], "replay": True}, *cases[1:]]
+    rows = [r for g in worker.iter_groups(replayed, warm=True) for r in g]
+    assert [r["case_id"] for r in rows] == [c["case_id"] for c in cases[1:]]
+    assert sizes == [3]
+    _fresh_worker()
+    asked = []
+    rows = [r for g in worker.iter_groups(cases, True, lambda: len(asked) >= 2,
+                                          on_start=asked.extend) for r in g]  # fmt: skip
+    assert [r["case_id"] for r in rows] == [c["case_id"] for c in cases[:2]]
+    assert all(r["ok"] for r in rows)

@@ -20,7 +20,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from ..config.files import build
@@ -177,6 +177,27 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
     dict
         The case's table row.
     """
+    out = _solve_case(case, warm)
+    return out if isinstance(out, dict) else _finish([out])[0]
+
+
+@dataclass
+class _Solved:
+    """A case solved, its verification to come (:func:`_finish`)."""
+
+    case: Mapping[str, Any]
+    built: Any
+    problem: Any
+    result: Any
+    t0: float
+    t_build: float
+    t_solve: float
+    compiled: bool
+
+
+def _solve_case(case: Mapping[str, Any], warm: bool) -> dict[str, Any] | _Solved:
+    """:func:`run_case` up to the verification: the row where none follows (a failure, a
+    multi-point case, verification off or an unsuccessful solve), else the solved case."""
     st = _state()
     t0 = time.perf_counter()
     try:
@@ -198,26 +219,66 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = built.solve(problem, verify=False, warm=warm, evaluate_initial=False)
-            t1 = time.perf_counter()
-            t_verify = 0.0
-            if cfg.verify.enabled and result.success:
-                result = replace(result, verification=built.verify(result))
-                # the warnings again, now that the simulated cycle is known
-                prep = problem.prepare(built.spec, with_theta=False)
-                found = problem.result_warnings(prep, built.spec, result, cfg.verify.tolerance)
-                result = replace(result, warnings=found)
-                t_verify = time.perf_counter() - t1
-        timings = {
-            "build_s": t_build,
-            "solve_s": float(result.solver.get("time_s", t1 - t0 - t_build)),
-            "verify_s": t_verify,
-            "total_s": time.perf_counter() - t0,
-        }
-        row = result_row(case, result, timings)
-        row["solver_compiled"] = compiled  # False: this worker's solver was re-used
-        return row
+        t1 = time.perf_counter()
+        solved = _Solved(case, built, problem, result, t0, t_build, t1 - t0 - t_build, compiled)
+        if cfg.verify.enabled and result.success:
+            return solved
+        return _finish([solved], verify=False)[0]
     except Exception as exc:  # a failing case is recorded, the sweep goes on
         return exception_row(case, exc, time.perf_counter() - t0)
+
+
+def _finish(solved: Sequence[_Solved], verify: bool = True) -> list[dict[str, Any]]:
+    """The rows of solved cases, verified first (``verify``): together where they share a
+    model and tolerances (:func:`verify_batch`; one case alone is verified by
+    :func:`~templatedesign.verify.verification.verify_design`), each case's warnings found again
+    with its simulated cycle known. A case's verification time is its share of its group's."""
+    results: list[Any] = [s.result for s in solved]
+    t_verify = [0.0] * len(solved)
+    if verify:
+        groups: dict[Any, list[int]] = {}
+        for k, s in enumerate(solved):
+            v = s.built.config.verify
+            key = (s.built.model.content_hash, v.tolerance, v.phase_tolerance_deg)
+            groups.setdefault(key, []).append(k)
+        for (_h, tol, ptol), ks in groups.items():
+            t = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                got = verify_batch(solved[ks[0]].built.model, [results[k] for k in ks], tol, ptol)
+            share = (time.perf_counter() - t) / len(ks)
+            for k, v in zip(ks, got, strict=True):
+                results[k], t_verify[k] = v, share
+    rows = []
+    for k, s in enumerate(solved):
+        t = time.perf_counter()
+        spent = s.t_build + s.t_solve + t_verify[k]
+        try:
+            result = s.result
+            if verify:
+                if isinstance(results[k], BaseException):
+                    raise results[k]
+                result = replace(result, verification=results[k])
+                # the warnings again, now that the simulated cycle is known
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    prep = s.problem.prepare(s.built.spec, with_theta=False)
+                    found = s.problem.result_warnings(
+                        prep, s.built.spec, result, s.built.config.verify.tolerance
+                    )
+                result = replace(result, warnings=found)
+            timings = {
+                "build_s": s.t_build,
+                "solve_s": float(result.solver.get("time_s", s.t_solve)),
+                "verify_s": t_verify[k],
+                "total_s": spent + time.perf_counter() - t,
+            }
+            row = result_row(s.case, result, timings)
+            row["solver_compiled"] = s.compiled  # False: this worker's solver was re-used
+        except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
+            row = exception_row(s.case, exc, spent + time.perf_counter() - t)
+        rows.append(row)
+    return rows
 
 
 def exception_row(case: Mapping[str, Any], exc: BaseException, total_s: float) -> dict[str, Any]:
@@ -453,6 +514,14 @@ def _run_group(cases, key, members, problems) -> dict[int, dict[str, Any]]:
     return out
 
 
+#: Cases of a warm-started chain whose verifications are run together (solved one after the
+#: other, each from its predecessor, then verified by one batched simulation: 1.8 ms per design
+#: against 9.5 ms alone, ``benchmarks/verify_batch.py``); their rows follow together, at most
+#: :data:`WARM_VERIFY_WAIT_S` after the first of them started (slow cases go one by one).
+WARM_VERIFY_BATCH = 16
+WARM_VERIFY_WAIT_S = 1.0
+
+
 def iter_groups(
     cases: Sequence[Mapping[str, Any]],
     warm: bool = True,
@@ -462,24 +531,43 @@ def iter_groups(
 ) -> Iterator[list[dict[str, Any]]]:
     """Run consecutive cases, yielding the rows of each case (or batch) as it finishes.
 
-    With ``batch == 1`` or ``warm``, each case runs alone (:func:`run_case`), warm-started
-    from its predecessor; a case flagged ``replay`` is solved only to warm-start the next one
-    (its row is not yielded). Cold with ``batch > 1``, up to ``batch`` consecutive cases run
-    together (:func:`run_batch`). ``stop`` is polled between cases (batches); ``on_start`` is
-    called with the ids of the cases about to run (not those replayed).
+    With ``batch == 1`` or ``warm``, each case is solved alone, warm-started from its
+    predecessor, and the solved cases are verified together, up to :data:`WARM_VERIFY_BATCH`
+    of them or those of :data:`WARM_VERIFY_WAIT_S`, their rows yielded together (in the order of the cases; a row is as
+    :func:`run_case` makes it, the verification batched); a case flagged ``replay`` is solved
+    only to warm-start the next one (neither verified nor yielded). Cold with ``batch > 1``, up
+    to ``batch`` consecutive cases run together (:func:`run_batch`). ``stop`` is polled between
+    cases (batches); the cases solved by then are verified and yielded. ``on_start`` is called
+    with the ids of the cases about to run (not those replayed).
     """
     if batch <= 1 or warm:
-        previous: dict[str, Any] | None = None
+        waiting: list[_Solved] = []  # solved, verified together (WARM_VERIFY_BATCH at most)
+        ok = False
         for i, case in enumerate(cases):
             if stop is not None and stop():
-                return
+                break
             replay = bool(case.get("replay"))
             if on_start is not None and not replay:
                 on_start([case["case_id"]])
-            ok = previous is not None and previous.get("success", False)
-            previous = run_case(case, warm=warm and i > 0 and ok)
-            if not replay:
-                yield [previous]
+            out = _solve_case(case, warm=warm and i > 0 and ok)
+            ok = bool(out.result.success if isinstance(out, _Solved) else out.get("success"))
+            if replay:  # solved only to warm-start the next case: neither verified nor yielded
+                continue
+            if isinstance(out, _Solved):
+                waiting.append(out)
+                if (
+                    len(waiting) >= WARM_VERIFY_BATCH
+                    or time.perf_counter() - waiting[0].t0 >= WARM_VERIFY_WAIT_S
+                ):
+                    yield _finish(waiting)
+                    waiting = []
+                continue
+            if waiting:  # the rows in the order of the cases
+                yield _finish(waiting)
+                waiting = []
+            yield [out]
+        if waiting:
+            yield _finish(waiting)
         return
     for first in range(0, len(cases), batch):
         if stop is not None and stop():

@@ -9,7 +9,8 @@ verified by simulation, 2 worker processes, the compiled-function cache warm (a 
 of each setting first), run through the sweep engine twice in this process:
 
 - ``today``: IPOPT (``solver.backend = "ipopt"``), one case at a time (``batch = 1``), each
-  design verified on its own: the path the figure took before the batched solves;
+  design verified on its own (``TEMPLATEDESIGN_WARM_VERIFY_BATCH=1`` for its workers): the path
+  the figure took before the batched solves;
 - ``batched``: the reduced path (``solver.backend = "reduced"``), ``batch = B`` cases of a task
   solved by the batched interior point and verified together
   (:meth:`~templatedesign.design.solve.DesignProblem.solve_batch`,
@@ -40,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -54,7 +56,19 @@ SETTINGS = {"today": {"backend": "ipopt"}, "batched": {"backend": "reduced"}}
 
 def bench(quick: bool = False, workers: int = 2, batch: int = 128) -> dict:
     """Fig. 4C's sweep on today's path and batched (the keys of the module docstring)."""
-    tabs, walls = fig4c_sweeps(SETTINGS, quick, workers, {"batched": batch})
+    # today's path verifies each case alone, as before the batched work
+    old = os.environ.get("TEMPLATEDESIGN_WARM_VERIFY_BATCH")
+    os.environ["TEMPLATEDESIGN_WARM_VERIFY_BATCH"] = "1"
+    try:
+        tabs, walls = fig4c_sweeps({"today": SETTINGS["today"]}, quick, workers)
+    finally:
+        if old is None:
+            os.environ.pop("TEMPLATEDESIGN_WARM_VERIFY_BATCH")
+        else:
+            os.environ["TEMPLATEDESIGN_WARM_VERIFY_BATCH"] = old
+    tb, wb = fig4c_sweeps({"batched": SETTINGS["batched"]}, quick, workers, {"batched": batch})
+    tabs.update(tb)
+    walls.update(wb)
     today, bat = tabs["today"], tabs["batched"]
     ok_t = today["success"].astype(bool).to_numpy()
     ok_b = bat["success"].astype(bool).to_numpy()

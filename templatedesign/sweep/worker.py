@@ -522,6 +522,16 @@ WARM_VERIFY_BATCH = 16
 WARM_VERIFY_WAIT_S = 1.0
 
 
+def _warm_verify_batch() -> int:
+    """:data:`WARM_VERIFY_BATCH`, or the environment's ``TEMPLATEDESIGN_WARM_VERIFY_BATCH``
+    (``1``: each case verified as it is solved, as before; the benchmarks' baseline)."""
+    raw = os.environ.get("TEMPLATEDESIGN_WARM_VERIFY_BATCH", "").strip()
+    try:
+        return max(1, int(raw)) if raw else WARM_VERIFY_BATCH
+    except ValueError:
+        return WARM_VERIFY_BATCH
+
+
 def iter_groups(
     cases: Sequence[Mapping[str, Any]],
     warm: bool = True,
@@ -541,7 +551,8 @@ def iter_groups(
     with the ids of the cases about to run (not those replayed).
     """
     if batch <= 1 or warm:
-        waiting: list[_Solved] = []  # solved, verified together (WARM_VERIFY_BATCH at most)
+        together = _warm_verify_batch()
+        waiting: list[_Solved] = []  # solved, verified together (``together`` at most)
         ok = False
         for i, case in enumerate(cases):
             if stop is not None and stop():
@@ -556,7 +567,7 @@ def iter_groups(
             if isinstance(out, _Solved):
                 waiting.append(out)
                 if (
-                    len(waiting) >= WARM_VERIFY_BATCH
+                    len(waiting) >= together
                     or time.perf_counter() - waiting[0].t0 >= WARM_VERIFY_WAIT_S
                 ):
                     yield _finish(waiting)

@@ -313,3 +313,6 @@ def test_a_warm_chain_verifies_its_cases_together_with_the_rows_of_one_at_a_time
                                           on_start=asked.extend) for r in g]  # fmt: skip
     assert [r["case_id"] for r in rows] == [c["case_id"] for c in cases[:2]]
     assert all(r["ok"] for r in rows)
+    monkeypatch.setenv("TEMPLATEDESIGN_WARM_VERIFY_BATCH", "1")  # each case verified alone
+    _fresh_worker()
+    assert [len(g) for g in worker.iter_groups(cases, warm=True)] == [1, 1, 1, 1]

@@ -277,10 +277,7 @@ def test_a_warm_chain_verifies_its_cases_together_with_the_rows_of_one_at_a_time
     in order; a replayed case is not verified; a stop yields the cases solved by then."""
     from templatedesign.verify import batch as vbatch
 
-    cases = [
-        asdict(c)
-        for c in expand_cases(BASE, grid={"model.k_phi": [28.0, 29.0, 30.0, 31.0]})
-    ]
+    cases = [asdict(c) for c in expand_cases(BASE, grid={"model.k_phi": [28.0, 29.0, 30.0, 31.0]})]
     _fresh_worker()
     alone = []
     for i, case in enumerate(cases):  # the chain one case at a time, as before

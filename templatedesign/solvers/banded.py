@@ -105,8 +105,6 @@ class CyclicBanded:
         self.rows_shape = (M + kl, w)
         band = np.flatnonzero(~corner)
         self._band_k = band
-        tr, bl = corner & (kr == 0), corner & (kr == N - 1)
-        self._tr_k, self._bl_k = np.flatnonzero(tr), np.flatnonzero(bl)
         # where each nonzero goes, for A (0) and for its transpose (1): band rows, corners
         self._pos = []
         for rr, cc in ((r, c), (c, r)):

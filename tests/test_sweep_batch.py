@@ -313,3 +313,7 @@ def test_a_warm_chain_verifies_its_cases_together_with_the_rows_of_one_at_a_time
     monkeypatch.setenv("TEMPLATEDESIGN_WARM_VERIFY_BATCH", "1")  # each case verified alone
     _fresh_worker()
     assert [len(g) for g in worker.iter_groups(cases, warm=True)] == [1, 1, 1, 1]
+    for bad in ("0", "-3", "lots", "1.5"):  # refused before any case runs, naming the variable
+        monkeypatch.setenv("TEMPLATEDESIGN_WARM_VERIFY_BATCH", bad)
+        with pytest.raises(ConfigError, match="TEMPLATEDESIGN_WARM_VERIFY_BATCH"):
+            run_sweep(BASE, grid={"model.k_phi": [30.0]}, workers=1)

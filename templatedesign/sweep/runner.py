@@ -25,6 +25,7 @@ from .store import (
     read_results,
 )
 from .units import case_units
+from .worker import warm_verify_batch
 
 __all__ = ["SweepResult", "run_sweep", "SweepInterrupted", "sweep_fingerprint"]
 
@@ -341,6 +342,7 @@ def run_sweep(
     if max_attempts < 1:
         raise ValueError(f"max_attempts = {max_attempts}: need at least 1")
     check_batch(batch, warm)
+    warm_verify_batch()  # a bad override is refused before any case runs
     with _Signals() as signals:
         store = ResultStore(
             out,

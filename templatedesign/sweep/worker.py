@@ -27,7 +27,7 @@ from ..config.files import build
 from ..config.schema import validate
 from ..cycle.metrics import flat_metrics
 from ..design.formulation import ALIASES
-from ..errors import UserInputError
+from ..errors import ConfigError, UserInputError
 
 __all__ = [
     "run_chunk",
@@ -522,14 +522,29 @@ WARM_VERIFY_BATCH = 16
 WARM_VERIFY_WAIT_S = 1.0
 
 
-def _warm_verify_batch() -> int:
-    """:data:`WARM_VERIFY_BATCH`, or the environment's ``TEMPLATEDESIGN_WARM_VERIFY_BATCH``
-    (``1``: each case verified as it is solved, as before; the benchmarks' baseline)."""
-    raw = os.environ.get("TEMPLATEDESIGN_WARM_VERIFY_BATCH", "").strip()
-    try:
-        return max(1, int(raw)) if raw else WARM_VERIFY_BATCH
-    except ValueError:
+#: The environment variable that overrides :data:`WARM_VERIFY_BATCH`.
+WARM_VERIFY_ENV = "TEMPLATEDESIGN_WARM_VERIFY_BATCH"
+
+
+def warm_verify_batch() -> int:
+    """:data:`WARM_VERIFY_BATCH`, or :data:`WARM_VERIFY_ENV` if set (``1``: each case verified
+    as it is solved, as before; the benchmarks' baseline).
+
+    Raises
+    ------
+    ConfigError
+        If the variable is set to anything but a positive whole number.
+    """
+    text = os.environ.get(WARM_VERIFY_ENV, "").strip()
+    if not text:
         return WARM_VERIFY_BATCH
+    if not (text.isdigit() and int(text) >= 1):
+        raise ConfigError(
+            f"{WARM_VERIFY_ENV}={text!r}: need a positive whole number of cases",
+            where=WARM_VERIFY_ENV,
+            fix=f"unset it for the default {WARM_VERIFY_BATCH}",
+        )
+    return int(text)
 
 
 def iter_groups(
@@ -551,7 +566,7 @@ def iter_groups(
     with the ids of the cases about to run (not those replayed).
     """
     if batch <= 1 or warm:
-        together = _warm_verify_batch()
+        together = warm_verify_batch()
         waiting: list[_Solved] = []  # solved, verified together (``together`` at most)
         ok = False
         for i, case in enumerate(cases):

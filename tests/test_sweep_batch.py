@@ -317,3 +317,17 @@ def test_a_warm_chain_verifies_its_cases_together_with_the_rows_of_one_at_a_time
         monkeypatch.setenv("TEMPLATEDESIGN_WARM_VERIFY_BATCH", bad)
         with pytest.raises(ConfigError, match="TEMPLATEDESIGN_WARM_VERIFY_BATCH"):
             run_sweep(BASE, grid={"model.k_phi": [30.0]}, workers=1)
+
+
+def test_rows_say_where_the_reduced_path_fell_back_to_ipopt():
+    """The ``fallback`` column: the reduced solve's status where IPOPT solved the case instead
+    (as the JSON ``solver.fallback``), empty where the reduced path solved it; the same one
+    at a time and batched."""
+    base = {"preset": "sdab", "solver": {"backend": "reduced"}}
+    grid = {"constraints.min_lift_mg": [180.0, 5000.0]}  # no design lifts 5000 mg
+    cases = [asdict(c) for c in expand_cases(base, grid=grid)]
+    _fresh_worker()
+    one = [worker.run_case(c, warm=False) for c in cases]
+    assert [(r["backend"], r["success"]) for r in one] == [("reduced", True), ("ipopt", False)]
+    assert one[0]["fallback"] == "" and one[1]["fallback"].startswith("IPM_")
+    assert [r["fallback"] for r in worker.run_batch(cases)] == [r["fallback"] for r in one]

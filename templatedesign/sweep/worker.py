@@ -87,6 +87,8 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
 
     Metrics are ``metric.KEY``; the per-actuator ones ``metric.actuators.NAME.FIELD`` (e.g.
     ``metric.actuators.x1.peak_force_mN``, :func:`~templatedesign.cycle.metrics.flat_metrics`).
+    ``backend`` names what solved the case and ``fallback`` the reduced solve's status where it
+    failed and IPOPT solved the case instead (``""`` otherwise), as the JSON ``solver`` does.
     """
     from .._version import versions
 
@@ -100,6 +102,7 @@ def result_row(case: Mapping[str, Any], result, timings: Mapping[str, float]) ->
         objective=float(result.solver.get("objective", float("nan"))),
         iterations=int(result.solver.get("iterations", -1)),
         backend=str(result.solver.get("backend", "ipopt")),
+        fallback=str(result.solver.get("fallback", "")),
         active_constraints=",".join(result.active_constraints),
         warnings=warnings_text(result.warnings),
     )

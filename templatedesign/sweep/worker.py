@@ -186,16 +186,19 @@ def run_case(case: Mapping[str, Any], *, warm: bool = False) -> dict[str, Any]:
 
 @dataclass
 class _Solved:
-    """A case solved, its verification to come (:func:`_finish`)."""
+    """A case solved, its verification and row to come (:func:`_finish`)."""
 
     case: Mapping[str, Any]
     built: Any
     problem: Any
+    #: the :class:`~templatedesign.design.results.DesignResult`, or the exception its solve raised
     result: Any
     t0: float
     t_build: float
     t_solve: float
     compiled: bool
+    #: the result carries its warnings (False: a batched solve left them to :func:`_finish`)
+    warned: bool = True
 
 
 def _solve_case(case: Mapping[str, Any], warm: bool) -> dict[str, Any] | _Solved:
@@ -224,45 +227,58 @@ def _solve_case(case: Mapping[str, Any], warm: bool) -> dict[str, Any] | _Solved
             result = built.solve(problem, verify=False, warm=warm, evaluate_initial=False)
         t1 = time.perf_counter()
         solved = _Solved(case, built, problem, result, t0, t_build, t1 - t0 - t_build, compiled)
-        if cfg.verify.enabled and result.success:
+        if _to_verify(solved):
             return solved
-        return _finish([solved], verify=False)[0]
+        return _finish([solved])[0]
     except Exception as exc:  # a failing case is recorded, the sweep goes on
         return exception_row(case, exc, time.perf_counter() - t0)
 
 
-def _finish(solved: Sequence[_Solved], verify: bool = True) -> list[dict[str, Any]]:
-    """The rows of solved cases, verified first (``verify``): together where they share a
+def _to_verify(s: _Solved) -> bool:
+    """The case's config verifies and its solve succeeded."""
+    r = s.result
+    return s.built.config.verify.enabled and not isinstance(r, BaseException) and r.success
+
+
+def _finish(solved: Sequence[_Solved]) -> list[dict[str, Any]]:
+    """The rows of solved cases (one case at a time, or a batch's).
+
+    The cases to verify (:func:`_to_verify`) are verified first, together where they share a
     model and tolerances (:func:`verify_batch`; one case alone is verified by
-    :func:`~templatedesign.verify.verification.verify_design`), each case's warnings found again
-    with its simulated cycle known. A case's verification time is its share of its group's."""
-    results: list[Any] = [s.result for s in solved]
+    :func:`~templatedesign.verify.verification.verify_design`); a case's verification time is
+    its share of its group's. A verified case's warnings are found again, its simulated cycle
+    known (and those of a case whose batched solve left them out, found). A result that is an
+    exception, or a verification that raised, makes the case's row the exception's.
+    """
+    verified: dict[int, Any] = {}
     t_verify = [0.0] * len(solved)
-    if verify:
-        groups: dict[Any, list[int]] = {}
-        for k, s in enumerate(solved):
+    groups: dict[Any, list[int]] = {}
+    for k, s in enumerate(solved):
+        if _to_verify(s):
             v = s.built.config.verify
             key = (s.built.model.content_hash, v.tolerance, v.phase_tolerance_deg)
             groups.setdefault(key, []).append(k)
-        for (_h, tol, ptol), ks in groups.items():
-            t = time.perf_counter()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                got = verify_batch(solved[ks[0]].built.model, [results[k] for k in ks], tol, ptol)
-            share = (time.perf_counter() - t) / len(ks)
-            for k, v in zip(ks, got, strict=True):
-                results[k], t_verify[k] = v, share
+    for (_h, tol, ptol), ks in groups.items():
+        t = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got = verify_batch(solved[ks[0]].built.model, [solved[k].result for k in ks], tol, ptol)
+        share = (time.perf_counter() - t) / len(ks)
+        for k, v in zip(ks, got, strict=True):
+            verified[k], t_verify[k] = v, share
     rows = []
     for k, s in enumerate(solved):
         t = time.perf_counter()
         spent = s.t_build + s.t_solve + t_verify[k]
         try:
             result = s.result
-            if verify:
-                if isinstance(results[k], BaseException):
-                    raise results[k]
-                result = replace(result, verification=results[k])
-                # the warnings again, now that the simulated cycle is known
+            if isinstance(result, BaseException):
+                raise result
+            if k in verified:
+                if isinstance(verified[k], BaseException):
+                    raise verified[k]
+                result = replace(result, verification=verified[k])
+            if k in verified or not s.warned:  # with the case's own tolerance
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     prep = s.problem.prepare(s.built.spec, with_theta=False)
@@ -451,8 +467,9 @@ def run_batch(cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _run_group(cases, key, members, problems) -> dict[int, dict[str, Any]]:
-    """Rows of the members (index, built, build time) of one compiled problem ``key``."""
-    out: dict[int, dict[str, Any]] = {}
+    """Rows of the members (index, built, build time) of one compiled problem ``key``: solved
+    together (:func:`solve_batch`), then verified and made rows as one case's are
+    (:func:`_finish`); the problem's build is charged to the first member."""
     t0 = time.perf_counter()
     compiled = key not in problems
     try:
@@ -464,57 +481,24 @@ def _run_group(cases, key, members, problems) -> dict[int, dict[str, Any]]:
     t1 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        # (the warnings are found below, once the designs are verified)
+        # (the warnings are found by ``_finish``, once the designs are verified)
         results = solve_batch(problem, [b.spec for _i, b, _t in members], with_warnings=False)
     t_solve = (time.perf_counter() - t1) / len(members)
-    # the designs to verify, grouped by their tolerances (a swept key may change them)
-    verified: dict[int, Any] = {}
-    t_verify: dict[int, float] = {}
-    by_tol: dict[tuple[float, float], list[int]] = {}
-    for k, (_i, b, _t) in enumerate(members):
-        r = results[k]
-        if b.config.verify.enabled and not isinstance(r, BaseException) and r.success:
-            tol = (b.config.verify.tolerance, b.config.verify.phase_tolerance_deg)
-            by_tol.setdefault(tol, []).append(k)
-    for (tol, ptol), ks in by_tol.items():
-        t2 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            got = verify_batch(problem.model, [results[k] for k in ks], tol, ptol)
-        share = (time.perf_counter() - t2) / len(ks)
-        for k, v in zip(ks, got, strict=True):
-            verified[k], t_verify[k] = v, share
-    for k, (i, b, t_build) in enumerate(members):
-        t3 = time.perf_counter()
-        t_build += t_compile if k == 0 else 0.0
-        spent = t_build + t_solve + t_verify.get(k, 0.0)
-        result = results[k]
-        try:
-            if isinstance(result, BaseException):
-                raise result
-            v = verified.get(k)
-            if isinstance(v, BaseException):
-                raise v
-            if v is not None:
-                result = replace(result, verification=v)
-            # the warnings with the case's own tolerance, the simulated cycle known
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                prep = problem.prepare(b.spec, with_theta=False)
-                found = problem.result_warnings(prep, b.spec, result, b.config.verify.tolerance)
-            result = replace(result, warnings=found)
-            timings = {
-                "build_s": t_build,
-                "solve_s": float(result.solver.get("time_s", t_solve)),
-                "verify_s": t_verify.get(k, 0.0),
-                "total_s": spent + time.perf_counter() - t3,
-            }
-            row = result_row(cases[i], result, timings)
-            row["solver_compiled"] = compiled and k == 0
-        except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
-            row = exception_row(cases[i], exc, spent + time.perf_counter() - t3)
-        out[i] = row
-    return out
+    solved = [
+        _Solved(
+            cases[i],
+            b,
+            problem,
+            results[k],
+            t1,
+            t_build + (t_compile if k == 0 else 0.0),
+            t_solve,
+            compiled and k == 0,
+            warned=False,
+        )  # fmt: skip
+        for k, (i, b, t_build) in enumerate(members)
+    ]
+    return dict(zip([i for i, _b, _t in members], _finish(solved), strict=True))
 
 
 #: Cases of a warm-started chain whose verifications are run together (solved one after the

@@ -489,3 +489,21 @@ def _state(pid: int) -> str:
         )
     except OSError:
         return "gone"
+
+
+def test_the_statuses_a_sweep_records_come_from_where_they_are_made():
+    """``--retry`` takes the statuses a sweep records: every status the solvers, the energy
+    check and the sweep itself give a row (and that ``SolveStatus`` advises on), each once."""
+    from templatedesign.cli.sweep import recorded_statuses
+    from templatedesign.design.results import _STATUS_TABLE
+    from templatedesign.solvers import ipm, reduced
+    from templatedesign.solvers.ipopt import RETURN_STATUSES
+    from templatedesign.sweep import worker
+    from templatedesign.sweep.executors import HUNG
+
+    found = recorded_statuses()
+    assert len(found) == len(set(found))
+    made = {*RETURN_STATUSES, *ipm.STATUSES, *reduced.STATUSES, *_STATUS_TABLE}
+    made |= {worker.ERROR, worker.INVALID, worker.INFEASIBLE, INFRASTRUCTURE_ERROR, HUNG}
+    assert set(found) == made
+    assert "interrupted" not in found  # a sweep never recorded it

@@ -100,32 +100,33 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-#: Statuses a sweep records: IPOPT's return statuses, those of the reduced path and of the
-#: checks after a solve, and the sweep's own for a case that did not solve.
-RECORDED_STATUSES = (
-    "Solve_Succeeded", "Solved_To_Acceptable_Level", "Infeasible_Problem_Detected",
-    "Search_Direction_Becomes_Too_Small", "Diverging_Iterates", "User_Requested_Stop",
-    "Feasible_Point_Found", "Maximum_Iterations_Exceeded", "Restoration_Failed",
-    "Error_In_Step_Computation", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded",
-    "Not_Enough_Degrees_Of_Freedom", "Invalid_Problem_Definition", "Invalid_Option",
-    "Invalid_Number_Detected", "Unrecoverable_Exception", "NonIpopt_Exception_Thrown",
-    "Insufficient_Memory", "Internal_Error",
-    "Energy_Balance_Violated", "IPM_Iteration_Limit", "IPM_Line_Search_Failed",
-    "IPM_Singular_KKT", "IPM_Undefined_At_Start", "Reduced_Passive_Jacobian_Singular",
-    "Reduced_Passive_Rows_Unsolved",
-    "error", "invalid", "infeasible", "infrastructure_error", "interrupted", "hung",
-)  # fmt: skip
+def recorded_statuses() -> tuple[str, ...]:
+    """Statuses a sweep records: IPOPT's return statuses, those of the reduced path and of the
+    energy check after a solve, and the sweep's own for a case that did not solve (an error, a
+    bad input, no linearly feasible design, a lost worker, a hung one)."""
+    from ..design.results import ENERGY_STATUS
+    from ..solvers.ipm import STATUSES as IPM_STATUSES
+    from ..solvers.ipopt import RETURN_STATUSES
+    from ..solvers.reduced import STATUSES as REDUCED_STATUSES
+    from ..sweep.executors import HUNG
+    from ..sweep.store import INFRASTRUCTURE_ERROR
+    from ..sweep.worker import ERROR, INFEASIBLE, INVALID
+
+    found = (*RETURN_STATUSES, ENERGY_STATUS, *IPM_STATUSES, *REDUCED_STATUSES)
+    found += (ERROR, INVALID, INFEASIBLE, INFRASTRUCTURE_ERROR, HUNG)
+    return tuple(dict.fromkeys(found))
 
 
 def _check_retry(statuses: list[str], out: str) -> None:
     """Refuse a ``--retry`` status that no case can have (a sweep records one of
-    :data:`RECORDED_STATUSES`, or a status already in the results)."""
+    :func:`recorded_statuses`, or a status already in the results)."""
     import contextlib
 
     from ..errors import ConfigError, did_you_mean
     from ..sweep import ResultStore, database_path
 
-    known = set(RECORDED_STATUSES)
+    recorded = recorded_statuses()
+    known = set(recorded)
     bad = [s for s in statuses if s not in known]
     if bad and database_path(out).exists():
         with contextlib.suppress(Exception), ResultStore(out, readonly=True) as store:
@@ -136,7 +137,7 @@ def _check_retry(statuses: list[str], out: str) -> None:
             f"{bad[0]!r} is not a status a sweep records"
             + (f"; {did_you_mean(bad[0], known).strip()}" if did_you_mean(bad[0], known) else ""),
             where="--retry",
-            fix=f"use one of {', '.join(RECORDED_STATUSES)}",
+            fix=f"use one of {', '.join(recorded)}",
         )
 
 

@@ -20,7 +20,25 @@ import numpy as np
 
 from .run import SolverRun, WarmStart, converged
 
-__all__ = ["IpoptBackend", "WARM_OPTIONS", "ipopt_log", "ipopt_run", "ipopt_solver"]
+__all__ = [
+    "IpoptBackend",
+    "RETURN_STATUSES",
+    "WARM_OPTIONS",
+    "ipopt_log",
+    "ipopt_run",
+    "ipopt_solver",
+]
+
+#: IPOPT's return statuses (``solver.stats()["return_status"]``, as CasADi names them).
+RETURN_STATUSES = (
+    "Solve_Succeeded", "Solved_To_Acceptable_Level", "Infeasible_Problem_Detected",
+    "Search_Direction_Becomes_Too_Small", "Diverging_Iterates", "User_Requested_Stop",
+    "Feasible_Point_Found", "Maximum_Iterations_Exceeded", "Restoration_Failed",
+    "Error_In_Step_Computation", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded",
+    "Not_Enough_Degrees_Of_Freedom", "Invalid_Problem_Definition", "Invalid_Option",
+    "Invalid_Number_Detected", "Unrecoverable_Exception", "NonIpopt_Exception_Thrown",
+    "Insufficient_Memory", "Internal_Error",
+)  # fmt: skip
 
 #: IPOPT settings of a warm start from a neighbouring solution and its multipliers: start close to
 #: its central path, with a small barrier parameter and small pushes off the bounds (6 iterations

@@ -300,18 +300,22 @@ def _finish(solved: Sequence[_Solved]) -> list[dict[str, Any]]:
     return rows
 
 
+#: Statuses of a case whose build or solve raised (:func:`exception_row`).
+INFEASIBLE, INVALID, ERROR = "infeasible", "invalid", "error"
+
+
 def exception_row(case: Mapping[str, Any], exc: BaseException, total_s: float) -> dict[str, Any]:
     """The row of a case whose build or solve raised ``exc`` (``infeasible``: no design meets
     the linear constraints, ``invalid``: a bad input, else ``error`` with the traceback)."""
     from ..errors import InfeasibleDesignError
 
     if isinstance(exc, InfeasibleDesignError):
-        return failure_row(case, "infeasible", str(exc), **{"time.total_s": total_s})
+        return failure_row(case, INFEASIBLE, str(exc), **{"time.total_s": total_s})
     if isinstance(exc, UserInputError):
-        return failure_row(case, "invalid", str(exc), **{"time.total_s": total_s})
+        return failure_row(case, INVALID, str(exc), **{"time.total_s": total_s})
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__, limit=8))
     return failure_row(
-        case, "error", f"{type(exc).__name__}: {exc}", traceback=tb, **{"time.total_s": total_s}
+        case, ERROR, f"{type(exc).__name__}: {exc}", traceback=tb, **{"time.total_s": total_s}
     )
 
 

@@ -576,6 +576,29 @@ def bench_multipoint(repeats: int) -> dict:
         out[f"multipoint_{n}_success"] = bool(r.success)
     out["multipoint_4_vs_1_solve"] = out["multipoint_4_solve_s"] / out["multipoint_1_solve_s"]
     out["multipoint_4_vs_1_build"] = out["multipoint_4_build_s"] / out["multipoint_1_build_s"]
+    # a case as the CLI and a sweep's worker solve it, again and again on one problem
+    # (``Built.solve_points``, its composed solver kept with the problem) against the baseline
+    # of a MultiPointProblem made afresh per call (the composed solver built every time)
+    hover_climb = {
+        "preset": "sdab",
+        "operating_points": [
+            {"name": "hover", "constraints.min_lift_mg": 180.0},
+            {"name": "climb", "constraints.min_lift_mg": 240.0},
+        ],
+    }
+    two = build(validate(hover_climb))
+    kept = two.problem()
+    fresh = two.problem()
+    fresh.multipoint = lambda: MultiPointProblem(fresh)  # the baseline
+    walls: dict[str, list[float]] = {"now": [], "baseline": []}
+    for _ in range(repeats + 1):
+        for key, pb in (("now", kept), ("baseline", fresh)):
+            t = time.perf_counter()
+            two.solve_points(pb, verify=False, evaluate_initial=False)
+            walls[key].append(time.perf_counter() - t)
+    now, before = _median(walls["now"][1:]), _median(walls["baseline"][1:])
+    out["multipoint_case_s"], out["multipoint_case_baseline_s"] = now, before
+    out["multipoint_case_speedup"] = before / now
     return out
 
 
@@ -627,6 +650,7 @@ def table(doc: dict) -> str:
         ("slope_ipopt", "time ~ N^k, IPOPT path: k", ""),
         ("multipoint_4_vs_1_solve", "4 operating points / 1, solve", "<= 5"),
         ("multipoint_4_vs_1_build", "4 operating points / 1, build", "<= 2"),
+        ("multipoint_case_speedup", "2 operating points again, before / now", ""),
         ("simulate_cycle_s", "verification (steady state) [s]", "<= 0.05"),
         ("verify_batched_per_design_s", "  batched, per design (128) [s]", ""),
         ("verify_batch_speedup", "  verify_design / batched", ">= 4"),

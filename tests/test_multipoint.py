@@ -295,3 +295,43 @@ def test_an_infeasible_point_is_reported_with_its_scenario_and_constraint(tmp_pa
     assert not res.success and not res.ok
     assert "climb {'model.k_phi': 27.0}" in res.message
     assert "output:lift:min_mean" in res.message
+
+
+def test_the_composed_solver_is_built_once_per_set_of_points(sdab, monkeypatch):
+    """``problem.multipoint()`` keeps its composed IPOPT solvers: solving the same points again
+    (a sweep's next case, other lift floors) builds none and gives the same result bit for bit
+    as a fresh build; other points build their own; at most ``KEPT_SOLVERS`` are kept."""
+    import templatedesign.design.multipoint as mp_mod
+
+    built, problem, _single = sdab
+    built_names = []
+    real = mp_mod.ipopt_solver
+
+    def counting(name, *args, **kw):
+        built_names.append(name)
+        return real(name, *args, **kw)
+
+    monkeypatch.setattr(mp_mod, "ipopt_solver", counting)
+    from dataclasses import replace
+
+    def points(lift):
+        high = replace(built.spec, data={**built.spec.data, "min_lift_mg": lift})
+        return [OperatingPoint("a", built.spec), OperatingPoint("b", high)]
+
+    kept = problem.multipoint()
+    assert problem.multipoint() is kept
+    first = kept.solve(points(220.0), verify=False, evaluate_initial=False)
+    again = kept.solve(points(240.0), verify=False, evaluate_initial=False)
+    assert len(built_names) == 1 and first.success and again.success
+    fresh = MultiPointProblem(problem).solve(points(240.0), verify=False, evaluate_initial=False)
+    assert len(built_names) == 2
+    np.testing.assert_array_equal(again.x, fresh.x)
+    assert again.solver["iterations"] == fresh.solver["iterations"]
+    weighted = [OperatingPoint("a", built.spec), OperatingPoint("b", built.spec, weight=0.5)]
+    kept.solve(weighted, verify=False, evaluate_initial=False)
+    assert len(built_names) == 3  # other weights: another composed objective
+    monkeypatch.setattr(mp_mod, "KEPT_SOLVERS", 2)
+    kept.solve(points(230.0)[:1], verify=False, evaluate_initial=False)  # one point: new
+    assert len(kept._solvers) == 2
+    kept.solve(points(230.0), verify=False, evaluate_initial=False)  # dropped: built again
+    assert len(built_names) == 5

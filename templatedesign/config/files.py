@@ -36,7 +36,7 @@ from ..cycle.template import sinusoid_template
 from ..cycle.template_io import load_template_file
 from ..design.dotted import copy_tables, flatten_dotted, set_dotted
 from ..design.formulation import formulation_overrides
-from ..design.multipoint import MultiPointProblem, OperatingPoint, Scenario
+from ..design.multipoint import OperatingPoint, Scenario
 from ..design.results import DesignSpec
 from ..design.settings import Structure, Weights
 from ..design.solve import DesignProblem
@@ -328,7 +328,7 @@ class Built:
                 )
             )
         options.setdefault("verify", cfg.verify.enabled)
-        return MultiPointProblem(problem).solve(
+        return problem.multipoint().solve(
             pts,
             scenarios=scenarios,
             objective=str((cfg.robust or {}).get("objective", "nominal")),

@@ -55,6 +55,12 @@ MULTIPOINT_WARM_OPTIONS: dict[str, Any] = {
 }
 
 
+#: Composed IPOPT solvers a :class:`MultiPointProblem` keeps (by points, scenarios, weights and
+#: layout; the least recently used goes first): building one takes about 80 ms for two SDAB
+#: points, as long as their solve.
+KEPT_SOLVERS = 8
+
+
 class MultiPointProblem:
     """Several operating points of one compiled :class:`~templatedesign.design.solve.DesignProblem`.
 
@@ -103,6 +109,7 @@ class MultiPointProblem:
         # the compiled NLPs by identity: the cache holds them, so that no identity is reused
         key = (tuple(id(n) for n in nlps), layout, tuple(weights), tuple(groups), worst, warm)
         if key in self._solvers:
+            self._solvers[key] = self._solvers.pop(key)  # the most recently used last
             return self._solvers[key][1]
         n_th = [n.n_theta for n in nlps]
         n_gs = [len(n.g_names) for n in nlps]
@@ -184,6 +191,8 @@ class MultiPointProblem:
             warm=MULTIPOINT_WARM_OPTIONS if warm else None,
             warm_overrides=True,
         )
+        while len(self._solvers) >= KEPT_SOLVERS:  # the least recently used goes
+            self._solvers.pop(next(iter(self._solvers)))
         self._solvers[key] = (tuple(nlps), solver)
         #: the last composed NLP and its derivative functions (for checks against AD)
         self.composed = (nlp_mp, fns)

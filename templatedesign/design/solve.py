@@ -28,6 +28,7 @@ from ..verify.verification import verify_design
 from .assemble import ResultAssembly, evaluate_fixed_design
 from .batch import BatchSolve
 from .feasibility import check_linear_feasibility
+from .multipoint import MultiPointProblem
 from .problem import DesignNLP, check_structure
 from .result_warnings import SPELLING_CONFLICT, ResultWarning, bound_warnings
 from .results import (
@@ -103,6 +104,20 @@ class DesignProblem(SpecInputs, ResultAssembly, BatchSolve):
         self.backend: Backend = make_backend(self.structure.backend)
         #: the last successful solution with its multipliers: the start of ``warm=True``
         self.last_warm_start: WarmStart | None = None
+        self._multipoint: MultiPointProblem | None = None
+
+    def multipoint(self) -> MultiPointProblem:
+        """The operating-point (and robust) problem of this problem's model and structure, kept
+        with it: the composed IPOPT solver of a set of points and scenarios is built once
+        (:data:`~.multipoint.KEPT_SOLVERS` are kept), not at every solve.
+
+        Returns
+        -------
+        MultiPointProblem
+        """
+        if self._multipoint is None:
+            self._multipoint = MultiPointProblem(self)
+        return self._multipoint
 
     def prepare(self, spec: DesignSpec, **kwargs: Any) -> PreparedSolve:
         """:meth:`SpecInputs.prepare <templatedesign.design.spec_inputs.SpecInputs.prepare>`,

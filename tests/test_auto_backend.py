@@ -119,7 +119,11 @@ def test_auto_multipoint_and_robust_run_ipopt(tmp_path):
     }
     built = build(validate(mp))
     res = built.solve_points(verify=False)
-    assert res.success
+    assert res.success and res.solver["backend"] == "ipopt"
+    from templatedesign.sweep.worker import multipoint_row
+
+    row = multipoint_row({"case_id": "c", "index": 0, "inputs": {}}, res, {})
+    assert (row["backend"], row["fallback"]) == ("ipopt", "")  # as a single point's row names it
     for _name, _w, r in res.points:
         assert r.solver["backend"] == "ipopt" and r.solver["backend_requested"] == "auto"
     rob = {"preset": "sdab", "solver": {"backend": "auto"}, "robust": {"model.k_phi": [27.0, 33.0]}}

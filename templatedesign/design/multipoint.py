@@ -446,6 +446,7 @@ class MultiPointProblem:
             results,
             {
                 "iterations": iters,
+                "backend": run.backend,
                 "time_s": dt,
                 "objective": run.objective,
                 "robust_objective": objective,

@@ -92,7 +92,8 @@ class MultiPointResult:
         Per point its name, weight and result (operational parameters, metrics, active
         constraints and verification of that point).
     solver : dict
-        ``iterations``, ``time_s``, ``objective`` (weighted sum), ``points``.
+        ``iterations``, ``backend`` (what solved the joint NLP: ``"ipopt"``), ``time_s``,
+        ``objective`` (weighted sum), ``points``.
     scenarios : list of (dict, list of (str, DesignResult))
         Per model scenario other than the nominal one (robust design): its values and the result
         of every point in it.

@@ -137,6 +137,8 @@ def multipoint_row(case: Mapping[str, Any], res, timings: Mapping[str, float]) -
         message=res.message,
         objective=float(res.solver.get("objective", float("nan"))),
         iterations=int(res.solver.get("iterations", -1)),
+        backend=str(res.solver.get("backend", "ipopt")),
+        fallback="",  # one joint NLP, on IPOPT from the start
         warnings=warnings_text(res.warnings),
     )
     row.update({f"param.{k}": float(x) for k, x in res.params.items()})

@@ -23,9 +23,7 @@ Example::
 
 from __future__ import annotations
 
-import hashlib
 import math
-import sys
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -41,14 +39,14 @@ from ..design.results import DesignSpec
 from ..design.settings import Structure, Weights
 from ..design.solve import DesignProblem
 from ..design.spec_inputs import check_data, check_ratios
-from ..errors import ConfigError, ModelError, UserInputError, did_you_mean, shorten
+from ..errors import ConfigError, ModelError, did_you_mean
 from ..model.checks import warn_unit
 from ..model.family import OutputBounds, RatioBounds
-from ..model.model import Model
 from ..solvers.ipopt_options import check_ipopt_options
 from ..verify.verification import verify_design
 from .entry_checks import OWN_MODEL_TEMPLATE_KEYS as _OWN_MODEL_TEMPLATE_KEYS
 from .entry_checks import refuse_two_spellings, refuse_unused_template_keys
+from .factories import config_model, factory_beside, factory_beside_config
 from .points import build_points, build_scenarios
 from .schema import PRESET_NAMES, PRESETS, TEMPLATE_KEYS, Config, validate, with_defaults
 
@@ -111,7 +109,7 @@ def load_config(
             "template's knots) belong in a CSV file (template.file) or a grid",
         )
     try:
-        return _factory_beside(tomllib.loads(p.read_text(encoding="utf-8")), p)
+        return factory_beside_config(tomllib.loads(p.read_text(encoding="utf-8")), p)
     except OSError as exc:
         raise ConfigError(
             f"cannot read the file ({exc.strerror or exc})", where=str(p), fix="check it"
@@ -128,39 +126,6 @@ def load_config(
         ) from None
     except UnicodeDecodeError:
         raise ConfigError("not a UTF-8 text file", where=str(p)) from None
-
-
-def _factory_beside(raw: dict[str, Any], config: Path) -> dict[str, Any]:
-    """``raw`` with a relative ``model_factory`` file path made absolute against ``config``'s
-    folder (module paths, absolute and ``~`` paths are kept)."""
-    if "model_factory" in raw:
-        raw["model_factory"] = factory_beside(raw["model_factory"], config.resolve().parent)
-    return raw
-
-
-def factory_beside(spec: Any, folder: str | Path) -> Any:
-    """A ``model_factory`` value with a relative file path made absolute against ``folder``.
-
-    ``"path/to/file.py:function"`` becomes ``"FOLDER/path/to/file.py:function"``; a module path
-    (``"package.module:function"``), an absolute or ``~`` path and a value that is not such a
-    string are returned as given (they are checked where the factory is loaded).
-
-    Parameters
-    ----------
-    spec : object
-        The ``model_factory`` value as written.
-    folder : str or Path
-        The folder of the file that gave it (a config or sweep file).
-
-    Returns
-    -------
-    object
-    """
-    if isinstance(spec, str) and ":" in spec:
-        target, name = spec.rsplit(":", 1)
-        if target.endswith(".py") and not Path(target).expanduser().is_absolute():
-            return f"{(Path(folder).resolve() / target).as_posix()}:{name}"
-    return spec
 
 
 def load(
@@ -406,7 +371,7 @@ def _formulated(cfg: Config, source: str, cache: dict) -> Config:
     so the model the problem is built on (:func:`_model` of the returned config) has it.
     """
 
-    overrides = formulation_overrides(cfg.formulation, _model(cfg, source, cache))
+    overrides = formulation_overrides(cfg.formulation, config_model(cfg, source, cache))
     return with_defaults(cfg, overrides, source=source) if overrides else cfg
 
 
@@ -447,7 +412,7 @@ def _check(cfg: Config, *, source: str, cache: dict | None):
         )
 
     check_ipopt_options(cfg.solver.ipopt, where=f"{source}: solver.ipopt")
-    model = _model(cfg, source, cache)
+    model = config_model(cfg, source, cache)
     refuse_two_spellings(given, model, source)
     runtime = {c.name: c for c in model.constants if c.runtime}
     for name, v in cfg.model.items():
@@ -592,7 +557,7 @@ def build(cfg: Config, *, source: str = "config", cache: dict | None = None) -> 
         else ()
     )
     scenarios = (
-        build_scenarios(cfg, source, cache, structure, build, _model)
+        build_scenarios(cfg, source, cache, structure, build, config_model)
         if cfg.robust is not None
         else ()
     )
@@ -606,124 +571,6 @@ def _as_config_error(fn):
         return fn()
     except ModelError as exc:
         raise ConfigError(exc.what, where=exc.where, fix=exc.fix) from None
-
-
-def _load_factory(spec: str, source: str):
-    """The function named by ``model_factory`` (``module:function`` or ``file.py:function``)."""
-    import importlib
-    import importlib.util
-
-    where = f"{source}: model_factory"
-    fix = 'write "package.module:function" or "path/to/file.py:function"'
-    if ":" not in spec:
-        raise ConfigError(f"{spec!r} has no ':function' part", where=where, fix=fix)
-    target, name = spec.rsplit(":", 1)
-    try:
-        if target.endswith(".py"):
-            path = Path(target).expanduser().resolve()
-            if not path.is_file():
-                raise ConfigError(f"model file not found: {path}", where=where, fix=fix)
-            mod_name = "templatedesign_user_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
-            module = sys.modules.get(mod_name)
-            if module is None:
-                loader_spec = importlib.util.spec_from_file_location(mod_name, path)
-                module = importlib.util.module_from_spec(loader_spec)
-                sys.modules[mod_name] = module
-                try:
-                    loader_spec.loader.exec_module(module)
-                except BaseException:
-                    sys.modules.pop(mod_name, None)  # a failed import is not kept half-done
-                    raise
-        else:
-            module = importlib.import_module(target)
-    except ConfigError:
-        raise
-    except (Exception, SystemExit) as exc:  # a module that calls sys.exit() on import, too
-        raise ConfigError(
-            f"cannot import {target!r} ({type(exc).__name__}: {exc})", where=where, fix=fix
-        ) from None
-    fn = getattr(module, name, None)
-    if not callable(fn):
-        raise ConfigError(f"{target!r} has no function {name!r}", where=where, fix=fix)
-    return fn
-
-
-def _user_frame(exc: BaseException) -> str:
-    """`` (at FILE:LINE)`` of the innermost frame of ``exc`` outside the package (else "")."""
-    import traceback
-
-    package = str(Path(__file__).resolve().parents[1])
-    frames = [f for f in traceback.extract_tb(exc.__traceback__) if package not in f.filename]
-    return f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
-
-
-def _call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory):
-    import inspect
-
-    fn = factory if callable(factory) else _load_factory(factory, source)
-    kwargs = dict(overrides)
-    try:
-        if "knots" in inspect.signature(fn).parameters and "knots" not in kwargs:
-            kwargs["knots"] = cfg.template.knots
-    except (TypeError, ValueError):
-        pass
-    try:
-        model = fn(**kwargs)
-    except TypeError as exc:
-        raise ConfigError(f"bad model key: {exc}", where=f"{source}: model") from None
-    except UserInputError as exc:
-        where = exc.where if exc.where and exc.where.startswith("model") else "model"
-        raise ConfigError(exc.what, where=f"{source}: {where}", fix=exc.fix) from None
-    except ValueError as exc:  # e.g. a string where the factory takes a number
-        bad = sorted(k for k, v in kwargs.items() if isinstance(v, str))
-        raise ConfigError(
-            f"bad model value: {exc}",
-            where=f"{source}: model" + (f".{bad[0]}" if bad else ""),
-            fix="give a number (string values only where the model takes a name, such as "
-            "model.planform)",
-        ) from None
-    except Exception as exc:
-        if callable(factory):  # a preset of the package: its own error, with its traceback
-            raise
-        at = _user_frame(exc)
-        raise ConfigError(
-            f"the model factory raised {type(exc).__name__}: {shorten(exc, 300)}{at}",
-            where=f"{source}: model_factory",
-            fix=f"correct the model code; call {factory} in Python to see the whole traceback",
-        ) from None
-    except SystemExit as exc:  # model_factory = "sys:exit" would end the command with exit 0
-        raise ConfigError(
-            f"the model factory {getattr(factory, '__name__', factory)} tried to exit the "
-            f"program (SystemExit({exc.code!r})) instead of returning a model",
-            where=f"{source}: model_factory",
-            fix="name a function that returns builder.build() of a ModelBuilder",
-        ) from None
-    if not isinstance(model, Model):
-        raise ConfigError(
-            f"{getattr(factory, '__name__', factory)} returned {type(model).__name__}, not a Model",
-            where=f"{source}: model_factory",
-            fix="name a function that returns builder.build() of a ModelBuilder",
-        )
-    return model
-
-
-def _model(cfg: Config, source: str, cache: dict):
-    """The model of a config (runtime constants left at their defaults), memoised in ``cache``.
-
-    A preset is a named model factory (:data:`PRESETS`), built exactly like ``model_factory``.
-    """
-    factory = cfg.model_factory or PRESETS[cfg.preset]
-    runtime = cache.get(("runtime", factory))
-    if runtime is None:
-        base = _call_factory(cfg, source, {}, factory)
-        runtime = cache[("runtime", factory)] = frozenset(base.runtime_constant_names)
-        # the model without overrides is this one: not derived a second time below
-        cache.setdefault(("model", factory, cfg.template.knots, ()), base)
-    overrides = {k: v for k, v in cfg.model.items() if k not in runtime}
-    key = ("model", factory, cfg.template.knots, tuple(sorted(overrides.items())))
-    if key not in cache:
-        cache[key] = _call_factory(cfg, source, overrides, factory)
-    return cache[key]
 
 
 def _template(cfg: Config, model, source: str):

@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config.files import check, factory_beside, load_config
+from ..config.factories import factory_beside
+from ..config.files import check, load_config
 from ..config.points import check_scenario_count, scenario_count
 from ..config.schema import validate
 from ..design.dotted import flatten_dotted, set_dotted

@@ -156,3 +156,29 @@ def test_a_mapped_evaluation_equals_the_unmapped_one_per_design():
             y1, j1 = f(X[j], P[j], 2.0)
             assert np.array_equal(ys[j], np.asarray(y1).ravel())
             assert np.array_equal(js[j], np.asarray(ca.DM(j1).nonzeros()))
+
+
+_special = st.sampled_from([0.0, -0.0, np.nan, np.inf, -np.inf, 1e-300, RCOND_MIN, 1.0])
+_check_value = st.one_of(_special, st.floats(-1e3, 1e3), st.floats(1e-17, 1e-12))
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(1, 3), checks=st.lists(_check_value, min_size=4, max_size=4))
+def test_one_solves_certificate_is_the_batched_one(n, checks):
+    """A single solve's check (scalar arithmetic) answers as the batched check does, for finite,
+    zero, non-finite and threshold pivots and norms."""
+    N = 6
+    rows, cols = [], []
+    for k in range(N):
+        for j in range(n):
+            for kk in (k - 1, k, k + 1):
+                for jj in range(n):
+                    rows.append(j * N + k)
+                    cols.append(jj * N + kk % N)
+    pattern = CyclicBanded(np.array(rows), np.array(cols), N, n)
+    c = np.array(checks, float)
+    assert pattern._regular_one(c) == bool(pattern.regular(c[None])[0])
+    near = RCOND_MIN * 10.0 / (pattern.kl + 1)  # the band's pivot bound at its threshold
+    for u in (np.nextafter(near, 0.0), near, np.nextafter(near, 1.0)):
+        c = np.array([u, 1.0, 1.0, 10.0])
+        assert pattern._regular_one(c) == bool(pattern.regular(c[None])[0])

@@ -18,6 +18,8 @@ with a solution made of round-off.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .band_kernel import band_solver
@@ -111,30 +113,40 @@ class CyclicBanded:
             rb, cb = rr[band], cc[band]
             t_k = np.flatnonzero(corner & (rr // n == 0))  # first knot's rows, last knot's columns
             b_k = np.flatnonzero(corner & (rr // n == N - 1))
+            t_pos = (rr[t_k] % n) * n + cc[t_k] % n
+            b_pos = (rr[b_k] % n) * n + cc[b_k] % n
+            # Fortran order for CasADi: entry (i, j) of a corner at j * n + i
             self._pos.append(
-                (
-                    rb * w + (cb - rb + kl),
-                    t_k,
-                    (rr[t_k] % n) * n + cc[t_k] % n,
-                    b_k,
-                    (rr[b_k] % n) * n + cc[b_k] % n,
-                )
-            )
+                (rb * w + (cb - rb + kl), t_k, (t_pos % n) * n + t_pos // n, b_k,
+                 (b_pos % n) * n + b_pos // n)
+            )  # fmt: skip
         self._solvers: dict[int, Buffered] = {}
+        self._lead = float(self.kl + 1)  # the bound's factors (pivots_regular) of the band
+        self._lead_c = float(2 * n)  # and of the n x n capacitance matrix
 
     def operands(self, values: np.ndarray, trans: int = 0):
         """The band rows [k x (M + kl) * w] and the corners [k x n * n] (each Fortran-ordered
         n x n) of matrices with nonzeros ``values`` [k x nnz] (of their transposes: ``trans``)."""
         values = np.atleast_2d(values)
         k, n = values.shape[0], self.n
-        pos, t_k, t_pos, b_k, b_pos = self._pos[trans]
+        pos, t_k, t_at, b_k, b_at = self._pos[trans]
         R = np.zeros((k, self.rows_shape[0] * self.rows_shape[1]))
         R[:, pos] = values[:, self._band_k]
         tr = np.zeros((k, n * n))
         bl = np.zeros((k, n * n))
-        # Fortran order for CasADi: entry (i, j) at j * n + i
-        tr[:, (t_pos % n) * n + t_pos // n] = values[:, t_k]
-        bl[:, (b_pos % n) * n + b_pos // n] = values[:, b_k]
+        tr[:, t_at] = values[:, t_k]
+        bl[:, b_at] = values[:, b_k]
+        return R, tr, bl
+
+    def _operands_one(self, values: np.ndarray, trans: int):
+        """:meth:`operands` of one matrix (1-D operands; the same numbers)."""
+        pos, t_k, t_at, b_k, b_at = self._pos[trans]
+        R = np.zeros(self.rows_shape[0] * self.rows_shape[1])
+        R[pos] = values[self._band_k]
+        tr = np.zeros(self.n * self.n)
+        bl = np.zeros(self.n * self.n)
+        tr[t_at] = values[t_k]
+        bl[b_at] = values[b_k]
         return R, tr, bl
 
     def regular(self, checks: np.ndarray) -> np.ndarray:
@@ -144,6 +156,18 @@ class CyclicBanded:
         ok = np.isfinite(checks).all(axis=1) & (anorm != 0.0)
         ok &= pivots_regular(checks[:, 0:1], self.kl, anorm)
         return ok & pivots_regular(checks[:, 1:2], 2 * self.n - 1, checks[:, 2])
+
+    def _regular_one(self, checks: np.ndarray) -> bool:
+        """:meth:`regular` of one solve's ``checks`` [4], in scalar arithmetic (the same
+        floating-point operations, so the same answer; a tenth of the array calls' cost)."""
+        u, u_c, norm_c, anorm = (float(v) for v in checks)
+        if not (math.isfinite(u) and math.isfinite(u_c) and math.isfinite(norm_c)):
+            return False
+        if not math.isfinite(anorm) or anorm == 0.0:
+            return False
+        return self._lead * abs(u) >= RCOND_MIN * anorm and (
+            self._lead_c * abs(u_c) >= RCOND_MIN * norm_c
+        )
 
     def solver(self, r: int):
         """The compiled solve for ``r`` right-hand sides (one design)."""
@@ -208,13 +232,13 @@ class _Factor:
         t = 0 if trans == "N" else 1
         p = self.p
         if self._ops[t] is None:
-            self._ops[t] = [a[0] for a in p.operands(self.values, t)]
+            self._ops[t] = p._operands_one(self.values, t)
         R, tr, bl = self._ops[t]
         bk = b if p.identity else b[p.inv_perm]
         vec = bk.ndim == 1
         r = 1 if vec else bk.shape[1]
         xt, checks = p.solver(r)(R, bk.reshape(-1), tr, bl)
-        if not p.regular(checks[None])[0]:
+        if not p._regular_one(checks):
             raise SingularBandError(
                 f"the cyclic banded matrix ({p.size} x {p.size}) is singular to working "
                 f"precision: a pivot of its band LU or of the capacitance matrix of its corners "

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from .run import ACCEPTABLE, SOLVED, converged
 from .run import IPM_ITERATION_LIMIT as ITERATION_LIMIT
@@ -520,25 +520,24 @@ def _factorise(K, je, delta_last, delta_min=0.0):
     delta = delta_min
     for _ in range(30):
         Kd = K + delta * np.eye(n)
+        # LAPACK's Cholesky and LU called directly: the calls SciPy's cho_factor / cho_solve
+        # and lu_factor / lu_solve make, without their wrappers' cost (about 50 us a call)
         if me == 0:
-            try:
-                cho = sla.cho_factor(Kd, check_finite=False)
-            except (np.linalg.LinAlgError, ValueError):
-                cho = None
-            if cho is not None and np.all(np.isfinite(cho[0])):
+            c, info = lapack.dpotrf(Kd, lower=0, clean=0)
+            if info == 0 and np.all(np.isfinite(c)):
 
-                def solve(r, _re, cho=cho):
-                    return sla.cho_solve(cho, r, check_finite=False), np.zeros(0)
+                def solve(r, _re, c=c):
+                    return lapack.dpotrs(c, r, lower=0)[0], np.zeros(0)
 
                 return solve, delta
         else:
             kkt = np.block([[Kd, je.T], [je, -1e-10 * np.eye(me)]])
             ev = np.linalg.eigvalsh(kkt)
             if np.sum(ev > 0) == n and np.sum(ev < 0) == me:
-                lu = sla.lu_factor(kkt, check_finite=False)
+                lu, piv, _info = lapack.dgetrf(kkt)
 
-                def solve(r, re, lu=lu):
-                    sol = sla.lu_solve(lu, np.concatenate([r, re]), check_finite=False)
+                def solve(r, re, lu=lu, piv=piv):
+                    sol = lapack.dgetrs(lu, piv, np.concatenate([r, re]))[0]
                     return sol[:n], -sol[n:]
 
                 return solve, delta

@@ -641,8 +641,8 @@ def _solve(mats, rhs, rhs_e):
 def _factorise(K, je, delta_last, delta_min, eye):
     """``ipm._factorise`` per design of a stack: the regularisation that makes the condensed
     (or KKT) matrix right; returns (ok, delta used, the factors: ``dpotrf``'s for ``dpotrs``
-    or ``dgetrf``'s for ``dgetrs``, the LAPACK calls SciPy's ``cho_factor`` and ``lu_factor``
-    make in ``ipm._factorise``, so that each design's factors are its unbatched ones)."""
+    or ``dgetrf``'s for ``dgetrs``, the LAPACK calls ``ipm._factorise`` makes, so that each
+    design's factors are its unbatched ones)."""
     ns, n = K.shape[0], K.shape[1]
     me = je.shape[1]
     mats: list = [None] * ns

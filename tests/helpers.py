@@ -46,3 +46,18 @@ def drive_through_cubic(b, coordinate="x", *, force_scale=50.0, max_displacement
         ),
     )
     b.time_scale("delta")
+
+
+def cyclic_pattern(N: int, n: int):
+    """Rows and columns (coordinate-major) of the periodic block-tridiagonal pattern of ``n``
+    coordinates at ``N`` knots: each knot's rows couple the knots before and after it."""
+    import numpy as np
+
+    rows, cols = [], []
+    for k in range(N):
+        for j in range(n):
+            for kk in (k - 1, k, k + 1):
+                for jj in range(n):
+                    rows.append(j * N + k)
+                    cols.append(jj * N + kk % N)
+    return np.array(rows), np.array(cols)

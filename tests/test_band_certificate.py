@@ -7,6 +7,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from helpers import cyclic_pattern
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import lapack
@@ -168,14 +169,7 @@ def test_one_solves_certificate_is_the_batched_one(n, checks):
     """A single solve's check (scalar arithmetic) answers as the batched check does, for finite,
     zero, non-finite and threshold pivots and norms."""
     N = 6
-    rows, cols = [], []
-    for k in range(N):
-        for j in range(n):
-            for kk in (k - 1, k, k + 1):
-                for jj in range(n):
-                    rows.append(j * N + k)
-                    cols.append(jj * N + kk % N)
-    pattern = CyclicBanded(np.array(rows), np.array(cols), N, n)
+    pattern = CyclicBanded(*cyclic_pattern(N, n), N, n)
     c = np.array(checks, float)
     assert pattern._regular_one(c) == bool(pattern.regular(c[None])[0])
     near = RCOND_MIN * 10.0 / (pattern.kl + 1)  # the band's pivot bound at its threshold

@@ -11,6 +11,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from helpers import cyclic_pattern
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -25,21 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # ------------------------------------------------------------------ cyclic banded solves
-def _cyclic_pattern(N: int, n: int):
-    rows, cols = [], []
-    for k in range(N):
-        for j in range(n):
-            for kk in (k - 1, k, k + 1):
-                for jj in range(n):
-                    rows.append(j * N + k)
-                    cols.append(jj * N + kk % N)
-    return np.array(rows), np.array(cols)
-
-
 @pytest.mark.parametrize("N, n", [(80, 1), (7, 2), (30, 3), (3, 1)])
 def test_cyclic_banded_solves_equal_dense(N, n):
     rng = np.random.default_rng(N + n)
-    rows, cols = _cyclic_pattern(N, n)
+    rows, cols = cyclic_pattern(N, n)
     vals = rng.normal(size=rows.size)
     vals[rows == cols] += 3.0 * n
     A = np.zeros((N * n, N * n))
@@ -52,7 +42,7 @@ def test_cyclic_banded_solves_equal_dense(N, n):
 
 
 def test_cyclic_banded_refuses_far_couplings():
-    rows, cols = _cyclic_pattern(10, 1)
+    rows, cols = cyclic_pattern(10, 1)
     with pytest.raises(ValueError, match="neighbours"):
         CyclicBanded(np.r_[rows, 0], np.r_[cols, 5], 10, 1)
 
@@ -539,13 +529,13 @@ def test_a_singular_cyclic_band_matrix_is_refused():
     from templatedesign.solvers.banded import SingularBandError
 
     for N, n in [(10, 1), (8, 2), (3, 1)]:
-        rows, cols = _cyclic_pattern(N, n)
+        rows, cols = cyclic_pattern(N, n)
         same = rows // N == cols // N  # the periodic second difference of each coordinate
         vals = np.where(rows == cols, 2.0, np.where(same, -1.0, 0.0))  # constants: its null space
         assert np.linalg.matrix_rank(_dense(rows, cols, vals, N * n)) < N * n
         with pytest.raises(SingularBandError, match="singular"):
             CyclicBanded(rows, cols, N, n).factor(vals)
-    rows, cols = _cyclic_pattern(6, 1)
+    rows, cols = cyclic_pattern(6, 1)
     with pytest.raises(SingularBandError, match="non-finite"):
         CyclicBanded(rows, cols, 6, 1).factor(np.full(rows.size, np.nan))
 
@@ -554,7 +544,7 @@ def test_a_singular_cyclic_band_matrix_is_refused():
 def _band_problems(draw):
     N = draw(st.integers(3, 12))
     n = draw(st.integers(1, 3))
-    rows, cols = _cyclic_pattern(N, n)
+    rows, cols = cyclic_pattern(N, n)
     keep = np.array(draw(st.lists(st.booleans(), min_size=rows.size, max_size=rows.size)))
     keep |= rows == cols  # the diagonal always
     rows, cols = rows[keep], cols[keep]

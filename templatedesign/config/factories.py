@@ -21,6 +21,7 @@ __all__ = [
     "factory_beside",
     "factory_beside_config",
     "load_factory",
+    "user_frame",
 ]
 
 
@@ -107,6 +108,10 @@ def user_frame(exc: BaseException) -> str:
 
 
 def call_factory(cfg: Config, source: str, overrides: Mapping[str, float], factory):
+    """The model ``factory`` (a function, or a ``model_factory`` name) returns for the config's
+    model keys ``overrides`` (and its ``knots``, where the factory takes them); whatever goes
+    wrong in a user's factory (a bad key or value, an exception, an exit, no model returned)
+    becomes a :class:`ConfigError` naming the key, or the file and line of the user's code."""
     import inspect
 
     fn = factory if callable(factory) else load_factory(factory, source)

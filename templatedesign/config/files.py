@@ -368,7 +368,8 @@ def _formulated(cfg: Config, source: str, cache: dict) -> Config:
 
     The family is asked with the model of the config as given; a ``model.*`` override (the wing's
     ``model.r_cp``, ``model.frozen_aero_arms``) lands in the returned config's ``[model]`` table,
-    so the model the problem is built on (:func:`_model` of the returned config) has it.
+    so the model the problem is built on (:func:`~.factories.config_model` of the returned
+    config) has it.
     """
 
     overrides = formulation_overrides(cfg.formulation, config_model(cfg, source, cache))

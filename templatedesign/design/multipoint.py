@@ -56,8 +56,8 @@ MULTIPOINT_WARM_OPTIONS: dict[str, Any] = {
 
 
 #: Composed IPOPT solvers a :class:`MultiPointProblem` keeps (by points, scenarios, weights and
-#: layout; the least recently used goes first): building one takes about 80 ms for two SDAB
-#: points, as long as their solve.
+#: layout; the least recently used goes first): building one takes about 75 ms for two SDAB
+#: points, longer than their solve (about 55 ms).
 KEPT_SOLVERS = 8
 
 
